@@ -1,0 +1,1 @@
+//! Contact-network analysis.

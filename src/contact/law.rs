@@ -1,0 +1,191 @@
+//! The spring-dashpot law of Section II (Eqs. 1-8, Silbert et al. 2001), as pure functions.
+//! One implementation serves particle-particle and particle-wall contacts: a wall is a body of
+//! infinite mass and radius, so the caller passes m_eff = m_i and the wall's own velocity.
+//! The update order follows LAMMPS `pair gran/hooke/history`: the shear history is advanced by
+//! v_t dt, projected onto the current tangent plane, then truncated at the Coulomb limit.
+
+use rapier3d_f64::math::Vector;
+
+/// Parameters of one kind of contact (particle-particle, or particle-wall).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawParams {
+    /// Normal stiffness kn, m0 g / d0.
+    pub kn: f64,
+    /// Tangential stiffness kt, m0 g / d0.
+    pub kt: f64,
+    /// Normal damping gamma_n, 1/t0.
+    pub gamma_n: f64,
+    /// Tangential damping gamma_t, 1/t0.
+    pub gamma_t: f64,
+    /// Coulomb coefficient mu.
+    pub mu: f64,
+    /// f(delta/d) = sqrt(delta/d) (Hertzian) instead of 1 (linear).
+    pub hertz: bool,
+    /// Clip the normal force at zero instead of letting the dashpot pull at the end of a contact.
+    pub clip_attractive: bool,
+}
+
+impl LawParams {
+    /// Whether tangential forces exist at all; when not, no history is kept and no torque arises.
+    pub fn has_friction(&self) -> bool {
+        self.mu > 0.0 && (self.kt > 0.0 || self.gamma_t > 0.0)
+    }
+}
+
+/// Kinematics of one contact at the current state.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactKinematics {
+    /// Unit normal from j to i.
+    pub normal: Vector,
+    /// Overlap delta = a_i + a_j - |r_ij| (> 0 in contact), d0.
+    pub overlap: f64,
+    /// Length that scales the Hertzian factor: d = a_i + a_j, or 2 a_i for a wall.
+    pub hertz_length: f64,
+    /// m_eff = m_i m_j / (m_i + m_j), or m_i for a wall.
+    pub effective_mass: f64,
+    /// v_i - v_j (for a wall, v_i minus the wall's velocity).
+    pub relative_velocity: Vector,
+    /// a_i w_i + a_j w_j (for a wall, a_i w_i).
+    pub rolling: Vector,
+}
+
+/// Force of one contact on particle i (the force on j is its opposite).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactForce {
+    /// Signed normal force magnitude along the normal (positive pushes i away from j).
+    pub normal_magnitude: f64,
+    /// Normal force vector F_n, Eq. 5.
+    pub normal: Vector,
+    /// Tangential force vector F_t, Eq. 6 after Coulomb truncation.
+    pub tangential: Vector,
+}
+
+impl ContactForce {
+    /// F_n + F_t on particle i.
+    pub fn total(&self) -> Vector {
+        self.normal + self.tangential
+    }
+}
+
+/// Relative tangential velocity at the contact point, Eq. 3:
+/// v_t = v_ij - (v_ij . n) n - (a_i w_i + a_j w_j) x n.
+pub fn tangential_velocity(k: &ContactKinematics) -> Vector {
+    let v_n = k.relative_velocity.dot(k.normal) * k.normal;
+    k.relative_velocity - v_n - k.rolling.cross(k.normal)
+}
+
+/// The Hertzian factor f(delta/d) of Eqs. 5-6.
+fn hertz_factor(params: &LawParams, k: &ContactKinematics) -> f64 {
+    if params.hertz {
+        (k.overlap / k.hertz_length).sqrt()
+    } else {
+        1.0
+    }
+}
+
+/// Contact force, Eqs. 5-6, advancing the tangential history `shear` (Eq. 4) by one step `dt`.
+/// `shear` must be zero at the first step of a contact; the caller forgets it when the
+/// contact ends.
+pub fn contact_force(params: &LawParams, k: &ContactKinematics, dt: f64, shear: &mut Vector) -> ContactForce {
+    let f = hertz_factor(params, k);
+    let v_normal = k.relative_velocity.dot(k.normal);
+    let mut normal_magnitude = f * (params.kn * k.overlap - params.gamma_n * k.effective_mass * v_normal);
+    if params.clip_attractive && normal_magnitude < 0.0 {
+        normal_magnitude = 0.0;
+    }
+    let normal = normal_magnitude * k.normal;
+    if !params.has_friction() {
+        return ContactForce { normal_magnitude, normal, tangential: Vector::ZERO };
+    }
+
+    let v_t = tangential_velocity(k);
+    // Eq. 4: integrate, then keep the history in the current tangent plane (rigid rotation term).
+    *shear += v_t * dt;
+    *shear -= shear.dot(k.normal) * k.normal;
+    let damping = params.gamma_t * k.effective_mass * v_t;
+    let mut tangential = -f * (params.kt * *shear + damping);
+
+    let limit = params.mu * normal_magnitude.abs();
+    let magnitude = tangential.length();
+    if magnitude > limit {
+        let ratio = limit / magnitude;
+        if params.kt > 0.0 {
+            // Rescale the spring so that |F_t| = mu |F_n| exactly (sliding), as LAMMPS does.
+            *shear = ratio * (*shear + damping / params.kt) - damping / params.kt;
+        }
+        tangential *= ratio;
+    }
+    ContactForce { normal_magnitude, normal, tangential }
+}
+
+/// Torque of a contact's tangential force on a particle of radius `a`, Eq. 8: -a n x F_t.
+/// The same expression (with its own radius) holds for both particles of a pair.
+pub fn contact_torque(radius: f64, normal: Vector, tangential: Vector) -> Vector {
+    -radius * normal.cross(tangential)
+}
+
+/// Elastic energy stored in the normal spring: kn delta^2 / 2 (linear), or
+/// (2/5) kn delta^(5/2) / sqrt(d) (Hertzian), whose derivative is Eq. 5's spring term.
+pub fn normal_spring_energy(params: &LawParams, overlap: f64, hertz_length: f64) -> f64 {
+    if overlap <= 0.0 {
+        return 0.0;
+    }
+    if params.hertz {
+        0.4 * params.kn * overlap.powf(2.5) / hertz_length.sqrt()
+    } else {
+        0.5 * params.kn * overlap * overlap
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> LawParams {
+        LawParams { kn: 2e5, kt: 2e5 * 2.0 / 7.0, gamma_n: 40.0, gamma_t: 20.0, mu: 0.5, hertz: false, clip_attractive: false }
+    }
+
+    fn kinematics(v: Vector) -> ContactKinematics {
+        ContactKinematics {
+            normal: Vector::Z,
+            overlap: 1e-3,
+            hertz_length: 1.0,
+            effective_mass: 0.5,
+            relative_velocity: v,
+            rolling: Vector::ZERO,
+        }
+    }
+
+    #[test]
+    fn sliding_force_sits_exactly_on_the_coulomb_cone() {
+        let mut shear = Vector::ZERO;
+        let f = contact_force(&params(), &kinematics(Vector::new(5.0, 0.0, 0.0)), 2e-4, &mut shear);
+        let expected = 0.5 * 2e5 * 1e-3;
+        assert!((f.tangential.length() - expected).abs() < 1e-12 * expected);
+        assert!(f.tangential.x < 0.0, "friction opposes the slip");
+        // The rescaled history reproduces the truncated force on its own.
+        let damping = 20.0 * 0.5 * Vector::new(5.0, 0.0, 0.0);
+        let rebuilt = -(params().kt * shear + damping);
+        assert!((rebuilt - f.tangential).length() < 1e-9);
+    }
+
+    #[test]
+    fn history_stays_in_the_tangent_plane_when_the_normal_turns() {
+        let mut shear = Vector::new(1e-4, 0.0, 0.0);
+        let mut k = kinematics(Vector::ZERO);
+        k.normal = Vector::new(0.6, 0.0, 0.8);
+        contact_force(&params(), &k, 2e-4, &mut shear);
+        assert!(shear.dot(k.normal).abs() < 1e-18);
+    }
+
+    #[test]
+    fn rolling_without_slip_has_no_tangential_velocity() {
+        // Sphere of radius 0.5 on a plane (normal +z) moving +x with w = v/a about -y... i.e.
+        // contact point at rest: v + w x (-a n) = 0.
+        let a = 0.5;
+        let v = Vector::new(1.0, 0.0, 0.0);
+        let w = Vector::new(0.0, v.x / a, 0.0);
+        let k = ContactKinematics { rolling: a * w, ..kinematics(v) };
+        assert!(tangential_velocity(&k).length() < 1e-15);
+    }
+}

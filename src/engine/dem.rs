@@ -1,0 +1,449 @@
+//! `dem` mode: the spring-dashpot law of design.md §2 integrated by velocity Verlet, exactly
+//! as LAMMPS `fix nve/sphere` does (half kick, drift, forces, half kick; the forces see the
+//! half-step velocities). Forces always come from the current state: rapier only supplies
+//! the candidate pairs, refreshed when some particle has moved more than half the skin.
+
+use super::records::{ContactKind, ContactRecord, StepSummary};
+use crate::contact::hook::PairFinderHook;
+use crate::contact::law::{contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams};
+use crate::scene::{ForceModel, LoadedScene};
+use crate::world::{Container, ParticleSet, RapierWorld, BASE_ID, WALL_ID};
+use rapier3d_f64::math::Vector;
+use std::time::{Duration, Instant};
+
+/// Prediction distance used when the skin is 0 (refresh every step): a pair must be found the
+/// step its overlap starts, so rapier is asked for pairs closer than this.
+const MIN_PREDICTION: f64 = 1e-9;
+
+/// A run that became unphysical; the message names the cause and a fix.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error("particle {id} has a non-finite position at t = {time:.6}: the integration blew up; lower run.dt or check kn and gamma_n")]
+    NonFinite { id: i64, time: f64 },
+    #[error("particle {id} left the container through the wall at t = {time:.6} (r = {r:.4}); lower run.dt or raise wall.kn")]
+    Escaped { id: i64, time: f64, r: f64 },
+    #[error("particle {id} fell through the base at t = {time:.6} (z = {z:.4}, base at {base:.4}); lower run.dt or raise wall.kn")]
+    FellThrough { id: i64, time: f64, z: f64, base: f64 },
+}
+
+/// Wall-clock time spent in each phase of the step since the engine was built.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PhaseTimes {
+    /// rapier broad + narrow phase and pair-list merging.
+    pub pair_finding: Duration,
+    /// The contact law over all pairs and walls, gravity and damping.
+    pub force_law: Duration,
+    /// Velocity-Verlet kicks and drift.
+    pub integration: Duration,
+}
+
+/// A candidate pair and its tangential history u_t (zero while not touching).
+#[derive(Debug, Clone, Copy)]
+struct PairHistory {
+    i: u32,
+    j: u32,
+    shear: Vector,
+}
+
+/// The explicit DEM integrator over one scene.
+pub struct DemEngine {
+    pub particles: ParticleSet,
+    pub container: Container,
+    world: RapierWorld,
+    hook: PairFinderHook,
+    particle_law: LawParams,
+    wall_law: LawParams,
+    /// Sorted by (i, j) so that forces are summed in a deterministic order.
+    pairs: Vec<PairHistory>,
+    base_shear: Vec<Vector>,
+    wall_shear: Vec<Vector>,
+    /// Positions at the last pair refresh.
+    reference_positions: Vec<Vector>,
+    force: Vec<Vector>,
+    torque: Vec<Vector>,
+    gravity: Vector,
+    background_damping: f64,
+    air_damping: f64,
+    /// Whether any contact has tangential forces (else spins are never integrated).
+    rotations: bool,
+    skin: f64,
+    dt: f64,
+    time: f64,
+    steps: u64,
+    refreshes: u64,
+    summary: StepSummary,
+    records: Option<Vec<ContactRecord>>,
+    times: PhaseTimes,
+}
+
+impl DemEngine {
+    /// Builds the rapier world and the particle state, finds the first pairs and evaluates the
+    /// forces at t = 0.
+    pub fn new(loaded: &LoadedScene) -> DemEngine {
+        let scene = &loaded.scene;
+        let particles = ParticleSet::from_scene(loaded);
+        let container = Container {
+            radius: scene.container.diameter / 2.0,
+            height: scene.container.height,
+            amplitude: scene.vibration.as_ref().map_or(0.0, |v| v.amplitude),
+            omega: scene.vibration.as_ref().map_or(0.0, |v| 2.0 * std::f64::consts::PI * v.frequency),
+            wall_moves: scene.container.wall_moves,
+        };
+        let hertz = scene.contact.model == ForceModel::Hertz;
+        let particle_law = LawParams {
+            kn: scene.contact.kn,
+            kt: scene.contact_kt(),
+            gamma_n: scene.contact.gamma_n,
+            gamma_t: scene.contact.gamma_t,
+            mu: scene.contact.mu,
+            hertz,
+            clip_attractive: scene.contact.clip_attractive,
+        };
+        let wall_law = LawParams {
+            kn: scene.wall.kn,
+            kt: scene.wall_kt(),
+            gamma_n: scene.wall.gamma_n,
+            gamma_t: scene.wall.gamma_t,
+            mu: scene.wall.mu,
+            ..particle_law
+        };
+        let n = particles.len();
+        let world = RapierWorld::build(&particles, &container);
+        let mut engine = DemEngine {
+            reference_positions: particles.position.clone(),
+            particles,
+            container,
+            world,
+            hook: PairFinderHook::default(),
+            rotations: particle_law.has_friction() || wall_law.has_friction(),
+            particle_law,
+            wall_law,
+            pairs: Vec::new(),
+            base_shear: vec![Vector::ZERO; n],
+            wall_shear: vec![Vector::ZERO; n],
+            force: vec![Vector::ZERO; n],
+            torque: vec![Vector::ZERO; n],
+            gravity: Vector::new(0.0, 0.0, -scene.gravity.g),
+            background_damping: scene.damping.background,
+            air_damping: scene.damping.air,
+            skin: scene.run.skin,
+            dt: loaded.dt(),
+            time: 0.0,
+            steps: 0,
+            refreshes: 0,
+            summary: StepSummary::default(),
+            records: None,
+            times: PhaseTimes::default(),
+        };
+        engine.refresh_pairs();
+        engine.compute_forces();
+        engine
+    }
+
+    /// Simulated time, t0.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Time step, t0.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Pair-list rebuilds through rapier so far (including the initial one).
+    pub fn refreshes(&self) -> u64 {
+        self.refreshes
+    }
+
+    /// Candidate pairs currently held (touching or within the skin).
+    pub fn candidate_pairs(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// Counts of the last force evaluation.
+    pub fn summary(&self) -> &StepSummary {
+        &self.summary
+    }
+
+    pub fn phase_times(&self) -> PhaseTimes {
+        self.times
+    }
+
+    /// Asks the next steps to build per-contact records (off by default: they cost).
+    pub fn set_recording(&mut self, on: bool) {
+        self.records = if on { Some(Vec::new()) } else { None };
+    }
+
+    /// Records of the last step, when recording is on.
+    pub fn contact_records(&self) -> Option<&[ContactRecord]> {
+        self.records.as_deref()
+    }
+
+    /// Advances one time step.
+    pub fn step(&mut self) -> Result<(), EngineError> {
+        let start = Instant::now();
+        let max_displacement_sq = self.kick_and_drift();
+        self.time += self.dt;
+        self.steps += 1;
+        self.check_state()?;
+        let drifted = Instant::now();
+        self.times.integration += drifted - start;
+
+        let half_skin = 0.5 * self.skin;
+        if self.skin == 0.0 || max_displacement_sq > half_skin * half_skin {
+            self.refresh_pairs();
+        }
+        let refreshed = Instant::now();
+        self.times.pair_finding += refreshed - drifted;
+
+        self.compute_forces();
+        let forced = Instant::now();
+        self.times.force_law += forced - refreshed;
+
+        self.kick();
+        self.times.integration += forced.elapsed();
+        Ok(())
+    }
+
+    /// First half kick and drift; returns the largest squared displacement since the last
+    /// pair refresh.
+    fn kick_and_drift(&mut self) -> f64 {
+        let (dt, half) = (self.dt, 0.5 * self.dt);
+        let p = &mut self.particles;
+        let mut max_sq: f64 = 0.0;
+        for i in 0..p.len() {
+            p.velocity[i] += half * p.inv_mass[i] * self.force[i];
+            p.position[i] += dt * p.velocity[i];
+            max_sq = max_sq.max((p.position[i] - self.reference_positions[i]).length_squared());
+        }
+        if self.rotations {
+            for i in 0..p.len() {
+                p.spin[i] += half * p.inv_inertia[i] * self.torque[i];
+            }
+        }
+        max_sq
+    }
+
+    /// Second half kick with the new forces.
+    fn kick(&mut self) {
+        let half = 0.5 * self.dt;
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            p.velocity[i] += half * p.inv_mass[i] * self.force[i];
+        }
+        if self.rotations {
+            for i in 0..p.len() {
+                p.spin[i] += half * p.inv_inertia[i] * self.torque[i];
+            }
+        }
+    }
+
+    /// Runtime guards: a non-finite position, or a particle through the wall or the base.
+    fn check_state(&self) -> Result<(), EngineError> {
+        let p = &self.particles;
+        let c = &self.container;
+        let base = c.base_z(self.time);
+        let wall_bottom = c.wall_bottom(self.time);
+        for i in 0..p.len() {
+            let x = p.position[i];
+            if !x.is_finite() {
+                return Err(EngineError::NonFinite { id: p.ids[i], time: self.time });
+            }
+            if x.z < base {
+                return Err(EngineError::FellThrough { id: p.ids[i], time: self.time, z: x.z, base });
+            }
+            let r = x.x.hypot(x.y);
+            if r > c.radius && x.z < wall_bottom + c.height {
+                return Err(EngineError::Escaped { id: p.ids[i], time: self.time, r });
+            }
+        }
+        Ok(())
+    }
+
+    /// Rebuilds the candidate pair list through rapier, keeping the tangential history of
+    /// pairs that stay candidates.
+    fn refresh_pairs(&mut self) {
+        self.world.sync(&self.particles, &self.container, self.time);
+        self.world.detect_pairs(self.skin.max(MIN_PREDICTION), &self.hook);
+        let found = self.hook.take_sorted_pairs();
+        let mut merged = Vec::with_capacity(found.len());
+        let mut old = self.pairs.iter().peekable();
+        for (i, j) in found {
+            while old.peek().is_some_and(|p| (p.i, p.j) < (i, j)) {
+                old.next();
+            }
+            let shear = match old.peek() {
+                Some(p) if (p.i, p.j) == (i, j) => p.shear,
+                _ => Vector::ZERO,
+            };
+            merged.push(PairHistory { i, j, shear });
+        }
+        self.pairs = merged;
+        self.reference_positions.clone_from(&self.particles.position);
+        self.refreshes += 1;
+    }
+
+    /// Gravity, damping, and every contact force and torque at the current state (Eqs. 5-8).
+    fn compute_forces(&mut self) {
+        let p = &self.particles;
+        let mut summary = StepSummary::default();
+        if let Some(records) = self.records.as_mut() {
+            records.clear();
+        }
+        for i in 0..p.len() {
+            self.force[i] = p.mass[i] * self.gravity;
+            self.torque[i] = Vector::ZERO;
+        }
+        if self.background_damping > 0.0 || self.air_damping > 0.0 {
+            // Eq. 7's -b v, and air drag on the slip velocity against air moving with the base.
+            let air = Vector::new(0.0, 0.0, self.container.base_vz(self.time));
+            for i in 0..p.len() {
+                self.force[i] -= self.background_damping * p.velocity[i] + self.air_damping * (p.velocity[i] - air);
+            }
+        }
+
+        for pair in self.pairs.iter_mut() {
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            let r_ij = p.position[i] - p.position[j];
+            let contact_distance = p.radius[i] + p.radius[j];
+            let distance_sq = r_ij.length_squared();
+            if distance_sq >= contact_distance * contact_distance {
+                pair.shear = Vector::ZERO;
+                continue;
+            }
+            let distance = distance_sq.sqrt();
+            let kinematics = ContactKinematics {
+                normal: r_ij / distance,
+                overlap: contact_distance - distance,
+                hertz_length: contact_distance,
+                effective_mass: p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]),
+                relative_velocity: p.velocity[i] - p.velocity[j],
+                rolling: p.radius[i] * p.spin[i] + p.radius[j] * p.spin[j],
+            };
+            let f = contact_force(&self.particle_law, &kinematics, self.dt, &mut pair.shear);
+            let total = f.total();
+            self.force[i] += total;
+            self.force[j] -= total;
+            if self.rotations {
+                let unit = contact_torque(1.0, kinematics.normal, f.tangential);
+                self.torque[i] += p.radius[i] * unit;
+                self.torque[j] += p.radius[j] * unit;
+            }
+            summary.particle_contacts += 1;
+            summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
+            if let Some(records) = self.records.as_mut() {
+                records.push(ContactRecord {
+                    i: p.ids[i],
+                    j: p.ids[j],
+                    kind: ContactKind::Particle,
+                    point: p.position[j] + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
+                    normal: kinematics.normal,
+                    overlap: kinematics.overlap,
+                    normal_force: f.normal_magnitude,
+                    tangential_force: f.tangential.length(),
+                    force: total,
+                });
+            }
+        }
+
+        let c = &self.container;
+        let base_z = c.base_z(self.time);
+        let base_velocity = Vector::new(0.0, 0.0, c.base_vz(self.time));
+        let wall_velocity = Vector::new(0.0, 0.0, c.wall_vz(self.time));
+        let wall_bottom = c.wall_bottom(self.time);
+        for i in 0..p.len() {
+            let x = p.position[i];
+            let a = p.radius[i];
+            let base_overlap = a - (x.z - base_z);
+            let wall_r = x.x.hypot(x.y);
+            let wall_overlap = wall_r + a - c.radius;
+            let under_rim = x.z >= wall_bottom && x.z <= wall_bottom + c.height;
+            let walls = [
+                (ContactKind::Base, base_overlap, Vector::Z, base_velocity),
+                (
+                    ContactKind::Wall,
+                    if under_rim { wall_overlap } else { 0.0 },
+                    Vector::new(-x.x / wall_r, -x.y / wall_r, 0.0),
+                    wall_velocity,
+                ),
+            ];
+            for (kind, overlap, normal, velocity) in walls {
+                let shear = if kind == ContactKind::Base { &mut self.base_shear[i] } else { &mut self.wall_shear[i] };
+                if overlap <= 0.0 {
+                    *shear = Vector::ZERO;
+                    continue;
+                }
+                let kinematics = ContactKinematics {
+                    normal,
+                    overlap,
+                    hertz_length: 2.0 * a,
+                    effective_mass: p.mass[i],
+                    relative_velocity: p.velocity[i] - velocity,
+                    rolling: a * p.spin[i],
+                };
+                let f = contact_force(&self.wall_law, &kinematics, self.dt, shear);
+                let total = f.total();
+                self.force[i] += total;
+                if self.rotations {
+                    self.torque[i] += contact_torque(a, normal, f.tangential);
+                }
+                summary.max_overlap = summary.max_overlap.max(overlap);
+                if kind == ContactKind::Base {
+                    summary.base_contacts += 1;
+                    summary.base_force_z -= total.z;
+                } else {
+                    summary.wall_contacts += 1;
+                }
+                if let Some(records) = self.records.as_mut() {
+                    records.push(ContactRecord {
+                        i: p.ids[i],
+                        j: if kind == ContactKind::Base { BASE_ID } else { WALL_ID },
+                        kind,
+                        point: x - (a - 0.5 * overlap) * normal,
+                        normal,
+                        overlap,
+                        normal_force: f.normal_magnitude,
+                        tangential_force: f.tangential.length(),
+                        force: total,
+                    });
+                }
+            }
+        }
+        self.summary = summary;
+    }
+
+    /// Kinetic + gravitational + normal-spring energy, m0 g d0 (conserved with no damping,
+    /// no friction and a still container).
+    pub fn mechanical_energy(&self) -> f64 {
+        let p = &self.particles;
+        let g = -self.gravity.z;
+        let mut energy = p.kinetic_energy();
+        for i in 0..p.len() {
+            energy += p.mass[i] * g * p.position[i].z;
+        }
+        for pair in &self.pairs {
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            let d = p.radius[i] + p.radius[j];
+            energy += normal_spring_energy(&self.particle_law, d - (p.position[i] - p.position[j]).length(), d);
+        }
+        let c = &self.container;
+        let base_z = c.base_z(self.time);
+        for i in 0..p.len() {
+            let x = p.position[i];
+            let a = p.radius[i];
+            energy += normal_spring_energy(&self.wall_law, a - (x.z - base_z), 2.0 * a);
+            energy += normal_spring_energy(&self.wall_law, x.x.hypot(x.y) + a - c.radius, 2.0 * a);
+        }
+        energy
+    }
+
+    /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
+    pub fn candidate_pair_indices(&self) -> Vec<(u32, u32)> {
+        self.pairs.iter().map(|p| (p.i, p.j)).collect()
+    }
+}

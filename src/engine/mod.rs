@@ -1,0 +1,7 @@
+//! Step loops. `dem` integrates the spring-dashpot law explicitly with rapier as pair finder.
+
+mod dem;
+mod records;
+
+pub use dem::{DemEngine, EngineError, PhaseTimes};
+pub use records::{ContactKind, ContactRecord, StepSummary};

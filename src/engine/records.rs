@@ -1,0 +1,59 @@
+//! What a step reports: a cheap summary every step, and per-contact records on request.
+
+use rapier3d_f64::math::Vector;
+
+/// What a contact touches besides particle i.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactKind {
+    Particle,
+    Wall,
+    Base,
+}
+
+impl ContactKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ContactKind::Particle => "particle",
+            ContactKind::Wall => "wall",
+            ContactKind::Base => "base",
+        }
+    }
+}
+
+/// One contact's force at the current step (built only when asked for).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactRecord {
+    /// Id of particle i.
+    pub i: i64,
+    /// Id of particle j, or [`crate::world::WALL_ID`] / [`crate::world::BASE_ID`].
+    pub j: i64,
+    pub kind: ContactKind,
+    /// Contact point (middle of the overlap), d0.
+    pub point: Vector,
+    /// Unit normal from j to i.
+    pub normal: Vector,
+    /// Overlap delta, d0.
+    pub overlap: f64,
+    /// Signed normal force along `normal`, m0 g (positive = repulsive).
+    pub normal_force: f64,
+    /// Magnitude of the tangential force, m0 g.
+    pub tangential_force: f64,
+    /// Total contact force on i, m0 g.
+    pub force: Vector,
+}
+
+/// Counts and extremes of the last force evaluation, kept every step at no extra cost.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepSummary {
+    /// Particle-particle contacts (overlap > 0).
+    pub particle_contacts: usize,
+    /// Particle-wall contacts.
+    pub wall_contacts: usize,
+    /// Particle-base contacts.
+    pub base_contacts: usize,
+    /// Largest overlap of any contact, d0.
+    pub max_overlap: f64,
+    /// Vertical force the particles exert on the base (sum of base contact forces, sign
+    /// flipped), m0 g.
+    pub base_force_z: f64,
+}

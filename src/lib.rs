@@ -1,0 +1,10 @@
+//! bnp: the Brazil-nut problem of Sun, Battaglia & Subramaniam (PRE 74, 061307, 2006) on the
+//! rapier physics engine. Reduced units throughout: d0 = m0 = g = 1, t0 = sqrt(d0/g).
+//!
+//! Data flows one way: scene file → [`scene::LoadedScene`] → [`world`] (rapier sets, particle
+//! state, container) → [`engine`] step loop → [`output`] records and sinks.
+
+pub mod contact;
+pub mod engine;
+pub mod scene;
+pub mod world;

@@ -1,0 +1,407 @@
+//! Scenes: the TOML contract of design.md §4 with Table I defaults, `--set` overrides,
+//! resolution of derived defaults (kt, dt) and validation that names the key path.
+
+mod packing;
+mod validate;
+
+pub use packing::{read_packing, write_packing, PackedParticle};
+pub use validate::{contact_time, restitution, TimeStepLimits};
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Everything that can be wrong with a scene or its packing. Each message names the key path
+/// or the file and line, and says what is allowed.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("cannot read scene file {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("scene file {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("--set {assignment}: {message}")]
+    Override { assignment: String, message: String },
+    #[error("scene key `{key}`: {message}")]
+    Invalid { key: String, message: String },
+    #[error("packing file {path}: {message}")]
+    Packing { path: PathBuf, message: String },
+}
+
+/// Time-integration choice. Only the explicit spring-dashpot mode exists so far.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Spring-dashpot law of design.md §2 integrated by velocity Verlet.
+    Dem,
+}
+
+/// Normal-force law, Eq. 5: f = 1 (linear) or f = sqrt(delta/d) (Hertzian).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ForceModel {
+    Linear,
+    Hertz,
+}
+
+/// A complete scene. Every field has the Table I default, so a file states only what differs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// Outputs go to `runs/<name>/` unless `--out` is given.
+    pub name: String,
+    pub run: RunParams,
+    pub gravity: GravityParams,
+    pub container: ContainerParams,
+    /// Absent for a still container.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vibration: Option<VibrationParams>,
+    pub contact: ContactParams,
+    pub wall: WallParams,
+    pub damping: DampingParams,
+    pub species: Vec<SpeciesParams>,
+    pub packing: PackingParams,
+}
+
+/// Run control. Times are in vibration cycles when the container vibrates, in t0 otherwise.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunParams {
+    pub mode: Mode,
+    /// Time step in t0; omitted means t_c,min / 25.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// Run length in cycles (vibrating container).
+    pub cycles: f64,
+    /// Run length in t0 (still container).
+    pub duration: f64,
+    /// Interval between rows of series.csv (cycles, or t0 without vibration).
+    pub series_every: f64,
+    /// Snapshot times (cycles, or t0 without vibration).
+    pub snapshots: Vec<f64>,
+    pub seed: u64,
+    /// Neighbour skin in d0 (rapier's prediction distance). The pair list is rebuilt when a
+    /// particle has moved more than half of it; 0 rebuilds every step.
+    pub skin: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GravityParams {
+    /// Acceleration along -z in g (1 in reduced units).
+    pub g: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContainerParams {
+    /// Inner diameter of the cylinder, d0.
+    pub diameter: f64,
+    /// Height of the (open-topped) cylinder, d0; particles above it leave the wall's reach.
+    pub height: f64,
+    /// Whether the cylinder wall moves with the base (one rigid container).
+    pub wall_moves: bool,
+}
+
+/// Base motion z(t) = A sin(2 pi f t).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VibrationParams {
+    /// A, d0.
+    pub amplitude: f64,
+    /// f, cycles per t0.
+    pub frequency: f64,
+}
+
+/// Particle-particle contact parameters (Table I).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactParams {
+    pub model: ForceModel,
+    /// Normal stiffness, m0 g / d0.
+    pub kn: f64,
+    /// Tangential stiffness, m0 g / d0; default (2/7) kn.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kt: Option<f64>,
+    /// Normal damping, 1/t0 (multiplied by m_eff).
+    pub gamma_n: f64,
+    /// Tangential damping, 1/t0 (multiplied by m_eff).
+    pub gamma_t: f64,
+    /// Coulomb friction coefficient.
+    pub mu: f64,
+    /// Clip the normal force at zero (no attraction at the end of a contact). Off by default so
+    /// that Eq. 9 holds exactly.
+    pub clip_attractive: bool,
+}
+
+/// Particle-wall and particle-base parameters: the same law, its own values.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WallParams {
+    pub kn: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kt: Option<f64>,
+    pub gamma_n: f64,
+    pub gamma_t: f64,
+    pub mu: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DampingParams {
+    /// b of Eq. 7, m0 sqrt(g/d0): force -b v.
+    pub background: f64,
+    /// Air (slip-velocity) damping, m0 sqrt(g/d0): force -b_air (v - v_base).
+    pub air: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeciesParams {
+    pub name: String,
+    /// Mean diameter, d0.
+    pub diameter: f64,
+    /// Density, m0 / d0^3 (mass = density * pi d^3 / 6).
+    pub density: f64,
+    pub count: usize,
+    /// Half-width p: diameters uniform in [d(1-p), d(1+p)].
+    #[serde(default)]
+    pub polydispersity: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PackingParams {
+    /// CSV file, relative to the scene file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<PathBuf>,
+    /// Largest allowed initial overlap, as a fraction of the smaller diameter of the pair.
+    pub overlap_tolerance: f64,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene {
+            name: "bnp".into(),
+            run: RunParams::default(),
+            gravity: GravityParams { g: 1.0 },
+            container: ContainerParams::default(),
+            vibration: None,
+            contact: ContactParams::default(),
+            wall: WallParams::default(),
+            damping: DampingParams { background: 0.0, air: 0.0 },
+            species: vec![
+                SpeciesParams { name: "small".into(), diameter: 1.0, density: 1.91, count: 7600, polydispersity: 0.0 },
+                SpeciesParams { name: "large".into(), diameter: 3.16, density: 13.54, count: 1, polydispersity: 0.0 },
+            ],
+            packing: PackingParams::default(),
+        }
+    }
+}
+
+impl Default for RunParams {
+    fn default() -> Self {
+        RunParams {
+            mode: Mode::Dem,
+            dt: None,
+            cycles: 40.0,
+            duration: 10.0,
+            series_every: 0.02,
+            snapshots: vec![10.0],
+            seed: 1,
+            skin: 0.3,
+        }
+    }
+}
+
+impl Default for GravityParams {
+    fn default() -> Self {
+        GravityParams { g: 1.0 }
+    }
+}
+
+impl Default for ContainerParams {
+    fn default() -> Self {
+        ContainerParams { diameter: 12.25, height: 300.0, wall_moves: true }
+    }
+}
+
+impl Default for VibrationParams {
+    fn default() -> Self {
+        VibrationParams { amplitude: 7.5, frequency: 0.107 }
+    }
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        ContactParams {
+            model: ForceModel::Linear,
+            kn: 2e5,
+            kt: None,
+            gamma_n: 40.0,
+            gamma_t: 0.0,
+            mu: 0.5,
+            clip_attractive: false,
+        }
+    }
+}
+
+impl Default for WallParams {
+    fn default() -> Self {
+        WallParams { kn: 2e5, kt: None, gamma_n: 40.0, gamma_t: 20.0, mu: 0.5 }
+    }
+}
+
+impl Default for PackingParams {
+    fn default() -> Self {
+        PackingParams { file: None, overlap_tolerance: 0.02 }
+    }
+}
+
+impl Default for DampingParams {
+    fn default() -> Self {
+        DampingParams { background: 0.0, air: 0.0 }
+    }
+}
+
+impl Default for SpeciesParams {
+    fn default() -> Self {
+        SpeciesParams { name: "small".into(), diameter: 1.0, density: 1.91, count: 1, polydispersity: 0.0 }
+    }
+}
+
+impl SpeciesParams {
+    /// Mass of a sphere of this species with diameter `d`.
+    pub fn mass_of(&self, d: f64) -> f64 {
+        self.density * std::f64::consts::PI * d.powi(3) / 6.0
+    }
+}
+
+/// A scene ready to run: validated, defaults resolved, packing loaded.
+#[derive(Debug, Clone)]
+pub struct LoadedScene {
+    pub scene: Scene,
+    /// Directory the scene file lives in (packing paths are relative to it).
+    pub base_dir: PathBuf,
+    pub particles: Vec<PackedParticle>,
+}
+
+impl Scene {
+    /// Parses TOML text; unknown keys and wrong types are errors with the line.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
+        toml::from_str(text).map_err(|e| SceneError::Parse { path: path.to_owned(), message: e.to_string() })
+    }
+
+    /// Time unit of run lengths, series and snapshots: one cycle (1/f) when vibrating, else t0.
+    pub fn time_unit(&self) -> f64 {
+        match &self.vibration {
+            Some(v) => 1.0 / v.frequency,
+            None => 1.0,
+        }
+    }
+
+    /// Simulated length of the run in t0.
+    pub fn duration_t0(&self) -> f64 {
+        match &self.vibration {
+            Some(_) => self.run.cycles * self.time_unit(),
+            None => self.run.duration,
+        }
+    }
+
+    /// Resolved tangential stiffness of particle contacts: (2/7) kn unless given.
+    pub fn contact_kt(&self) -> f64 {
+        self.contact.kt.unwrap_or(2.0 / 7.0 * self.contact.kn)
+    }
+
+    /// Resolved tangential stiffness of wall contacts: (2/7) kn unless given.
+    pub fn wall_kt(&self) -> f64 {
+        self.wall.kt.unwrap_or(2.0 / 7.0 * self.wall.kn)
+    }
+
+    /// Fills every derived default (kt, dt) so the written scene is the one that ran.
+    pub fn resolve_defaults(&mut self) {
+        self.contact.kt = Some(self.contact_kt());
+        self.wall.kt = Some(self.wall_kt());
+        if self.run.dt.is_none() {
+            self.run.dt = Some(self.time_step_limits().default_dt);
+        }
+    }
+
+    /// The resolved scene as TOML, headed by the bnp version.
+    pub fn to_resolved_toml(&self) -> String {
+        let body = toml::to_string(self).expect("a Scene always serialises");
+        format!("# resolved scene written by bnp {}\n{}", env!("CARGO_PKG_VERSION"), body)
+    }
+}
+
+/// Applies `key.path=value` overrides to parsed TOML. The value is read as TOML (number,
+/// boolean, array, quoted string); a bare word is taken as a string.
+pub fn apply_overrides(table: &mut toml::Table, assignments: &[String]) -> Result<(), SceneError> {
+    for assignment in assignments {
+        let err = |message: String| SceneError::Override { assignment: assignment.clone(), message };
+        let (path, raw) = assignment
+            .split_once('=')
+            .ok_or_else(|| err("expected key.path=value, e.g. --set contact.mu=0.1".into()))?;
+        let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+            Ok(mut t) => t.remove("v").expect("key v was just parsed"),
+            Err(_) => toml::Value::String(raw.to_string()),
+        };
+        let keys: Vec<&str> = path.trim().split('.').collect();
+        let (last, parents) = keys.split_last().expect("split yields at least one key");
+        let mut current = &mut *table;
+        for key in parents {
+            let entry = current.entry(key.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+            current = entry
+                .as_table_mut()
+                .ok_or_else(|| err(format!("`{key}` is not a table, so `{path}` cannot be set")))?;
+        }
+        current.insert(last.to_string(), value);
+    }
+    Ok(())
+}
+
+/// Reads a scene file, applies overrides, fills defaults, validates, and loads its packing.
+pub fn load_scene(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.to_owned(), source })?;
+    let mut scene = Scene::from_toml_str(&text, path)?;
+    if !overrides.is_empty() {
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|e| SceneError::Parse { path: path.to_owned(), message: e.to_string() })?;
+        apply_overrides(&mut table, overrides)?;
+        scene = toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| SceneError::Override {
+            assignment: overrides.join(" "),
+            message: e.to_string(),
+        })?;
+    }
+    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    prepare_scene(scene, base_dir)
+}
+
+/// Validates a scene built in code and loads its packing from `base_dir`.
+pub fn prepare_scene(mut scene: Scene, base_dir: PathBuf) -> Result<LoadedScene, SceneError> {
+    validate::validate_parameters(&scene)?;
+    scene.resolve_defaults();
+    let file = scene.packing.file.clone().ok_or_else(|| SceneError::Invalid {
+        key: "packing.file".into(),
+        message: "no packing given; set it to a CSV of id,species,x,y,z,radius (relative to the scene file)".into(),
+    })?;
+    let packing_path = base_dir.join(&file);
+    let particles = read_packing(&packing_path)?;
+    let loaded = LoadedScene { scene, base_dir, particles };
+    validate::validate_packing(&loaded, &packing_path)?;
+    Ok(loaded)
+}
+
+impl LoadedScene {
+    /// A scene with its particles given directly (tests, generated beds), validated.
+    pub fn from_parts(mut scene: Scene, particles: Vec<PackedParticle>) -> Result<LoadedScene, SceneError> {
+        validate::validate_parameters(&scene)?;
+        scene.resolve_defaults();
+        let loaded = LoadedScene { scene, base_dir: PathBuf::new(), particles };
+        validate::validate_packing(&loaded, Path::new("<in memory>"))?;
+        Ok(loaded)
+    }
+
+    /// Resolved time step, t0.
+    pub fn dt(&self) -> f64 {
+        self.scene.run.dt.expect("defaults are resolved on load")
+    }
+}

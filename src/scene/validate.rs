@@ -1,0 +1,254 @@
+//! Scene validation: parameter ranges, the time-step limit from the contact time (Eq. 10),
+//! and packing checks (known species, inside the container, no large overlaps).
+
+use super::{LoadedScene, Scene, SceneError};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Contact time of the linear spring-dashpot, Eq. 10: t_c = pi (kn/m_eff - gamma_n^2/4)^(-1/2).
+/// For an overdamped pair (no bounce) the undamped half period pi sqrt(m_eff/kn) is returned,
+/// which is still the time scale the step must resolve.
+pub fn contact_time(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
+    let omega_sq = kn / m_eff - gamma_n * gamma_n / 4.0;
+    if omega_sq > 0.0 {
+        std::f64::consts::PI / omega_sq.sqrt()
+    } else {
+        std::f64::consts::PI * (m_eff / kn).sqrt()
+    }
+}
+
+/// Normal restitution of the linear spring-dashpot, Eq. 9: e_n = exp(-gamma_n t_c / 2).
+pub fn restitution(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
+    (-gamma_n * contact_time(kn, gamma_n, m_eff) / 2.0).exp()
+}
+
+/// The shortest contact time among all pairs the scene can form, and the steps it allows.
+#[derive(Debug, Clone)]
+pub struct TimeStepLimits {
+    /// Shortest contact time (Eq. 10 with the linear law; the Hertzian law is softer at
+    /// overlaps below d, so this bounds it from below), t0.
+    pub tc_min: f64,
+    /// The pair that sets it, e.g. "small-small".
+    pub pair: String,
+    /// t_c,min / 25.
+    pub default_dt: f64,
+    /// t_c,min / 5: larger steps are refused.
+    pub max_dt: f64,
+}
+
+impl Scene {
+    /// Contact-time limits over every species pair and every species against the wall.
+    pub fn time_step_limits(&self) -> TimeStepLimits {
+        let mut best = (f64::INFINITY, String::new());
+        let lightest = |s: &super::SpeciesParams| s.mass_of(s.diameter * (1.0 - s.polydispersity));
+        for (a, sa) in self.species.iter().enumerate() {
+            let ma = lightest(sa);
+            for sb in &self.species[a..] {
+                let mb = lightest(sb);
+                let tc = contact_time(self.contact.kn, self.contact.gamma_n, ma * mb / (ma + mb));
+                if tc < best.0 {
+                    best = (tc, format!("{}-{}", sa.name, sb.name));
+                }
+            }
+            let tc = contact_time(self.wall.kn, self.wall.gamma_n, ma);
+            if tc < best.0 {
+                best = (tc, format!("{}-wall", sa.name));
+            }
+        }
+        TimeStepLimits { tc_min: best.0, pair: best.1, default_dt: best.0 / 25.0, max_dt: best.0 / 5.0 }
+    }
+
+    /// Refuses a step that cannot resolve the contact (dt > t_c,min / 5) unless `allow_unsafe`,
+    /// in which case it returns the warning to print.
+    pub fn check_time_step(&self, allow_unsafe: bool) -> Result<Option<String>, SceneError> {
+        let dt = self.run.dt.expect("defaults are resolved");
+        let limits = self.time_step_limits();
+        if dt <= limits.max_dt {
+            return Ok(None);
+        }
+        let message = format!(
+            "dt = {dt:e} is too large for the contact stiffness: the shortest contact ({}) lasts t_c = {:.4e}, \
+             so dt must be at most t_c/5 = {:.4e} (default t_c/25 = {:.4e}); lower run.dt, or pass --unsafe-dt to run anyway",
+            limits.pair, limits.tc_min, limits.max_dt, limits.default_dt
+        );
+        if allow_unsafe {
+            Ok(Some(format!("warning: {message}")))
+        } else {
+            Err(SceneError::Invalid { key: "run.dt".into(), message })
+        }
+    }
+}
+
+fn invalid(key: impl Into<String>, message: impl Into<String>) -> SceneError {
+    SceneError::Invalid { key: key.into(), message: message.into() }
+}
+
+fn positive(key: &str, value: f64) -> Result<(), SceneError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, format!("must be a positive number, got {value}")))
+    }
+}
+
+fn non_negative(key: &str, value: f64) -> Result<(), SceneError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, format!("must be zero or positive, got {value}")))
+    }
+}
+
+/// Checks every parameter range; the packing is checked separately.
+pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
+    let run = &scene.run;
+    if let Some(dt) = run.dt {
+        positive("run.dt", dt)?;
+    }
+    positive("run.cycles", run.cycles)?;
+    positive("run.duration", run.duration)?;
+    positive("run.series_every", run.series_every)?;
+    non_negative("run.skin", run.skin)?;
+    for (k, t) in run.snapshots.iter().enumerate() {
+        non_negative(&format!("run.snapshots[{k}]"), *t)?;
+    }
+    non_negative("gravity.g", scene.gravity.g)?;
+    positive("container.diameter", scene.container.diameter)?;
+    positive("container.height", scene.container.height)?;
+    if let Some(v) = &scene.vibration {
+        non_negative("vibration.amplitude", v.amplitude)?;
+        positive("vibration.frequency", v.frequency)?;
+    }
+    let c = &scene.contact;
+    positive("contact.kn", c.kn)?;
+    non_negative("contact.kt", c.kt.unwrap_or(0.0))?;
+    non_negative("contact.gamma_n", c.gamma_n)?;
+    non_negative("contact.gamma_t", c.gamma_t)?;
+    non_negative("contact.mu", c.mu)?;
+    let w = &scene.wall;
+    positive("wall.kn", w.kn)?;
+    non_negative("wall.kt", w.kt.unwrap_or(0.0))?;
+    non_negative("wall.gamma_n", w.gamma_n)?;
+    non_negative("wall.gamma_t", w.gamma_t)?;
+    non_negative("wall.mu", w.mu)?;
+    non_negative("damping.background", scene.damping.background)?;
+    non_negative("damping.air", scene.damping.air)?;
+    if scene.species.is_empty() {
+        return Err(invalid("species", "at least one [[species]] table is needed"));
+    }
+    let mut names = HashMap::new();
+    for (k, s) in scene.species.iter().enumerate() {
+        let key = |field: &str| format!("species[{k}].{field} ({})", s.name);
+        positive(&key("diameter"), s.diameter)?;
+        positive(&key("density"), s.density)?;
+        if !(0.0..1.0).contains(&s.polydispersity) {
+            return Err(invalid(key("polydispersity"), format!("must be in [0, 1), got {}", s.polydispersity)));
+        }
+        if names.insert(s.name.clone(), k).is_some() {
+            return Err(invalid(key("name"), "species names must be unique"));
+        }
+    }
+    non_negative("packing.overlap_tolerance", scene.packing.overlap_tolerance)?;
+    Ok(())
+}
+
+/// Checks the particles against the scene: known species, positive radii within the
+/// species' size range, inside the container, no overlap above the tolerance.
+pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
+    let scene = &loaded.scene;
+    let err = |message: String| SceneError::Packing { path: path.to_owned(), message };
+    let wall_radius = scene.container.diameter / 2.0;
+    let mut counts: HashMap<&str, usize> = HashMap::new();
+    let mut ids = HashMap::new();
+    // Row k of the particle list is line k + 2 of the file (after the header).
+    for (k, p) in loaded.particles.iter().enumerate() {
+        let line = k + 2;
+        let species = scene.species.iter().find(|s| s.name == p.species).ok_or_else(|| {
+            let known: Vec<&str> = scene.species.iter().map(|s| s.name.as_str()).collect();
+            err(format!("line {line}: species `{}` is not in the scene; known species: {}", p.species, known.join(", ")))
+        })?;
+        *counts.entry(species.name.as_str()).or_default() += 1;
+        if ids.insert(p.id, line).is_some() {
+            return Err(err(format!("line {line}: id {} appears twice; ids must be unique", p.id)));
+        }
+        if !(p.radius > 0.0) {
+            return Err(err(format!("line {line}, column `radius`: must be positive, got {}", p.radius)));
+        }
+        let (lo, hi) = (species.diameter * (1.0 - species.polydispersity), species.diameter * (1.0 + species.polydispersity));
+        let d = 2.0 * p.radius;
+        if d < lo * (1.0 - 1e-9) || d > hi * (1.0 + 1e-9) {
+            return Err(err(format!(
+                "line {line}, column `radius`: diameter {d} is outside species `{}`'s range [{lo}, {hi}]; fix the radius or species.polydispersity",
+                species.name
+            )));
+        }
+        let tolerance = scene.packing.overlap_tolerance * d;
+        let r_xy = p.position.x.hypot(p.position.y);
+        if r_xy + p.radius > wall_radius + tolerance {
+            return Err(err(format!(
+                "line {line}: particle {} at r = {r_xy:.4} reaches r = {:.4}, outside the wall at r = {wall_radius} (container.diameter = {})",
+                p.id,
+                r_xy + p.radius,
+                scene.container.diameter
+            )));
+        }
+        if p.position.z - p.radius < -tolerance || p.position.z > scene.container.height {
+            return Err(err(format!(
+                "line {line}: particle {} at z = {} is outside the container (base at z = 0, top at container.height = {})",
+                p.id, p.position.z, scene.container.height
+            )));
+        }
+    }
+    for s in &scene.species {
+        let found = counts.get(s.name.as_str()).copied().unwrap_or(0);
+        if found != s.count {
+            return Err(invalid(
+                format!("species.{}.count", s.name),
+                format!("is {} but the packing {} holds {found} particles of that species", s.count, path.display()),
+            ));
+        }
+    }
+    check_overlaps(loaded, path)
+}
+
+/// Cell-list overlap check, O(N).
+fn check_overlaps(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
+    let particles = &loaded.particles;
+    let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
+    let cell = 2.0 * max_radius;
+    let key = |v: rapier3d_f64::math::Vector| {
+        ((v.x / cell).floor() as i64, (v.y / cell).floor() as i64, (v.z / cell).floor() as i64)
+    };
+    let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
+    for (k, p) in particles.iter().enumerate() {
+        grid.entry(key(p.position)).or_default().push(k);
+    }
+    let tolerance = loaded.scene.packing.overlap_tolerance;
+    for (a, p) in particles.iter().enumerate() {
+        let (cx, cy, cz) = key(p.position);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    for &b in grid.get(&(cx + dx, cy + dy, cz + dz)).into_iter().flatten() {
+                        if b <= a {
+                            continue;
+                        }
+                        let q = &particles[b];
+                        let overlap = p.radius + q.radius - (p.position - q.position).length();
+                        let allowed = tolerance * 2.0 * p.radius.min(q.radius);
+                        if overlap > allowed {
+                            return Err(SceneError::Packing {
+                                path: path.to_owned(),
+                                message: format!(
+                                    "particles {} (line {}) and {} (line {}) overlap by {overlap:.4} d0, more than packing.overlap_tolerance allows ({allowed:.4}); move them apart or raise the tolerance",
+                                    p.id, a + 2, q.id, b + 2
+                                ),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,249 @@
+//! Scene → rapier world: every sphere a dynamic rapier body (sleeping off), the container one
+//! kinematic body (base + cylinder wall) moving with z(t) = A sin(2 pi f t), and the particle
+//! state the DEM integrator advances.
+
+use crate::scene::LoadedScene;
+use rapier3d_f64::prelude::*;
+
+/// Collision group of the spheres. In `dem` mode spheres only see each other through rapier;
+/// base and wall are analytic (exact plane, exact cylinder).
+const PARTICLE_GROUP: Group = Group::GROUP_1;
+/// Collision group of the container's colliders.
+const CONTAINER_GROUP: Group = Group::GROUP_2;
+/// Number of thin cuboids approximating the cylinder wall in rapier (the DEM wall is exact).
+const WALL_SEGMENTS: usize = 48;
+
+/// Id written for the cylinder wall in contact records.
+pub const WALL_ID: i64 = -1;
+/// Id written for the base in contact records.
+pub const BASE_ID: i64 = -2;
+
+/// The moving container: base plane and cylinder, analytic.
+#[derive(Debug, Clone)]
+pub struct Container {
+    /// Inner radius of the cylinder, d0.
+    pub radius: f64,
+    /// Height of the cylinder above the base, d0.
+    pub height: f64,
+    /// Vibration amplitude A, d0 (0 for a still container).
+    pub amplitude: f64,
+    /// Angular frequency 2 pi f, 1/t0.
+    pub omega: f64,
+    /// Whether the cylinder moves with the base.
+    pub wall_moves: bool,
+}
+
+impl Container {
+    /// Base height z(t) = A sin(omega t).
+    pub fn base_z(&self, t: f64) -> f64 {
+        self.amplitude * (self.omega * t).sin()
+    }
+
+    /// Base velocity dz/dt = A omega cos(omega t).
+    pub fn base_vz(&self, t: f64) -> f64 {
+        self.amplitude * self.omega * (self.omega * t).cos()
+    }
+
+    /// Vertical velocity of the cylinder wall.
+    pub fn wall_vz(&self, t: f64) -> f64 {
+        if self.wall_moves {
+            self.base_vz(t)
+        } else {
+            0.0
+        }
+    }
+
+    /// Height of the cylinder's bottom edge (it rides with the base when it moves).
+    pub fn wall_bottom(&self, t: f64) -> f64 {
+        if self.wall_moves {
+            self.base_z(t)
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Particle state, structure of arrays, indexed 0..N in packing order.
+#[derive(Debug, Clone)]
+pub struct ParticleSet {
+    /// Ids from the packing file.
+    pub ids: Vec<i64>,
+    /// Index into the scene's species list.
+    pub species: Vec<usize>,
+    /// Radius a_i, d0.
+    pub radius: Vec<f64>,
+    /// Mass m_i, m0.
+    pub mass: Vec<f64>,
+    /// 1 / m_i.
+    pub inv_mass: Vec<f64>,
+    /// 1 / I_i with I = (2/5) m a^2 (solid sphere).
+    pub inv_inertia: Vec<f64>,
+    /// Centre, d0.
+    pub position: Vec<Vector>,
+    /// Velocity, d0/t0.
+    pub velocity: Vec<Vector>,
+    /// Angular velocity, 1/t0.
+    pub spin: Vec<Vector>,
+}
+
+impl ParticleSet {
+    pub fn from_scene(loaded: &LoadedScene) -> ParticleSet {
+        let scene = &loaded.scene;
+        let n = loaded.particles.len();
+        let mut set = ParticleSet {
+            ids: Vec::with_capacity(n),
+            species: Vec::with_capacity(n),
+            radius: Vec::with_capacity(n),
+            mass: Vec::with_capacity(n),
+            inv_mass: Vec::with_capacity(n),
+            inv_inertia: Vec::with_capacity(n),
+            position: Vec::with_capacity(n),
+            velocity: Vec::with_capacity(n),
+            spin: Vec::with_capacity(n),
+        };
+        for p in &loaded.particles {
+            let species = scene.species.iter().position(|s| s.name == p.species).expect("species validated on load");
+            let mass = scene.species[species].mass_of(2.0 * p.radius);
+            set.ids.push(p.id);
+            set.species.push(species);
+            set.radius.push(p.radius);
+            set.mass.push(mass);
+            set.inv_mass.push(1.0 / mass);
+            set.inv_inertia.push(1.0 / (0.4 * mass * p.radius * p.radius));
+            set.position.push(p.position);
+            set.velocity.push(p.velocity);
+            set.spin.push(p.spin);
+        }
+        set
+    }
+
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// Translational plus rotational kinetic energy, m0 g d0.
+    pub fn kinetic_energy(&self) -> f64 {
+        (0..self.len())
+            .map(|i| {
+                0.5 * self.mass[i] * self.velocity[i].length_squared()
+                    + 0.5 / self.inv_inertia[i] * self.spin[i].length_squared()
+            })
+            .sum()
+    }
+
+    /// Total linear momentum, m0 d0/t0.
+    pub fn momentum(&self) -> Vector {
+        (0..self.len()).map(|i| self.mass[i] * self.velocity[i]).sum()
+    }
+}
+
+/// rapier's sets for the spheres and the container, and the collision pipeline that finds
+/// candidate pairs.
+pub struct RapierWorld {
+    pub bodies: RigidBodySet,
+    pub colliders: ColliderSet,
+    /// Body of particle i.
+    pub particle_bodies: Vec<RigidBodyHandle>,
+    /// The kinematic container (base + wall).
+    pub container_body: RigidBodyHandle,
+    islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    pipeline: CollisionPipeline,
+}
+
+impl RapierWorld {
+    pub fn build(particles: &ParticleSet, container: &Container) -> RapierWorld {
+        let mut bodies = RigidBodySet::new();
+        let mut colliders = ColliderSet::new();
+        let mut particle_bodies = Vec::with_capacity(particles.len());
+        for i in 0..particles.len() {
+            let body = RigidBodyBuilder::dynamic()
+                .translation(particles.position[i])
+                .linvel(particles.velocity[i])
+                .angvel(particles.spin[i])
+                .can_sleep(false)
+                .build();
+            let handle = bodies.insert(body);
+            let collider = ColliderBuilder::ball(particles.radius[i])
+                .mass(particles.mass[i])
+                .user_data(i as u128)
+                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+                .collision_groups(InteractionGroups::new(PARTICLE_GROUP, PARTICLE_GROUP, InteractionTestMode::And))
+                .build();
+            colliders.insert_with_parent(collider, handle, &mut bodies);
+            particle_bodies.push(handle);
+        }
+        let container_body = bodies.insert(RigidBodyBuilder::kinematic_position_based().build());
+        for collider in container_colliders(container) {
+            colliders.insert_with_parent(collider, container_body, &mut bodies);
+        }
+        RapierWorld {
+            bodies,
+            colliders,
+            particle_bodies,
+            container_body,
+            islands: IslandManager::new(),
+            broad_phase: BroadPhaseBvh::new(),
+            narrow_phase: NarrowPhase::new(),
+            pipeline: CollisionPipeline::new(),
+        }
+    }
+
+    /// Moves every rapier body to the DEM state (positions and velocities) and the container
+    /// to its height at time `t`.
+    pub fn sync(&mut self, particles: &ParticleSet, container: &Container, t: f64) {
+        for (i, handle) in self.particle_bodies.iter().enumerate() {
+            let body = &mut self.bodies[*handle];
+            body.set_translation(particles.position[i], false);
+            body.set_linvel(particles.velocity[i], false);
+        }
+        self.bodies[self.container_body].set_next_kinematic_translation(Vector::new(0.0, 0.0, container.base_z(t)));
+    }
+
+    /// Runs rapier's broad and narrow phase with `skin` as the prediction distance; the hook
+    /// collects every pair within it.
+    pub fn detect_pairs(&mut self, skin: f64, hooks: &dyn PhysicsHooks) {
+        self.pipeline.step(
+            skin,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            hooks,
+            &(),
+        );
+    }
+}
+
+/// Base slab and a ring of thin cuboids for the wall, in the container body's frame.
+fn container_colliders(container: &Container) -> Vec<Collider> {
+    let groups = InteractionGroups::new(CONTAINER_GROUP, PARTICLE_GROUP, InteractionTestMode::And);
+    let thickness = 0.5;
+    let half_height = container.height / 2.0;
+    let outer = container.radius + thickness;
+    let mut colliders = vec![ColliderBuilder::cuboid(outer, outer, thickness / 2.0)
+        .translation(Vector::new(0.0, 0.0, -thickness / 2.0))
+        .collision_groups(groups)
+        .user_data(u128::MAX)
+        .build()];
+    let half_width = (container.radius + thickness) * (std::f64::consts::PI / WALL_SEGMENTS as f64).tan();
+    for k in 0..WALL_SEGMENTS {
+        let angle = 2.0 * std::f64::consts::PI * k as f64 / WALL_SEGMENTS as f64;
+        let centre = (container.radius + thickness / 2.0) * Vector::new(angle.cos(), angle.sin(), 0.0);
+        colliders.push(
+            ColliderBuilder::cuboid(thickness / 2.0, half_width, half_height)
+                .translation(centre + Vector::new(0.0, 0.0, half_height))
+                .rotation(Vector::new(0.0, 0.0, angle))
+                .collision_groups(groups)
+                .user_data(u128::MAX)
+                .build(),
+        );
+    }
+    colliders
+}

@@ -1,0 +1,57 @@
+//! Builders for the small scenes the physics tests use.
+#![allow(dead_code)]
+
+use bnp::engine::DemEngine;
+use bnp::scene::{LoadedScene, PackedParticle, Scene, SpeciesParams};
+use rapier3d_f64::math::Vector;
+
+/// A still, gravity-free scene with the Table I contact parameters and the given species.
+pub fn free_scene(species: Vec<SpeciesParams>) -> Scene {
+    let mut scene = Scene::default();
+    scene.gravity.g = 0.0;
+    scene.vibration = None;
+    scene.species = species;
+    scene.run.snapshots.clear();
+    scene
+}
+
+pub fn small(count: usize) -> SpeciesParams {
+    SpeciesParams { name: "small".into(), diameter: 1.0, density: 1.91, count, polydispersity: 0.0 }
+}
+
+pub fn large(count: usize) -> SpeciesParams {
+    SpeciesParams { name: "large".into(), diameter: 3.16, density: 13.54, count, polydispersity: 0.0 }
+}
+
+pub fn particle(id: i64, species: &str, radius: f64, position: Vector, velocity: Vector) -> PackedParticle {
+    PackedParticle { id, species: species.into(), position, radius, velocity, spin: Vector::ZERO }
+}
+
+/// Sets the counts of `scene`'s species from the particles, validates and builds the engine.
+pub fn engine(mut scene: Scene, particles: Vec<PackedParticle>) -> DemEngine {
+    for s in scene.species.iter_mut() {
+        s.count = particles.iter().filter(|p| p.species == s.name).count();
+    }
+    let loaded = LoadedScene::from_parts(scene, particles).expect("test scene is valid");
+    DemEngine::new(&loaded)
+}
+
+/// Runs until `overlap` has been positive and is negative again; returns the contact time
+/// found by linear interpolation of the overlap's two zero crossings.
+pub fn measure_contact(engine: &mut DemEngine, overlap: impl Fn(&DemEngine) -> f64, max_steps: usize) -> f64 {
+    let mut previous = (engine.time(), overlap(engine));
+    let mut start = None;
+    for _ in 0..max_steps {
+        engine.step().expect("step");
+        let now = (engine.time(), overlap(engine));
+        let crossing = previous.0 + (now.0 - previous.0) * (-previous.1) / (now.1 - previous.1);
+        if previous.1 <= 0.0 && now.1 > 0.0 {
+            start = Some(crossing);
+        }
+        if previous.1 > 0.0 && now.1 <= 0.0 {
+            return crossing - start.expect("contact started before it ended");
+        }
+        previous = now;
+    }
+    panic!("contact did not end within {max_steps} steps");
+}
