@@ -1,1 +1,74 @@
-fn main() {}
+//! The `bnp` binary: parses the command line and calls the library.
+
+use anyhow::Context;
+use bnp::cli::{BenchArgs, Cli, Command, PrepareArgs, RunArgs};
+use bnp::progress::ProgressBarObserver;
+use bnp::run::{run_scene, RunOptions};
+use bnp::scene::load_scene;
+use clap::Parser;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+fn main() -> ExitCode {
+    match dispatch(Cli::parse()) {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Run(args) => run(args),
+        Command::Prepare(args) => prepare(args),
+        Command::Bench(args) => bench(args),
+    }
+}
+
+fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_scene(&args.scene.scene, &args.all_overrides())?;
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&loaded.scene.name));
+    let options = RunOptions { out, overwrite: args.overwrite, allow_unsafe_dt: args.unsafe_dt };
+    let stop = Arc::new(AtomicBool::new(false));
+    let handler_flag = stop.clone();
+    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed)).context("cannot install the Ctrl-C handler")?;
+    let total_steps = (loaded.scene.duration_t0() / loaded.dt()).round() as u64;
+    let mut observer = ProgressBarObserver::new(total_steps, loaded.scene.vibration.is_some(), args.quiet);
+    let summary = run_scene(&loaded, &options, &stop, &mut observer)?;
+    let state = if summary.stopped_early { "stopped early (Ctrl-C)" } else { "finished" };
+    println!(
+        "run {state}: {} steps, t = {:.4} t0, {:.1} s wall; outputs in {}",
+        summary.steps,
+        summary.time,
+        summary.wall_seconds,
+        summary.out.display()
+    );
+    Ok(if summary.stopped_early { ExitCode::from(130) } else { ExitCode::SUCCESS })
+}
+
+fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
+    let bed = bnp::prepare::prepare_file(&args.scene.scene, &args.scene.overrides, args.seed, &args.out, bnp::prepare::SettleParams {
+        kinetic_energy_per_particle: args.kinetic_energy,
+        max_time: args.max_time,
+    })?;
+    println!(
+        "wrote {} particles to {}: relaxed {:.2} t0, kinetic energy per particle {:.2e}, bed height {:.2} d0, coordination {:.2}",
+        bed.particles.len(),
+        args.out.display(),
+        bed.time,
+        bed.kinetic_energy_per_particle,
+        bed.bed_height,
+        bed.coordination
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_scene(&args.scene, &args.overrides)?;
+    println!("{}", bnp::bench::bench_dem(&loaded, args.steps));
+    Ok(ExitCode::SUCCESS)
+}

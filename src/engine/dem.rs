@@ -395,7 +395,7 @@ impl DemEngine {
                 summary.max_overlap = summary.max_overlap.max(overlap);
                 if kind == ContactKind::Base {
                     summary.base_contacts += 1;
-                    summary.base_force_z -= total.z;
+                    summary.base_force_z += total.z;
                 } else {
                     summary.wall_contacts += 1;
                 }

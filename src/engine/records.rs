@@ -53,7 +53,7 @@ pub struct StepSummary {
     pub base_contacts: usize,
     /// Largest overlap of any contact, d0.
     pub max_overlap: f64,
-    /// Vertical force the particles exert on the base (sum of base contact forces, sign
-    /// flipped), m0 g.
+    /// Vertical force of the base on the particles (sum of base contact forces), m0 g; equals
+    /// the bed's weight when the bed rests on a still base and does not touch the wall.
     pub base_force_z: f64,
 }

@@ -1,0 +1,108 @@
+//! Command-line definitions (clap). `main.rs` parses these and calls the library.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Brazil-nut granular segregation on rapier: spring-dashpot DEM of a vibrated bed
+/// (Sun, Battaglia & Subramaniam, PRE 74, 061307). Reduced units: d0 = m0 = g = 1.
+#[derive(Debug, Parser)]
+#[command(name = "bnp", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a scene: writes scene.toml, series.csv and snapshots into the output directory.
+    Run(RunArgs),
+    /// Make an initial bed for a scene: lattice fill, then relaxation under gravity.
+    Prepare(PrepareArgs),
+    /// Benchmark `dem` stepping on a scene's bed: steps/s and the time share of each phase.
+    Bench(BenchArgs),
+}
+
+/// Options shared by commands that load a scene.
+#[derive(Debug, Args)]
+pub struct SceneArgs {
+    /// Scene file (TOML, design.md §4).
+    pub scene: PathBuf,
+    /// Override a scene key, e.g. --set contact.mu=0.1 (repeatable).
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Run length in vibration cycles (sets run.cycles).
+    #[arg(long)]
+    pub cycles: Option<f64>,
+    /// Run length in t0 for a still container (sets run.duration).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Time step in t0 (sets run.dt).
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// Output directory [default: runs/<scene name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace an existing run in the output directory.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Allow dt above t_c,min/5 (the contact is then badly resolved).
+    #[arg(long)]
+    pub unsafe_dt: bool,
+    /// No progress bar (for logs).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct PrepareArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Packing CSV to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Random seed of the lattice jitter and polydisperse sizes [default: run.seed].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Stop relaxing once the kinetic energy per particle is below this (m0 g d0).
+    #[arg(long, default_value_t = 1e-6)]
+    pub kinetic_energy: f64,
+    /// Longest relaxation, t0.
+    #[arg(long, default_value_t = 200.0)]
+    pub max_time: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Scene whose bed is stepped.
+    #[arg(default_value = "scenes/bnp_7601.toml")]
+    pub scene: PathBuf,
+    /// Steps to time.
+    #[arg(long, default_value_t = 2000)]
+    pub steps: u64,
+    /// Override a scene key (repeatable).
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+impl RunArgs {
+    /// The `--set` list with the shorthand flags appended (they win).
+    pub fn all_overrides(&self) -> Vec<String> {
+        let mut all = self.scene.overrides.clone();
+        if let Some(c) = self.cycles {
+            all.push(format!("run.cycles={c:e}"));
+        }
+        if let Some(d) = self.duration {
+            all.push(format!("run.duration={d:e}"));
+        }
+        if let Some(dt) = self.dt {
+            all.push(format!("run.dt={dt:e}"));
+        }
+        all
+    }
+}

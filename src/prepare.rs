@@ -1,0 +1,182 @@
+//! Initial beds: the large spheres on the axis at the bottom, small spheres on a loose
+//! staggered lattice around and above them, then relaxation under gravity in a still
+//! container until the kinetic energy per particle is below a threshold.
+
+use crate::engine::{DemEngine, EngineError};
+use crate::scene::{LoadedScene, PackedParticle, Scene, SceneError};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d_f64::math::Vector;
+
+/// Clearance kept between lattice sites and from the wall, d0.
+const GAP: f64 = 0.02;
+
+/// Places `scene.species` counts in the cylinder: species with count 1 and the largest
+/// diameter on the axis at the bottom, the rest on a staggered square lattice of spacing
+/// 1.05 d_max above the base, with small random velocities (|v| < 0.1) to break symmetry.
+pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, SceneError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let wall = scene.container.diameter / 2.0;
+    let mut particles = Vec::new();
+    let mut centre_z = 0.0;
+    let big = scene.species.iter().filter(|s| s.count == 1 && scene.species.len() > 1).max_by(|a, b| a.diameter.total_cmp(&b.diameter));
+    let mut id = 1;
+    if let Some(s) = big {
+        let a = s.diameter / 2.0;
+        particles.push(PackedParticle { id, species: s.name.clone(), position: Vector::new(0.0, 0.0, a + GAP), radius: a, velocity: Vector::ZERO, spin: Vector::ZERO });
+        centre_z = a + GAP;
+        id += 1;
+    }
+    let mut small: Vec<(String, f64)> = Vec::new();
+    for s in scene.species.iter().filter(|s| Some(s.name.as_str()) != big.map(|b| b.name.as_str())) {
+        for _ in 0..s.count {
+            let d = s.diameter * (1.0 + s.polydispersity * rng.random_range(-1.0..=1.0));
+            small.push((s.name.clone(), d / 2.0));
+        }
+    }
+    let d_max = small.iter().map(|(_, a)| 2.0 * a).fold(0.0, f64::max);
+    let spacing = 1.05 * d_max;
+    let big_radius = big.map_or(0.0, |s| s.diameter / 2.0);
+    let mut layer = 0usize;
+    let mut next = small.into_iter();
+    let mut pending = next.next();
+    while pending.is_some() {
+        let z = d_max / 2.0 + GAP + layer as f64 * spacing;
+        let offset = if layer % 2 == 0 { 0.0 } else { spacing / 2.0 };
+        let n = (wall / spacing).ceil() as i64 + 1;
+        for ix in -n..=n {
+            for iy in -n..=n {
+                let Some((species, a)) = pending.clone() else { break };
+                let (x, y) = (ix as f64 * spacing + offset, iy as f64 * spacing + offset);
+                if x.hypot(y) + d_max / 2.0 > wall - GAP {
+                    continue;
+                }
+                let position = Vector::new(x, y, z);
+                if big.is_some() && (position - Vector::new(0.0, 0.0, centre_z)).length() < big_radius + d_max / 2.0 + GAP {
+                    continue;
+                }
+                let velocity = Vector::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
+                particles.push(PackedParticle { id, species, position, radius: a, velocity, spin: Vector::ZERO });
+                id += 1;
+                pending = next.next();
+            }
+        }
+        layer += 1;
+        if z > scene.container.height {
+            return Err(SceneError::Invalid {
+                key: "container.height".into(),
+                message: format!("the lattice needs more than {} d0 of height; raise it or lower the counts", scene.container.height),
+            });
+        }
+    }
+    Ok(particles)
+}
+
+/// Relaxation settings.
+#[derive(Debug, Clone, Copy)]
+pub struct SettleParams {
+    /// Stop once the kinetic energy per particle is below this, m0 g d0.
+    pub kinetic_energy_per_particle: f64,
+    /// Give up after this much simulated time, t0.
+    pub max_time: f64,
+}
+
+impl Default for SettleParams {
+    fn default() -> Self {
+        SettleParams { kinetic_energy_per_particle: 1e-6, max_time: 200.0 }
+    }
+}
+
+/// What relaxation reached.
+#[derive(Debug, Clone)]
+pub struct SettledBed {
+    pub particles: Vec<PackedParticle>,
+    /// Time relaxed, t0.
+    pub time: f64,
+    pub kinetic_energy_per_particle: f64,
+    /// Height of the highest particle top, d0.
+    pub bed_height: f64,
+    /// Mean particle-particle contacts per particle.
+    pub coordination: f64,
+}
+
+/// Lets `particles` fall and relax in the scene's container held still, with the scene's
+/// contact law, until the kinetic energy per particle is below the threshold.
+pub fn settle(scene: &Scene, particles: Vec<PackedParticle>, params: SettleParams) -> Result<SettledBed, SettleError> {
+    let mut still = scene.clone();
+    still.vibration = None;
+    let loaded = LoadedScene::from_parts(still, particles)?;
+    let mut engine = DemEngine::new(&loaded);
+    let n = engine.particles.len() as f64;
+    let check_every = (0.05 / engine.dt()).ceil() as u64;
+    loop {
+        engine.step()?;
+        if engine.steps() % check_every == 0 {
+            let ke = engine.particles.kinetic_energy() / n;
+            if ke < params.kinetic_energy_per_particle || engine.time() >= params.max_time {
+                return Ok(settled(&loaded, &engine, ke));
+            }
+        }
+    }
+}
+
+fn settled(loaded: &LoadedScene, engine: &DemEngine, ke: f64) -> SettledBed {
+    let p = &engine.particles;
+    let particles = loaded
+        .particles
+        .iter()
+        .enumerate()
+        .map(|(i, original)| PackedParticle {
+            position: p.position[i],
+            velocity: Vector::ZERO,
+            spin: Vector::ZERO,
+            ..original.clone()
+        })
+        .collect();
+    SettledBed {
+        particles,
+        time: engine.time(),
+        kinetic_energy_per_particle: ke,
+        bed_height: (0..p.len()).map(|i| p.position[i].z + p.radius[i]).fold(0.0, f64::max),
+        coordination: 2.0 * engine.summary().particle_contacts as f64 / p.len() as f64,
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SettleError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+}
+
+/// `bnp prepare`: reads the scene (its packing need not exist yet), builds and relaxes a bed,
+/// and writes it as a packing CSV.
+pub fn prepare_file(
+    scene_path: &std::path::Path,
+    overrides: &[String],
+    seed: Option<u64>,
+    out: &std::path::Path,
+    params: SettleParams,
+) -> Result<SettledBed, PrepareError> {
+    let text = std::fs::read_to_string(scene_path).map_err(|source| SceneError::Io { path: scene_path.to_owned(), source })?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse { path: scene_path.to_owned(), message: e.to_string() })?;
+    crate::scene::apply_overrides(&mut table, overrides)?;
+    let scene: Scene = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| SceneError::Parse { path: scene_path.to_owned(), message: e.to_string() })?;
+    let lattice = lattice_bed(&scene, seed.unwrap_or(scene.run.seed))?;
+    let bed = settle(&scene, lattice, params)?;
+    crate::scene::write_packing(out, &bed.particles).map_err(|source| PrepareError::Write { path: out.to_owned(), source })?;
+    Ok(bed)
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PrepareError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Settle(#[from] SettleError),
+    #[error("cannot write {path}: {source}")]
+    Write { path: std::path::PathBuf, source: std::io::Error },
+}

@@ -1,0 +1,189 @@
+//! `bnp run`: steps a loaded scene, writing the series, snapshots and resolved scene, with a
+//! progress observer and a stop flag (Ctrl-C) that leaves every file valid.
+
+use crate::engine::{DemEngine, EngineError};
+use crate::output::{snapshot_stem, write_contacts, write_particles, OutputError, RunDirectory, SeriesRecord, SeriesSink};
+use crate::scene::{LoadedScene, SceneError};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// How often (in steps) the observer hears about progress.
+const PROGRESS_EVERY: u64 = 500;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("{source}; the state at the failure is in {saved}")]
+    Engine { source: EngineError, saved: PathBuf },
+}
+
+/// Options of one run beyond the scene itself.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub out: PathBuf,
+    /// Replace an existing run in `out`.
+    pub overwrite: bool,
+    /// Run even when dt is above t_c,min / 5 (with a warning).
+    pub allow_unsafe_dt: bool,
+}
+
+/// Where a run is, for progress displays.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    pub steps: u64,
+    pub total_steps: u64,
+    /// Simulated time, t0.
+    pub time: f64,
+    /// Simulated time in the scene's unit (cycles, or t0 without vibration).
+    pub scene_time: f64,
+}
+
+/// Receives a run's progress and warnings (the CLI shows a progress bar).
+pub trait RunObserver {
+    fn warn(&mut self, message: &str);
+    fn progress(&mut self, progress: &Progress);
+    fn finish(&mut self, progress: &Progress);
+}
+
+/// What a finished (or stopped) run did.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    pub steps: u64,
+    /// Simulated time reached, t0.
+    pub time: f64,
+    pub stopped_early: bool,
+    pub wall_seconds: f64,
+    pub snapshots: Vec<String>,
+    pub out: PathBuf,
+}
+
+/// Which particles the series calls "large": the species with the largest diameter, when
+/// there is more than one species.
+fn large_mask(loaded: &LoadedScene, engine: &DemEngine) -> Vec<bool> {
+    let species = &loaded.scene.species;
+    if species.len() < 2 {
+        return vec![false; engine.particles.len()];
+    }
+    let largest = (0..species.len()).max_by(|&a, &b| species[a].diameter.total_cmp(&species[b].diameter)).unwrap_or(0);
+    engine.particles.species.iter().map(|&s| s == largest).collect()
+}
+
+/// The series row of the engine's current state.
+pub fn series_record(engine: &DemEngine, large: &[bool], time_unit: f64) -> SeriesRecord {
+    let p = &engine.particles;
+    let (mut large_m, mut large_mz, mut large_mvz) = (0.0, 0.0, 0.0);
+    let (mut small_m, mut small_mz, mut small_mvz) = (0.0, 0.0, 0.0);
+    for i in 0..p.len() {
+        let (m, z, vz) = (p.mass[i], p.position[i].z, p.velocity[i].z);
+        if large[i] {
+            large_m += m;
+            large_mz += m * z;
+            large_mvz += m * vz;
+        } else {
+            small_m += m;
+            small_mz += m * z;
+            small_mvz += m * vz;
+        }
+    }
+    let s = engine.summary();
+    let t = engine.time();
+    SeriesRecord {
+        t,
+        cycle: t / time_unit,
+        base_z: engine.container.base_z(t),
+        large_z: (large_m > 0.0).then(|| large_mz / large_m),
+        large_vz: (large_m > 0.0).then(|| large_mvz / large_m),
+        small_com_z: if small_m > 0.0 { small_mz / small_m } else { f64::NAN },
+        small_com_vz: if small_m > 0.0 { small_mvz / small_m } else { f64::NAN },
+        coordination: 2.0 * s.particle_contacts as f64 / p.len() as f64,
+        contacts: s.particle_contacts,
+        wall_contacts: s.wall_contacts,
+        base_contacts: s.base_contacts,
+        base_force_z: s.base_force_z,
+        kinetic_energy: p.kinetic_energy(),
+        max_overlap: s.max_overlap,
+    }
+}
+
+/// Runs the scene to its end (or until `stop` is set), writing every output into
+/// `options.out`.
+pub fn run_scene(
+    loaded: &LoadedScene,
+    options: &RunOptions,
+    stop: &AtomicBool,
+    observer: &mut dyn RunObserver,
+) -> Result<RunSummary, RunError> {
+    let scene = &loaded.scene;
+    if let Some(warning) = scene.check_time_step(options.allow_unsafe_dt)? {
+        observer.warn(&warning);
+    }
+    let dir = RunDirectory::create(&options.out, options.overwrite)?;
+    dir.write_scene(&scene.to_resolved_toml())?;
+    let mut series = SeriesSink::create(&dir.series_path())?;
+
+    let started = Instant::now();
+    let mut engine = DemEngine::new(loaded);
+    let dt = engine.dt();
+    let unit = scene.time_unit();
+    let end = scene.duration_t0();
+    let total_steps = (end / dt).round() as u64;
+    let series_interval = scene.run.series_every * unit;
+    let large = large_mask(loaded, &engine);
+    let mut snapshot_times: Vec<f64> = scene.run.snapshots.iter().map(|s| s * unit).filter(|&t| t <= end + 0.5 * dt).collect();
+    snapshot_times.sort_by(f64::total_cmp);
+    snapshot_times.dedup();
+    let mut snapshots = snapshot_times.iter().peekable();
+    let mut written = Vec::new();
+
+    series.write(&series_record(&engine, &large, unit))?;
+    let mut next_row = 1u64;
+    let mut stopped_early = false;
+    while engine.steps() < total_steps {
+        if stop.load(Ordering::Relaxed) {
+            stopped_early = true;
+            break;
+        }
+        let due = snapshots.peek().is_some_and(|&&t| engine.time() + 1.5 * dt > t);
+        if due && engine.contact_records().is_none() {
+            engine.set_recording(true);
+        }
+        if let Err(source) = engine.step() {
+            let saved = dir.snapshot_dir().join("particles_failed.csv");
+            write_particles(&saved, scene, &engine.particles)?;
+            return Err(RunError::Engine { source, saved });
+        }
+        let t = engine.time();
+        if t + 0.5 * dt >= next_row as f64 * series_interval {
+            series.write(&series_record(&engine, &large, unit))?;
+            next_row = (t / series_interval + 0.5).floor() as u64 + 1;
+        }
+        if let Some(&&ts) = snapshots.peek() {
+            if t + 0.5 * dt >= ts {
+                let stem = snapshot_stem(ts / unit);
+                write_particles(&dir.snapshot_dir().join(format!("particles_{stem}.csv")), scene, &engine.particles)?;
+                let records = engine.contact_records().unwrap_or(&[]);
+                write_contacts(&dir.snapshot_dir().join(format!("contacts_{stem}.csv")), records)?;
+                engine.set_recording(false);
+                written.push(stem);
+                snapshots.next();
+            }
+        }
+        if engine.steps() % PROGRESS_EVERY == 0 {
+            observer.progress(&Progress { steps: engine.steps(), total_steps, time: t, scene_time: t / unit });
+        }
+    }
+    let t = engine.time();
+    observer.finish(&Progress { steps: engine.steps(), total_steps, time: t, scene_time: t / unit });
+    Ok(RunSummary {
+        steps: engine.steps(),
+        time: t,
+        stopped_early,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        snapshots: written,
+        out: dir.root,
+    })
+}

@@ -1,0 +1,193 @@
+//! Physics regression tests of the dem engine: friction and rolling, the Coulomb bound,
+//! energy and momentum, static load, the moving wall, and skin-independent trajectories.
+
+mod common;
+use bnp::engine::{ContactKind, DemEngine};
+use bnp::scene::{contact_time, load_scene, LoadedScene};
+use common::*;
+use rapier3d_f64::math::Vector;
+use std::path::Path;
+
+fn small_bed(overrides: &[&str]) -> LoadedScene {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    load_scene(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small_bed.toml")), &overrides).expect("small bed loads")
+}
+
+#[test]
+fn sliding_sphere_ends_rolling_at_five_sevenths_of_its_speed() {
+    let mut scene = free_scene(vec![small(1)]);
+    scene.gravity.g = 1.0;
+    let v0 = 2.0;
+    let m = 1.91 * std::f64::consts::PI / 6.0;
+    // Start at the static overlap under its own weight so the normal force is steady.
+    let z = 0.5 - m / scene.wall.kn;
+    let mut e = engine(scene, vec![particle(1, "small", 0.5, Vector::new(-3.0, 0.0, z), Vector::new(v0, 0.0, 0.0))]);
+    // Sliding lasts 2 v0 / (7 mu g) = 1.14 t0; run well past it.
+    for _ in 0..(4.0 / e.dt()) as usize {
+        e.step().unwrap();
+    }
+    let v = e.particles.velocity[0].x;
+    let w = e.particles.spin[0].y;
+    println!("final v = {v:.6}, 5/7 v0 = {:.6}, w a = {:.6}", 5.0 / 7.0 * v0, w * 0.5);
+    assert!((v - 5.0 / 7.0 * v0).abs() < 2e-3 * v0, "final speed {v}");
+    assert!((w * 0.5 - v).abs() < 2e-3 * v0, "rolling without slip: w a = {} vs v = {v}", w * 0.5);
+}
+
+#[test]
+fn tangential_force_never_exceeds_the_coulomb_limit_in_a_shaken_bed() {
+    let loaded = small_bed(&[]);
+    let mut e = DemEngine::new(&loaded);
+    e.set_recording(true);
+    let (mut checked, mut sliding) = (0usize, 0usize);
+    for _ in 0..3000 {
+        e.step().unwrap();
+        for r in e.contact_records().unwrap() {
+            // Table I: mu = mu_wall = 0.5.
+            let limit = 0.5 * r.normal_force.abs();
+            assert!(r.tangential_force <= limit * (1.0 + 1e-12) + 1e-12, "{r:?} exceeds mu |F_n| = {limit}");
+            checked += 1;
+            sliding += (r.tangential_force > limit * (1.0 - 1e-9)) as usize;
+        }
+    }
+    println!("{checked} contact-steps checked, {sliding} at the Coulomb limit");
+    assert!(sliding > 100, "the shaken bed must have sliding contacts for the test to mean anything");
+}
+
+/// A small frictionless, undamped bed bouncing in a still cylinder; returns the largest
+/// relative energy error over `time` t0.
+fn energy_error(steps_per_contact: f64, time: f64) -> f64 {
+    let mut scene = free_scene(vec![small(40)]);
+    scene.gravity.g = 1.0;
+    scene.container.diameter = 4.0;
+    scene.contact.gamma_n = 0.0;
+    scene.contact.mu = 0.0;
+    scene.wall.gamma_n = 0.0;
+    scene.wall.gamma_t = 0.0;
+    scene.wall.mu = 0.0;
+    scene.run.dt = Some(contact_time(2e5, 0.0, 0.5) / steps_per_contact);
+    let particles = bnp::prepare::lattice_bed(&scene, 7).unwrap();
+    let mut e = engine(scene, particles);
+    let e0 = e.mechanical_energy();
+    let mut worst: f64 = 0.0;
+    let steps = (time / e.dt()).round() as usize;
+    let mut contact_steps = 0;
+    for _ in 0..steps {
+        e.step().unwrap();
+        let s = e.summary();
+        contact_steps += s.particle_contacts + s.base_contacts + s.wall_contacts;
+        worst = worst.max((e.mechanical_energy() - e0).abs() / e0.abs());
+    }
+    assert!(contact_steps > 500, "the bed must collide: {contact_steps} contact-steps");
+    worst
+}
+
+#[test]
+fn undamped_frictionless_bed_conserves_energy_over_1e5_steps() {
+    let tc = contact_time(2e5, 0.0, 0.5);
+    let error = energy_error(50.0, 1e5 * tc / 50.0);
+    println!("relative energy error over 1e5 steps at dt = t_c/50: {error:.3e}");
+    assert!(error < 1e-3, "energy error {error}");
+}
+
+#[test]
+fn energy_error_shrinks_as_dt_squared() {
+    // Over one t0 both step sizes follow the same collision sequence; over longer times the
+    // bed is chaotic and each run samples different collisions, which hides the order.
+    let coarse = energy_error(50.0, 1.0);
+    let fine = energy_error(100.0, 1.0);
+    let ratio = coarse / fine;
+    println!("max relative energy error over 1 t0: t_c/50 {coarse:.3e}, t_c/100 {fine:.3e}, ratio {ratio:.2}");
+    // Velocity Verlet is second order: halving dt divides the error by about 4.
+    assert!((3.0..5.5).contains(&ratio), "error ratio {ratio} for dt halved, expected ~4");
+}
+
+#[test]
+fn resting_column_puts_its_whole_weight_on_the_base() {
+    let mut scene = free_scene(vec![small(8), large(1)]);
+    scene.gravity.g = 1.0;
+    let mut particles = vec![particle(1, "large", 1.58, Vector::new(0.0, 0.0, 1.6), Vector::ZERO)];
+    for k in 0..8 {
+        particles.push(particle(k + 2, "small", 0.5, Vector::new(0.0, 0.0, 3.2 + 0.5 + k as f64 * 1.01), Vector::ZERO));
+    }
+    let mut e = engine(scene, particles);
+    let weight: f64 = e.particles.mass.iter().sum();
+    for _ in 0..(30.0 / e.dt()) as usize {
+        e.step().unwrap();
+    }
+    let force = e.summary().base_force_z;
+    println!("base force {force:.6}, weight {weight:.6}");
+    assert_eq!(e.summary().wall_contacts, 0);
+    assert!((force - weight).abs() < 1e-3 * weight, "base force {force} vs weight {weight}");
+}
+
+#[test]
+fn rising_wall_drags_a_sphere_pressed_against_it_with_mu_times_the_normal_force() {
+    let mut scene = free_scene(vec![small(1)]);
+    scene.vibration = Some(bnp::scene::VibrationParams { amplitude: 7.5, frequency: 0.107 });
+    scene.container.wall_moves = true;
+    let radius = scene.container.diameter / 2.0;
+    // At t = 0 the container moves up at A 2 pi f = 5.04; the sphere flies into the wall.
+    let mut e = engine(scene, vec![particle(1, "small", 0.5, Vector::new(radius - 0.51, 0.0, 20.0), Vector::new(1.0, 0.0, 0.0))]);
+    e.set_recording(true);
+    let mut impulse_z = 0.0;
+    let mut contact_steps = 0;
+    for _ in 0..200 {
+        e.step().unwrap();
+        for r in e.contact_records().unwrap() {
+            assert_eq!(r.kind, ContactKind::Wall);
+            let limit = 0.5 * r.normal_force.abs();
+            assert!((r.tangential_force - limit).abs() <= 1e-9 * limit.max(1.0), "sliding on the wall: {r:?}");
+            assert!(r.force.z > 0.0 || limit == 0.0, "the rising wall drags the sphere up: {r:?}");
+            impulse_z += r.force.z * e.dt();
+            contact_steps += 1;
+        }
+    }
+    assert!(contact_steps > 10);
+    let m = e.particles.mass[0];
+    let vz = e.particles.velocity[0].z;
+    println!("vz after the wall contact {vz:.6}, friction impulse / m {:.6}", impulse_z / m);
+    assert!(vz > 0.1, "the sphere was dragged up");
+    // Velocity Verlet's kicks add exactly the recorded forces (half from each step's two kicks),
+    // so the vertical momentum gained equals the friction impulse up to the last half step.
+    assert!((m * vz - impulse_z).abs() < 0.02 * impulse_z);
+}
+
+#[test]
+fn skin_refresh_gives_the_same_trajectory_as_refreshing_every_step() {
+    let mut with_skin = DemEngine::new(&small_bed(&["run.skin=0.3"]));
+    let mut every_step = DemEngine::new(&small_bed(&["run.skin=0"]));
+    with_skin.set_recording(true);
+    every_step.set_recording(true);
+    for step in 0..500 {
+        with_skin.step().unwrap();
+        every_step.step().unwrap();
+        let contacts = |e: &DemEngine| e.contact_records().unwrap().iter().map(|r| (r.i, r.j)).collect::<Vec<_>>();
+        assert_eq!(contacts(&with_skin), contacts(&every_step), "contact sets differ at step {step}");
+    }
+    let worst = (0..with_skin.particles.len())
+        .map(|i| (with_skin.particles.position[i] - every_step.particles.position[i]).length())
+        .fold(0.0, f64::max);
+    println!("refreshes: skin {} vs every step {}; largest position difference {worst:e}", with_skin.refreshes(), every_step.refreshes());
+    assert!(with_skin.refreshes() < 100, "the skin must save refreshes");
+    assert!(worst < 1e-9, "trajectories differ by {worst}");
+}
+
+#[test]
+fn rapier_pair_finder_returns_exactly_the_pairs_within_the_skin() {
+    let loaded = small_bed(&["run.skin=0.3"]);
+    let e = DemEngine::new(&loaded);
+    let p = &e.particles;
+    let mut brute = Vec::new();
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            let gap = (p.position[i] - p.position[j]).length() - p.radius[i] - p.radius[j];
+            if gap < 0.3 - 1e-9 {
+                brute.push((i as u32, j as u32));
+            }
+        }
+    }
+    let found = e.candidate_pair_indices();
+    let missing: Vec<_> = brute.iter().filter(|p| found.binary_search(p).is_err()).collect();
+    assert!(missing.is_empty(), "rapier missed {} pairs within the skin, e.g. {:?}", missing.len(), missing.first());
+    println!("{} candidate pairs, {} within the skin by brute force", found.len(), brute.len());
+}
