@@ -17,8 +17,8 @@ pub enum RunError {
     Scene(#[from] SceneError),
     #[error(transparent)]
     Output(#[from] OutputError),
-    #[error("{source}; the state at the failure is in {saved}")]
-    Engine { source: EngineError, saved: PathBuf },
+    #[error("{cause}; the state at the failure is in {saved}")]
+    Engine { cause: EngineError, saved: PathBuf },
 }
 
 /// Options of one run beyond the scene itself.
@@ -151,10 +151,10 @@ pub fn run_scene(
         if due && engine.contact_records().is_none() {
             engine.set_recording(true);
         }
-        if let Err(source) = engine.step() {
+        if let Err(cause) = engine.step() {
             let saved = dir.snapshot_dir().join("particles_failed.csv");
             write_particles(&saved, scene, &engine.particles)?;
-            return Err(RunError::Engine { source, saved });
+            return Err(RunError::Engine { cause, saved });
         }
         let t = engine.time();
         if t + 0.5 * dt >= next_row as f64 * series_interval {
