@@ -20,6 +20,53 @@ pub enum Command {
     Prepare(PrepareArgs),
     /// Benchmark `dem` stepping on a scene's bed: steps/s and the time share of each phase.
     Bench(BenchArgs),
+    /// Analyse a snapshot (bnp or LAMMPS): networks, force PDF and fits, correlation, multipass MST.
+    Analyze(AnalyzeArgs),
+}
+
+/// Snapshot file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FormatArg {
+    Bnp,
+    Lammps,
+}
+
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// A bnp particles_<time>.csv (contacts_<time>.csv is found beside it) or both files; or
+    /// the LAMMPS `dump custom` and `dump local` files, in either order.
+    #[arg(required = true, num_args = 1..=2)]
+    pub files: Vec<PathBuf>,
+    /// Input format [default: detected from the first file's `ITEM:` header].
+    #[arg(long, value_enum)]
+    pub format: Option<FormatArg>,
+    /// Names of the LAMMPS local dump's columns (`_` skips one).
+    #[arg(long, default_value = bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS)]
+    pub lammps_columns: String,
+    /// LAMMPS timestep to analyse [default: the last].
+    #[arg(long)]
+    pub step: Option<i64>,
+    /// Multipass MST passes.
+    #[arg(long, default_value_t = 5)]
+    pub passes: usize,
+    /// Factor applied to the length of every chosen edge before each further pass.
+    #[arg(long, default_value_t = 1.2)]
+    pub elongation: f64,
+    /// Bin width of the force PDF, in units of the mean force.
+    #[arg(long, default_value_t = 0.1)]
+    pub pdf_bin: f64,
+    /// Bin width of the force correlation, d0.
+    #[arg(long, default_value_t = 0.1)]
+    pub correlation_bin: f64,
+    /// Range of the force correlation, d0.
+    #[arg(long, default_value_t = 6.0)]
+    pub correlation_range: f64,
+    /// Print the result as one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write CSV tables and SVG plots into this (new) directory.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Options shared by commands that load a scene.

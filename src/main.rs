@@ -1,7 +1,10 @@
 //! The `bnp` binary: parses the command line and calls the library.
 
 use anyhow::Context;
-use bnp::cli::{BenchArgs, Cli, Command, PrepareArgs, RunArgs};
+use bnp::cli::{AnalyzeArgs, BenchArgs, Cli, Command, FormatArg, PrepareArgs, RunArgs};
+use bnp_analysis::read::{read_snapshot, Format};
+use bnp_analysis::report::{analyze, AnalysisParams};
+use bnp_analysis::correlation::CorrelationParams;
 use bnp::progress::ProgressBarObserver;
 use bnp::run::{run_scene, RunOptions};
 use bnp::scene::load_scene;
@@ -38,6 +41,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run(args) => run(args),
         Command::Prepare(args) => prepare(args),
         Command::Bench(args) => bench(args),
+        Command::Analyze(args) => analyze_snapshot(args),
     }
 }
 
@@ -82,5 +86,30 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
 fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&args.scene, &args.overrides)?;
     println!("{}", bnp::bench::bench_dem(&loaded, args.steps));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
+    let format = match args.format {
+        Some(FormatArg::Bnp) => Format::Bnp,
+        Some(FormatArg::Lammps) => Format::Lammps,
+        None => Format::detect(&args.files[0])?,
+    };
+    let snapshot = read_snapshot(&args.files, format, &args.lammps_columns, args.step)?;
+    let params = AnalysisParams {
+        passes: args.passes,
+        elongation: args.elongation,
+        pdf_bin_width: args.pdf_bin,
+        correlation: CorrelationParams { bin_width: args.correlation_bin, r_max: args.correlation_range },
+    };
+    let analysis = analyze(&snapshot, &params);
+    if let Some(out) = &args.out {
+        analysis.write_tables(out)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&analysis)?);
+    } else {
+        println!("{}", analysis.summary());
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -211,20 +211,27 @@ impl DemEngine {
     }
 
     /// First half kick and drift; returns the largest squared displacement since the last
-    /// pair refresh.
+    /// pair refresh, measured from the mean displacement. A gap between two particles changes
+    /// by at most |(dx_i - u) - (dx_j - u)| for any common u, so motion shared by the whole
+    /// bed (flight with the base) does not force a refresh.
     fn kick_and_drift(&mut self) -> f64 {
         let (dt, half) = (self.dt, 0.5 * self.dt);
         let p = &mut self.particles;
-        let mut max_sq: f64 = 0.0;
+        let mut total = Vector::ZERO;
         for i in 0..p.len() {
             p.velocity[i] += half * p.inv_mass[i] * self.force[i];
             p.position[i] += dt * p.velocity[i];
-            max_sq = max_sq.max((p.position[i] - self.reference_positions[i]).length_squared());
+            total += p.position[i] - self.reference_positions[i];
         }
         if self.rotations {
             for i in 0..p.len() {
                 p.spin[i] += half * p.inv_inertia[i] * self.torque[i];
             }
+        }
+        let common = total / p.len().max(1) as f64;
+        let mut max_sq: f64 = 0.0;
+        for i in 0..p.len() {
+            max_sq = max_sq.max((p.position[i] - self.reference_positions[i] - common).length_squared());
         }
         max_sq
     }

@@ -1,0 +1,83 @@
+//! The analysed data: particle centres and radii, and particle-particle contacts.
+
+use std::path::PathBuf;
+
+/// A sphere of the snapshot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Particle {
+    /// Id in the source file.
+    pub id: i64,
+    /// Radius, d0.
+    pub radius: f64,
+    /// Centre, d0.
+    pub position: [f64; 3],
+}
+
+/// A particle-particle contact (walls are not nodes of the network).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Index of the first particle in [`Snapshot::particles`].
+    pub i: usize,
+    /// Index of the second particle.
+    pub j: usize,
+    /// Normal force, m0 g (positive = compressive).
+    pub normal_force: f64,
+    /// Contact point, d0.
+    pub point: [f64; 3],
+}
+
+/// Particles and their contacts at one instant.
+#[derive(Debug, Clone, Default)]
+pub struct Snapshot {
+    pub particles: Vec<Particle>,
+    /// Particle-particle contacts with overlap > 0 and normal force > 0.
+    pub contacts: Vec<Contact>,
+}
+
+/// Errors reading or analysing a snapshot; each names the file, line and column.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    #[error("cannot read {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}, line {line}: {message}")]
+    Format { path: PathBuf, line: usize, message: String },
+    #[error("{0}")]
+    Usage(String),
+    #[error("cannot write {path}: {message}")]
+    Write { path: PathBuf, message: String },
+}
+
+pub(crate) fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    distance_sq(a, b).sqrt()
+}
+
+pub(crate) fn distance_sq(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+}
+
+impl Snapshot {
+    /// Builds the contact list from candidate pairs with a force: keeps pairs whose spheres
+    /// overlap (recovered from geometry) and whose normal force is positive. The contact point
+    /// is the middle of the overlap on the line of centres.
+    pub fn contact_from_geometry(&self, i: usize, j: usize, normal_force: f64) -> Option<Contact> {
+        let (p, q) = (&self.particles[i], &self.particles[j]);
+        let d = distance(p.position, q.position);
+        let overlap = p.radius + q.radius - d;
+        if !(overlap > 0.0 && normal_force > 0.0) {
+            return None;
+        }
+        let along = q.radius - overlap / 2.0;
+        let point = std::array::from_fn(|k| q.position[k] + (p.position[k] - q.position[k]) / d * along);
+        Some(Contact { i, j, normal_force, point })
+    }
+
+    /// Mean number of particle-particle contacts per particle.
+    pub fn coordination(&self) -> f64 {
+        2.0 * self.contacts.len() as f64 / self.particles.len().max(1) as f64
+    }
+
+    /// Mean normal force over the contacts, m0 g.
+    pub fn mean_normal_force(&self) -> f64 {
+        self.contacts.iter().map(|c| c.normal_force).sum::<f64>() / self.contacts.len().max(1) as f64
+    }
+}
