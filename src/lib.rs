@@ -14,3 +14,4 @@ pub mod prepare;
 pub mod bench;
 pub mod cli;
 pub mod progress;
+pub mod snapshot;
