@@ -1,5 +1,5 @@
-//! `bnp bench`: steps a scene's bed in `dem` mode and reports throughput and where the time
-//! goes (rapier pair finding, force law, integration, output).
+//! `bnp bench`: `dem` stepping throughput and where its time goes (rapier pair finding, force
+//! law, integration, output), and the cost of each part of the snapshot analysis.
 
 use crate::engine::DemEngine;
 use crate::output::{write_contacts, write_particles};
@@ -81,4 +81,30 @@ impl std::fmt::Display for BenchReport {
         let [pairs, law, integration, output] = self.shares.map(|s| 100.0 * s);
         write!(f, "time share         pair finding {pairs:.1}%, force law {law:.1}%, integration {integration:.1}%, output {output:.1}%")
     }
+}
+
+/// Fastest of `repeats` whole analyses (networks, PDF + fits, correlation to r = 6, 5-pass
+/// MST with per-pass PDFs and correlations, length scale), with the time of each part.
+pub fn bench_analysis(snapshot: &bnp_analysis::Snapshot, repeats: usize) -> String {
+    use bnp_analysis::report::{analyze, AnalysisParams};
+    let params = AnalysisParams::default();
+    let runs: Vec<(f64, bnp_analysis::report::Timings)> = (0..repeats)
+        .map(|_| {
+            let start = Instant::now();
+            let analysis = analyze(snapshot, &params);
+            (start.elapsed().as_secs_f64(), analysis.timings)
+        })
+        .collect();
+    let (total, t) = runs.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).expect("at least one repeat");
+    format!(
+        "analysis of {} particles, {} contacts (best of {repeats}, one core): total {total:.3} s\n\
+         networks + strong {:.4} s, pdf + fits (all and per pass) {:.4} s, correlation (all and per pass, one sweep) {:.4} s, mst (5 passes) {:.4} s, length scale {:.4} s",
+        snapshot.particles.len(),
+        snapshot.contacts.len(),
+        t.networks,
+        t.pdf,
+        t.correlation,
+        t.mst,
+        t.length_scale
+    )
 }

@@ -18,8 +18,11 @@ pub enum Command {
     Run(RunArgs),
     /// Make an initial bed for a scene: lattice fill, then relaxation under gravity.
     Prepare(PrepareArgs),
-    /// Benchmark `dem` stepping on a scene's bed: steps/s and the time share of each phase.
-    Bench(BenchArgs),
+    /// Benchmarks that print numbers: `dem` stepping, the snapshot analysis.
+    Bench {
+        #[command(subcommand)]
+        which: BenchCommand,
+    },
     /// Analyse a snapshot (bnp or LAMMPS): networks, force PDF and fits, correlation, multipass MST.
     Analyze(AnalyzeArgs),
 }
@@ -122,6 +125,24 @@ pub struct PrepareArgs {
     /// Longest relaxation, t0.
     #[arg(long, default_value_t = 200.0)]
     pub max_time: f64,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Step a scene's bed in `dem` mode: steps/s, particle-steps/s, time share of each phase.
+    Dem(BenchArgs),
+    /// Time each part of the analysis of a snapshot (best of several repeats).
+    Analysis(BenchAnalysisArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchAnalysisArgs {
+    /// The snapshot, as for `bnp analyze`.
+    #[arg(required = true, num_args = 1..=2)]
+    pub files: Vec<PathBuf>,
+    /// Repeats; the fastest is reported.
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
 }
 
 #[derive(Debug, Args)]

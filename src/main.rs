@@ -1,7 +1,7 @@
 //! The `bnp` binary: parses the command line and calls the library.
 
 use anyhow::Context;
-use bnp::cli::{AnalyzeArgs, BenchArgs, Cli, Command, FormatArg, PrepareArgs, RunArgs};
+use bnp::cli::{AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, Cli, Command, FormatArg, PrepareArgs, RunArgs};
 use bnp_analysis::read::{read_snapshot, Format};
 use bnp_analysis::report::{analyze, AnalysisParams};
 use bnp_analysis::correlation::CorrelationParams;
@@ -40,7 +40,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(args) => run(args),
         Command::Prepare(args) => prepare(args),
-        Command::Bench(args) => bench(args),
+        Command::Bench { which: BenchCommand::Dem(args) } => bench(args),
+        Command::Bench { which: BenchCommand::Analysis(args) } => bench_analysis(args),
         Command::Analyze(args) => analyze_snapshot(args),
     }
 }
@@ -111,5 +112,12 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
     } else {
         println!("{}", analysis.summary());
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_analysis(args: BenchAnalysisArgs) -> anyhow::Result<ExitCode> {
+    let format = Format::detect(&args.files[0])?;
+    let snapshot = read_snapshot(&args.files, format, bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS, None)?;
+    println!("{}", bnp::bench::bench_analysis(&snapshot, args.repeats.max(1)));
     Ok(ExitCode::SUCCESS)
 }

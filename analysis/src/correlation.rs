@@ -1,18 +1,25 @@
 //! Force-force spatial correlation, Eq. 12:
 //! F(r) = sum_{i<j} delta(r_ij - r) f_i f_j / sum_{i<j} delta(r_ij - r), over contact points,
 //! with f the normalised normal force and delta a bin of width `bin_width` on [0, r_max).
-//! A cell list of cell size r_max finds the pairs in O(N); each point's partners are visited
-//! in increasing index so the sums are bit-for-bit those of the plain double loop.
+//!
+//! A cell list of cell size r_max finds the pairs in O(N). Products are summed in 2^-40
+//! fixed point (exact integer sums, so the result does not depend on the order pairs are
+//! visited and equals the double loop's bit for bit). One sweep serves nested subsets: each
+//! point has a level, and the correlation of level k uses the pairs whose points both have
+//! level <= k (the contacts recovered by MST pass k).
 
+use crate::cells::CellList;
 use serde::Serialize;
-use std::collections::HashMap;
+
+/// Scale of the fixed-point sums: products are rounded to multiples of 2^-40 (~1e-12).
+const FIXED_POINT: f64 = (1u64 << 40) as f64;
 
 /// The correlation function on bins [k w, (k+1) w).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Correlation {
     /// Bin centres, d0.
     pub r: Vec<f64>,
-    /// F(r); NaN in a bin without pairs.
+    /// F(r); NaN (null in JSON) in a bin without pairs.
     pub value: Vec<f64>,
     /// Pairs per bin.
     #[serde(skip)]
@@ -33,75 +40,89 @@ impl Default for CorrelationParams {
     }
 }
 
+/// Fixed-point sums and pair counts per (level, bin).
 struct Accumulator {
-    sums: Vec<f64>,
-    pairs: Vec<u64>,
+    sums: Vec<Vec<i128>>,
+    pairs: Vec<Vec<u64>>,
     params: CorrelationParams,
 }
 
 impl Accumulator {
-    fn new(params: CorrelationParams) -> Self {
+    fn new(params: CorrelationParams, levels: usize) -> Self {
         let bins = (params.r_max / params.bin_width).ceil() as usize;
-        Accumulator { sums: vec![0.0; bins], pairs: vec![0; bins], params }
+        Accumulator { sums: vec![vec![0; bins]; levels], pairs: vec![vec![0; bins]; levels], params }
     }
 
-    fn add(&mut self, a: [f64; 3], b: [f64; 3], product: f64) {
-        let r = crate::snapshot::distance(a, b);
+    /// Adds the pair at squared distance `r2`.
+    fn add(&mut self, r2: f64, product: f64, level: usize) {
+        let r = r2.sqrt();
         if r < self.params.r_max {
-            let k = ((r / self.params.bin_width) as usize).min(self.sums.len() - 1);
-            self.sums[k] += product;
-            self.pairs[k] += 1;
+            let bins = self.pairs[level].len();
+            let k = ((r / self.params.bin_width) as usize).min(bins - 1);
+            self.sums[level][k] += (product * FIXED_POINT).round() as i128;
+            self.pairs[level][k] += 1;
         }
     }
 
-    fn finish(self) -> Correlation {
+    /// Correlation of every level, each including the pairs of the levels below it.
+    fn finish(self) -> Vec<Correlation> {
         let w = self.params.bin_width;
-        Correlation {
-            r: (0..self.sums.len()).map(|k| (k as f64 + 0.5) * w).collect(),
-            value: self.sums.iter().zip(&self.pairs).map(|(s, &n)| if n > 0 { s / n as f64 } else { f64::NAN }).collect(),
-            pairs: self.pairs,
-            bin_width: w,
+        let bins = self.pairs.first().map_or(0, Vec::len);
+        let (mut sums, mut pairs) = (vec![0i128; bins], vec![0u64; bins]);
+        let mut result = Vec::with_capacity(self.sums.len());
+        for (level_sums, level_pairs) in self.sums.iter().zip(&self.pairs) {
+            for k in 0..bins {
+                sums[k] += level_sums[k];
+                pairs[k] += level_pairs[k];
+            }
+            result.push(Correlation {
+                r: (0..bins).map(|k| (k as f64 + 0.5) * w).collect(),
+                value: sums.iter().zip(&pairs).map(|(&s, &n)| if n > 0 { s as f64 / FIXED_POINT / n as f64 } else { f64::NAN }).collect(),
+                pairs: pairs.clone(),
+                bin_width: w,
+            });
         }
+        result
     }
 }
 
 /// Eq. 12 by cell list.
 pub fn force_correlation(points: &[[f64; 3]], f: &[f64], params: CorrelationParams) -> Correlation {
-    let cell = params.r_max;
-    let key = |p: [f64; 3]| [(p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64, (p[2] / cell).floor() as i64];
-    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    for (k, &p) in points.iter().enumerate() {
-        cells.entry(key(p)).or_default().push(k);
-    }
-    let mut acc = Accumulator::new(params);
-    let mut partners = Vec::new();
-    for (i, &p) in points.iter().enumerate() {
-        let c = key(p);
-        partners.clear();
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    if let Some(members) = cells.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
-                        partners.extend(members.iter().copied().filter(|&j| j > i));
-                    }
-                }
+    force_correlations_by_level(points, f, &vec![0; points.len()], 1, params).pop().expect("one level")
+}
+
+/// Eq. 12 for nested subsets in one sweep: entry k of the result uses the points with
+/// `level <= k`, for k in 0..levels (points with level >= levels take part in none).
+pub fn force_correlations_by_level(
+    points: &[[f64; 3]],
+    f: &[f64],
+    level: &[usize],
+    levels: usize,
+    params: CorrelationParams,
+) -> Vec<Correlation> {
+    let cells = CellList::new(points, params.r_max);
+    let mut acc = Accumulator::new(params, levels);
+    for i in 0..points.len() {
+        if level[i] >= levels {
+            continue;
+        }
+        cells.for_each_partner_above(i, params.r_max, |j, r2| {
+            let pair_level = level[i].max(level[j]);
+            if pair_level < levels {
+                acc.add(r2, f[i] * f[j], pair_level);
             }
-        }
-        partners.sort_unstable();
-        for &j in &partners {
-            acc.add(p, points[j], f[i] * f[j]);
-        }
+        });
     }
     acc.finish()
 }
 
 /// Eq. 12 by the O(N^2) double loop: the oracle the cell list is tested against.
 pub fn force_correlation_brute_force(points: &[[f64; 3]], f: &[f64], params: CorrelationParams) -> Correlation {
-    let mut acc = Accumulator::new(params);
+    let mut acc = Accumulator::new(params, 1);
     for i in 0..points.len() {
         for j in i + 1..points.len() {
-            acc.add(points[i], points[j], f[i] * f[j]);
+            acc.add(crate::snapshot::distance_sq(points[i], points[j]), f[i] * f[j], 0);
         }
     }
-    acc.finish()
+    acc.finish().pop().expect("one level")
 }

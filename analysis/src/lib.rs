@@ -6,6 +6,7 @@
 //! It knows nothing of any simulator: a [`Snapshot`] comes from bnp's CSV files or from a
 //! LAMMPS `dump custom` + `dump local` pair (see [`read`]).
 
+pub mod cells;
 pub mod correlation;
 pub mod fit;
 pub mod mst;

@@ -13,6 +13,7 @@
 //! both). The tests check this against a brute-force MST of the complete graph.
 
 use crate::network::{components, Component, Rest};
+use crate::cells::CellList;
 use petgraph::unionfind::UnionFind;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -27,46 +28,35 @@ pub struct Edge {
 
 /// All pairs closer than `cutoff`, by cell list, sorted by (i, j).
 pub fn neighbour_edges(points: &[[f64; 3]], cutoff: f64) -> Vec<Edge> {
-    let cell = cutoff.max(1e-12);
-    let key = |p: [f64; 3]| [(p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64, (p[2] / cell).floor() as i64];
-    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    for (k, &p) in points.iter().enumerate() {
-        cells.entry(key(p)).or_default().push(k);
-    }
+    let cells = CellList::new(points, cutoff);
     let mut edges = Vec::new();
-    for (i, &p) in points.iter().enumerate() {
-        let c = key(p);
+    for i in 0..points.len() {
         let start = edges.len();
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    for &j in cells.get(&[c[0] + dx, c[1] + dy, c[2] + dz]).into_iter().flatten() {
-                        if j > i {
-                            let weight = crate::snapshot::distance(p, points[j]);
-                            if weight <= cutoff {
-                                edges.push(Edge { i, j, weight });
-                            }
-                        }
-                    }
-                }
-            }
-        }
+        cells.for_each_partner_above(i, cutoff, |j, r2| edges.push(Edge { i, j, weight: r2.sqrt() }));
         edges[start..].sort_unstable_by_key(|e| e.j);
     }
     edges
+}
+
+/// Strict order of edges: weight, then (i, j). Under it the minimum spanning forest is unique.
+fn edge_order(edges: &[Edge], a: usize, b: usize) -> std::cmp::Ordering {
+    let (x, y) = (&edges[a], &edges[b]);
+    x.weight.total_cmp(&y.weight).then(x.i.cmp(&y.i)).then(x.j.cmp(&y.j))
 }
 
 /// Kruskal's minimum spanning forest of `n` nodes over `edges`; returns the indices of the
 /// chosen edges. Ties are broken by (i, j).
 pub fn minimum_spanning_forest(n: usize, edges: &[Edge]) -> Vec<usize> {
     let mut order: Vec<usize> = (0..edges.len()).collect();
-    order.sort_unstable_by(|&a, &b| {
-        let (x, y) = (&edges[a], &edges[b]);
-        x.weight.total_cmp(&y.weight).then(x.i.cmp(&y.i)).then(x.j.cmp(&y.j))
-    });
+    order.sort_unstable_by(|&a, &b| edge_order(edges, a, b));
+    kruskal(n, edges, order.into_iter())
+}
+
+/// Kruskal over edge indices already in [`edge_order`].
+fn kruskal(n: usize, edges: &[Edge], sorted: impl Iterator<Item = usize>) -> Vec<usize> {
     let mut sets = UnionFind::<usize>::new(n);
     let mut chosen = Vec::with_capacity(n.saturating_sub(1));
-    for k in order {
+    for k in sorted {
         if sets.union(edges[k].i, edges[k].j) {
             chosen.push(k);
             if chosen.len() + 1 == n {
@@ -75,6 +65,23 @@ pub fn minimum_spanning_forest(n: usize, edges: &[Edge]) -> Vec<usize> {
         }
     }
     chosen
+}
+
+/// Merges two index lists, each in [`edge_order`], into one.
+fn merge_sorted<'a>(edges: &'a [Edge], a: &'a [usize], b: &'a [usize], skip_in_a: &'a [bool]) -> impl Iterator<Item = usize> + 'a {
+    let mut a = a.iter().copied().filter(|&k| !skip_in_a[k]).peekable();
+    let mut b = b.iter().copied().peekable();
+    std::iter::from_fn(move || match (a.peek(), b.peek()) {
+        (Some(&x), Some(&y)) => {
+            if edge_order(edges, x, y).is_le() {
+                a.next()
+            } else {
+                b.next()
+            }
+        }
+        (Some(_), None) => a.next(),
+        (None, _) => b.next(),
+    })
 }
 
 /// Table II row of one pass.
@@ -105,6 +112,9 @@ pub struct Multipass {
     pub missed_particles: usize,
     /// Cutoff of the neighbour graph, d0.
     pub cutoff: f64,
+    /// Pass in which each contact was first recovered (usize::MAX: never).
+    #[serde(skip)]
+    pub first_pass: Vec<usize>,
 }
 
 /// Runs `passes` MST passes over `points` whose contacts are `contacts` (pairs of point
@@ -117,24 +127,34 @@ pub fn multipass(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: usize
     let contact_of: HashMap<(usize, usize), usize> =
         contacts.iter().enumerate().map(|(k, &(i, j))| ((i.min(j), i.max(j)), k)).collect();
     let edge_contact: Vec<Option<usize>> = edges.iter().map(|e| contact_of.get(&(e.i, e.j)).copied()).collect();
+    // Unchosen edges keep their length and their place in one sorted list; the edges chosen so
+    // far (at most passes * (n - 1)) are re-sorted each pass and merged in.
+    let mut by_length: Vec<usize> = (0..edges.len()).collect();
+    by_length.sort_unstable_by(|&a, &b| edge_order(&edges, a, b));
     let mut chosen_ever = vec![false; edges.len()];
+    let mut chosen_list: Vec<usize> = Vec::new();
     let mut recovered = vec![false; contacts.len()];
+    let mut first_pass = vec![usize::MAX; contacts.len()];
     let mut results = Vec::with_capacity(passes);
     let mut missed_particles = 0;
     for pass in 1..=passes {
         if pass > 1 {
-            for (e, &c) in edges.iter_mut().zip(&chosen_ever) {
-                if c {
-                    e.weight *= elongation;
-                }
+            for &k in &chosen_list {
+                edges[k].weight *= elongation;
             }
         }
+        chosen_list.sort_unstable_by(|&a, &b| edge_order(&edges, a, b));
         let mut new_edges = 0;
-        for k in minimum_spanning_forest(points.len(), &edges) {
-            chosen_ever[k] = true;
+        let chosen = kruskal(points.len(), &edges, merge_sorted(&edges, &by_length, &chosen_list, &chosen_ever));
+        for k in chosen {
+            if !chosen_ever[k] {
+                chosen_ever[k] = true;
+                chosen_list.push(k);
+            }
             if let Some(c) = edge_contact[k] {
                 if !recovered[c] {
                     recovered[c] = true;
+                    first_pass[c] = pass;
                     new_edges += 1;
                 }
             }
@@ -159,7 +179,7 @@ pub fn multipass(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: usize
             recovered_contacts,
         });
     }
-    Multipass { elongation, passes: results, missed_particles, cutoff }
+    Multipass { elongation, passes: results, missed_particles, cutoff, first_pass }
 }
 
 /// Largest distance between two of `members` (the geometric length scale of a network).

@@ -1,7 +1,7 @@
 //! The whole analysis of one snapshot, as the JSON object of design.md §6, a Table II-style
 //! summary, and CSV tables.
 
-use crate::correlation::{force_correlation, Correlation, CorrelationParams};
+use crate::correlation::{force_correlations_by_level, Correlation, CorrelationParams};
 use crate::fit::{fit_pdf, Fit, Model};
 use crate::mst::{largest_extent, multipass};
 use crate::network::{components, strong_subnetwork, Component, Rest, StrongNetworks};
@@ -64,7 +64,8 @@ pub struct MstSummary {
     pub passes: Vec<PassSummary>,
 }
 
-/// Wall time of each part, seconds.
+/// Wall time of each part, seconds (`pdf` includes the per-pass PDFs and fits, `correlation`
+/// the per-pass correlations).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Timings {
     pub networks: f64,
@@ -119,20 +120,27 @@ pub fn analyze(snapshot: &Snapshot, params: &AnalysisParams) -> Analysis {
     timings.pdf = clock.elapsed().as_secs_f64();
 
     let clock = Instant::now();
+    let centres: Vec<[f64; 3]> = snapshot.particles.iter().map(|p| p.position).collect();
+    let result = multipass(&centres, &edges, params.passes, params.elongation);
+    timings.mst = clock.elapsed().as_secs_f64();
+
+    // One sweep gives the correlation of every pass's recovered contacts and of all contacts:
+    // level k - 1 holds the contacts first recovered in pass k, level `passes` the rest.
+    let clock = Instant::now();
     let points: Vec<[f64; 3]> = snapshot.contacts.iter().map(|c| c.point).collect();
-    let correlation = force_correlation(&points, &f, params.correlation);
+    let level: Vec<usize> = result.first_pass.iter().map(|&p| if p == usize::MAX { params.passes } else { p - 1 }).collect();
+    let mut correlations = force_correlations_by_level(&points, &f, &level, params.passes + 1, params.correlation);
+    let correlation = correlations.pop().expect("the all-contacts level");
     timings.correlation = clock.elapsed().as_secs_f64();
 
     let clock = Instant::now();
-    let centres: Vec<[f64; 3]> = snapshot.particles.iter().map(|p| p.position).collect();
-    let result = multipass(&centres, &edges, params.passes, params.elongation);
     let passes = result
         .passes
         .iter()
-        .map(|pass| {
+        .zip(correlations)
+        .map(|(pass, correlation)| {
             // Forces of the MST-sampled contacts, normalised by the mean of all contacts.
             let sampled: Vec<f64> = pass.recovered_contacts.iter().map(|&c| forces[c] / mean).collect();
-            let sampled_points: Vec<[f64; 3]> = pass.recovered_contacts.iter().map(|&c| points[c]).collect();
             PassSummary {
                 pass: pass.pass,
                 largest: pass.largest,
@@ -140,11 +148,11 @@ pub fn analyze(snapshot: &Snapshot, params: &AnalysisParams) -> Analysis {
                 new_edges: pass.new_edges,
                 recovered: pass.recovered,
                 pdf: pdf_summary(histogram(&sampled, params.pdf_bin_width)),
-                correlation: force_correlation(&sampled_points, &sampled, params.correlation),
+                correlation,
             }
         })
         .collect();
-    timings.mst = clock.elapsed().as_secs_f64();
+    timings.pdf += clock.elapsed().as_secs_f64();
 
     let clock = Instant::now();
     let largest_members: Vec<usize> = (0..n).filter(|&k| networks.labels[k] == 0).collect();

@@ -214,40 +214,29 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
 /// Cell-list overlap check, O(N).
 fn check_overlaps(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
     let particles = &loaded.particles;
+    let centres: Vec<[f64; 3]> = particles.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect();
     let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
-    let cell = 2.0 * max_radius;
-    let key = |v: rapier3d_f64::math::Vector| {
-        ((v.x / cell).floor() as i64, (v.y / cell).floor() as i64, (v.z / cell).floor() as i64)
-    };
-    let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
-    for (k, p) in particles.iter().enumerate() {
-        grid.entry(key(p.position)).or_default().push(k);
-    }
+    let cells = bnp_analysis::cells::CellList::new(&centres, 2.0 * max_radius);
     let tolerance = loaded.scene.packing.overlap_tolerance;
-    for (a, p) in particles.iter().enumerate() {
-        let (cx, cy, cz) = key(p.position);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    for &b in grid.get(&(cx + dx, cy + dy, cz + dz)).into_iter().flatten() {
-                        if b <= a {
-                            continue;
-                        }
-                        let q = &particles[b];
-                        let overlap = p.radius + q.radius - (p.position - q.position).length();
-                        let allowed = tolerance * 2.0 * p.radius.min(q.radius);
-                        if overlap > allowed {
-                            return Err(SceneError::Packing {
-                                path: path.to_owned(),
-                                message: format!(
-                                    "particles {} (line {}) and {} (line {}) overlap by {overlap:.4} d0, more than packing.overlap_tolerance allows ({allowed:.4}); move them apart or raise the tolerance",
-                                    p.id, a + 2, q.id, b + 2
-                                ),
-                            });
-                        }
-                    }
-                }
+    let mut first_overlap = None;
+    for a in 0..particles.len() {
+        cells.for_each_partner_above(a, 2.0 * max_radius, |b, r2| {
+            let (p, q) = (&particles[a], &particles[b]);
+            let overlap = p.radius + q.radius - r2.sqrt();
+            if overlap > tolerance * 2.0 * p.radius.min(q.radius) && first_overlap.is_none() {
+                first_overlap = Some((a, b, overlap));
             }
+        });
+        if let Some((a, b, overlap)) = first_overlap {
+            let (p, q) = (&particles[a], &particles[b]);
+            let allowed = tolerance * 2.0 * p.radius.min(q.radius);
+            return Err(SceneError::Packing {
+                path: path.to_owned(),
+                message: format!(
+                    "particles {} (line {}) and {} (line {}) overlap by {overlap:.4} d0, more than packing.overlap_tolerance allows ({allowed:.4}); move them apart or raise the tolerance",
+                    p.id, a + 2, q.id, b + 2
+                ),
+            });
         }
     }
     Ok(())
