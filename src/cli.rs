@@ -16,7 +16,8 @@ pub struct Cli {
 pub enum Command {
     /// Run a scene: writes scene.toml, series.csv and snapshots into the output directory.
     Run(RunArgs),
-    /// Make an initial bed for a scene: lattice fill, then relaxation under gravity.
+    /// Make an initial bed: lattice fill, high-frequency compaction with the large sphere held,
+    /// relaxation under gravity.
     Prepare(PrepareArgs),
     /// Benchmarks that print numbers: `dem` stepping, the snapshot analysis.
     Bench {
@@ -84,8 +85,19 @@ pub struct SceneArgs {
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    #[command(flatten)]
-    pub scene: SceneArgs,
+    /// Scene file (TOML, design.md §4); omit with --resume.
+    #[arg(required_unless_present = "resume")]
+    pub scene: Option<PathBuf>,
+    /// Override a scene key, e.g. --set contact.mu=0.1 (repeatable).
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub overrides: Vec<String>,
+    /// Write an atomic checkpoint (checkpoint.bin in the output directory) this often, in
+    /// cycles (t0 without vibration).
+    #[arg(long, value_name = "CYCLES")]
+    pub checkpoint_every: Option<f64>,
+    /// Continue the run in DIR from its checkpoint, appending to its outputs.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "out", "overwrite"])]
+    pub resume: Option<PathBuf>,
     /// Run length in vibration cycles (sets run.cycles).
     #[arg(long)]
     pub cycles: Option<f64>,
@@ -125,6 +137,12 @@ pub struct PrepareArgs {
     /// Longest relaxation, t0.
     #[arg(long, default_value_t = 200.0)]
     pub max_time: f64,
+    /// High-frequency compaction amplitude, d0 (0 skips compaction: relax the lattice only).
+    #[arg(long, default_value_t = 0.02)]
+    pub compact_amplitude: f64,
+    /// High-frequency compaction frequency, 1/t0.
+    #[arg(long, default_value_t = 2.0)]
+    pub compact_frequency: f64,
 }
 
 #[derive(Debug, Subcommand)]
@@ -161,7 +179,7 @@ pub struct BenchArgs {
 impl RunArgs {
     /// The `--set` list with the shorthand flags appended (they win).
     pub fn all_overrides(&self) -> Vec<String> {
-        let mut all = self.scene.overrides.clone();
+        let mut all = self.overrides.clone();
         if let Some(c) = self.cycles {
             all.push(format!("run.cycles={c:e}"));
         }

@@ -47,9 +47,20 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
-    let loaded = load_scene(&args.scene.scene, &args.all_overrides())?;
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&loaded.scene.name));
-    let options = RunOptions { out, overwrite: args.overwrite, allow_unsafe_dt: args.unsafe_dt };
+    let (scene_path, out) = match (&args.resume, &args.scene) {
+        (Some(dir), _) => (dir.join("scene.toml"), Some(dir.clone())),
+        (None, Some(scene)) => (scene.clone(), args.out.clone()),
+        (None, None) => unreachable!("clap requires a scene unless --resume is given"),
+    };
+    let loaded = load_scene(&scene_path, &args.all_overrides())?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&loaded.scene.name));
+    let options = RunOptions {
+        out,
+        overwrite: args.overwrite,
+        allow_unsafe_dt: args.unsafe_dt,
+        checkpoint_every: args.checkpoint_every,
+        resume: args.resume.is_some(),
+    };
     let stop = Arc::new(AtomicBool::new(false));
     let handler_flag = stop.clone();
     ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed)).context("cannot install the Ctrl-C handler")?;
@@ -68,17 +79,22 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
-    let bed = bnp::prepare::prepare_file(&args.scene.scene, &args.scene.overrides, args.seed, &args.out, bnp::prepare::SettleParams {
-        kinetic_energy_per_particle: args.kinetic_energy,
-        max_time: args.max_time,
-    })?;
+    let compact = (args.compact_amplitude > 0.0).then(|| bnp::prepare::CompactParams {
+        amplitude: args.compact_amplitude,
+        frequency: args.compact_frequency,
+        ..Default::default()
+    });
+    let settle = bnp::prepare::SettleParams { kinetic_energy_per_particle: args.kinetic_energy, max_time: args.max_time };
+    let bed = bnp::prepare::prepare_file(&args.scene.scene, &args.scene.overrides, args.seed, &args.out, compact, settle)?;
     println!(
-        "wrote {} particles to {}: relaxed {:.2} t0, kinetic energy per particle {:.2e}, bed height {:.2} d0, coordination {:.2}",
+        "wrote {} particles to {}: vibrated {:.1} t0, relaxed {:.1} t0, kinetic energy per particle {:.2e}, bed height {:.2} d0, packing fraction {:.3}, coordination {:.2}",
         bed.particles.len(),
         args.out.display(),
+        bed.vibration_time,
         bed.time,
         bed.kinetic_energy_per_particle,
         bed.bed_height,
+        bed.packing_fraction,
         bed.coordination
     );
     Ok(ExitCode::SUCCESS)

@@ -1,6 +1,8 @@
-//! Initial beds: the large spheres on the axis at the bottom, small spheres on a loose
-//! staggered lattice around and above them, then relaxation under gravity in a still
-//! container until the kinetic energy per particle is below a threshold.
+//! Initial beds as the paper makes them (Section II): the large sphere on the axis at the
+//! bottom, held fixed to the base, small spheres on a loose staggered lattice around and above
+//! it; the container vibrated at high frequency until the bed height is steady; then the
+//! vibration stopped and the bed relaxed until the kinetic energy per particle is below a
+//! threshold.
 
 use crate::engine::{DemEngine, EngineError};
 use crate::scene::{LoadedScene, PackedParticle, Scene, SceneError};
@@ -19,12 +21,14 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
     let wall = scene.container.diameter / 2.0;
     let mut particles = Vec::new();
     let mut centre_z = 0.0;
-    let big = scene.species.iter().filter(|s| s.count == 1 && scene.species.len() > 1).max_by(|a, b| a.diameter.total_cmp(&b.diameter));
+    let big_name = lone_large_species(scene);
+    let big = scene.species.iter().find(|s| Some(&s.name) == big_name.as_ref());
     let mut id = 1;
     if let Some(s) = big {
         let a = s.diameter / 2.0;
-        particles.push(PackedParticle { id, species: s.name.clone(), position: Vector::new(0.0, 0.0, a + GAP), radius: a, velocity: Vector::ZERO, spin: Vector::ZERO });
-        centre_z = a + GAP;
+        // Touching the base, so it carries the bed once released.
+        particles.push(PackedParticle { id, species: s.name.clone(), position: Vector::new(0.0, 0.0, a), radius: a, velocity: Vector::ZERO, spin: Vector::ZERO });
+        centre_z = a;
         id += 1;
     }
     let mut small: Vec<(String, f64)> = Vec::new();
@@ -87,40 +91,126 @@ impl Default for SettleParams {
     }
 }
 
-/// What relaxation reached.
+/// High-frequency compaction settings. The bed height is the small spheres' centre-of-mass
+/// height averaged over a window of `window_periods` vibration periods; it is steady when two
+/// consecutive windows differ by less than `steady_tolerance` (relative).
+#[derive(Debug, Clone, Copy)]
+pub struct CompactParams {
+    /// Amplitude, d0.
+    pub amplitude: f64,
+    /// Frequency, 1/t0.
+    pub frequency: f64,
+    pub window_periods: usize,
+    pub steady_tolerance: f64,
+    /// Longest vibration, t0.
+    pub max_time: f64,
+}
+
+impl Default for CompactParams {
+    /// A = 0.02 d0 at f = 2/t0 (Gamma = 3.2, 19 times the shaking frequency), windows of 10
+    /// periods (5 t0), steady at 0.2%.
+    fn default() -> Self {
+        CompactParams { amplitude: 0.02, frequency: 2.0, window_periods: 10, steady_tolerance: 2e-3, max_time: 100.0 }
+    }
+}
+
+/// What preparation reached.
 #[derive(Debug, Clone)]
 pub struct SettledBed {
     pub particles: Vec<PackedParticle>,
+    /// Time vibrated at high frequency, t0 (0 when relaxed only).
+    pub vibration_time: f64,
     /// Time relaxed, t0.
     pub time: f64,
     pub kinetic_energy_per_particle: f64,
     /// Height of the highest particle top, d0.
     pub bed_height: f64,
+    /// Particle volume over the cylinder volume up to the bed height.
+    pub packing_fraction: f64,
     /// Mean particle-particle contacts per particle.
     pub coordination: f64,
 }
 
-/// Lets `particles` fall and relax in the scene's container held still, with the scene's
+/// Relaxes `particles` under gravity in the scene's container held still, with the scene's
 /// contact law, until the kinetic energy per particle is below the threshold.
 pub fn settle(scene: &Scene, particles: Vec<PackedParticle>, params: SettleParams) -> Result<SettledBed, SettleError> {
     let mut still = scene.clone();
     still.vibration = None;
     let loaded = LoadedScene::from_parts(still, particles)?;
     let mut engine = DemEngine::new(&loaded);
+    relax(&mut engine, params)?;
+    Ok(settled(&loaded, &engine, 0.0))
+}
+
+/// The paper's preparation: the large sphere (a species of count 1, on the axis) held to the
+/// base, high-frequency vibration until the bed height is steady, then the vibration off and
+/// the large sphere released while the bed relaxes.
+pub fn compact_and_settle(scene: &Scene, particles: Vec<PackedParticle>, compact: CompactParams, params: SettleParams) -> Result<SettledBed, SettleError> {
+    let mut shaken = scene.clone();
+    shaken.vibration = Some(crate::scene::VibrationParams { amplitude: compact.amplitude, frequency: compact.frequency });
+    let held_species: Vec<String> = lone_large_species(scene).into_iter().collect();
+    let loaded = LoadedScene::from_parts(shaken, particles)?;
+    let mut engine = DemEngine::new(&loaded);
+    for (i, p) in loaded.particles.iter().enumerate() {
+        if held_species.contains(&p.species) {
+            engine.hold(i);
+        }
+    }
+    let small: Vec<usize> = (0..loaded.particles.len()).filter(|&i| !held_species.contains(&loaded.particles[i].species)).collect();
+    let window_steps = ((compact.window_periods as f64 / compact.frequency) / engine.dt()).round() as u64;
+    let mut previous: Option<f64> = None;
+    loop {
+        let mut height_sum = 0.0;
+        for _ in 0..window_steps {
+            engine.step()?;
+            height_sum += small.iter().map(|&i| engine.particles.position[i].z).sum::<f64>() / small.len().max(1) as f64;
+        }
+        let height = height_sum / window_steps as f64;
+        let steady = previous.is_some_and(|h| ((height - h) / h).abs() < compact.steady_tolerance);
+        previous = Some(height);
+        if steady || engine.time() >= compact.max_time {
+            break;
+        }
+    }
+    // Stop the vibration at a whole number of periods, where the base is back at z = 0.
+    let vibration_time = engine.time();
+    let periods = (vibration_time * compact.frequency).round();
+    while engine.time() * compact.frequency < periods - 0.5 * engine.dt() * compact.frequency {
+        engine.step()?;
+    }
+    engine.container.amplitude = 0.0;
+    engine.release_all();
+    relax(&mut engine, params)?;
+    Ok(settled(&loaded, &engine, vibration_time))
+}
+
+/// Steps until the kinetic energy per particle is below the threshold or time runs out.
+fn relax(engine: &mut DemEngine, params: SettleParams) -> Result<f64, EngineError> {
     let n = engine.particles.len() as f64;
     let check_every = (0.05 / engine.dt()).ceil() as u64;
+    let start = engine.time();
     loop {
         engine.step()?;
         if engine.steps() % check_every == 0 {
             let ke = engine.particles.kinetic_energy() / n;
-            if ke < params.kinetic_energy_per_particle || engine.time() >= params.max_time {
-                return Ok(settled(&loaded, &engine, ke));
+            if ke < params.kinetic_energy_per_particle || engine.time() - start >= params.max_time {
+                return Ok(ke);
             }
         }
     }
 }
 
-fn settled(loaded: &LoadedScene, engine: &DemEngine, ke: f64) -> SettledBed {
+/// The species placed on the axis: the largest, when it has a single particle.
+fn lone_large_species(scene: &Scene) -> Option<String> {
+    scene
+        .species
+        .iter()
+        .filter(|s| s.count == 1 && scene.species.len() > 1)
+        .max_by(|a, b| a.diameter.total_cmp(&b.diameter))
+        .map(|s| s.name.clone())
+}
+
+fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> SettledBed {
     let p = &engine.particles;
     let particles = loaded
         .particles
@@ -133,11 +223,16 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, ke: f64) -> SettledBed {
             ..original.clone()
         })
         .collect();
+    let bed_height = (0..p.len()).map(|i| p.position[i].z + p.radius[i]).fold(0.0, f64::max);
+    let volume: f64 = p.radius.iter().map(|a| 4.0 / 3.0 * std::f64::consts::PI * a.powi(3)).sum();
+    let cylinder = std::f64::consts::PI * engine.container.radius.powi(2) * bed_height;
     SettledBed {
         particles,
-        time: engine.time(),
-        kinetic_energy_per_particle: ke,
-        bed_height: (0..p.len()).map(|i| p.position[i].z + p.radius[i]).fold(0.0, f64::max),
+        vibration_time,
+        time: engine.time() - vibration_time,
+        kinetic_energy_per_particle: p.kinetic_energy() / p.len() as f64,
+        bed_height,
+        packing_fraction: volume / cylinder,
         coordination: 2.0 * engine.summary().particle_contacts as f64 / p.len() as f64,
     }
 }
@@ -150,13 +245,14 @@ pub enum SettleError {
     Engine(#[from] EngineError),
 }
 
-/// `bnp prepare`: reads the scene (its packing need not exist yet), builds and relaxes a bed,
-/// and writes it as a packing CSV.
+/// `bnp prepare`: reads the scene (its packing need not exist yet), builds, compacts (unless
+/// `compact` is None) and relaxes a bed, and writes it as a packing CSV.
 pub fn prepare_file(
     scene_path: &std::path::Path,
     overrides: &[String],
     seed: Option<u64>,
     out: &std::path::Path,
+    compact: Option<CompactParams>,
     params: SettleParams,
 ) -> Result<SettledBed, PrepareError> {
     let text = std::fs::read_to_string(scene_path).map_err(|source| SceneError::Io { path: scene_path.to_owned(), source })?;
@@ -166,7 +262,10 @@ pub fn prepare_file(
         .try_into()
         .map_err(|e: toml::de::Error| SceneError::Parse { path: scene_path.to_owned(), message: e.to_string() })?;
     let lattice = lattice_bed(&scene, seed.unwrap_or(scene.run.seed))?;
-    let bed = settle(&scene, lattice, params)?;
+    let bed = match compact {
+        Some(c) => compact_and_settle(&scene, lattice, c, params)?,
+        None => settle(&scene, lattice, params)?,
+    };
     crate::scene::write_packing(out, &bed.particles).map_err(|source| PrepareError::Write { path: out.to_owned(), source })?;
     Ok(bed)
 }

@@ -2,6 +2,7 @@
 //! progress observer and a stop flag (Ctrl-C) that leaves every file valid.
 
 use crate::engine::{DemEngine, EngineError};
+use crate::output::checkpoint::{read_checkpoint, write_checkpoint, Checkpoint, CheckpointError, OutputPosition};
 use crate::output::{snapshot_stem, write_contacts, write_particles, OutputError, RunDirectory, SeriesRecord, SeriesSink};
 use crate::scene::{LoadedScene, SceneError};
 use std::path::PathBuf;
@@ -19,6 +20,8 @@ pub enum RunError {
     Output(#[from] OutputError),
     #[error("{cause}; the state at the failure is in {saved}")]
     Engine { cause: EngineError, saved: PathBuf },
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
 }
 
 /// Options of one run beyond the scene itself.
@@ -29,6 +32,10 @@ pub struct RunOptions {
     pub overwrite: bool,
     /// Run even when dt is above t_c,min / 5 (with a warning).
     pub allow_unsafe_dt: bool,
+    /// Write `checkpoint.bin` this often (cycles, or t0 without vibration).
+    pub checkpoint_every: Option<f64>,
+    /// Continue the run in `out` from its checkpoint instead of starting one.
+    pub resume: bool,
 }
 
 /// Where a run is, for progress displays.
@@ -121,26 +128,39 @@ pub fn run_scene(
     if let Some(warning) = scene.check_time_step(options.allow_unsafe_dt)? {
         observer.warn(&warning);
     }
-    let dir = RunDirectory::create(&options.out, options.overwrite)?;
-    dir.write_scene(&scene.to_resolved_toml())?;
-    let mut series = SeriesSink::create(&dir.series_path())?;
-
+    let dir = if options.resume { RunDirectory { root: options.out.clone() } } else { RunDirectory::create(&options.out, options.overwrite)? };
     let started = Instant::now();
-    let mut engine = DemEngine::new(loaded);
+    let large;
+    let (mut engine, mut series, mut next_row, snapshots_done) = if options.resume {
+        let checkpoint = read_checkpoint(&dir.checkpoint_path(), loaded.particles.len())?;
+        let engine = DemEngine::from_state(loaded, &checkpoint.state);
+        large = large_mask(loaded, &engine);
+        let series = SeriesSink::resume(&dir.series_path(), checkpoint.output.series_bytes)?;
+        (engine, series, checkpoint.output.next_row, checkpoint.output.snapshots_written as usize)
+    } else {
+        // The run directory's scene names its packing by absolute path, so `--resume` finds it.
+        let mut resolved = scene.clone();
+        resolved.packing.file = resolved.packing.file.map(|f| std::path::absolute(loaded.base_dir.join(f)).unwrap_or_default());
+        dir.write_scene(&resolved.to_resolved_toml())?;
+        let mut series = SeriesSink::create(&dir.series_path())?;
+        let engine = DemEngine::new(loaded);
+        large = large_mask(loaded, &engine);
+        series.write(&series_record(&engine, &large, scene.time_unit()))?;
+        (engine, series, 1u64, 0)
+    };
     let dt = engine.dt();
     let unit = scene.time_unit();
     let end = scene.duration_t0();
     let total_steps = (end / dt).round() as u64;
     let series_interval = scene.run.series_every * unit;
-    let large = large_mask(loaded, &engine);
+    let checkpoint_steps = options.checkpoint_every.map(|c| ((c * unit / dt).round() as u64).max(1));
     let mut snapshot_times: Vec<f64> = scene.run.snapshots.iter().map(|s| s * unit).filter(|&t| t <= end + 0.5 * dt).collect();
     snapshot_times.sort_by(f64::total_cmp);
     snapshot_times.dedup();
-    let mut snapshots = snapshot_times.iter().peekable();
+    let mut snapshots = snapshot_times.iter().skip(snapshots_done).peekable();
     let mut written = Vec::new();
+    let mut snapshots_written = snapshots_done as u64;
 
-    series.write(&series_record(&engine, &large, unit))?;
-    let mut next_row = 1u64;
     let mut stopped_early = false;
     while engine.steps() < total_steps {
         if stop.load(Ordering::Relaxed) {
@@ -170,7 +190,13 @@ pub fn run_scene(
                 engine.set_recording(false);
                 written.push(stem);
                 snapshots.next();
+                snapshots_written += 1;
             }
+        }
+        if checkpoint_steps.is_some_and(|every| engine.steps() % every == 0) {
+            let series_bytes = std::fs::metadata(dir.series_path()).map_err(|source| OutputError::Io { path: dir.series_path(), source })?.len();
+            let output = OutputPosition { next_row, snapshots_written, series_bytes };
+            write_checkpoint(&dir.checkpoint_path(), &Checkpoint { state: engine.state(), output })?;
         }
         if engine.steps() % PROGRESS_EVERY == 0 {
             observer.progress(&Progress { steps: engine.steps(), total_steps, time: t, scene_time: t / unit });

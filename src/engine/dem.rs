@@ -45,6 +45,23 @@ struct PairHistory {
     shear: Vector,
 }
 
+/// Everything a run needs to continue exactly where it was: the particles' state, the last
+/// forces (the next half kick uses them) and every tangential history.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngineState {
+    pub time: f64,
+    pub steps: u64,
+    pub position: Vec<Vector>,
+    pub velocity: Vec<Vector>,
+    pub spin: Vec<Vector>,
+    pub force: Vec<Vector>,
+    pub torque: Vec<Vector>,
+    /// (i, j, u_t) of every candidate pair.
+    pub pairs: Vec<(u32, u32, Vector)>,
+    pub base_shear: Vec<Vector>,
+    pub wall_shear: Vec<Vector>,
+}
+
 /// The explicit DEM integrator over one scene.
 pub struct DemEngine {
     pub particles: ParticleSet,
@@ -74,6 +91,9 @@ pub struct DemEngine {
     summary: StepSummary,
     records: Option<Vec<ContactRecord>>,
     times: PhaseTimes,
+    /// Particles that ride with the base (index, position relative to the base), as the large
+    /// sphere during bed preparation.
+    held: Vec<(usize, Vector)>,
 }
 
 impl DemEngine {
@@ -134,9 +154,47 @@ impl DemEngine {
             summary: StepSummary::default(),
             records: None,
             times: PhaseTimes::default(),
+            held: Vec::new(),
         };
         engine.refresh_pairs();
         engine.compute_forces();
+        engine
+    }
+
+    /// The state to checkpoint.
+    pub fn state(&self) -> EngineState {
+        let p = &self.particles;
+        EngineState {
+            time: self.time,
+            steps: self.steps,
+            position: p.position.clone(),
+            velocity: p.velocity.clone(),
+            spin: p.spin.clone(),
+            force: self.force.clone(),
+            torque: self.torque.clone(),
+            pairs: self.pairs.iter().map(|h| (h.i, h.j, h.shear)).collect(),
+            base_shear: self.base_shear.clone(),
+            wall_shear: self.wall_shear.clone(),
+        }
+    }
+
+    /// Builds the engine at a checkpointed state: the pair list is found anew through rapier
+    /// (histories carried over) and the saved forces are kept, so the run continues as if
+    /// never stopped.
+    pub fn from_state(loaded: &LoadedScene, state: &EngineState) -> DemEngine {
+        let mut engine = DemEngine::new(loaded);
+        let p = &mut engine.particles;
+        p.position.clone_from(&state.position);
+        p.velocity.clone_from(&state.velocity);
+        p.spin.clone_from(&state.spin);
+        engine.force.clone_from(&state.force);
+        engine.torque.clone_from(&state.torque);
+        engine.base_shear.clone_from(&state.base_shear);
+        engine.wall_shear.clone_from(&state.wall_shear);
+        engine.pairs = state.pairs.iter().map(|&(i, j, shear)| PairHistory { i, j, shear }).collect();
+        engine.time = state.time;
+        engine.steps = state.steps;
+        engine.refresh_pairs();
         engine
     }
 
@@ -184,6 +242,30 @@ impl DemEngine {
         self.records.as_deref()
     }
 
+    /// Fixes particle `i` to the base from now on: it moves with the container, feels no
+    /// force and does not spin (the paper holds the large sphere so while preparing the bed).
+    pub fn hold(&mut self, i: usize) {
+        let base = Vector::new(0.0, 0.0, self.container.base_z(self.time));
+        self.held.push((i, self.particles.position[i] - base));
+        self.apply_holds(self.time);
+    }
+
+    /// Frees every held particle (at rest relative to the base).
+    pub fn release_all(&mut self) {
+        self.held.clear();
+    }
+
+    /// Puts held particles where the base carries them at time `t`.
+    fn apply_holds(&mut self, t: f64) {
+        let base = Vector::new(0.0, 0.0, self.container.base_z(t));
+        let velocity = Vector::new(0.0, 0.0, self.container.base_vz(t));
+        for &(i, offset) in &self.held {
+            self.particles.position[i] = base + offset;
+            self.particles.velocity[i] = velocity;
+            self.particles.spin[i] = Vector::ZERO;
+        }
+    }
+
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), EngineError> {
         let start = Instant::now();
@@ -228,6 +310,10 @@ impl DemEngine {
                 p.spin[i] += half * p.inv_inertia[i] * self.torque[i];
             }
         }
+        if !self.held.is_empty() {
+            self.apply_holds(self.time + dt);
+        }
+        let p = &self.particles;
         let common = total / p.len().max(1) as f64;
         let mut max_sq: f64 = 0.0;
         for i in 0..p.len() {
@@ -247,6 +333,9 @@ impl DemEngine {
             for i in 0..p.len() {
                 p.spin[i] += half * p.inv_inertia[i] * self.torque[i];
             }
+        }
+        if !self.held.is_empty() {
+            self.apply_holds(self.time);
         }
     }
 

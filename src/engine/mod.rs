@@ -3,5 +3,5 @@
 mod dem;
 mod records;
 
-pub use dem::{DemEngine, EngineError, PhaseTimes};
+pub use dem::{DemEngine, EngineError, EngineState, PhaseTimes};
 pub use records::{ContactKind, ContactRecord, StepSummary};

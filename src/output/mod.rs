@@ -1,6 +1,7 @@
 //! Run outputs (design.md §5): the resolved scene, `series.csv`, and particle/contact
 //! snapshots. Units: lengths d0, times t0, velocities d0/t0, forces m0 g, energies m0 g d0.
 
+pub mod checkpoint;
 mod series;
 mod snapshot;
 
@@ -45,6 +46,10 @@ impl RunDirectory {
 
     pub fn scene_path(&self) -> PathBuf {
         self.root.join("scene.toml")
+    }
+
+    pub fn checkpoint_path(&self) -> PathBuf {
+        self.root.join("checkpoint.bin")
     }
 
     pub fn snapshot_dir(&self) -> PathBuf {

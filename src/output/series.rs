@@ -50,6 +50,17 @@ impl SeriesSink {
         Ok(SeriesSink { writer, path: path.to_owned() })
     }
 
+    /// Reopens an existing series for a resumed run: rows past `keep_bytes` (written after the
+    /// checkpoint) are dropped, new rows are appended without a header.
+    pub fn resume(path: &Path, keep_bytes: u64) -> Result<SeriesSink, OutputError> {
+        let io_err = |source| OutputError::Io { path: path.to_owned(), source };
+        let file = std::fs::OpenOptions::new().write(true).open(path).map_err(io_err)?;
+        file.set_len(keep_bytes).map_err(io_err)?;
+        let file = std::fs::OpenOptions::new().append(true).open(path).map_err(io_err)?;
+        let writer = csv::WriterBuilder::new().has_headers(false).from_writer(file);
+        Ok(SeriesSink { writer, path: path.to_owned() })
+    }
+
     /// Appends one row and flushes it.
     pub fn write(&mut self, record: &SeriesRecord) -> Result<(), OutputError> {
         let csv_err = |source| OutputError::Csv { path: self.path.clone(), source };

@@ -1,0 +1,163 @@
+//! Checkpoints: the engine state plus the run's output position, in a little-endian binary
+//! file with a magic header, the particle count, and an FNV-1a checksum at the end, written
+//! atomically (temporary file, then rename). A truncated or corrupted file is refused.
+
+use super::{write_atomically, OutputError};
+use crate::engine::EngineState;
+use rapier3d_f64::math::Vector;
+use std::path::{Path, PathBuf};
+
+const MAGIC: &[u8; 8] = b"BNPCKPT1";
+
+/// Where the run's outputs stood at the checkpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OutputPosition {
+    /// Index of the next series row.
+    pub next_row: u64,
+    /// Snapshots already written.
+    pub snapshots_written: u64,
+    /// Length of series.csv in bytes (rows after it are dropped on resume).
+    pub series_bytes: u64,
+}
+
+/// A checkpoint's content.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checkpoint {
+    pub state: EngineState,
+    pub output: OutputPosition,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("cannot read checkpoint {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("checkpoint {path} is unusable: {reason}; resume from an intact checkpoint or start the run again")]
+    Corrupt { path: PathBuf, reason: String },
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+}
+
+struct Encoder(Vec<u8>);
+
+impl Encoder {
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn vector(&mut self, v: Vector) {
+        self.f64(v.x);
+        self.f64(v.y);
+        self.f64(v.z);
+    }
+    fn vectors(&mut self, vs: &[Vector]) {
+        vs.iter().for_each(|&v| self.vector(v));
+    }
+}
+
+struct Decoder<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl Decoder<'_> {
+    fn take(&mut self, n: usize) -> Result<&[u8], String> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or("the file ends early (truncated)")?;
+        let slice = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(slice)
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+    }
+    fn f64(&mut self) -> Result<f64, String> {
+        Ok(f64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+    }
+    fn vector(&mut self) -> Result<Vector, String> {
+        Ok(Vector::new(self.f64()?, self.f64()?, self.f64()?))
+    }
+    fn vectors(&mut self, n: usize) -> Result<Vec<Vector>, String> {
+        (0..n).map(|_| self.vector()).collect()
+    }
+}
+
+/// Writes the checkpoint atomically.
+pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), OutputError> {
+    let s = &checkpoint.state;
+    let mut e = Encoder(MAGIC.to_vec());
+    e.u64(s.position.len() as u64);
+    e.f64(s.time);
+    e.u64(s.steps);
+    for vs in [&s.position, &s.velocity, &s.spin, &s.force, &s.torque, &s.base_shear, &s.wall_shear] {
+        e.vectors(vs);
+    }
+    e.u64(s.pairs.len() as u64);
+    for &(i, j, shear) in &s.pairs {
+        e.u64(i as u64);
+        e.u64(j as u64);
+        e.vector(shear);
+    }
+    let o = &checkpoint.output;
+    e.u64(o.next_row);
+    e.u64(o.snapshots_written);
+    e.u64(o.series_bytes);
+    let sum = fnv1a(&e.0);
+    e.u64(sum);
+    write_atomically(path, &e.0)
+}
+
+/// Reads a checkpoint for a bed of `particles` particles, refusing any damage.
+pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.to_owned(), source })?;
+    let corrupt = |reason: String| CheckpointError::Corrupt { path: path.to_owned(), reason };
+    if bytes.len() < MAGIC.len() + 8 || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(corrupt("not a bnp checkpoint (bad header)".into()));
+    }
+    let (body, tail) = bytes.split_at(bytes.len() - 8);
+    if fnv1a(body) != u64::from_le_bytes(tail.try_into().expect("8 bytes")) {
+        return Err(corrupt("checksum mismatch (truncated or corrupted)".into()));
+    }
+    let mut d = Decoder { bytes: body, at: MAGIC.len() };
+    let decode = |d: &mut Decoder| -> Result<Checkpoint, String> {
+        let n = d.u64()? as usize;
+        if n != particles {
+            return Err(format!("it holds {n} particles, the scene {particles}"));
+        }
+        let time = d.f64()?;
+        let steps = d.u64()?;
+        let mut arrays = Vec::with_capacity(7);
+        for _ in 0..7 {
+            arrays.push(d.vectors(n)?);
+        }
+        let pair_count = d.u64()? as usize;
+        let mut pairs = Vec::with_capacity(pair_count.min(body.len() / 40));
+        for _ in 0..pair_count {
+            pairs.push((d.u64()? as u32, d.u64()? as u32, d.vector()?));
+        }
+        let output = OutputPosition { next_row: d.u64()?, snapshots_written: d.u64()?, series_bytes: d.u64()? };
+        if d.at != body.len() {
+            return Err("trailing bytes".into());
+        }
+        let mut a = arrays.into_iter();
+        let mut next = || a.next().expect("seven arrays");
+        Ok(Checkpoint {
+            state: EngineState {
+                time,
+                steps,
+                position: next(),
+                velocity: next(),
+                spin: next(),
+                force: next(),
+                torque: next(),
+                pairs,
+                base_shear: next(),
+                wall_shear: next(),
+            },
+            output,
+        })
+    };
+    decode(&mut d).map_err(corrupt)
+}

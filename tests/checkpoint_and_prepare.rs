@@ -1,0 +1,128 @@
+//! Checkpoint and resume through the binary (SIGKILL mid-run), damaged checkpoints, and bed
+//! preparation.
+
+mod common;
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+fn small_bed() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml")
+}
+
+fn run_args(out: &Path, cycles: &str) -> Vec<String> {
+    ["run", "--quiet", "--cycles", cycles, "--set", "run.snapshots=[0.1,0.35]", "--out"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .chain([small_bed().display().to_string()])
+        .collect()
+}
+
+fn file(path: PathBuf) -> Vec<u8> {
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
+    Command::cargo_bin("bnp").unwrap().args(run_args(&whole, "0.4")).assert().success();
+
+    let mut args = run_args(&killed, "0.4");
+    args.extend(["--checkpoint-every".into(), "0.05".into()]);
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("bnp")).args(&args).spawn().unwrap();
+    let checkpoint = killed.join("checkpoint.bin");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    // Kill after the second checkpoint, so rows past it must be dropped on resume.
+    let mut seen = None;
+    loop {
+        let modified = std::fs::metadata(&checkpoint).and_then(|m| m.modified()).ok();
+        if let (Some(first), Some(now)) = (seen, modified) {
+            if now != first {
+                break;
+            }
+        }
+        seen = seen.or(modified);
+        assert!(Instant::now() < deadline, "no checkpoints written");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!killed.join("snapshots/particles_0.350.csv").exists(), "the run must be killed before it ends");
+
+    Command::cargo_bin("bnp").unwrap().args(["run", "--quiet", "--resume"]).arg(&killed).assert().success();
+    let whole_series = String::from_utf8(file(whole.join("series.csv"))).unwrap();
+    let resumed_series = String::from_utf8(file(killed.join("series.csv"))).unwrap();
+    let times: Vec<&str> = resumed_series.lines().map(|l| l.split(',').next().unwrap()).collect();
+    let mut unique = times.clone();
+    unique.dedup();
+    assert_eq!(times.len(), unique.len(), "no duplicated rows");
+    assert_eq!(whole_series, resumed_series, "series.csv has no gap or duplicate and equals the uninterrupted one");
+    for name in ["particles_0.100.csv", "contacts_0.100.csv", "particles_0.350.csv", "contacts_0.350.csv"] {
+        assert_eq!(file(whole.join("snapshots").join(name)), file(killed.join("snapshots").join(name)), "{name} bitwise equal");
+    }
+}
+
+#[test]
+fn a_damaged_checkpoint_is_refused_and_never_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut args = run_args(&run, "0.05");
+    args.extend(["--checkpoint-every".into(), "0.02".into()]);
+    Command::cargo_bin("bnp").unwrap().args(&args).assert().success();
+    let checkpoint = run.join("checkpoint.bin");
+    let good = file(checkpoint.clone());
+    let series_before = file(run.join("series.csv"));
+
+    std::fs::write(&checkpoint, &good[..good.len() / 2]).unwrap();
+    Command::cargo_bin("bnp").unwrap().args(["run", "--quiet", "--resume"]).arg(&run).assert().failure()
+        .stderr(predicate::str::contains("checkpoint.bin is unusable").and(predicate::str::contains("truncated")));
+    let mut flipped = good.clone();
+    flipped[100] ^= 0x10;
+    std::fs::write(&checkpoint, &flipped).unwrap();
+    Command::cargo_bin("bnp").unwrap().args(["run", "--quiet", "--resume"]).arg(&run).assert().failure()
+        .stderr(predicate::str::contains("checksum mismatch"));
+    std::fs::write(&checkpoint, b"not a checkpoint at all").unwrap();
+    Command::cargo_bin("bnp").unwrap().args(["run", "--quiet", "--resume"]).arg(&run).assert().failure()
+        .stderr(predicate::str::contains("bad header"));
+    assert_eq!(series_before, file(run.join("series.csv")), "a refused resume touches nothing");
+}
+
+#[test]
+fn prepare_gives_a_valid_settled_reproducible_bed() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("tiny.toml");
+    std::fs::write(
+        &scene,
+        "name = \"tiny\"\n[container]\ndiameter = 5.0\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 120\n\
+         [[species]]\nname = \"large\"\ndiameter = 3.16\ndensity = 13.54\ncount = 1\n[packing]\nfile = \"tiny.csv\"\n",
+    )
+    .unwrap();
+    let prepare = |out: &Path| {
+        let assert = Command::cargo_bin("bnp").unwrap().arg("prepare").arg(&scene).arg("--out").arg(out).args(["--seed", "4"]).assert().success();
+        String::from_utf8_lossy(&assert.get_output().stdout).to_string()
+    };
+    let report = prepare(&dir.path().join("tiny.csv"));
+    assert!(report.contains("vibrated") && report.contains("packing fraction") && report.contains("coordination"), "{report}");
+    prepare(&dir.path().join("again.csv"));
+    assert_eq!(file(dir.path().join("tiny.csv")), file(dir.path().join("again.csv")), "a fixed seed reproduces the bed");
+
+    // The bed validates (no overlap above the tolerance, inside the container) and is at rest.
+    let loaded = bnp::scene::load_scene(&scene, &[]).expect("the prepared packing validates");
+    let large = loaded.particles.iter().find(|p| p.species == "large").unwrap();
+    let off_axis = large.position.x.hypot(large.position.y);
+    assert!(large.position.z < 1.6 && off_axis < 0.5, "large sphere at the bottom near the axis: z {}, r {off_axis}", large.position.z);
+    // A packing carries no tangential springs, so a reloaded bed shifts a little as friction
+    // takes up the load again; it must stay put (a stable packing), not flow.
+    let mut engine = bnp::engine::DemEngine::new(&loaded);
+    let start = engine.particles.position.clone();
+    for _ in 0..(2.0 / engine.dt()) as usize {
+        engine.step().unwrap();
+    }
+    let moved = start.iter().zip(&engine.particles.position).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+    println!("largest displacement over 2 t0 after reloading: {moved:.2e} d0");
+    assert!(moved < 5e-3, "the bed is stable: largest displacement {moved}");
+}
