@@ -26,6 +26,21 @@ pub enum Command {
     },
     /// Analyse a snapshot (bnp or LAMMPS): networks, force PDF and fits, correlation, multipass MST.
     Analyze(AnalyzeArgs),
+    /// Plot one run, or overlay several: rise (Figs. 3, 7, 8), one cycle (Fig. 9), coordination (Fig. 10).
+    Plot(PlotArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Run directories (each with a series.csv).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Where the SVG files go [default: RUN/plots for one run, ./plots for several].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// First cycle of the one-cycle window [default: 10 if reached, else the last whole cycle].
+    #[arg(long)]
+    pub cycle: Option<f64>,
 }
 
 /// Snapshot file format.

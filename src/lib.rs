@@ -15,3 +15,4 @@ pub mod bench;
 pub mod cli;
 pub mod progress;
 pub mod snapshot;
+pub mod plot;

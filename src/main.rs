@@ -1,7 +1,7 @@
 //! The `bnp` binary: parses the command line and calls the library.
 
 use anyhow::Context;
-use bnp::cli::{AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, Cli, Command, FormatArg, PrepareArgs, RunArgs};
+use bnp::cli::{AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, Cli, Command, FormatArg, PlotArgs, PrepareArgs, RunArgs};
 use bnp_analysis::read::{read_snapshot, Format};
 use bnp_analysis::report::{analyze, AnalysisParams};
 use bnp_analysis::correlation::CorrelationParams;
@@ -43,6 +43,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench { which: BenchCommand::Dem(args) } => bench(args),
         Command::Bench { which: BenchCommand::Analysis(args) } => bench_analysis(args),
         Command::Analyze(args) => analyze_snapshot(args),
+        Command::Plot(args) => plot(args),
     }
 }
 
@@ -67,13 +68,16 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let total_steps = (loaded.scene.duration_t0() / loaded.dt()).round() as u64;
     let mut observer = ProgressBarObserver::new(total_steps, loaded.scene.vibration.is_some(), args.quiet);
     let summary = run_scene(&loaded, &options, &stop, &mut observer)?;
+    let plots = bnp::plot::plot_runs(&[bnp::plot::Series::read(&summary.out)?], &summary.out.join("plots"), None)?;
     let state = if summary.stopped_early { "stopped early (Ctrl-C)" } else { "finished" };
     println!(
-        "run {state}: {} steps, t = {:.4} t0, {:.1} s wall; outputs in {}",
+        "run {state}: {} steps, t = {:.4} t0, {:.1} s wall; outputs in {}, {} plots in {}",
         summary.steps,
         summary.time,
         summary.wall_seconds,
-        summary.out.display()
+        summary.out.display(),
+        plots.len(),
+        summary.out.join("plots").display()
     );
     Ok(if summary.stopped_early { ExitCode::from(130) } else { ExitCode::SUCCESS })
 }
@@ -135,5 +139,14 @@ fn bench_analysis(args: BenchAnalysisArgs) -> anyhow::Result<ExitCode> {
     let format = Format::detect(&args.files[0])?;
     let snapshot = read_snapshot(&args.files, format, bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS, None)?;
     println!("{}", bnp::bench::bench_analysis(&snapshot, args.repeats.max(1)));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
+    let runs = args.runs.iter().map(|r| bnp::plot::Series::read(r)).collect::<Result<Vec<_>, _>>()?;
+    let out = args.out.clone().unwrap_or_else(|| if args.runs.len() == 1 { args.runs[0].join("plots") } else { PathBuf::from("plots") });
+    for path in bnp::plot::plot_runs(&runs, &out, args.cycle)? {
+        println!("wrote {}", path.display());
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -3,6 +3,7 @@
 
 use crate::engine::{DemEngine, EngineError};
 use crate::output::checkpoint::{read_checkpoint, write_checkpoint, Checkpoint, CheckpointError, OutputPosition};
+use crate::output::vtk::{write_collection, write_contacts_vtp, write_particles_vtp};
 use crate::output::{snapshot_stem, write_contacts, write_particles, OutputError, RunDirectory, SeriesRecord, SeriesSink};
 use crate::scene::{LoadedScene, SceneError};
 use std::path::PathBuf;
@@ -160,6 +161,8 @@ pub fn run_scene(
     let mut snapshots = snapshot_times.iter().skip(snapshots_done).peekable();
     let mut written = Vec::new();
     let mut snapshots_written = snapshots_done as u64;
+    // Snapshots already in the .pvd collections (a resumed run lists the earlier ones too).
+    let mut vtk_times: Vec<(f64, String)> = snapshot_times.iter().take(snapshots_done).map(|t| (t / unit, snapshot_stem(t / unit))).collect();
 
     let mut stopped_early = false;
     while engine.steps() < total_steps {
@@ -187,6 +190,13 @@ pub fn run_scene(
                 write_particles(&dir.snapshot_dir().join(format!("particles_{stem}.csv")), scene, &engine.particles)?;
                 let records = engine.contact_records().unwrap_or(&[]);
                 write_contacts(&dir.snapshot_dir().join(format!("contacts_{stem}.csv")), records)?;
+                write_particles_vtp(&dir.snapshot_dir().join(format!("particles_{stem}.vtp")), &engine.particles)?;
+                write_contacts_vtp(&dir.snapshot_dir().join(format!("contacts_{stem}.vtp")), &engine.particles, records)?;
+                vtk_times.push((ts / unit, stem.clone()));
+                for kind in ["particles", "contacts"] {
+                    let entries: Vec<(f64, String)> = vtk_times.iter().map(|(t, s)| (*t, format!("{kind}_{s}.vtp"))).collect();
+                    write_collection(&dir.snapshot_dir().join(format!("{kind}.pvd")), &entries)?;
+                }
                 engine.set_recording(false);
                 written.push(stem);
                 snapshots.next();

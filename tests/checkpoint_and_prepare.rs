@@ -126,3 +126,39 @@ fn prepare_gives_a_valid_settled_reproducible_bed() {
     println!("largest displacement over 2 t0 after reloading: {moved:.2e} d0");
     assert!(moved < 5e-3, "the bed is stable: largest displacement {moved}");
 }
+
+#[test]
+fn runs_write_plots_and_vtk_files_that_parse() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    Command::cargo_bin("bnp").unwrap().args(run_args(&run, "0.4")).assert().success().stdout(predicate::str::contains("3 plots"));
+    for plot in ["rise.svg", "cycle.svg", "coordination.svg"] {
+        let text = std::fs::read_to_string(run.join("plots").join(plot)).unwrap();
+        assert!(text.starts_with("<svg") && text.contains("<polyline") && text.len() > 5000, "{plot} has curves");
+    }
+    // Overlaying two runs.
+    let out = dir.path().join("compare");
+    Command::cargo_bin("bnp").unwrap().arg("plot").arg(&run).arg(&run).arg("--out").arg(&out).assert().success();
+    assert!(std::fs::read_to_string(out.join("rise.svg")).unwrap().matches("<polyline").count() >= 3);
+
+    use vtkio::model::{Attribute, DataSet, IOBuffer, Piece, VertexNumbers};
+    let particles = vtkio::Vtk::import(run.join("snapshots/particles_0.100.vtp")).expect("particles VTK parses");
+    let DataSet::PolyData { pieces, .. } = particles.data else { panic!("PolyData expected") };
+    let Piece::Inline(piece) = &pieces[0] else { panic!("inline piece") };
+    assert_eq!(piece.num_points(), 1501);
+    let names: Vec<&str> = piece.data.point.iter().map(Attribute::name).collect();
+    assert_eq!(names, ["radius", "velocity", "species", "id"]);
+
+    let contacts = vtkio::Vtk::import(run.join("snapshots/contacts_0.100.vtp")).expect("contacts VTK parses");
+    let DataSet::PolyData { pieces, .. } = contacts.data else { panic!("PolyData expected") };
+    let Piece::Inline(piece) = &pieces[0] else { panic!("inline piece") };
+    let csv_contacts = std::fs::read_to_string(run.join("snapshots/contacts_0.100.csv")).unwrap().lines().count() - 1;
+    let Some(VertexNumbers::XML { offsets, .. }) = &piece.lines else { panic!("lines expected") };
+    assert_eq!(offsets.len(), csv_contacts, "one line per contact");
+    let Attribute::DataArray(fn_array) = &piece.data.cell[0] else { panic!("fn array") };
+    assert_eq!(fn_array.name, "fn");
+    let IOBuffer::F64(values) = &fn_array.data else { panic!("f64 forces") };
+    assert_eq!(values.len(), csv_contacts);
+    let pvd = std::fs::read_to_string(run.join("snapshots/contacts.pvd")).unwrap();
+    assert!(pvd.contains("contacts_0.100.vtp") && pvd.contains("contacts_0.350.vtp"));
+}

@@ -4,6 +4,7 @@
 pub mod checkpoint;
 mod series;
 mod snapshot;
+pub mod vtk;
 
 pub use series::{SeriesRecord, SeriesSink};
 pub use snapshot::{snapshot_stem, write_contacts, write_particles};

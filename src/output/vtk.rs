@@ -1,0 +1,110 @@
+//! ParaView output (vtkio): particles as a `.vtp` point cloud (radius, velocity, species, id)
+//! and contacts as a `.vtp` of lines carrying F_n, F_t and the kind (wall and base contacts
+//! end at their contact point), plus `.pvd` collections that list the snapshots by time.
+//! Fig. 11 is these contacts filtered on F_n > mean F_n, coloured and sized by F_n.
+
+use super::{write_atomically, OutputError};
+use crate::engine::{ContactKind, ContactRecord};
+use crate::world::ParticleSet;
+use std::collections::HashMap;
+use std::path::Path;
+use vtkio::model::*;
+
+fn vtk_error(path: &Path, e: impl std::fmt::Display) -> OutputError {
+    OutputError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) }
+}
+
+fn export(path: &Path, title: &str, piece: PolyDataPiece) -> Result<(), OutputError> {
+    let vtk = Vtk {
+        version: Version::new((1, 0)),
+        title: title.into(),
+        byte_order: ByteOrder::LittleEndian,
+        data: DataSet::inline(piece),
+        file_path: None,
+    };
+    // vtkio picks the format from the extension: stage as `x.partial.vtp`, then rename.
+    let staged = path.with_extension("partial.vtp");
+    vtk.export(&staged).map_err(|e| vtk_error(&staged, e))?;
+    std::fs::rename(&staged, path).map_err(|source| OutputError::Io { path: path.to_owned(), source })
+}
+
+fn scalars(name: &str, values: Vec<f64>) -> Attribute {
+    Attribute::DataArray(DataArray::scalars(name, 1).with_data(values))
+}
+
+fn vectors(name: &str, values: Vec<f64>) -> Attribute {
+    Attribute::DataArray(DataArray::vectors(name).with_data(values))
+}
+
+/// Particles: points at the centres, one vertex each, with radius (d0), velocity (d0/t0),
+/// species index and id.
+pub fn write_particles_vtp(path: &Path, particles: &ParticleSet) -> Result<(), OutputError> {
+    let n = particles.len();
+    let flat = |v: &[rapier3d_f64::math::Vector]| v.iter().flat_map(|x| [x.x, x.y, x.z]).collect::<Vec<f64>>();
+    let piece = PolyDataPiece {
+        points: IOBuffer::F64(flat(&particles.position)),
+        verts: Some(VertexNumbers::XML { connectivity: (0..n as u64).collect(), offsets: (1..=n as u64).collect() }),
+        lines: None,
+        polys: None,
+        strips: None,
+        data: Attributes {
+            point: vec![
+                scalars("radius", particles.radius.clone()),
+                vectors("velocity", flat(&particles.velocity)),
+                scalars("species", particles.species.iter().map(|&s| s as f64).collect()),
+                scalars("id", particles.ids.iter().map(|&i| i as f64).collect()),
+            ],
+            cell: vec![],
+        },
+    };
+    export(path, "bnp particles", piece)
+}
+
+/// Contacts: a line per contact between the two centres (to the contact point for wall and
+/// base), with F_n and |F_t| (m0 g) and kind (0 particle, 1 wall, 2 base) as cell data.
+pub fn write_contacts_vtp(path: &Path, particles: &ParticleSet, records: &[ContactRecord]) -> Result<(), OutputError> {
+    let index: HashMap<i64, usize> = particles.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    let mut points: Vec<f64> = particles.position.iter().flat_map(|x| [x.x, x.y, x.z]).collect();
+    let mut connectivity = Vec::with_capacity(2 * records.len());
+    let (mut fn_values, mut ft_values, mut kinds) = (Vec::new(), Vec::new(), Vec::new());
+    for r in records {
+        let i = index[&r.i] as u64;
+        let j = match r.kind {
+            ContactKind::Particle => index[&r.j] as u64,
+            ContactKind::Wall | ContactKind::Base => {
+                points.extend([r.point.x, r.point.y, r.point.z]);
+                (points.len() / 3 - 1) as u64
+            }
+        };
+        connectivity.extend([i, j]);
+        fn_values.push(r.normal_force);
+        ft_values.push(r.tangential_force);
+        kinds.push(match r.kind {
+            ContactKind::Particle => 0.0,
+            ContactKind::Wall => 1.0,
+            ContactKind::Base => 2.0,
+        });
+    }
+    let piece = PolyDataPiece {
+        points: IOBuffer::F64(points),
+        verts: None,
+        lines: Some(VertexNumbers::XML { offsets: (1..=records.len() as u64).map(|k| 2 * k).collect(), connectivity }),
+        polys: None,
+        strips: None,
+        data: Attributes {
+            point: vec![],
+            cell: vec![scalars("fn", fn_values), scalars("ft", ft_values), scalars("kind", kinds)],
+        },
+    };
+    export(path, "bnp contacts", piece)
+}
+
+/// A ParaView collection listing `(time, file name)` entries, rewritten atomically.
+pub fn write_collection(path: &Path, entries: &[(f64, String)]) -> Result<(), OutputError> {
+    let mut text = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n");
+    for (time, file) in entries {
+        text.push_str(&format!("    <DataSet timestep=\"{time}\" part=\"0\" file=\"{file}\"/>\n"));
+    }
+    text.push_str("  </Collection>\n</VTKFile>\n");
+    write_atomically(path, text.as_bytes())
+}
