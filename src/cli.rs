@@ -26,6 +26,11 @@ pub enum Command {
     },
     /// Analyse a snapshot (bnp or LAMMPS): networks, force PDF and fits, correlation, multipass MST.
     Analyze(AnalyzeArgs),
+    /// Write the scene for another DEM code: `bnp export lammps SCENE --out DIR`.
+    Export {
+        #[command(subcommand)]
+        to: ExportCommand,
+    },
     /// Plot one run, or overlay several: rise (Figs. 3, 7, 8), one cycle (Fig. 9), coordination (Fig. 10).
     Plot(PlotArgs),
 }
@@ -206,4 +211,19 @@ impl RunArgs {
         }
         all
     }
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ExportCommand {
+    /// LAMMPS input deck (in.bnp) and data file (data.bnp): gran/hooke/history, wall/gran, wiggle.
+    Lammps(ExportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Directory for in.bnp and data.bnp [default: lammps/<scene name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }

@@ -16,3 +16,4 @@ pub mod cli;
 pub mod progress;
 pub mod snapshot;
 pub mod plot;
+pub mod export;

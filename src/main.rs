@@ -1,7 +1,7 @@
 //! The `bnp` binary: parses the command line and calls the library.
 
 use anyhow::Context;
-use bnp::cli::{AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, Cli, Command, FormatArg, PlotArgs, PrepareArgs, RunArgs};
+use bnp::cli::{ExportArgs, ExportCommand, AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, Cli, Command, FormatArg, PlotArgs, PrepareArgs, RunArgs};
 use bnp_analysis::read::{read_snapshot, Format};
 use bnp_analysis::report::{analyze, AnalysisParams};
 use bnp_analysis::correlation::CorrelationParams;
@@ -44,6 +44,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench { which: BenchCommand::Analysis(args) } => bench_analysis(args),
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
+        Command::Export { to: ExportCommand::Lammps(args) } => export_lammps(args),
     }
 }
 
@@ -148,5 +149,16 @@ fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
     for path in bnp::plot::plot_runs(&runs, &out, args.cycle)? {
         println!("wrote {}", path.display());
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn export_lammps(args: ExportArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_scene(&args.scene.scene, &args.scene.overrides)?;
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("lammps").join(&loaded.scene.name));
+    let deck = bnp::export::lammps::export_lammps(&loaded, &out)?;
+    for warning in &deck.warnings {
+        eprintln!("warning: {warning}");
+    }
+    println!("wrote {} and {}; run: cd {} && lmp -in in.bnp", deck.input.display(), deck.data.display(), out.display());
     Ok(ExitCode::SUCCESS)
 }

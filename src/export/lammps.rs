@@ -1,0 +1,244 @@
+//! `bnp export lammps`: the same scene as a LAMMPS input deck and data file.
+//!
+//! The law maps onto `pair_style gran/hooke/history` (or `gran/hertz/history`) and
+//! `fix wall/gran` for base and cylinder, which integrate the same Silbert et al. law with
+//! `fix nve/sphere`'s velocity Verlet. A vibrating container is exported in its own frame:
+//! `fix wall/gran`'s `wiggle` moves a wall by A (1 - cos(omega t)), a quarter period off bnp's
+//! z(t) = A sin(omega t), and a quarter period is no whole number of steps. In the frame of the
+//! container (base and wall one rigid body) the walls are still and gravity becomes
+//! g - A omega^2 sin(omega t), exactly the same dynamics; initial velocities are shifted by
+//! -A omega, the printed series are converted back to the lab frame, and dumped positions and
+//! velocities are in the container frame (add base_z and its velocity for the lab). The
+//! deck prints the series columns it can compute to `series.csv` (columns it cannot are left
+//! empty) and writes a `dump custom` + `dump local` pair at each snapshot time for
+//! `bnp analyze --format lammps`.
+
+use crate::scene::{ForceModel, LoadedScene, Scene};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error("LAMMPS cannot express {feature}: {why}; change the scene (e.g. --set {key}=...) to export it")]
+    Unsupported { feature: String, why: String, key: String },
+    #[error("cannot write {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// The files of an exported scene.
+#[derive(Debug, Clone)]
+pub struct ExportedDeck {
+    pub input: PathBuf,
+    pub data: PathBuf,
+    /// Features approximated, also written as comments at the top of the deck.
+    pub warnings: Vec<String>,
+}
+
+/// Hertzian stiffness conversion: bnp's f = sqrt(delta / d) against LAMMPS' sqrt(delta R_eff),
+/// for a pair of radii (a, b): kn_lammps = kn / sqrt(d R_eff). For a wall, d = 2a and R_eff = a.
+fn hertz_factor(a: f64, b: Option<f64>) -> f64 {
+    match b {
+        Some(b) => 1.0 / ((a + b) * a * b / (a + b)).sqrt(),
+        None => 1.0 / (2.0 * a * a).sqrt(),
+    }
+}
+
+/// Checks what LAMMPS can express and returns the warnings for what it approximates.
+fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
+    let mut warnings = Vec::new();
+    if scene.damping.air > 0.0 {
+        return Err(ExportError::Unsupported {
+            feature: "air (slip-velocity) damping".into(),
+            why: "fix viscous damps the absolute velocity, not the velocity relative to air moving with the base".into(),
+            key: "damping.air".into(),
+        });
+    }
+    if scene.contact.clip_attractive {
+        return Err(ExportError::Unsupported {
+            feature: "contact.clip_attractive".into(),
+            why: "this LAMMPS release's gran pair styles have no limit_damping keyword".into(),
+            key: "contact.clip_attractive".into(),
+        });
+    }
+    if !scene.container.wall_moves && scene.vibration.is_some() {
+        return Err(ExportError::Unsupported {
+            feature: "a still wall around a vibrating base".into(),
+            why: "the deck runs in the container's frame, where such a wall would move with a velocity fix wall/gran wiggle cannot phase-match to A omega cos(omega t)".into(),
+            key: "container.wall_moves".into(),
+        });
+    }
+    if scene.vibration.is_some() {
+        warnings.push("run in the container's frame (gravity g - A omega^2 sin(omega t), walls still); dumps hold container-frame z and vz, series.csv the lab frame".into());
+    }
+    if scene.contact.model == ForceModel::Hertz {
+        let radii: Vec<f64> = scene.species.iter().map(|s| s.diameter / 2.0).collect();
+        if radii.len() > 1 || scene.species.iter().any(|s| s.polydispersity > 0.0) {
+            warnings.push(format!(
+                "Hertzian stiffness converted for {}-{} pairs (kn_lammps = kn / sqrt(d R_eff)); LAMMPS' single coefficient set makes other pairs differ by their own sqrt(d R_eff)",
+                scene.species[0].name, scene.species[0].name
+            ));
+        }
+    }
+    warnings.push(format!(
+        "the cylinder is infinite in LAMMPS (zcylinder); bnp's is {} d0 tall",
+        scene.container.height
+    ));
+    Ok(warnings)
+}
+
+/// Writes `in.bnp` and `data.bnp` into `out`.
+pub fn export_lammps(loaded: &LoadedScene, out: &Path) -> Result<ExportedDeck, ExportError> {
+    let scene = &loaded.scene;
+    let warnings = check(scene)?;
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| ExportError::Io { path, source }
+    };
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let data = out.join("data.bnp");
+    std::fs::write(&data, data_file(loaded)).map_err(io(&data))?;
+    let input = out.join("in.bnp");
+    std::fs::write(&input, input_deck(loaded, &warnings)).map_err(io(&input))?;
+    Ok(ExportedDeck { input, data, warnings })
+}
+
+/// `atom_style sphere` data: id type diameter density x y z, and velocities with spins.
+fn data_file(loaded: &LoadedScene) -> String {
+    let scene = &loaded.scene;
+    let r = scene.container.diameter / 2.0;
+    let amplitude = scene.vibration.as_ref().map_or(0.0, |v| v.amplitude);
+    let top = loaded.particles.iter().map(|p| p.position.z).fold(scene.container.height, f64::max);
+    let mut s = String::new();
+    let _ = writeln!(s, "LAMMPS data file written by bnp {} for scene {}\n", env!("CARGO_PKG_VERSION"), scene.name);
+    let _ = writeln!(s, "{} atoms\n{} atom types\n", loaded.particles.len(), scene.species.len());
+    let _ = writeln!(s, "{:e} {:e} xlo xhi\n{:e} {:e} ylo yhi\n{:e} {:e} zlo zhi\n", -r - 1.0, r + 1.0, -r - 1.0, r + 1.0, -amplitude - 1.0, top + amplitude + 10.0);
+    let _ = writeln!(s, "Atoms # sphere\n");
+    for p in &loaded.particles {
+        let k = scene.species.iter().position(|sp| sp.name == p.species).expect("validated species");
+        let x = p.position;
+        let _ = writeln!(s, "{} {} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}", p.id, k + 1, 2.0 * p.radius, scene.species[k].density, x.x, x.y, x.z);
+    }
+    // Container-frame velocities: the base moves at A omega at t = 0.
+    let frame_vz = scene.vibration.as_ref().map_or(0.0, |v| v.amplitude * 2.0 * std::f64::consts::PI * v.frequency);
+    let _ = writeln!(s, "\nVelocities\n");
+    for p in &loaded.particles {
+        let (v, w) = (p.velocity, p.spin);
+        let _ = writeln!(s, "{} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}", p.id, v.x, v.y, v.z - frame_vz, w.x, w.y, w.z);
+    }
+    s
+}
+
+/// The input deck. `lmp -in in.bnp -var dry 1` stops after setting up (run 0).
+fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
+    let scene = &loaded.scene;
+    let dt = loaded.dt();
+    let c = &scene.contact;
+    let w = &scene.wall;
+    let hertz = c.model == ForceModel::Hertz;
+    let small_radius = scene.species[0].diameter / 2.0;
+    let (pair_factor, wall_factor) = if hertz { (hertz_factor(small_radius, Some(small_radius)), hertz_factor(small_radius, None)) } else { (1.0, 1.0) };
+    let style = if hertz { "hertz/history" } else { "hooke/history" };
+    let unit = scene.time_unit();
+    let total_steps = (scene.duration_t0() / dt).round() as u64;
+    let series_every = ((scene.run.series_every * unit / dt).round() as u64).max(1);
+    let n = loaded.particles.len();
+    let large_type = if scene.species.len() > 1 {
+        (0..scene.species.len()).max_by(|&a, &b| scene.species[a].diameter.total_cmp(&scene.species[b].diameter)).map(|k| k + 1)
+    } else {
+        None
+    };
+    let mut s = String::new();
+    let _ = writeln!(s, "# LAMMPS deck written by bnp {} for scene `{}` (reduced units: d0 = m0 = g = 1).", env!("CARGO_PKG_VERSION"), scene.name);
+    let _ = writeln!(s, "# Run: lmp -in in.bnp   (or mpirun -np N lmp -in in.bnp); dry run: lmp -in in.bnp -var dry 1");
+    for warning in warnings {
+        let _ = writeln!(s, "# NOTE: {warning}");
+    }
+    let _ = writeln!(s, "variable dry index 0\nunits lj\natom_style sphere\ndimension 3\nboundary f f f\nnewton off\ncomm_modify vel yes");
+    let _ = writeln!(s, "read_data data.bnp");
+    let _ = writeln!(s, "neighbor {} bin\nneigh_modify delay 0 every 1 check yes", scene.run.skin.max(0.1));
+    let dampflag = 1;
+    let _ = writeln!(
+        s,
+        "pair_style gran/{style} {:e} {:e} {:e} {:e} {:e} {dampflag}\npair_coeff * *",
+        c.kn * pair_factor,
+        scene.contact_kt() * pair_factor,
+        c.gamma_n * pair_factor,
+        c.gamma_t * pair_factor,
+        c.mu
+    );
+    let wall_args = format!(
+        "{style} {:e} {:e} {:e} {:e} {:e} {dampflag}",
+        w.kn * wall_factor,
+        scene.wall_kt() * wall_factor,
+        w.gamma_n * wall_factor,
+        w.gamma_t * wall_factor,
+        w.mu
+    );
+    let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency));
+    let _ = writeln!(s, "fix base all wall/gran {wall_args} zplane 0.0 NULL");
+    let _ = writeln!(s, "fix wall all wall/gran {wall_args} zcylinder {:e}", scene.container.diameter / 2.0);
+    let _ = writeln!(s, "variable base_z equal {amplitude:e}*sin({omega:e}*time)\nvariable base_vz equal {:e}*cos({omega:e}*time)", amplitude * omega);
+    let _ = writeln!(s, "variable gravity equal {:e}-{:e}*sin({omega:e}*time)", scene.gravity.g, amplitude * omega * omega);
+    let _ = writeln!(s, "fix gravity all gravity v_gravity vector 0 0 -1");
+    if scene.damping.background > 0.0 {
+        let _ = writeln!(s, "fix background all viscous {:e}", scene.damping.background);
+    }
+    let _ = writeln!(s, "fix integrate all nve/sphere\ntimestep {dt:e}");
+
+    // Series: the columns of bnp's series.csv; those LAMMPS cannot give are left empty.
+    let _ = writeln!(s, "compute contacts all contact/atom\ncompute contact_sum all reduce sum c_contacts");
+    let _ = writeln!(s, "compute translational all ke\ncompute rotational all erotate/sphere");
+    let _ = writeln!(s, "variable t equal time\nvariable cycle equal time/{unit:e}");
+    let small_group = match large_type {
+        Some(t) => {
+            let _ = writeln!(s, "group large type {t}\ngroup small subtract all large");
+            let _ = writeln!(s, "variable large_z equal xcm(large,z)+v_base_z\nvariable large_vz equal vcm(large,z)+v_base_vz");
+            "small"
+        }
+        None => {
+            let _ = writeln!(s, "variable large_z string \"\"\nvariable large_vz string \"\"");
+            "all"
+        }
+    };
+    let _ = writeln!(s, "variable small_com_z equal xcm({small_group},z)+v_base_z\nvariable small_com_vz equal vcm({small_group},z)+v_base_vz");
+    let _ = writeln!(s, "variable coordination equal c_contact_sum/{n}\nvariable contacts equal round(c_contact_sum/2)");
+    // Lab-frame kinetic energy from the container-frame one: + V P_z + M V^2 / 2.
+    let _ = writeln!(s, "variable kinetic_energy equal c_translational+c_rotational+v_base_vz*mass(all)*vcm(all,z)+0.5*mass(all)*v_base_vz^2");
+    let _ = writeln!(s, "thermo_modify norm no");
+    let _ = writeln!(s, "thermo {series_every}\nthermo_style custom step time c_contact_sum");
+    let _ = writeln!(
+        s,
+        "fix series all print {series_every} \"${{t}},${{cycle}},${{base_z}},${{large_z}},${{large_vz}},${{small_com_z}},${{small_com_vz}},${{coordination}},${{contacts}},,,,${{kinetic_energy}},\" file series.csv screen no title \"t,cycle,base_z,large_z,large_vz,small_com_z,small_com_vz,coordination,contacts,wall_contacts,base_contacts,base_force_z,kinetic_energy,max_overlap\""
+    );
+    // Snapshots: the analysis pair of design.md §5, at the snapshot steps of one run, chosen by
+    // a variable that returns the next snapshot step (LAMMPS replaces * by the step).
+    let _ = writeln!(s, "compute pl all property/local patom1 patom2\ncompute pf all pair/local dist force fx fy fz p1 p2 p3");
+    let mut steps: Vec<u64> = scene
+        .run
+        .snapshots
+        .iter()
+        .map(|t| (t * unit / dt).round() as u64)
+        .filter(|&k| k > 0 && k <= total_steps)
+        .collect();
+    steps.sort_unstable();
+    steps.dedup();
+    if !steps.is_empty() {
+        let mut next = String::new();
+        let mut previous: Option<u64> = None;
+        for &k in &steps {
+            let lower = previous.map_or(String::new(), |p| format!("(step>={p})*"));
+            let _ = write!(next, "{lower}(step<{k})*{k}+");
+            previous = Some(k);
+        }
+        let _ = write!(next, "(step>={})*{}", steps.last().expect("non-empty"), u64::MAX / 4);
+        let _ = writeln!(s, "variable next_snapshot equal \"{next}\"");
+        let _ = writeln!(s, "dump particles all custom 1 particles_*.dump id type radius mass x y z vx vy vz\ndump_modify particles every v_next_snapshot first no");
+        let _ = writeln!(
+            s,
+            "dump contacts all local 1 contacts_*.dump c_pl[1] c_pl[2] c_pf[1] c_pf[2] c_pf[3] c_pf[4] c_pf[5] c_pf[6] c_pf[7] c_pf[8]\ndump_modify contacts every v_next_snapshot first no"
+        );
+    }
+    let _ = writeln!(s, "if \"${{dry}} == 1\" then \"run 0\" \"quit\"");
+    let _ = writeln!(s, "run {total_steps}");
+    s
+}

@@ -1,0 +1,3 @@
+//! Exports of scenes to other DEM codes.
+
+pub mod lammps;

@@ -1,0 +1,167 @@
+//! bnp against LAMMPS (the field's reference DEM code, `lmp` from Debian's package, which
+//! `.ci/run` installs): exported decks run there and give the same collisions and bed.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::path::{Path, PathBuf};
+
+fn lmp() -> PathBuf {
+    let path = PathBuf::from("/usr/bin/lmp");
+    assert!(path.exists(), "LAMMPS is needed: apt-get install -y --no-install-recommends lammps (bash .ci/run does it)");
+    path
+}
+
+fn bnp() -> Command {
+    Command::cargo_bin("bnp").unwrap()
+}
+
+/// Runs `scene` in bnp and, exported, in LAMMPS; returns both series as rows of named columns.
+fn run_both(dir: &Path, scene: &Path, overrides: &[&str]) -> (Vec<Row>, Vec<Row>) {
+    let sets: Vec<String> = overrides.iter().flat_map(|o| ["--set".to_string(), o.to_string()]).collect();
+    bnp().args(["run", "--quiet", "--out"]).arg(dir.join("bnp")).arg(scene).args(&sets).assert().success();
+    bnp().args(["export", "lammps", "--out"]).arg(dir.join("lammps")).arg(scene).args(&sets).assert().success();
+    let status = std::process::Command::new(lmp()).args(["-in", "in.bnp", "-log", "none", "-screen", "none"]).current_dir(dir.join("lammps")).status().unwrap();
+    assert!(status.success(), "lmp failed on the exported deck");
+    (read_series(&dir.join("bnp/series.csv")), read_series(&dir.join("lammps/series.csv")))
+}
+
+type Row = std::collections::HashMap<String, f64>;
+
+fn read_series(path: &Path) -> Vec<Row> {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let headers: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    reader.records().map(|r| headers.iter().cloned().zip(r.unwrap().iter().map(|v| v.parse().unwrap_or(f64::NAN))).collect()).collect()
+}
+
+/// Duration of the one contact in a series, from the zero crossings of `overlap(row)`.
+fn contact_time(rows: &[Row], overlap: impl Fn(&Row) -> f64) -> f64 {
+    let (mut start, mut end) = (None, None);
+    for pair in rows.windows(2) {
+        let (d0, d1) = (overlap(&pair[0]), overlap(&pair[1]));
+        let crossing = pair[0]["t"] + (pair[1]["t"] - pair[0]["t"]) * (-d0) / (d1 - d0);
+        if d0 <= 0.0 && d1 > 0.0 {
+            start = Some(crossing);
+        }
+        if d0 > 0.0 && d1 <= 0.0 {
+            end = Some(crossing);
+        }
+    }
+    end.expect("contact ended") - start.expect("contact started")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const PAIR_SPECIES: &str = "[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n[[species]]\nname = \"large\"\ndiameter = 3.16\ndensity = 13.54\ncount = 1\n";
+
+#[test]
+fn large_small_collision_matches_lammps() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "pair.csv", "id,species,x,y,z,radius,vx,vy,vz\n1,large,0,0,5.0,1.58,0,0,0\n2,small,0,0,7.1,0.5,0,0,-1.0\n");
+    let scene = write(
+        dir.path(),
+        "pair.toml",
+        &format!("name = \"pair\"\n[run]\ndt = 3.5e-5\nduration = 0.2\nseries_every = 3.5e-5\nsnapshots = []\n[gravity]\ng = 0.0\n{PAIR_SPECIES}[packing]\nfile = \"pair.csv\"\n"),
+    );
+    let (ours, theirs) = run_both(dir.path(), &scene, &[]);
+    assert_eq!(ours.len(), theirs.len());
+    let overlap = |r: &Row| 2.08 - (r["small_com_z"] - r["large_z"]);
+    let (tc_ours, tc_theirs) = (contact_time(&ours, overlap), contact_time(&theirs, overlap));
+    let restitution = |rows: &[Row]| {
+        let last = rows.last().unwrap();
+        last["small_com_vz"] - last["large_vz"]
+    };
+    let (e_ours, e_theirs) = (restitution(&ours), restitution(&theirs));
+    println!("large-small: t_c bnp {tc_ours:.10e} LAMMPS {tc_theirs:.10e}; e_n bnp {e_ours:.10} LAMMPS {e_theirs:.10}");
+    assert!((tc_ours - tc_theirs).abs() < 0.01 * tc_theirs);
+    assert!((e_ours - e_theirs).abs() < 0.01 * e_theirs);
+    assert!((e_ours - 0.8691).abs() < 0.005, "Eq. 9 large-small e_n");
+}
+
+#[test]
+fn sphere_thrown_at_the_base_matches_lammps() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "drop.csv", "id,species,x,y,z,radius,vx,vy,vz\n1,small,0,0,0.52,0.5,0,0,-1.0\n");
+    let scene = write(
+        dir.path(),
+        "drop.toml",
+        "name = \"drop\"\n[run]\ndt = 3.5e-5\nduration = 0.05\nseries_every = 3.5e-5\nsnapshots = []\n[gravity]\ng = 0.0\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n[packing]\nfile = \"drop.csv\"\n",
+    );
+    let (ours, theirs) = run_both(dir.path(), &scene, &[]);
+    let overlap = |r: &Row| 0.5 - r["small_com_z"];
+    let (tc_ours, tc_theirs) = (contact_time(&ours, overlap), contact_time(&theirs, overlap));
+    let (e_ours, e_theirs) = (ours.last().unwrap()["small_com_vz"], theirs.last().unwrap()["small_com_vz"]);
+    println!("small-base: t_c bnp {tc_ours:.10e} LAMMPS {tc_theirs:.10e}; e_n bnp {e_ours:.10} LAMMPS {e_theirs:.10}");
+    assert!((tc_ours - tc_theirs).abs() < 0.01 * tc_theirs);
+    assert!((e_ours - e_theirs).abs() < 0.01 * e_theirs);
+}
+
+#[test]
+fn shaken_bed_series_agree_with_lammps_early_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml");
+    // 0.1 cycle: the base's first kick and the bed's take-off, 4700 steps.
+    let (ours, theirs) = run_both(dir.path(), &scene, &["run.cycles=0.1", "run.snapshots=[]", "run.series_every=0.005"]);
+    assert_eq!(ours.len(), theirs.len());
+    let mut worst = std::collections::HashMap::new();
+    for (a, b) in ours.iter().zip(&theirs) {
+        for column in ["large_z", "small_com_z", "small_com_vz", "kinetic_energy", "coordination"] {
+            let scale = match column {
+                "kinetic_energy" => b[column].abs().max(1.0),
+                _ => 1.0,
+            };
+            let e = worst.entry(column).or_insert(0.0f64);
+            *e = e.max((a[column] - b[column]).abs() / scale);
+        }
+    }
+    println!("largest bnp-LAMMPS differences over 0.1 cycle: {worst:?}");
+    // Same law, same start (LAMMPS in the container frame): measured here, positions agree to
+    // 2e-5 d0 through the first impact (0.04 cycle) and to 1.5e-3 d0 after the take-off, kinetic
+    // energy to 2.5e-4 of itself, coordination to 0.016.
+    assert!(worst["large_z"] < 5e-3 && worst["small_com_z"] < 5e-3, "{worst:?}");
+    assert!(worst["small_com_vz"] < 5e-3, "{worst:?}");
+    let ke = ours.iter().map(|r| r["kinetic_energy"]).fold(0.0, f64::max);
+    assert!(worst["kinetic_energy"] * 1.0 < 1e-3 * ke, "{worst:?}");
+    assert!(worst["coordination"] < 0.03, "{worst:?}");
+}
+
+#[test]
+fn every_committed_scene_exports_a_deck_lammps_accepts() {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let dir = tempfile::tempdir().unwrap();
+    let mut count = 0;
+    for entry in std::fs::read_dir(&scenes).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
+        let out = dir.path().join(path.file_stem().unwrap());
+        let export = bnp().args(["export", "lammps", "--out"]).arg(&out).arg(&path).output().unwrap();
+        if path.file_stem().unwrap().to_string_lossy().contains("_air") {
+            assert!(!export.status.success(), "air damping must be refused");
+            assert!(String::from_utf8_lossy(&export.stderr).contains("air (slip-velocity) damping"));
+            continue;
+        }
+        assert!(export.status.success(), "{}: {}", path.display(), String::from_utf8_lossy(&export.stderr));
+        let output = std::process::Command::new(lmp()).args(["-in", "in.bnp", "-var", "dry", "1", "-log", "none"]).current_dir(&out).output().unwrap();
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        assert!(output.status.success() && !stdout.contains("ERROR"), "{}: {stdout}", path.display());
+        count += 1;
+    }
+    assert!(count >= 14);
+}
+
+#[test]
+fn features_lammps_cannot_express_are_refused_or_noted() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bnp_6001.toml");
+    let dir = tempfile::tempdir().unwrap();
+    bnp().args(["export", "lammps", "--set", "contact.clip_attractive=true", "--out"]).arg(dir.path().join("a")).arg(&scene)
+        .assert().failure().stderr(predicate::str::contains("contact.clip_attractive"));
+    bnp().args(["export", "lammps", "--set", "contact.model=hertz", "--out"]).arg(dir.path().join("b")).arg(&scene)
+        .assert().success().stderr(predicate::str::contains("Hertzian stiffness converted"));
+    let deck = std::fs::read_to_string(dir.path().join("b/in.bnp")).unwrap();
+    assert!(deck.contains("# NOTE: Hertzian stiffness converted") && deck.contains("gran/hertz/history"));
+}

@@ -1,0 +1,23 @@
+//! Every committed scene loads, validates its packing, and runs 100 steps.
+
+use bnp::engine::DemEngine;
+use bnp::scene::load_scene;
+use std::path::Path;
+
+#[test]
+fn every_committed_scene_loads_and_runs_100_steps() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut scenes: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
+    scenes.sort();
+    assert!(scenes.len() >= 15, "the per-figure scenes are committed");
+    for path in scenes {
+        let loaded = load_scene(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        loaded.scene.check_time_step(false).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut engine = DemEngine::new(&loaded);
+        for _ in 0..100 {
+            engine.step().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        }
+        assert!(engine.summary().max_overlap < 0.05, "{}: overlap {}", path.display(), engine.summary().max_overlap);
+        println!("{}: {} particles, dt {:e}, 100 steps", path.display(), engine.particles.len(), engine.dt());
+    }
+}
