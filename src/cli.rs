@@ -31,6 +31,13 @@ pub enum Command {
         #[command(subcommand)]
         to: ExportCommand,
     },
+    /// Turn another code's run into a bnp run directory: `bnp import lammps DIR --out RUN`.
+    Import {
+        #[command(subcommand)]
+        from: ImportCommand,
+    },
+    /// Compare runs: series differences against the first, rise times, snapshot analyses, overlay plots.
+    Compare(CompareArgs),
     /// Plot one run, or overlay several: rise (Figs. 3, 7, 8), one cycle (Fig. 9), coordination (Fig. 10).
     Plot(PlotArgs),
 }
@@ -171,6 +178,24 @@ pub enum BenchCommand {
     Dem(BenchArgs),
     /// Time each part of the analysis of a snapshot (best of several repeats).
     Analysis(BenchAnalysisArgs),
+    /// bnp `dem` against LAMMPS (1 and 2 processes) on the same bed, and their force difference.
+    VsLammps(BenchVsLammpsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchVsLammpsArgs {
+    /// Scene whose bed both codes step.
+    #[arg(default_value = "scenes/bnp_7601.toml")]
+    pub scene: PathBuf,
+    /// Steps timed.
+    #[arg(long, default_value_t = 2000)]
+    pub steps: u64,
+    /// Lengths (steps) of the identical runs whose contact forces are compared.
+    #[arg(long, value_delimiter = ',', default_values_t = [10u64, 100, 1000])]
+    pub short_steps: Vec<u64>,
+    /// Alternating repeats; the best of each is reported.
+    #[arg(long, default_value_t = 2)]
+    pub repeats: usize,
 }
 
 #[derive(Debug, Args)]
@@ -224,6 +249,31 @@ pub struct ExportArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
     /// Directory for in.bnp and data.bnp [default: lammps/<scene name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ImportCommand {
+    /// The directory an exported deck ran in (series.csv, particles_*.dump, contacts_*.dump, scene.toml).
+    Lammps(ImportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ImportArgs {
+    /// Directory LAMMPS ran the exported deck in.
+    pub dir: PathBuf,
+    /// New bnp run directory.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Run directories; each is compared with the first.
+    #[arg(required = true, num_args = 2..)]
+    pub runs: Vec<PathBuf>,
+    /// Write compare.md and the overlay plots here.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

@@ -17,3 +17,4 @@ pub mod progress;
 pub mod snapshot;
 pub mod plot;
 pub mod export;
+pub mod compare;

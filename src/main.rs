@@ -1,7 +1,7 @@
 //! The `bnp` binary: parses the command line and calls the library.
 
 use anyhow::Context;
-use bnp::cli::{ExportArgs, ExportCommand, AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, Cli, Command, FormatArg, PlotArgs, PrepareArgs, RunArgs};
+use bnp::cli::{BenchVsLammpsArgs, CompareArgs, ImportArgs, ImportCommand, ExportArgs, ExportCommand, AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, Cli, Command, FormatArg, PlotArgs, PrepareArgs, RunArgs};
 use bnp_analysis::read::{read_snapshot, Format};
 use bnp_analysis::report::{analyze, AnalysisParams};
 use bnp_analysis::correlation::CorrelationParams;
@@ -42,8 +42,11 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Prepare(args) => prepare(args),
         Command::Bench { which: BenchCommand::Dem(args) } => bench(args),
         Command::Bench { which: BenchCommand::Analysis(args) } => bench_analysis(args),
+        Command::Bench { which: BenchCommand::VsLammps(args) } => bench_vs_lammps(args),
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
+        Command::Import { from: ImportCommand::Lammps(args) } => import_lammps(args),
+        Command::Compare(args) => compare(args),
         Command::Export { to: ExportCommand::Lammps(args) } => export_lammps(args),
     }
 }
@@ -160,5 +163,27 @@ fn export_lammps(args: ExportArgs) -> anyhow::Result<ExitCode> {
         eprintln!("warning: {warning}");
     }
     println!("wrote {} and {}; run: cd {} && lmp -in in.bnp", deck.input.display(), deck.data.display(), out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn import_lammps(args: ImportArgs) -> anyhow::Result<ExitCode> {
+    let stems = bnp::export::import::import_lammps(&args.dir, &args.out)?;
+    println!("imported {} into {} ({} snapshots)", args.dir.display(), args.out.display(), stems.len());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn compare(args: CompareArgs) -> anyhow::Result<ExitCode> {
+    let report = bnp::compare::compare_runs(&args.runs, args.out.as_deref())?;
+    if let Some(out) = &args.out {
+        std::fs::write(out.join("compare.md"), &report)?;
+    }
+    println!("{report}");
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_vs_lammps(args: BenchVsLammpsArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_scene(&args.scene, &[])?;
+    let report = bnp::bench::bench_vs_lammps(&loaded, args.steps, &args.short_steps, args.repeats.max(1)).map_err(anyhow::Error::msg)?;
+    println!("{report}");
     Ok(ExitCode::SUCCESS)
 }

@@ -157,7 +157,9 @@ impl DemEngine {
             held: Vec::new(),
         };
         engine.refresh_pairs();
-        engine.compute_forces();
+        // The forces at t = 0 see every shear history at zero, as a contact starts with u_t = 0;
+        // the first step advances it (LAMMPS likewise skips the history update in its setup).
+        engine.compute_forces(0.0);
         engine
     }
 
@@ -283,7 +285,7 @@ impl DemEngine {
         let refreshed = Instant::now();
         self.times.pair_finding += refreshed - drifted;
 
-        self.compute_forces();
+        self.compute_forces(self.dt);
         let forced = Instant::now();
         self.times.force_law += forced - refreshed;
 
@@ -384,8 +386,9 @@ impl DemEngine {
         self.refreshes += 1;
     }
 
-    /// Gravity, damping, and every contact force and torque at the current state (Eqs. 5-8).
-    fn compute_forces(&mut self) {
+    /// Gravity, damping, and every contact force and torque at the current state (Eqs. 5-8),
+    /// advancing the shear histories by `history_dt`.
+    fn compute_forces(&mut self, history_dt: f64) {
         let p = &self.particles;
         let mut summary = StepSummary::default();
         if let Some(records) = self.records.as_mut() {
@@ -421,7 +424,7 @@ impl DemEngine {
                 relative_velocity: p.velocity[i] - p.velocity[j],
                 rolling: p.radius[i] * p.spin[i] + p.radius[j] * p.spin[j],
             };
-            let f = contact_force(&self.particle_law, &kinematics, self.dt, &mut pair.shear);
+            let f = contact_force(&self.particle_law, &kinematics, history_dt, &mut pair.shear);
             let total = f.total();
             self.force[i] += total;
             self.force[j] -= total;
@@ -482,7 +485,7 @@ impl DemEngine {
                     relative_velocity: p.velocity[i] - velocity,
                     rolling: a * p.spin[i],
                 };
-                let f = contact_force(&self.wall_law, &kinematics, self.dt, shear);
+                let f = contact_force(&self.wall_law, &kinematics, history_dt, shear);
                 let total = f.total();
                 self.force[i] += total;
                 if self.rotations {

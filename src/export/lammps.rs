@@ -99,6 +99,9 @@ pub fn export_lammps(loaded: &LoadedScene, out: &Path) -> Result<ExportedDeck, E
     std::fs::write(&data, data_file(loaded)).map_err(io(&data))?;
     let input = out.join("in.bnp");
     std::fs::write(&input, input_deck(loaded, &warnings)).map_err(io(&input))?;
+    // The resolved scene, so `bnp import lammps` can turn the outputs into a bnp run directory.
+    let scene_path = out.join("scene.toml");
+    std::fs::write(&scene_path, loaded.scene.to_resolved_toml()).map_err(io(&scene_path))?;
     Ok(ExportedDeck { input, data, warnings })
 }
 
@@ -232,10 +235,10 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
         }
         let _ = write!(next, "(step>={})*{}", steps.last().expect("non-empty"), u64::MAX / 4);
         let _ = writeln!(s, "variable next_snapshot equal \"{next}\"");
-        let _ = writeln!(s, "dump particles all custom 1 particles_*.dump id type radius mass x y z vx vy vz\ndump_modify particles every v_next_snapshot first no");
+        let _ = writeln!(s, "dump particles all custom 1 particles_*.dump id type radius mass x y z vx vy vz\ndump_modify particles every v_next_snapshot first no format float %.17g");
         let _ = writeln!(
             s,
-            "dump contacts all local 1 contacts_*.dump c_pl[1] c_pl[2] c_pf[1] c_pf[2] c_pf[3] c_pf[4] c_pf[5] c_pf[6] c_pf[7] c_pf[8]\ndump_modify contacts every v_next_snapshot first no"
+            "dump contacts all local 1 contacts_*.dump c_pl[1] c_pl[2] c_pf[1] c_pf[2] c_pf[3] c_pf[4] c_pf[5] c_pf[6] c_pf[7] c_pf[8]\ndump_modify contacts every v_next_snapshot first no format float %.17g"
         );
     }
     let _ = writeln!(s, "if \"${{dry}} == 1\" then \"run 0\" \"quit\"");

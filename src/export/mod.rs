@@ -1,3 +1,4 @@
 //! Exports of scenes to other DEM codes.
 
+pub mod import;
 pub mod lammps;
