@@ -17,7 +17,9 @@ fn every_committed_scene_loads_and_runs_100_steps() {
         for _ in 0..100 {
             engine.step().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         }
-        assert!(engine.summary().max_overlap < 0.05, "{}: overlap {}", path.display(), engine.summary().max_overlap);
+        // The base starts at A omega = 5 d0/t0 under a bed at rest; the large sphere on it
+        // (m = 223.7) then overlaps the base by up to v / sqrt(kn/m) = 0.17 d0.
+        assert!(engine.summary().max_overlap < 0.25, "{}: overlap {}", path.display(), engine.summary().max_overlap);
         println!("{}: {} particles, dt {:e}, 100 steps", path.display(), engine.particles.len(), engine.dt());
     }
 }
