@@ -159,24 +159,12 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
     let _ = writeln!(s, "variable dry index 0\nunits lj\natom_style sphere\ndimension 3\nboundary f f f\nnewton off\ncomm_modify vel yes");
     let _ = writeln!(s, "read_data data.bnp");
     let _ = writeln!(s, "neighbor {} bin\nneigh_modify delay 0 every 1 check yes", scene.run.skin.max(0.1));
-    let dampflag = 1;
-    let _ = writeln!(
-        s,
-        "pair_style gran/{style} {:e} {:e} {:e} {:e} {:e} {dampflag}\npair_coeff * *",
-        c.kn * pair_factor,
-        scene.contact_kt() * pair_factor,
-        c.gamma_n * pair_factor,
-        c.gamma_t * pair_factor,
-        c.mu
-    );
-    let wall_args = format!(
-        "{style} {:e} {:e} {:e} {:e} {:e} {dampflag}",
-        w.kn * wall_factor,
-        scene.wall_kt() * wall_factor,
-        w.gamma_n * wall_factor,
-        w.gamma_t * wall_factor,
-        w.mu
-    );
+    // The five coefficients of a gran style, and dampflag 1 (tangential damping on).
+    let coefficients = |kn: f64, kt: f64, gamma_n: f64, gamma_t: f64, mu: f64, factor: f64| {
+        format!("{style} {:e} {:e} {:e} {:e} {mu:e} 1", kn * factor, kt * factor, gamma_n * factor, gamma_t * factor)
+    };
+    let _ = writeln!(s, "pair_style gran/{}\npair_coeff * *", coefficients(c.kn, scene.contact_kt(), c.gamma_n, c.gamma_t, c.mu, pair_factor));
+    let wall_args = coefficients(w.kn, scene.wall_kt(), w.gamma_n, w.gamma_t, w.mu, wall_factor);
     let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency));
     let _ = writeln!(s, "fix base all wall/gran {wall_args} zplane 0.0 NULL");
     let _ = writeln!(s, "fix wall all wall/gran {wall_args} zcylinder {:e}", scene.container.diameter / 2.0);
