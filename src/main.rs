@@ -93,7 +93,9 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         ..Default::default()
     });
     let settle = bnp::prepare::SettleParams { kinetic_energy_per_particle: args.kinetic_energy, max_time: args.max_time };
-    let bed = bnp::prepare::prepare_file(&args.scene.scene, &args.scene.overrides, args.seed, &args.out, compact, settle)?;
+    let (spinner, mut update) = bnp::progress::prepare_spinner();
+    let bed = bnp::prepare::prepare_file(&args.scene.scene, &args.scene.overrides, args.seed, &args.out, compact, settle, &mut update)?;
+    spinner.finish_and_clear();
     println!(
         "wrote {} particles to {}: vibrated {:.1} t0, relaxed {:.1} t0, kinetic energy per particle {:.2e}, bed height {:.2} d0, packing fraction {:.3}, coordination {:.2}",
         bed.particles.len(),

@@ -138,14 +138,20 @@ pub fn settle(scene: &Scene, particles: Vec<PackedParticle>, params: SettleParam
     still.vibration = None;
     let loaded = LoadedScene::from_parts(still, particles)?;
     let mut engine = DemEngine::new(&loaded);
-    relax(&mut engine, params)?;
+    relax(&mut engine, params, &mut |_| {})?;
     Ok(settled(&loaded, &engine, 0.0))
 }
 
 /// The paper's preparation: the large sphere (a species of count 1, on the axis) held to the
 /// base, high-frequency vibration until the bed height is steady, then the vibration off and
 /// the large sphere released while the bed relaxes.
-pub fn compact_and_settle(scene: &Scene, particles: Vec<PackedParticle>, compact: CompactParams, params: SettleParams) -> Result<SettledBed, SettleError> {
+pub fn compact_and_settle(
+    scene: &Scene,
+    particles: Vec<PackedParticle>,
+    compact: CompactParams,
+    params: SettleParams,
+    progress: &mut dyn FnMut(&PrepareProgress),
+) -> Result<SettledBed, SettleError> {
     let mut shaken = scene.clone();
     shaken.vibration = Some(crate::scene::VibrationParams { amplitude: compact.amplitude, frequency: compact.frequency });
     let held_species: Vec<String> = lone_large_species(scene).into_iter().collect();
@@ -166,6 +172,7 @@ pub fn compact_and_settle(scene: &Scene, particles: Vec<PackedParticle>, compact
             height_sum += small.iter().map(|&i| engine.particles.position[i].z).sum::<f64>() / small.len().max(1) as f64;
         }
         let height = height_sum / window_steps as f64;
+        progress(&PrepareProgress { phase: "compacting", time: engine.time(), value: height });
         let steady = previous.is_some_and(|h| ((height - h) / h).abs() < compact.steady_tolerance);
         previous = Some(height);
         if steady || engine.time() >= compact.max_time {
@@ -180,12 +187,23 @@ pub fn compact_and_settle(scene: &Scene, particles: Vec<PackedParticle>, compact
     }
     engine.container.amplitude = 0.0;
     engine.release_all();
-    relax(&mut engine, params)?;
+    relax(&mut engine, params, progress)?;
     Ok(settled(&loaded, &engine, vibration_time))
 }
 
+/// Where preparation is, for a progress display.
+#[derive(Debug, Clone, Copy)]
+pub struct PrepareProgress {
+    pub phase: &'static str,
+    /// Simulated time, t0.
+    pub time: f64,
+    /// Compacting: the window's mean height of the small spheres (d0); relaxing: the kinetic
+    /// energy per particle (m0 g d0).
+    pub value: f64,
+}
+
 /// Steps until the kinetic energy per particle is below the threshold or time runs out.
-fn relax(engine: &mut DemEngine, params: SettleParams) -> Result<f64, EngineError> {
+fn relax(engine: &mut DemEngine, params: SettleParams, progress: &mut dyn FnMut(&PrepareProgress)) -> Result<f64, EngineError> {
     let n = engine.particles.len() as f64;
     let check_every = (0.05 / engine.dt()).ceil() as u64;
     let start = engine.time();
@@ -193,6 +211,7 @@ fn relax(engine: &mut DemEngine, params: SettleParams) -> Result<f64, EngineErro
         engine.step()?;
         if engine.steps() % check_every == 0 {
             let ke = engine.particles.kinetic_energy() / n;
+            progress(&PrepareProgress { phase: "relaxing", time: engine.time(), value: ke });
             if ke < params.kinetic_energy_per_particle || engine.time() - start >= params.max_time {
                 return Ok(ke);
             }
@@ -254,6 +273,7 @@ pub fn prepare_file(
     out: &std::path::Path,
     compact: Option<CompactParams>,
     params: SettleParams,
+    progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, PrepareError> {
     let text = std::fs::read_to_string(scene_path).map_err(|source| SceneError::Io { path: scene_path.to_owned(), source })?;
     let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse { path: scene_path.to_owned(), message: e.to_string() })?;
@@ -263,7 +283,7 @@ pub fn prepare_file(
         .map_err(|e: toml::de::Error| SceneError::Parse { path: scene_path.to_owned(), message: e.to_string() })?;
     let lattice = lattice_bed(&scene, seed.unwrap_or(scene.run.seed))?;
     let bed = match compact {
-        Some(c) => compact_and_settle(&scene, lattice, c, params)?,
+        Some(c) => compact_and_settle(&scene, lattice, c, params, progress)?,
         None => settle(&scene, lattice, params)?,
     };
     crate::scene::write_packing(out, &bed.particles).map_err(|source| PrepareError::Write { path: out.to_owned(), source })?;

@@ -35,3 +35,16 @@ impl RunObserver for ProgressBarObserver {
         self.bar.finish();
     }
 }
+
+/// A spinner for `bnp prepare`: phase, simulated time and the phase's measure.
+pub fn prepare_spinner() -> (ProgressBar, impl FnMut(&crate::prepare::PrepareProgress)) {
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(ProgressStyle::with_template("{spinner} {elapsed} {msg}").expect("static template is valid"));
+    let handle = bar.clone();
+    let update = move |p: &crate::prepare::PrepareProgress| {
+        let measure = if p.phase == "compacting" { format!("bed centre of mass {:.3} d0", p.value) } else { format!("kinetic energy per particle {:.2e}", p.value) };
+        handle.set_message(format!("{}: t = {:.1} t0, {measure}", p.phase, p.time));
+        handle.tick();
+    };
+    (bar, update)
+}

@@ -126,6 +126,17 @@ fn shaken_bed_series_agree_with_lammps_early_on() {
     let ke = ours.iter().map(|r| r["kinetic_energy"]).fold(0.0, f64::max);
     assert!(worst["kinetic_energy"] * 1.0 < 1e-3 * ke, "{worst:?}");
     assert!(worst["coordination"] < 0.03, "{worst:?}");
+
+    // bnp compare reports the same differences from the two run directories.
+    bnp().args(["import", "lammps"]).arg(dir.path().join("lammps")).arg("--out").arg(dir.path().join("imported")).assert().success();
+    let report = bnp().arg("compare").arg(dir.path().join("bnp")).arg(dir.path().join("imported")).assert().success();
+    let text = String::from_utf8_lossy(&report.get_output().stdout).to_string();
+    let row = text.lines().find(|l| l.starts_with("| imported | large_z |")).unwrap_or_else(|| panic!("no large_z row in\n{text}"));
+    let largest: f64 = row.split('|').nth(4).unwrap().trim().parse().unwrap();
+    // compare aligns on time (bnp's rows sit on the step nearest k * interval, LAMMPS prints
+    // every round(interval / dt) steps), so its difference is positive and at most the row-wise one.
+    assert!(largest > 0.0 && largest <= worst["large_z"] * (1.0 + 1e-9), "compare says {largest}, row by row {}", worst["large_z"]);
+    assert!(text.contains("Rise time"));
 }
 
 #[test]
