@@ -46,7 +46,7 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
     let mut pending = next.next();
     while pending.is_some() {
         let z = d_max / 2.0 + GAP + layer as f64 * spacing;
-        let offset = if layer % 2 == 0 { 0.0 } else { spacing / 2.0 };
+        let offset = if layer.is_multiple_of(2) { 0.0 } else { spacing / 2.0 };
         let n = (wall / spacing).ceil() as i64 + 1;
         for ix in -n..=n {
             for iy in -n..=n {
@@ -209,7 +209,7 @@ fn relax(engine: &mut DemEngine, params: SettleParams, progress: &mut dyn FnMut(
     let start = engine.time();
     loop {
         engine.step()?;
-        if engine.steps() % check_every == 0 {
+        if engine.steps().is_multiple_of(check_every) {
             let ke = engine.particles.kinetic_energy() / n;
             progress(&PrepareProgress { phase: "relaxing", time: engine.time(), value: ke });
             if ke < params.kinetic_energy_per_particle || engine.time() - start >= params.max_time {

@@ -130,7 +130,7 @@ fn ctrl_c_stops_cleanly_with_valid_outputs() {
     let run = out.path().join("run");
     let binary = assert_cmd::cargo::cargo_bin("bnp");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml");
-    let mut child = std::process::Command::new(binary)
+    let child = std::process::Command::new(binary)
         .args(["run", "--quiet", "--cycles", "100", "--out"])
         .arg(&run)
         .arg(&scene)

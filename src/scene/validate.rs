@@ -171,7 +171,7 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
         if ids.insert(p.id, line).is_some() {
             return Err(err(format!("line {line}: id {} appears twice; ids must be unique", p.id)));
         }
-        if !(p.radius > 0.0) {
+        if p.radius <= 0.0 {
             return Err(err(format!("line {line}, column `radius`: must be positive, got {}", p.radius)));
         }
         let (lo, hi) = (species.diameter * (1.0 - species.polydispersity), species.diameter * (1.0 + species.polydispersity));
