@@ -5,8 +5,7 @@
 
 use super::records::{ContactKind, ContactRecord, StepSummary};
 use crate::contact::hook::PairFinderHook;
-use crate::contact::law::{contact_force, contact_torque, normal_spring_energy, ContactForce, ContactKinematics, LawParams};
-use rayon::prelude::*;
+use crate::contact::law::{contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams};
 use crate::scene::{ForceModel, LoadedScene};
 use crate::world::{Container, ParticleSet, RapierWorld, BASE_ID, WALL_ID};
 use rapier3d_f64::math::Vector;
@@ -73,8 +72,6 @@ pub struct DemEngine {
     wall_law: LawParams,
     /// Sorted by (i, j) so that forces are summed in a deterministic order.
     pairs: Vec<PairHistory>,
-    /// Per candidate pair, this step's (normal, overlap, force) when touching.
-    pair_forces: Vec<Option<(Vector, f64, ContactForce)>>,
     base_shear: Vec<Vector>,
     wall_shear: Vec<Vector>,
     /// Positions at the last pair refresh.
@@ -142,7 +139,6 @@ impl DemEngine {
             particle_law,
             wall_law,
             pairs: Vec::new(),
-            pair_forces: Vec::new(),
             base_shear: vec![Vector::ZERO; n],
             wall_shear: vec![Vector::ZERO; n],
             force: vec![Vector::ZERO; n],
@@ -410,19 +406,14 @@ impl DemEngine {
             }
         }
 
-        // The law for every candidate pair in parallel (each pair owns its history), then the
-        // sums in pair order on one thread, so the result does not depend on the thread count.
-        let particle_law = self.particle_law;
-        self.pair_forces.resize(self.pairs.len(), None);
-        self.pairs.par_iter_mut().zip(self.pair_forces.par_iter_mut()).with_min_len(1024).for_each(|(pair, out)| {
+        for pair in self.pairs.iter_mut() {
             let (i, j) = (pair.i as usize, pair.j as usize);
             let r_ij = p.position[i] - p.position[j];
             let contact_distance = p.radius[i] + p.radius[j];
             let distance_sq = r_ij.length_squared();
             if distance_sq >= contact_distance * contact_distance {
                 pair.shear = Vector::ZERO;
-                *out = None;
-                return;
+                continue;
             }
             let distance = distance_sq.sqrt();
             let kinematics = ContactKinematics {
@@ -433,30 +424,25 @@ impl DemEngine {
                 relative_velocity: p.velocity[i] - p.velocity[j],
                 rolling: p.radius[i] * p.spin[i] + p.radius[j] * p.spin[j],
             };
-            let force = contact_force(&particle_law, &kinematics, history_dt, &mut pair.shear);
-            *out = Some((kinematics.normal, kinematics.overlap, force));
-        });
-        for (pair, result) in self.pairs.iter().zip(&self.pair_forces) {
-            let Some((normal, overlap, f)) = *result else { continue };
-            let (i, j) = (pair.i as usize, pair.j as usize);
+            let f = contact_force(&self.particle_law, &kinematics, history_dt, &mut pair.shear);
             let total = f.total();
             self.force[i] += total;
             self.force[j] -= total;
             if self.rotations {
-                let unit = contact_torque(1.0, normal, f.tangential);
+                let unit = contact_torque(1.0, kinematics.normal, f.tangential);
                 self.torque[i] += p.radius[i] * unit;
                 self.torque[j] += p.radius[j] * unit;
             }
             summary.particle_contacts += 1;
-            summary.max_overlap = summary.max_overlap.max(overlap);
+            summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
             if let Some(records) = self.records.as_mut() {
                 records.push(ContactRecord {
                     i: p.ids[i],
                     j: p.ids[j],
                     kind: ContactKind::Particle,
-                    point: p.position[j] + (p.radius[j] - 0.5 * overlap) * normal,
-                    normal,
-                    overlap,
+                    point: p.position[j] + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
+                    normal: kinematics.normal,
+                    overlap: kinematics.overlap,
                     normal_force: f.normal_magnitude,
                     tangential_force: f.tangential.length(),
                     force: total,
