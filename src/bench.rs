@@ -44,14 +44,20 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
     let output_start = Instant::now();
     let dir = std::env::temp_dir().join(format!("bnp-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temporary directory is writable");
-    write_particles(&dir.join("particles.csv"), &loaded.scene, &engine.particles).expect("temporary file is writable");
-    write_contacts(&dir.join("contacts.csv"), engine.contact_records().unwrap_or(&[])).expect("temporary file is writable");
+    write_particles(&dir.join("particles.csv"), &loaded.scene, &engine.particles)
+        .expect("temporary file is writable");
+    write_contacts(
+        &dir.join("contacts.csv"),
+        engine.contact_records().unwrap_or(&[]),
+    )
+    .expect("temporary file is writable");
     let _ = std::fs::remove_dir_all(&dir);
     let output = output_start.elapsed().as_secs_f64();
     let wall = start.elapsed().as_secs_f64();
     let t = engine.phase_times();
     let done = engine.steps();
-    let phase = |now: std::time::Duration, then: std::time::Duration| (now - then).as_secs_f64() / wall;
+    let phase =
+        |now: std::time::Duration, then: std::time::Duration| (now - then).as_secs_f64() / wall;
     BenchReport {
         particles: engine.particles.len(),
         steps: done,
@@ -73,11 +79,28 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
 
 impl std::fmt::Display for BenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "dem mode, {} particles, dt = {:e}, {} steps in {:.3} s", self.particles, self.dt, self.steps, self.wall_seconds)?;
+        writeln!(
+            f,
+            "dem mode, {} particles, dt = {:e}, {} steps in {:.3} s",
+            self.particles, self.dt, self.steps, self.wall_seconds
+        )?;
         writeln!(f, "steps/s            {:.1}", self.steps_per_second)?;
-        writeln!(f, "particle-steps/s   {:.3e}", self.particle_steps_per_second)?;
-        writeln!(f, "pair refreshes     {} (one per {:.1} steps)", self.pair_refreshes, self.steps as f64 / self.pair_refreshes.max(1) as f64)?;
-        writeln!(f, "candidate pairs    {:.0} (contacts {:.0})", self.mean_candidate_pairs, self.mean_contacts)?;
+        writeln!(
+            f,
+            "particle-steps/s   {:.3e}",
+            self.particle_steps_per_second
+        )?;
+        writeln!(
+            f,
+            "pair refreshes     {} (one per {:.1} steps)",
+            self.pair_refreshes,
+            self.steps as f64 / self.pair_refreshes.max(1) as f64
+        )?;
+        writeln!(
+            f,
+            "candidate pairs    {:.0} (contacts {:.0})",
+            self.mean_candidate_pairs, self.mean_contacts
+        )?;
         let [pairs, law, integration, output] = self.shares.map(|s| 100.0 * s);
         write!(f, "time share         pair finding {pairs:.1}%, force law {law:.1}%, integration {integration:.1}%, output {output:.1}%")
     }
@@ -95,7 +118,10 @@ pub fn bench_analysis(snapshot: &bnp_analysis::Snapshot, repeats: usize) -> Stri
             (start.elapsed().as_secs_f64(), analysis.timings)
         })
         .collect();
-    let (total, t) = runs.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).expect("at least one repeat");
+    let (total, t) = runs
+        .into_iter()
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .expect("at least one repeat");
     format!(
         "analysis of {} particles, {} contacts (best of {repeats}, one core): total {total:.3} s\n\
          networks + strong {:.4} s, pdf + fits (all and per pass) {:.4} s, correlation (all and per pass, one sweep) {:.4} s, mst (5 passes) {:.4} s, length scale {:.4} s",
@@ -122,18 +148,37 @@ pub struct VsLammpsTiming {
 fn lammps_loop_time(dir: &std::path::Path, ranks: usize) -> Result<f64, String> {
     let mut command = if ranks > 1 {
         let mut c = std::process::Command::new("mpirun");
-        c.args(["--allow-run-as-root", "--oversubscribe", "-np", &ranks.to_string(), "lmp"]);
+        c.args([
+            "--allow-run-as-root",
+            "--oversubscribe",
+            "-np",
+            &ranks.to_string(),
+            "lmp",
+        ]);
         c
     } else {
         std::process::Command::new("lmp")
     };
-    let output = command.args(["-in", "in.bnp", "-log", "log.lammps", "-screen", "none"]).current_dir(dir).output().map_err(|e| format!("cannot start LAMMPS: {e}"))?;
+    let output = command
+        .args(["-in", "in.bnp", "-log", "log.lammps", "-screen", "none"])
+        .current_dir(dir)
+        .output()
+        .map_err(|e| format!("cannot start LAMMPS: {e}"))?;
     if !output.status.success() {
-        return Err(format!("LAMMPS failed: {}", String::from_utf8_lossy(&output.stderr)));
+        return Err(format!(
+            "LAMMPS failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        ));
     }
     let log = std::fs::read_to_string(dir.join("log.lammps")).map_err(|e| e.to_string())?;
     log.lines()
-        .filter_map(|l| l.strip_prefix("Loop time of ")?.split_whitespace().next()?.parse().ok())
+        .filter_map(|l| {
+            l.strip_prefix("Loop time of ")?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()
+        })
         .last()
         .ok_or_else(|| "no loop time in the LAMMPS log".into())
 }
@@ -141,7 +186,12 @@ fn lammps_loop_time(dir: &std::path::Path, ranks: usize) -> Result<f64, String> 
 /// bnp `dem` and LAMMPS on the same bed, same dt and step count, alternating `repeats` times
 /// (LAMMPS with 1 and 2 processes), then the per-contact normal-force difference after a
 /// short identical run of `short_steps`.
-pub fn bench_vs_lammps(loaded: &LoadedScene, steps: u64, short_runs: &[u64], repeats: usize) -> Result<String, String> {
+pub fn bench_vs_lammps(
+    loaded: &LoadedScene,
+    steps: u64,
+    short_runs: &[u64],
+    repeats: usize,
+) -> Result<String, String> {
     let dir = std::env::temp_dir().join(format!("bnp-vs-lammps-{}", std::process::id()));
     let deck_for = |n: u64, snapshot: bool| -> Result<std::path::PathBuf, String> {
         let mut scene = loaded.clone();
@@ -168,7 +218,11 @@ pub fn bench_vs_lammps(loaded: &LoadedScene, steps: u64, short_runs: &[u64], rep
         let bnp = start.elapsed().as_secs_f64();
         let lammps_1 = lammps_loop_time(&timing_deck, 1)?;
         let lammps_2 = lammps_loop_time(&timing_deck, 2)?;
-        timings.push(VsLammpsTiming { bnp, lammps_1, lammps_2 });
+        timings.push(VsLammpsTiming {
+            bnp,
+            lammps_1,
+            lammps_2,
+        });
     }
     let best = |f: fn(&VsLammpsTiming) -> f64| timings.iter().map(f).fold(f64::INFINITY, f64::min);
     let (bnp, l1, l2) = (best(|t| t.bnp), best(|t| t.lammps_1), best(|t| t.lammps_2));
@@ -176,7 +230,11 @@ pub fn bench_vs_lammps(loaded: &LoadedScene, steps: u64, short_runs: &[u64], rep
 
     let mut agreement = String::new();
     for &short_steps in short_runs {
-        agreement.push_str(&force_agreement(loaded, &deck_for(short_steps, true)?, short_steps)?);
+        agreement.push_str(&force_agreement(
+            loaded,
+            &deck_for(short_steps, true)?,
+            short_steps,
+        )?);
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(format!(
@@ -202,7 +260,11 @@ pub fn bench_vs_lammps(loaded: &LoadedScene, steps: u64, short_runs: &[u64], rep
 /// Overlaps, not dumped forces: LAMMPS' `compute pair/local` re-evaluates a force at dump time
 /// with the end-of-step velocities, while the force applied used the half-step ones, so its
 /// damping term is not the one integrated.
-fn force_agreement(loaded: &LoadedScene, deck: &std::path::Path, steps: u64) -> Result<String, String> {
+fn force_agreement(
+    loaded: &LoadedScene,
+    deck: &std::path::Path,
+    steps: u64,
+) -> Result<String, String> {
     lammps_loop_time(deck, 1)?;
     let mut engine = DemEngine::new(loaded);
     for _ in 0..steps {
@@ -210,26 +272,40 @@ fn force_agreement(loaded: &LoadedScene, deck: &std::path::Path, steps: u64) -> 
     }
     let particles = deck.join(format!("particles_{steps}.dump"));
     let contacts = deck.join(format!("contacts_{steps}.dump"));
-    let theirs = bnp_analysis::read::read_lammps(&particles, &contacts, bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS, None).map_err(|e| e.to_string())?;
+    let theirs = bnp_analysis::read::read_lammps(
+        &particles,
+        &contacts,
+        bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS,
+        None,
+    )
+    .map_err(|e| e.to_string())?;
     let base_z = engine.container.base_z(engine.time());
     let p = &engine.particles;
-    let index: std::collections::HashMap<i64, usize> = p.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    let index: std::collections::HashMap<i64, usize> =
+        p.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
     let mut position_difference: f64 = 0.0;
     for q in &theirs.particles {
         let i = index[&q.id];
-        let lab = rapier3d_f64::math::Vector::new(q.position[0], q.position[1], q.position[2] + base_z);
+        let lab =
+            rapier3d_f64::math::Vector::new(q.position[0], q.position[1], q.position[2] + base_z);
         position_difference = position_difference.max((p.position[i] - lab).length());
     }
     let mut differences = Vec::new();
     for c in &theirs.contacts {
         let (a, b) = (&theirs.particles[c.i], &theirs.particles[c.j]);
-        let lammps_overlap = a.radius + b.radius - bnp_analysis::mst::distance(a.position, b.position);
+        let lammps_overlap =
+            a.radius + b.radius - bnp_analysis::mst::distance(a.position, b.position);
         let (i, j) = (index[&a.id], index[&b.id]);
         let our_overlap = p.radius[i] + p.radius[j] - (p.position[i] - p.position[j]).length();
         differences.push((our_overlap - lammps_overlap).abs() / lammps_overlap.abs());
     }
     differences.sort_by(f64::total_cmp);
-    let quantile = |q: f64| differences.get(((differences.len() as f64 - 1.0) * q) as usize).copied().unwrap_or(f64::NAN);
+    let quantile = |q: f64| {
+        differences
+            .get(((differences.len() as f64 - 1.0) * q) as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
     Ok(format!(
         "  {steps:>6} steps (t = {:.4} t0): largest position difference {position_difference:.2e} d0; over LAMMPS' {} contacts the relative overlap difference has median {:.2e}, 99th percentile {:.2e}, max {:.2e}\n",
         steps as f64 * loaded.dt(),

@@ -63,38 +63,70 @@ pub fn rise_time(run: &Series, large_diameter: f64) -> Option<f64> {
     let surface = 2.0 * run.column("small_com_z").first().copied()?;
     let cycles = run.column("cycle");
     let large = run.column("large_z");
-    cycles.iter().zip(large).find(|(c, z)| (*c - c.round()).abs() < 1e-6 && **z >= surface - large_diameter).map(|(c, _)| c.round())
+    cycles
+        .iter()
+        .zip(large)
+        .find(|(c, z)| (*c - c.round()).abs() < 1e-6 && **z >= surface - large_diameter)
+        .map(|(c, _)| c.round())
 }
 
 /// The comparison as Markdown, and overlay plots in `plots` when given.
 pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, PlotError> {
-    let series: Vec<Series> = runs.iter().map(|r| Series::read(r)).collect::<Result<_, _>>()?;
+    let series: Vec<Series> = runs
+        .iter()
+        .map(|r| Series::read(r))
+        .collect::<Result<_, _>>()?;
     let mut md = String::new();
     let _ = writeln!(md, "## Series against {}\n", series[0].label);
-    let _ = writeln!(md, "| run | column | RMS difference | largest difference |\n|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| run | column | RMS difference | largest difference |\n|---|---|---|---|"
+    );
     for run in &series[1..] {
         for d in series_differences(&series[0], run) {
-            let _ = writeln!(md, "| {} | {} | {:.4e} | {:.4e} |", run.label, d.column, d.rms, d.max);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.4e} | {:.4e} |",
+                run.label, d.column, d.rms, d.max
+            );
         }
     }
     let _ = writeln!(md, "\n## Rise time (first whole cycle with the large sphere within 3.16 d0 of the initial surface)\n");
-    let _ = writeln!(md, "| run | rise time (cycles) | cycles run |\n|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| run | rise time (cycles) | cycles run |\n|---|---|---|"
+    );
     for run in &series {
         let rise = rise_time(run, 3.16).map_or("not reached".to_string(), |c| format!("{c}"));
-        let _ = writeln!(md, "| {} | {rise} | {:.2} |", run.label, run.column("cycle").last().copied().unwrap_or(0.0));
+        let _ = writeln!(
+            md,
+            "| {} | {rise} | {:.2} |",
+            run.label,
+            run.column("cycle").last().copied().unwrap_or(0.0)
+        );
     }
     // Snapshots present in every run.
     let stems = |dir: &Path| -> Vec<String> {
         let mut v: Vec<String> = std::fs::read_dir(dir.join("snapshots"))
             .into_iter()
             .flatten()
-            .filter_map(|e| e.ok()?.file_name().to_str()?.strip_prefix("particles_")?.strip_suffix(".csv").map(String::from))
+            .filter_map(|e| {
+                e.ok()?
+                    .file_name()
+                    .to_str()?
+                    .strip_prefix("particles_")?
+                    .strip_suffix(".csv")
+                    .map(String::from)
+            })
             .filter(|s| s != "failed")
             .collect();
         v.sort();
         v
     };
-    let common: Vec<String> = stems(&runs[0]).into_iter().filter(|s| runs[1..].iter().all(|r| stems(r).contains(s))).collect();
+    let common: Vec<String> = stems(&runs[0])
+        .into_iter()
+        .filter(|s| runs[1..].iter().all(|r| stems(r).contains(s)))
+        .collect();
     if !common.is_empty() {
         let _ = writeln!(md, "\n## Snapshots\n");
         let _ = writeln!(md, "| snapshot | run | networks | largest (particles, edges, coordination) | strong largest | PDF fit a, b, beta | MST N_E per pass |\n|---|---|---|---|---|---|---|");
@@ -102,15 +134,30 @@ pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, Pl
             for (run, dir) in series.iter().zip(runs) {
                 let path = dir.join("snapshots").join(format!("particles_{stem}.csv"));
                 let contacts = dir.join("snapshots").join(format!("contacts_{stem}.csv"));
-                let Ok(snapshot) = bnp_analysis::read::read_bnp(&path, &contacts) else { continue };
+                let Ok(snapshot) = bnp_analysis::read::read_bnp(&path, &contacts) else {
+                    continue;
+                };
                 let a = analyze(&snapshot, &AnalysisParams::default());
                 let n = &a.networks;
-                let fit = a.pdf.fit.as_ref().map_or("-".to_string(), |f| format!("{:.2}, {:.2}, {:.2}", f.a, f.b, f.beta));
-                let passes: Vec<String> = a.mst.passes.iter().map(|p| p.largest.edges.to_string()).collect();
+                let fit = a.pdf.fit.as_ref().map_or("-".to_string(), |f| {
+                    format!("{:.2}, {:.2}, {:.2}", f.a, f.b, f.beta)
+                });
+                let passes: Vec<String> = a
+                    .mst
+                    .passes
+                    .iter()
+                    .map(|p| p.largest.edges.to_string())
+                    .collect();
                 let _ = writeln!(
                     md,
                     "| {stem} | {} | {} | {}, {}, {:.2} | {} | {fit} | {} |",
-                    run.label, n.count, n.largest.particles, n.largest.edges, n.largest.coordination, a.strong.largest.particles, passes.join(", ")
+                    run.label,
+                    n.count,
+                    n.largest.particles,
+                    n.largest.edges,
+                    n.largest.coordination,
+                    a.strong.largest.particles,
+                    passes.join(", ")
                 );
             }
         }

@@ -4,17 +4,17 @@
 //! Data flows one way: scene file → [`scene::LoadedScene`] → [`world`] (rapier sets, particle
 //! state, container) → [`engine`] step loop → [`output`] records and sinks.
 
-pub mod contact;
-pub mod engine;
-pub mod scene;
-pub mod world;
-pub mod output;
-pub mod run;
-pub mod prepare;
 pub mod bench;
 pub mod cli;
-pub mod progress;
-pub mod snapshot;
-pub mod plot;
-pub mod export;
 pub mod compare;
+pub mod contact;
+pub mod engine;
+pub mod export;
+pub mod output;
+pub mod plot;
+pub mod prepare;
+pub mod progress;
+pub mod run;
+pub mod scene;
+pub mod snapshot;
+pub mod world;

@@ -1,13 +1,17 @@
 //! The `bnp` binary: parses the command line and calls the library.
 
 use anyhow::Context;
-use bnp::cli::{BenchVsLammpsArgs, CompareArgs, ImportArgs, ImportCommand, ExportArgs, ExportCommand, AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, Cli, Command, FormatArg, PlotArgs, PrepareArgs, RunArgs};
-use bnp_analysis::read::{read_snapshot, Format};
-use bnp_analysis::report::{analyze, AnalysisParams};
-use bnp_analysis::correlation::CorrelationParams;
+use bnp::cli::{
+    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchVsLammpsArgs, Cli, Command,
+    CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs, ImportCommand, PlotArgs,
+    PrepareArgs, RunArgs,
+};
 use bnp::progress::ProgressBarObserver;
 use bnp::run::{run_scene, RunOptions};
 use bnp::scene::load_scene;
+use bnp_analysis::correlation::CorrelationParams;
+use bnp_analysis::read::{read_snapshot, Format};
+use bnp_analysis::report::{analyze, AnalysisParams};
 use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,14 +44,24 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(args) => run(args),
         Command::Prepare(args) => prepare(args),
-        Command::Bench { which: BenchCommand::Dem(args) } => bench(args),
-        Command::Bench { which: BenchCommand::Analysis(args) } => bench_analysis(args),
-        Command::Bench { which: BenchCommand::VsLammps(args) } => bench_vs_lammps(args),
+        Command::Bench {
+            which: BenchCommand::Dem(args),
+        } => bench(args),
+        Command::Bench {
+            which: BenchCommand::Analysis(args),
+        } => bench_analysis(args),
+        Command::Bench {
+            which: BenchCommand::VsLammps(args),
+        } => bench_vs_lammps(args),
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
-        Command::Import { from: ImportCommand::Lammps(args) } => import_lammps(args),
+        Command::Import {
+            from: ImportCommand::Lammps(args),
+        } => import_lammps(args),
         Command::Compare(args) => compare(args),
-        Command::Export { to: ExportCommand::Lammps(args) } => export_lammps(args),
+        Command::Export {
+            to: ExportCommand::Lammps(args),
+        } => export_lammps(args),
     }
 }
 
@@ -68,12 +82,22 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     };
     let stop = Arc::new(AtomicBool::new(false));
     let handler_flag = stop.clone();
-    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed)).context("cannot install the Ctrl-C handler")?;
+    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
+        .context("cannot install the Ctrl-C handler")?;
     let total_steps = (loaded.scene.duration_t0() / loaded.dt()).round() as u64;
-    let mut observer = ProgressBarObserver::new(total_steps, loaded.scene.vibration.is_some(), args.quiet);
+    let mut observer =
+        ProgressBarObserver::new(total_steps, loaded.scene.vibration.is_some(), args.quiet);
     let summary = run_scene(&loaded, &options, &stop, &mut observer)?;
-    let plots = bnp::plot::plot_runs(&[bnp::plot::Series::read(&summary.out)?], &summary.out.join("plots"), None)?;
-    let state = if summary.stopped_early { "stopped early (Ctrl-C)" } else { "finished" };
+    let plots = bnp::plot::plot_runs(
+        &[bnp::plot::Series::read(&summary.out)?],
+        &summary.out.join("plots"),
+        None,
+    )?;
+    let state = if summary.stopped_early {
+        "stopped early (Ctrl-C)"
+    } else {
+        "finished"
+    };
     println!(
         "run {state}: {} steps, t = {:.4} t0, {:.1} s wall; outputs in {}, {} plots in {}",
         summary.steps,
@@ -83,7 +107,11 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         plots.len(),
         summary.out.join("plots").display()
     );
-    Ok(if summary.stopped_early { ExitCode::from(130) } else { ExitCode::SUCCESS })
+    Ok(if summary.stopped_early {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
@@ -92,9 +120,20 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         frequency: args.compact_frequency,
         ..Default::default()
     });
-    let settle = bnp::prepare::SettleParams { kinetic_energy_per_particle: args.kinetic_energy, max_time: args.max_time };
+    let settle = bnp::prepare::SettleParams {
+        kinetic_energy_per_particle: args.kinetic_energy,
+        max_time: args.max_time,
+    };
     let (spinner, mut update) = bnp::progress::prepare_spinner();
-    let bed = bnp::prepare::prepare_file(&args.scene.scene, &args.scene.overrides, args.seed, &args.out, compact, settle, &mut update)?;
+    let bed = bnp::prepare::prepare_file(
+        &args.scene.scene,
+        &args.scene.overrides,
+        args.seed,
+        &args.out,
+        compact,
+        settle,
+        &mut update,
+    )?;
     spinner.finish_and_clear();
     println!(
         "wrote {} particles to {}: vibrated {:.1} t0, relaxed {:.1} t0, kinetic energy per particle {:.2e}, bed height {:.2} d0, packing fraction {:.3}, coordination {:.2}",
@@ -127,7 +166,10 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         passes: args.passes,
         elongation: args.elongation,
         pdf_bin_width: args.pdf_bin,
-        correlation: CorrelationParams { bin_width: args.correlation_bin, r_max: args.correlation_range },
+        correlation: CorrelationParams {
+            bin_width: args.correlation_bin,
+            r_max: args.correlation_range,
+        },
     };
     let analysis = analyze(&snapshot, &params);
     if let Some(out) = &args.out {
@@ -143,14 +185,32 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
 
 fn bench_analysis(args: BenchAnalysisArgs) -> anyhow::Result<ExitCode> {
     let format = Format::detect(&args.files[0])?;
-    let snapshot = read_snapshot(&args.files, format, bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS, None)?;
-    println!("{}", bnp::bench::bench_analysis(&snapshot, args.repeats.max(1)));
+    let snapshot = read_snapshot(
+        &args.files,
+        format,
+        bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS,
+        None,
+    )?;
+    println!(
+        "{}",
+        bnp::bench::bench_analysis(&snapshot, args.repeats.max(1))
+    );
     Ok(ExitCode::SUCCESS)
 }
 
 fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
-    let runs = args.runs.iter().map(|r| bnp::plot::Series::read(r)).collect::<Result<Vec<_>, _>>()?;
-    let out = args.out.clone().unwrap_or_else(|| if args.runs.len() == 1 { args.runs[0].join("plots") } else { PathBuf::from("plots") });
+    let runs = args
+        .runs
+        .iter()
+        .map(|r| bnp::plot::Series::read(r))
+        .collect::<Result<Vec<_>, _>>()?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        if args.runs.len() == 1 {
+            args.runs[0].join("plots")
+        } else {
+            PathBuf::from("plots")
+        }
+    });
     for path in bnp::plot::plot_runs(&runs, &out, args.cycle)? {
         println!("wrote {}", path.display());
     }
@@ -159,18 +219,31 @@ fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
 
 fn export_lammps(args: ExportArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&args.scene.scene, &args.scene.overrides)?;
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("lammps").join(&loaded.scene.name));
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("lammps").join(&loaded.scene.name));
     let deck = bnp::export::lammps::export_lammps(&loaded, &out)?;
     for warning in &deck.warnings {
         eprintln!("warning: {warning}");
     }
-    println!("wrote {} and {}; run: cd {} && lmp -in in.bnp", deck.input.display(), deck.data.display(), out.display());
+    println!(
+        "wrote {} and {}; run: cd {} && lmp -in in.bnp",
+        deck.input.display(),
+        deck.data.display(),
+        out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
 fn import_lammps(args: ImportArgs) -> anyhow::Result<ExitCode> {
     let stems = bnp::export::import::import_lammps(&args.dir, &args.out)?;
-    println!("imported {} into {} ({} snapshots)", args.dir.display(), args.out.display(), stems.len());
+    println!(
+        "imported {} into {} ({} snapshots)",
+        args.dir.display(),
+        args.out.display(),
+        stems.len()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -185,7 +258,9 @@ fn compare(args: CompareArgs) -> anyhow::Result<ExitCode> {
 
 fn bench_vs_lammps(args: BenchVsLammpsArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&args.scene, &[])?;
-    let report = bnp::bench::bench_vs_lammps(&loaded, args.steps, &args.short_steps, args.repeats.max(1)).map_err(anyhow::Error::msg)?;
+    let report =
+        bnp::bench::bench_vs_lammps(&loaded, args.steps, &args.short_steps, args.repeats.max(1))
+            .map_err(anyhow::Error::msg)?;
     println!("{report}");
     Ok(ExitCode::SUCCESS)
 }

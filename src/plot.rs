@@ -23,17 +23,32 @@ pub struct Series {
 impl Series {
     pub fn read(run_dir: &Path) -> Result<Series, PlotError> {
         let path = run_dir.join("series.csv");
-        let err = |message: String| PlotError::Read { path: path.clone(), message };
+        let err = |message: String| PlotError::Read {
+            path: path.clone(),
+            message,
+        };
         let mut reader = csv::Reader::from_path(&path).map_err(|e| err(e.to_string()))?;
-        let headers: Vec<String> = reader.headers().map_err(|e| err(e.to_string()))?.iter().map(String::from).collect();
-        let mut columns: HashMap<String, Vec<f64>> = headers.iter().map(|h| (h.clone(), Vec::new())).collect();
+        let headers: Vec<String> = reader
+            .headers()
+            .map_err(|e| err(e.to_string()))?
+            .iter()
+            .map(String::from)
+            .collect();
+        let mut columns: HashMap<String, Vec<f64>> =
+            headers.iter().map(|h| (h.clone(), Vec::new())).collect();
         for record in reader.records() {
             let record = record.map_err(|e| err(e.to_string()))?;
             for (h, value) in headers.iter().zip(record.iter()) {
-                columns.get_mut(h).expect("header").push(value.parse().unwrap_or(f64::NAN));
+                columns
+                    .get_mut(h)
+                    .expect("header")
+                    .push(value.parse().unwrap_or(f64::NAN));
             }
         }
-        let label = run_dir.file_name().map_or_else(|| run_dir.display().to_string(), |n| n.to_string_lossy().into_owned());
+        let label = run_dir.file_name().map_or_else(
+            || run_dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
         Ok(Series { label, columns })
     }
 
@@ -66,9 +81,20 @@ struct Curve {
     dashed: bool,
 }
 
-fn draw_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, title: &str, x_label: &str, y_label: &str, curves: &[Curve]) -> Result<(), String> {
+fn draw_panel(
+    area: &DrawingArea<SVGBackend, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    curves: &[Curve],
+) -> Result<(), String> {
     let all = curves.iter().flat_map(|c| c.points.iter());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for &(x, y) in all {
         x0 = x0.min(x);
         x1 = x1.max(x);
@@ -86,24 +112,58 @@ fn draw_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, title: &st
         .y_label_area_size(55)
         .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
         .map_err(|e| e.to_string())?;
-    chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .draw()
+        .map_err(|e| e.to_string())?;
     for curve in curves {
         let colour = curve.colour;
-        let style = if curve.dashed { colour.stroke_width(1) } else { colour.stroke_width(2) };
+        let style = if curve.dashed {
+            colour.stroke_width(1)
+        } else {
+            colour.stroke_width(2)
+        };
         let series = if curve.dashed {
             // Dashes: every other short run of points.
-            let dashed: Vec<(f64, f64)> = curve.points.iter().enumerate().filter(|(k, _)| (k / 4) % 2 == 0).map(|(_, p)| *p).collect();
-            chart.draw_series(dashed.into_iter().map(move |p| Circle::new(p, 1, colour.filled()))).map_err(|e| e.to_string())?
+            let dashed: Vec<(f64, f64)> = curve
+                .points
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| (k / 4) % 2 == 0)
+                .map(|(_, p)| *p)
+                .collect();
+            chart
+                .draw_series(
+                    dashed
+                        .into_iter()
+                        .map(move |p| Circle::new(p, 1, colour.filled())),
+                )
+                .map_err(|e| e.to_string())?
         } else {
-            chart.draw_series(LineSeries::new(curve.points.clone(), style)).map_err(|e| e.to_string())?
+            chart
+                .draw_series(LineSeries::new(curve.points.clone(), style))
+                .map_err(|e| e.to_string())?
         };
-        series.label(curve.label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        series
+            .label(curve.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
     }
-    chart.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()
+        .map_err(|e| e.to_string())?;
     Ok(())
 }
 
-fn save(path: &Path, size: (u32, u32), panels: &[(&str, &str, &str, Vec<Curve>)]) -> Result<PathBuf, PlotError> {
+fn save(
+    path: &Path,
+    size: (u32, u32),
+    panels: &[(&str, &str, &str, Vec<Curve>)],
+) -> Result<PathBuf, PlotError> {
     let draw = || -> Result<(), String> {
         let root = SVGBackend::new(path, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
@@ -113,54 +173,138 @@ fn save(path: &Path, size: (u32, u32), panels: &[(&str, &str, &str, Vec<Curve>)]
         }
         root.present().map_err(|e| e.to_string())
     };
-    draw().map_err(|message| PlotError::Draw { path: path.to_owned(), message })?;
+    draw().map_err(|message| PlotError::Draw {
+        path: path.to_owned(),
+        message,
+    })?;
     Ok(path.to_owned())
 }
 
 /// Writes `rise.svg`, `cycle.svg` and `coordination.svg` for the runs into `out`. `cycle` picks
 /// the one-cycle window of Figs. 9 and 10b (default: cycle 10 when every run reached 11, else
 /// the last whole cycle of the shortest run).
-pub fn plot_runs(runs: &[Series], out: &Path, cycle: Option<f64>) -> Result<Vec<PathBuf>, PlotError> {
-    std::fs::create_dir_all(out).map_err(|e| PlotError::Draw { path: out.to_owned(), message: e.to_string() })?;
-    let shortest = runs.iter().map(Series::last_cycle).fold(f64::INFINITY, f64::min);
-    let from = cycle.unwrap_or(if shortest >= 11.0 { 10.0 } else { (shortest - 1.0).floor().max(0.0) });
+pub fn plot_runs(
+    runs: &[Series],
+    out: &Path,
+    cycle: Option<f64>,
+) -> Result<Vec<PathBuf>, PlotError> {
+    std::fs::create_dir_all(out).map_err(|e| PlotError::Draw {
+        path: out.to_owned(),
+        message: e.to_string(),
+    })?;
+    let shortest = runs
+        .iter()
+        .map(Series::last_cycle)
+        .fold(f64::INFINITY, f64::min);
+    let from = cycle.unwrap_or(if shortest >= 11.0 {
+        10.0
+    } else {
+        (shortest - 1.0).floor().max(0.0)
+    });
     let window = Some((from, from + 1.0));
     let single = runs.len() == 1;
-    let name = |run: &Series, what: &str| if single { what.to_string() } else { format!("{} {what}", run.label) };
+    let name = |run: &Series, what: &str| {
+        if single {
+            what.to_string()
+        } else {
+            format!("{} {what}", run.label)
+        }
+    };
     let curves = |columns: &[(&str, &str, bool)], window: Option<(f64, f64)>| -> Vec<Curve> {
         let mut curves = Vec::new();
         for (k, run) in runs.iter().enumerate() {
             for (c, (column, what, dashed)) in columns.iter().enumerate() {
-                let colour = if single { COLOURS[c % COLOURS.len()] } else { COLOURS[k % COLOURS.len()] };
-                curves.push(Curve { points: run.points(column, window), label: name(run, what), colour, dashed: *dashed && !single });
+                let colour = if single {
+                    COLOURS[c % COLOURS.len()]
+                } else {
+                    COLOURS[k % COLOURS.len()]
+                };
+                curves.push(Curve {
+                    points: run.points(column, window),
+                    label: name(run, what),
+                    colour,
+                    dashed: *dashed && !single,
+                });
             }
         }
         curves
     };
-    let base = |window| Curve { points: runs[0].points("base_z", window), label: "base z(t)".into(), colour: RGBColor(150, 150, 150), dashed: false };
+    let base = |window| Curve {
+        points: runs[0].points("base_z", window),
+        label: "base z(t)".into(),
+        colour: RGBColor(150, 150, 150),
+        dashed: false,
+    };
 
-    let mut rise = curves(&[("large_z", "large sphere z", false), ("small_com_z", "small spheres COM z", true)], None);
+    let mut rise = curves(
+        &[
+            ("large_z", "large sphere z", false),
+            ("small_com_z", "small spheres COM z", true),
+        ],
+        None,
+    );
     rise.push(base(None));
-    let mut displacement = curves(&[("large_z", "large z", false), ("small_com_z", "small COM z", true)], window);
+    let mut displacement = curves(
+        &[
+            ("large_z", "large z", false),
+            ("small_com_z", "small COM z", true),
+        ],
+        window,
+    );
     displacement.push(base(window));
-    let velocity = curves(&[("large_vz", "large vz", false), ("small_com_vz", "small COM vz", true)], window);
+    let velocity = curves(
+        &[
+            ("large_vz", "large vz", false),
+            ("small_com_vz", "small COM vz", true),
+        ],
+        window,
+    );
     let cycle_title = format!("cycle {from} to {}", from + 1.0);
     Ok(vec![
-        save(&out.join("rise.svg"), (900, 560), &[("large sphere and small-sphere centre of mass (Figs. 3, 7, 8)", "cycles", "z / d0", rise)])?,
+        save(
+            &out.join("rise.svg"),
+            (900, 560),
+            &[(
+                "large sphere and small-sphere centre of mass (Figs. 3, 7, 8)",
+                "cycles",
+                "z / d0",
+                rise,
+            )],
+        )?,
         save(
             &out.join("cycle.svg"),
             (900, 900),
             &[
-                (&format!("displacements, {cycle_title} (Fig. 9a)"), "cycles", "z / d0", displacement),
-                (&format!("velocities, {cycle_title} (Fig. 9b)"), "cycles", "vz / (d0/t0)", velocity),
+                (
+                    &format!("displacements, {cycle_title} (Fig. 9a)"),
+                    "cycles",
+                    "z / d0",
+                    displacement,
+                ),
+                (
+                    &format!("velocities, {cycle_title} (Fig. 9b)"),
+                    "cycles",
+                    "vz / (d0/t0)",
+                    velocity,
+                ),
             ],
         )?,
         save(
             &out.join("coordination.svg"),
             (900, 900),
             &[
-                ("coordination number (Fig. 10a)", "cycles", "contacts per particle", curves(&[("coordination", "coordination", false)], None)),
-                (&format!("coordination number, {cycle_title} (Fig. 10b)"), "cycles", "contacts per particle", curves(&[("coordination", "coordination", false)], window)),
+                (
+                    "coordination number (Fig. 10a)",
+                    "cycles",
+                    "contacts per particle",
+                    curves(&[("coordination", "coordination", false)], None),
+                ),
+                (
+                    &format!("coordination number, {cycle_title} (Fig. 10b)"),
+                    "cycles",
+                    "contacts per particle",
+                    curves(&[("coordination", "coordination", false)], window),
+                ),
             ],
         )?,
     ])

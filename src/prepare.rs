@@ -22,17 +22,31 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
     let mut particles = Vec::new();
     let mut centre_z = 0.0;
     let big_name = lone_large_species(scene);
-    let big = scene.species.iter().find(|s| Some(&s.name) == big_name.as_ref());
+    let big = scene
+        .species
+        .iter()
+        .find(|s| Some(&s.name) == big_name.as_ref());
     let mut id = 1;
     if let Some(s) = big {
         let a = s.diameter / 2.0;
         // Touching the base, so it carries the bed once released.
-        particles.push(PackedParticle { id, species: s.name.clone(), position: Vector::new(0.0, 0.0, a), radius: a, velocity: Vector::ZERO, spin: Vector::ZERO });
+        particles.push(PackedParticle {
+            id,
+            species: s.name.clone(),
+            position: Vector::new(0.0, 0.0, a),
+            radius: a,
+            velocity: Vector::ZERO,
+            spin: Vector::ZERO,
+        });
         centre_z = a;
         id += 1;
     }
     let mut small: Vec<(String, f64)> = Vec::new();
-    for s in scene.species.iter().filter(|s| Some(s.name.as_str()) != big.map(|b| b.name.as_str())) {
+    for s in scene
+        .species
+        .iter()
+        .filter(|s| Some(s.name.as_str()) != big.map(|b| b.name.as_str()))
+    {
         for _ in 0..s.count {
             let d = s.diameter * (1.0 + s.polydispersity * rng.random_range(-1.0..=1.0));
             small.push((s.name.clone(), d / 2.0));
@@ -46,21 +60,41 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
     let mut pending = next.next();
     while pending.is_some() {
         let z = d_max / 2.0 + GAP + layer as f64 * spacing;
-        let offset = if layer.is_multiple_of(2) { 0.0 } else { spacing / 2.0 };
+        let offset = if layer.is_multiple_of(2) {
+            0.0
+        } else {
+            spacing / 2.0
+        };
         let n = (wall / spacing).ceil() as i64 + 1;
         for ix in -n..=n {
             for iy in -n..=n {
-                let Some((species, a)) = pending.clone() else { break };
+                let Some((species, a)) = pending.clone() else {
+                    break;
+                };
                 let (x, y) = (ix as f64 * spacing + offset, iy as f64 * spacing + offset);
                 if x.hypot(y) + d_max / 2.0 > wall - GAP {
                     continue;
                 }
                 let position = Vector::new(x, y, z);
-                if big.is_some() && (position - Vector::new(0.0, 0.0, centre_z)).length() < big_radius + d_max / 2.0 + GAP {
+                if big.is_some()
+                    && (position - Vector::new(0.0, 0.0, centre_z)).length()
+                        < big_radius + d_max / 2.0 + GAP
+                {
                     continue;
                 }
-                let velocity = Vector::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
-                particles.push(PackedParticle { id, species, position, radius: a, velocity, spin: Vector::ZERO });
+                let velocity = Vector::new(
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                );
+                particles.push(PackedParticle {
+                    id,
+                    species,
+                    position,
+                    radius: a,
+                    velocity,
+                    spin: Vector::ZERO,
+                });
                 id += 1;
                 pending = next.next();
             }
@@ -69,7 +103,10 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
         if z > scene.container.height {
             return Err(SceneError::Invalid {
                 key: "container.height".into(),
-                message: format!("the lattice needs more than {} d0 of height; raise it or lower the counts", scene.container.height),
+                message: format!(
+                    "the lattice needs more than {} d0 of height; raise it or lower the counts",
+                    scene.container.height
+                ),
             });
         }
     }
@@ -87,7 +124,10 @@ pub struct SettleParams {
 
 impl Default for SettleParams {
     fn default() -> Self {
-        SettleParams { kinetic_energy_per_particle: 1e-6, max_time: 200.0 }
+        SettleParams {
+            kinetic_energy_per_particle: 1e-6,
+            max_time: 200.0,
+        }
     }
 }
 
@@ -110,7 +150,13 @@ impl Default for CompactParams {
     /// A = 0.02 d0 at f = 2/t0 (Gamma = 3.2, 19 times the shaking frequency), windows of 10
     /// periods (5 t0), steady at 0.2%.
     fn default() -> Self {
-        CompactParams { amplitude: 0.02, frequency: 2.0, window_periods: 10, steady_tolerance: 2e-3, max_time: 100.0 }
+        CompactParams {
+            amplitude: 0.02,
+            frequency: 2.0,
+            window_periods: 10,
+            steady_tolerance: 2e-3,
+            max_time: 100.0,
+        }
     }
 }
 
@@ -133,7 +179,11 @@ pub struct SettledBed {
 
 /// Relaxes `particles` under gravity in the scene's container held still, with the scene's
 /// contact law, until the kinetic energy per particle is below the threshold.
-pub fn settle(scene: &Scene, particles: Vec<PackedParticle>, params: SettleParams) -> Result<SettledBed, SettleError> {
+pub fn settle(
+    scene: &Scene,
+    particles: Vec<PackedParticle>,
+    params: SettleParams,
+) -> Result<SettledBed, SettleError> {
     let mut still = scene.clone();
     still.vibration = None;
     let loaded = LoadedScene::from_parts(still, particles)?;
@@ -153,7 +203,10 @@ pub fn compact_and_settle(
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, SettleError> {
     let mut shaken = scene.clone();
-    shaken.vibration = Some(crate::scene::VibrationParams { amplitude: compact.amplitude, frequency: compact.frequency });
+    shaken.vibration = Some(crate::scene::VibrationParams {
+        amplitude: compact.amplitude,
+        frequency: compact.frequency,
+    });
     let held_species: Vec<String> = lone_large_species(scene).into_iter().collect();
     let loaded = LoadedScene::from_parts(shaken, particles)?;
     let mut engine = DemEngine::new(&loaded);
@@ -162,17 +215,28 @@ pub fn compact_and_settle(
             engine.hold(i);
         }
     }
-    let small: Vec<usize> = (0..loaded.particles.len()).filter(|&i| !held_species.contains(&loaded.particles[i].species)).collect();
-    let window_steps = ((compact.window_periods as f64 / compact.frequency) / engine.dt()).round() as u64;
+    let small: Vec<usize> = (0..loaded.particles.len())
+        .filter(|&i| !held_species.contains(&loaded.particles[i].species))
+        .collect();
+    let window_steps =
+        ((compact.window_periods as f64 / compact.frequency) / engine.dt()).round() as u64;
     let mut previous: Option<f64> = None;
     loop {
         let mut height_sum = 0.0;
         for _ in 0..window_steps {
             engine.step()?;
-            height_sum += small.iter().map(|&i| engine.particles.position[i].z).sum::<f64>() / small.len().max(1) as f64;
+            height_sum += small
+                .iter()
+                .map(|&i| engine.particles.position[i].z)
+                .sum::<f64>()
+                / small.len().max(1) as f64;
         }
         let height = height_sum / window_steps as f64;
-        progress(&PrepareProgress { phase: "compacting", time: engine.time(), value: height });
+        progress(&PrepareProgress {
+            phase: "compacting",
+            time: engine.time(),
+            value: height,
+        });
         let steady = previous.is_some_and(|h| ((height - h) / h).abs() < compact.steady_tolerance);
         previous = Some(height);
         if steady || engine.time() >= compact.max_time {
@@ -203,7 +267,11 @@ pub struct PrepareProgress {
 }
 
 /// Steps until the kinetic energy per particle is below the threshold or time runs out.
-fn relax(engine: &mut DemEngine, params: SettleParams, progress: &mut dyn FnMut(&PrepareProgress)) -> Result<f64, EngineError> {
+fn relax(
+    engine: &mut DemEngine,
+    params: SettleParams,
+    progress: &mut dyn FnMut(&PrepareProgress),
+) -> Result<f64, EngineError> {
     let n = engine.particles.len() as f64;
     let check_every = (0.05 / engine.dt()).ceil() as u64;
     let start = engine.time();
@@ -211,7 +279,11 @@ fn relax(engine: &mut DemEngine, params: SettleParams, progress: &mut dyn FnMut(
         engine.step()?;
         if engine.steps().is_multiple_of(check_every) {
             let ke = engine.particles.kinetic_energy() / n;
-            progress(&PrepareProgress { phase: "relaxing", time: engine.time(), value: ke });
+            progress(&PrepareProgress {
+                phase: "relaxing",
+                time: engine.time(),
+                value: ke,
+            });
             if ke < params.kinetic_energy_per_particle || engine.time() - start >= params.max_time {
                 return Ok(ke);
             }
@@ -242,8 +314,14 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
             ..original.clone()
         })
         .collect();
-    let bed_height = (0..p.len()).map(|i| p.position[i].z + p.radius[i]).fold(0.0, f64::max);
-    let volume: f64 = p.radius.iter().map(|a| 4.0 / 3.0 * std::f64::consts::PI * a.powi(3)).sum();
+    let bed_height = (0..p.len())
+        .map(|i| p.position[i].z + p.radius[i])
+        .fold(0.0, f64::max);
+    let volume: f64 = p
+        .radius
+        .iter()
+        .map(|a| 4.0 / 3.0 * std::f64::consts::PI * a.powi(3))
+        .sum();
     let cylinder = std::f64::consts::PI * engine.container.radius.powi(2) * bed_height;
     SettledBed {
         particles,
@@ -275,18 +353,30 @@ pub fn prepare_file(
     params: SettleParams,
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, PrepareError> {
-    let text = std::fs::read_to_string(scene_path).map_err(|source| SceneError::Io { path: scene_path.to_owned(), source })?;
-    let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse { path: scene_path.to_owned(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(scene_path).map_err(|source| SceneError::Io {
+        path: scene_path.to_owned(),
+        source,
+    })?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse {
+        path: scene_path.to_owned(),
+        message: e.to_string(),
+    })?;
     crate::scene::apply_overrides(&mut table, overrides)?;
     let scene: Scene = toml::Value::Table(table)
         .try_into()
-        .map_err(|e: toml::de::Error| SceneError::Parse { path: scene_path.to_owned(), message: e.to_string() })?;
+        .map_err(|e: toml::de::Error| SceneError::Parse {
+            path: scene_path.to_owned(),
+            message: e.to_string(),
+        })?;
     let lattice = lattice_bed(&scene, seed.unwrap_or(scene.run.seed))?;
     let bed = match compact {
         Some(c) => compact_and_settle(&scene, lattice, c, params, progress)?,
         None => settle(&scene, lattice, params)?,
     };
-    crate::scene::write_packing(out, &bed.particles).map_err(|source| PrepareError::Write { path: out.to_owned(), source })?;
+    crate::scene::write_packing(out, &bed.particles).map_err(|source| PrepareError::Write {
+        path: out.to_owned(),
+        source,
+    })?;
     Ok(bed)
 }
 
@@ -297,5 +387,8 @@ pub enum PrepareError {
     #[error(transparent)]
     Settle(#[from] SettleError),
     #[error("cannot write {path}: {source}")]
-    Write { path: std::path::PathBuf, source: std::io::Error },
+    Write {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
 }

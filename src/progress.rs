@@ -11,12 +11,19 @@ pub struct ProgressBarObserver {
 
 impl ProgressBarObserver {
     pub fn new(total_steps: u64, vibrating: bool, quiet: bool) -> Self {
-        let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total_steps) };
+        let bar = if quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(total_steps)
+        };
         bar.set_style(
             ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} | {per_sec} | ETA {eta}")
                 .expect("static template is valid"),
         );
-        ProgressBarObserver { bar, unit_name: if vibrating { "cycle" } else { "t0" } }
+        ProgressBarObserver {
+            bar,
+            unit_name: if vibrating { "cycle" } else { "t0" },
+        }
     }
 }
 
@@ -27,7 +34,10 @@ impl RunObserver for ProgressBarObserver {
 
     fn progress(&mut self, p: &Progress) {
         self.bar.set_position(p.steps);
-        self.bar.set_message(format!("t = {:.3} t0, {} {:.3}, step {}/{}", p.time, self.unit_name, p.scene_time, p.steps, p.total_steps));
+        self.bar.set_message(format!(
+            "t = {:.3} t0, {} {:.3}, step {}/{}",
+            p.time, self.unit_name, p.scene_time, p.steps, p.total_steps
+        ));
     }
 
     fn finish(&mut self, p: &Progress) {
@@ -39,10 +49,17 @@ impl RunObserver for ProgressBarObserver {
 /// A spinner for `bnp prepare`: phase, simulated time and the phase's measure.
 pub fn prepare_spinner() -> (ProgressBar, impl FnMut(&crate::prepare::PrepareProgress)) {
     let bar = ProgressBar::new_spinner();
-    bar.set_style(ProgressStyle::with_template("{spinner} {elapsed} {msg}").expect("static template is valid"));
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .expect("static template is valid"),
+    );
     let handle = bar.clone();
     let update = move |p: &crate::prepare::PrepareProgress| {
-        let measure = if p.phase == "compacting" { format!("bed centre of mass {:.3} d0", p.value) } else { format!("kinetic energy per particle {:.2e}", p.value) };
+        let measure = if p.phase == "compacting" {
+            format!("bed centre of mass {:.3} d0", p.value)
+        } else {
+            format!("kinetic energy per particle {:.2e}", p.value)
+        };
         handle.set_message(format!("{}: t = {:.1} t0, {measure}", p.phase, p.time));
         handle.tick();
     };

@@ -2,9 +2,14 @@
 //! progress observer and a stop flag (Ctrl-C) that leaves every file valid.
 
 use crate::engine::{DemEngine, EngineError};
-use crate::output::checkpoint::{read_checkpoint, write_checkpoint, Checkpoint, CheckpointError, OutputPosition};
+use crate::output::checkpoint::{
+    read_checkpoint, write_checkpoint, Checkpoint, CheckpointError, OutputPosition,
+};
 use crate::output::vtk::{write_collection, write_contacts_vtp, write_particles_vtp};
-use crate::output::{snapshot_stem, write_contacts, write_particles, OutputError, RunDirectory, SeriesRecord, SeriesSink};
+use crate::output::{
+    snapshot_stem, write_contacts, write_particles, OutputError, RunDirectory, SeriesRecord,
+    SeriesSink,
+};
 use crate::scene::{LoadedScene, SceneError};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -76,8 +81,15 @@ fn large_mask(loaded: &LoadedScene, engine: &DemEngine) -> Vec<bool> {
     if species.len() < 2 {
         return vec![false; engine.particles.len()];
     }
-    let largest = (0..species.len()).max_by(|&a, &b| species[a].diameter.total_cmp(&species[b].diameter)).unwrap_or(0);
-    engine.particles.species.iter().map(|&s| s == largest).collect()
+    let largest = (0..species.len())
+        .max_by(|&a, &b| species[a].diameter.total_cmp(&species[b].diameter))
+        .unwrap_or(0);
+    engine
+        .particles
+        .species
+        .iter()
+        .map(|&s| s == largest)
+        .collect()
 }
 
 /// The series row of the engine's current state.
@@ -105,8 +117,16 @@ pub fn series_record(engine: &DemEngine, large: &[bool], time_unit: f64) -> Seri
         base_z: engine.container.base_z(t),
         large_z: (large_m > 0.0).then(|| large_mz / large_m),
         large_vz: (large_m > 0.0).then(|| large_mvz / large_m),
-        small_com_z: if small_m > 0.0 { small_mz / small_m } else { f64::NAN },
-        small_com_vz: if small_m > 0.0 { small_mvz / small_m } else { f64::NAN },
+        small_com_z: if small_m > 0.0 {
+            small_mz / small_m
+        } else {
+            f64::NAN
+        },
+        small_com_vz: if small_m > 0.0 {
+            small_mvz / small_m
+        } else {
+            f64::NAN
+        },
         coordination: 2.0 * s.particle_contacts as f64 / p.len() as f64,
         contacts: s.particle_contacts,
         wall_contacts: s.wall_contacts,
@@ -129,7 +149,13 @@ pub fn run_scene(
     if let Some(warning) = scene.check_time_step(options.allow_unsafe_dt)? {
         observer.warn(&warning);
     }
-    let dir = if options.resume { RunDirectory { root: options.out.clone() } } else { RunDirectory::create(&options.out, options.overwrite)? };
+    let dir = if options.resume {
+        RunDirectory {
+            root: options.out.clone(),
+        }
+    } else {
+        RunDirectory::create(&options.out, options.overwrite)?
+    };
     let started = Instant::now();
     let large;
     let (mut engine, mut series, mut next_row, snapshots_done) = if options.resume {
@@ -137,11 +163,19 @@ pub fn run_scene(
         let engine = DemEngine::from_state(loaded, &checkpoint.state);
         large = large_mask(loaded, &engine);
         let series = SeriesSink::resume(&dir.series_path(), checkpoint.output.series_bytes)?;
-        (engine, series, checkpoint.output.next_row, checkpoint.output.snapshots_written as usize)
+        (
+            engine,
+            series,
+            checkpoint.output.next_row,
+            checkpoint.output.snapshots_written as usize,
+        )
     } else {
         // The run directory's scene names its packing by absolute path, so `--resume` finds it.
         let mut resolved = scene.clone();
-        resolved.packing.file = resolved.packing.file.map(|f| std::path::absolute(loaded.base_dir.join(f)).unwrap_or_default());
+        resolved.packing.file = resolved
+            .packing
+            .file
+            .map(|f| std::path::absolute(loaded.base_dir.join(f)).unwrap_or_default());
         dir.write_scene(&resolved.to_resolved_toml())?;
         let mut series = SeriesSink::create(&dir.series_path())?;
         let engine = DemEngine::new(loaded);
@@ -154,15 +188,27 @@ pub fn run_scene(
     let end = scene.duration_t0();
     let total_steps = (end / dt).round() as u64;
     let series_interval = scene.run.series_every * unit;
-    let checkpoint_steps = options.checkpoint_every.map(|c| ((c * unit / dt).round() as u64).max(1));
-    let mut snapshot_times: Vec<f64> = scene.run.snapshots.iter().map(|s| s * unit).filter(|&t| t <= end + 0.5 * dt).collect();
+    let checkpoint_steps = options
+        .checkpoint_every
+        .map(|c| ((c * unit / dt).round() as u64).max(1));
+    let mut snapshot_times: Vec<f64> = scene
+        .run
+        .snapshots
+        .iter()
+        .map(|s| s * unit)
+        .filter(|&t| t <= end + 0.5 * dt)
+        .collect();
     snapshot_times.sort_by(f64::total_cmp);
     snapshot_times.dedup();
     let mut snapshots = snapshot_times.iter().skip(snapshots_done).peekable();
     let mut written = Vec::new();
     let mut snapshots_written = snapshots_done as u64;
     // Snapshots already in the .pvd collections (a resumed run lists the earlier ones too).
-    let mut vtk_times: Vec<(f64, String)> = snapshot_times.iter().take(snapshots_done).map(|t| (t / unit, snapshot_stem(t / unit))).collect();
+    let mut vtk_times: Vec<(f64, String)> = snapshot_times
+        .iter()
+        .take(snapshots_done)
+        .map(|t| (t / unit, snapshot_stem(t / unit)))
+        .collect();
 
     let mut stopped_early = false;
     while engine.steps() < total_steps {
@@ -170,7 +216,9 @@ pub fn run_scene(
             stopped_early = true;
             break;
         }
-        let due = snapshots.peek().is_some_and(|&&t| engine.time() + 1.5 * dt > t);
+        let due = snapshots
+            .peek()
+            .is_some_and(|&&t| engine.time() + 1.5 * dt > t);
         if due && engine.contact_records().is_none() {
             engine.set_recording(true);
         }
@@ -187,14 +235,31 @@ pub fn run_scene(
         if let Some(&&ts) = snapshots.peek() {
             if t + 0.5 * dt >= ts {
                 let stem = snapshot_stem(ts / unit);
-                write_particles(&dir.snapshot_dir().join(format!("particles_{stem}.csv")), scene, &engine.particles)?;
+                write_particles(
+                    &dir.snapshot_dir().join(format!("particles_{stem}.csv")),
+                    scene,
+                    &engine.particles,
+                )?;
                 let records = engine.contact_records().unwrap_or(&[]);
-                write_contacts(&dir.snapshot_dir().join(format!("contacts_{stem}.csv")), records)?;
-                write_particles_vtp(&dir.snapshot_dir().join(format!("particles_{stem}.vtp")), &engine.particles)?;
-                write_contacts_vtp(&dir.snapshot_dir().join(format!("contacts_{stem}.vtp")), &engine.particles, records)?;
+                write_contacts(
+                    &dir.snapshot_dir().join(format!("contacts_{stem}.csv")),
+                    records,
+                )?;
+                write_particles_vtp(
+                    &dir.snapshot_dir().join(format!("particles_{stem}.vtp")),
+                    &engine.particles,
+                )?;
+                write_contacts_vtp(
+                    &dir.snapshot_dir().join(format!("contacts_{stem}.vtp")),
+                    &engine.particles,
+                    records,
+                )?;
                 vtk_times.push((ts / unit, stem.clone()));
                 for kind in ["particles", "contacts"] {
-                    let entries: Vec<(f64, String)> = vtk_times.iter().map(|(t, s)| (*t, format!("{kind}_{s}.vtp"))).collect();
+                    let entries: Vec<(f64, String)> = vtk_times
+                        .iter()
+                        .map(|(t, s)| (*t, format!("{kind}_{s}.vtp")))
+                        .collect();
                     write_collection(&dir.snapshot_dir().join(format!("{kind}.pvd")), &entries)?;
                 }
                 engine.set_recording(false);
@@ -204,16 +269,41 @@ pub fn run_scene(
             }
         }
         if checkpoint_steps.is_some_and(|every| engine.steps() % every == 0) {
-            let series_bytes = std::fs::metadata(dir.series_path()).map_err(|source| OutputError::Io { path: dir.series_path(), source })?.len();
-            let output = OutputPosition { next_row, snapshots_written, series_bytes };
-            write_checkpoint(&dir.checkpoint_path(), &Checkpoint { state: engine.state(), output })?;
+            let series_bytes = std::fs::metadata(dir.series_path())
+                .map_err(|source| OutputError::Io {
+                    path: dir.series_path(),
+                    source,
+                })?
+                .len();
+            let output = OutputPosition {
+                next_row,
+                snapshots_written,
+                series_bytes,
+            };
+            write_checkpoint(
+                &dir.checkpoint_path(),
+                &Checkpoint {
+                    state: engine.state(),
+                    output,
+                },
+            )?;
         }
         if engine.steps() % PROGRESS_EVERY == 0 {
-            observer.progress(&Progress { steps: engine.steps(), total_steps, time: t, scene_time: t / unit });
+            observer.progress(&Progress {
+                steps: engine.steps(),
+                total_steps,
+                time: t,
+                scene_time: t / unit,
+            });
         }
     }
     let t = engine.time();
-    observer.finish(&Progress { steps: engine.steps(), total_steps, time: t, scene_time: t / unit });
+    observer.finish(&Progress {
+        steps: engine.steps(),
+        total_steps,
+        time: t,
+        scene_time: t / unit,
+    });
     Ok(RunSummary {
         steps: engine.steps(),
         time: t,

@@ -8,18 +8,32 @@ use std::collections::HashMap;
 
 /// Particles and the particle-particle contacts with F_n > 0 of `records`.
 pub fn analysis_snapshot(particles: &ParticleSet, records: &[ContactRecord]) -> Snapshot {
-    let index: HashMap<i64, usize> = particles.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    let index: HashMap<i64, usize> = particles
+        .ids
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| (id, k))
+        .collect();
     Snapshot {
         particles: (0..particles.len())
             .map(|i| {
                 let x = particles.position[i];
-                Particle { id: particles.ids[i], radius: particles.radius[i], position: [x.x, x.y, x.z] }
+                Particle {
+                    id: particles.ids[i],
+                    radius: particles.radius[i],
+                    position: [x.x, x.y, x.z],
+                }
             })
             .collect(),
         contacts: records
             .iter()
             .filter(|r| r.kind == ContactKind::Particle && r.normal_force > 0.0)
-            .map(|r| Contact { i: index[&r.i], j: index[&r.j], normal_force: r.normal_force, point: [r.point.x, r.point.y, r.point.z] })
+            .map(|r| Contact {
+                i: index[&r.i],
+                j: index[&r.j],
+                normal_force: r.normal_force,
+                point: [r.point.x, r.point.y, r.point.z],
+            })
             .collect(),
     }
 }

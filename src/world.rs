@@ -102,14 +102,19 @@ impl ParticleSet {
             spin: Vec::with_capacity(n),
         };
         for p in &loaded.particles {
-            let species = scene.species.iter().position(|s| s.name == p.species).expect("species validated on load");
+            let species = scene
+                .species
+                .iter()
+                .position(|s| s.name == p.species)
+                .expect("species validated on load");
             let mass = scene.species[species].mass_of(2.0 * p.radius);
             set.ids.push(p.id);
             set.species.push(species);
             set.radius.push(p.radius);
             set.mass.push(mass);
             set.inv_mass.push(1.0 / mass);
-            set.inv_inertia.push(1.0 / (0.4 * mass * p.radius * p.radius));
+            set.inv_inertia
+                .push(1.0 / (0.4 * mass * p.radius * p.radius));
             set.position.push(p.position);
             set.velocity.push(p.velocity);
             set.spin.push(p.spin);
@@ -137,7 +142,9 @@ impl ParticleSet {
 
     /// Total linear momentum, m0 d0/t0.
     pub fn momentum(&self) -> Vector {
-        (0..self.len()).map(|i| self.mass[i] * self.velocity[i]).sum()
+        (0..self.len())
+            .map(|i| self.mass[i] * self.velocity[i])
+            .sum()
     }
 }
 
@@ -173,7 +180,11 @@ impl RapierWorld {
                 .mass(particles.mass[i])
                 .user_data(i as u128)
                 .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
-                .collision_groups(InteractionGroups::new(PARTICLE_GROUP, PARTICLE_GROUP, InteractionTestMode::And))
+                .collision_groups(InteractionGroups::new(
+                    PARTICLE_GROUP,
+                    PARTICLE_GROUP,
+                    InteractionTestMode::And,
+                ))
                 .build();
             colliders.insert_with_parent(collider, handle, &mut bodies);
             particle_bodies.push(handle);
@@ -202,7 +213,11 @@ impl RapierWorld {
             body.set_translation(particles.position[i], false);
             body.set_linvel(particles.velocity[i], false);
         }
-        self.bodies[self.container_body].set_next_kinematic_translation(Vector::new(0.0, 0.0, container.base_z(t)));
+        self.bodies[self.container_body].set_next_kinematic_translation(Vector::new(
+            0.0,
+            0.0,
+            container.base_z(t),
+        ));
     }
 
     /// Runs rapier's broad and narrow phase with `skin` as the prediction distance; the hook
@@ -232,10 +247,12 @@ fn container_colliders(container: &Container) -> Vec<Collider> {
         .collision_groups(groups)
         .user_data(u128::MAX)
         .build()];
-    let half_width = (container.radius + thickness) * (std::f64::consts::PI / WALL_SEGMENTS as f64).tan();
+    let half_width =
+        (container.radius + thickness) * (std::f64::consts::PI / WALL_SEGMENTS as f64).tan();
     for k in 0..WALL_SEGMENTS {
         let angle = 2.0 * std::f64::consts::PI * k as f64 / WALL_SEGMENTS as f64;
-        let centre = (container.radius + thickness / 2.0) * Vector::new(angle.cos(), angle.sin(), 0.0);
+        let centre =
+            (container.radius + thickness / 2.0) * Vector::new(angle.cos(), angle.sin(), 0.0);
         colliders.push(
             ColliderBuilder::cuboid(thickness / 2.0, half_width, half_height)
                 .translation(centre + Vector::new(0.0, 0.0, half_height))

@@ -15,7 +15,11 @@ use std::path::Path;
 fn same_partition(a: &[usize], b: &[usize]) -> bool {
     let mut ab = HashMap::new();
     let mut ba = HashMap::new();
-    a.iter().zip(b).all(|(&x, &y)| (x == usize::MAX) == (y == usize::MAX) && *ab.entry(x).or_insert(y) == y && *ba.entry(y).or_insert(x) == x)
+    a.iter().zip(b).all(|(&x, &y)| {
+        (x == usize::MAX) == (y == usize::MAX)
+            && *ab.entry(x).or_insert(y) == y
+            && *ba.entry(y).or_insert(x) == x
+    })
 }
 
 fn snapshot_of(loaded: &LoadedScene) -> bnp_analysis::Snapshot {
@@ -31,7 +35,15 @@ fn pass_one_tcps_partition_a_monodisperse_bed_exactly_as_its_force_networks() {
     scene.gravity.g = 1.0;
     scene.container.diameter = 6.0;
     let lattice = bnp::prepare::lattice_bed(&scene, 3).unwrap();
-    let bed = bnp::prepare::settle(&scene, lattice, bnp::prepare::SettleParams { kinetic_energy_per_particle: 1e-6, max_time: 60.0 }).unwrap();
+    let bed = bnp::prepare::settle(
+        &scene,
+        lattice,
+        bnp::prepare::SettleParams {
+            kinetic_energy_per_particle: 1e-6,
+            max_time: 60.0,
+        },
+    )
+    .unwrap();
     for s in scene.species.iter_mut() {
         s.count = bed.particles.len();
     }
@@ -57,7 +69,11 @@ fn pass_one_tcps_partition_a_monodisperse_bed_exactly_as_its_force_networks() {
         let edges: Vec<(usize, usize)> = snapshot.contacts.iter().map(|c| (c.i, c.j)).collect();
         let centres: Vec<[f64; 3]> = snapshot.particles.iter().map(|p| p.position).collect();
         let result = multipass(&centres, &edges, 5, 1.2);
-        let pass1: Vec<(usize, usize)> = result.passes[0].recovered_contacts.iter().map(|&c| edges[c]).collect();
+        let pass1: Vec<(usize, usize)> = result.passes[0]
+            .recovered_contacts
+            .iter()
+            .map(|&c| edges[c])
+            .collect();
         let networks = components(n, &edges);
         let tcps = components(n, &pass1);
         println!(
@@ -66,26 +82,48 @@ fn pass_one_tcps_partition_a_monodisperse_bed_exactly_as_its_force_networks() {
             result.passes.iter().map(|p| p.recovered).collect::<Vec<_>>()
         );
         assert_eq!(result.missed_particles, 0);
-        assert!(same_partition(&networks.labels, &tcps.labels), "pass-1 TCPs must partition the particles as the networks do");
+        assert!(
+            same_partition(&networks.labels, &tcps.labels),
+            "pass-1 TCPs must partition the particles as the networks do"
+        );
         most_networks = most_networks.max(networks.count);
         largest_network = largest_network.max(networks.largest.particles);
     }
-    assert!(most_networks >= 10, "the shaken bed must break into several networks ({most_networks})");
-    assert!(largest_network >= 300, "the packed bed is one large network ({largest_network})");
+    assert!(
+        most_networks >= 10,
+        "the shaken bed must break into several networks ({most_networks})"
+    );
+    assert!(
+        largest_network >= 300,
+        "the packed bed is one large network ({largest_network})"
+    );
 }
 
 #[test]
 fn the_large_sphere_bed_reports_the_particles_pass_one_misses() {
-    let loaded = load_scene(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small_bed.toml")), &[]).unwrap();
+    let loaded = load_scene(
+        Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenes/small_bed.toml"
+        )),
+        &[],
+    )
+    .unwrap();
     let snapshot = snapshot_of(&loaded);
     let n = snapshot.particles.len();
     let edges: Vec<(usize, usize)> = snapshot.contacts.iter().map(|c| (c.i, c.j)).collect();
     let centres: Vec<[f64; 3]> = snapshot.particles.iter().map(|p| p.position).collect();
     let result = multipass(&centres, &edges, 5, 1.2);
-    let pass1: Vec<(usize, usize)> = result.passes[0].recovered_contacts.iter().map(|&c| edges[c]).collect();
+    let pass1: Vec<(usize, usize)> = result.passes[0]
+        .recovered_contacts
+        .iter()
+        .map(|&c| edges[c])
+        .collect();
     let covered = components(n, &pass1).labels;
     let in_network = components(n, &edges).labels;
-    let missed = (0..n).filter(|&k| in_network[k] != usize::MAX && covered[k] == usize::MAX).count();
+    let missed = (0..n)
+        .filter(|&k| in_network[k] != usize::MAX && covered[k] == usize::MAX)
+        .count();
     println!("{missed} particles with contacts missed by pass 1 (of {n})");
     assert_eq!(result.missed_particles, missed);
 }
@@ -95,21 +133,56 @@ fn bnp() -> Command {
 }
 
 fn lammps_sample(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/lammps-sample").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/lammps-sample")
+        .join(name)
 }
 
 #[test]
 fn analyze_json_has_the_design_keys() {
-    let output = bnp().arg("analyze").arg("--json").arg(lammps_sample("particles.dump")).arg(lammps_sample("contacts.dump")).output().unwrap();
-    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let output = bnp()
+        .arg("analyze")
+        .arg("--json")
+        .arg(lammps_sample("particles.dump"))
+        .arg(lammps_sample("contacts.dump"))
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     for pointer in [
-        "/particles", "/coordination", "/networks/count", "/networks/largest/particles", "/networks/largest/edges",
-        "/networks/largest/coordination", "/networks/rest/count", "/networks/rest/edges", "/strong/mean_fn", "/strong/count",
-        "/strong/largest/particles", "/strong/largest/edges", "/pdf/f", "/pdf/density", "/pdf/fit/a", "/pdf/fit/b",
-        "/pdf/fit/beta", "/pdf/fit/a_err", "/pdf/fit/b_err", "/pdf/fit/beta_err", "/correlation/r", "/correlation/value",
-        "/mst/elongation", "/mst/passes/0/pass", "/mst/passes/0/largest/particles", "/mst/passes/0/largest/edges",
-        "/mst/passes/0/rest/count", "/mst/passes/0/rest/edges", "/length_scale",
+        "/particles",
+        "/coordination",
+        "/networks/count",
+        "/networks/largest/particles",
+        "/networks/largest/edges",
+        "/networks/largest/coordination",
+        "/networks/rest/count",
+        "/networks/rest/edges",
+        "/strong/mean_fn",
+        "/strong/count",
+        "/strong/largest/particles",
+        "/strong/largest/edges",
+        "/pdf/f",
+        "/pdf/density",
+        "/pdf/fit/a",
+        "/pdf/fit/b",
+        "/pdf/fit/beta",
+        "/pdf/fit/a_err",
+        "/pdf/fit/b_err",
+        "/pdf/fit/beta_err",
+        "/correlation/r",
+        "/correlation/value",
+        "/mst/elongation",
+        "/mst/passes/0/pass",
+        "/mst/passes/0/largest/particles",
+        "/mst/passes/0/largest/edges",
+        "/mst/passes/0/rest/count",
+        "/mst/passes/0/rest/edges",
+        "/length_scale",
     ] {
         assert!(json.pointer(pointer).is_some(), "missing {pointer}");
     }
@@ -122,22 +195,76 @@ fn analyze_writes_tables_and_plots_of_a_bnp_run_and_never_half_an_output() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml");
-    bnp().args(["run", "--quiet", "--cycles", "0.01", "--set", "run.snapshots=[0.0]", "--out"]).arg(&run).arg(&scene).assert().success();
+    bnp()
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            "0.01",
+            "--set",
+            "run.snapshots=[0.0]",
+            "--out",
+        ])
+        .arg(&run)
+        .arg(&scene)
+        .assert()
+        .success();
     let particles = run.join("snapshots/particles_0.000.csv");
     let out = dir.path().join("analysis");
-    let assert = bnp().arg("analyze").arg(&particles).arg("--out").arg(&out).assert().success();
+    let assert = bnp()
+        .arg("analyze")
+        .arg(&particles)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
     let summary = String::from_utf8_lossy(&assert.get_output().stdout).to_string();
-    assert!(summary.contains("force networks") && summary.contains("multipass MST"), "{summary}");
-    for file in ["pdf.csv", "fits.csv", "correlation.csv", "mst_passes.csv", "networks.csv", "pdf.svg", "correlation.svg"] {
+    assert!(
+        summary.contains("force networks") && summary.contains("multipass MST"),
+        "{summary}"
+    );
+    for file in [
+        "pdf.csv",
+        "fits.csv",
+        "correlation.csv",
+        "mst_passes.csv",
+        "networks.csv",
+        "pdf.svg",
+        "correlation.svg",
+    ] {
         let path = out.join(file);
-        assert!(std::fs::metadata(&path).map(|m| m.len() > 100).unwrap_or(false), "{file} written");
+        assert!(
+            std::fs::metadata(&path)
+                .map(|m| m.len() > 100)
+                .unwrap_or(false),
+            "{file} written"
+        );
     }
-    assert!(std::fs::read_to_string(out.join("pdf.svg")).unwrap().contains("<svg"));
+    assert!(std::fs::read_to_string(out.join("pdf.svg"))
+        .unwrap()
+        .contains("<svg"));
     // An existing --out is refused, and a failed read creates nothing.
-    bnp().arg("analyze").arg(&particles).arg("--out").arg(&out).assert().failure();
+    bnp()
+        .arg("analyze")
+        .arg(&particles)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .failure();
     let bad = dir.path().join("bad");
-    bnp().arg("analyze").arg(lammps_sample("particles.dump")).arg(&particles).arg("--out").arg(&bad).assert().failure();
+    bnp()
+        .arg("analyze")
+        .arg(lammps_sample("particles.dump"))
+        .arg(&particles)
+        .arg("--out")
+        .arg(&bad)
+        .assert()
+        .failure();
     assert!(!bad.exists());
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains("partial")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+        .collect();
     assert!(leftovers.is_empty());
 }

@@ -12,12 +12,20 @@ fn small_bed() -> PathBuf {
 }
 
 fn run_args(out: &Path, cycles: &str) -> Vec<String> {
-    ["run", "--quiet", "--cycles", cycles, "--set", "run.snapshots=[0.1,0.35]", "--out"]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([out.display().to_string()])
-        .chain([small_bed().display().to_string()])
-        .collect()
+    [
+        "run",
+        "--quiet",
+        "--cycles",
+        cycles,
+        "--set",
+        "run.snapshots=[0.1,0.35]",
+        "--out",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([out.display().to_string()])
+    .chain([small_bed().display().to_string()])
+    .collect()
 }
 
 fn file(path: PathBuf) -> Vec<u8> {
@@ -28,17 +36,26 @@ fn file(path: PathBuf) -> Vec<u8> {
 fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
     let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
-    Command::cargo_bin("bnp").unwrap().args(run_args(&whole, "0.4")).assert().success();
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(run_args(&whole, "0.4"))
+        .assert()
+        .success();
 
     let mut args = run_args(&killed, "0.4");
     args.extend(["--checkpoint-every".into(), "0.05".into()]);
-    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("bnp")).args(&args).spawn().unwrap();
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("bnp"))
+        .args(&args)
+        .spawn()
+        .unwrap();
     let checkpoint = killed.join("checkpoint.bin");
     let deadline = Instant::now() + Duration::from_secs(60);
     // Kill after the second checkpoint, so rows past it must be dropped on resume.
     let mut seen = None;
     loop {
-        let modified = std::fs::metadata(&checkpoint).and_then(|m| m.modified()).ok();
+        let modified = std::fs::metadata(&checkpoint)
+            .and_then(|m| m.modified())
+            .ok();
         if let (Some(first), Some(now)) = (seen, modified) {
             if now != first {
                 break;
@@ -51,18 +68,41 @@ fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
     std::thread::sleep(Duration::from_millis(300));
     child.kill().unwrap();
     child.wait().unwrap();
-    assert!(!killed.join("snapshots/particles_0.350.csv").exists(), "the run must be killed before it ends");
+    assert!(
+        !killed.join("snapshots/particles_0.350.csv").exists(),
+        "the run must be killed before it ends"
+    );
 
-    Command::cargo_bin("bnp").unwrap().args(["run", "--quiet", "--resume"]).arg(&killed).assert().success();
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(["run", "--quiet", "--resume"])
+        .arg(&killed)
+        .assert()
+        .success();
     let whole_series = String::from_utf8(file(whole.join("series.csv"))).unwrap();
     let resumed_series = String::from_utf8(file(killed.join("series.csv"))).unwrap();
-    let times: Vec<&str> = resumed_series.lines().map(|l| l.split(',').next().unwrap()).collect();
+    let times: Vec<&str> = resumed_series
+        .lines()
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
     let mut unique = times.clone();
     unique.dedup();
     assert_eq!(times.len(), unique.len(), "no duplicated rows");
-    assert_eq!(whole_series, resumed_series, "series.csv has no gap or duplicate and equals the uninterrupted one");
-    for name in ["particles_0.100.csv", "contacts_0.100.csv", "particles_0.350.csv", "contacts_0.350.csv"] {
-        assert_eq!(file(whole.join("snapshots").join(name)), file(killed.join("snapshots").join(name)), "{name} bitwise equal");
+    assert_eq!(
+        whole_series, resumed_series,
+        "series.csv has no gap or duplicate and equals the uninterrupted one"
+    );
+    for name in [
+        "particles_0.100.csv",
+        "contacts_0.100.csv",
+        "particles_0.350.csv",
+        "contacts_0.350.csv",
+    ] {
+        assert_eq!(
+            file(whole.join("snapshots").join(name)),
+            file(killed.join("snapshots").join(name)),
+            "{name} bitwise equal"
+        );
     }
 }
 
@@ -72,23 +112,49 @@ fn a_damaged_checkpoint_is_refused_and_never_used() {
     let run = dir.path().join("run");
     let mut args = run_args(&run, "0.05");
     args.extend(["--checkpoint-every".into(), "0.02".into()]);
-    Command::cargo_bin("bnp").unwrap().args(&args).assert().success();
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(&args)
+        .assert()
+        .success();
     let checkpoint = run.join("checkpoint.bin");
     let good = file(checkpoint.clone());
     let series_before = file(run.join("series.csv"));
 
     std::fs::write(&checkpoint, &good[..good.len() / 2]).unwrap();
-    Command::cargo_bin("bnp").unwrap().args(["run", "--quiet", "--resume"]).arg(&run).assert().failure()
-        .stderr(predicate::str::contains("checkpoint.bin is unusable").and(predicate::str::contains("truncated")));
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(["run", "--quiet", "--resume"])
+        .arg(&run)
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("checkpoint.bin is unusable")
+                .and(predicate::str::contains("truncated")),
+        );
     let mut flipped = good.clone();
     flipped[100] ^= 0x10;
     std::fs::write(&checkpoint, &flipped).unwrap();
-    Command::cargo_bin("bnp").unwrap().args(["run", "--quiet", "--resume"]).arg(&run).assert().failure()
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(["run", "--quiet", "--resume"])
+        .arg(&run)
+        .assert()
+        .failure()
         .stderr(predicate::str::contains("checksum mismatch"));
     std::fs::write(&checkpoint, b"not a checkpoint at all").unwrap();
-    Command::cargo_bin("bnp").unwrap().args(["run", "--quiet", "--resume"]).arg(&run).assert().failure()
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(["run", "--quiet", "--resume"])
+        .arg(&run)
+        .assert()
+        .failure()
         .stderr(predicate::str::contains("bad header"));
-    assert_eq!(series_before, file(run.join("series.csv")), "a refused resume touches nothing");
+    assert_eq!(
+        series_before,
+        file(run.join("series.csv")),
+        "a refused resume touches nothing"
+    );
 }
 
 #[test]
@@ -102,19 +168,44 @@ fn prepare_gives_a_valid_settled_reproducible_bed() {
     )
     .unwrap();
     let prepare = |out: &Path| {
-        let assert = Command::cargo_bin("bnp").unwrap().arg("prepare").arg(&scene).arg("--out").arg(out).args(["--seed", "4"]).assert().success();
+        let assert = Command::cargo_bin("bnp")
+            .unwrap()
+            .arg("prepare")
+            .arg(&scene)
+            .arg("--out")
+            .arg(out)
+            .args(["--seed", "4"])
+            .assert()
+            .success();
         String::from_utf8_lossy(&assert.get_output().stdout).to_string()
     };
     let report = prepare(&dir.path().join("tiny.csv"));
-    assert!(report.contains("vibrated") && report.contains("packing fraction") && report.contains("coordination"), "{report}");
+    assert!(
+        report.contains("vibrated")
+            && report.contains("packing fraction")
+            && report.contains("coordination"),
+        "{report}"
+    );
     prepare(&dir.path().join("again.csv"));
-    assert_eq!(file(dir.path().join("tiny.csv")), file(dir.path().join("again.csv")), "a fixed seed reproduces the bed");
+    assert_eq!(
+        file(dir.path().join("tiny.csv")),
+        file(dir.path().join("again.csv")),
+        "a fixed seed reproduces the bed"
+    );
 
     // The bed validates (no overlap above the tolerance, inside the container) and is at rest.
     let loaded = bnp::scene::load_scene(&scene, &[]).expect("the prepared packing validates");
-    let large = loaded.particles.iter().find(|p| p.species == "large").unwrap();
+    let large = loaded
+        .particles
+        .iter()
+        .find(|p| p.species == "large")
+        .unwrap();
     let off_axis = large.position.x.hypot(large.position.y);
-    assert!(large.position.z < 1.6 && off_axis < 0.5, "large sphere at the bottom near the axis: z {}, r {off_axis}", large.position.z);
+    assert!(
+        large.position.z < 1.6 && off_axis < 0.5,
+        "large sphere at the bottom near the axis: z {}, r {off_axis}",
+        large.position.z
+    );
     // A packing carries no tangential springs, so a reloaded bed shifts a little as friction
     // takes up the load again; it must stay put (a stable packing), not flow.
     let mut engine = bnp::engine::DemEngine::new(&loaded);
@@ -122,42 +213,91 @@ fn prepare_gives_a_valid_settled_reproducible_bed() {
     for _ in 0..(2.0 / engine.dt()) as usize {
         engine.step().unwrap();
     }
-    let moved = start.iter().zip(&engine.particles.position).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+    let moved = start
+        .iter()
+        .zip(&engine.particles.position)
+        .map(|(a, b)| (*a - *b).length())
+        .fold(0.0, f64::max);
     println!("largest displacement over 2 t0 after reloading: {moved:.2e} d0");
-    assert!(moved < 5e-3, "the bed is stable: largest displacement {moved}");
+    assert!(
+        moved < 5e-3,
+        "the bed is stable: largest displacement {moved}"
+    );
 }
 
 #[test]
 fn runs_write_plots_and_vtk_files_that_parse() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    Command::cargo_bin("bnp").unwrap().args(run_args(&run, "0.4")).assert().success().stdout(predicate::str::contains("3 plots"));
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(run_args(&run, "0.4"))
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("3 plots"));
     for plot in ["rise.svg", "cycle.svg", "coordination.svg"] {
         let text = std::fs::read_to_string(run.join("plots").join(plot)).unwrap();
-        assert!(text.starts_with("<svg") && text.contains("<polyline") && text.len() > 5000, "{plot} has curves");
+        assert!(
+            text.starts_with("<svg") && text.contains("<polyline") && text.len() > 5000,
+            "{plot} has curves"
+        );
     }
     // Overlaying two runs.
     let out = dir.path().join("compare");
-    Command::cargo_bin("bnp").unwrap().arg("plot").arg(&run).arg(&run).arg("--out").arg(&out).assert().success();
-    assert!(std::fs::read_to_string(out.join("rise.svg")).unwrap().matches("<polyline").count() >= 3);
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .arg("plot")
+        .arg(&run)
+        .arg(&run)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    assert!(
+        std::fs::read_to_string(out.join("rise.svg"))
+            .unwrap()
+            .matches("<polyline")
+            .count()
+            >= 3
+    );
 
     use vtkio::model::{Attribute, DataSet, IOBuffer, Piece, VertexNumbers};
-    let particles = vtkio::Vtk::import(run.join("snapshots/particles_0.100.vtp")).expect("particles VTK parses");
-    let DataSet::PolyData { pieces, .. } = particles.data else { panic!("PolyData expected") };
-    let Piece::Inline(piece) = &pieces[0] else { panic!("inline piece") };
+    let particles = vtkio::Vtk::import(run.join("snapshots/particles_0.100.vtp"))
+        .expect("particles VTK parses");
+    let DataSet::PolyData { pieces, .. } = particles.data else {
+        panic!("PolyData expected")
+    };
+    let Piece::Inline(piece) = &pieces[0] else {
+        panic!("inline piece")
+    };
     assert_eq!(piece.num_points(), 1501);
     let names: Vec<&str> = piece.data.point.iter().map(Attribute::name).collect();
     assert_eq!(names, ["radius", "velocity", "species", "id"]);
 
-    let contacts = vtkio::Vtk::import(run.join("snapshots/contacts_0.100.vtp")).expect("contacts VTK parses");
-    let DataSet::PolyData { pieces, .. } = contacts.data else { panic!("PolyData expected") };
-    let Piece::Inline(piece) = &pieces[0] else { panic!("inline piece") };
-    let csv_contacts = std::fs::read_to_string(run.join("snapshots/contacts_0.100.csv")).unwrap().lines().count() - 1;
-    let Some(VertexNumbers::XML { offsets, .. }) = &piece.lines else { panic!("lines expected") };
+    let contacts =
+        vtkio::Vtk::import(run.join("snapshots/contacts_0.100.vtp")).expect("contacts VTK parses");
+    let DataSet::PolyData { pieces, .. } = contacts.data else {
+        panic!("PolyData expected")
+    };
+    let Piece::Inline(piece) = &pieces[0] else {
+        panic!("inline piece")
+    };
+    let csv_contacts = std::fs::read_to_string(run.join("snapshots/contacts_0.100.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    let Some(VertexNumbers::XML { offsets, .. }) = &piece.lines else {
+        panic!("lines expected")
+    };
     assert_eq!(offsets.len(), csv_contacts, "one line per contact");
-    let Attribute::DataArray(fn_array) = &piece.data.cell[0] else { panic!("fn array") };
+    let Attribute::DataArray(fn_array) = &piece.data.cell[0] else {
+        panic!("fn array")
+    };
     assert_eq!(fn_array.name, "fn");
-    let IOBuffer::F64(values) = &fn_array.data else { panic!("f64 forces") };
+    let IOBuffer::F64(values) = &fn_array.data else {
+        panic!("f64 forces")
+    };
     assert_eq!(values.len(), csv_contacts);
     let pvd = std::fs::read_to_string(run.join("snapshots/contacts.pvd")).unwrap();
     assert!(pvd.contains("contacts_0.100.vtp") && pvd.contains("contacts_0.350.vtp"));

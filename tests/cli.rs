@@ -6,7 +6,9 @@ use predicates::prelude::*;
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
 }
 
 fn bnp() -> Command {
@@ -18,57 +20,111 @@ fn bnp() -> Command {
 fn refused(scene: &str, fragments: &[&str]) {
     let out = tempfile::tempdir().unwrap();
     let target = out.path().join("run");
-    let mut assert = bnp().args(["run", "--quiet", "--out"]).arg(&target).arg(fixture(scene)).assert().failure();
+    let mut assert = bnp()
+        .args(["run", "--quiet", "--out"])
+        .arg(&target)
+        .arg(fixture(scene))
+        .assert()
+        .failure();
     for fragment in fragments {
         assert = assert.stderr(predicate::str::contains(*fragment));
     }
-    assert!(!target.exists(), "{scene}: a refused run must not create its output directory");
+    assert!(
+        !target.exists(),
+        "{scene}: a refused run must not create its output directory"
+    );
 }
 
 #[test]
 fn malformed_toml_names_the_line() {
-    refused("malformed.toml", &["malformed.toml", "line 2", "unclosed table"]);
+    refused(
+        "malformed.toml",
+        &["malformed.toml", "line 2", "unclosed table"],
+    );
 }
 
 #[test]
 fn unknown_key_is_rejected_with_the_allowed_keys() {
-    refused("unknown_key.toml", &["unknown field `colour`", "line 11", "expected one of"]);
+    refused(
+        "unknown_key.toml",
+        &["unknown field `colour`", "line 11", "expected one of"],
+    );
 }
 
 #[test]
 fn negative_radius_names_line_and_column() {
-    refused("negative_radius.toml", &["negative_radius.csv", "line 3", "`radius`", "must be positive"]);
+    refused(
+        "negative_radius.toml",
+        &[
+            "negative_radius.csv",
+            "line 3",
+            "`radius`",
+            "must be positive",
+        ],
+    );
 }
 
 #[test]
 fn negative_stiffness_names_the_key() {
-    refused("negative_stiffness.toml", &["contact.kn", "must be a positive number"]);
+    refused(
+        "negative_stiffness.toml",
+        &["contact.kn", "must be a positive number"],
+    );
 }
 
 #[test]
 fn overlapping_particles_are_refused_with_the_tolerance() {
-    refused("overlapping.toml", &["particles 1 (line 2) and 2 (line 3) overlap", "packing.overlap_tolerance"]);
+    refused(
+        "overlapping.toml",
+        &[
+            "particles 1 (line 2) and 2 (line 3) overlap",
+            "packing.overlap_tolerance",
+        ],
+    );
 }
 
 #[test]
 fn particle_outside_the_wall_is_refused() {
-    refused("outside_wall.toml", &["line 3", "outside the wall", "container.diameter"]);
+    refused(
+        "outside_wall.toml",
+        &["line 3", "outside the wall", "container.diameter"],
+    );
 }
 
 #[test]
 fn too_large_time_step_gives_the_contact_time_and_the_limit() {
-    refused("dt_too_large.toml", &["run.dt", "t_c = 4.9700e-3", "at most t_c/5 = 9.9399e-4", "--unsafe-dt"]);
+    refused(
+        "dt_too_large.toml",
+        &[
+            "run.dt",
+            "t_c = 4.9700e-3",
+            "at most t_c/5 = 9.9399e-4",
+            "--unsafe-dt",
+        ],
+    );
 }
 
 #[test]
 fn missing_packing_file_names_the_key() {
-    refused("missing_packing.toml", &["no_such_packing.csv", "packing.file"]);
+    refused(
+        "missing_packing.toml",
+        &["no_such_packing.csv", "packing.file"],
+    );
 }
 
 #[test]
 fn unknown_species_and_bad_numbers_are_refused() {
-    refused("unknown_species.toml", &["species `medium` is not in the scene", "known species: small"]);
-    refused("bad_number.toml", &["line 3", "column `y`", "`zero` is not a number"]);
+    refused(
+        "unknown_species.toml",
+        &[
+            "species `medium` is not in the scene",
+            "known species: small",
+        ],
+    );
+    refused(
+        "bad_number.toml",
+        &["line 3", "column `y`", "`zero` is not a number"],
+    );
 }
 
 #[test]
@@ -87,26 +143,44 @@ fn unsafe_dt_runs_with_a_warning() {
 fn good_run_writes_resolved_scene_series_and_snapshots() {
     let out = tempfile::tempdir().unwrap();
     let run = out.path().join("run");
-    bnp().args(["run", "--quiet", "--set", "contact.mu=0.3", "--out"]).arg(&run).arg(fixture("good.toml")).assert().success();
+    bnp()
+        .args(["run", "--quiet", "--set", "contact.mu=0.3", "--out"])
+        .arg(&run)
+        .arg(fixture("good.toml"))
+        .assert()
+        .success();
     let scene = std::fs::read_to_string(run.join("scene.toml")).unwrap();
-    assert!(scene.contains("mu = 0.3") && scene.contains("kt = 57142.85"), "resolved scene:\n{scene}");
+    assert!(
+        scene.contains("mu = 0.3") && scene.contains("kt = 57142.85"),
+        "resolved scene:\n{scene}"
+    );
     let series = std::fs::read_to_string(run.join("series.csv")).unwrap();
     let rows: Vec<&str> = series.lines().collect();
-    assert!(rows[0].starts_with("t,cycle,base_z,large_z,large_vz,small_com_z,small_com_vz,coordination,contacts"));
+    assert!(rows[0].starts_with(
+        "t,cycle,base_z,large_z,large_vz,small_com_z,small_com_vz,coordination,contacts"
+    ));
     assert_eq!(rows.len(), 1 + 6, "rows at t = 0, 0.1, ..., 0.5");
     let particles = std::fs::read_to_string(run.join("snapshots/particles_0.200.csv")).unwrap();
     assert_eq!(particles.lines().count(), 3);
     let contacts = std::fs::read_to_string(run.join("snapshots/contacts_0.200.csv")).unwrap();
     assert!(contacts.starts_with("i,j,kind,px,py,pz,nx,ny,nz,overlap,fn,ft,fx,fy,fz"));
     // The two-sphere column rests on the base: one base contact and one pair contact.
-    assert!(contacts.contains(",-2,base,") && contacts.contains(",particle,"), "{contacts}");
+    assert!(
+        contacts.contains(",-2,base,") && contacts.contains(",particle,"),
+        "{contacts}"
+    );
 }
 
 #[test]
 fn an_existing_run_is_never_overwritten_without_asking() {
     let out = tempfile::tempdir().unwrap();
     let run = out.path().join("run");
-    bnp().args(["run", "--quiet", "--out"]).arg(&run).arg(fixture("good.toml")).assert().success();
+    bnp()
+        .args(["run", "--quiet", "--out"])
+        .arg(&run)
+        .arg(fixture("good.toml"))
+        .assert()
+        .success();
     let before = std::fs::read(run.join("series.csv")).unwrap();
     bnp()
         .args(["run", "--quiet", "--duration", "0.2", "--out"])
@@ -114,14 +188,25 @@ fn an_existing_run_is_never_overwritten_without_asking() {
         .arg(fixture("good.toml"))
         .assert()
         .failure()
-        .stderr(predicate::str::contains("already holds a run").and(predicate::str::contains("--overwrite")));
+        .stderr(
+            predicate::str::contains("already holds a run")
+                .and(predicate::str::contains("--overwrite")),
+        );
     assert_eq!(before, std::fs::read(run.join("series.csv")).unwrap());
 }
 
 #[test]
 fn help_documents_every_command() {
-    bnp().arg("--help").assert().success().stdout(predicate::str::contains("run").and(predicate::str::contains("prepare")).and(predicate::str::contains("bench")));
-    bnp().args(["run", "--help"]).assert().success().stdout(predicate::str::contains("--set").and(predicate::str::contains("--unsafe-dt")));
+    bnp().arg("--help").assert().success().stdout(
+        predicate::str::contains("run")
+            .and(predicate::str::contains("prepare"))
+            .and(predicate::str::contains("bench")),
+    );
+    bnp()
+        .args(["run", "--help"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("--set").and(predicate::str::contains("--unsafe-dt")));
 }
 
 #[test]
@@ -140,18 +225,33 @@ fn ctrl_c_stops_cleanly_with_valid_outputs() {
     // Wait for some rows, then interrupt.
     let series = run.join("series.csv");
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while std::fs::read_to_string(&series).map(|s| s.lines().count()).unwrap_or(0) < 5 {
+    while std::fs::read_to_string(&series)
+        .map(|s| s.lines().count())
+        .unwrap_or(0)
+        < 5
+    {
         assert!(std::time::Instant::now() < deadline, "run produced no rows");
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
     let output = child.wait_with_output().unwrap();
-    assert_eq!(output.status.code(), Some(130), "a stopped run exits with 130");
+    assert_eq!(
+        output.status.code(),
+        Some(130),
+        "a stopped run exits with 130"
+    );
     assert!(String::from_utf8_lossy(&output.stdout).contains("stopped early"));
     let text = std::fs::read_to_string(&series).unwrap();
     assert!(text.ends_with('\n'), "last row is complete");
     let columns = text.lines().next().unwrap().split(',').count();
     for line in text.lines() {
-        assert_eq!(line.split(',').count(), columns, "every row complete: {line}");
+        assert_eq!(
+            line.split(',').count(),
+            columns,
+            "every row complete: {line}"
+        );
     }
 }

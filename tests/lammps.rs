@@ -17,12 +17,34 @@ fn bnp() -> Command {
 
 /// Runs `scene` in bnp and, exported, in LAMMPS; returns both series as rows of named columns.
 fn run_both(dir: &Path, scene: &Path, overrides: &[&str]) -> (Vec<Row>, Vec<Row>) {
-    let sets: Vec<String> = overrides.iter().flat_map(|o| ["--set".to_string(), o.to_string()]).collect();
-    bnp().args(["run", "--quiet", "--out"]).arg(dir.join("bnp")).arg(scene).args(&sets).assert().success();
-    bnp().args(["export", "lammps", "--out"]).arg(dir.join("lammps")).arg(scene).args(&sets).assert().success();
-    let status = std::process::Command::new(lmp()).args(["-in", "in.bnp", "-log", "none", "-screen", "none"]).current_dir(dir.join("lammps")).status().unwrap();
+    let sets: Vec<String> = overrides
+        .iter()
+        .flat_map(|o| ["--set".to_string(), o.to_string()])
+        .collect();
+    bnp()
+        .args(["run", "--quiet", "--out"])
+        .arg(dir.join("bnp"))
+        .arg(scene)
+        .args(&sets)
+        .assert()
+        .success();
+    bnp()
+        .args(["export", "lammps", "--out"])
+        .arg(dir.join("lammps"))
+        .arg(scene)
+        .args(&sets)
+        .assert()
+        .success();
+    let status = std::process::Command::new(lmp())
+        .args(["-in", "in.bnp", "-log", "none", "-screen", "none"])
+        .current_dir(dir.join("lammps"))
+        .status()
+        .unwrap();
     assert!(status.success(), "lmp failed on the exported deck");
-    (read_series(&dir.join("bnp/series.csv")), read_series(&dir.join("lammps/series.csv")))
+    (
+        read_series(&dir.join("bnp/series.csv")),
+        read_series(&dir.join("lammps/series.csv")),
+    )
 }
 
 type Row = std::collections::HashMap<String, f64>;
@@ -30,7 +52,16 @@ type Row = std::collections::HashMap<String, f64>;
 fn read_series(path: &Path) -> Vec<Row> {
     let mut reader = csv::Reader::from_path(path).unwrap();
     let headers: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
-    reader.records().map(|r| headers.iter().cloned().zip(r.unwrap().iter().map(|v| v.parse().unwrap_or(f64::NAN))).collect()).collect()
+    reader
+        .records()
+        .map(|r| {
+            headers
+                .iter()
+                .cloned()
+                .zip(r.unwrap().iter().map(|v| v.parse().unwrap_or(f64::NAN)))
+                .collect()
+        })
+        .collect()
 }
 
 /// Duration of the one contact in a series, from the zero crossings of `overlap(row)`.
@@ -84,7 +115,11 @@ fn large_small_collision_matches_lammps() {
 #[test]
 fn sphere_thrown_at_the_base_matches_lammps() {
     let dir = tempfile::tempdir().unwrap();
-    write(dir.path(), "drop.csv", "id,species,x,y,z,radius,vx,vy,vz\n1,small,0,0,0.52,0.5,0,0,-1.0\n");
+    write(
+        dir.path(),
+        "drop.csv",
+        "id,species,x,y,z,radius,vx,vy,vz\n1,small,0,0,0.52,0.5,0,0,-1.0\n",
+    );
     let scene = write(
         dir.path(),
         "drop.toml",
@@ -93,7 +128,10 @@ fn sphere_thrown_at_the_base_matches_lammps() {
     let (ours, theirs) = run_both(dir.path(), &scene, &[]);
     let overlap = |r: &Row| 0.5 - r["small_com_z"];
     let (tc_ours, tc_theirs) = (contact_time(&ours, overlap), contact_time(&theirs, overlap));
-    let (e_ours, e_theirs) = (ours.last().unwrap()["small_com_vz"], theirs.last().unwrap()["small_com_vz"]);
+    let (e_ours, e_theirs) = (
+        ours.last().unwrap()["small_com_vz"],
+        theirs.last().unwrap()["small_com_vz"],
+    );
     println!("small-base: t_c bnp {tc_ours:.10e} LAMMPS {tc_theirs:.10e}; e_n bnp {e_ours:.10} LAMMPS {e_theirs:.10}");
     assert!((tc_ours - tc_theirs).abs() < 0.01 * tc_theirs);
     assert!((e_ours - e_theirs).abs() < 0.01 * e_theirs);
@@ -104,11 +142,25 @@ fn shaken_bed_series_agree_with_lammps_early_on() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml");
     // 0.1 cycle: the base's first kick and the bed's take-off, 4700 steps.
-    let (ours, theirs) = run_both(dir.path(), &scene, &["run.cycles=0.1", "run.snapshots=[]", "run.series_every=0.005"]);
+    let (ours, theirs) = run_both(
+        dir.path(),
+        &scene,
+        &[
+            "run.cycles=0.1",
+            "run.snapshots=[]",
+            "run.series_every=0.005",
+        ],
+    );
     assert_eq!(ours.len(), theirs.len());
     let mut worst = std::collections::HashMap::new();
     for (a, b) in ours.iter().zip(&theirs) {
-        for column in ["large_z", "small_com_z", "small_com_vz", "kinetic_energy", "coordination"] {
+        for column in [
+            "large_z",
+            "small_com_z",
+            "small_com_vz",
+            "kinetic_energy",
+            "coordination",
+        ] {
             let scale = match column {
                 "kinetic_energy" => b[column].abs().max(1.0),
                 _ => 1.0,
@@ -121,21 +173,42 @@ fn shaken_bed_series_agree_with_lammps_early_on() {
     // Same law, same start (LAMMPS in the container frame): measured here, positions agree to
     // 2e-5 d0 through the first impact (0.04 cycle) and to 1.5e-3 d0 after the take-off, kinetic
     // energy to 2.5e-4 of itself, coordination to 0.016.
-    assert!(worst["large_z"] < 5e-3 && worst["small_com_z"] < 5e-3, "{worst:?}");
+    assert!(
+        worst["large_z"] < 5e-3 && worst["small_com_z"] < 5e-3,
+        "{worst:?}"
+    );
     assert!(worst["small_com_vz"] < 5e-3, "{worst:?}");
     let ke = ours.iter().map(|r| r["kinetic_energy"]).fold(0.0, f64::max);
     assert!(worst["kinetic_energy"] * 1.0 < 1e-3 * ke, "{worst:?}");
     assert!(worst["coordination"] < 0.03, "{worst:?}");
 
     // bnp compare reports the same differences from the two run directories.
-    bnp().args(["import", "lammps"]).arg(dir.path().join("lammps")).arg("--out").arg(dir.path().join("imported")).assert().success();
-    let report = bnp().arg("compare").arg(dir.path().join("bnp")).arg(dir.path().join("imported")).assert().success();
+    bnp()
+        .args(["import", "lammps"])
+        .arg(dir.path().join("lammps"))
+        .arg("--out")
+        .arg(dir.path().join("imported"))
+        .assert()
+        .success();
+    let report = bnp()
+        .arg("compare")
+        .arg(dir.path().join("bnp"))
+        .arg(dir.path().join("imported"))
+        .assert()
+        .success();
     let text = String::from_utf8_lossy(&report.get_output().stdout).to_string();
-    let row = text.lines().find(|l| l.starts_with("| imported | large_z |")).unwrap_or_else(|| panic!("no large_z row in\n{text}"));
+    let row = text
+        .lines()
+        .find(|l| l.starts_with("| imported | large_z |"))
+        .unwrap_or_else(|| panic!("no large_z row in\n{text}"));
     let largest: f64 = row.split('|').nth(4).unwrap().trim().parse().unwrap();
     // compare aligns on time (bnp's rows sit on the step nearest k * interval, LAMMPS prints
     // every round(interval / dt) steps), so its difference is positive and at most the row-wise one.
-    assert!(largest > 0.0 && largest <= worst["large_z"] * (1.0 + 1e-9), "compare says {largest}, row by row {}", worst["large_z"]);
+    assert!(
+        largest > 0.0 && largest <= worst["large_z"] * (1.0 + 1e-9),
+        "compare says {largest}, row by row {}",
+        worst["large_z"]
+    );
     assert!(text.contains("Rise time"));
 }
 
@@ -150,16 +223,34 @@ fn every_committed_scene_exports_a_deck_lammps_accepts() {
             continue;
         }
         let out = dir.path().join(path.file_stem().unwrap());
-        let export = bnp().args(["export", "lammps", "--out"]).arg(&out).arg(&path).output().unwrap();
+        let export = bnp()
+            .args(["export", "lammps", "--out"])
+            .arg(&out)
+            .arg(&path)
+            .output()
+            .unwrap();
         if path.file_stem().unwrap().to_string_lossy().contains("_air") {
             assert!(!export.status.success(), "air damping must be refused");
             assert!(String::from_utf8_lossy(&export.stderr).contains("air (slip-velocity) damping"));
             continue;
         }
-        assert!(export.status.success(), "{}: {}", path.display(), String::from_utf8_lossy(&export.stderr));
-        let output = std::process::Command::new(lmp()).args(["-in", "in.bnp", "-var", "dry", "1", "-log", "none"]).current_dir(&out).output().unwrap();
+        assert!(
+            export.status.success(),
+            "{}: {}",
+            path.display(),
+            String::from_utf8_lossy(&export.stderr)
+        );
+        let output = std::process::Command::new(lmp())
+            .args(["-in", "in.bnp", "-var", "dry", "1", "-log", "none"])
+            .current_dir(&out)
+            .output()
+            .unwrap();
         let stdout = String::from_utf8_lossy(&output.stdout);
-        assert!(output.status.success() && !stdout.contains("ERROR"), "{}: {stdout}", path.display());
+        assert!(
+            output.status.success() && !stdout.contains("ERROR"),
+            "{}: {stdout}",
+            path.display()
+        );
         count += 1;
     }
     assert!(count >= 14);
@@ -169,10 +260,29 @@ fn every_committed_scene_exports_a_deck_lammps_accepts() {
 fn features_lammps_cannot_express_are_refused_or_noted() {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bnp_6001.toml");
     let dir = tempfile::tempdir().unwrap();
-    bnp().args(["export", "lammps", "--set", "contact.clip_attractive=true", "--out"]).arg(dir.path().join("a")).arg(&scene)
-        .assert().failure().stderr(predicate::str::contains("contact.clip_attractive"));
-    bnp().args(["export", "lammps", "--set", "contact.model=hertz", "--out"]).arg(dir.path().join("b")).arg(&scene)
-        .assert().success().stderr(predicate::str::contains("Hertzian stiffness converted"));
+    bnp()
+        .args([
+            "export",
+            "lammps",
+            "--set",
+            "contact.clip_attractive=true",
+            "--out",
+        ])
+        .arg(dir.path().join("a"))
+        .arg(&scene)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("contact.clip_attractive"));
+    bnp()
+        .args(["export", "lammps", "--set", "contact.model=hertz", "--out"])
+        .arg(dir.path().join("b"))
+        .arg(&scene)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("Hertzian stiffness converted"));
     let deck = std::fs::read_to_string(dir.path().join("b/in.bnp")).unwrap();
-    assert!(deck.contains("# NOTE: Hertzian stiffness converted") && deck.contains("gran/hertz/history"));
+    assert!(
+        deck.contains("# NOTE: Hertzian stiffness converted")
+            && deck.contains("gran/hertz/history")
+    );
 }

@@ -10,7 +10,14 @@ use std::path::Path;
 
 fn small_bed(overrides: &[&str]) -> LoadedScene {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    load_scene(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small_bed.toml")), &overrides).expect("small bed loads")
+    load_scene(
+        Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenes/small_bed.toml"
+        )),
+        &overrides,
+    )
+    .expect("small bed loads")
 }
 
 #[test]
@@ -21,16 +28,33 @@ fn sliding_sphere_ends_rolling_at_five_sevenths_of_its_speed() {
     let m = 1.91 * std::f64::consts::PI / 6.0;
     // Start at the static overlap under its own weight so the normal force is steady.
     let z = 0.5 - m / scene.wall.kn;
-    let mut e = engine(scene, vec![particle(1, "small", 0.5, Vector::new(-3.0, 0.0, z), Vector::new(v0, 0.0, 0.0))]);
+    let mut e = engine(
+        scene,
+        vec![particle(
+            1,
+            "small",
+            0.5,
+            Vector::new(-3.0, 0.0, z),
+            Vector::new(v0, 0.0, 0.0),
+        )],
+    );
     // Sliding lasts 2 v0 / (7 mu g) = 1.14 t0; run well past it.
     for _ in 0..(4.0 / e.dt()) as usize {
         e.step().unwrap();
     }
     let v = e.particles.velocity[0].x;
     let w = e.particles.spin[0].y;
-    println!("final v = {v:.6}, 5/7 v0 = {:.6}, w a = {:.6}", 5.0 / 7.0 * v0, w * 0.5);
+    println!(
+        "final v = {v:.6}, 5/7 v0 = {:.6}, w a = {:.6}",
+        5.0 / 7.0 * v0,
+        w * 0.5
+    );
     assert!((v - 5.0 / 7.0 * v0).abs() < 2e-3 * v0, "final speed {v}");
-    assert!((w * 0.5 - v).abs() < 2e-3 * v0, "rolling without slip: w a = {} vs v = {v}", w * 0.5);
+    assert!(
+        (w * 0.5 - v).abs() < 2e-3 * v0,
+        "rolling without slip: w a = {} vs v = {v}",
+        w * 0.5
+    );
 }
 
 #[test]
@@ -44,13 +68,19 @@ fn tangential_force_never_exceeds_the_coulomb_limit_in_a_shaken_bed() {
         for r in e.contact_records().unwrap() {
             // Table I: mu = mu_wall = 0.5.
             let limit = 0.5 * r.normal_force.abs();
-            assert!(r.tangential_force <= limit * (1.0 + 1e-12) + 1e-12, "{r:?} exceeds mu |F_n| = {limit}");
+            assert!(
+                r.tangential_force <= limit * (1.0 + 1e-12) + 1e-12,
+                "{r:?} exceeds mu |F_n| = {limit}"
+            );
             checked += 1;
             sliding += (r.tangential_force > limit * (1.0 - 1e-9)) as usize;
         }
     }
     println!("{checked} contact-steps checked, {sliding} at the Coulomb limit");
-    assert!(sliding > 100, "the shaken bed must have sliding contacts for the test to mean anything");
+    assert!(
+        sliding > 100,
+        "the shaken bed must have sliding contacts for the test to mean anything"
+    );
 }
 
 /// A small frictionless, undamped bed bouncing in a still cylinder; returns the largest
@@ -77,7 +107,10 @@ fn energy_error(steps_per_contact: f64, time: f64) -> f64 {
         contact_steps += s.particle_contacts + s.base_contacts + s.wall_contacts;
         worst = worst.max((e.mechanical_energy() - e0).abs() / e0.abs());
     }
-    assert!(contact_steps > 500, "the bed must collide: {contact_steps} contact-steps");
+    assert!(
+        contact_steps > 500,
+        "the bed must collide: {contact_steps} contact-steps"
+    );
     worst
 }
 
@@ -98,16 +131,31 @@ fn energy_error_shrinks_as_dt_squared() {
     let ratio = coarse / fine;
     println!("max relative energy error over 1 t0: t_c/50 {coarse:.3e}, t_c/100 {fine:.3e}, ratio {ratio:.2}");
     // Velocity Verlet is second order: halving dt divides the error by about 4.
-    assert!((3.0..5.5).contains(&ratio), "error ratio {ratio} for dt halved, expected ~4");
+    assert!(
+        (3.0..5.5).contains(&ratio),
+        "error ratio {ratio} for dt halved, expected ~4"
+    );
 }
 
 #[test]
 fn resting_column_puts_its_whole_weight_on_the_base() {
     let mut scene = free_scene(vec![small(8), large(1)]);
     scene.gravity.g = 1.0;
-    let mut particles = vec![particle(1, "large", 1.58, Vector::new(0.0, 0.0, 1.6), Vector::ZERO)];
+    let mut particles = vec![particle(
+        1,
+        "large",
+        1.58,
+        Vector::new(0.0, 0.0, 1.6),
+        Vector::ZERO,
+    )];
     for k in 0..8 {
-        particles.push(particle(k + 2, "small", 0.5, Vector::new(0.0, 0.0, 3.2 + 0.5 + k as f64 * 1.01), Vector::ZERO));
+        particles.push(particle(
+            k + 2,
+            "small",
+            0.5,
+            Vector::new(0.0, 0.0, 3.2 + 0.5 + k as f64 * 1.01),
+            Vector::ZERO,
+        ));
     }
     let mut e = engine(scene, particles);
     let weight: f64 = e.particles.mass.iter().sum();
@@ -117,17 +165,32 @@ fn resting_column_puts_its_whole_weight_on_the_base() {
     let force = e.summary().base_force_z;
     println!("base force {force:.6}, weight {weight:.6}");
     assert_eq!(e.summary().wall_contacts, 0);
-    assert!((force - weight).abs() < 1e-3 * weight, "base force {force} vs weight {weight}");
+    assert!(
+        (force - weight).abs() < 1e-3 * weight,
+        "base force {force} vs weight {weight}"
+    );
 }
 
 #[test]
 fn rising_wall_drags_a_sphere_pressed_against_it_with_mu_times_the_normal_force() {
     let mut scene = free_scene(vec![small(1)]);
-    scene.vibration = Some(bnp::scene::VibrationParams { amplitude: 7.5, frequency: 0.107 });
+    scene.vibration = Some(bnp::scene::VibrationParams {
+        amplitude: 7.5,
+        frequency: 0.107,
+    });
     scene.container.wall_moves = true;
     let radius = scene.container.diameter / 2.0;
     // At t = 0 the container moves up at A 2 pi f = 5.04; the sphere flies into the wall.
-    let mut e = engine(scene, vec![particle(1, "small", 0.5, Vector::new(radius - 0.51, 0.0, 20.0), Vector::new(1.0, 0.0, 0.0))]);
+    let mut e = engine(
+        scene,
+        vec![particle(
+            1,
+            "small",
+            0.5,
+            Vector::new(radius - 0.51, 0.0, 20.0),
+            Vector::new(1.0, 0.0, 0.0),
+        )],
+    );
     e.set_recording(true);
     let mut impulse_z = 0.0;
     let mut contact_steps = 0;
@@ -136,8 +199,14 @@ fn rising_wall_drags_a_sphere_pressed_against_it_with_mu_times_the_normal_force(
         for r in e.contact_records().unwrap() {
             assert_eq!(r.kind, ContactKind::Wall);
             let limit = 0.5 * r.normal_force.abs();
-            assert!((r.tangential_force - limit).abs() <= 1e-9 * limit.max(1.0), "sliding on the wall: {r:?}");
-            assert!(r.force.z > 0.0 || limit == 0.0, "the rising wall drags the sphere up: {r:?}");
+            assert!(
+                (r.tangential_force - limit).abs() <= 1e-9 * limit.max(1.0),
+                "sliding on the wall: {r:?}"
+            );
+            assert!(
+                r.force.z > 0.0 || limit == 0.0,
+                "the rising wall drags the sphere up: {r:?}"
+            );
             impulse_z += r.force.z * e.dt();
             contact_steps += 1;
         }
@@ -145,7 +214,10 @@ fn rising_wall_drags_a_sphere_pressed_against_it_with_mu_times_the_normal_force(
     assert!(contact_steps > 10);
     let m = e.particles.mass[0];
     let vz = e.particles.velocity[0].z;
-    println!("vz after the wall contact {vz:.6}, friction impulse / m {:.6}", impulse_z / m);
+    println!(
+        "vz after the wall contact {vz:.6}, friction impulse / m {:.6}",
+        impulse_z / m
+    );
     assert!(vz > 0.1, "the sphere was dragged up");
     // Velocity Verlet's kicks add exactly the recorded forces (half from each step's two kicks),
     // so the vertical momentum gained equals the friction impulse up to the last half step.
@@ -161,13 +233,27 @@ fn skin_refresh_gives_the_same_trajectory_as_refreshing_every_step() {
     for step in 0..500 {
         with_skin.step().unwrap();
         every_step.step().unwrap();
-        let contacts = |e: &DemEngine| e.contact_records().unwrap().iter().map(|r| (r.i, r.j)).collect::<Vec<_>>();
-        assert_eq!(contacts(&with_skin), contacts(&every_step), "contact sets differ at step {step}");
+        let contacts = |e: &DemEngine| {
+            e.contact_records()
+                .unwrap()
+                .iter()
+                .map(|r| (r.i, r.j))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            contacts(&with_skin),
+            contacts(&every_step),
+            "contact sets differ at step {step}"
+        );
     }
     let worst = (0..with_skin.particles.len())
         .map(|i| (with_skin.particles.position[i] - every_step.particles.position[i]).length())
         .fold(0.0, f64::max);
-    println!("refreshes: skin {} vs every step {}; largest position difference {worst:e}", with_skin.refreshes(), every_step.refreshes());
+    println!(
+        "refreshes: skin {} vs every step {}; largest position difference {worst:e}",
+        with_skin.refreshes(),
+        every_step.refreshes()
+    );
     assert!(with_skin.refreshes() < 100, "the skin must save refreshes");
     assert!(worst < 1e-9, "trajectories differ by {worst}");
 }
@@ -187,7 +273,19 @@ fn rapier_pair_finder_returns_exactly_the_pairs_within_the_skin() {
         }
     }
     let found = e.candidate_pair_indices();
-    let missing: Vec<_> = brute.iter().filter(|p| found.binary_search(p).is_err()).collect();
-    assert!(missing.is_empty(), "rapier missed {} pairs within the skin, e.g. {:?}", missing.len(), missing.first());
-    println!("{} candidate pairs, {} within the skin by brute force", found.len(), brute.len());
+    let missing: Vec<_> = brute
+        .iter()
+        .filter(|p| found.binary_search(p).is_err())
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "rapier missed {} pairs within the skin, e.g. {:?}",
+        missing.len(),
+        missing.first()
+    );
+    println!(
+        "{} candidate pairs, {} within the skin by brute force",
+        found.len(),
+        brute.len()
+    );
 }

@@ -13,8 +13,14 @@ fn set_dt(scene: &mut bnp::scene::Scene, tc: f64) {
 
 fn assert_close(what: &str, measured: f64, expected: f64, relative: f64) {
     let error = (measured - expected).abs() / expected;
-    println!("{what}: measured {measured:.6e}, expected {expected:.6e}, error {:.3}%", error * 100.0);
-    assert!(error < relative, "{what}: measured {measured}, expected {expected} (error {error:.2e} > {relative})");
+    println!(
+        "{what}: measured {measured:.6e}, expected {expected:.6e}, error {:.3}%",
+        error * 100.0
+    );
+    assert!(
+        error < relative,
+        "{what}: measured {measured}, expected {expected} (error {error:.2e} > {relative})"
+    );
 }
 
 #[test]
@@ -26,17 +32,38 @@ fn small_pair_head_on_matches_eqs_9_and_10() {
     let mut e = engine(
         scene,
         vec![
-            particle(1, "small", 0.5, Vector::new(-0.51, 0.0, 5.0), Vector::new(v, 0.0, 0.0)),
-            particle(2, "small", 0.5, Vector::new(0.51, 0.0, 5.0), Vector::new(-v, 0.0, 0.0)),
+            particle(
+                1,
+                "small",
+                0.5,
+                Vector::new(-0.51, 0.0, 5.0),
+                Vector::new(v, 0.0, 0.0),
+            ),
+            particle(
+                2,
+                "small",
+                0.5,
+                Vector::new(0.51, 0.0, 5.0),
+                Vector::new(-v, 0.0, 0.0),
+            ),
         ],
     );
-    let measured = measure_contact(&mut e, |e| 1.0 - (e.particles.position[0] - e.particles.position[1]).length(), 10_000);
+    let measured = measure_contact(
+        &mut e,
+        |e| 1.0 - (e.particles.position[0] - e.particles.position[1]).length(),
+        10_000,
+    );
     for _ in 0..20 {
         e.step().unwrap();
     }
     let after = e.particles.velocity[1].x - e.particles.velocity[0].x;
     assert_close("small-small t_c", measured, tc, 0.02);
-    assert_close("small-small e_n", after / (2.0 * v), restitution(2e5, 40.0, 0.5), 0.005);
+    assert_close(
+        "small-small e_n",
+        after / (2.0 * v),
+        restitution(2e5, 40.0, 0.5),
+        0.005,
+    );
     assert!((tc - 4.970e-3).abs() < 1e-6, "Table I small-small t_c");
 }
 
@@ -52,10 +79,20 @@ fn large_small_pair_matches_eqs_9_and_10() {
         scene,
         vec![
             particle(1, "large", 1.58, Vector::new(0.0, 0.0, 5.0), Vector::ZERO),
-            particle(2, "small", 0.5, Vector::new(2.1, 0.0, 5.0), Vector::new(-1.0, 0.0, 0.0)),
+            particle(
+                2,
+                "small",
+                0.5,
+                Vector::new(2.1, 0.0, 5.0),
+                Vector::new(-1.0, 0.0, 0.0),
+            ),
         ],
     );
-    let measured = measure_contact(&mut e, |e| 2.08 - (e.particles.position[0] - e.particles.position[1]).length(), 10_000);
+    let measured = measure_contact(
+        &mut e,
+        |e| 2.08 - (e.particles.position[0] - e.particles.position[1]).length(),
+        10_000,
+    );
     for _ in 0..20 {
         e.step().unwrap();
     }
@@ -63,7 +100,10 @@ fn large_small_pair_matches_eqs_9_and_10() {
     let expected_e = restitution(2e5, 40.0, m_eff);
     assert_close("large-small t_c", measured, tc, 0.02);
     assert_close("large-small e_n", after / 1.0, expected_e, 0.005);
-    assert!((expected_e - 0.869).abs() < 1e-3, "design.md: large-small e_n = 0.869, got {expected_e}");
+    assert!(
+        (expected_e - 0.869).abs() < 1e-3,
+        "design.md: large-small e_n = 0.869, got {expected_e}"
+    );
     assert!((m_large - 223.7).abs() < 0.1, "Table I large mass");
 }
 
@@ -74,13 +114,27 @@ fn small_sphere_on_the_base_uses_wall_parameters() {
     let m = 1.91 * std::f64::consts::PI / 6.0;
     let tc = contact_time(2e5, 40.0, m);
     set_dt(&mut scene, tc);
-    let mut e = engine(scene, vec![particle(1, "small", 0.5, Vector::new(0.0, 0.0, 0.52), Vector::new(0.0, 0.0, -1.0))]);
+    let mut e = engine(
+        scene,
+        vec![particle(
+            1,
+            "small",
+            0.5,
+            Vector::new(0.0, 0.0, 0.52),
+            Vector::new(0.0, 0.0, -1.0),
+        )],
+    );
     let measured = measure_contact(&mut e, |e| 0.5 - e.particles.position[0].z, 10_000);
     for _ in 0..20 {
         e.step().unwrap();
     }
     assert_close("small-base t_c", measured, tc, 0.02);
-    assert_close("small-base e_n", e.particles.velocity[0].z, restitution(2e5, 40.0, m), 0.005);
+    assert_close(
+        "small-base e_n",
+        e.particles.velocity[0].z,
+        restitution(2e5, 40.0, m),
+        0.005,
+    );
     assert!((tc - 7.032e-3).abs() < 1e-5 && (restitution(2e5, 40.0, m) - 0.8688).abs() < 1e-3);
 }
 
@@ -98,14 +152,25 @@ fn small_sphere_on_the_cylinder_wall_uses_wall_parameters() {
     let radius = scene.container.diameter / 2.0;
     let mut e = engine(
         scene,
-        vec![particle(1, "small", 0.5, Vector::new(radius - 0.52, 0.0, 5.0), Vector::new(1.0, 0.0, 0.0))],
+        vec![particle(
+            1,
+            "small",
+            0.5,
+            Vector::new(radius - 0.52, 0.0, 5.0),
+            Vector::new(1.0, 0.0, 0.0),
+        )],
     );
     let measured = measure_contact(&mut e, |e| e.particles.position[0].x + 0.5 - radius, 20_000);
     for _ in 0..20 {
         e.step().unwrap();
     }
     assert_close("small-wall t_c", measured, tc, 0.02);
-    assert_close("small-wall e_n", -e.particles.velocity[0].x, restitution(1e5, 30.0, m), 0.005);
+    assert_close(
+        "small-wall e_n",
+        -e.particles.velocity[0].x,
+        restitution(1e5, 30.0, m),
+        0.005,
+    );
 }
 
 #[test]
@@ -115,8 +180,20 @@ fn free_pair_collision_conserves_momentum_to_round_off() {
     let mut e = engine(
         scene,
         vec![
-            particle(1, "large", 1.58, Vector::new(0.0, 0.0, 5.0), Vector::new(0.1, 0.0, 0.0)),
-            particle(2, "small", 0.5, Vector::new(2.1, 0.3, 5.2), Vector::new(-1.0, 0.05, 0.0)),
+            particle(
+                1,
+                "large",
+                1.58,
+                Vector::new(0.0, 0.0, 5.0),
+                Vector::new(0.1, 0.0, 0.0),
+            ),
+            particle(
+                2,
+                "small",
+                0.5,
+                Vector::new(2.1, 0.3, 5.2),
+                Vector::new(-1.0, 0.05, 0.0),
+            ),
         ],
     );
     let before = e.particles.momentum();
@@ -144,19 +221,46 @@ fn hertzian_contact_time_scales_as_speed_to_the_minus_one_fifth() {
         let mut e = engine(
             scene,
             vec![
-                particle(1, "small", 0.5, Vector::new(-0.51, 0.0, 5.0), Vector::new(v / 2.0, 0.0, 0.0)),
-                particle(2, "small", 0.5, Vector::new(0.51, 0.0, 5.0), Vector::new(-v / 2.0, 0.0, 0.0)),
+                particle(
+                    1,
+                    "small",
+                    0.5,
+                    Vector::new(-0.51, 0.0, 5.0),
+                    Vector::new(v / 2.0, 0.0, 0.0),
+                ),
+                particle(
+                    2,
+                    "small",
+                    0.5,
+                    Vector::new(0.51, 0.0, 5.0),
+                    Vector::new(-v / 2.0, 0.0, 0.0),
+                ),
             ],
         );
-        times.push(measure_contact(&mut e, |e| 1.0 - (e.particles.position[0] - e.particles.position[1]).length(), 100_000));
+        times.push(measure_contact(
+            &mut e,
+            |e| 1.0 - (e.particles.position[0] - e.particles.position[1]).length(),
+            100_000,
+        ));
         // Undamped: the pair separates at the speed it met.
         let after = e.particles.velocity[1].x - e.particles.velocity[0].x;
-        assert!((after - v).abs() < 1e-3 * v, "elastic Hertz collision: {after} vs {v}");
+        assert!(
+            (after - v).abs() < 1e-3 * v,
+            "elastic Hertz collision: {after} vs {v}"
+        );
     }
     // Least-squares slope of ln t_c against ln v.
-    let (xs, ys): (Vec<f64>, Vec<f64>) = speeds.iter().zip(&times).map(|(v, t)| (v.ln(), t.ln())).unzip();
+    let (xs, ys): (Vec<f64>, Vec<f64>) = speeds
+        .iter()
+        .zip(&times)
+        .map(|(v, t)| (v.ln(), t.ln()))
+        .unzip();
     let (mx, my) = (xs.iter().sum::<f64>() / 3.0, ys.iter().sum::<f64>() / 3.0);
-    let slope = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+    let slope = xs
+        .iter()
+        .zip(&ys)
+        .map(|(x, y)| (x - mx) * (y - my))
+        .sum::<f64>()
         / xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
     println!("Hertz contact times {times:?}, slope {slope:.5}");
     assert!((slope + 0.2).abs() < 0.005, "slope {slope}, expected -1/5");

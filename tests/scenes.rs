@@ -7,19 +7,39 @@ use std::path::Path;
 #[test]
 fn every_committed_scene_loads_and_runs_100_steps() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    let mut scenes: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
+    let mut scenes: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
     scenes.sort();
     assert!(scenes.len() >= 15, "the per-figure scenes are committed");
     for path in scenes {
         let loaded = load_scene(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        loaded.scene.check_time_step(false).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        loaded
+            .scene
+            .check_time_step(false)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut engine = DemEngine::new(&loaded);
         for _ in 0..100 {
-            engine.step().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            engine
+                .step()
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         }
         // The base starts at A omega = 5 d0/t0 under a bed at rest; the large sphere on it
         // (m = 223.7) then overlaps the base by up to v / sqrt(kn/m) = 0.17 d0.
-        assert!(engine.summary().max_overlap < 0.25, "{}: overlap {}", path.display(), engine.summary().max_overlap);
-        println!("{}: {} particles, dt {:e}, 100 steps", path.display(), engine.particles.len(), engine.dt());
+        assert!(
+            engine.summary().max_overlap < 0.25,
+            "{}: overlap {}",
+            path.display(),
+            engine.summary().max_overlap
+        );
+        println!(
+            "{}: {} particles, dt {:e}, 100 steps",
+            path.display(),
+            engine.particles.len(),
+            engine.dt()
+        );
     }
 }

@@ -32,9 +32,19 @@ impl<'a> CellList<'a> {
         }
         // Finite cells even for an unbounded radius; at most ~2^21 cells.
         let extent = (0..3).map(|k| top[k] - origin[k]).fold(0.0, f64::max);
-        let cell = (radius / SUBDIVISION as f64).min(extent.max(1e-12)).max(extent / 128.0).max(1e-12);
+        let cell = (radius / SUBDIVISION as f64)
+            .min(extent.max(1e-12))
+            .max(extent / 128.0)
+            .max(1e-12);
         let dims = std::array::from_fn(|k| ((top[k] - origin[k]) / cell).floor() as i64 + 1);
-        let mut list = CellList { points, cell, origin, dims, start: Vec::new(), members: Vec::new() };
+        let mut list = CellList {
+            points,
+            cell,
+            origin,
+            dims,
+            start: Vec::new(),
+            members: Vec::new(),
+        };
         let cell_of: Vec<usize> = points.iter().map(|&p| list.index(list.key(p))).collect();
         let cells = (dims[0] * dims[1] * dims[2]) as usize;
         let mut start = vec![0usize; cells + 1];
@@ -56,7 +66,9 @@ impl<'a> CellList<'a> {
     }
 
     fn key(&self, p: [f64; 3]) -> [i64; 3] {
-        std::array::from_fn(|k| (((p[k] - self.origin[k]) / self.cell).floor() as i64).clamp(0, self.dims[k] - 1))
+        std::array::from_fn(|k| {
+            (((p[k] - self.origin[k]) / self.cell).floor() as i64).clamp(0, self.dims[k] - 1)
+        })
     }
 
     fn index(&self, c: [i64; 3]) -> usize {
@@ -69,7 +81,12 @@ impl<'a> CellList<'a> {
         let c = self.key(p);
         let limit = radius * radius;
         // Cells are at least radius/2 wide (or span the box), so two cells out covers radius.
-        let reach = |k: usize| ((c[k] - SUBDIVISION).max(0), (c[k] + SUBDIVISION).min(self.dims[k] - 1));
+        let reach = |k: usize| {
+            (
+                (c[k] - SUBDIVISION).max(0),
+                (c[k] + SUBDIVISION).min(self.dims[k] - 1),
+            )
+        };
         let (x0, x1) = reach(0);
         let (y0, y1) = reach(1);
         let (z0, z1) = reach(2);
@@ -79,7 +96,8 @@ impl<'a> CellList<'a> {
                 for &j in &self.members[self.start[row]..self.start[row + (z1 - z0) as usize + 1]] {
                     if j > i {
                         let q = self.points[j];
-                        let r2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+                        let r2 =
+                            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
                         if r2 <= limit {
                             visit(j, r2);
                         }

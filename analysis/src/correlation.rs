@@ -36,7 +36,10 @@ pub struct CorrelationParams {
 
 impl Default for CorrelationParams {
     fn default() -> Self {
-        CorrelationParams { bin_width: 0.1, r_max: 6.0 }
+        CorrelationParams {
+            bin_width: 0.1,
+            r_max: 6.0,
+        }
     }
 }
 
@@ -50,7 +53,11 @@ struct Accumulator {
 impl Accumulator {
     fn new(params: CorrelationParams, levels: usize) -> Self {
         let bins = (params.r_max / params.bin_width).ceil() as usize;
-        Accumulator { sums: vec![vec![0; bins]; levels], pairs: vec![vec![0; bins]; levels], params }
+        Accumulator {
+            sums: vec![vec![0; bins]; levels],
+            pairs: vec![vec![0; bins]; levels],
+            params,
+        }
     }
 
     /// Adds the pair at squared distance `r2`.
@@ -77,7 +84,17 @@ impl Accumulator {
             }
             result.push(Correlation {
                 r: (0..bins).map(|k| (k as f64 + 0.5) * w).collect(),
-                value: sums.iter().zip(&pairs).map(|(&s, &n)| if n > 0 { s as f64 / FIXED_POINT / n as f64 } else { f64::NAN }).collect(),
+                value: sums
+                    .iter()
+                    .zip(&pairs)
+                    .map(|(&s, &n)| {
+                        if n > 0 {
+                            s as f64 / FIXED_POINT / n as f64
+                        } else {
+                            f64::NAN
+                        }
+                    })
+                    .collect(),
                 pairs: pairs.clone(),
                 bin_width: w,
             });
@@ -88,7 +105,9 @@ impl Accumulator {
 
 /// Eq. 12 by cell list.
 pub fn force_correlation(points: &[[f64; 3]], f: &[f64], params: CorrelationParams) -> Correlation {
-    force_correlations_by_level(points, f, &vec![0; points.len()], 1, params).pop().expect("one level")
+    force_correlations_by_level(points, f, &vec![0; points.len()], 1, params)
+        .pop()
+        .expect("one level")
 }
 
 /// Eq. 12 for nested subsets in one sweep: entry k of the result uses the points with
@@ -117,11 +136,19 @@ pub fn force_correlations_by_level(
 }
 
 /// Eq. 12 by the O(N^2) double loop: the oracle the cell list is tested against.
-pub fn force_correlation_brute_force(points: &[[f64; 3]], f: &[f64], params: CorrelationParams) -> Correlation {
+pub fn force_correlation_brute_force(
+    points: &[[f64; 3]],
+    f: &[f64],
+    params: CorrelationParams,
+) -> Correlation {
     let mut acc = Accumulator::new(params, 1);
     for i in 0..points.len() {
         for j in i + 1..points.len() {
-            acc.add(crate::snapshot::distance_sq(points[i], points[j]), f[i] * f[j], 0);
+            acc.add(
+                crate::snapshot::distance_sq(points[i], points[j]),
+                f[i] * f[j],
+                0,
+            );
         }
     }
     acc.finish().pop().expect("one level")

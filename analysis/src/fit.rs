@@ -101,7 +101,8 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for PdfProblem<'_> {
         let p = self.params.as_slice();
         Some(DVector::from_iterator(
             self.f.len(),
-            (0..self.f.len()).map(|k| (self.model.evaluate(p, self.f[k]).0 - self.density[k]) * self.weight[k]),
+            (0..self.f.len())
+                .map(|k| (self.model.evaluate(p, self.f[k]).0 - self.density[k]) * self.weight[k]),
         ))
     }
 
@@ -141,7 +142,13 @@ fn fit_from(pdf: &Pdf, model: Model, start: [f64; 4]) -> Option<Fit> {
     let f: Vec<f64> = used.iter().map(|&k| pdf.f[k]).collect();
     let density: Vec<f64> = used.iter().map(|&k| pdf.density[k]).collect();
     let weight: Vec<f64> = used.iter().map(|&k| 1.0 / pdf.error[k]).collect();
-    let problem = PdfProblem { model, f: &f, density: &density, weight: &weight, params: DVector::from_column_slice(&start[..n]) };
+    let problem = PdfProblem {
+        model,
+        f: &f,
+        density: &density,
+        weight: &weight,
+        params: DVector::from_column_slice(&start[..n]),
+    };
     let (problem, report) = LevenbergMarquardt::new().minimize(problem);
     if !report.termination.was_successful() {
         return None;
@@ -152,9 +159,18 @@ fn fit_from(pdf: &Pdf, model: Model, start: [f64; 4]) -> Option<Fit> {
     let jacobian = problem.jacobian()?;
     let covariance = (jacobian.transpose() * &jacobian).try_inverse()? * reduced_chi_square;
     let p = problem.params();
-    let err = |k: usize| if k < n { covariance[(k, k)].max(0.0).sqrt() } else { 0.0 };
-    let rms_residual =
-        ((0..f.len()).map(|k| (model.value(p.as_slice(), f[k]) - density[k]).powi(2)).sum::<f64>() / f.len() as f64).sqrt();
+    let err = |k: usize| {
+        if k < n {
+            covariance[(k, k)].max(0.0).sqrt()
+        } else {
+            0.0
+        }
+    };
+    let rms_residual = ((0..f.len())
+        .map(|k| (model.value(p.as_slice(), f[k]) - density[k]).powi(2))
+        .sum::<f64>()
+        / f.len() as f64)
+        .sqrt();
     Some(Fit {
         model,
         a: p[0],

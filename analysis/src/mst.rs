@@ -12,8 +12,8 @@
 //! exactly the contact edges the MST of the complete graph chooses (ties broken by (i, j) in
 //! both). The tests check this against a brute-force MST of the complete graph.
 
-use crate::network::{components, Component, Rest};
 use crate::cells::CellList;
+use crate::network::{components, Component, Rest};
 use petgraph::unionfind::UnionFind;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -37,7 +37,13 @@ pub fn neighbour_edges(points: &[[f64; 3]], cutoff: f64) -> Vec<Edge> {
     let mut edges = Vec::new();
     for i in 0..points.len() {
         let start = edges.len();
-        cells.for_each_partner_above(i, cutoff, |j, r2| edges.push(Edge { i, j, weight: r2.sqrt() }));
+        cells.for_each_partner_above(i, cutoff, |j, r2| {
+            edges.push(Edge {
+                i,
+                j,
+                weight: r2.sqrt(),
+            })
+        });
         edges[start..].sort_unstable_by_key(|e| e.j);
     }
     edges
@@ -46,7 +52,10 @@ pub fn neighbour_edges(points: &[[f64; 3]], cutoff: f64) -> Vec<Edge> {
 /// Strict order of edges: weight, then (i, j). Under it the minimum spanning forest is unique.
 fn edge_order(edges: &[Edge], a: usize, b: usize) -> std::cmp::Ordering {
     let (x, y) = (&edges[a], &edges[b]);
-    x.weight.total_cmp(&y.weight).then(x.i.cmp(&y.i)).then(x.j.cmp(&y.j))
+    x.weight
+        .total_cmp(&y.weight)
+        .then(x.i.cmp(&y.i))
+        .then(x.j.cmp(&y.j))
 }
 
 /// Kruskal's minimum spanning forest of `n` nodes over `edges`; returns the indices of the
@@ -73,7 +82,12 @@ fn kruskal(n: usize, edges: &[Edge], sorted: impl Iterator<Item = usize>) -> Vec
 }
 
 /// Merges two index lists, each in [`edge_order`], into one.
-fn merge_sorted<'a>(edges: &'a [Edge], a: &'a [usize], b: &'a [usize], skip_in_a: &'a [bool]) -> impl Iterator<Item = usize> + 'a {
+fn merge_sorted<'a>(
+    edges: &'a [Edge],
+    a: &'a [usize],
+    b: &'a [usize],
+    skip_in_a: &'a [bool],
+) -> impl Iterator<Item = usize> + 'a {
     let mut a = a.iter().copied().filter(|&k| !skip_in_a[k]).peekable();
     let mut b = b.iter().copied().peekable();
     std::iter::from_fn(move || match (a.peek(), b.peek()) {
@@ -124,14 +138,29 @@ pub struct Multipass {
 
 /// Runs `passes` MST passes over `points` whose contacts are `contacts` (pairs of point
 /// indices).
-pub fn multipass(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: usize, elongation: f64) -> Multipass {
-    let longest = contacts.iter().map(|&(i, j)| crate::snapshot::distance(points[i], points[j])).fold(0.0, f64::max);
-    let cutoff = longest * elongation.max(1.0).powi(passes.saturating_sub(1) as i32) * (1.0 + 1e-12);
+pub fn multipass(
+    points: &[[f64; 3]],
+    contacts: &[(usize, usize)],
+    passes: usize,
+    elongation: f64,
+) -> Multipass {
+    let longest = contacts
+        .iter()
+        .map(|&(i, j)| crate::snapshot::distance(points[i], points[j]))
+        .fold(0.0, f64::max);
+    let cutoff =
+        longest * elongation.max(1.0).powi(passes.saturating_sub(1) as i32) * (1.0 + 1e-12);
     let mut edges = neighbour_edges(points, cutoff);
     // Which candidate edge is which contact.
-    let contact_of: HashMap<(usize, usize), usize> =
-        contacts.iter().enumerate().map(|(k, &(i, j))| ((i.min(j), i.max(j)), k)).collect();
-    let edge_contact: Vec<Option<usize>> = edges.iter().map(|e| contact_of.get(&(e.i, e.j)).copied()).collect();
+    let contact_of: HashMap<(usize, usize), usize> = contacts
+        .iter()
+        .enumerate()
+        .map(|(k, &(i, j))| ((i.min(j), i.max(j)), k))
+        .collect();
+    let edge_contact: Vec<Option<usize>> = edges
+        .iter()
+        .map(|e| contact_of.get(&(e.i, e.j)).copied())
+        .collect();
     // Unchosen edges keep their length and their place in one sorted list; the edges chosen so
     // far (at most passes * (n - 1)) are re-sorted each pass and merged in.
     let mut by_length: Vec<usize> = (0..edges.len()).collect();
@@ -150,7 +179,11 @@ pub fn multipass(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: usize
         }
         chosen_list.sort_unstable_by(|&a, &b| edge_order(&edges, a, b));
         let mut new_edges = 0;
-        let chosen = kruskal(points.len(), &edges, merge_sorted(&edges, &by_length, &chosen_list, &chosen_ever));
+        let chosen = kruskal(
+            points.len(),
+            &edges,
+            merge_sorted(&edges, &by_length, &chosen_list, &chosen_ever),
+        );
         for k in chosen {
             if !chosen_ever[k] {
                 chosen_ever[k] = true;
@@ -164,8 +197,10 @@ pub fn multipass(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: usize
                 }
             }
         }
-        let recovered_contacts: Vec<usize> = (0..contacts.len()).filter(|&c| recovered[c]).collect();
-        let tcp_edges: Vec<(usize, usize)> = recovered_contacts.iter().map(|&c| contacts[c]).collect();
+        let recovered_contacts: Vec<usize> =
+            (0..contacts.len()).filter(|&c| recovered[c]).collect();
+        let tcp_edges: Vec<(usize, usize)> =
+            recovered_contacts.iter().map(|&c| contacts[c]).collect();
         let tcps = components(points.len(), &tcp_edges);
         if pass == 1 {
             let mut has_contact = vec![false; points.len()];
@@ -173,7 +208,9 @@ pub fn multipass(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: usize
                 has_contact[i] = true;
                 has_contact[j] = true;
             }
-            missed_particles = (0..points.len()).filter(|&k| has_contact[k] && tcps.labels[k] == usize::MAX).count();
+            missed_particles = (0..points.len())
+                .filter(|&k| has_contact[k] && tcps.labels[k] == usize::MAX)
+                .count();
         }
         results.push(PassStats {
             pass,
@@ -184,7 +221,13 @@ pub fn multipass(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: usize
             recovered_contacts,
         });
     }
-    Multipass { elongation, passes: results, missed_particles, cutoff, first_pass }
+    Multipass {
+        elongation,
+        passes: results,
+        missed_particles,
+        cutoff,
+        first_pass,
+    }
 }
 
 /// Largest distance between two of `members` (the geometric length scale of a network).

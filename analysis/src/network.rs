@@ -58,7 +58,12 @@ pub fn components(n: usize, edges: &[(usize, usize)]) -> Networks {
         }
     }
     let mut roots: Vec<usize> = (0..n).filter(|&r| root_particles[r] > 0).collect();
-    roots.sort_by(|&a, &b| root_particles[b].cmp(&root_particles[a]).then(root_edges[b].cmp(&root_edges[a])).then(a.cmp(&b)));
+    roots.sort_by(|&a, &b| {
+        root_particles[b]
+            .cmp(&root_particles[a])
+            .then(root_edges[b].cmp(&root_edges[a]))
+            .then(a.cmp(&b))
+    });
     let mut label_of_root = vec![usize::MAX; n];
     let components: Vec<Component> = roots
         .iter()
@@ -72,10 +77,27 @@ pub fn components(n: usize, edges: &[(usize, usize)]) -> Networks {
             }
         })
         .collect();
-    let labels = (0..n).map(|k| if on_edge[k] { label_of_root[sets.find(k)] } else { usize::MAX }).collect();
+    let labels = (0..n)
+        .map(|k| {
+            if on_edge[k] {
+                label_of_root[sets.find(k)]
+            } else {
+                usize::MAX
+            }
+        })
+        .collect();
     let largest = components.first().copied().unwrap_or_default();
-    let rest = Rest { count: components.len().saturating_sub(1), edges: components.iter().skip(1).map(|c| c.edges).sum() };
-    Networks { count: components.len(), largest, rest, components, labels }
+    let rest = Rest {
+        count: components.len().saturating_sub(1),
+        edges: components.iter().skip(1).map(|c| c.edges).sum(),
+    };
+    Networks {
+        count: components.len(),
+        largest,
+        rest,
+        components,
+        labels,
+    }
 }
 
 /// The force networks and the strong subnetwork of a snapshot.
@@ -92,7 +114,17 @@ pub struct StrongNetworks {
 /// Components of the contact graph restricted to edges with F_n > mean F_n.
 pub fn strong_subnetwork(n: usize, edges: &[(usize, usize)], forces: &[f64]) -> StrongNetworks {
     let mean_fn = forces.iter().sum::<f64>() / forces.len().max(1) as f64;
-    let strong: Vec<(usize, usize)> = edges.iter().zip(forces).filter(|(_, &f)| f > mean_fn).map(|(&e, _)| e).collect();
+    let strong: Vec<(usize, usize)> = edges
+        .iter()
+        .zip(forces)
+        .filter(|(_, &f)| f > mean_fn)
+        .map(|(&e, _)| e)
+        .collect();
     let networks = components(n, &strong);
-    StrongNetworks { mean_fn, count: networks.count, largest: networks.largest, rest: networks.rest }
+    StrongNetworks {
+        mean_fn,
+        count: networks.count,
+        largest: networks.largest,
+        rest: networks.rest,
+    }
 }

@@ -7,7 +7,10 @@ use plotters::prelude::*;
 use std::path::Path;
 
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> AnalysisError {
-    AnalysisError::Write { path: path.to_owned(), message: e.to_string() }
+    AnalysisError::Write {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
 }
 
 const PASS_COLOURS: [RGBColor; 5] = [RED, GREEN, BLUE, MAGENTA, CYAN];
@@ -24,7 +27,14 @@ fn write_pdf_plot(analysis: &Analysis, path: &Path) -> Result<(), AnalysisError>
     let pdf = &analysis.pdf;
     let f_max = pdf.f.last().copied().unwrap_or(1.0).max(1.0);
     let positive = |d: &f64| *d > 0.0;
-    let d_min = pdf.density.iter().copied().filter(positive).fold(f64::INFINITY, f64::min).min(1.0) * 0.5;
+    let d_min = pdf
+        .density
+        .iter()
+        .copied()
+        .filter(positive)
+        .fold(f64::INFINITY, f64::min)
+        .min(1.0)
+        * 0.5;
     let d_max = pdf.density.iter().copied().fold(0.0, f64::max).max(1e-3) * 2.0;
     let mut chart = ChartBuilder::on(&root)
         .caption("normal-force PDF, f = F_n / mean F_n", ("sans-serif", 20))
@@ -33,32 +43,61 @@ fn write_pdf_plot(analysis: &Analysis, path: &Path) -> Result<(), AnalysisError>
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..f_max, (d_min..d_max).log_scale())
         .map_err(|e| plot_error(path, e))?;
-    chart.configure_mesh().x_desc("f").y_desc("P(f)").draw().map_err(|e| plot_error(path, e))?;
-    let points: Vec<(f64, f64)> = pdf.f.iter().zip(&pdf.density).filter(|(_, d)| **d > 0.0).map(|(f, d)| (*f, *d)).collect();
+    chart
+        .configure_mesh()
+        .x_desc("f")
+        .y_desc("P(f)")
+        .draw()
+        .map_err(|e| plot_error(path, e))?;
+    let points: Vec<(f64, f64)> = pdf
+        .f
+        .iter()
+        .zip(&pdf.density)
+        .filter(|(_, d)| **d > 0.0)
+        .map(|(f, d)| (*f, *d))
+        .collect();
     chart
         .draw_series(points.iter().map(|&p| Circle::new(p, 3, BLACK)))
         .map_err(|e| plot_error(path, e))?
         .label("all contacts")
         .legend(|(x, y)| Circle::new((x, y), 3, BLACK));
     if let Some(fit) = &pdf.fit {
-        let curve: Vec<(f64, f64)> =
-            (0..200).map(|k| k as f64 / 199.0 * f_max).map(|f| (f, fit.value(f))).filter(|(_, d)| *d > d_min).collect();
+        let curve: Vec<(f64, f64)> = (0..200)
+            .map(|k| k as f64 / 199.0 * f_max)
+            .map(|f| (f, fit.value(f)))
+            .filter(|(_, d)| *d > d_min)
+            .collect();
         chart
             .draw_series(LineSeries::new(curve, BLACK.stroke_width(2)))
             .map_err(|e| plot_error(path, e))?
-            .label(format!("Eq. 11: a = {:.2}, b = {:.2}, beta = {:.2}", fit.a, fit.b, fit.beta))
+            .label(format!(
+                "Eq. 11: a = {:.2}, b = {:.2}, beta = {:.2}",
+                fit.a, fit.b, fit.beta
+            ))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     }
     for (k, pass) in analysis.mst.passes.iter().enumerate() {
         let colour = PASS_COLOURS[k % PASS_COLOURS.len()];
-        let series: Vec<(f64, f64)> = pass.pdf.f.iter().zip(&pass.pdf.density).filter(|(_, d)| **d > 0.0).map(|(f, d)| (*f, *d)).collect();
+        let series: Vec<(f64, f64)> = pass
+            .pdf
+            .f
+            .iter()
+            .zip(&pass.pdf.density)
+            .filter(|(_, d)| **d > 0.0)
+            .map(|(f, d)| (*f, *d))
+            .collect();
         chart
             .draw_series(LineSeries::new(series, colour))
             .map_err(|e| plot_error(path, e))?
             .label(format!("MST pass {}", pass.pass))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
     }
-    chart.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(|e| plot_error(path, e))?;
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()
+        .map_err(|e| plot_error(path, e))?;
     root.present().map_err(|e| plot_error(path, e))
 }
 
@@ -67,7 +106,13 @@ fn write_correlation_plot(analysis: &Analysis, path: &Path) -> Result<(), Analys
     root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
     let c = &analysis.correlation;
     let finite = |v: &f64| v.is_finite();
-    let all_values = c.value.iter().chain(analysis.mst.passes.iter().flat_map(|p| p.correlation.value.iter()));
+    let all_values = c.value.iter().chain(
+        analysis
+            .mst
+            .passes
+            .iter()
+            .flat_map(|p| p.correlation.value.iter()),
+    );
     let v_max = all_values.copied().filter(finite).fold(1.0, f64::max) * 1.1;
     let r_max = c.r.last().copied().unwrap_or(1.0) + c.bin_width / 2.0;
     let mut chart = ChartBuilder::on(&root)
@@ -77,21 +122,43 @@ fn write_correlation_plot(analysis: &Analysis, path: &Path) -> Result<(), Analys
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..r_max, 0.0..v_max)
         .map_err(|e| plot_error(path, e))?;
-    chart.configure_mesh().x_desc("r / d0").y_desc("F(r)").draw().map_err(|e| plot_error(path, e))?;
-    let series = |r: &[f64], v: &[f64]| -> Vec<(f64, f64)> { r.iter().zip(v).filter(|(_, v)| v.is_finite()).map(|(r, v)| (*r, *v)).collect() };
     chart
-        .draw_series(LineSeries::new(series(&c.r, &c.value), BLACK.stroke_width(2)))
+        .configure_mesh()
+        .x_desc("r / d0")
+        .y_desc("F(r)")
+        .draw()
+        .map_err(|e| plot_error(path, e))?;
+    let series = |r: &[f64], v: &[f64]| -> Vec<(f64, f64)> {
+        r.iter()
+            .zip(v)
+            .filter(|(_, v)| v.is_finite())
+            .map(|(r, v)| (*r, *v))
+            .collect()
+    };
+    chart
+        .draw_series(LineSeries::new(
+            series(&c.r, &c.value),
+            BLACK.stroke_width(2),
+        ))
         .map_err(|e| plot_error(path, e))?
         .label("all contacts")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     for (k, pass) in analysis.mst.passes.iter().enumerate() {
         let colour = PASS_COLOURS[k % PASS_COLOURS.len()];
         chart
-            .draw_series(LineSeries::new(series(&pass.correlation.r, &pass.correlation.value), colour))
+            .draw_series(LineSeries::new(
+                series(&pass.correlation.r, &pass.correlation.value),
+                colour,
+            ))
             .map_err(|e| plot_error(path, e))?
             .label(format!("MST pass {}", pass.pass))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
     }
-    chart.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(|e| plot_error(path, e))?;
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()
+        .map_err(|e| plot_error(path, e))?;
     root.present().map_err(|e| plot_error(path, e))
 }

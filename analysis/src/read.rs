@@ -13,19 +13,32 @@ use std::path::{Path, PathBuf};
 pub const DEFAULT_LAMMPS_COLUMNS: &str = "id1,id2,dist,fn,fx,fy,fz,ftx,fty,ftz";
 
 /// Names a column of a local dump may be mapped to; `_` skips a column.
-const LAMMPS_COLUMN_NAMES: [&str; 10] = ["id1", "id2", "dist", "fn", "fx", "fy", "fz", "ftx", "fty", "ftz"];
+const LAMMPS_COLUMN_NAMES: [&str; 10] = [
+    "id1", "id2", "dist", "fn", "fx", "fy", "fz", "ftx", "fty", "ftz",
+];
 
 fn format_error(path: &Path, line: usize, message: impl Into<String>) -> AnalysisError {
-    AnalysisError::Format { path: path.to_owned(), line, message: message.into() }
+    AnalysisError::Format {
+        path: path.to_owned(),
+        line,
+        message: message.into(),
+    }
 }
 
 fn parse_number(path: &Path, line: usize, column: &str, text: &str) -> Result<f64, AnalysisError> {
-    let value: f64 = text
-        .trim()
-        .parse()
-        .map_err(|_| format_error(path, line, format!("column `{column}`: `{text}` is not a number")))?;
+    let value: f64 = text.trim().parse().map_err(|_| {
+        format_error(
+            path,
+            line,
+            format!("column `{column}`: `{text}` is not a number"),
+        )
+    })?;
     if !value.is_finite() {
-        return Err(format_error(path, line, format!("column `{column}`: value must be finite, got `{text}`")));
+        return Err(format_error(
+            path,
+            line,
+            format!("column `{column}`: value must be finite, got `{text}`"),
+        ));
     }
     Ok(value)
 }
@@ -33,7 +46,11 @@ fn parse_number(path: &Path, line: usize, column: &str, text: &str) -> Result<f6
 fn parse_id(path: &Path, line: usize, column: &str, text: &str) -> Result<i64, AnalysisError> {
     let value = parse_number(path, line, column, text)?;
     if value.fract() != 0.0 {
-        return Err(format_error(path, line, format!("column `{column}`: `{text}` is not an integer id")));
+        return Err(format_error(
+            path,
+            line,
+            format!("column `{column}`: `{text}` is not an integer id"),
+        ));
     }
     Ok(value as i64)
 }
@@ -43,7 +60,11 @@ fn id_index(particles: &[Particle], path: &Path) -> Result<HashMap<i64, usize>, 
     let mut index = HashMap::with_capacity(particles.len());
     for (k, p) in particles.iter().enumerate() {
         if index.insert(p.id, k).is_some() {
-            return Err(format_error(path, 0, format!("particle id {} appears twice", p.id)));
+            return Err(format_error(
+                path,
+                0,
+                format!("particle id {} appears twice", p.id),
+            ));
         }
     }
     Ok(index)
@@ -77,7 +98,14 @@ pub fn read_bnp(particles_path: &Path, contacts_path: &Path) -> Result<Snapshot,
         let lookup = |k: usize, name: &str| -> Result<usize, AnalysisError> {
             let id = parse_id(contacts_path, line, name, &row[k])?;
             index.get(&id).copied().ok_or_else(|| {
-                format_error(contacts_path, line, format!("column `{name}`: particle id {id} is not in {}", particles_path.display()))
+                format_error(
+                    contacts_path,
+                    line,
+                    format!(
+                        "column `{name}`: particle id {id} is not in {}",
+                        particles_path.display()
+                    ),
+                )
             })
         };
         let (i, j) = (lookup(0, "i")?, lookup(1, "j")?);
@@ -88,7 +116,12 @@ pub fn read_bnp(particles_path: &Path, contacts_path: &Path) -> Result<Snapshot,
             parse_number(contacts_path, line, "pz", &row[5])?,
         ];
         if normal_force > 0.0 {
-            snapshot.contacts.push(crate::Contact { i, j, normal_force, point });
+            snapshot.contacts.push(crate::Contact {
+                i,
+                j,
+                normal_force,
+                point,
+            });
         }
     }
     Ok(snapshot)
@@ -96,13 +129,24 @@ pub fn read_bnp(particles_path: &Path, contacts_path: &Path) -> Result<Snapshot,
 
 /// Reads the named columns of a CSV file; returns (line number, fields) per row.
 fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<String>)>, AnalysisError> {
-    let file = std::fs::File::open(path).map_err(|source| AnalysisError::Io { path: path.to_owned(), source })?;
-    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
-    let headers = reader.headers().map_err(|e| format_error(path, 1, format!("unreadable header: {e}")))?.clone();
+    let file = std::fs::File::open(path).map_err(|source| AnalysisError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(file);
+    let headers = reader
+        .headers()
+        .map_err(|e| format_error(path, 1, format!("unreadable header: {e}")))?
+        .clone();
     let positions: Vec<usize> = columns
         .iter()
         .map(|name| {
-            headers.iter().position(|h| h == *name).ok_or_else(|| format_error(path, 1, format!("missing column `{name}`")))
+            headers
+                .iter()
+                .position(|h| h == *name)
+                .ok_or_else(|| format_error(path, 1, format!("missing column `{name}`")))
         })
         .collect::<Result<_, _>>()?;
     let mut rows = Vec::new();
@@ -112,7 +156,13 @@ fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<String>)>, 
             format_error(path, line, format!("malformed row (truncated file?): {e}"))
         })?;
         let line = record.position().map_or(0, |p| p.line() as usize);
-        rows.push((line, positions.iter().map(|&k| record.get(k).unwrap_or("").to_string()).collect()));
+        rows.push((
+            line,
+            positions
+                .iter()
+                .map(|&k| record.get(k).unwrap_or("").to_string())
+                .collect(),
+        ));
     }
     Ok(rows)
 }
@@ -131,19 +181,36 @@ pub struct DumpFrame {
 
 /// Parses every timestep of a LAMMPS text dump (`dump custom` or `dump local`).
 pub fn read_lammps_dump(path: &Path) -> Result<Vec<DumpFrame>, AnalysisError> {
-    let text = std::fs::read_to_string(path).map_err(|source| AnalysisError::Io { path: path.to_owned(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| AnalysisError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
     let lines: Vec<&str> = text.lines().collect();
     let mut frames = Vec::new();
     let mut k = 0;
     let expect_item = |k: usize, item: &str| -> Result<(), AnalysisError> {
         match lines.get(k) {
             Some(l) if l.trim_start().starts_with(item) => Ok(()),
-            Some(l) => Err(format_error(path, k + 1, format!("expected `{item}`, found `{l}`; not a LAMMPS text dump?"))),
-            None => Err(format_error(path, k + 1, format!("file ends where `{item}` was expected (truncated?)"))),
+            Some(l) => Err(format_error(
+                path,
+                k + 1,
+                format!("expected `{item}`, found `{l}`; not a LAMMPS text dump?"),
+            )),
+            None => Err(format_error(
+                path,
+                k + 1,
+                format!("file ends where `{item}` was expected (truncated?)"),
+            )),
         }
     };
     let value_line = |k: usize, what: &str| -> Result<&str, AnalysisError> {
-        lines.get(k).copied().ok_or_else(|| format_error(path, k + 1, format!("file ends before the {what} (truncated?)")))
+        lines.get(k).copied().ok_or_else(|| {
+            format_error(
+                path,
+                k + 1,
+                format!("file ends before the {what} (truncated?)"),
+            )
+        })
     };
     while k < lines.len() {
         if lines[k].trim().is_empty() {
@@ -152,28 +219,67 @@ pub fn read_lammps_dump(path: &Path) -> Result<Vec<DumpFrame>, AnalysisError> {
         }
         expect_item(k, "ITEM: TIMESTEP")?;
         let timestep = parse_id(path, k + 2, "TIMESTEP", value_line(k + 1, "timestep")?)?;
-        let local = lines.get(k + 2).is_some_and(|l| l.contains("NUMBER OF ENTRIES"));
-        expect_item(k + 2, if local { "ITEM: NUMBER OF ENTRIES" } else { "ITEM: NUMBER OF ATOMS" })?;
+        let local = lines
+            .get(k + 2)
+            .is_some_and(|l| l.contains("NUMBER OF ENTRIES"));
+        expect_item(
+            k + 2,
+            if local {
+                "ITEM: NUMBER OF ENTRIES"
+            } else {
+                "ITEM: NUMBER OF ATOMS"
+            },
+        )?;
         let count = parse_id(path, k + 4, "count", value_line(k + 3, "row count")?)? as usize;
         expect_item(k + 4, "ITEM: BOX BOUNDS")?;
         let header_line = k + 8;
-        let header_item = if local { "ITEM: ENTRIES" } else { "ITEM: ATOMS" };
+        let header_item = if local {
+            "ITEM: ENTRIES"
+        } else {
+            "ITEM: ATOMS"
+        };
         expect_item(header_line, header_item)?;
-        let columns: Vec<String> = lines[header_line].trim_start()[header_item.len()..].split_whitespace().map(String::from).collect();
+        let columns: Vec<String> = lines[header_line].trim_start()[header_item.len()..]
+            .split_whitespace()
+            .map(String::from)
+            .collect();
         let mut rows = Vec::with_capacity(count);
         for r in 0..count {
             let n = header_line + 1 + r;
             let Some(line) = lines.get(n) else {
-                return Err(format_error(path, n + 1, format!("truncated: timestep {timestep} promises {count} rows, the file holds {r}")));
+                return Err(format_error(
+                    path,
+                    n + 1,
+                    format!(
+                        "truncated: timestep {timestep} promises {count} rows, the file holds {r}"
+                    ),
+                ));
             };
             let fields: Vec<&str> = line.split_whitespace().collect();
             if fields.len() != columns.len() {
-                return Err(format_error(path, n + 1, format!("{} fields, the header names {} columns", fields.len(), columns.len())));
+                return Err(format_error(
+                    path,
+                    n + 1,
+                    format!(
+                        "{} fields, the header names {} columns",
+                        fields.len(),
+                        columns.len()
+                    ),
+                ));
             }
-            let values = fields.iter().zip(&columns).map(|(f, c)| parse_number(path, n + 1, c, f)).collect::<Result<_, _>>()?;
+            let values = fields
+                .iter()
+                .zip(&columns)
+                .map(|(f, c)| parse_number(path, n + 1, c, f))
+                .collect::<Result<_, _>>()?;
             rows.push((n + 1, values));
         }
-        frames.push(DumpFrame { timestep, local, columns, rows });
+        frames.push(DumpFrame {
+            timestep,
+            local,
+            columns,
+            rows,
+        });
         k = header_line + 1 + count;
     }
     if frames.is_empty() {
@@ -195,23 +301,37 @@ pub fn parse_column_map(map: &str) -> Result<Vec<String>, AnalysisError> {
     }
     for required in ["id1", "id2"] {
         if !names.iter().any(|n| n == required) {
-            return Err(AnalysisError::Usage(format!("--lammps-columns must name `{required}`")));
+            return Err(AnalysisError::Usage(format!(
+                "--lammps-columns must name `{required}`"
+            )));
         }
     }
-    let has_vector = ["fx", "fy", "fz"].iter().all(|c| names.iter().any(|n| n == c));
+    let has_vector = ["fx", "fy", "fz"]
+        .iter()
+        .all(|c| names.iter().any(|n| n == c));
     if !has_vector && !names.iter().any(|n| n == "fn") {
-        return Err(AnalysisError::Usage("--lammps-columns must name `fn` or all of `fx,fy,fz`".into()));
+        return Err(AnalysisError::Usage(
+            "--lammps-columns must name `fn` or all of `fx,fy,fz`".into(),
+        ));
     }
     Ok(names)
 }
 
 /// Picks the frame at `step`, or the last one.
-fn pick_frame<'a>(frames: &'a [DumpFrame], step: Option<i64>, path: &Path) -> Result<&'a DumpFrame, AnalysisError> {
+fn pick_frame<'a>(
+    frames: &'a [DumpFrame],
+    step: Option<i64>,
+    path: &Path,
+) -> Result<&'a DumpFrame, AnalysisError> {
     match step {
         None => Ok(frames.last().expect("at least one frame")),
         Some(s) => frames.iter().find(|f| f.timestep == s).ok_or_else(|| {
             let have: Vec<String> = frames.iter().map(|f| f.timestep.to_string()).collect();
-            AnalysisError::Usage(format!("{}: no timestep {s}; it holds {}", path.display(), have.join(", ")))
+            AnalysisError::Usage(format!(
+                "{}: no timestep {s}; it holds {}",
+                path.display(),
+                have.join(", ")
+            ))
         }),
     }
 }
@@ -220,7 +340,12 @@ fn pick_frame<'a>(frames: &'a [DumpFrame], step: Option<i64>, path: &Path) -> Re
 /// timestep `step` (default: the last), local-dump columns named by `column_map`. Contacts
 /// are pairs that overlap with a positive normal force; the normal force is the force vector
 /// projected on the branch vector when `fx,fy,fz` are mapped, else the `fn` column.
-pub fn read_lammps(first: &Path, second: &Path, column_map: &str, step: Option<i64>) -> Result<Snapshot, AnalysisError> {
+pub fn read_lammps(
+    first: &Path,
+    second: &Path,
+    column_map: &str,
+    step: Option<i64>,
+) -> Result<Snapshot, AnalysisError> {
     let names = parse_column_map(column_map)?;
     let (a, b) = (read_lammps_dump(first)?, read_lammps_dump(second)?);
     let ((atoms, atoms_path), (local, local_path)) = match (a[0].local, b[0].local) {
@@ -235,17 +360,39 @@ pub fn read_lammps(first: &Path, second: &Path, column_map: &str, step: Option<i
         }
     };
     let atoms_frame = pick_frame(&atoms, step, atoms_path)?;
-    let local_frame = pick_frame(&local, Some(step.unwrap_or(atoms_frame.timestep)), local_path)?;
+    let local_frame = pick_frame(
+        &local,
+        Some(step.unwrap_or(atoms_frame.timestep)),
+        local_path,
+    )?;
 
     let column = |name: &str| -> Result<usize, AnalysisError> {
-        atoms_frame.columns.iter().position(|c| c == name).ok_or_else(|| {
-            format_error(atoms_path, 0, format!("the ATOMS header has no `{name}` column (needs id, radius, x, y, z)"))
-        })
+        atoms_frame
+            .columns
+            .iter()
+            .position(|c| c == name)
+            .ok_or_else(|| {
+                format_error(
+                    atoms_path,
+                    0,
+                    format!("the ATOMS header has no `{name}` column (needs id, radius, x, y, z)"),
+                )
+            })
     };
-    let (id, radius, x, y, z) = (column("id")?, column("radius")?, column("x")?, column("y")?, column("z")?);
+    let (id, radius, x, y, z) = (
+        column("id")?,
+        column("radius")?,
+        column("x")?,
+        column("y")?,
+        column("z")?,
+    );
     let mut snapshot = Snapshot::default();
     for (_, row) in &atoms_frame.rows {
-        snapshot.particles.push(Particle { id: row[id] as i64, radius: row[radius], position: [row[x], row[y], row[z]] });
+        snapshot.particles.push(Particle {
+            id: row[id] as i64,
+            radius: row[radius],
+            position: [row[x], row[y], row[z]],
+        });
     }
     let index = id_index(&snapshot.particles, atoms_path)?;
 
@@ -259,7 +406,10 @@ pub fn read_lammps(first: &Path, second: &Path, column_map: &str, step: Option<i
         )));
     }
     let mapped = |name: &str| names.iter().position(|n| n == name);
-    let (id1, id2) = (mapped("id1").expect("checked"), mapped("id2").expect("checked"));
+    let (id1, id2) = (
+        mapped("id1").expect("checked"),
+        mapped("id2").expect("checked"),
+    );
     let vector = match (mapped("fx"), mapped("fy"), mapped("fz")) {
         (Some(a), Some(b), Some(c)) => Some([a, b, c]),
         _ => None,
@@ -269,13 +419,25 @@ pub fn read_lammps(first: &Path, second: &Path, column_map: &str, step: Option<i
         let lookup = |k: usize| -> Result<usize, AnalysisError> {
             let id = row[k] as i64;
             index.get(&id).copied().ok_or_else(|| {
-                format_error(local_path, *line, format!("column {} (`{}`): atom id {id} is not in {}", k + 1, names[k], atoms_path.display()))
+                format_error(
+                    local_path,
+                    *line,
+                    format!(
+                        "column {} (`{}`): atom id {id} is not in {}",
+                        k + 1,
+                        names[k],
+                        atoms_path.display()
+                    ),
+                )
             })
         };
         let (i, j) = (lookup(id1)?, lookup(id2)?);
         let normal_force = match (vector, fn_column) {
             (Some([fx, fy, fz]), _) => {
-                let (p, q) = (snapshot.particles[i].position, snapshot.particles[j].position);
+                let (p, q) = (
+                    snapshot.particles[i].position,
+                    snapshot.particles[j].position,
+                );
                 let branch = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
                 let length = crate::snapshot::distance(p, q);
                 (row[fx] * branch[0] + row[fy] * branch[1] + row[fz] * branch[2]) / length
@@ -292,25 +454,40 @@ pub fn read_lammps(first: &Path, second: &Path, column_map: &str, step: Option<i
 
 /// Reads whatever the command line names: a bnp `particles_*.csv` (its contacts file found
 /// beside it) or both bnp files, or the two LAMMPS dumps.
-pub fn read_snapshot(paths: &[PathBuf], format: Format, column_map: &str, step: Option<i64>) -> Result<Snapshot, AnalysisError> {
+pub fn read_snapshot(
+    paths: &[PathBuf],
+    format: Format,
+    column_map: &str,
+    step: Option<i64>,
+) -> Result<Snapshot, AnalysisError> {
     match (format, paths) {
         (Format::Lammps, [a, b]) => read_lammps(a, b, column_map, step),
-        (Format::Lammps, _) => Err(AnalysisError::Usage("LAMMPS input is two files: the `dump custom` and the `dump local`".into())),
+        (Format::Lammps, _) => Err(AnalysisError::Usage(
+            "LAMMPS input is two files: the `dump custom` and the `dump local`".into(),
+        )),
         (Format::Bnp, [particles]) => {
             let contacts = bnp_contacts_path(particles).ok_or_else(|| {
-                AnalysisError::Usage(format!("{}: expected a particles_<time>.csv (or give both files)", particles.display()))
+                AnalysisError::Usage(format!(
+                    "{}: expected a particles_<time>.csv (or give both files)",
+                    particles.display()
+                ))
             })?;
             read_bnp(particles, &contacts)
         }
         (Format::Bnp, [a, b]) => {
-            let a_is_particles = a.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("particles_"));
+            let a_is_particles = a
+                .file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("particles_"));
             if a_is_particles {
                 read_bnp(a, b)
             } else {
                 read_bnp(b, a)
             }
         }
-        (Format::Bnp, _) => Err(AnalysisError::Usage("a bnp snapshot is its particles_<time>.csv, or that and contacts_<time>.csv".into())),
+        (Format::Bnp, _) => Err(AnalysisError::Usage(
+            "a bnp snapshot is its particles_<time>.csv, or that and contacts_<time>.csv".into(),
+        )),
     }
 }
 
@@ -324,7 +501,14 @@ pub enum Format {
 impl Format {
     /// Guesses the format from the first file: LAMMPS dumps begin with `ITEM:`.
     pub fn detect(path: &Path) -> Result<Format, AnalysisError> {
-        let text = std::fs::read_to_string(path).map_err(|source| AnalysisError::Io { path: path.to_owned(), source })?;
-        Ok(if text.trim_start().starts_with("ITEM:") { Format::Lammps } else { Format::Bnp })
+        let text = std::fs::read_to_string(path).map_err(|source| AnalysisError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        Ok(if text.trim_start().starts_with("ITEM:") {
+            Format::Lammps
+        } else {
+            Format::Bnp
+        })
     }
 }

@@ -23,7 +23,12 @@ pub struct AnalysisParams {
 
 impl Default for AnalysisParams {
     fn default() -> Self {
-        AnalysisParams { passes: 5, elongation: 1.2, pdf_bin_width: 0.1, correlation: CorrelationParams::default() }
+        AnalysisParams {
+            passes: 5,
+            elongation: 1.2,
+            pdf_bin_width: 0.1,
+            correlation: CorrelationParams::default(),
+        }
     }
 }
 
@@ -128,8 +133,19 @@ pub fn analyze(snapshot: &Snapshot, params: &AnalysisParams) -> Analysis {
     // level k - 1 holds the contacts first recovered in pass k, level `passes` the rest.
     let clock = Instant::now();
     let points: Vec<[f64; 3]> = snapshot.contacts.iter().map(|c| c.point).collect();
-    let level: Vec<usize> = result.first_pass.iter().map(|&p| if p == usize::MAX { params.passes } else { p - 1 }).collect();
-    let mut correlations = force_correlations_by_level(&points, &f, &level, params.passes + 1, params.correlation);
+    let level: Vec<usize> = result
+        .first_pass
+        .iter()
+        .map(|&p| {
+            if p == usize::MAX {
+                params.passes
+            } else {
+                p - 1
+            }
+        })
+        .collect();
+    let mut correlations =
+        force_correlations_by_level(&points, &f, &level, params.passes + 1, params.correlation);
     let correlation = correlations.pop().expect("the all-contacts level");
     timings.correlation = clock.elapsed().as_secs_f64();
 
@@ -140,7 +156,11 @@ pub fn analyze(snapshot: &Snapshot, params: &AnalysisParams) -> Analysis {
         .zip(correlations)
         .map(|(pass, correlation)| {
             // Forces of the MST-sampled contacts, normalised by the mean of all contacts.
-            let sampled: Vec<f64> = pass.recovered_contacts.iter().map(|&c| forces[c] / mean).collect();
+            let sampled: Vec<f64> = pass
+                .recovered_contacts
+                .iter()
+                .map(|&c| forces[c] / mean)
+                .collect();
             PassSummary {
                 pass: pass.pass,
                 largest: pass.largest,
@@ -163,11 +183,20 @@ pub fn analyze(snapshot: &Snapshot, params: &AnalysisParams) -> Analysis {
         particles: n,
         contacts: edges.len(),
         coordination: snapshot.coordination(),
-        networks: NetworkSummary { count: networks.count, largest: networks.largest, rest: networks.rest },
+        networks: NetworkSummary {
+            count: networks.count,
+            largest: networks.largest,
+            rest: networks.rest,
+        },
         strong,
         pdf,
         correlation,
-        mst: MstSummary { elongation: result.elongation, cutoff: result.cutoff, missed_particles: result.missed_particles, passes },
+        mst: MstSummary {
+            elongation: result.elongation,
+            cutoff: result.cutoff,
+            missed_particles: result.missed_particles,
+            passes,
+        },
         length_scale,
         timings,
     }
@@ -192,7 +221,11 @@ impl Analysis {
     pub fn summary(&self) -> String {
         let mut s = String::new();
         let n = &self.networks;
-        let _ = writeln!(s, "particles {}, particle-particle contacts {}, coordination {:.3}", self.particles, self.contacts, self.coordination);
+        let _ = writeln!(
+            s,
+            "particles {}, particle-particle contacts {}, coordination {:.3}",
+            self.particles, self.contacts, self.coordination
+        );
         let _ = writeln!(
             s,
             "force networks {}: largest {} particles, {} edges, coordination {:.3}; the rest {} networks, {} edges",
@@ -204,15 +237,31 @@ impl Analysis {
             "strong subnetwork (F_n > mean F_n = {:.4}): {} components, largest {} particles, {} edges",
             st.mean_fn, st.count, st.largest.particles, st.largest.edges
         );
-        let _ = writeln!(s, "length scale (largest distance in the largest network) {:.3} d0", self.length_scale);
+        let _ = writeln!(
+            s,
+            "length scale (largest distance in the largest network) {:.3} d0",
+            self.length_scale
+        );
         let _ = writeln!(s, "{}", fit_line("force PDF, Eq. 11", &self.pdf.fit));
         let _ = writeln!(s, "{}", fit_line("force PDF, Eq. 13", &self.pdf.fit_eq13));
         let _ = writeln!(s, "\nmultipass MST (elongation {}, neighbour cutoff {:.3} d0; {} contacting particles missed by pass 1)", self.mst.elongation, self.mst.cutoff, self.mst.missed_particles);
-        let _ = writeln!(s, "{:>16} | {:>8} {:>8} | {:>8} {:>8}", "pass", "N_P", "N_E", "N_T", "N_E");
+        let _ = writeln!(
+            s,
+            "{:>16} | {:>8} {:>8} | {:>8} {:>8}",
+            "pass", "N_P", "N_E", "N_T", "N_E"
+        );
         for p in &self.mst.passes {
-            let _ = writeln!(s, "{:>16} | {:>8} {:>8} | {:>8} {:>8}", p.pass, p.largest.particles, p.largest.edges, p.rest.count, p.rest.edges);
+            let _ = writeln!(
+                s,
+                "{:>16} | {:>8} {:>8} | {:>8} {:>8}",
+                p.pass, p.largest.particles, p.largest.edges, p.rest.count, p.rest.edges
+            );
         }
-        let _ = writeln!(s, "{:>16} | {:>8} {:>8} | {:>8} {:>8}", "force networks", n.largest.particles, n.largest.edges, n.rest.count, n.rest.edges);
+        let _ = writeln!(
+            s,
+            "{:>16} | {:>8} {:>8} | {:>8} {:>8}",
+            "force networks", n.largest.particles, n.largest.edges, n.rest.count, n.rest.edges
+        );
         let t = &self.timings;
         let _ = write!(
             s,
@@ -226,9 +275,15 @@ impl Analysis {
     /// plots into a fresh directory `out`, building it beside the target and renaming it into
     /// place, so `out` is never left half-written.
     pub fn write_tables(&self, out: &Path) -> Result<(), AnalysisError> {
-        let write_err = |path: &Path, e: &dyn std::fmt::Display| AnalysisError::Write { path: path.to_owned(), message: e.to_string() };
+        let write_err = |path: &Path, e: &dyn std::fmt::Display| AnalysisError::Write {
+            path: path.to_owned(),
+            message: e.to_string(),
+        };
         if out.exists() {
-            return Err(AnalysisError::Usage(format!("{} exists; choose a new --out directory", out.display())));
+            return Err(AnalysisError::Usage(format!(
+                "{} exists; choose a new --out directory",
+                out.display()
+            )));
         }
         let staging = staging_dir(out);
         std::fs::create_dir_all(&staging).map_err(|e| write_err(&staging, &e))?;
@@ -270,7 +325,17 @@ impl Analysis {
                 let _ = writeln!(
                     s,
                     "{sample},{:?},{},{},{},{},{},{},{},{},{},{}",
-                    f.model, f.a, f.a_err, f.b, f.b_err, f.beta, f.beta_err, f.alpha, f.alpha_err, f.reduced_chi_square, f.rms_residual
+                    f.model,
+                    f.a,
+                    f.a_err,
+                    f.b,
+                    f.b_err,
+                    f.beta,
+                    f.beta_err,
+                    f.alpha,
+                    f.alpha_err,
+                    f.reduced_chi_square,
+                    f.rms_residual
                 );
             }
         };
@@ -300,26 +365,63 @@ impl Analysis {
     }
 
     fn pass_table(&self) -> String {
-        let mut s = String::from("pass,largest_particles,largest_edges,rest_count,rest_edges,new_edges,recovered\n");
+        let mut s = String::from(
+            "pass,largest_particles,largest_edges,rest_count,rest_edges,new_edges,recovered\n",
+        );
         for p in &self.mst.passes {
-            let _ = writeln!(s, "{},{},{},{},{},{},{}", p.pass, p.largest.particles, p.largest.edges, p.rest.count, p.rest.edges, p.new_edges, p.recovered);
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{}",
+                p.pass,
+                p.largest.particles,
+                p.largest.edges,
+                p.rest.count,
+                p.rest.edges,
+                p.new_edges,
+                p.recovered
+            );
         }
         let n = &self.networks;
-        let _ = writeln!(s, "networks,{},{},{},{},,{}", n.largest.particles, n.largest.edges, n.rest.count, n.rest.edges, self.contacts);
+        let _ = writeln!(
+            s,
+            "networks,{},{},{},{},,{}",
+            n.largest.particles, n.largest.edges, n.rest.count, n.rest.edges, self.contacts
+        );
         s
     }
 
     fn network_table(&self) -> String {
         let mut s = String::from("kind,count,largest_particles,largest_edges,largest_coordination,rest_count,rest_edges\n");
         let n = &self.networks;
-        let _ = writeln!(s, "force,{},{},{},{},{},{}", n.count, n.largest.particles, n.largest.edges, n.largest.coordination, n.rest.count, n.rest.edges);
+        let _ = writeln!(
+            s,
+            "force,{},{},{},{},{},{}",
+            n.count,
+            n.largest.particles,
+            n.largest.edges,
+            n.largest.coordination,
+            n.rest.count,
+            n.rest.edges
+        );
         let st = &self.strong;
-        let _ = writeln!(s, "strong,{},{},{},{},{},{}", st.count, st.largest.particles, st.largest.edges, st.largest.coordination, st.rest.count, st.rest.edges);
+        let _ = writeln!(
+            s,
+            "strong,{},{},{},{},{},{}",
+            st.count,
+            st.largest.particles,
+            st.largest.edges,
+            st.largest.coordination,
+            st.rest.count,
+            st.rest.edges
+        );
         s
     }
 }
 
 fn staging_dir(out: &Path) -> PathBuf {
-    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "analysis".into());
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "analysis".into());
     out.with_file_name(format!(".{name}.partial-{}", std::process::id()))
 }

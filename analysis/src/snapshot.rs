@@ -38,9 +38,16 @@ pub struct Snapshot {
 #[derive(Debug, thiserror::Error)]
 pub enum AnalysisError {
     #[error("cannot read {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}, line {line}: {message}")]
-    Format { path: PathBuf, line: usize, message: String },
+    Format {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
     #[error("{0}")]
     Usage(String),
     #[error("cannot write {path}: {message}")]
@@ -67,8 +74,14 @@ impl Snapshot {
             return None;
         }
         let along = q.radius - overlap / 2.0;
-        let point = std::array::from_fn(|k| q.position[k] + (p.position[k] - q.position[k]) / d * along);
-        Some(Contact { i, j, normal_force, point })
+        let point =
+            std::array::from_fn(|k| q.position[k] + (p.position[k] - q.position[k]) / d * along);
+        Some(Contact {
+            i,
+            j,
+            normal_force,
+            point,
+        })
     }
 
     /// Mean number of particle-particle contacts per particle.
@@ -78,6 +91,7 @@ impl Snapshot {
 
     /// Mean normal force over the contacts, m0 g.
     pub fn mean_normal_force(&self) -> f64 {
-        self.contacts.iter().map(|c| c.normal_force).sum::<f64>() / self.contacts.len().max(1) as f64
+        self.contacts.iter().map(|c| c.normal_force).sum::<f64>()
+            / self.contacts.len().max(1) as f64
     }
 }

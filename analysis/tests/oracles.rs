@@ -1,6 +1,8 @@
 //! The analysis against independent brute-force oracles.
 
-use bnp_analysis::correlation::{force_correlation, force_correlation_brute_force, CorrelationParams};
+use bnp_analysis::correlation::{
+    force_correlation, force_correlation_brute_force, CorrelationParams,
+};
 use bnp_analysis::mst::{minimum_spanning_forest, multipass, neighbour_edges};
 use bnp_analysis::network::{components, strong_subnetwork};
 use rand::{Rng, SeedableRng};
@@ -14,7 +16,12 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// (weight, lower index, higher index); under a strict order the MST is unique.
 fn prim(n: usize, weight: impl Fn(usize, usize) -> f64) -> Vec<(usize, usize)> {
     let key = |w: f64, i: usize, j: usize| (w, i.min(j), i.max(j));
-    let less = |a: (f64, usize, usize), b: (f64, usize, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)).is_lt();
+    let less = |a: (f64, usize, usize), b: (f64, usize, usize)| {
+        a.0.total_cmp(&b.0)
+            .then(a.1.cmp(&b.1))
+            .then(a.2.cmp(&b.2))
+            .is_lt()
+    };
     let mut in_tree = vec![false; n];
     let mut best: Vec<Option<(f64, usize, usize)>> = vec![None; n];
     let mut edges = Vec::new();
@@ -23,10 +30,19 @@ fn prim(n: usize, weight: impl Fn(usize, usize) -> f64) -> Vec<(usize, usize)> {
         best[j] = Some(key(weight(0, j), 0, j));
     }
     for _ in 1..n {
-        let next = (0..n).filter(|&j| !in_tree[j]).min_by(|&a, &b| {
-            let (x, y) = (best[a].unwrap(), best[b].unwrap());
-            if less(x, y) { std::cmp::Ordering::Less } else if less(y, x) { std::cmp::Ordering::Greater } else { std::cmp::Ordering::Equal }
-        }).unwrap();
+        let next = (0..n)
+            .filter(|&j| !in_tree[j])
+            .min_by(|&a, &b| {
+                let (x, y) = (best[a].unwrap(), best[b].unwrap());
+                if less(x, y) {
+                    std::cmp::Ordering::Less
+                } else if less(y, x) {
+                    std::cmp::Ordering::Greater
+                } else {
+                    std::cmp::Ordering::Equal
+                }
+            })
+            .unwrap();
         let (_, lo, hi) = best[next].unwrap();
         edges.push((lo, hi));
         in_tree[next] = true;
@@ -45,7 +61,15 @@ fn prim(n: usize, weight: impl Fn(usize, usize) -> f64) -> Vec<(usize, usize)> {
 
 fn random_points(n: usize, seed: u64, side: f64) -> Vec<[f64; 3]> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| [rng.random_range(0.0..side), rng.random_range(0.0..side), rng.random_range(0.0..side)]).collect()
+    (0..n)
+        .map(|_| {
+            [
+                rng.random_range(0.0..side),
+                rng.random_range(0.0..side),
+                rng.random_range(0.0..side),
+            ]
+        })
+        .collect()
 }
 
 /// A cubic lattice: every nearest-neighbour distance ties.
@@ -63,13 +87,25 @@ fn lattice(side: usize) -> Vec<[f64; 3]> {
 
 #[test]
 fn kruskal_emst_equals_brute_force_prim() {
-    let sets = [random_points(10, 1, 3.0), random_points(60, 2, 5.0), random_points(300, 3, 8.0), lattice(5)];
+    let sets = [
+        random_points(10, 1, 3.0),
+        random_points(60, 2, 5.0),
+        random_points(300, 3, 8.0),
+        lattice(5),
+    ];
     for points in sets {
         let edges = neighbour_edges(&points, f64::INFINITY);
-        let mut ours: Vec<(usize, usize)> = minimum_spanning_forest(points.len(), &edges).iter().map(|&k| (edges[k].i, edges[k].j)).collect();
+        let mut ours: Vec<(usize, usize)> = minimum_spanning_forest(points.len(), &edges)
+            .iter()
+            .map(|&k| (edges[k].i, edges[k].j))
+            .collect();
         ours.sort_unstable();
         let oracle = prim(points.len(), |i, j| dist(points[i], points[j]));
-        let length = |e: &[(usize, usize)]| e.iter().map(|&(i, j)| dist(points[i], points[j])).sum::<f64>();
+        let length = |e: &[(usize, usize)]| {
+            e.iter()
+                .map(|&(i, j)| dist(points[i], points[j]))
+                .sum::<f64>()
+        };
         assert_eq!(ours.len(), points.len() - 1);
         assert!((length(&ours) - length(&oracle)).abs() < 1e-9);
         assert_eq!(ours, oracle, "edge sets differ for {} points", points.len());
@@ -77,11 +113,19 @@ fn kruskal_emst_equals_brute_force_prim() {
 }
 
 /// Multipass on the complete graph by Prim: the oracle for the cutoff version.
-fn multipass_oracle(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: usize, elongation: f64) -> Vec<usize> {
+fn multipass_oracle(
+    points: &[[f64; 3]],
+    contacts: &[(usize, usize)],
+    passes: usize,
+    elongation: f64,
+) -> Vec<usize> {
     let n = points.len();
     let mut factor = vec![vec![1.0; n]; n];
     let mut chosen = vec![vec![false; n]; n];
-    let is_contact: std::collections::HashSet<(usize, usize)> = contacts.iter().map(|&(i, j)| (i.min(j), i.max(j))).collect();
+    let is_contact: std::collections::HashSet<(usize, usize)> = contacts
+        .iter()
+        .map(|&(i, j)| (i.min(j), i.max(j)))
+        .collect();
     let mut recovered = std::collections::HashSet::new();
     let mut counts = Vec::new();
     for pass in 0..passes {
@@ -94,7 +138,9 @@ fn multipass_oracle(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: us
                 }
             }
         }
-        for (i, j) in prim(n, |i, j| dist(points[i], points[j]) * factor[i.min(j)][i.max(j)]) {
+        for (i, j) in prim(n, |i, j| {
+            dist(points[i], points[j]) * factor[i.min(j)][i.max(j)]
+        }) {
             chosen[i][j] = true;
             if is_contact.contains(&(i, j)) {
                 recovered.insert((i, j));
@@ -109,7 +155,15 @@ fn multipass_oracle(points: &[[f64; 3]], contacts: &[(usize, usize)], passes: us
 fn polydisperse_bed(n: usize, seed: u64) -> (Vec<[f64; 3]>, Vec<(usize, usize)>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let points = random_points(n, seed, (n as f64 * 0.9).cbrt());
-    let radii: Vec<f64> = (0..n).map(|k| if k == 0 { 1.58 } else { rng.random_range(0.45..0.55) }).collect();
+    let radii: Vec<f64> = (0..n)
+        .map(|k| {
+            if k == 0 {
+                1.58
+            } else {
+                rng.random_range(0.45..0.55)
+            }
+        })
+        .collect();
     let mut contacts = Vec::new();
     for i in 0..n {
         for j in i + 1..n {
@@ -129,8 +183,14 @@ fn cutoff_multipass_recovers_the_same_contacts_as_the_complete_graph() {
         let ours = multipass(&points, &contacts, 5, 1.2);
         let oracle = multipass_oracle(&points, &contacts, 5, 1.2);
         let recovered: Vec<usize> = ours.passes.iter().map(|p| p.recovered).collect();
-        assert_eq!(recovered, oracle, "seed {seed}: per-pass recovered contacts");
-        assert!(ours.cutoff < 10.0, "the neighbour graph is a real restriction");
+        assert_eq!(
+            recovered, oracle,
+            "seed {seed}: per-pass recovered contacts"
+        );
+        assert!(
+            ours.cutoff < 10.0,
+            "the neighbour graph is a real restriction"
+        );
     }
 }
 
@@ -214,14 +274,23 @@ fn components_and_strong_subnetwork_equal_breadth_first_oracles() {
     for (n, m, seed) in [(50, 30, 1), (500, 400, 2), (2000, 2100, 3)] {
         let (edges, forces) = random_graph(n, m, seed);
         let ours = components(n, &edges);
-        let mut sizes: Vec<(usize, usize)> = ours.components.iter().map(|c| (c.particles, c.edges)).collect();
+        let mut sizes: Vec<(usize, usize)> = ours
+            .components
+            .iter()
+            .map(|c| (c.particles, c.edges))
+            .collect();
         sizes.sort_by(|a, b| b.cmp(a));
         assert_eq!(sizes, bfs_components(n, &edges));
         assert_eq!(ours.count, sizes.len());
         assert_eq!((ours.largest.particles, ours.largest.edges), sizes[0]);
 
         let mean = forces.iter().sum::<f64>() / m as f64;
-        let filtered: Vec<(usize, usize)> = edges.iter().zip(&forces).filter(|(_, &f)| f > mean).map(|(&e, _)| e).collect();
+        let filtered: Vec<(usize, usize)> = edges
+            .iter()
+            .zip(&forces)
+            .filter(|(_, &f)| f > mean)
+            .map(|(&e, _)| e)
+            .collect();
         let strong = strong_subnetwork(n, &edges, &forces);
         let oracle = bfs_components(n, &filtered);
         assert_eq!(strong.count, oracle.len());
@@ -234,15 +303,23 @@ fn correlation_of_independent_forces_is_flat_and_the_cell_list_matches_the_doubl
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let points = random_points(3000, 10, 14.0);
     // Exponential forces with mean 1, independent of position.
-    let f: Vec<f64> = (0..points.len()).map(|_| -(1.0 - rng.random::<f64>()).ln()).collect();
+    let f: Vec<f64> = (0..points.len())
+        .map(|_| -(1.0 - rng.random::<f64>()).ln())
+        .collect();
     let mean = f.iter().sum::<f64>() / f.len() as f64;
     let f: Vec<f64> = f.iter().map(|x| x / mean).collect();
-    let params = CorrelationParams { bin_width: 0.5, r_max: 6.0 };
+    let params = CorrelationParams {
+        bin_width: 0.5,
+        r_max: 6.0,
+    };
     let cells = force_correlation(&points, &f, params);
     let brute = force_correlation_brute_force(&points, &f, params);
     assert_eq!(cells.pairs, brute.pairs);
     for (a, b) in cells.value.iter().zip(&brute.value) {
-        assert!(a == b || (a.is_nan() && b.is_nan()), "cell list {a} vs double loop {b}");
+        assert!(
+            a == b || (a.is_nan() && b.is_nan()),
+            "cell list {a} vs double loop {b}"
+        );
     }
     for (k, (&v, &n)) in cells.value.iter().zip(&cells.pairs).enumerate().skip(2) {
         // Noise of a mean of n products of unit-mean exponentials (variance 3) ~ sqrt(3/n),

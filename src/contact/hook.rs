@@ -33,7 +33,10 @@ impl PhysicsHooks for PairFinderHook {
         let j = context.colliders[context.collider2].user_data as u32;
         if let Some(manifold) = context.rigid_mut() {
             if !manifold.manifold.points.is_empty() {
-                self.pairs.lock().expect("pair list lock poisoned").push((i.min(j), i.max(j)));
+                self.pairs
+                    .lock()
+                    .expect("pair list lock poisoned")
+                    .push((i.min(j), i.max(j)));
             }
             manifold.solver_contacts.clear();
         }

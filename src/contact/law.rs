@@ -86,16 +86,26 @@ fn hertz_factor(params: &LawParams, k: &ContactKinematics) -> f64 {
 /// Contact force, Eqs. 5-6, advancing the tangential history `shear` (Eq. 4) by one step `dt`.
 /// `shear` must be zero at the first step of a contact; the caller forgets it when the
 /// contact ends.
-pub fn contact_force(params: &LawParams, k: &ContactKinematics, dt: f64, shear: &mut Vector) -> ContactForce {
+pub fn contact_force(
+    params: &LawParams,
+    k: &ContactKinematics,
+    dt: f64,
+    shear: &mut Vector,
+) -> ContactForce {
     let f = hertz_factor(params, k);
     let v_normal = k.relative_velocity.dot(k.normal);
-    let mut normal_magnitude = f * (params.kn * k.overlap - params.gamma_n * k.effective_mass * v_normal);
+    let mut normal_magnitude =
+        f * (params.kn * k.overlap - params.gamma_n * k.effective_mass * v_normal);
     if params.clip_attractive && normal_magnitude < 0.0 {
         normal_magnitude = 0.0;
     }
     let normal = normal_magnitude * k.normal;
     if !params.has_friction() {
-        return ContactForce { normal_magnitude, normal, tangential: Vector::ZERO };
+        return ContactForce {
+            normal_magnitude,
+            normal,
+            tangential: Vector::ZERO,
+        };
     }
 
     let v_t = tangential_velocity(k);
@@ -115,7 +125,11 @@ pub fn contact_force(params: &LawParams, k: &ContactKinematics, dt: f64, shear: 
         }
         tangential *= ratio;
     }
-    ContactForce { normal_magnitude, normal, tangential }
+    ContactForce {
+        normal_magnitude,
+        normal,
+        tangential,
+    }
 }
 
 /// Torque of a contact's tangential force on a particle of radius `a`, Eq. 8: -a n x F_t.
@@ -142,7 +156,15 @@ mod tests {
     use super::*;
 
     fn params() -> LawParams {
-        LawParams { kn: 2e5, kt: 2e5 * 2.0 / 7.0, gamma_n: 40.0, gamma_t: 20.0, mu: 0.5, hertz: false, clip_attractive: false }
+        LawParams {
+            kn: 2e5,
+            kt: 2e5 * 2.0 / 7.0,
+            gamma_n: 40.0,
+            gamma_t: 20.0,
+            mu: 0.5,
+            hertz: false,
+            clip_attractive: false,
+        }
     }
 
     fn kinematics(v: Vector) -> ContactKinematics {
@@ -159,7 +181,12 @@ mod tests {
     #[test]
     fn sliding_force_sits_exactly_on_the_coulomb_cone() {
         let mut shear = Vector::ZERO;
-        let f = contact_force(&params(), &kinematics(Vector::new(5.0, 0.0, 0.0)), 2e-4, &mut shear);
+        let f = contact_force(
+            &params(),
+            &kinematics(Vector::new(5.0, 0.0, 0.0)),
+            2e-4,
+            &mut shear,
+        );
         let expected = 0.5 * 2e5 * 1e-3;
         assert!((f.tangential.length() - expected).abs() < 1e-12 * expected);
         assert!(f.tangential.x < 0.0, "friction opposes the slip");
@@ -185,7 +212,10 @@ mod tests {
         let a = 0.5;
         let v = Vector::new(1.0, 0.0, 0.0);
         let w = Vector::new(0.0, v.x / a, 0.0);
-        let k = ContactKinematics { rolling: a * w, ..kinematics(v) };
+        let k = ContactKinematics {
+            rolling: a * w,
+            ..kinematics(v)
+        };
         assert!(tangential_velocity(&k).length() < 1e-15);
     }
 }

@@ -5,7 +5,9 @@
 
 use super::records::{ContactKind, ContactRecord, StepSummary};
 use crate::contact::hook::PairFinderHook;
-use crate::contact::law::{contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams};
+use crate::contact::law::{
+    contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams,
+};
 use crate::scene::{ForceModel, LoadedScene};
 use crate::world::{Container, ParticleSet, RapierWorld, BASE_ID, WALL_ID};
 use rapier3d_f64::math::Vector;
@@ -23,7 +25,12 @@ pub enum EngineError {
     #[error("particle {id} left the container through the wall at t = {time:.6} (r = {r:.4}); lower run.dt or raise wall.kn")]
     Escaped { id: i64, time: f64, r: f64 },
     #[error("particle {id} fell through the base at t = {time:.6} (z = {z:.4}, base at {base:.4}); lower run.dt or raise wall.kn")]
-    FellThrough { id: i64, time: f64, z: f64, base: f64 },
+    FellThrough {
+        id: i64,
+        time: f64,
+        z: f64,
+        base: f64,
+    },
 }
 
 /// Wall-clock time spent in each phase of the step since the engine was built.
@@ -106,7 +113,10 @@ impl DemEngine {
             radius: scene.container.diameter / 2.0,
             height: scene.container.height,
             amplitude: scene.vibration.as_ref().map_or(0.0, |v| v.amplitude),
-            omega: scene.vibration.as_ref().map_or(0.0, |v| 2.0 * std::f64::consts::PI * v.frequency),
+            omega: scene
+                .vibration
+                .as_ref()
+                .map_or(0.0, |v| 2.0 * std::f64::consts::PI * v.frequency),
             wall_moves: scene.container.wall_moves,
         };
         let hertz = scene.contact.model == ForceModel::Hertz;
@@ -193,7 +203,11 @@ impl DemEngine {
         engine.torque.clone_from(&state.torque);
         engine.base_shear.clone_from(&state.base_shear);
         engine.wall_shear.clone_from(&state.wall_shear);
-        engine.pairs = state.pairs.iter().map(|&(i, j, shear)| PairHistory { i, j, shear }).collect();
+        engine.pairs = state
+            .pairs
+            .iter()
+            .map(|&(i, j, shear)| PairHistory { i, j, shear })
+            .collect();
         engine.time = state.time;
         engine.steps = state.steps;
         engine.refresh_pairs();
@@ -319,7 +333,8 @@ impl DemEngine {
         let common = total / p.len().max(1) as f64;
         let mut max_sq: f64 = 0.0;
         for i in 0..p.len() {
-            max_sq = max_sq.max((p.position[i] - self.reference_positions[i] - common).length_squared());
+            max_sq =
+                max_sq.max((p.position[i] - self.reference_positions[i] - common).length_squared());
         }
         max_sq
     }
@@ -350,14 +365,26 @@ impl DemEngine {
         for i in 0..p.len() {
             let x = p.position[i];
             if !x.is_finite() {
-                return Err(EngineError::NonFinite { id: p.ids[i], time: self.time });
+                return Err(EngineError::NonFinite {
+                    id: p.ids[i],
+                    time: self.time,
+                });
             }
             if x.z < base {
-                return Err(EngineError::FellThrough { id: p.ids[i], time: self.time, z: x.z, base });
+                return Err(EngineError::FellThrough {
+                    id: p.ids[i],
+                    time: self.time,
+                    z: x.z,
+                    base,
+                });
             }
             let r = x.x.hypot(x.y);
             if r > c.radius && x.z < wall_bottom + c.height {
-                return Err(EngineError::Escaped { id: p.ids[i], time: self.time, r });
+                return Err(EngineError::Escaped {
+                    id: p.ids[i],
+                    time: self.time,
+                    r,
+                });
             }
         }
         Ok(())
@@ -367,7 +394,8 @@ impl DemEngine {
     /// pairs that stay candidates.
     fn refresh_pairs(&mut self) {
         self.world.sync(&self.particles, &self.container, self.time);
-        self.world.detect_pairs(self.skin.max(MIN_PREDICTION), &self.hook);
+        self.world
+            .detect_pairs(self.skin.max(MIN_PREDICTION), &self.hook);
         let found = self.hook.take_sorted_pairs();
         let mut merged = Vec::with_capacity(found.len());
         let mut old = self.pairs.iter().peekable();
@@ -382,7 +410,8 @@ impl DemEngine {
             merged.push(PairHistory { i, j, shear });
         }
         self.pairs = merged;
-        self.reference_positions.clone_from(&self.particles.position);
+        self.reference_positions
+            .clone_from(&self.particles.position);
         self.refreshes += 1;
     }
 
@@ -402,7 +431,8 @@ impl DemEngine {
             // Eq. 7's -b v, and air drag on the slip velocity against air moving with the base.
             let air = Vector::new(0.0, 0.0, self.container.base_vz(self.time));
             for i in 0..p.len() {
-                self.force[i] -= self.background_damping * p.velocity[i] + self.air_damping * (p.velocity[i] - air);
+                self.force[i] -= self.background_damping * p.velocity[i]
+                    + self.air_damping * (p.velocity[i] - air);
             }
         }
 
@@ -440,7 +470,8 @@ impl DemEngine {
                     i: p.ids[i],
                     j: p.ids[j],
                     kind: ContactKind::Particle,
-                    point: p.position[j] + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
+                    point: p.position[j]
+                        + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
                     normal: kinematics.normal,
                     overlap: kinematics.overlap,
                     normal_force: f.normal_magnitude,
@@ -472,7 +503,11 @@ impl DemEngine {
                 ),
             ];
             for (kind, overlap, normal, velocity) in walls {
-                let shear = if kind == ContactKind::Base { &mut self.base_shear[i] } else { &mut self.wall_shear[i] };
+                let shear = if kind == ContactKind::Base {
+                    &mut self.base_shear[i]
+                } else {
+                    &mut self.wall_shear[i]
+                };
                 if overlap <= 0.0 {
                     *shear = Vector::ZERO;
                     continue;
@@ -501,7 +536,11 @@ impl DemEngine {
                 if let Some(records) = self.records.as_mut() {
                     records.push(ContactRecord {
                         i: p.ids[i],
-                        j: if kind == ContactKind::Base { BASE_ID } else { WALL_ID },
+                        j: if kind == ContactKind::Base {
+                            BASE_ID
+                        } else {
+                            WALL_ID
+                        },
                         kind,
                         point: x - (a - 0.5 * overlap) * normal,
                         normal,
@@ -528,7 +567,11 @@ impl DemEngine {
         for pair in &self.pairs {
             let (i, j) = (pair.i as usize, pair.j as usize);
             let d = p.radius[i] + p.radius[j];
-            energy += normal_spring_energy(&self.particle_law, d - (p.position[i] - p.position[j]).length(), d);
+            energy += normal_spring_energy(
+                &self.particle_law,
+                d - (p.position[i] - p.position[j]).length(),
+                d,
+            );
         }
         let c = &self.container;
         let base_z = c.base_z(self.time);

@@ -27,63 +27,134 @@ pub enum ImportError {
 /// snapshot stems written.
 pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, ImportError> {
     let scene_path = lammps_dir.join("scene.toml");
-    let text = std::fs::read_to_string(&scene_path)
-        .map_err(|_| ImportError::Missing(format!("{} not found: import the directory `bnp export lammps` wrote and LAMMPS ran in", scene_path.display())))?;
+    let text = std::fs::read_to_string(&scene_path).map_err(|_| {
+        ImportError::Missing(format!(
+            "{} not found: import the directory `bnp export lammps` wrote and LAMMPS ran in",
+            scene_path.display()
+        ))
+    })?;
     let scene = Scene::from_toml_str(&text, &scene_path)?;
     let series = lammps_dir.join("series.csv");
     if !series.exists() {
-        return Err(ImportError::Missing(format!("{} not found: run the deck first (lmp -in in.bnp)", series.display())));
+        return Err(ImportError::Missing(format!(
+            "{} not found: run the deck first (lmp -in in.bnp)",
+            series.display()
+        )));
     }
     let dir = RunDirectory::create(out, false)?;
-    std::fs::copy(&series, dir.series_path()).map_err(|source| OutputError::Io { path: dir.series_path(), source })?;
+    std::fs::copy(&series, dir.series_path()).map_err(|source| OutputError::Io {
+        path: dir.series_path(),
+        source,
+    })?;
     dir.write_scene(&text)?;
     let dt = scene.run.dt.unwrap_or(scene.time_step_limits().default_dt);
-    let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency));
+    let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| {
+        (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency)
+    });
     let mut stems = Vec::new();
     let mut dumps: Vec<(u64, PathBuf)> = std::fs::read_dir(lammps_dir)
-        .map_err(|source| OutputError::Io { path: lammps_dir.to_owned(), source })?
+        .map_err(|source| OutputError::Io {
+            path: lammps_dir.to_owned(),
+            source,
+        })?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter_map(|p| {
             let name = p.file_name()?.to_str()?.to_string();
-            let step = name.strip_prefix("particles_")?.strip_suffix(".dump")?.parse().ok()?;
+            let step = name
+                .strip_prefix("particles_")?
+                .strip_suffix(".dump")?
+                .parse()
+                .ok()?;
             Some((step, p))
         })
         .collect();
     dumps.sort();
     for (step, particles) in dumps {
         let t = step as f64 * dt;
-        let (base_z, base_vz) = (amplitude * (omega * t).sin(), amplitude * omega * (omega * t).cos());
+        let (base_z, base_vz) = (
+            amplitude * (omega * t).sin(),
+            amplitude * omega * (omega * t).cos(),
+        );
         let stem = snapshot_stem(t / scene.time_unit());
-        write_lab_particles(&particles, &scene, base_z, base_vz, &dir.snapshot_dir().join(format!("particles_{stem}.csv")))?;
+        write_lab_particles(
+            &particles,
+            &scene,
+            base_z,
+            base_vz,
+            &dir.snapshot_dir().join(format!("particles_{stem}.csv")),
+        )?;
         let contacts = lammps_dir.join(format!("contacts_{step}.dump"));
-        let snapshot = bnp_analysis::read::read_lammps(&particles, &contacts, bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS, None)?;
+        let snapshot = bnp_analysis::read::read_lammps(
+            &particles,
+            &contacts,
+            bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS,
+            None,
+        )?;
         let mut text = String::from("i,j,kind,px,py,pz,fn\n");
         for c in &snapshot.contacts {
             let (a, b) = (&snapshot.particles[c.i], &snapshot.particles[c.j]);
-            let _ = writeln!(text, "{},{},particle,{:e},{:e},{:e},{:e}", a.id, b.id, c.point[0], c.point[1], c.point[2] + base_z, c.normal_force);
+            let _ = writeln!(
+                text,
+                "{},{},particle,{:e},{:e},{:e},{:e}",
+                a.id,
+                b.id,
+                c.point[0],
+                c.point[1],
+                c.point[2] + base_z,
+                c.normal_force
+            );
         }
-        write_atomically(&dir.snapshot_dir().join(format!("contacts_{stem}.csv")), text.as_bytes())?;
+        write_atomically(
+            &dir.snapshot_dir().join(format!("contacts_{stem}.csv")),
+            text.as_bytes(),
+        )?;
         stems.push(stem);
     }
     Ok(stems)
 }
 
 /// A LAMMPS `dump custom` frame as bnp's particles CSV, in the lab frame.
-fn write_lab_particles(dump: &Path, scene: &Scene, base_z: f64, base_vz: f64, out: &Path) -> Result<(), ImportError> {
+fn write_lab_particles(
+    dump: &Path,
+    scene: &Scene,
+    base_z: f64,
+    base_vz: f64,
+    out: &Path,
+) -> Result<(), ImportError> {
     let frames = read_lammps_dump(dump)?;
     let frame = frames.last().expect("a dump holds a frame");
-    let column = |name: &str| {
-        frame.columns.iter().position(|c| c == name).ok_or_else(|| ImportError::Missing(format!("{}: no `{name}` column", dump.display())))
-    };
-    let (id, kind, radius, x, y, z) = (column("id")?, column("type")?, column("radius")?, column("x")?, column("y")?, column("z")?);
+    let column =
+        |name: &str| {
+            frame.columns.iter().position(|c| c == name).ok_or_else(|| {
+                ImportError::Missing(format!("{}: no `{name}` column", dump.display()))
+            })
+        };
+    let (id, kind, radius, x, y, z) = (
+        column("id")?,
+        column("type")?,
+        column("radius")?,
+        column("x")?,
+        column("y")?,
+        column("z")?,
+    );
     let (vx, vy, vz) = (column("vx")?, column("vy")?, column("vz")?);
     let mut text = String::from("id,species,x,y,z,radius,vx,vy,vz,wx,wy,wz\n");
     for (_, row) in &frame.rows {
-        let species = scene.species.get(row[kind] as usize - 1).map_or("?", |s| s.name.as_str());
+        let species = scene
+            .species
+            .get(row[kind] as usize - 1)
+            .map_or("?", |s| s.name.as_str());
         let _ = writeln!(
             text,
             "{},{species},{:e},{:e},{:e},{:e},{:e},{:e},{:e},,,",
-            row[id] as i64, row[x], row[y], row[z] + base_z, row[radius], row[vx], row[vy], row[vz] + base_vz
+            row[id] as i64,
+            row[x],
+            row[y],
+            row[z] + base_z,
+            row[radius],
+            row[vx],
+            row[vy],
+            row[vz] + base_vz
         );
     }
     write_atomically(out, text.as_bytes())?;

@@ -20,9 +20,16 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
     #[error("LAMMPS cannot express {feature}: {why}; change the scene (e.g. --set {key}=...) to export it")]
-    Unsupported { feature: String, why: String, key: String },
+    Unsupported {
+        feature: String,
+        why: String,
+        key: String,
+    },
     #[error("cannot write {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
 
 /// The files of an exported scene.
@@ -102,7 +109,11 @@ pub fn export_lammps(loaded: &LoadedScene, out: &Path) -> Result<ExportedDeck, E
     // The resolved scene, so `bnp import lammps` can turn the outputs into a bnp run directory.
     let scene_path = out.join("scene.toml");
     std::fs::write(&scene_path, loaded.scene.to_resolved_toml()).map_err(io(&scene_path))?;
-    Ok(ExportedDeck { input, data, warnings })
+    Ok(ExportedDeck {
+        input,
+        data,
+        warnings,
+    })
 }
 
 /// `atom_style sphere` data: id type diameter density x y z, and velocities with spins.
@@ -110,23 +121,72 @@ fn data_file(loaded: &LoadedScene) -> String {
     let scene = &loaded.scene;
     let r = scene.container.diameter / 2.0;
     let amplitude = scene.vibration.as_ref().map_or(0.0, |v| v.amplitude);
-    let top = loaded.particles.iter().map(|p| p.position.z).fold(scene.container.height, f64::max);
+    let top = loaded
+        .particles
+        .iter()
+        .map(|p| p.position.z)
+        .fold(scene.container.height, f64::max);
     let mut s = String::new();
-    let _ = writeln!(s, "LAMMPS data file written by bnp {} for scene {}\n", env!("CARGO_PKG_VERSION"), scene.name);
-    let _ = writeln!(s, "{} atoms\n{} atom types\n", loaded.particles.len(), scene.species.len());
-    let _ = writeln!(s, "{:e} {:e} xlo xhi\n{:e} {:e} ylo yhi\n{:e} {:e} zlo zhi\n", -r - 1.0, r + 1.0, -r - 1.0, r + 1.0, -amplitude - 1.0, top + amplitude + 10.0);
+    let _ = writeln!(
+        s,
+        "LAMMPS data file written by bnp {} for scene {}\n",
+        env!("CARGO_PKG_VERSION"),
+        scene.name
+    );
+    let _ = writeln!(
+        s,
+        "{} atoms\n{} atom types\n",
+        loaded.particles.len(),
+        scene.species.len()
+    );
+    let _ = writeln!(
+        s,
+        "{:e} {:e} xlo xhi\n{:e} {:e} ylo yhi\n{:e} {:e} zlo zhi\n",
+        -r - 1.0,
+        r + 1.0,
+        -r - 1.0,
+        r + 1.0,
+        -amplitude - 1.0,
+        top + amplitude + 10.0
+    );
     let _ = writeln!(s, "Atoms # sphere\n");
     for p in &loaded.particles {
-        let k = scene.species.iter().position(|sp| sp.name == p.species).expect("validated species");
+        let k = scene
+            .species
+            .iter()
+            .position(|sp| sp.name == p.species)
+            .expect("validated species");
         let x = p.position;
-        let _ = writeln!(s, "{} {} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}", p.id, k + 1, 2.0 * p.radius, scene.species[k].density, x.x, x.y, x.z);
+        let _ = writeln!(
+            s,
+            "{} {} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}",
+            p.id,
+            k + 1,
+            2.0 * p.radius,
+            scene.species[k].density,
+            x.x,
+            x.y,
+            x.z
+        );
     }
     // Container-frame velocities: the base moves at A omega at t = 0.
-    let frame_vz = scene.vibration.as_ref().map_or(0.0, |v| v.amplitude * 2.0 * std::f64::consts::PI * v.frequency);
+    let frame_vz = scene.vibration.as_ref().map_or(0.0, |v| {
+        v.amplitude * 2.0 * std::f64::consts::PI * v.frequency
+    });
     let _ = writeln!(s, "\nVelocities\n");
     for p in &loaded.particles {
         let (v, w) = (p.velocity, p.spin);
-        let _ = writeln!(s, "{} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}", p.id, v.x, v.y, v.z - frame_vz, w.x, w.y, w.z);
+        let _ = writeln!(
+            s,
+            "{} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}",
+            p.id,
+            v.x,
+            v.y,
+            v.z - frame_vz,
+            w.x,
+            w.y,
+            w.z
+        );
     }
     s
 }
@@ -139,47 +199,121 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
     let w = &scene.wall;
     let hertz = c.model == ForceModel::Hertz;
     let small_radius = scene.species[0].diameter / 2.0;
-    let (pair_factor, wall_factor) = if hertz { (hertz_factor(small_radius, Some(small_radius)), hertz_factor(small_radius, None)) } else { (1.0, 1.0) };
-    let style = if hertz { "hertz/history" } else { "hooke/history" };
+    let (pair_factor, wall_factor) = if hertz {
+        (
+            hertz_factor(small_radius, Some(small_radius)),
+            hertz_factor(small_radius, None),
+        )
+    } else {
+        (1.0, 1.0)
+    };
+    let style = if hertz {
+        "hertz/history"
+    } else {
+        "hooke/history"
+    };
     let unit = scene.time_unit();
     let total_steps = (scene.duration_t0() / dt).round() as u64;
     let series_every = ((scene.run.series_every * unit / dt).round() as u64).max(1);
     let n = loaded.particles.len();
     let large_type = if scene.species.len() > 1 {
-        (0..scene.species.len()).max_by(|&a, &b| scene.species[a].diameter.total_cmp(&scene.species[b].diameter)).map(|k| k + 1)
+        (0..scene.species.len())
+            .max_by(|&a, &b| {
+                scene.species[a]
+                    .diameter
+                    .total_cmp(&scene.species[b].diameter)
+            })
+            .map(|k| k + 1)
     } else {
         None
     };
     let mut s = String::new();
-    let _ = writeln!(s, "# LAMMPS deck written by bnp {} for scene `{}` (reduced units: d0 = m0 = g = 1).", env!("CARGO_PKG_VERSION"), scene.name);
+    let _ = writeln!(
+        s,
+        "# LAMMPS deck written by bnp {} for scene `{}` (reduced units: d0 = m0 = g = 1).",
+        env!("CARGO_PKG_VERSION"),
+        scene.name
+    );
     let _ = writeln!(s, "# Run: lmp -in in.bnp   (or mpirun -np N lmp -in in.bnp); dry run: lmp -in in.bnp -var dry 1");
     for warning in warnings {
         let _ = writeln!(s, "# NOTE: {warning}");
     }
     let _ = writeln!(s, "variable dry index 0\nunits lj\natom_style sphere\ndimension 3\nboundary f f f\nnewton off\ncomm_modify vel yes");
     let _ = writeln!(s, "read_data data.bnp");
-    let _ = writeln!(s, "neighbor {} bin\nneigh_modify delay 0 every 1 check yes", scene.run.skin.max(0.1));
+    let _ = writeln!(
+        s,
+        "neighbor {} bin\nneigh_modify delay 0 every 1 check yes",
+        scene.run.skin.max(0.1)
+    );
     // The five coefficients of a gran style, and dampflag 1 (tangential damping on).
     let coefficients = |kn: f64, kt: f64, gamma_n: f64, gamma_t: f64, mu: f64, factor: f64| {
-        format!("{style} {:e} {:e} {:e} {:e} {mu:e} 1", kn * factor, kt * factor, gamma_n * factor, gamma_t * factor)
+        format!(
+            "{style} {:e} {:e} {:e} {:e} {mu:e} 1",
+            kn * factor,
+            kt * factor,
+            gamma_n * factor,
+            gamma_t * factor
+        )
     };
-    let _ = writeln!(s, "pair_style gran/{}\npair_coeff * *", coefficients(c.kn, scene.contact_kt(), c.gamma_n, c.gamma_t, c.mu, pair_factor));
-    let wall_args = coefficients(w.kn, scene.wall_kt(), w.gamma_n, w.gamma_t, w.mu, wall_factor);
-    let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency));
+    let _ = writeln!(
+        s,
+        "pair_style gran/{}\npair_coeff * *",
+        coefficients(
+            c.kn,
+            scene.contact_kt(),
+            c.gamma_n,
+            c.gamma_t,
+            c.mu,
+            pair_factor
+        )
+    );
+    let wall_args = coefficients(
+        w.kn,
+        scene.wall_kt(),
+        w.gamma_n,
+        w.gamma_t,
+        w.mu,
+        wall_factor,
+    );
+    let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| {
+        (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency)
+    });
     let _ = writeln!(s, "fix base all wall/gran {wall_args} zplane 0.0 NULL");
-    let _ = writeln!(s, "fix wall all wall/gran {wall_args} zcylinder {:e}", scene.container.diameter / 2.0);
+    let _ = writeln!(
+        s,
+        "fix wall all wall/gran {wall_args} zcylinder {:e}",
+        scene.container.diameter / 2.0
+    );
     let _ = writeln!(s, "variable base_z equal {amplitude:e}*sin({omega:e}*time)\nvariable base_vz equal {:e}*cos({omega:e}*time)", amplitude * omega);
-    let _ = writeln!(s, "variable gravity equal {:e}-{:e}*sin({omega:e}*time)", scene.gravity.g, amplitude * omega * omega);
+    let _ = writeln!(
+        s,
+        "variable gravity equal {:e}-{:e}*sin({omega:e}*time)",
+        scene.gravity.g,
+        amplitude * omega * omega
+    );
     let _ = writeln!(s, "fix gravity all gravity v_gravity vector 0 0 -1");
     if scene.damping.background > 0.0 {
-        let _ = writeln!(s, "fix background all viscous {:e}", scene.damping.background);
+        let _ = writeln!(
+            s,
+            "fix background all viscous {:e}",
+            scene.damping.background
+        );
     }
     let _ = writeln!(s, "fix integrate all nve/sphere\ntimestep {dt:e}");
 
     // Series: the columns of bnp's series.csv; those LAMMPS cannot give are left empty.
-    let _ = writeln!(s, "compute contacts all contact/atom\ncompute contact_sum all reduce sum c_contacts");
-    let _ = writeln!(s, "compute translational all ke\ncompute rotational all erotate/sphere");
-    let _ = writeln!(s, "variable t equal time\nvariable cycle equal time/{unit:e}");
+    let _ = writeln!(
+        s,
+        "compute contacts all contact/atom\ncompute contact_sum all reduce sum c_contacts"
+    );
+    let _ = writeln!(
+        s,
+        "compute translational all ke\ncompute rotational all erotate/sphere"
+    );
+    let _ = writeln!(
+        s,
+        "variable t equal time\nvariable cycle equal time/{unit:e}"
+    );
     let small_group = match large_type {
         Some(t) => {
             let _ = writeln!(s, "group large type {t}\ngroup small subtract all large");
@@ -187,7 +321,10 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
             "small"
         }
         None => {
-            let _ = writeln!(s, "variable large_z string \"\"\nvariable large_vz string \"\"");
+            let _ = writeln!(
+                s,
+                "variable large_z string \"\"\nvariable large_vz string \"\""
+            );
             "all"
         }
     };
@@ -196,7 +333,10 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
     // Lab-frame kinetic energy from the container-frame one: + V P_z + M V^2 / 2.
     let _ = writeln!(s, "variable kinetic_energy equal c_translational+c_rotational+v_base_vz*mass(all)*vcm(all,z)+0.5*mass(all)*v_base_vz^2");
     let _ = writeln!(s, "thermo_modify norm no");
-    let _ = writeln!(s, "thermo {series_every}\nthermo_style custom step time c_contact_sum");
+    let _ = writeln!(
+        s,
+        "thermo {series_every}\nthermo_style custom step time c_contact_sum"
+    );
     let _ = writeln!(
         s,
         "fix series all print {series_every} \"${{t}},${{cycle}},${{base_z}},${{large_z}},${{large_vz}},${{small_com_z}},${{small_com_vz}},${{coordination}},${{contacts}},,,,${{kinetic_energy}},\" file series.csv screen no title \"t,cycle,base_z,large_z,large_vz,small_com_z,small_com_vz,coordination,contacts,wall_contacts,base_contacts,base_force_z,kinetic_energy,max_overlap\""
@@ -221,7 +361,12 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
             let _ = write!(next, "{lower}(step<{k})*{k}+");
             previous = Some(k);
         }
-        let _ = write!(next, "(step>={})*{}", steps.last().expect("non-empty"), u64::MAX / 4);
+        let _ = write!(
+            next,
+            "(step>={})*{}",
+            steps.last().expect("non-empty"),
+            u64::MAX / 4
+        );
         let _ = writeln!(s, "variable next_snapshot equal \"{next}\"");
         let _ = writeln!(s, "dump particles all custom 1 particles_*.dump id type radius mass x y z vx vy vz\ndump_modify particles every v_next_snapshot first no format float %.17g");
         let _ = writeln!(

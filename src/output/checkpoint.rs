@@ -30,13 +30,18 @@ pub struct Checkpoint {
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("cannot read checkpoint {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("checkpoint {path} is unusable: {reason}; resume from an intact checkpoint or start the run again")]
     Corrupt { path: PathBuf, reason: String },
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    })
 }
 
 struct Encoder(Vec<u8>);
@@ -65,16 +70,24 @@ struct Decoder<'a> {
 
 impl Decoder<'_> {
     fn take(&mut self, n: usize) -> Result<&[u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or("the file ends early (truncated)")?;
+        let end = self
+            .at
+            .checked_add(n)
+            .filter(|&e| e <= self.bytes.len())
+            .ok_or("the file ends early (truncated)")?;
         let slice = &self.bytes[self.at..end];
         self.at = end;
         Ok(slice)
     }
     fn u64(&mut self) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
     fn f64(&mut self) -> Result<f64, String> {
-        Ok(f64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(f64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
     fn vector(&mut self) -> Result<Vector, String> {
         Ok(Vector::new(self.f64()?, self.f64()?, self.f64()?))
@@ -91,7 +104,15 @@ pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), Outp
     e.u64(s.position.len() as u64);
     e.f64(s.time);
     e.u64(s.steps);
-    for vs in [&s.position, &s.velocity, &s.spin, &s.force, &s.torque, &s.base_shear, &s.wall_shear] {
+    for vs in [
+        &s.position,
+        &s.velocity,
+        &s.spin,
+        &s.force,
+        &s.torque,
+        &s.base_shear,
+        &s.wall_shear,
+    ] {
         e.vectors(vs);
     }
     e.u64(s.pairs.len() as u64);
@@ -111,8 +132,14 @@ pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), Outp
 
 /// Reads a checkpoint for a bed of `particles` particles, refusing any damage.
 pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, CheckpointError> {
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.to_owned(), source })?;
-    let corrupt = |reason: String| CheckpointError::Corrupt { path: path.to_owned(), reason };
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let corrupt = |reason: String| CheckpointError::Corrupt {
+        path: path.to_owned(),
+        reason,
+    };
     if bytes.len() < MAGIC.len() + 8 || &bytes[..MAGIC.len()] != MAGIC {
         return Err(corrupt("not a bnp checkpoint (bad header)".into()));
     }
@@ -120,7 +147,10 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
     if fnv1a(body) != u64::from_le_bytes(tail.try_into().expect("8 bytes")) {
         return Err(corrupt("checksum mismatch (truncated or corrupted)".into()));
     }
-    let mut d = Decoder { bytes: body, at: MAGIC.len() };
+    let mut d = Decoder {
+        bytes: body,
+        at: MAGIC.len(),
+    };
     let decode = |d: &mut Decoder| -> Result<Checkpoint, String> {
         let n = d.u64()? as usize;
         if n != particles {
@@ -137,7 +167,11 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
         for _ in 0..pair_count {
             pairs.push((d.u64()? as u32, d.u64()? as u32, d.vector()?));
         }
-        let output = OutputPosition { next_row: d.u64()?, snapshots_written: d.u64()?, series_bytes: d.u64()? };
+        let output = OutputPosition {
+            next_row: d.u64()?,
+            snapshots_written: d.u64()?,
+            series_bytes: d.u64()?,
+        };
         if d.at != body.len() {
             return Err("trailing bytes".into());
         }

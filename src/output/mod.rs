@@ -17,7 +17,10 @@ pub enum OutputError {
     #[error("output directory {0} already holds a run (series.csv); pass another --out, or --overwrite to replace it")]
     Occupied(PathBuf),
     #[error("cannot write {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("cannot write {path}: {source}")]
     Csv { path: PathBuf, source: csv::Error },
 }
@@ -32,12 +35,17 @@ impl RunDirectory {
     /// Creates the directory (and `snapshots/`), refusing to overwrite an existing run unless
     /// `overwrite` is set.
     pub fn create(root: &Path, overwrite: bool) -> Result<RunDirectory, OutputError> {
-        let dir = RunDirectory { root: root.to_owned() };
+        let dir = RunDirectory {
+            root: root.to_owned(),
+        };
         if dir.series_path().exists() && !overwrite {
             return Err(OutputError::Occupied(root.to_owned()));
         }
         let snapshots = dir.snapshot_dir();
-        std::fs::create_dir_all(&snapshots).map_err(|source| OutputError::Io { path: snapshots, source })?;
+        std::fs::create_dir_all(&snapshots).map_err(|source| OutputError::Io {
+            path: snapshots,
+            source,
+        })?;
         Ok(dir)
     }
 
@@ -67,6 +75,12 @@ impl RunDirectory {
 /// half-written file.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|source| OutputError::Io { path: tmp.clone(), source })?;
-    std::fs::rename(&tmp, path).map_err(|source| OutputError::Io { path: path.to_owned(), source })
+    std::fs::write(&tmp, bytes).map_err(|source| OutputError::Io {
+        path: tmp.clone(),
+        source,
+    })?;
+    std::fs::rename(&tmp, path).map_err(|source| OutputError::Io {
+        path: path.to_owned(),
+        source,
+    })
 }

@@ -46,25 +46,51 @@ pub struct SeriesSink {
 
 impl SeriesSink {
     pub fn create(path: &Path) -> Result<SeriesSink, OutputError> {
-        let writer = csv::Writer::from_path(path).map_err(|source| OutputError::Csv { path: path.to_owned(), source })?;
-        Ok(SeriesSink { writer, path: path.to_owned() })
+        let writer = csv::Writer::from_path(path).map_err(|source| OutputError::Csv {
+            path: path.to_owned(),
+            source,
+        })?;
+        Ok(SeriesSink {
+            writer,
+            path: path.to_owned(),
+        })
     }
 
     /// Reopens an existing series for a resumed run: rows past `keep_bytes` (written after the
     /// checkpoint) are dropped, new rows are appended without a header.
     pub fn resume(path: &Path, keep_bytes: u64) -> Result<SeriesSink, OutputError> {
-        let io_err = |source| OutputError::Io { path: path.to_owned(), source };
-        let file = std::fs::OpenOptions::new().write(true).open(path).map_err(io_err)?;
+        let io_err = |source| OutputError::Io {
+            path: path.to_owned(),
+            source,
+        };
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(io_err)?;
         file.set_len(keep_bytes).map_err(io_err)?;
-        let file = std::fs::OpenOptions::new().append(true).open(path).map_err(io_err)?;
-        let writer = csv::WriterBuilder::new().has_headers(false).from_writer(file);
-        Ok(SeriesSink { writer, path: path.to_owned() })
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(io_err)?;
+        let writer = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(file);
+        Ok(SeriesSink {
+            writer,
+            path: path.to_owned(),
+        })
     }
 
     /// Appends one row and flushes it.
     pub fn write(&mut self, record: &SeriesRecord) -> Result<(), OutputError> {
-        let csv_err = |source| OutputError::Csv { path: self.path.clone(), source };
+        let csv_err = |source| OutputError::Csv {
+            path: self.path.clone(),
+            source,
+        };
         self.writer.serialize(record).map_err(csv_err)?;
-        self.writer.flush().map_err(|source| OutputError::Io { path: self.path.clone(), source })
+        self.writer.flush().map_err(|source| OutputError::Io {
+            path: self.path.clone(),
+            source,
+        })
     }
 }

@@ -13,19 +13,33 @@ pub fn snapshot_stem(time: f64) -> String {
 }
 
 /// Particle snapshot: id, species, x, y, z, radius (d0), vx, vy, vz (d0/t0), wx, wy, wz (1/t0).
-pub fn write_particles(path: &Path, scene: &Scene, particles: &ParticleSet) -> Result<(), OutputError> {
+pub fn write_particles(
+    path: &Path,
+    scene: &Scene,
+    particles: &ParticleSet,
+) -> Result<(), OutputError> {
     let mut text = String::from("id,species,x,y,z,radius,vx,vy,vz,wx,wy,wz\n");
     for i in 0..particles.len() {
-        let (x, v, w) = (particles.position[i], particles.velocity[i], particles.spin[i]);
+        let (x, v, w) = (
+            particles.position[i],
+            particles.velocity[i],
+            particles.spin[i],
+        );
         writeln!(
             text,
             "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
             particles.ids[i],
             scene.species[particles.species[i]].name,
-            x.x, x.y, x.z,
+            x.x,
+            x.y,
+            x.z,
             particles.radius[i],
-            v.x, v.y, v.z,
-            w.x, w.y, w.z
+            v.x,
+            v.y,
+            v.z,
+            w.x,
+            w.y,
+            w.z
         )
         .expect("writing to a String cannot fail");
     }
@@ -41,11 +55,21 @@ pub fn write_contacts(path: &Path, records: &[ContactRecord]) -> Result<(), Outp
         writeln!(
             text,
             "{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-            r.i, r.j, r.kind.as_str(),
-            r.point.x, r.point.y, r.point.z,
-            r.normal.x, r.normal.y, r.normal.z,
-            r.overlap, r.normal_force, r.tangential_force,
-            r.force.x, r.force.y, r.force.z
+            r.i,
+            r.j,
+            r.kind.as_str(),
+            r.point.x,
+            r.point.y,
+            r.point.z,
+            r.normal.x,
+            r.normal.y,
+            r.normal.z,
+            r.overlap,
+            r.normal_force,
+            r.tangential_force,
+            r.force.x,
+            r.force.y,
+            r.force.z
         )
         .expect("writing to a String cannot fail");
     }

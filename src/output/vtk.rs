@@ -11,7 +11,10 @@ use std::path::Path;
 use vtkio::model::*;
 
 fn vtk_error(path: &Path, e: impl std::fmt::Display) -> OutputError {
-    OutputError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) }
+    OutputError::Io {
+        path: path.to_owned(),
+        source: std::io::Error::other(e.to_string()),
+    }
 }
 
 fn export(path: &Path, title: &str, piece: PolyDataPiece) -> Result<(), OutputError> {
@@ -25,7 +28,10 @@ fn export(path: &Path, title: &str, piece: PolyDataPiece) -> Result<(), OutputEr
     // vtkio picks the format from the extension: stage as `x.partial.vtp`, then rename.
     let staged = path.with_extension("partial.vtp");
     vtk.export(&staged).map_err(|e| vtk_error(&staged, e))?;
-    std::fs::rename(&staged, path).map_err(|source| OutputError::Io { path: path.to_owned(), source })
+    std::fs::rename(&staged, path).map_err(|source| OutputError::Io {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 fn scalars(name: &str, values: Vec<f64>) -> Attribute {
@@ -40,10 +46,15 @@ fn vectors(name: &str, values: Vec<f64>) -> Attribute {
 /// species index and id.
 pub fn write_particles_vtp(path: &Path, particles: &ParticleSet) -> Result<(), OutputError> {
     let n = particles.len();
-    let flat = |v: &[rapier3d_f64::math::Vector]| v.iter().flat_map(|x| [x.x, x.y, x.z]).collect::<Vec<f64>>();
+    let flat = |v: &[rapier3d_f64::math::Vector]| {
+        v.iter().flat_map(|x| [x.x, x.y, x.z]).collect::<Vec<f64>>()
+    };
     let piece = PolyDataPiece {
         points: IOBuffer::F64(flat(&particles.position)),
-        verts: Some(VertexNumbers::XML { connectivity: (0..n as u64).collect(), offsets: (1..=n as u64).collect() }),
+        verts: Some(VertexNumbers::XML {
+            connectivity: (0..n as u64).collect(),
+            offsets: (1..=n as u64).collect(),
+        }),
         lines: None,
         polys: None,
         strips: None,
@@ -51,7 +62,10 @@ pub fn write_particles_vtp(path: &Path, particles: &ParticleSet) -> Result<(), O
             point: vec![
                 scalars("radius", particles.radius.clone()),
                 vectors("velocity", flat(&particles.velocity)),
-                scalars("species", particles.species.iter().map(|&s| s as f64).collect()),
+                scalars(
+                    "species",
+                    particles.species.iter().map(|&s| s as f64).collect(),
+                ),
                 scalars("id", particles.ids.iter().map(|&i| i as f64).collect()),
             ],
             cell: vec![],
@@ -62,9 +76,22 @@ pub fn write_particles_vtp(path: &Path, particles: &ParticleSet) -> Result<(), O
 
 /// Contacts: a line per contact between the two centres (to the contact point for wall and
 /// base), with F_n and |F_t| (m0 g) and kind (0 particle, 1 wall, 2 base) as cell data.
-pub fn write_contacts_vtp(path: &Path, particles: &ParticleSet, records: &[ContactRecord]) -> Result<(), OutputError> {
-    let index: HashMap<i64, usize> = particles.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
-    let mut points: Vec<f64> = particles.position.iter().flat_map(|x| [x.x, x.y, x.z]).collect();
+pub fn write_contacts_vtp(
+    path: &Path,
+    particles: &ParticleSet,
+    records: &[ContactRecord],
+) -> Result<(), OutputError> {
+    let index: HashMap<i64, usize> = particles
+        .ids
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| (id, k))
+        .collect();
+    let mut points: Vec<f64> = particles
+        .position
+        .iter()
+        .flat_map(|x| [x.x, x.y, x.z])
+        .collect();
     let mut connectivity = Vec::with_capacity(2 * records.len());
     let (mut fn_values, mut ft_values, mut kinds) = (Vec::new(), Vec::new(), Vec::new());
     for r in records {
@@ -88,12 +115,19 @@ pub fn write_contacts_vtp(path: &Path, particles: &ParticleSet, records: &[Conta
     let piece = PolyDataPiece {
         points: IOBuffer::F64(points),
         verts: None,
-        lines: Some(VertexNumbers::XML { offsets: (1..=records.len() as u64).map(|k| 2 * k).collect(), connectivity }),
+        lines: Some(VertexNumbers::XML {
+            offsets: (1..=records.len() as u64).map(|k| 2 * k).collect(),
+            connectivity,
+        }),
         polys: None,
         strips: None,
         data: Attributes {
             point: vec![],
-            cell: vec![scalars("fn", fn_values), scalars("ft", ft_values), scalars("kind", kinds)],
+            cell: vec![
+                scalars("fn", fn_values),
+                scalars("ft", ft_values),
+                scalars("kind", kinds),
+            ],
         },
     };
     export(path, "bnp contacts", piece)
@@ -101,9 +135,13 @@ pub fn write_contacts_vtp(path: &Path, particles: &ParticleSet, records: &[Conta
 
 /// A ParaView collection listing `(time, file name)` entries, rewritten atomically.
 pub fn write_collection(path: &Path, entries: &[(f64, String)]) -> Result<(), OutputError> {
-    let mut text = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n");
+    let mut text = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n",
+    );
     for (time, file) in entries {
-        text.push_str(&format!("    <DataSet timestep=\"{time}\" part=\"0\" file=\"{file}\"/>\n"));
+        text.push_str(&format!(
+            "    <DataSet timestep=\"{time}\" part=\"0\" file=\"{file}\"/>\n"
+        ));
     }
     text.push_str("  </Collection>\n</VTKFile>\n");
     write_atomically(path, text.as_bytes())

@@ -15,7 +15,10 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     #[error("cannot read scene file {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("scene file {path}: {message}")]
     Parse { path: PathBuf, message: String },
     #[error("--set {assignment}: {message}")]
@@ -187,10 +190,25 @@ impl Default for Scene {
             vibration: None,
             contact: ContactParams::default(),
             wall: WallParams::default(),
-            damping: DampingParams { background: 0.0, air: 0.0 },
+            damping: DampingParams {
+                background: 0.0,
+                air: 0.0,
+            },
             species: vec![
-                SpeciesParams { name: "small".into(), diameter: 1.0, density: 1.91, count: 7600, polydispersity: 0.0 },
-                SpeciesParams { name: "large".into(), diameter: 3.16, density: 13.54, count: 1, polydispersity: 0.0 },
+                SpeciesParams {
+                    name: "small".into(),
+                    diameter: 1.0,
+                    density: 1.91,
+                    count: 7600,
+                    polydispersity: 0.0,
+                },
+                SpeciesParams {
+                    name: "large".into(),
+                    diameter: 3.16,
+                    density: 13.54,
+                    count: 1,
+                    polydispersity: 0.0,
+                },
             ],
             packing: PackingParams::default(),
         }
@@ -220,13 +238,20 @@ impl Default for GravityParams {
 
 impl Default for ContainerParams {
     fn default() -> Self {
-        ContainerParams { diameter: 12.25, height: 300.0, wall_moves: true }
+        ContainerParams {
+            diameter: 12.25,
+            height: 300.0,
+            wall_moves: true,
+        }
     }
 }
 
 impl Default for VibrationParams {
     fn default() -> Self {
-        VibrationParams { amplitude: 7.5, frequency: 0.107 }
+        VibrationParams {
+            amplitude: 7.5,
+            frequency: 0.107,
+        }
     }
 }
 
@@ -246,25 +271,43 @@ impl Default for ContactParams {
 
 impl Default for WallParams {
     fn default() -> Self {
-        WallParams { kn: 2e5, kt: None, gamma_n: 40.0, gamma_t: 20.0, mu: 0.5 }
+        WallParams {
+            kn: 2e5,
+            kt: None,
+            gamma_n: 40.0,
+            gamma_t: 20.0,
+            mu: 0.5,
+        }
     }
 }
 
 impl Default for PackingParams {
     fn default() -> Self {
-        PackingParams { file: None, overlap_tolerance: 0.02 }
+        PackingParams {
+            file: None,
+            overlap_tolerance: 0.02,
+        }
     }
 }
 
 impl Default for DampingParams {
     fn default() -> Self {
-        DampingParams { background: 0.0, air: 0.0 }
+        DampingParams {
+            background: 0.0,
+            air: 0.0,
+        }
     }
 }
 
 impl Default for SpeciesParams {
     fn default() -> Self {
-        SpeciesParams { name: "small".into(), diameter: 1.0, density: 1.91, count: 1, polydispersity: 0.0 }
+        SpeciesParams {
+            name: "small".into(),
+            diameter: 1.0,
+            density: 1.91,
+            count: 1,
+            polydispersity: 0.0,
+        }
     }
 }
 
@@ -287,7 +330,10 @@ pub struct LoadedScene {
 impl Scene {
     /// Parses TOML text; unknown keys and wrong types are errors with the line.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
-        toml::from_str(text).map_err(|e| SceneError::Parse { path: path.to_owned(), message: e.to_string() })
+        toml::from_str(text).map_err(|e| SceneError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })
     }
 
     /// Time unit of run lengths, series and snapshots: one cycle (1/f) when vibrating, else t0.
@@ -328,7 +374,11 @@ impl Scene {
     /// The resolved scene as TOML, headed by the bnp version.
     pub fn to_resolved_toml(&self) -> String {
         let body = toml::to_string(self).expect("a Scene always serialises");
-        format!("# resolved scene written by bnp {}\n{}", env!("CARGO_PKG_VERSION"), body)
+        format!(
+            "# resolved scene written by bnp {}\n{}",
+            env!("CARGO_PKG_VERSION"),
+            body
+        )
     }
 }
 
@@ -336,7 +386,10 @@ impl Scene {
 /// boolean, array, quoted string); a bare word is taken as a string.
 pub fn apply_overrides(table: &mut toml::Table, assignments: &[String]) -> Result<(), SceneError> {
     for assignment in assignments {
-        let err = |message: String| SceneError::Override { assignment: assignment.clone(), message };
+        let err = |message: String| SceneError::Override {
+            assignment: assignment.clone(),
+            message,
+        };
         let (path, raw) = assignment
             .split_once('=')
             .ok_or_else(|| err("expected key.path=value, e.g. --set contact.mu=0.1".into()))?;
@@ -348,7 +401,9 @@ pub fn apply_overrides(table: &mut toml::Table, assignments: &[String]) -> Resul
         let (last, parents) = keys.split_last().expect("split yields at least one key");
         let mut current = &mut *table;
         for key in parents {
-            let entry = current.entry(key.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+            let entry = current
+                .entry(key.to_string())
+                .or_insert_with(|| toml::Value::Table(Default::default()));
             current = entry
                 .as_table_mut()
                 .ok_or_else(|| err(format!("`{key}` is not a table, so `{path}` cannot be set")))?;
@@ -360,16 +415,23 @@ pub fn apply_overrides(table: &mut toml::Table, assignments: &[String]) -> Resul
 
 /// Reads a scene file, applies overrides, fills defaults, validates, and loads its packing.
 pub fn load_scene(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.to_owned(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
     let mut scene = Scene::from_toml_str(&text, path)?;
     if !overrides.is_empty() {
-        let mut table: toml::Table =
-            toml::from_str(&text).map_err(|e| SceneError::Parse { path: path.to_owned(), message: e.to_string() })?;
-        apply_overrides(&mut table, overrides)?;
-        scene = toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| SceneError::Override {
-            assignment: overrides.join(" "),
+        let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse {
+            path: path.to_owned(),
             message: e.to_string(),
         })?;
+        apply_overrides(&mut table, overrides)?;
+        scene = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| SceneError::Override {
+                assignment: overrides.join(" "),
+                message: e.to_string(),
+            })?;
     }
     let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     prepare_scene(scene, base_dir)
@@ -385,17 +447,28 @@ pub fn prepare_scene(mut scene: Scene, base_dir: PathBuf) -> Result<LoadedScene,
     })?;
     let packing_path = base_dir.join(&file);
     let particles = read_packing(&packing_path)?;
-    let loaded = LoadedScene { scene, base_dir, particles };
+    let loaded = LoadedScene {
+        scene,
+        base_dir,
+        particles,
+    };
     validate::validate_packing(&loaded, &packing_path)?;
     Ok(loaded)
 }
 
 impl LoadedScene {
     /// A scene with its particles given directly (tests, generated beds), validated.
-    pub fn from_parts(mut scene: Scene, particles: Vec<PackedParticle>) -> Result<LoadedScene, SceneError> {
+    pub fn from_parts(
+        mut scene: Scene,
+        particles: Vec<PackedParticle>,
+    ) -> Result<LoadedScene, SceneError> {
         validate::validate_parameters(&scene)?;
         scene.resolve_defaults();
-        let loaded = LoadedScene { scene, base_dir: PathBuf::new(), particles };
+        let loaded = LoadedScene {
+            scene,
+            base_dir: PathBuf::new(),
+            particles,
+        };
         validate::validate_packing(&loaded, Path::new("<in memory>"))?;
         Ok(loaded)
     }

@@ -25,12 +25,22 @@ const OPTIONAL: [&str; 6] = ["vx", "vy", "vz", "wx", "wy", "wz"];
 
 /// Reads a packing file; every error names the file, line and column.
 pub fn read_packing(path: &Path) -> Result<Vec<PackedParticle>, SceneError> {
-    let err = |message: String| SceneError::Packing { path: path.to_owned(), message };
+    let err = |message: String| SceneError::Packing {
+        path: path.to_owned(),
+        message,
+    };
     let file = std::fs::File::open(path).map_err(|e| {
-        err(format!("{e}; check `packing.file` (paths are relative to the scene file)"))
+        err(format!(
+            "{e}; check `packing.file` (paths are relative to the scene file)"
+        ))
     })?;
-    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
-    let headers = reader.headers().map_err(|e| err(format!("unreadable header: {e}")))?.clone();
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(file);
+    let headers = reader
+        .headers()
+        .map_err(|e| err(format!("unreadable header: {e}")))?
+        .clone();
     let column = |name: &str| headers.iter().position(|h| h == name);
     for h in headers.iter() {
         if !REQUIRED.contains(&h) && !OPTIONAL.contains(&h) {
@@ -43,7 +53,14 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackedParticle>, SceneError> {
     }
     let required: Vec<usize> = REQUIRED
         .iter()
-        .map(|name| column(name).ok_or_else(|| err(format!("missing column `{name}`; the header must hold {}", REQUIRED.join(",")))))
+        .map(|name| {
+            column(name).ok_or_else(|| {
+                err(format!(
+                    "missing column `{name}`; the header must hold {}",
+                    REQUIRED.join(",")
+                ))
+            })
+        })
         .collect::<Result<_, _>>()?;
     let optional: Vec<Option<usize>> = OPTIONAL.iter().map(|name| column(name)).collect();
 
@@ -53,18 +70,24 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackedParticle>, SceneError> {
         let line = record.position().map(|p| p.line()).unwrap_or(0);
         let number = |index: usize, name: &str| -> Result<f64, SceneError> {
             let text = record.get(index).unwrap_or("");
-            let value: f64 = text
-                .parse()
-                .map_err(|_| err(format!("line {line}, column `{name}`: `{text}` is not a number")))?;
+            let value: f64 = text.parse().map_err(|_| {
+                err(format!(
+                    "line {line}, column `{name}`: `{text}` is not a number"
+                ))
+            })?;
             if !value.is_finite() {
-                return Err(err(format!("line {line}, column `{name}`: value must be finite, got {text}")));
+                return Err(err(format!(
+                    "line {line}, column `{name}`: value must be finite, got {text}"
+                )));
             }
             Ok(value)
         };
         let id_text = record.get(required[0]).unwrap_or("");
-        let id: i64 = id_text
-            .parse()
-            .map_err(|_| err(format!("line {line}, column `id`: `{id_text}` is not an integer")))?;
+        let id: i64 = id_text.parse().map_err(|_| {
+            err(format!(
+                "line {line}, column `id`: `{id_text}` is not an integer"
+            ))
+        })?;
         let optional_vector = |k: usize| -> Result<Vector, SceneError> {
             let mut v = [0.0; 3];
             for (c, slot) in v.iter_mut().enumerate() {
@@ -77,7 +100,11 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackedParticle>, SceneError> {
         particles.push(PackedParticle {
             id,
             species: record.get(required[1]).unwrap_or("").to_string(),
-            position: Vector::new(number(required[2], "x")?, number(required[3], "y")?, number(required[4], "z")?),
+            position: Vector::new(
+                number(required[2], "x")?,
+                number(required[3], "y")?,
+                number(required[4], "z")?,
+            ),
             radius: number(required[5], "radius")?,
             velocity: optional_vector(0)?,
             spin: optional_vector(3)?,
@@ -96,8 +123,16 @@ pub fn write_packing(path: &Path, particles: &[PackedParticle]) -> std::io::Resu
     for p in particles {
         let v = [p.velocity, p.spin];
         let mut row = vec![p.id.to_string(), p.species.clone()];
-        row.extend([p.position.x, p.position.y, p.position.z, p.radius].iter().map(|x| format!("{x:.17e}")));
-        row.extend(v.iter().flat_map(|w| [w.x, w.y, w.z]).map(|x| format!("{x:.17e}")));
+        row.extend(
+            [p.position.x, p.position.y, p.position.z, p.radius]
+                .iter()
+                .map(|x| format!("{x:.17e}")),
+        );
+        row.extend(
+            v.iter()
+                .flat_map(|w| [w.x, w.y, w.z])
+                .map(|x| format!("{x:.17e}")),
+        );
         writer.write_record(&row)?;
     }
     writer.flush()

@@ -55,7 +55,12 @@ impl Scene {
                 best = (tc, format!("{}-wall", sa.name));
             }
         }
-        TimeStepLimits { tc_min: best.0, pair: best.1, default_dt: best.0 / 25.0, max_dt: best.0 / 5.0 }
+        TimeStepLimits {
+            tc_min: best.0,
+            pair: best.1,
+            default_dt: best.0 / 25.0,
+            max_dt: best.0 / 5.0,
+        }
     }
 
     /// Refuses a step that cannot resolve the contact (dt > t_c,min / 5) unless `allow_unsafe`,
@@ -74,20 +79,29 @@ impl Scene {
         if allow_unsafe {
             Ok(Some(format!("warning: {message}")))
         } else {
-            Err(SceneError::Invalid { key: "run.dt".into(), message })
+            Err(SceneError::Invalid {
+                key: "run.dt".into(),
+                message,
+            })
         }
     }
 }
 
 fn invalid(key: impl Into<String>, message: impl Into<String>) -> SceneError {
-    SceneError::Invalid { key: key.into(), message: message.into() }
+    SceneError::Invalid {
+        key: key.into(),
+        message: message.into(),
+    }
 }
 
 fn positive(key: &str, value: f64) -> Result<(), SceneError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(invalid(key, format!("must be a positive number, got {value}")))
+        Err(invalid(
+            key,
+            format!("must be a positive number, got {value}"),
+        ))
     }
 }
 
@@ -95,7 +109,10 @@ fn non_negative(key: &str, value: f64) -> Result<(), SceneError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(invalid(key, format!("must be zero or positive, got {value}")))
+        Err(invalid(
+            key,
+            format!("must be zero or positive, got {value}"),
+        ))
     }
 }
 
@@ -134,7 +151,10 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     non_negative("damping.background", scene.damping.background)?;
     non_negative("damping.air", scene.damping.air)?;
     if scene.species.is_empty() {
-        return Err(invalid("species", "at least one [[species]] table is needed"));
+        return Err(invalid(
+            "species",
+            "at least one [[species]] table is needed",
+        ));
     }
     let mut names = HashMap::new();
     for (k, s) in scene.species.iter().enumerate() {
@@ -142,7 +162,10 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
         positive(&key("diameter"), s.diameter)?;
         positive(&key("density"), s.density)?;
         if !(0.0..1.0).contains(&s.polydispersity) {
-            return Err(invalid(key("polydispersity"), format!("must be in [0, 1), got {}", s.polydispersity)));
+            return Err(invalid(
+                key("polydispersity"),
+                format!("must be in [0, 1), got {}", s.polydispersity),
+            ));
         }
         if names.insert(s.name.clone(), k).is_some() {
             return Err(invalid(key("name"), "species names must be unique"));
@@ -156,25 +179,45 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
 /// species' size range, inside the container, no overlap above the tolerance.
 pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
     let scene = &loaded.scene;
-    let err = |message: String| SceneError::Packing { path: path.to_owned(), message };
+    let err = |message: String| SceneError::Packing {
+        path: path.to_owned(),
+        message,
+    };
     let wall_radius = scene.container.diameter / 2.0;
     let mut counts: HashMap<&str, usize> = HashMap::new();
     let mut ids = HashMap::new();
     // Row k of the particle list is line k + 2 of the file (after the header).
     for (k, p) in loaded.particles.iter().enumerate() {
         let line = k + 2;
-        let species = scene.species.iter().find(|s| s.name == p.species).ok_or_else(|| {
-            let known: Vec<&str> = scene.species.iter().map(|s| s.name.as_str()).collect();
-            err(format!("line {line}: species `{}` is not in the scene; known species: {}", p.species, known.join(", ")))
-        })?;
+        let species = scene
+            .species
+            .iter()
+            .find(|s| s.name == p.species)
+            .ok_or_else(|| {
+                let known: Vec<&str> = scene.species.iter().map(|s| s.name.as_str()).collect();
+                err(format!(
+                    "line {line}: species `{}` is not in the scene; known species: {}",
+                    p.species,
+                    known.join(", ")
+                ))
+            })?;
         *counts.entry(species.name.as_str()).or_default() += 1;
         if ids.insert(p.id, line).is_some() {
-            return Err(err(format!("line {line}: id {} appears twice; ids must be unique", p.id)));
+            return Err(err(format!(
+                "line {line}: id {} appears twice; ids must be unique",
+                p.id
+            )));
         }
         if p.radius <= 0.0 {
-            return Err(err(format!("line {line}, column `radius`: must be positive, got {}", p.radius)));
+            return Err(err(format!(
+                "line {line}, column `radius`: must be positive, got {}",
+                p.radius
+            )));
         }
-        let (lo, hi) = (species.diameter * (1.0 - species.polydispersity), species.diameter * (1.0 + species.polydispersity));
+        let (lo, hi) = (
+            species.diameter * (1.0 - species.polydispersity),
+            species.diameter * (1.0 + species.polydispersity),
+        );
         let d = 2.0 * p.radius;
         if d < lo * (1.0 - 1e-9) || d > hi * (1.0 + 1e-9) {
             return Err(err(format!(
@@ -204,7 +247,11 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
         if found != s.count {
             return Err(invalid(
                 format!("species.{}.count", s.name),
-                format!("is {} but the packing {} holds {found} particles of that species", s.count, path.display()),
+                format!(
+                    "is {} but the packing {} holds {found} particles of that species",
+                    s.count,
+                    path.display()
+                ),
             ));
         }
     }
@@ -214,7 +261,10 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
 /// Cell-list overlap check, O(N).
 fn check_overlaps(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
     let particles = &loaded.particles;
-    let centres: Vec<[f64; 3]> = particles.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect();
+    let centres: Vec<[f64; 3]> = particles
+        .iter()
+        .map(|p| [p.position.x, p.position.y, p.position.z])
+        .collect();
     let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
     let cells = bnp_analysis::cells::CellList::new(&centres, 2.0 * max_radius);
     let tolerance = loaded.scene.packing.overlap_tolerance;

@@ -16,15 +16,40 @@ pub fn free_scene(species: Vec<SpeciesParams>) -> Scene {
 }
 
 pub fn small(count: usize) -> SpeciesParams {
-    SpeciesParams { name: "small".into(), diameter: 1.0, density: 1.91, count, polydispersity: 0.0 }
+    SpeciesParams {
+        name: "small".into(),
+        diameter: 1.0,
+        density: 1.91,
+        count,
+        polydispersity: 0.0,
+    }
 }
 
 pub fn large(count: usize) -> SpeciesParams {
-    SpeciesParams { name: "large".into(), diameter: 3.16, density: 13.54, count, polydispersity: 0.0 }
+    SpeciesParams {
+        name: "large".into(),
+        diameter: 3.16,
+        density: 13.54,
+        count,
+        polydispersity: 0.0,
+    }
 }
 
-pub fn particle(id: i64, species: &str, radius: f64, position: Vector, velocity: Vector) -> PackedParticle {
-    PackedParticle { id, species: species.into(), position, radius, velocity, spin: Vector::ZERO }
+pub fn particle(
+    id: i64,
+    species: &str,
+    radius: f64,
+    position: Vector,
+    velocity: Vector,
+) -> PackedParticle {
+    PackedParticle {
+        id,
+        species: species.into(),
+        position,
+        radius,
+        velocity,
+        spin: Vector::ZERO,
+    }
 }
 
 /// Sets the counts of `scene`'s species from the particles, validates and builds the engine.
@@ -38,7 +63,11 @@ pub fn engine(mut scene: Scene, particles: Vec<PackedParticle>) -> DemEngine {
 
 /// Runs until `overlap` has been positive and is negative again; returns the contact time
 /// found by linear interpolation of the overlap's two zero crossings.
-pub fn measure_contact(engine: &mut DemEngine, overlap: impl Fn(&DemEngine) -> f64, max_steps: usize) -> f64 {
+pub fn measure_contact(
+    engine: &mut DemEngine,
+    overlap: impl Fn(&DemEngine) -> f64,
+    max_steps: usize,
+) -> f64 {
     let mut previous = (engine.time(), overlap(engine));
     let mut start = None;
     for _ in 0..max_steps {
