@@ -353,21 +353,7 @@ pub fn prepare_file(
     params: SettleParams,
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, PrepareError> {
-    let text = std::fs::read_to_string(scene_path).map_err(|source| SceneError::Io {
-        path: scene_path.to_owned(),
-        source,
-    })?;
-    let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse {
-        path: scene_path.to_owned(),
-        message: e.to_string(),
-    })?;
-    crate::scene::apply_overrides(&mut table, overrides)?;
-    let scene: Scene = toml::Value::Table(table)
-        .try_into()
-        .map_err(|e: toml::de::Error| SceneError::Parse {
-            path: scene_path.to_owned(),
-            message: e.to_string(),
-        })?;
+    let scene = crate::scene::read_scene(scene_path, overrides)?;
     let lattice = lattice_bed(&scene, seed.unwrap_or(scene.run.seed))?;
     let bed = match compact {
         Some(c) => compact_and_settle(&scene, lattice, c, params, progress)?,

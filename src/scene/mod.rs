@@ -413,26 +413,33 @@ pub fn apply_overrides(table: &mut toml::Table, assignments: &[String]) -> Resul
     Ok(())
 }
 
-/// Reads a scene file, applies overrides, fills defaults, validates, and loads its packing.
-pub fn load_scene(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
+/// Reads a scene file and applies overrides, without validating it or loading its packing
+/// (what `bnp prepare` needs before the packing exists). Errors in the file carry its line.
+pub fn read_scene(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         path: path.to_owned(),
         source,
     })?;
-    let mut scene = Scene::from_toml_str(&text, path)?;
-    if !overrides.is_empty() {
-        let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
-        apply_overrides(&mut table, overrides)?;
-        scene = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| SceneError::Override {
-                assignment: overrides.join(" "),
-                message: e.to_string(),
-            })?;
+    let scene = Scene::from_toml_str(&text, path)?;
+    if overrides.is_empty() {
+        return Ok(scene);
     }
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
+    apply_overrides(&mut table, overrides)?;
+    toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| SceneError::Override {
+            assignment: overrides.join(" "),
+            message: e.to_string(),
+        })
+}
+
+/// Reads a scene file, applies overrides, fills defaults, validates, and loads its packing.
+pub fn load_scene(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
+    let scene = read_scene(path, overrides)?;
     let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     prepare_scene(scene, base_dir)
 }
