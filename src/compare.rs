@@ -58,6 +58,16 @@ pub fn series_differences(reference: &Series, run: &Series) -> Vec<ColumnDiffere
         .collect()
 }
 
+/// Diameter of a run's large species, from the run's `scene.toml` (Table I's 3.16 without one).
+fn large_diameter(run_dir: &Path) -> f64 {
+    let path = run_dir.join("scene.toml");
+    std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|text| crate::scene::Scene::from_toml_str(&text, &path).ok())
+        .and_then(|scene| scene.large_species().map(|k| scene.species[k].diameter))
+        .unwrap_or(3.16)
+}
+
 /// Rise time in cycles (see the module doc), None if the sphere never got there.
 pub fn rise_time(run: &Series, large_diameter: f64) -> Option<f64> {
     let surface = 2.0 * run.column("small_com_z").first().copied()?;
@@ -91,13 +101,13 @@ pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, Pl
             );
         }
     }
-    let _ = writeln!(md, "\n## Rise time (first whole cycle with the large sphere within 3.16 d0 of the initial surface)\n");
+    let _ = writeln!(md, "\n## Rise time (first whole cycle with the large sphere within one large diameter of the initial surface)\n");
     let _ = writeln!(
         md,
         "| run | rise time (cycles) | cycles run |\n|---|---|---|"
     );
-    for run in &series {
-        let rise = rise_time(run, 3.16).map_or("not reached".to_string(), |c| format!("{c}"));
+    for (run, dir) in series.iter().zip(runs) {
+        let rise = rise_time(run, large_diameter(dir)).map_or("not reached".to_string(), |c| format!("{c}"));
         let _ = writeln!(
             md,
             "| {} | {rise} | {:.2} |",

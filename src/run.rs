@@ -77,19 +77,8 @@ pub struct RunSummary {
 /// Which particles the series calls "large": the species with the largest diameter, when
 /// there is more than one species.
 fn large_mask(loaded: &LoadedScene, engine: &DemEngine) -> Vec<bool> {
-    let species = &loaded.scene.species;
-    if species.len() < 2 {
-        return vec![false; engine.particles.len()];
-    }
-    let largest = (0..species.len())
-        .max_by(|&a, &b| species[a].diameter.total_cmp(&species[b].diameter))
-        .unwrap_or(0);
-    engine
-        .particles
-        .species
-        .iter()
-        .map(|&s| s == largest)
-        .collect()
+    let large = loaded.scene.large_species();
+    engine.particles.species.iter().map(|&s| Some(s) == large).collect()
 }
 
 /// The series row of the engine's current state.

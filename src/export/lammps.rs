@@ -216,17 +216,7 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
     let total_steps = (scene.duration_t0() / dt).round() as u64;
     let series_every = ((scene.run.series_every * unit / dt).round() as u64).max(1);
     let n = loaded.particles.len();
-    let large_type = if scene.species.len() > 1 {
-        (0..scene.species.len())
-            .max_by(|&a, &b| {
-                scene.species[a]
-                    .diameter
-                    .total_cmp(&scene.species[b].diameter)
-            })
-            .map(|k| k + 1)
-    } else {
-        None
-    };
+    let large_type = scene.large_species().map(|k| k + 1);
     let mut s = String::new();
     let _ = writeln!(
         s,

@@ -344,6 +344,15 @@ impl Scene {
         }
     }
 
+    /// The species the series and comparisons call "large": the one with the largest
+    /// diameter, when there is more than one species.
+    pub fn large_species(&self) -> Option<usize> {
+        if self.species.len() < 2 {
+            return None;
+        }
+        (0..self.species.len()).max_by(|&a, &b| self.species[a].diameter.total_cmp(&self.species[b].diameter))
+    }
+
     /// Simulated length of the run in t0.
     pub fn duration_t0(&self) -> f64 {
         match &self.vibration {
