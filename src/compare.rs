@@ -107,7 +107,8 @@ pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, Pl
         "| run | rise time (cycles) | cycles run |\n|---|---|---|"
     );
     for (run, dir) in series.iter().zip(runs) {
-        let rise = rise_time(run, large_diameter(dir)).map_or("not reached".to_string(), |c| format!("{c}"));
+        let rise = rise_time(run, large_diameter(dir))
+            .map_or("not reached".to_string(), |c| format!("{c}"));
         let _ = writeln!(
             md,
             "| {} | {rise} | {:.2} |",

@@ -78,7 +78,12 @@ pub struct RunSummary {
 /// there is more than one species.
 fn large_mask(loaded: &LoadedScene, engine: &DemEngine) -> Vec<bool> {
     let large = loaded.scene.large_species();
-    engine.particles.species.iter().map(|&s| Some(s) == large).collect()
+    engine
+        .particles
+        .species
+        .iter()
+        .map(|&s| Some(s) == large)
+        .collect()
 }
 
 /// The series row of the engine's current state.

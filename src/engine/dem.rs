@@ -107,6 +107,16 @@ impl DemEngine {
     /// Builds the rapier world and the particle state, finds the first pairs and evaluates the
     /// forces at t = 0.
     pub fn new(loaded: &LoadedScene) -> DemEngine {
+        let mut engine = DemEngine::build(loaded);
+        engine.refresh_pairs();
+        // The forces at t = 0 see every shear history at zero, as a contact starts with u_t = 0;
+        // the first step advances it (LAMMPS likewise skips the history update in its setup).
+        engine.compute_forces(0.0);
+        engine
+    }
+
+    /// The rapier world and particle state of the scene, with no pairs and no forces yet.
+    fn build(loaded: &LoadedScene) -> DemEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);
         let container = Container {
@@ -139,7 +149,7 @@ impl DemEngine {
         };
         let n = particles.len();
         let world = RapierWorld::build(&particles, &container);
-        let mut engine = DemEngine {
+        DemEngine {
             reference_positions: particles.position.clone(),
             particles,
             container,
@@ -165,12 +175,7 @@ impl DemEngine {
             records: None,
             times: PhaseTimes::default(),
             held: Vec::new(),
-        };
-        engine.refresh_pairs();
-        // The forces at t = 0 see every shear history at zero, as a contact starts with u_t = 0;
-        // the first step advances it (LAMMPS likewise skips the history update in its setup).
-        engine.compute_forces(0.0);
-        engine
+        }
     }
 
     /// The state to checkpoint.
@@ -194,7 +199,7 @@ impl DemEngine {
     /// (histories carried over) and the saved forces are kept, so the run continues as if
     /// never stopped.
     pub fn from_state(loaded: &LoadedScene, state: &EngineState) -> DemEngine {
-        let mut engine = DemEngine::new(loaded);
+        let mut engine = DemEngine::build(loaded);
         let p = &mut engine.particles;
         p.position.clone_from(&state.position);
         p.velocity.clone_from(&state.velocity);
@@ -285,10 +290,9 @@ impl DemEngine {
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), EngineError> {
         let start = Instant::now();
-        let max_displacement_sq = self.kick_and_drift();
         self.time += self.dt;
         self.steps += 1;
-        self.check_state()?;
+        let max_displacement_sq = self.kick_and_drift()?;
         let drifted = Instant::now();
         self.times.integration += drifted - start;
 
@@ -308,11 +312,13 @@ impl DemEngine {
         Ok(())
     }
 
-    /// First half kick and drift; returns the largest squared displacement since the last
-    /// pair refresh, measured from the mean displacement. A gap between two particles changes
-    /// by at most |(dx_i - u) - (dx_j - u)| for any common u, so motion shared by the whole
-    /// bed (flight with the base) does not force a refresh.
-    fn kick_and_drift(&mut self) -> f64 {
+    /// First half kick and drift to the (already advanced) time; returns the largest squared
+    /// displacement since the last pair refresh, measured from the mean displacement. A gap
+    /// between two particles changes by at most |(dx_i - u) - (dx_j - u)| for any common u, so
+    /// motion shared by the whole bed (flight with the base) does not force a refresh. The same
+    /// pass applies the runtime guards: a non-finite position, or a particle through the wall or
+    /// the base.
+    fn kick_and_drift(&mut self) -> Result<f64, EngineError> {
         let (dt, half) = (self.dt, 0.5 * self.dt);
         let p = &mut self.particles;
         let mut total = Vector::ZERO;
@@ -327,16 +333,37 @@ impl DemEngine {
             }
         }
         if !self.held.is_empty() {
-            self.apply_holds(self.time + dt);
+            self.apply_holds(self.time);
         }
         let p = &self.particles;
+        let c = &self.container;
+        let (time, base) = (self.time, c.base_z(self.time));
+        let wall_top = c.wall_bottom(self.time) + c.height;
         let common = total / p.len().max(1) as f64;
         let mut max_sq: f64 = 0.0;
         for i in 0..p.len() {
-            max_sq =
-                max_sq.max((p.position[i] - self.reference_positions[i] - common).length_squared());
+            let x = p.position[i];
+            max_sq = max_sq.max((x - self.reference_positions[i] - common).length_squared());
+            if !x.is_finite() {
+                return Err(EngineError::NonFinite { id: p.ids[i], time });
+            }
+            if x.z < base {
+                return Err(EngineError::FellThrough {
+                    id: p.ids[i],
+                    time,
+                    z: x.z,
+                    base,
+                });
+            }
+            if x.x * x.x + x.y * x.y > c.radius * c.radius && x.z < wall_top {
+                return Err(EngineError::Escaped {
+                    id: p.ids[i],
+                    time,
+                    r: x.x.hypot(x.y),
+                });
+            }
         }
-        max_sq
+        Ok(max_sq)
     }
 
     /// Second half kick with the new forces.
@@ -354,40 +381,6 @@ impl DemEngine {
         if !self.held.is_empty() {
             self.apply_holds(self.time);
         }
-    }
-
-    /// Runtime guards: a non-finite position, or a particle through the wall or the base.
-    fn check_state(&self) -> Result<(), EngineError> {
-        let p = &self.particles;
-        let c = &self.container;
-        let base = c.base_z(self.time);
-        let wall_bottom = c.wall_bottom(self.time);
-        for i in 0..p.len() {
-            let x = p.position[i];
-            if !x.is_finite() {
-                return Err(EngineError::NonFinite {
-                    id: p.ids[i],
-                    time: self.time,
-                });
-            }
-            if x.z < base {
-                return Err(EngineError::FellThrough {
-                    id: p.ids[i],
-                    time: self.time,
-                    z: x.z,
-                    base,
-                });
-            }
-            let r = x.x.hypot(x.y);
-            if r > c.radius && x.z < wall_bottom + c.height {
-                return Err(EngineError::Escaped {
-                    id: p.ids[i],
-                    time: self.time,
-                    r,
-                });
-            }
-        }
-        Ok(())
     }
 
     /// Rebuilds the candidate pair list through rapier, keeping the tangential history of

@@ -350,7 +350,11 @@ impl Scene {
         if self.species.len() < 2 {
             return None;
         }
-        (0..self.species.len()).max_by(|&a, &b| self.species[a].diameter.total_cmp(&self.species[b].diameter))
+        (0..self.species.len()).max_by(|&a, &b| {
+            self.species[a]
+                .diameter
+                .total_cmp(&self.species[b].diameter)
+        })
     }
 
     /// Simulated length of the run in t0.
