@@ -293,8 +293,9 @@ fn force_agreement(
     let mut differences = Vec::new();
     for c in &theirs.contacts {
         let (a, b) = (&theirs.particles[c.i], &theirs.particles[c.j]);
-        let lammps_overlap =
-            a.radius + b.radius - bnp_analysis::mst::distance(a.position, b.position);
+        let separation = rapier3d_f64::math::Vector::from(a.position)
+            - rapier3d_f64::math::Vector::from(b.position);
+        let lammps_overlap = a.radius + b.radius - separation.length();
         let (i, j) = (index[&a.id], index[&b.id]);
         let our_overlap = p.radius[i] + p.radius[j] - (p.position[i] - p.position[j]).length();
         differences.push((our_overlap - lammps_overlap).abs() / lammps_overlap.abs());

@@ -18,11 +18,6 @@ use petgraph::unionfind::UnionFind;
 use serde::Serialize;
 use std::collections::HashMap;
 
-/// Distance between two points, d0.
-pub fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    crate::snapshot::distance(a, b)
-}
-
 /// A candidate edge between points `i < j` with its current weight.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {

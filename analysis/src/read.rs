@@ -501,10 +501,15 @@ pub enum Format {
 impl Format {
     /// Guesses the format from the first file: LAMMPS dumps begin with `ITEM:`.
     pub fn detect(path: &Path) -> Result<Format, AnalysisError> {
-        let text = std::fs::read_to_string(path).map_err(|source| AnalysisError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
+        use std::io::Read;
+        let mut start = [0u8; 64];
+        let read = std::fs::File::open(path)
+            .and_then(|mut f| f.read(&mut start))
+            .map_err(|source| AnalysisError::Io {
+                path: path.to_owned(),
+                source,
+            })?;
+        let text = String::from_utf8_lossy(&start[..read]);
         Ok(if text.trim_start().starts_with("ITEM:") {
             Format::Lammps
         } else {
