@@ -170,9 +170,8 @@ fn shaken_bed_series_agree_with_lammps_early_on() {
         }
     }
     println!("largest bnp-LAMMPS differences over 0.1 cycle: {worst:?}");
-    // Same law, same start (LAMMPS in the container frame): measured here, positions agree to
-    // 2e-5 d0 through the first impact (0.04 cycle) and to 1.5e-3 d0 after the take-off, kinetic
-    // energy to 2.5e-4 of itself, coordination to 0.016.
+    // Same law, same start (LAMMPS in the container frame): measured here (printed above),
+    // positions agree to 1.5e-3 d0, kinetic energy to 2.8e-4 of itself, coordination to 0.016.
     assert!(
         worst["large_z"] < 5e-3 && worst["small_com_z"] < 5e-3,
         "{worst:?}"
