@@ -1,7 +1,7 @@
 //! `bnp bench`: `dem` stepping throughput and where its time goes (rapier pair finding, force
 //! law, integration, output), and the cost of each part of the snapshot analysis.
 
-use crate::engine::DemEngine;
+use crate::engine::{DemEngine, Engine};
 use crate::output::{write_contacts, write_particles};
 use crate::scene::LoadedScene;
 use std::time::Instant;

@@ -4,7 +4,7 @@
 //! vibration stopped and the bed relaxed until the kinetic energy per particle is below a
 //! threshold.
 
-use crate::engine::{DemEngine, EngineError};
+use crate::engine::{DemEngine, Engine, EngineError};
 use crate::scene::{LoadedScene, PackedParticle, Scene, SceneError};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -1,7 +1,7 @@
 //! `bnp run`: steps a loaded scene, writing the series, snapshots and resolved scene, with a
 //! progress observer and a stop flag (Ctrl-C) that leaves every file valid.
 
-use crate::engine::{DemEngine, EngineError};
+use crate::engine::{build_engine, engine_from_state, Engine, EngineError};
 use crate::output::checkpoint::{
     read_checkpoint, write_checkpoint, Checkpoint, CheckpointError, OutputPosition,
 };
@@ -76,10 +76,10 @@ pub struct RunSummary {
 
 /// Which particles the series calls "large": the species with the largest diameter, when
 /// there is more than one species.
-fn large_mask(loaded: &LoadedScene, engine: &DemEngine) -> Vec<bool> {
+pub fn large_mask(loaded: &LoadedScene, engine: &dyn Engine) -> Vec<bool> {
     let large = loaded.scene.large_species();
     engine
-        .particles
+        .particles()
         .species
         .iter()
         .map(|&s| Some(s) == large)
@@ -87,8 +87,8 @@ fn large_mask(loaded: &LoadedScene, engine: &DemEngine) -> Vec<bool> {
 }
 
 /// The series row of the engine's current state.
-pub fn series_record(engine: &DemEngine, large: &[bool], time_unit: f64) -> SeriesRecord {
-    let p = &engine.particles;
+pub fn series_record(engine: &dyn Engine, large: &[bool], time_unit: f64) -> SeriesRecord {
+    let p = engine.particles();
     let (mut large_m, mut large_mz, mut large_mvz) = (0.0, 0.0, 0.0);
     let (mut small_m, mut small_mz, mut small_mvz) = (0.0, 0.0, 0.0);
     for i in 0..p.len() {
@@ -108,7 +108,7 @@ pub fn series_record(engine: &DemEngine, large: &[bool], time_unit: f64) -> Seri
     SeriesRecord {
         t,
         cycle: t / time_unit,
-        base_z: engine.container.base_z(t),
+        base_z: engine.container().base_z(t),
         large_z: (large_m > 0.0).then(|| large_mz / large_m),
         large_vz: (large_m > 0.0).then(|| large_mvz / large_m),
         small_com_z: if small_m > 0.0 {
@@ -154,8 +154,8 @@ pub fn run_scene(
     let large;
     let (mut engine, mut series, mut next_row, snapshots_done) = if options.resume {
         let checkpoint = read_checkpoint(&dir.checkpoint_path(), loaded.particles.len())?;
-        let engine = DemEngine::from_state(loaded, &checkpoint.state);
-        large = large_mask(loaded, &engine);
+        let engine = engine_from_state(loaded, &checkpoint.state);
+        large = large_mask(loaded, engine.as_ref());
         let series = SeriesSink::resume(&dir.series_path(), checkpoint.output.series_bytes)?;
         (
             engine,
@@ -172,9 +172,9 @@ pub fn run_scene(
             .map(|f| std::path::absolute(loaded.base_dir.join(f)).unwrap_or_default());
         dir.write_scene(&resolved.to_resolved_toml())?;
         let mut series = SeriesSink::create(&dir.series_path())?;
-        let engine = DemEngine::new(loaded);
-        large = large_mask(loaded, &engine);
-        series.write(&series_record(&engine, &large, scene.time_unit()))?;
+        let engine = build_engine(loaded);
+        large = large_mask(loaded, engine.as_ref());
+        series.write(&series_record(engine.as_ref(), &large, scene.time_unit()))?;
         (engine, series, 1u64, 0)
     };
     let dt = engine.dt();
@@ -218,12 +218,12 @@ pub fn run_scene(
         }
         if let Err(cause) = engine.step() {
             let saved = dir.snapshot_dir().join("particles_failed.csv");
-            write_particles(&saved, scene, &engine.particles)?;
+            write_particles(&saved, scene, engine.particles())?;
             return Err(RunError::Engine { cause, saved });
         }
         let t = engine.time();
         if t + 0.5 * dt >= next_row as f64 * series_interval {
-            series.write(&series_record(&engine, &large, unit))?;
+            series.write(&series_record(engine.as_ref(), &large, unit))?;
             next_row = (t / series_interval + 0.5).floor() as u64 + 1;
         }
         if let Some(&&ts) = snapshots.peek() {
@@ -232,7 +232,7 @@ pub fn run_scene(
                 write_particles(
                     &dir.snapshot_dir().join(format!("particles_{stem}.csv")),
                     scene,
-                    &engine.particles,
+                    engine.particles(),
                 )?;
                 let records = engine.contact_records().unwrap_or(&[]);
                 write_contacts(
@@ -241,11 +241,11 @@ pub fn run_scene(
                 )?;
                 write_particles_vtp(
                     &dir.snapshot_dir().join(format!("particles_{stem}.vtp")),
-                    &engine.particles,
+                    engine.particles(),
                 )?;
                 write_contacts_vtp(
                     &dir.snapshot_dir().join(format!("contacts_{stem}.vtp")),
-                    &engine.particles,
+                    engine.particles(),
                     records,
                 )?;
                 vtk_times.push((ts / unit, stem.clone()));

@@ -2,11 +2,12 @@
 //! kinematic body (base + cylinder wall) moving with z(t) = A sin(2 pi f t), and the particle
 //! state the DEM integrator advances.
 
-use crate::scene::LoadedScene;
+use crate::scene::{LoadedScene, Scene};
 use rapier3d_f64::prelude::*;
 
-/// Collision group of the spheres. In `dem` mode spheres only see each other through rapier;
-/// base and wall are analytic (exact plane, exact cylinder).
+/// Collision group of the spheres. In `dem` mode spheres only see each other through rapier
+/// (base and wall are analytic: exact plane, exact cylinder); in `impulse` mode they also see
+/// the container's colliders.
 const PARTICLE_GROUP: Group = Group::GROUP_1;
 /// Collision group of the container's colliders.
 const CONTAINER_GROUP: Group = Group::GROUP_2;
@@ -17,6 +18,11 @@ const WALL_SEGMENTS: usize = 48;
 pub const WALL_ID: i64 = -1;
 /// Id written for the base in contact records.
 pub const BASE_ID: i64 = -2;
+
+/// Collider user data of the cylinder wall's cuboids (particles carry their index).
+pub const WALL_TAG: u128 = u128::MAX;
+/// Collider user data of the base slab.
+pub const BASE_TAG: u128 = u128::MAX - 1;
 
 /// The moving container: base plane and cylinder, analytic.
 #[derive(Debug, Clone)]
@@ -34,6 +40,17 @@ pub struct Container {
 }
 
 impl Container {
+    pub fn from_scene(scene: &Scene) -> Container {
+        let vibration = scene.vibration.as_ref();
+        Container {
+            radius: scene.container.diameter / 2.0,
+            height: scene.container.height,
+            amplitude: vibration.map_or(0.0, |v| v.amplitude),
+            omega: vibration.map_or(0.0, |v| 2.0 * std::f64::consts::PI * v.frequency),
+            wall_moves: scene.container.wall_moves,
+        }
+    }
+
     /// Base height z(t) = A sin(omega t).
     pub fn base_z(&self, t: f64) -> f64 {
         self.amplitude * (self.omega * t).sin()
@@ -148,26 +165,31 @@ impl ParticleSet {
     }
 }
 
-/// rapier's sets for the spheres and the container, and the collision pipeline that finds
-/// candidate pairs.
-pub struct RapierWorld {
+/// rapier's bodies and colliders of a scene: one dynamic body per sphere (collider user data =
+/// particle index), and the kinematic container.
+pub struct RapierBodies {
     pub bodies: RigidBodySet,
     pub colliders: ColliderSet,
     /// Body of particle i.
     pub particle_bodies: Vec<RigidBodyHandle>,
-    /// The kinematic container (base + wall).
+    /// The kinematic base (and the wall, when it moves with the base).
     pub container_body: RigidBodyHandle,
-    islands: IslandManager,
-    broad_phase: BroadPhaseBvh,
-    narrow_phase: NarrowPhase,
-    pipeline: CollisionPipeline,
+    /// The body carrying the wall: `container_body`, or a still one when the wall stays put.
+    pub wall_body: RigidBodyHandle,
 }
 
-impl RapierWorld {
-    pub fn build(particles: &ParticleSet, container: &Container) -> RapierWorld {
+impl RapierBodies {
+    /// `see_container`: whether sphere colliders collide with the container's (only the
+    /// `impulse` mode lets rapier resolve those contacts).
+    pub fn build(particles: &ParticleSet, container: &Container, see_container: bool) -> Self {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut particle_bodies = Vec::with_capacity(particles.len());
+        let filter = if see_container {
+            PARTICLE_GROUP | CONTAINER_GROUP
+        } else {
+            PARTICLE_GROUP
+        };
         for i in 0..particles.len() {
             let body = RigidBodyBuilder::dynamic()
                 .translation(particles.position[i])
@@ -182,22 +204,52 @@ impl RapierWorld {
                 .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
                 .collision_groups(InteractionGroups::new(
                     PARTICLE_GROUP,
-                    PARTICLE_GROUP,
+                    filter,
                     InteractionTestMode::And,
                 ))
                 .build();
             colliders.insert_with_parent(collider, handle, &mut bodies);
             particle_bodies.push(handle);
         }
-        let container_body = bodies.insert(RigidBodyBuilder::kinematic_position_based().build());
-        for collider in container_colliders(container) {
-            colliders.insert_with_parent(collider, container_body, &mut bodies);
+        let container_body = bodies.insert(
+            RigidBodyBuilder::kinematic_position_based()
+                .translation(Vector::new(0.0, 0.0, container.base_z(0.0)))
+                .build(),
+        );
+        let wall_body = if container.wall_moves {
+            container_body
+        } else {
+            bodies.insert(RigidBodyBuilder::kinematic_position_based().build())
+        };
+        let (base, walls) = container_colliders(container);
+        colliders.insert_with_parent(base, container_body, &mut bodies);
+        for wall in walls {
+            colliders.insert_with_parent(wall, wall_body, &mut bodies);
         }
-        RapierWorld {
+        RapierBodies {
             bodies,
             colliders,
             particle_bodies,
             container_body,
+            wall_body,
+        }
+    }
+}
+
+/// rapier's sets for the spheres and the container, and the collision pipeline that finds
+/// candidate pairs (`dem` mode).
+pub struct RapierWorld {
+    pub sets: RapierBodies,
+    islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    pipeline: CollisionPipeline,
+}
+
+impl RapierWorld {
+    pub fn build(particles: &ParticleSet, container: &Container) -> RapierWorld {
+        RapierWorld {
+            sets: RapierBodies::build(particles, container, false),
             islands: IslandManager::new(),
             broad_phase: BroadPhaseBvh::new(),
             narrow_phase: NarrowPhase::new(),
@@ -208,12 +260,13 @@ impl RapierWorld {
     /// Moves every rapier body to the DEM state (positions and velocities) and the container
     /// to its height at time `t`.
     pub fn sync(&mut self, particles: &ParticleSet, container: &Container, t: f64) {
-        for (i, handle) in self.particle_bodies.iter().enumerate() {
-            let body = &mut self.bodies[*handle];
+        let sets = &mut self.sets;
+        for (i, handle) in sets.particle_bodies.iter().enumerate() {
+            let body = &mut sets.bodies[*handle];
             body.set_translation(particles.position[i], false);
             body.set_linvel(particles.velocity[i], false);
         }
-        self.bodies[self.container_body].set_next_kinematic_translation(Vector::new(
+        sets.bodies[sets.container_body].set_next_kinematic_translation(Vector::new(
             0.0,
             0.0,
             container.base_z(t),
@@ -228,39 +281,41 @@ impl RapierWorld {
             &mut self.islands,
             &mut self.broad_phase,
             &mut self.narrow_phase,
-            &mut self.bodies,
-            &mut self.colliders,
+            &mut self.sets.bodies,
+            &mut self.sets.colliders,
             hooks,
             &(),
         );
     }
 }
 
-/// Base slab and a ring of thin cuboids for the wall, in the container body's frame.
-fn container_colliders(container: &Container) -> Vec<Collider> {
+/// Base slab and a ring of thin cuboids for the wall, in their bodies' frames. The cuboids'
+/// inner faces touch the cylinder at their centres; their corners stand 0.2% of the radius
+/// outside it (48 segments).
+fn container_colliders(container: &Container) -> (Collider, Vec<Collider>) {
     let groups = InteractionGroups::new(CONTAINER_GROUP, PARTICLE_GROUP, InteractionTestMode::And);
     let thickness = 0.5;
     let half_height = container.height / 2.0;
     let outer = container.radius + thickness;
-    let mut colliders = vec![ColliderBuilder::cuboid(outer, outer, thickness / 2.0)
+    let base = ColliderBuilder::cuboid(outer, outer, thickness / 2.0)
         .translation(Vector::new(0.0, 0.0, -thickness / 2.0))
         .collision_groups(groups)
-        .user_data(u128::MAX)
-        .build()];
+        .user_data(BASE_TAG)
+        .build();
     let half_width =
         (container.radius + thickness) * (std::f64::consts::PI / WALL_SEGMENTS as f64).tan();
-    for k in 0..WALL_SEGMENTS {
-        let angle = 2.0 * std::f64::consts::PI * k as f64 / WALL_SEGMENTS as f64;
-        let centre =
-            (container.radius + thickness / 2.0) * Vector::new(angle.cos(), angle.sin(), 0.0);
-        colliders.push(
+    let walls = (0..WALL_SEGMENTS)
+        .map(|k| {
+            let angle = 2.0 * std::f64::consts::PI * k as f64 / WALL_SEGMENTS as f64;
+            let centre =
+                (container.radius + thickness / 2.0) * Vector::new(angle.cos(), angle.sin(), 0.0);
             ColliderBuilder::cuboid(thickness / 2.0, half_width, half_height)
                 .translation(centre + Vector::new(0.0, 0.0, half_height))
                 .rotation(Vector::new(0.0, 0.0, angle))
                 .collision_groups(groups)
-                .user_data(u128::MAX)
-                .build(),
-        );
-    }
-    colliders
+                .user_data(WALL_TAG)
+                .build()
+        })
+        .collect();
+    (base, walls)
 }

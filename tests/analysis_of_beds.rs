@@ -2,7 +2,7 @@
 
 mod common;
 use assert_cmd::Command;
-use bnp::engine::DemEngine;
+use bnp::engine::{DemEngine, Engine};
 use bnp::scene::{load_scene, LoadedScene};
 use bnp::snapshot::analysis_snapshot;
 use bnp_analysis::mst::multipass;

@@ -3,6 +3,7 @@
 
 mod common;
 use assert_cmd::Command;
+use bnp::engine::Engine;
 use predicates::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

@@ -2,7 +2,7 @@
 //! energy and momentum, static load, the moving wall, and skin-independent trajectories.
 
 mod common;
-use bnp::engine::{ContactKind, DemEngine};
+use bnp::engine::{ContactKind, DemEngine, Engine};
 use bnp::scene::{contact_time, load_scene, LoadedScene};
 use common::*;
 use rapier3d_f64::math::Vector;

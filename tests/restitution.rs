@@ -2,6 +2,7 @@
 //! Hertzian contact-time scaling.
 
 mod common;
+use bnp::engine::Engine;
 use bnp::scene::{contact_time, restitution, ForceModel};
 use common::*;
 use rapier3d_f64::math::Vector;

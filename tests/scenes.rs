@@ -1,6 +1,6 @@
 //! Every committed scene loads, validates its packing, and runs 100 steps.
 
-use bnp::engine::DemEngine;
+use bnp::engine::{DemEngine, Engine};
 use bnp::scene::load_scene;
 use std::path::Path;
 

@@ -4,6 +4,7 @@
 //! The update order follows LAMMPS `pair gran/hooke/history`: the shear history is advanced by
 //! v_t dt, projected onto the current tangent plane, then truncated at the Coulomb limit.
 
+use crate::scene::{ForceModel, Scene};
 use rapier3d_f64::math::Vector;
 
 /// Parameters of one kind of contact (particle-particle, or particle-wall).
@@ -26,6 +27,28 @@ pub struct LawParams {
 }
 
 impl LawParams {
+    /// The scene's particle-particle and particle-wall laws, in that order.
+    pub fn of_scene(scene: &Scene) -> (LawParams, LawParams) {
+        let particle = LawParams {
+            kn: scene.contact.kn,
+            kt: scene.contact_kt(),
+            gamma_n: scene.contact.gamma_n,
+            gamma_t: scene.contact.gamma_t,
+            mu: scene.contact.mu,
+            hertz: scene.contact.model == ForceModel::Hertz,
+            clip_attractive: scene.contact.clip_attractive,
+        };
+        let wall = LawParams {
+            kn: scene.wall.kn,
+            kt: scene.wall_kt(),
+            gamma_n: scene.wall.gamma_n,
+            gamma_t: scene.wall.gamma_t,
+            mu: scene.wall.mu,
+            ..particle
+        };
+        (particle, wall)
+    }
+
     /// Whether tangential forces exist at all; when not, no history is kept and no torque arises.
     pub fn has_friction(&self) -> bool {
         self.mu > 0.0 && (self.kt > 0.0 || self.gamma_t > 0.0)
@@ -136,6 +159,16 @@ pub fn contact_force(
 /// The same expression (with its own radius) holds for both particles of a pair.
 pub fn contact_torque(radius: f64, normal: Vector, tangential: Vector) -> Vector {
     -radius * normal.cross(tangential)
+}
+
+/// Elastic part of the normal force, kn delta f(delta/d), m0 g: what the spring alone pushes
+/// with at this overlap (the `impulse` mode maps it onto rapier's contact compliance).
+pub fn elastic_normal_force(params: &LawParams, overlap: f64, hertz_length: f64) -> f64 {
+    if params.hertz {
+        params.kn * overlap * (overlap / hertz_length).sqrt()
+    } else {
+        params.kn * overlap
+    }
 }
 
 /// Elastic energy stored in the normal spring: kn delta^2 / 2 (linear), or

@@ -3,12 +3,14 @@
 //! half-step velocities). Forces always come from the current state: rapier only supplies
 //! the candidate pairs, refreshed when some particle has moved more than half the skin.
 
+use super::guards::{Bounds, EngineError, EnergyWatch};
 use super::records::{ContactKind, ContactRecord, StepSummary};
+use super::{Engine, EngineState};
 use crate::contact::hook::PairFinderHook;
 use crate::contact::law::{
     contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams,
 };
-use crate::scene::{ForceModel, LoadedScene};
+use crate::scene::LoadedScene;
 use crate::world::{Container, ParticleSet, RapierWorld, BASE_ID, WALL_ID};
 use rapier3d_f64::math::Vector;
 use std::time::{Duration, Instant};
@@ -16,22 +18,6 @@ use std::time::{Duration, Instant};
 /// Prediction distance used when the skin is 0 (refresh every step): a pair must be found the
 /// step its overlap starts, so rapier is asked for pairs closer than this.
 const MIN_PREDICTION: f64 = 1e-9;
-
-/// A run that became unphysical; the message names the cause and a fix.
-#[derive(Debug, thiserror::Error)]
-pub enum EngineError {
-    #[error("particle {id} has a non-finite position at t = {time:.6}: the integration blew up; lower run.dt or check kn and gamma_n")]
-    NonFinite { id: i64, time: f64 },
-    #[error("particle {id} left the container through the wall at t = {time:.6} (r = {r:.4}); lower run.dt or raise wall.kn")]
-    Escaped { id: i64, time: f64, r: f64 },
-    #[error("particle {id} fell through the base at t = {time:.6} (z = {z:.4}, base at {base:.4}); lower run.dt or raise wall.kn")]
-    FellThrough {
-        id: i64,
-        time: f64,
-        z: f64,
-        base: f64,
-    },
-}
 
 /// Wall-clock time spent in each phase of the step since the engine was built.
 #[derive(Debug, Clone, Copy, Default)]
@@ -50,23 +36,6 @@ struct PairHistory {
     i: u32,
     j: u32,
     shear: Vector,
-}
-
-/// Everything a run needs to continue exactly where it was: the particles' state, the last
-/// forces (the next half kick uses them) and every tangential history.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EngineState {
-    pub time: f64,
-    pub steps: u64,
-    pub position: Vec<Vector>,
-    pub velocity: Vec<Vector>,
-    pub spin: Vec<Vector>,
-    pub force: Vec<Vector>,
-    pub torque: Vec<Vector>,
-    /// (i, j, u_t) of every candidate pair.
-    pub pairs: Vec<(u32, u32, Vector)>,
-    pub base_shear: Vec<Vector>,
-    pub wall_shear: Vec<Vector>,
 }
 
 /// The explicit DEM integrator over one scene.
@@ -101,6 +70,8 @@ pub struct DemEngine {
     /// Particles that ride with the base (index, position relative to the base), as the large
     /// sphere during bed preparation.
     held: Vec<(usize, Vector)>,
+    /// Present when nothing drives the bed (its energy must not grow).
+    energy_watch: Option<EnergyWatch>,
 }
 
 impl DemEngine {
@@ -119,36 +90,11 @@ impl DemEngine {
     fn build(loaded: &LoadedScene) -> DemEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);
-        let container = Container {
-            radius: scene.container.diameter / 2.0,
-            height: scene.container.height,
-            amplitude: scene.vibration.as_ref().map_or(0.0, |v| v.amplitude),
-            omega: scene
-                .vibration
-                .as_ref()
-                .map_or(0.0, |v| 2.0 * std::f64::consts::PI * v.frequency),
-            wall_moves: scene.container.wall_moves,
-        };
-        let hertz = scene.contact.model == ForceModel::Hertz;
-        let particle_law = LawParams {
-            kn: scene.contact.kn,
-            kt: scene.contact_kt(),
-            gamma_n: scene.contact.gamma_n,
-            gamma_t: scene.contact.gamma_t,
-            mu: scene.contact.mu,
-            hertz,
-            clip_attractive: scene.contact.clip_attractive,
-        };
-        let wall_law = LawParams {
-            kn: scene.wall.kn,
-            kt: scene.wall_kt(),
-            gamma_n: scene.wall.gamma_n,
-            gamma_t: scene.wall.gamma_t,
-            mu: scene.wall.mu,
-            ..particle_law
-        };
+        let container = Container::from_scene(scene);
+        let (particle_law, wall_law) = LawParams::of_scene(scene);
         let n = particles.len();
         let world = RapierWorld::build(&particles, &container);
+        let energy_watch = EnergyWatch::for_scene(loaded, &particles.mass, &particles.radius);
         DemEngine {
             reference_positions: particles.position.clone(),
             particles,
@@ -175,23 +121,7 @@ impl DemEngine {
             records: None,
             times: PhaseTimes::default(),
             held: Vec::new(),
-        }
-    }
-
-    /// The state to checkpoint.
-    pub fn state(&self) -> EngineState {
-        let p = &self.particles;
-        EngineState {
-            time: self.time,
-            steps: self.steps,
-            position: p.position.clone(),
-            velocity: p.velocity.clone(),
-            spin: p.spin.clone(),
-            force: self.force.clone(),
-            torque: self.torque.clone(),
-            pairs: self.pairs.iter().map(|h| (h.i, h.j, h.shear)).collect(),
-            base_shear: self.base_shear.clone(),
-            wall_shear: self.wall_shear.clone(),
+            energy_watch,
         }
     }
 
@@ -219,21 +149,6 @@ impl DemEngine {
         engine
     }
 
-    /// Simulated time, t0.
-    pub fn time(&self) -> f64 {
-        self.time
-    }
-
-    /// Time step, t0.
-    pub fn dt(&self) -> f64 {
-        self.dt
-    }
-
-    /// Steps taken so far.
-    pub fn steps(&self) -> u64 {
-        self.steps
-    }
-
     /// Pair-list rebuilds through rapier so far (including the initial one).
     pub fn refreshes(&self) -> u64 {
         self.refreshes
@@ -244,23 +159,8 @@ impl DemEngine {
         self.pairs.len()
     }
 
-    /// Counts of the last force evaluation.
-    pub fn summary(&self) -> &StepSummary {
-        &self.summary
-    }
-
     pub fn phase_times(&self) -> PhaseTimes {
         self.times
-    }
-
-    /// Asks the next steps to build per-contact records (off by default: they cost).
-    pub fn set_recording(&mut self, on: bool) {
-        self.records = if on { Some(Vec::new()) } else { None };
-    }
-
-    /// Records of the last step, when recording is on.
-    pub fn contact_records(&self) -> Option<&[ContactRecord]> {
-        self.records.as_deref()
     }
 
     /// Fixes particle `i` to the base from now on: it moves with the container, feels no
@@ -274,6 +174,9 @@ impl DemEngine {
     /// Frees every held particle (at rest relative to the base).
     pub fn release_all(&mut self) {
         self.held.clear();
+        if let Some(watch) = self.energy_watch.as_mut() {
+            watch.reset();
+        }
     }
 
     /// Puts held particles where the base carries them at time `t`.
@@ -285,31 +188,6 @@ impl DemEngine {
             self.particles.velocity[i] = velocity;
             self.particles.spin[i] = Vector::ZERO;
         }
-    }
-
-    /// Advances one time step.
-    pub fn step(&mut self) -> Result<(), EngineError> {
-        let start = Instant::now();
-        self.time += self.dt;
-        self.steps += 1;
-        let max_displacement_sq = self.kick_and_drift()?;
-        let drifted = Instant::now();
-        self.times.integration += drifted - start;
-
-        let half_skin = 0.5 * self.skin;
-        if self.skin == 0.0 || max_displacement_sq > half_skin * half_skin {
-            self.refresh_pairs();
-        }
-        let refreshed = Instant::now();
-        self.times.pair_finding += refreshed - drifted;
-
-        self.compute_forces(self.dt);
-        let forced = Instant::now();
-        self.times.force_law += forced - refreshed;
-
-        self.kick();
-        self.times.integration += forced.elapsed();
-        Ok(())
     }
 
     /// First half kick and drift to the (already advanced) time; returns the largest squared
@@ -336,32 +214,13 @@ impl DemEngine {
             self.apply_holds(self.time);
         }
         let p = &self.particles;
-        let c = &self.container;
-        let (time, base) = (self.time, c.base_z(self.time));
-        let wall_top = c.wall_bottom(self.time) + c.height;
+        let bounds = Bounds::at(&self.container, self.time);
         let common = total / p.len().max(1) as f64;
         let mut max_sq: f64 = 0.0;
         for i in 0..p.len() {
             let x = p.position[i];
             max_sq = max_sq.max((x - self.reference_positions[i] - common).length_squared());
-            if !x.is_finite() {
-                return Err(EngineError::NonFinite { id: p.ids[i], time });
-            }
-            if x.z < base {
-                return Err(EngineError::FellThrough {
-                    id: p.ids[i],
-                    time,
-                    z: x.z,
-                    base,
-                });
-            }
-            if x.x * x.x + x.y * x.y > c.radius * c.radius && x.z < wall_top {
-                return Err(EngineError::Escaped {
-                    id: p.ids[i],
-                    time,
-                    r: x.x.hypot(x.y),
-                });
-            }
+            bounds.check(p.ids[i], x)?;
         }
         Ok(max_sq)
     }
@@ -458,6 +317,12 @@ impl DemEngine {
             }
             summary.particle_contacts += 1;
             summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
+            summary.deepest.consider(
+                p.ids[i],
+                p.ids[j],
+                kinematics.overlap,
+                p.radius[i].min(p.radius[j]),
+            );
             if let Some(records) = self.records.as_mut() {
                 records.push(ContactRecord {
                     i: p.ids[i],
@@ -520,6 +385,12 @@ impl DemEngine {
                     self.torque[i] += contact_torque(a, normal, f.tangential);
                 }
                 summary.max_overlap = summary.max_overlap.max(overlap);
+                let wall_id = if kind == ContactKind::Base {
+                    BASE_ID
+                } else {
+                    WALL_ID
+                };
+                summary.deepest.consider(p.ids[i], wall_id, overlap, a);
                 if kind == ContactKind::Base {
                     summary.base_contacts += 1;
                     summary.base_force_z += total.z;
@@ -529,11 +400,7 @@ impl DemEngine {
                 if let Some(records) = self.records.as_mut() {
                     records.push(ContactRecord {
                         i: p.ids[i],
-                        j: if kind == ContactKind::Base {
-                            BASE_ID
-                        } else {
-                            WALL_ID
-                        },
+                        j: wall_id,
                         kind,
                         point: x - (a - 0.5 * overlap) * normal,
                         normal,
@@ -549,30 +416,36 @@ impl DemEngine {
     }
 
     /// Kinetic + gravitational + normal-spring energy, m0 g d0 (conserved with no damping,
-    /// no friction and a still container).
-    pub fn mechanical_energy(&self) -> f64 {
-        let p = &self.particles;
-        let g = -self.gravity.z;
+    /// no friction and a still container). A function of the parts, so the energy guard can
+    /// borrow them while holding the watch mutably.
+    fn energy(
+        p: &ParticleSet,
+        c: &Container,
+        pairs: &[PairHistory],
+        time: f64,
+        particle_law: &LawParams,
+        wall_law: &LawParams,
+        g: f64,
+    ) -> f64 {
         let mut energy = p.kinetic_energy();
         for i in 0..p.len() {
             energy += p.mass[i] * g * p.position[i].z;
         }
-        for pair in &self.pairs {
+        for pair in pairs {
             let (i, j) = (pair.i as usize, pair.j as usize);
             let d = p.radius[i] + p.radius[j];
             energy += normal_spring_energy(
-                &self.particle_law,
+                particle_law,
                 d - (p.position[i] - p.position[j]).length(),
                 d,
             );
         }
-        let c = &self.container;
-        let base_z = c.base_z(self.time);
+        let base_z = c.base_z(time);
         for i in 0..p.len() {
             let x = p.position[i];
             let a = p.radius[i];
-            energy += normal_spring_energy(&self.wall_law, a - (x.z - base_z), 2.0 * a);
-            energy += normal_spring_energy(&self.wall_law, x.x.hypot(x.y) + a - c.radius, 2.0 * a);
+            energy += normal_spring_energy(wall_law, a - (x.z - base_z), 2.0 * a);
+            energy += normal_spring_energy(wall_law, x.x.hypot(x.y) + a - c.radius, 2.0 * a);
         }
         energy
     }
@@ -580,5 +453,109 @@ impl DemEngine {
     /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
     pub fn candidate_pair_indices(&self) -> Vec<(u32, u32)> {
         self.pairs.iter().map(|p| (p.i, p.j)).collect()
+    }
+}
+
+impl Engine for DemEngine {
+    fn step(&mut self) -> Result<(), EngineError> {
+        let start = Instant::now();
+        self.time += self.dt;
+        self.steps += 1;
+        let max_displacement_sq = self.kick_and_drift()?;
+        let drifted = Instant::now();
+        self.times.integration += drifted - start;
+
+        let half_skin = 0.5 * self.skin;
+        if self.skin == 0.0 || max_displacement_sq > half_skin * half_skin {
+            self.refresh_pairs();
+        }
+        let refreshed = Instant::now();
+        self.times.pair_finding += refreshed - drifted;
+
+        self.compute_forces(self.dt);
+        let forced = Instant::now();
+        self.times.force_law += forced - refreshed;
+
+        self.kick();
+        self.times.integration += forced.elapsed();
+        self.summary.deepest.check(self.time)?;
+        if let Some(watch) = self.energy_watch.as_mut() {
+            watch.check(self.steps, self.time, || {
+                DemEngine::energy(
+                    &self.particles,
+                    &self.container,
+                    &self.pairs,
+                    self.time,
+                    &self.particle_law,
+                    &self.wall_law,
+                    -self.gravity.z,
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The state to checkpoint.
+    fn state(&self) -> EngineState {
+        let p = &self.particles;
+        EngineState {
+            time: self.time,
+            steps: self.steps,
+            position: p.position.clone(),
+            velocity: p.velocity.clone(),
+            spin: p.spin.clone(),
+            force: self.force.clone(),
+            torque: self.torque.clone(),
+            pairs: self.pairs.iter().map(|h| (h.i, h.j, h.shear)).collect(),
+            base_shear: self.base_shear.clone(),
+            wall_shear: self.wall_shear.clone(),
+        }
+    }
+
+    fn time(&self) -> f64 {
+        self.time
+    }
+
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    fn particles(&self) -> &ParticleSet {
+        &self.particles
+    }
+
+    fn container(&self) -> &Container {
+        &self.container
+    }
+
+    /// Counts of the last force evaluation.
+    fn summary(&self) -> &StepSummary {
+        &self.summary
+    }
+
+    /// Asks the next steps to build per-contact records (off by default: they cost).
+    fn set_recording(&mut self, on: bool) {
+        self.records = if on { Some(Vec::new()) } else { None };
+    }
+
+    /// Records of the last step, when recording is on.
+    fn contact_records(&self) -> Option<&[ContactRecord]> {
+        self.records.as_deref()
+    }
+
+    fn mechanical_energy(&self) -> f64 {
+        DemEngine::energy(
+            &self.particles,
+            &self.container,
+            &self.pairs,
+            self.time,
+            &self.particle_law,
+            &self.wall_law,
+            -self.gravity.z,
+        )
     }
 }

@@ -1,7 +1,74 @@
-//! Step loops. `dem` integrates the spring-dashpot law explicitly with rapier as pair finder.
+//! Step loops, one per `run.mode`: `dem` integrates the spring-dashpot law explicitly with
+//! rapier as pair finder; `impulse` lets rapier's soft-constraint solver resolve contacts.
+//! Both report the same summaries and contact records, and stop on the same guards.
 
 mod dem;
+mod guards;
+mod impulse;
 mod records;
 
-pub use dem::{DemEngine, EngineError, EngineState, PhaseTimes};
+pub use dem::{DemEngine, PhaseTimes};
+pub use guards::{DeepestContact, EngineError, OVERLAP_LIMIT};
+pub use impulse::ImpulseEngine;
 pub use records::{ContactKind, ContactRecord, StepSummary};
+
+use crate::scene::{LoadedScene, Mode};
+use crate::world::{Container, ParticleSet};
+use rapier3d_f64::math::Vector;
+
+/// Everything a run needs to continue where it was: the particles' state and, in `dem`
+/// mode, the last forces (the next half kick uses them) and every tangential history.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngineState {
+    pub time: f64,
+    pub steps: u64,
+    pub position: Vec<Vector>,
+    pub velocity: Vec<Vector>,
+    pub spin: Vec<Vector>,
+    pub force: Vec<Vector>,
+    pub torque: Vec<Vector>,
+    /// (i, j, u_t) of every candidate pair.
+    pub pairs: Vec<(u32, u32, Vector)>,
+    pub base_shear: Vec<Vector>,
+    pub wall_shear: Vec<Vector>,
+}
+
+/// What the run loop, the benches and the tests need of either mode.
+pub trait Engine {
+    /// Advances one time step; an unphysical state stops the run with the cause.
+    fn step(&mut self) -> Result<(), EngineError>;
+    /// Simulated time, t0.
+    fn time(&self) -> f64;
+    /// Time step, t0.
+    fn dt(&self) -> f64;
+    /// Steps taken so far.
+    fn steps(&self) -> u64;
+    fn particles(&self) -> &ParticleSet;
+    fn container(&self) -> &Container;
+    /// Counts of the last step's contacts.
+    fn summary(&self) -> &StepSummary;
+    /// Asks the next steps to build per-contact records (off by default: they cost).
+    fn set_recording(&mut self, on: bool);
+    /// Records of the last step, when recording is on.
+    fn contact_records(&self) -> Option<&[ContactRecord]>;
+    /// The state to checkpoint.
+    fn state(&self) -> EngineState;
+    /// Kinetic + gravitational (+ elastic, where the mode has springs) energy, m0 g d0.
+    fn mechanical_energy(&self) -> f64;
+}
+
+/// The engine of the scene's mode, at t = 0.
+pub fn build_engine(loaded: &LoadedScene) -> Box<dyn Engine> {
+    match loaded.scene.run.mode {
+        Mode::Dem => Box::new(DemEngine::new(loaded)),
+        Mode::Impulse => Box::new(ImpulseEngine::new(loaded)),
+    }
+}
+
+/// The engine of the scene's mode, continuing from a checkpointed state.
+pub fn engine_from_state(loaded: &LoadedScene, state: &EngineState) -> Box<dyn Engine> {
+    match loaded.scene.run.mode {
+        Mode::Dem => Box::new(DemEngine::from_state(loaded, state)),
+        Mode::Impulse => Box::new(ImpulseEngine::from_state(loaded, state)),
+    }
+}

@@ -1,5 +1,6 @@
 //! What a step reports: a cheap summary every step, and per-contact records on request.
 
+use super::guards::DeepestContact;
 use rapier3d_f64::math::Vector;
 
 /// What a contact touches besides particle i.
@@ -56,4 +57,6 @@ pub struct StepSummary {
     /// Vertical force of the base on the particles (sum of base contact forces), m0 g; equals
     /// the bed's weight when the bed rests on a still base and does not touch the wall.
     pub base_force_z: f64,
+    /// The contact with the largest overlap relative to its smaller radius (the overlap guard).
+    pub deepest: DeepestContact,
 }

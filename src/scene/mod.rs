@@ -29,12 +29,15 @@ pub enum SceneError {
     Packing { path: PathBuf, message: String },
 }
 
-/// Time-integration choice. Only the explicit spring-dashpot mode exists so far.
+/// How contacts are resolved (design.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
-    /// Spring-dashpot law of design.md §2 integrated by velocity Verlet.
+    /// Accurate: the spring-dashpot law of design.md §2 integrated by velocity Verlet.
     Dem,
+    /// Fast: rapier's own soft-constraint impulse solver, with the law's friction,
+    /// restitution and stiffness mapped onto it per pair.
+    Impulse,
 }
 
 /// Normal-force law, Eq. 5: f = 1 (linear) or f = sqrt(delta/d) (Hertzian).
@@ -69,7 +72,7 @@ pub struct Scene {
 #[serde(deny_unknown_fields, default)]
 pub struct RunParams {
     pub mode: Mode,
-    /// Time step in t0; omitted means t_c,min / 25.
+    /// Time step in t0; omitted means t_c,min / 25 (`dem`) or 1e-3 (`impulse`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
     /// Run length in cycles (vibrating container).
@@ -82,8 +85,11 @@ pub struct RunParams {
     pub snapshots: Vec<f64>,
     pub seed: u64,
     /// Neighbour skin in d0 (rapier's prediction distance). The pair list is rebuilt when a
-    /// particle has moved more than half of it; 0 rebuilds every step.
+    /// particle has moved more than half of it; 0 rebuilds every step. In `impulse` mode it
+    /// caps rapier's speculative-contact distance.
     pub skin: f64,
+    /// `impulse` mode: rapier's solver substeps per step (`num_solver_iterations`).
+    pub substeps: usize,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -226,6 +232,7 @@ impl Default for RunParams {
             snapshots: vec![10.0],
             seed: 1,
             skin: 0.3,
+            substeps: 4,
         }
     }
 }

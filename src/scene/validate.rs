@@ -1,7 +1,7 @@
 //! Scene validation: parameter ranges, the time-step limit from the contact time (Eq. 10),
 //! and packing checks (known species, inside the container, no large overlaps).
 
-use super::{LoadedScene, Scene, SceneError};
+use super::{LoadedScene, Mode, Scene, SceneError};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -30,14 +30,20 @@ pub struct TimeStepLimits {
     pub tc_min: f64,
     /// The pair that sets it, e.g. "small-small".
     pub pair: String,
-    /// t_c,min / 25.
+    /// The step used when `run.dt` is omitted, t0.
     pub default_dt: f64,
-    /// t_c,min / 5: larger steps are refused.
+    /// Larger steps are refused (unless `--unsafe-dt`), t0.
     pub max_dt: f64,
+    /// Why `max_dt` is what it is, for the error message.
+    pub reason: String,
 }
 
+/// `impulse` mode's default step, t0 (the trade-off bench measures the alternatives).
+pub const IMPULSE_DEFAULT_DT: f64 = 1e-3;
+
 impl Scene {
-    /// Contact-time limits over every species pair and every species against the wall.
+    /// Contact-time limits over every species pair and every species against the wall,
+    /// and the limits of the scene's mode.
     pub fn time_step_limits(&self) -> TimeStepLimits {
         let mut best = (f64::INFINITY, String::new());
         let lightest = |s: &super::SpeciesParams| s.mass_of(s.diameter * (1.0 - s.polydispersity));
@@ -55,16 +61,75 @@ impl Scene {
                 best = (tc, format!("{}-wall", sa.name));
             }
         }
-        TimeStepLimits {
-            tc_min: best.0,
-            pair: best.1,
-            default_dt: best.0 / 25.0,
-            max_dt: best.0 / 5.0,
+        let (tc_min, pair) = best;
+        match self.run.mode {
+            Mode::Dem => self.dem_limits(tc_min, pair),
+            Mode::Impulse => self.impulse_limits(tc_min, pair),
         }
     }
 
-    /// Refuses a step that cannot resolve the contact (dt > t_c,min / 5) unless `allow_unsafe`,
-    /// in which case it returns the warning to print.
+    /// Explicit integration must resolve the contact (dt <= t_c/5) and keep each dashpot's
+    /// update stable: a velocity-Verlet step scales a damped velocity by about
+    /// (1 - gamma dt / 2)^2, which overshoots past gamma dt = 2, so dt <= 1/gamma keeps a margin.
+    fn dem_limits(&self, tc_min: f64, pair: String) -> TimeStepLimits {
+        let (c, w) = (&self.contact, &self.wall);
+        let gamma_max = [c.gamma_n, c.gamma_t, w.gamma_n, w.gamma_t]
+            .into_iter()
+            .fold(0.0, f64::max);
+        let contact_limit = tc_min / 5.0;
+        let damping_limit = 1.0 / gamma_max;
+        let (max_dt, reason) = if contact_limit <= damping_limit {
+            (
+                contact_limit,
+                format!("the shortest contact ({pair}) lasts t_c = {tc_min:.4e}, so dt must be at most t_c/5 = {contact_limit:.4e}"),
+            )
+        } else {
+            (
+                damping_limit,
+                format!("the strongest dashpot, gamma = {gamma_max}, makes the explicit update unstable near dt = 2/gamma, so dt must be at most 1/gamma = {damping_limit:.4e}"),
+            )
+        };
+        TimeStepLimits {
+            tc_min,
+            pair,
+            default_dt: (tc_min / 25.0).min(0.2 * damping_limit),
+            max_dt,
+            reason,
+        }
+    }
+
+    /// rapier's solver is stable at any step, but a step must not carry a particle moving at
+    /// the base's peak speed A omega (or sqrt(g d) in a still container) more than one small
+    /// radius, nor cover more than a twentieth of a cycle.
+    fn impulse_limits(&self, tc_min: f64, pair: String) -> TimeStepLimits {
+        let a_min = self
+            .species
+            .iter()
+            .map(|s| s.diameter * (1.0 - s.polydispersity) / 2.0)
+            .fold(f64::INFINITY, f64::min);
+        let g_d = (self.gravity.g * 2.0 * a_min).sqrt();
+        let (speed, period) = match &self.vibration {
+            Some(v) => (
+                (v.amplitude * 2.0 * std::f64::consts::PI * v.frequency).max(g_d),
+                1.0 / v.frequency,
+            ),
+            None => (g_d, f64::INFINITY),
+        };
+        let stroke_limit = a_min / speed.max(f64::MIN_POSITIVE);
+        let max_dt = stroke_limit.min(period / 20.0);
+        TimeStepLimits {
+            tc_min,
+            pair,
+            default_dt: IMPULSE_DEFAULT_DT.min(max_dt / 2.0),
+            max_dt,
+            reason: format!(
+                "in impulse mode a step may move a particle at the peak speed {speed:.3} by at most one small radius ({a_min}) and cover at most 1/20 of a cycle, so dt must be at most {max_dt:.4e}"
+            ),
+        }
+    }
+
+    /// Refuses a step above the mode's limit unless `allow_unsafe`, in which case it returns
+    /// the warning to print.
     pub fn check_time_step(&self, allow_unsafe: bool) -> Result<Option<String>, SceneError> {
         let dt = self.run.dt.expect("defaults are resolved");
         let limits = self.time_step_limits();
@@ -72,9 +137,8 @@ impl Scene {
             return Ok(None);
         }
         let message = format!(
-            "dt = {dt:e} is too large for the contact stiffness: the shortest contact ({}) lasts t_c = {:.4e}, \
-             so dt must be at most t_c/5 = {:.4e} (default t_c/25 = {:.4e}); lower run.dt, or pass --unsafe-dt to run anyway",
-            limits.pair, limits.tc_min, limits.max_dt, limits.default_dt
+            "dt = {dt:e} is too large: {} (default {:.4e}); lower run.dt, or pass --unsafe-dt to run anyway",
+            limits.reason, limits.default_dt
         );
         if allow_unsafe {
             Ok(Some(format!("warning: {message}")))
@@ -126,6 +190,9 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     positive("run.duration", run.duration)?;
     positive("run.series_every", run.series_every)?;
     non_negative("run.skin", run.skin)?;
+    if run.substeps == 0 {
+        return Err(invalid("run.substeps", "must be at least 1 (rapier's solver substeps per step)"));
+    }
     for (k, t) in run.snapshots.iter().enumerate() {
         non_negative(&format!("run.snapshots[{k}]"), *t)?;
     }

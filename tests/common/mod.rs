@@ -1,8 +1,8 @@
 //! Builders for the small scenes the physics tests use.
 #![allow(dead_code)]
 
-use bnp::engine::DemEngine;
-use bnp::scene::{LoadedScene, PackedParticle, Scene, SpeciesParams};
+use bnp::engine::{DemEngine, Engine, ImpulseEngine};
+use bnp::scene::{LoadedScene, Mode, PackedParticle, Scene, SpeciesParams};
 use rapier3d_f64::math::Vector;
 
 /// A still, gravity-free scene with the Table I contact parameters and the given species.
@@ -52,13 +52,24 @@ pub fn particle(
     }
 }
 
-/// Sets the counts of `scene`'s species from the particles, validates and builds the engine.
-pub fn engine(mut scene: Scene, particles: Vec<PackedParticle>) -> DemEngine {
+/// Sets the counts of `scene`'s species from the particles and validates it.
+pub fn loaded(mut scene: Scene, particles: Vec<PackedParticle>) -> LoadedScene {
     for s in scene.species.iter_mut() {
         s.count = particles.iter().filter(|p| p.species == s.name).count();
     }
-    let loaded = LoadedScene::from_parts(scene, particles).expect("test scene is valid");
-    DemEngine::new(&loaded)
+    LoadedScene::from_parts(scene, particles).expect("test scene is valid")
+}
+
+/// The `dem` engine of a test scene.
+pub fn engine(scene: Scene, particles: Vec<PackedParticle>) -> DemEngine {
+    DemEngine::new(&loaded(scene, particles))
+}
+
+/// The `impulse` engine of a test scene, at time step `dt`.
+pub fn impulse_engine(mut scene: Scene, particles: Vec<PackedParticle>, dt: f64) -> ImpulseEngine {
+    scene.run.mode = Mode::Impulse;
+    scene.run.dt = Some(dt);
+    ImpulseEngine::new(&loaded(scene, particles))
 }
 
 /// Runs until `overlap` has been positive and is negative again; returns the contact time

@@ -1,0 +1,323 @@
+//! `impulse` mode: rapier's `PhysicsPipeline` and soft-constraint solver resolve every
+//! contact, sphere-sphere and sphere-container (a kinematic base and a ring of cuboids).
+//! [`ContactLawHook`] gives each manifold the law's friction, restitution and stiffness.
+//!
+//! What rapier fixes and bnp cannot change: contacts are rigid in the tangent direction
+//! (Coulomb stick/slip, no kt spring), the dashpot acts only through the restitution
+//! coefficient (applied once per step, after the substeps), and the softness is one natural
+//! frequency per contact class, so other mass pairs get their stiffness through the hook's
+//! penetration rescaling. Forces reported are the step's impulses divided by dt.
+
+use super::guards::{Bounds, EngineError, EnergyWatch};
+use super::records::{ContactKind, ContactRecord, StepSummary};
+use super::{Engine, EngineState};
+use crate::contact::hook::{ContactLawHook, SolverMaterial};
+use crate::contact::law::LawParams;
+use crate::scene::LoadedScene;
+use crate::world::{Container, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, WALL_ID};
+use rapier3d_f64::prelude::*;
+use rapier3d_f64::utils::OrthonormalBasis;
+
+/// rapier's default speculative-contact distance, d0; the prediction distance never goes below it.
+const MIN_PREDICTION: f64 = 0.02;
+
+/// The rapier-solver engine over one scene.
+pub struct ImpulseEngine {
+    particles: ParticleSet,
+    container: Container,
+    world: PhysicsWorld,
+    particle_bodies: Vec<RigidBodyHandle>,
+    container_body: RigidBodyHandle,
+    hook: ContactLawHook,
+    background_damping: f64,
+    air_damping: f64,
+    dt: f64,
+    time: f64,
+    steps: u64,
+    summary: StepSummary,
+    records: Option<Vec<ContactRecord>>,
+    energy_watch: Option<EnergyWatch>,
+}
+
+impl ImpulseEngine {
+    pub fn new(loaded: &LoadedScene) -> ImpulseEngine {
+        let scene = &loaded.scene;
+        let particles = ParticleSet::from_scene(loaded);
+        let container = Container::from_scene(scene);
+        let sets = RapierBodies::build(&particles, &container, true);
+        let (particle_law, wall_law) = LawParams::of_scene(scene);
+        let dt = loaded.dt();
+
+        // The global softness is tuned to the commonest pair (the most numerous species with
+        // itself, and with the container); the hook rescales every other pair.
+        let common = (0..scene.species.len())
+            .max_by_key(|&s| scene.species[s].count)
+            .expect("a scene has species");
+        let m_common = scene.species[common].mass_of(scene.species[common].diameter);
+        let softness = |law: &LawParams, m_eff: f64| {
+            let omega = (law.kn / m_eff).sqrt();
+            // The law's damping ratio; rapier's damping gives no bounce, restitution does.
+            let damping_ratio = law.gamma_n / (2.0 * omega);
+            (
+                SpringCoefficients::new(omega / (2.0 * std::f64::consts::PI), damping_ratio),
+                omega * omega,
+            )
+        };
+        let (particle_softness, particle_omega_sq) = softness(&particle_law, 0.5 * m_common);
+        let (wall_softness, wall_omega_sq) = softness(&wall_law, m_common);
+
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -scene.gravity.g);
+        let params = &mut world.integration_parameters;
+        params.dt = dt;
+        params.num_solver_iterations = scene.run.substeps;
+        params.contact_softness = particle_softness;
+        params.static_contact_softness = wall_softness;
+        params.friction_model = FrictionModel::Coulomb;
+        // Speculative contacts must catch what two steps at the base's peak speed can close.
+        let peak_speed = container.amplitude * container.omega;
+        params.normalized_prediction_distance =
+            (2.0 * peak_speed * dt).clamp(MIN_PREDICTION, scene.run.skin.max(MIN_PREDICTION));
+        world.bodies = sets.bodies;
+        world.colliders = sets.colliders;
+
+        let hook = ContactLawHook {
+            mass: particles.mass.clone(),
+            radius: particles.radius.clone(),
+            particle: SolverMaterial {
+                law: particle_law,
+                omega_sq: particle_omega_sq,
+            },
+            wall: SolverMaterial {
+                law: wall_law,
+                omega_sq: wall_omega_sq,
+            },
+        };
+        let energy_watch = EnergyWatch::for_scene(loaded, &particles.mass, &particles.radius);
+        ImpulseEngine {
+            particles,
+            container,
+            world,
+            particle_bodies: sets.particle_bodies,
+            container_body: sets.container_body,
+            hook,
+            background_damping: scene.damping.background,
+            air_damping: scene.damping.air,
+            dt,
+            time: 0.0,
+            steps: 0,
+            summary: StepSummary::default(),
+            records: None,
+            energy_watch,
+        }
+    }
+
+    /// Continues from a checkpointed state. rapier's warm-start impulses are not saved, so
+    /// the first step after a resume starts its solver cold (unlike `dem`, not bitwise).
+    pub fn from_state(loaded: &LoadedScene, state: &EngineState) -> ImpulseEngine {
+        let mut engine = ImpulseEngine::new(loaded);
+        for (i, &handle) in engine.particle_bodies.iter().enumerate() {
+            let body = &mut engine.world.bodies[handle];
+            body.set_translation(state.position[i], false);
+            body.set_linvel(state.velocity[i], false);
+            body.set_angvel(state.spin[i], false);
+        }
+        let base = Vector::new(0.0, 0.0, engine.container.base_z(state.time));
+        engine.world.bodies[engine.container_body].set_translation(base, false);
+        engine.time = state.time;
+        engine.steps = state.steps;
+        engine.read_back();
+        engine
+    }
+
+    /// Eq. 7's -b v and the air drag, as forces held over the step (explicit in v).
+    fn apply_damping(&mut self) {
+        if self.background_damping == 0.0 && self.air_damping == 0.0 {
+            return;
+        }
+        let air = Vector::new(0.0, 0.0, self.container.base_vz(self.time));
+        for &handle in &self.particle_bodies {
+            let body = &mut self.world.bodies[handle];
+            let v = body.linvel();
+            let force = -self.background_damping * v - self.air_damping * (v - air);
+            body.reset_forces(false);
+            body.add_force(force, false);
+        }
+    }
+
+    /// Copies rapier's bodies into the particle state.
+    fn read_back(&mut self) {
+        let p = &mut self.particles;
+        for (i, &handle) in self.particle_bodies.iter().enumerate() {
+            let body = &self.world.bodies[handle];
+            p.position[i] = body.translation();
+            p.velocity[i] = body.linvel();
+            p.spin[i] = body.angvel();
+        }
+    }
+
+    /// Summarises (and records, when asked) every contact that carried an impulse this step.
+    /// Overlaps come from the end-of-step geometry: exact spheres, plane and cylinder.
+    fn collect_contacts(&mut self) {
+        let p = &self.particles;
+        let c = &self.container;
+        let base_z = c.base_z(self.time);
+        let mut summary = StepSummary::default();
+        if let Some(records) = self.records.as_mut() {
+            records.clear();
+        }
+        let inv_dt = 1.0 / self.dt;
+        let colliders = &self.world.colliders;
+        for pair in self.world.narrow_phase.contact_pairs() {
+            let tag1 = colliders[pair.collider1].user_data;
+            let tag2 = colliders[pair.collider2].user_data;
+            for manifold in pair.manifolds() {
+                let normal_impulse: f64 = manifold.points.iter().map(|pt| pt.data.impulse).sum();
+                if normal_impulse <= 0.0 {
+                    continue;
+                }
+                // rapier's impulse on body 1 acts along -normal; its tangent basis is that of -normal.
+                let force_dir = -manifold.data.normal;
+                let t1 = force_dir.orthonormal_vector();
+                let t2 = force_dir.cross(t1);
+                let tangent: Vector = manifold
+                    .points
+                    .iter()
+                    .map(|pt| pt.data.tangent_impulse.x * t1 + pt.data.tangent_impulse.y * t2)
+                    .sum();
+                let (normal_force, tangent_force) =
+                    (normal_impulse * inv_dt, tangent * inv_dt);
+                // Orient everything as the force on particle i (the lower tag, a particle).
+                let (i, other, sign) = if tag1 < tag2 {
+                    (tag1 as usize, tag2, 1.0)
+                } else {
+                    (tag2 as usize, tag1, -1.0)
+                };
+                let normal = sign * force_dir;
+                let force = normal_force * normal + sign * tangent_force;
+                let (x, a) = (p.position[i], p.radius[i]);
+                let (kind, j_id, overlap, point, smaller_radius) = if other < BASE_TAG {
+                    let j = other as usize;
+                    let distance = (x - p.position[j]).length();
+                    let overlap = p.radius[i] + p.radius[j] - distance;
+                    summary.particle_contacts += 1;
+                    let point = p.position[j] + (p.radius[j] - 0.5 * overlap) * normal;
+                    (ContactKind::Particle, p.ids[j], overlap, point, a.min(p.radius[j]))
+                } else if other == BASE_TAG {
+                    let overlap = a - (x.z - base_z);
+                    summary.base_contacts += 1;
+                    summary.base_force_z += force.z;
+                    (ContactKind::Base, BASE_ID, overlap, x - (a - 0.5 * overlap) * normal, a)
+                } else {
+                    let overlap = x.x.hypot(x.y) + a - c.radius;
+                    summary.wall_contacts += 1;
+                    (ContactKind::Wall, WALL_ID, overlap, x - (a - 0.5 * overlap) * normal, a)
+                };
+                summary.max_overlap = summary.max_overlap.max(overlap);
+                summary.deepest.consider(p.ids[i], j_id, overlap, smaller_radius);
+                if let Some(records) = self.records.as_mut() {
+                    records.push(ContactRecord {
+                        i: p.ids[i],
+                        j: j_id,
+                        kind,
+                        point,
+                        normal,
+                        overlap,
+                        normal_force,
+                        tangential_force: tangent_force.length(),
+                        force,
+                    });
+                }
+            }
+        }
+        self.summary = summary;
+    }
+}
+
+impl Engine for ImpulseEngine {
+    fn step(&mut self) -> Result<(), EngineError> {
+        self.apply_damping();
+        let next = self.time + self.dt;
+        self.world.bodies[self.container_body].set_next_kinematic_translation(Vector::new(
+            0.0,
+            0.0,
+            self.container.base_z(next),
+        ));
+        self.world.step_with_events(&self.hook, &());
+        self.time = next;
+        self.steps += 1;
+        self.read_back();
+        let bounds = Bounds::at(&self.container, self.time);
+        for i in 0..self.particles.len() {
+            bounds.check(self.particles.ids[i], self.particles.position[i])?;
+        }
+        self.collect_contacts();
+        self.summary.deepest.check(self.time)?;
+        if let Some(watch) = self.energy_watch.as_mut() {
+            let (p, g) = (&self.particles, -self.world.gravity.z);
+            watch.check(self.steps, self.time, || gravitational_and_kinetic(p, g))?;
+        }
+        Ok(())
+    }
+
+    fn time(&self) -> f64 {
+        self.time
+    }
+
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    fn particles(&self) -> &ParticleSet {
+        &self.particles
+    }
+
+    fn container(&self) -> &Container {
+        &self.container
+    }
+
+    fn summary(&self) -> &StepSummary {
+        &self.summary
+    }
+
+    fn set_recording(&mut self, on: bool) {
+        self.records = if on { Some(Vec::new()) } else { None };
+    }
+
+    fn contact_records(&self) -> Option<&[ContactRecord]> {
+        self.records.as_deref()
+    }
+
+    fn state(&self) -> EngineState {
+        let p = &self.particles;
+        let zeros = vec![Vector::ZERO; p.len()];
+        EngineState {
+            time: self.time,
+            steps: self.steps,
+            position: p.position.clone(),
+            velocity: p.velocity.clone(),
+            spin: p.spin.clone(),
+            force: zeros.clone(),
+            torque: zeros.clone(),
+            pairs: Vec::new(),
+            base_shear: zeros.clone(),
+            wall_shear: zeros,
+        }
+    }
+
+    /// Kinetic + gravitational: rapier's contacts store no elastic energy one can sum.
+    fn mechanical_energy(&self) -> f64 {
+        gravitational_and_kinetic(&self.particles, -self.world.gravity.z)
+    }
+}
+
+fn gravitational_and_kinetic(p: &ParticleSet, g: f64) -> f64 {
+    p.kinetic_energy()
+        + (0..p.len())
+            .map(|i| p.mass[i] * g * p.position[i].z)
+            .sum::<f64>()
+}
