@@ -55,38 +55,51 @@ fn resting_column_presses_on_the_base_with_its_weight_and_the_law_s_overlaps() {
     println!("base force {mean:.6} against weight {weight:.6}");
     assert!(((mean - weight) / weight).abs() < 0.01, "base force {mean} != weight {weight}");
 
-    // Each contact rests at the overlap where kn delta carries the weight above it: the
-    // hook's rescaling gives the small-small, small-base and large-base pairs their own stiffness.
+    // Each contact of the column rests at the overlap where kn delta carries the spheres
+    // above it: the contact below sphere k (ids 1..=10, bottom up) carries 11 - k of them.
     engine.set_recording(true);
     engine.step().unwrap();
-    let p = engine.particles();
-    let m_small = p.mass[0];
-    let m_large = p.mass[10];
-    let kn = 2e5;
-    for record in engine.contact_records().unwrap() {
-        let expected = if record.kind == ContactKind::Base && record.i == 100 {
-            m_large / kn
-        } else {
-            // Contact below sphere k carries the spheres from k up: ids k..=10.
-            let above = 10 - record.i.max(record.j).min(10) + if record.kind == ContactKind::Base { 0 } else { 0 };
-            let carried = if record.kind == ContactKind::Base { 10 } else { 11 - record.i.max(record.j) };
-            let _ = above;
-            carried as f64 * m_small / kn
-        };
+    let m_small = engine.particles().mass[0];
+    let records = engine.contact_records().unwrap();
+    let column: Vec<_> = records.iter().filter(|r| r.i != 100).collect();
+    assert_eq!(column.len(), 10, "every column contact carries load");
+    for record in column {
+        let upper = if record.kind == ContactKind::Base { 1 } else { record.i.max(record.j) };
+        let expected = (11 - upper) as f64 * m_small / 2e5;
         println!(
-            "{:?} {}-{}: overlap {:.4e}, expected {:.4e}, force {:.4e}",
-            record.kind, record.i, record.j, record.overlap, expected, record.normal_force
+            "{:?} {}-{}: overlap {:.5e}, kn delta = weight above gives {:.5e}",
+            record.kind, record.i, record.j, record.overlap, expected
         );
-        assert!(
-            ((record.overlap - expected) / expected).abs() < 0.02,
-            "{:?} {}-{} overlap {} != {}",
-            record.kind,
-            record.i,
-            record.j,
-            record.overlap,
-            expected
-        );
+        assert!(((record.overlap - expected) / expected).abs() < 0.02);
     }
+}
+
+#[test]
+fn heavy_sphere_settles_to_the_law_s_overlap_on_the_base() {
+    // The large sphere's pair is 447 times off the solver's reference mass, so its
+    // penetration is rescaled the most; it relaxes to kn delta = m g on a time scale of ~1 t0.
+    let mut scene = still_scene(vec![large(0)]);
+    scene.run.substeps = 1;
+    let mut engine = impulse_engine(
+        scene,
+        vec![particle(1, "large", 1.58, Vector::new(0.0, 0.0, 1.58), Vector::ZERO)],
+        1e-3,
+    );
+    let expected = engine.particles().mass[0] / 2e5;
+    let mut relaxed_at = None;
+    for _ in 0..12000 {
+        engine.step().unwrap();
+        let overlap = 1.58 - engine.particles().position[0].z;
+        if relaxed_at.is_none() && overlap > (1.0 - (-1.0f64).exp()) * expected {
+            relaxed_at = Some(engine.time());
+        }
+    }
+    let overlap = 1.58 - engine.particles().position[0].z;
+    println!(
+        "large on base: overlap {overlap:.5e}, m g / kn = {expected:.5e}, 1/e relaxation time {:.2} t0",
+        relaxed_at.unwrap_or(f64::NAN)
+    );
+    assert!(((overlap - expected) / expected).abs() < 0.01);
 }
 
 /// Drops one sphere of `species` on the base from 1 d0 up and returns the rebound speed over
@@ -151,27 +164,45 @@ fn two_spheres_collide_with_the_pair_restitution() {
 
 #[test]
 fn wall_friction_is_bounded_by_mu_wall_and_acts() {
-    for mu_wall in [0.5, 0.1] {
+    for mu_wall in [0.5, 0.1, 0.0] {
+        // Thrown at the wall (+x) with spin about z, no gravity: one bouncing contact.
         let mut scene = free_scene(vec![small(0)]);
         scene.wall.mu = mu_wall;
-        // Thrown at the wall (+x) with backspin about z: the contact slides.
         let mut p = particle(1, "small", 0.5, Vector::new(5.0, 0.0, 5.0), Vector::new(2.0, 0.5, 0.0));
         p.spin = Vector::new(0.0, 0.0, 20.0);
         let mut engine = impulse_engine(scene, vec![p], 1e-3);
         engine.set_recording(true);
-        let (mut touched, mut max_ratio) = (0, 0.0f64);
+        let mut ratios = Vec::new();
         for _ in 0..1000 {
             engine.step().unwrap();
             for r in engine.contact_records().unwrap() {
                 assert_eq!(r.kind, ContactKind::Wall);
-                touched += 1;
-                let ratio = r.tangential_force / r.normal_force;
-                println!("mu_wall {mu_wall}: Ft/Fn = {ratio:.6} (Fn {:.3})", r.normal_force);
-                assert!(ratio <= mu_wall * (1.0 + 1e-9), "Ft/Fn {ratio} > mu_wall {mu_wall}");
-                max_ratio = max_ratio.max(ratio);
+                ratios.push(r.tangential_force / r.normal_force);
             }
         }
-        assert!(touched > 0, "the sphere never reached the wall");
-        assert!(max_ratio > 0.99 * mu_wall, "friction never reached mu_wall: {max_ratio}");
+        // The restitution impulse comes after the substeps and carries no friction, so a
+        // sliding bounce reaches mu_wall / (1 + e) of the whole normal impulse.
+        let e = restitution(2e5, 40.0, engine.particles().mass[0]);
+        let peak = ratios.iter().cloned().fold(0.0, f64::max);
+        println!("bounce, mu_wall {mu_wall}: peak Ft/Fn {peak:.5} over {} steps, mu_wall/(1+e) = {:.5}", ratios.len(), mu_wall / (1.0 + e));
+        assert!(!ratios.is_empty(), "the sphere never reached the wall");
+        assert!(peak <= mu_wall * (1.0 + 1e-9));
+        assert!(peak >= 0.9 * mu_wall / (1.0 + e));
+
+        // Sliding on the base (wall material) with gravity: Ft = mu_wall Fn while it slides.
+        let mut scene = still_scene(vec![small(0)]);
+        scene.wall.mu = mu_wall;
+        let slider = particle(1, "small", 0.5, Vector::new(0.0, 0.0, 0.5 - 5e-6), Vector::new(1.0, 0.0, 0.0));
+        let mut engine = impulse_engine(scene, vec![slider], 1e-3);
+        engine.set_recording(true);
+        for _ in 0..20 {
+            engine.step().unwrap();
+        }
+        let r = engine.contact_records().unwrap()[0];
+        let p = engine.particles();
+        let slip = p.velocity[0].x - 0.5 * p.spin[0].y;
+        println!("sliding, mu_wall {mu_wall}: Ft/Fn {:.6}, slip speed {slip:.4}", r.tangential_force / r.normal_force);
+        assert!(slip > 0.1, "still sliding");
+        assert!((r.tangential_force - mu_wall * r.normal_force).abs() <= 1e-9 * r.normal_force);
     }
 }

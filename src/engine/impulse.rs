@@ -64,15 +64,16 @@ impl ImpulseEngine {
             )
         };
         let (particle_softness, particle_omega_sq) = softness(&particle_law, 0.5 * m_common);
-        let (wall_softness, wall_omega_sq) = softness(&wall_law, m_common);
 
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -scene.gravity.g);
         let params = &mut world.integration_parameters;
         params.dt = dt;
         params.num_solver_iterations = scene.run.substeps;
+        // The kinematic container has a solver body in rapier 0.36, so its contacts take
+        // `contact_softness` too (`static_contact_softness` is for fixed bodies only).
         params.contact_softness = particle_softness;
-        params.static_contact_softness = wall_softness;
+        params.static_contact_softness = particle_softness;
         params.friction_model = FrictionModel::Coulomb;
         // Speculative contacts must catch what two steps at the base's peak speed can close.
         let peak_speed = container.amplitude * container.omega;
@@ -90,7 +91,7 @@ impl ImpulseEngine {
             },
             wall: SolverMaterial {
                 law: wall_law,
-                omega_sq: wall_omega_sq,
+                omega_sq: particle_omega_sq,
             },
         };
         let energy_watch = EnergyWatch::for_scene(loaded, &particles.mass, &particles.radius);
