@@ -180,6 +180,34 @@ pub enum BenchCommand {
     Analysis(BenchAnalysisArgs),
     /// bnp `dem` against LAMMPS (1 and 2 processes) on the same bed, and their force difference.
     VsLammps(BenchVsLammpsArgs),
+    /// Cost per cycle and error against dem at t_c/50 of every mode and time step (CSV,
+    /// Markdown table and the error-vs-cost plot).
+    Tradeoff(BenchTradeoffArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchTradeoffArgs {
+    /// A vibrated scene: its bed is shaken, rested and its contact law collided.
+    #[arg(default_value = "scenes/small_bed.toml")]
+    pub scene: PathBuf,
+    /// The reduced ladder and short runs (a few minutes).
+    #[arg(long)]
+    pub quick: bool,
+    /// Length of each shaken run, cycles [default: 1, quick 0.05].
+    #[arg(long)]
+    pub cycles: Option<f64>,
+    /// Shaken runs per setting.
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// Length of the resting-bed test, t0 [default: 1, quick 0.2].
+    #[arg(long)]
+    pub rest: Option<f64>,
+    /// Directory for tradeoff.csv, tradeoff.md and pareto.svg.
+    #[arg(long, default_value = "runs/tradeoff")]
+    pub out: PathBuf,
+    /// Override a scene key (repeatable).
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub overrides: Vec<String>,
 }
 
 #[derive(Debug, Args)]

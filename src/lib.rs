@@ -17,4 +17,5 @@ pub mod progress;
 pub mod run;
 pub mod scene;
 pub mod snapshot;
+pub mod tradeoff;
 pub mod world;

@@ -2,7 +2,8 @@
 
 use anyhow::Context;
 use bnp::cli::{
-    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchVsLammpsArgs, Cli, Command,
+    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchTradeoffArgs, BenchVsLammpsArgs,
+    Cli, Command,
     CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs, ImportCommand, PlotArgs,
     PrepareArgs, RunArgs,
 };
@@ -53,6 +54,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench {
             which: BenchCommand::VsLammps(args),
         } => bench_vs_lammps(args),
+        Command::Bench {
+            which: BenchCommand::Tradeoff(args),
+        } => bench_tradeoff(args),
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
         Command::Import {
@@ -262,5 +266,60 @@ fn bench_vs_lammps(args: BenchVsLammpsArgs) -> anyhow::Result<ExitCode> {
         bnp::bench::bench_vs_lammps(&loaded, args.steps, &args.short_steps, args.repeats.max(1))
             .map_err(anyhow::Error::msg)?;
     println!("{report}");
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_tradeoff(args: BenchTradeoffArgs) -> anyhow::Result<ExitCode> {
+    use bnp::tradeoff::{bench_tradeoff, to_csv, to_markdown, TradeoffOptions};
+    let loaded = load_scene(&args.scene, &args.overrides)?;
+    anyhow::ensure!(
+        loaded.scene.vibration.is_some(),
+        "scene {}: the trade-off bench shakes the bed; give a scene with a [vibration] table",
+        args.scene.display()
+    );
+    let options = TradeoffOptions {
+        cycles: args.cycles.unwrap_or(if args.quick { 0.05 } else { 1.0 }),
+        seeds: args.seeds,
+        rest_time: args.rest.unwrap_or(if args.quick { 0.2 } else { 1.0 }),
+        quick: args.quick,
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    eprintln!(
+        "trade-off on {} ({} particles): {} cycles x {} seeds per setting, resting bed {} t0",
+        args.scene.display(),
+        loaded.particles.len(),
+        options.cycles,
+        options.seeds,
+        options.rest_time
+    );
+    let rows = bench_tradeoff(&loaded, &options, &mut |row| {
+        eprintln!(
+            "{:<22} {:>9.3} s/cycle  e {:+.2e}  t_c {:+.2e}  base force {:+.2e}  coordination {:.3}  COM {:.3} d0  rise {:+.3} d0  PDF {:.3}  stopped {}",
+            row.label,
+            row.seconds_per_cycle,
+            row.restitution_error,
+            row.contact_time_error,
+            row.base_force_error,
+            row.coordination_error,
+            row.com_error,
+            row.rise_error,
+            row.pdf_distance,
+            row.stopped
+        )
+    });
+    let write = |name: &str, text: String| -> anyhow::Result<()> {
+        let path = args.out.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
+    };
+    write("tradeoff.csv", to_csv(&rows))?;
+    let markdown = to_markdown(&rows);
+    write("tradeoff.md", markdown.clone())?;
+    bnp::plot::plot_pareto(&rows, &args.out.join("pareto.svg"))?;
+    println!("{markdown}");
+    println!(
+        "wrote {}/tradeoff.csv, tradeoff.md, pareto.svg",
+        args.out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

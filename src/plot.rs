@@ -309,3 +309,72 @@ pub fn plot_runs(
         )?,
     ])
 }
+
+/// Error against cost of every trade-off setting (log cost axis), the Pareto front joined.
+pub fn plot_pareto(rows: &[crate::tradeoff::TradeoffRow], path: &Path) -> Result<PathBuf, PlotError> {
+    let front = crate::tradeoff::pareto_front(rows);
+    let points: Vec<(f64, f64, &str)> = rows
+        .iter()
+        .filter(|r| r.seconds_per_cycle > 0.0 && r.coordination_error.is_finite())
+        .map(|r| (r.seconds_per_cycle, r.coordination_error, r.label.as_str()))
+        .collect();
+    let draw = || -> Result<(), String> {
+        let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (x0, x1) = points
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
+        let y1 = points.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-3);
+        let (x0, x1) = if x0.is_finite() { (x0 / 1.5, x1 * 1.5) } else { (0.1, 10.0) };
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "trade-off: coordination error against cost (Pareto front joined)",
+                ("sans-serif", 18),
+            )
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d((x0..x1).log_scale(), 0.0..y1 * 1.15)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("wall seconds per simulated cycle")
+            .y_desc("RMS coordination error vs dem t_c/50")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let front_points: Vec<(f64, f64)> = {
+            let mut f: Vec<(f64, f64)> = front
+                .iter()
+                .map(|&i| (rows[i].seconds_per_cycle, rows[i].coordination_error))
+                .collect();
+            f.sort_by(|a, b| a.0.total_cmp(&b.0));
+            f
+        };
+        chart
+            .draw_series(LineSeries::new(front_points, COLOURS[2].stroke_width(2)))
+            .map_err(|e| e.to_string())?;
+        for &(x, y, label) in &points {
+            let colour = if label.starts_with("dem") {
+                COLOURS[0]
+            } else {
+                COLOURS[1]
+            };
+            chart
+                .draw_series(std::iter::once(Circle::new((x, y), 5, colour.filled())))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    label.to_string(),
+                    (x, y),
+                    ("sans-serif", 12),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())
+    };
+    draw().map_err(|message| PlotError::Draw {
+        path: path.to_owned(),
+        message,
+    })?;
+    Ok(path.to_owned())
+}

@@ -1,0 +1,533 @@
+//! `bnp bench tradeoff`: what each mode and time step costs and how far it is from the
+//! reference (`dem` at t_c/50), on three tests of one scene's contact law and bed:
+//! (a) a head-on two-sphere collision: restitution and contact time;
+//! (b) the bed resting in a still container: base force over weight, mean overlap;
+//! (c) the bed shaken for a few cycles over several seeds (chaotic: ensembles are compared,
+//!     not trajectories): coordination and centre-of-mass curves, large-sphere rise, and the
+//!     force PDF at the end.
+//! Seeds are independent runs on rayon's pool; each run's wall time is its own.
+
+use crate::engine::{build_engine, Engine, EngineError};
+use crate::run::{large_mask, series_record};
+use crate::scene::{LoadedScene, Mode, PackedParticle};
+use rand::{Rng, SeedableRng};
+use rapier3d_f64::math::Vector;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// How the bench is run.
+#[derive(Debug, Clone)]
+pub struct TradeoffOptions {
+    /// Length of each shaken run, cycles.
+    pub cycles: f64,
+    /// Shaken runs per setting (seed 0 is the packing as is; others add 1e-6 d0/t0 noise).
+    pub seeds: u64,
+    /// Length of the resting-bed test, t0.
+    pub rest_time: f64,
+    /// The reduced ladder.
+    pub quick: bool,
+}
+
+/// One point of the ladder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Setting {
+    pub mode: Mode,
+    pub dt: f64,
+    pub substeps: usize,
+}
+
+impl Setting {
+    pub fn label(&self, tc: f64) -> String {
+        match self.mode {
+            Mode::Dem => format!("dem t_c/{:.0}", tc / self.dt),
+            Mode::Impulse => format!("impulse {:e} x{}", self.dt, self.substeps),
+        }
+    }
+
+    /// The scene run at this setting.
+    fn apply(&self, loaded: &LoadedScene) -> LoadedScene {
+        let mut loaded = loaded.clone();
+        let run = &mut loaded.scene.run;
+        run.mode = self.mode;
+        run.dt = Some(self.dt);
+        run.substeps = self.substeps;
+        loaded
+    }
+}
+
+/// The ladder of design §7: dem at t_c/50 (the reference, first), /25, /10, /5; impulse from
+/// 2e-4 to 5e-2 with 1 and 4 substeps (the quick ladder keeps the cheap end).
+pub fn ladder(tc: f64, quick: bool) -> Vec<Setting> {
+    let dem_divisors: &[f64] = if quick {
+        &[50.0, 10.0]
+    } else {
+        &[50.0, 25.0, 10.0, 5.0]
+    };
+    let impulse_steps: &[f64] = if quick {
+        &[5e-3, 2e-2]
+    } else {
+        &[2e-4, 1e-3, 5e-3, 2e-2, 5e-2]
+    };
+    let mut settings: Vec<Setting> = dem_divisors
+        .iter()
+        .map(|d| Setting {
+            mode: Mode::Dem,
+            dt: tc / d,
+            substeps: 1,
+        })
+        .collect();
+    for &dt in impulse_steps {
+        for substeps in [1, 4] {
+            // The smallest impulse step with 4 substeps costs more than dem and says nothing new.
+            if dt < 5e-4 && substeps > 1 {
+                continue;
+            }
+            settings.push(Setting {
+                mode: Mode::Impulse,
+                dt,
+                substeps,
+            });
+        }
+    }
+    settings
+}
+
+/// The measured row of one setting; errors are against the reference row.
+#[derive(Debug, Clone, Default)]
+pub struct TradeoffRow {
+    pub label: String,
+    pub mode: String,
+    pub dt: f64,
+    pub substeps: usize,
+    /// Wall seconds per simulated cycle of the shaken bed (mean over seeds).
+    pub seconds_per_cycle: f64,
+    pub restitution: f64,
+    pub restitution_error: f64,
+    /// t0.
+    pub contact_time: f64,
+    pub contact_time_error: f64,
+    pub base_force_ratio: f64,
+    pub base_force_error: f64,
+    /// d0.
+    pub mean_overlap: f64,
+    pub mean_overlap_error: f64,
+    /// RMS over time of the ensemble-mean coordination minus the reference's.
+    pub coordination_error: f64,
+    /// RMS over time of the ensemble standard deviation of the coordination.
+    pub coordination_spread: f64,
+    /// RMS over time of the ensemble-mean small-sphere COM height minus the reference's, d0.
+    pub com_error: f64,
+    pub com_spread: f64,
+    /// Large-sphere rise over the run (ensemble mean and standard deviation), d0.
+    pub rise: f64,
+    pub rise_spread: f64,
+    pub rise_error: f64,
+    /// L1 distance between the pooled end-of-run force PDFs (0 = equal, 2 = disjoint).
+    pub pdf_distance: f64,
+    /// Seeds a runtime guard stopped, with the first cause.
+    pub stopped: String,
+}
+
+/// Column names of [`TradeoffRow::values`], with units.
+pub const COLUMNS: [&str; 22] = [
+    "setting",
+    "mode",
+    "dt_t0",
+    "substeps",
+    "wall_s_per_cycle",
+    "restitution",
+    "restitution_rel_error",
+    "contact_time_t0",
+    "contact_time_rel_error",
+    "base_force_over_weight",
+    "base_force_abs_error",
+    "mean_overlap_d0",
+    "mean_overlap_rel_error",
+    "coordination_rms_error",
+    "coordination_rms_spread",
+    "com_rms_error_d0",
+    "com_rms_spread_d0",
+    "rise_d0",
+    "rise_spread_d0",
+    "rise_abs_error_d0",
+    "pdf_l1_distance",
+    "stopped_seeds",
+];
+
+impl TradeoffRow {
+    pub fn values(&self) -> Vec<String> {
+        let g = |v: f64| format!("{v:.4e}");
+        vec![
+            self.label.clone(),
+            self.mode.clone(),
+            g(self.dt),
+            self.substeps.to_string(),
+            format!("{:.3}", self.seconds_per_cycle),
+            format!("{:.5}", self.restitution),
+            g(self.restitution_error),
+            g(self.contact_time),
+            g(self.contact_time_error),
+            format!("{:.5}", self.base_force_ratio),
+            g(self.base_force_error),
+            g(self.mean_overlap),
+            g(self.mean_overlap_error),
+            format!("{:.4}", self.coordination_error),
+            format!("{:.4}", self.coordination_spread),
+            format!("{:.4}", self.com_error),
+            format!("{:.4}", self.com_spread),
+            format!("{:.3}", self.rise),
+            format!("{:.3}", self.rise_spread),
+            format!("{:.3}", self.rise_error),
+            format!("{:.4}", self.pdf_distance),
+            self.stopped.clone(),
+        ]
+    }
+}
+
+/// What one setting produced before comparing with the reference.
+struct Measured {
+    restitution: f64,
+    contact_time: f64,
+    base_force_ratio: f64,
+    mean_overlap: f64,
+    seconds_per_cycle: f64,
+    /// Per sample: ensemble mean and standard deviation.
+    coordination: Vec<(f64, f64)>,
+    com: Vec<(f64, f64)>,
+    rises: Vec<f64>,
+    pdf: Vec<f64>,
+    stopped: Vec<String>,
+}
+
+/// Bin width and range of the compared force PDFs (f = F / mean F).
+const PDF_BIN: f64 = 0.1;
+const PDF_BINS: usize = 40;
+
+/// Runs the whole bench on `loaded` (a vibrated bed), calling `progress` with each row.
+pub fn bench_tradeoff(
+    loaded: &LoadedScene,
+    options: &TradeoffOptions,
+    progress: &mut dyn FnMut(&TradeoffRow),
+) -> Vec<TradeoffRow> {
+    let tc = loaded.scene.time_step_limits().tc_min;
+    let settings = ladder(tc, options.quick);
+    let mut rows = Vec::new();
+    let mut reference: Option<Measured> = None;
+    for setting in &settings {
+        let measured = measure(&setting.apply(loaded), options);
+        let r = reference.as_ref().unwrap_or(&measured);
+        let row = compare(setting, tc, &measured, r);
+        progress(&row);
+        rows.push(row);
+        if reference.is_none() {
+            reference = Some(measured);
+        }
+    }
+    rows
+}
+
+fn compare(setting: &Setting, tc: f64, m: &Measured, r: &Measured) -> TradeoffRow {
+    let rel = |a: f64, b: f64| (a - b) / b;
+    let rms = |a: &[(f64, f64)], b: &[(f64, f64)]| {
+        let n = a.len().min(b.len()).max(1);
+        (a.iter().zip(b).map(|(x, y)| (x.0 - y.0).powi(2)).sum::<f64>() / n as f64).sqrt()
+    };
+    let spread = |a: &[(f64, f64)]| {
+        (a.iter().map(|x| x.1 * x.1).sum::<f64>() / a.len().max(1) as f64).sqrt()
+    };
+    let (rise, rise_spread) = mean_and_spread(&m.rises);
+    let (reference_rise, _) = mean_and_spread(&r.rises);
+    TradeoffRow {
+        label: setting.label(tc),
+        mode: format!("{:?}", setting.mode).to_lowercase(),
+        dt: setting.dt,
+        substeps: setting.substeps,
+        seconds_per_cycle: m.seconds_per_cycle,
+        restitution: m.restitution,
+        restitution_error: rel(m.restitution, r.restitution),
+        contact_time: m.contact_time,
+        contact_time_error: rel(m.contact_time, r.contact_time),
+        base_force_ratio: m.base_force_ratio,
+        base_force_error: m.base_force_ratio - r.base_force_ratio,
+        mean_overlap: m.mean_overlap,
+        mean_overlap_error: rel(m.mean_overlap, r.mean_overlap),
+        coordination_error: rms(&m.coordination, &r.coordination),
+        coordination_spread: spread(&m.coordination),
+        com_error: rms(&m.com, &r.com),
+        com_spread: spread(&m.com),
+        rise,
+        rise_spread,
+        rise_error: rise - reference_rise,
+        pdf_distance: m
+            .pdf
+            .iter()
+            .zip(&r.pdf)
+            .map(|(a, b)| (a - b).abs() * PDF_BIN)
+            .sum(),
+        stopped: if m.stopped.is_empty() {
+            "0".into()
+        } else {
+            format!("{}: {}", m.stopped.len(), m.stopped[0])
+        },
+    }
+}
+
+fn mean_and_spread(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (mean, var.sqrt())
+}
+
+fn measure(loaded: &LoadedScene, options: &TradeoffOptions) -> Measured {
+    let (restitution, contact_time) = collision(loaded);
+    let (base_force_ratio, mean_overlap) = resting_bed(loaded, options.rest_time);
+    let runs: Vec<Result<ShakenRun, EngineError>> = (0..options.seeds)
+        .into_par_iter()
+        .map(|seed| shaken(loaded, seed, options.cycles))
+        .collect();
+    let mut finished = Vec::new();
+    let mut stopped = Vec::new();
+    for run in runs {
+        match run {
+            Ok(run) => finished.push(run),
+            Err(e) => stopped.push(e.to_string()),
+        }
+    }
+    let samples = finished.iter().map(|r| r.coordination.len()).min().unwrap_or(0);
+    let ensemble = |pick: fn(&ShakenRun) -> &Vec<f64>| -> Vec<(f64, f64)> {
+        (0..samples)
+            .map(|k| mean_and_spread(&finished.iter().map(|r| pick(r)[k]).collect::<Vec<_>>()))
+            .collect()
+    };
+    let forces: Vec<f64> = finished.iter().flat_map(|r| r.forces.clone()).collect();
+    let mut pdf = vec![0.0; PDF_BINS];
+    for f in &forces {
+        let bin = (f / PDF_BIN) as usize;
+        if bin < PDF_BINS {
+            pdf[bin] += 1.0 / (forces.len() as f64 * PDF_BIN);
+        }
+    }
+    Measured {
+        restitution,
+        contact_time,
+        base_force_ratio,
+        mean_overlap,
+        seconds_per_cycle: finished.iter().map(|r| r.seconds).sum::<f64>()
+            / (finished.len().max(1) as f64 * options.cycles),
+        coordination: ensemble(|r| &r.coordination),
+        com: ensemble(|r| &r.com),
+        rises: finished.iter().map(|r| r.rise).collect(),
+        pdf,
+        stopped,
+    }
+}
+
+/// Two spheres of the commonest species meeting head on at 1 d0/t0 each, mid-container with
+/// no gravity: restitution and contact time (from the overlap's interpolated zero
+/// crossings, or the steps that carried an impulse when the overlap never opens).
+fn collision(loaded: &LoadedScene) -> (f64, f64) {
+    let mut scene = loaded.scene.clone();
+    scene.vibration = None;
+    scene.gravity.g = 0.0;
+    let common = (0..scene.species.len())
+        .max_by_key(|&s| scene.species[s].count)
+        .expect("a scene has species");
+    let species = scene.species[common].clone();
+    let a = species.diameter / 2.0;
+    let sphere = |id: i64, x: f64, vx: f64| PackedParticle {
+        id,
+        species: species.name.clone(),
+        position: Vector::new(x, 0.0, 20.0),
+        radius: a,
+        velocity: Vector::new(vx, 0.0, 0.0),
+        spin: Vector::ZERO,
+    };
+    for s in scene.species.iter_mut() {
+        s.count = usize::from(s.name == species.name) * 2;
+    }
+    let gap = 0.05;
+    let particles = vec![sphere(1, -a - gap, 1.0), sphere(2, a + gap, -1.0)];
+    let two = LoadedScene {
+        scene,
+        base_dir: loaded.base_dir.clone(),
+        particles,
+    };
+    let mut engine = build_engine(&two);
+    let dt = engine.dt();
+    let overlap = |e: &dyn Engine| {
+        let p = e.particles();
+        2.0 * a - (p.position[0] - p.position[1]).length()
+    };
+    let (mut previous, mut start, mut end) = ((0.0, overlap(engine.as_ref())), None, None);
+    let mut impulse_steps = 0;
+    while engine.time() < 2.0 * gap + 1.0 && end.is_none() {
+        if engine.step().is_err() {
+            return (f64::NAN, f64::NAN);
+        }
+        let now = (engine.time(), overlap(engine.as_ref()));
+        let crossing = previous.0 + (now.0 - previous.0) * (-previous.1) / (now.1 - previous.1);
+        if previous.1 <= 0.0 && now.1 > 0.0 {
+            start = Some(crossing);
+        }
+        if start.is_some() && previous.1 > 0.0 && now.1 <= 0.0 {
+            end = Some(crossing);
+        }
+        impulse_steps += usize::from(engine.summary().particle_contacts > 0);
+        previous = now;
+    }
+    let p = engine.particles();
+    let restitution = (p.velocity[1].x - p.velocity[0].x) / 2.0;
+    let contact_time = match (start, end) {
+        (Some(s), Some(e)) => e - s,
+        _ => impulse_steps as f64 * dt,
+    };
+    (restitution, contact_time)
+}
+
+/// The bed in a still container for `time` t0: base force over weight (mean over the second
+/// half) and the mean particle overlap at the end.
+fn resting_bed(loaded: &LoadedScene, time: f64) -> (f64, f64) {
+    let mut still = loaded.clone();
+    still.scene.vibration = None;
+    let mut engine = build_engine(&still);
+    let steps = (time / engine.dt()).round().max(2.0) as u64;
+    let weight: f64 = engine.particles().mass.iter().sum::<f64>() * still.scene.gravity.g;
+    let (mut force, mut samples) = (0.0, 0);
+    for k in 0..steps {
+        if k + 1 == steps {
+            engine.set_recording(true);
+        }
+        if engine.step().is_err() {
+            return (f64::NAN, f64::NAN);
+        }
+        if 2 * k >= steps {
+            force += engine.summary().base_force_z;
+            samples += 1;
+        }
+    }
+    let overlaps: Vec<f64> = engine
+        .contact_records()
+        .unwrap_or(&[])
+        .iter()
+        .filter(|r| r.kind == crate::engine::ContactKind::Particle && r.overlap > 0.0)
+        .map(|r| r.overlap)
+        .collect();
+    (
+        force / samples.max(1) as f64 / weight,
+        overlaps.iter().sum::<f64>() / overlaps.len().max(1) as f64,
+    )
+}
+
+/// One shaken run's curves, sampled every series interval.
+struct ShakenRun {
+    seconds: f64,
+    coordination: Vec<f64>,
+    com: Vec<f64>,
+    rise: f64,
+    /// Normal forces of the particle contacts at the end, divided by their mean.
+    forces: Vec<f64>,
+}
+
+fn shaken(loaded: &LoadedScene, seed: u64, cycles: f64) -> Result<ShakenRun, EngineError> {
+    let mut loaded = loaded.clone();
+    if seed > 0 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        for p in loaded.particles.iter_mut() {
+            let noise = Vector::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            p.velocity += 1e-6 * noise;
+        }
+    }
+    let unit = loaded.scene.time_unit();
+    let interval = loaded.scene.run.series_every * unit;
+    let mut engine = build_engine(&loaded);
+    let dt = engine.dt();
+    let large = large_mask(&loaded, engine.as_ref());
+    let total = (cycles * unit / dt).round() as u64;
+    let samples = (cycles * unit / interval).round() as u64;
+    let (mut coordination, mut com) = (Vec::new(), Vec::new());
+    let mut sample = |engine: &dyn Engine| {
+        let row = series_record(engine, &large, unit);
+        coordination.push(row.coordination);
+        com.push(row.small_com_z);
+        row.large_z.unwrap_or(f64::NAN)
+    };
+    let start = Instant::now();
+    let z0 = sample(engine.as_ref());
+    let mut z_end = z0;
+    let mut next = 1;
+    for step in 1..=total {
+        if step == total {
+            engine.set_recording(true);
+        }
+        engine.step()?;
+        if next <= samples && step == (next as f64 * interval / dt).round() as u64 {
+            z_end = sample(engine.as_ref());
+            next += 1;
+        }
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let normal: Vec<f64> = engine
+        .contact_records()
+        .unwrap_or(&[])
+        .iter()
+        .filter(|r| r.kind == crate::engine::ContactKind::Particle && r.normal_force > 0.0)
+        .map(|r| r.normal_force)
+        .collect();
+    let mean = normal.iter().sum::<f64>() / normal.len().max(1) as f64;
+    Ok(ShakenRun {
+        seconds,
+        coordination,
+        com,
+        rise: z_end - z0,
+        forces: normal.iter().map(|f| f / mean).collect(),
+    })
+}
+
+/// The rows as CSV (header with units in the column names).
+pub fn to_csv(rows: &[TradeoffRow]) -> String {
+    let mut out = COLUMNS.join(",") + "\n";
+    for row in rows {
+        let values: Vec<String> = row
+            .values()
+            .into_iter()
+            .map(|v| if v.contains(',') { format!("\"{v}\"") } else { v })
+            .collect();
+        out += &(values.join(",") + "\n");
+    }
+    out
+}
+
+/// The rows as a Markdown table.
+pub fn to_markdown(rows: &[TradeoffRow]) -> String {
+    let mut out = format!("| {} |\n", COLUMNS.join(" | "));
+    out += &format!("|{}\n", "---|".repeat(COLUMNS.len()));
+    for row in rows {
+        out += &format!("| {} |\n", row.values().join(" | "));
+    }
+    out
+}
+
+/// Settings no other setting beats on both cost and coordination error.
+pub fn pareto_front(rows: &[TradeoffRow]) -> Vec<usize> {
+    let finite = |r: &TradeoffRow| r.seconds_per_cycle.is_finite() && r.coordination_error.is_finite();
+    (0..rows.len())
+        .filter(|&i| {
+            finite(&rows[i])
+                && !rows.iter().any(|o| {
+                    finite(o)
+                        && o.seconds_per_cycle <= rows[i].seconds_per_cycle
+                        && o.coordination_error <= rows[i].coordination_error
+                        && (o.seconds_per_cycle < rows[i].seconds_per_cycle
+                            || o.coordination_error < rows[i].coordination_error)
+                })
+        })
+        .collect()
+}
