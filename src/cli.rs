@@ -183,6 +183,15 @@ pub enum BenchCommand {
     /// Cost per cycle and error against dem at t_c/50 of every mode and time step (CSV,
     /// Markdown table and the error-vs-cost plot).
     Tradeoff(BenchTradeoffArgs),
+    /// The extremes matrix (kn, dt, gamma_n, mu, mass ratio, mode): what each cell does.
+    Stability(BenchStabilityArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchStabilityArgs {
+    /// Markdown file for the matrix.
+    #[arg(long, default_value = "runs/stability.md")]
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Args)]

@@ -17,5 +17,6 @@ pub mod progress;
 pub mod run;
 pub mod scene;
 pub mod snapshot;
+pub mod stability;
 pub mod tradeoff;
 pub mod world;

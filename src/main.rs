@@ -2,7 +2,8 @@
 
 use anyhow::Context;
 use bnp::cli::{
-    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchTradeoffArgs, BenchVsLammpsArgs,
+    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchStabilityArgs, BenchTradeoffArgs,
+    BenchVsLammpsArgs,
     Cli, Command,
     CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs, ImportCommand, PlotArgs,
     PrepareArgs, RunArgs,
@@ -57,6 +58,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench {
             which: BenchCommand::Tradeoff(args),
         } => bench_tradeoff(args),
+        Command::Bench {
+            which: BenchCommand::Stability(args),
+        } => bench_stability(args),
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
         Command::Import {
@@ -319,6 +323,26 @@ fn bench_tradeoff(args: BenchTradeoffArgs) -> anyhow::Result<ExitCode> {
     println!("{markdown}");
     println!(
         "wrote {}/tradeoff.csv, tradeoff.md, pareto.svg",
+        args.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_stability(args: BenchStabilityArgs) -> anyhow::Result<ExitCode> {
+    let started = std::time::Instant::now();
+    let outcomes = bnp::stability::bench_stability();
+    let markdown = bnp::stability::to_markdown(&outcomes);
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(&args.out, &markdown)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    let summary_end = markdown.find("\n\n").unwrap_or(markdown.len());
+    println!("{}", &markdown[..summary_end]);
+    println!(
+        "{} cells in {:.0} s; the full table is in {}",
+        outcomes.len(),
+        started.elapsed().as_secs_f64(),
         args.out.display()
     );
     Ok(ExitCode::SUCCESS)

@@ -4,7 +4,7 @@
 //! (b) the bed resting in a still container: base force over weight, mean overlap;
 //! (c) the bed shaken for a few cycles over several seeds (chaotic: ensembles are compared,
 //!     not trajectories): coordination and centre-of-mass curves, large-sphere rise, and the
-//!     force PDF at the end.
+//!     force PDF pooled over every sample.
 //! Seeds are independent runs on rayon's pool; each run's wall time is its own.
 
 use crate::engine::{build_engine, Engine, EngineError};
@@ -122,7 +122,7 @@ pub struct TradeoffRow {
     pub rise: f64,
     pub rise_spread: f64,
     pub rise_error: f64,
-    /// L1 distance between the pooled end-of-run force PDFs (0 = equal, 2 = disjoint).
+    /// L1 distance between the force PDFs pooled over the samples (0 = equal, 2 = disjoint).
     pub pdf_distance: f64,
     /// Seeds a runtime guard stopped, with the first cause.
     pub stopped: String,
@@ -428,7 +428,7 @@ struct ShakenRun {
     coordination: Vec<f64>,
     com: Vec<f64>,
     rise: f64,
-    /// Normal forces of the particle contacts at the end, divided by their mean.
+    /// Normal forces of the particle contacts at every sample, each over that sample's mean.
     forces: Vec<f64>,
 }
 
@@ -453,27 +453,44 @@ fn shaken(loaded: &LoadedScene, seed: u64, cycles: f64) -> Result<ShakenRun, Eng
     let total = (cycles * unit / dt).round() as u64;
     let samples = (cycles * unit / interval).round() as u64;
     let (mut coordination, mut com) = (Vec::new(), Vec::new());
+    let mut forces = Vec::new();
     let mut sample = |engine: &dyn Engine| {
         let row = series_record(engine, &large, unit);
         coordination.push(row.coordination);
         com.push(row.small_com_z);
+        forces.extend(normalised_forces(engine));
         row.large_z.unwrap_or(f64::NAN)
     };
+    let sample_step = |k: u64| (k as f64 * interval / dt).round() as u64;
     let start = Instant::now();
-    let z0 = sample(engine.as_ref());
+    // t = 0 is not sampled: the impulse engine has no contact impulses before its first step.
+    let z0 = series_record(engine.as_ref(), &large, unit)
+        .large_z
+        .unwrap_or(f64::NAN);
     let mut z_end = z0;
     let mut next = 1;
     for step in 1..=total {
-        if step == total {
-            engine.set_recording(true);
-        }
+        let is_sample = next <= samples && step == sample_step(next);
+        engine.set_recording(is_sample);
         engine.step()?;
-        if next <= samples && step == (next as f64 * interval / dt).round() as u64 {
+        if is_sample {
             z_end = sample(engine.as_ref());
             next += 1;
         }
     }
     let seconds = start.elapsed().as_secs_f64();
+    Ok(ShakenRun {
+        seconds,
+        coordination,
+        com,
+        rise: z_end - z0,
+        forces,
+    })
+}
+
+/// The particle contacts' normal forces of the last step over their mean (none unless the
+/// step recorded).
+fn normalised_forces(engine: &dyn Engine) -> Vec<f64> {
     let normal: Vec<f64> = engine
         .contact_records()
         .unwrap_or(&[])
@@ -482,13 +499,7 @@ fn shaken(loaded: &LoadedScene, seed: u64, cycles: f64) -> Result<ShakenRun, Eng
         .map(|r| r.normal_force)
         .collect();
     let mean = normal.iter().sum::<f64>() / normal.len().max(1) as f64;
-    Ok(ShakenRun {
-        seconds,
-        coordination,
-        com,
-        rise: z_end - z0,
-        forces: normal.iter().map(|f| f / mean).collect(),
-    })
+    normal.iter().map(|f| f / mean).collect()
 }
 
 /// The rows as CSV (header with units in the column names).
