@@ -1,0 +1,165 @@
+//! Stability at the extremes: cells that cannot be integrated are refused before the first
+//! step, and every runtime guard fires on a scene made to trip it, naming the cause.
+
+mod common;
+
+use bnp::engine::{DemEngine, Engine, EngineError};
+use bnp::scene::{Mode, PackedParticle, Scene, VibrationParams};
+use bnp::stability::{matrix, run_cell};
+use common::*;
+use rapier3d_f64::math::Vector;
+
+fn one_sphere(z: f64, velocity: Vector) -> Vec<PackedParticle> {
+    vec![particle(1, "small", 0.5, Vector::new(0.0, 0.0, z), velocity)]
+}
+
+fn still_scene() -> Scene {
+    let mut scene = free_scene(vec![small(0)]);
+    scene.gravity.g = 1.0;
+    scene
+}
+
+/// Steps until the engine stops (or `steps` pass) and returns the error.
+fn first_error(engine: &mut dyn Engine, steps: usize) -> EngineError {
+    for _ in 0..steps {
+        if let Err(e) = engine.step() {
+            return e;
+        }
+    }
+    panic!("no guard fired in {steps} steps");
+}
+
+#[test]
+fn steps_beyond_the_limits_are_refused_before_the_first_step() {
+    // dem: the contact time.
+    let mut scene = still_scene();
+    scene.run.dt = Some(3e-3);
+    let message = scene.check_time_step(false).unwrap_err().to_string();
+    assert!(message.contains("run.dt") && message.contains("t_c/5"), "{message}");
+    // dem: an overdamped dashpot (gamma_n = 1e5) limits the step before the contact does.
+    let mut scene = still_scene();
+    scene.contact.gamma_n = 1e5;
+    scene.run.dt = Some(5e-5);
+    let message = scene.check_time_step(false).unwrap_err().to_string();
+    assert!(message.contains("1/gamma"), "{message}");
+    // The default step obeys the dashpot limit as well.
+    scene.run.dt = None;
+    scene.resolve_defaults();
+    assert!(scene.check_time_step(false).unwrap().is_none());
+    // impulse: the base's stroke per step.
+    let mut scene = Scene::default();
+    scene.vibration = Some(VibrationParams::default());
+    scene.run.mode = Mode::Impulse;
+    scene.run.dt = Some(0.2);
+    let message = scene.check_time_step(false).unwrap_err().to_string();
+    assert!(message.contains("peak speed"), "{message}");
+    scene.run.dt = Some(5e-2);
+    assert!(scene.check_time_step(false).unwrap().is_none());
+}
+
+#[test]
+fn a_non_finite_state_is_reported() {
+    let loaded = loaded(still_scene(), one_sphere(2.0, Vector::ZERO));
+    let mut state = DemEngine::new(&loaded).state();
+    state.velocity[0] = Vector::new(f64::NAN, 0.0, 0.0);
+    let mut engine = DemEngine::from_state(&loaded, &state);
+    let e = first_error(&mut engine, 1);
+    assert!(matches!(e, EngineError::NonFinite { id: 1, .. }), "{e}");
+    assert!(e.to_string().contains("non-finite"));
+}
+
+#[test]
+fn a_particle_through_the_base_or_the_wall_is_stopped() {
+    let mut scene = still_scene();
+    scene.run.dt = Some(1e-3);
+    let down = one_sphere(0.6, Vector::new(0.0, 0.0, -2000.0));
+    let sideways = one_sphere(5.0, Vector::new(10_000.0, 0.0, 0.0));
+    // dem: one step carries the sphere through; the position guard names it.
+    let e = first_error(&mut engine(scene.clone(), down.clone()), 10);
+    assert!(matches!(e, EngineError::FellThrough { id: 1, .. }), "{e}");
+    assert!(e.to_string().contains("fell through the base"));
+    let e = first_error(&mut engine(scene.clone(), sideways.clone()), 10);
+    assert!(matches!(e, EngineError::Escaped { id: 1, .. }), "{e}");
+    assert!(e.to_string().contains("left the container"));
+    // impulse: rapier's continuous collision detection catches the sphere in the base (the
+    // overlap guard names the contact) or bounces it back inside; it never leaves silently.
+    for packing in [down, sideways] {
+        let mut engine = impulse_engine(scene.clone(), packing, 1e-3);
+        let mut outcome = Ok(());
+        for _ in 0..10 {
+            outcome = engine.step();
+            if outcome.is_err() {
+                break;
+            }
+        }
+        match outcome {
+            Err(e) => {
+                println!("impulse: {e}");
+                assert!(matches!(e, EngineError::DeepOverlap { i: 1, .. }), "{e}");
+            }
+            Ok(()) => {
+                let x = engine.particles().position[0];
+                println!("impulse: bounced back to {x:?}");
+                assert!(x.x.hypot(x.y) < 6.125 && x.z > 0.0);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_contact_too_soft_for_its_impact_is_stopped() {
+    // kn = 200 cannot stop a small sphere hitting the base at 30 d0/t0: the overlap passes
+    // half the radius long before the sphere could bounce.
+    let mut scene = still_scene();
+    scene.wall.kn = 200.0;
+    scene.contact.kn = 200.0;
+    let mut engine = engine(scene, one_sphere(0.6, Vector::new(0.0, 0.0, -30.0)));
+    let e = first_error(&mut engine, 10_000);
+    assert!(matches!(e, EngineError::DeepOverlap { i: 1, .. }), "{e}");
+    assert!(e.to_string().contains("too soft"), "{e}");
+}
+
+#[test]
+fn the_stability_matrix_refuses_or_stops_its_unstable_cells() {
+    let cells = matrix();
+    // dem at t_c/2 is refused up front, in every cell.
+    let refused = cells
+        .iter()
+        .find(|c| c.mode == Mode::Dem && c.dt_label == "t_c/2" && c.kn == 1e10)
+        .unwrap();
+    let outcome = run_cell(refused);
+    assert_eq!(outcome.outcome, "refused", "{}", outcome.detail);
+    assert!(outcome.detail.contains("run.dt"));
+    // rapier's solver pumps energy into a heavy sphere on a stiff contact with friction: the
+    // energy guard stops it.
+    let pumped = cells
+        .iter()
+        .find(|c| {
+            c.mode == Mode::Impulse
+                && c.kn == 1e10
+                && c.dt_label == "5e-3"
+                && c.mass_ratio > 1.0
+                && c.mu == 0.5
+                && c.damping_label == "0"
+        })
+        .unwrap();
+    let outcome = run_cell(pumped);
+    assert_eq!(outcome.outcome, "stopped", "{}", outcome.detail);
+    assert!(outcome.detail.contains("energy grew"), "{}", outcome.detail);
+    // The Table I cell is stable in both modes, with small overlaps.
+    for mode in [Mode::Dem, Mode::Impulse] {
+        let table = cells
+            .iter()
+            .find(|c| {
+                c.mode == mode
+                    && c.kn == 2e5
+                    && c.damping_label == "table"
+                    && c.mu == 0.5
+                    && c.mass_ratio > 1.0
+                    && (c.dt_label == "t_c/25" || c.dt_label == "5e-3")
+            })
+            .unwrap();
+        let outcome = run_cell(table);
+        assert_eq!(outcome.outcome, "stable", "{mode:?}: {}", outcome.detail);
+    }
+}

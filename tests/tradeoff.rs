@@ -1,0 +1,45 @@
+//! The quick trade-off bench on a reduced run of the small bed: every column is there, every
+//! setting has a row, and the reference row is the reference. No timing is asserted.
+
+use assert_cmd::Command;
+use bnp::tradeoff::{ladder, COLUMNS};
+
+#[test]
+fn quick_tradeoff_writes_every_column_for_every_setting() {
+    let out = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .current_dir(root)
+        .args(["bench", "tradeoff", "scenes/small_bed.toml", "--quick"])
+        .args(["--cycles", "0.02", "--seeds", "2", "--rest", "0.05", "--out"])
+        .arg(out.path())
+        .assert()
+        .success();
+    let csv = std::fs::read_to_string(out.path().join("tradeoff.csv")).unwrap();
+    let mut reader = csv::Reader::from_reader(csv.as_bytes());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(header, COLUMNS);
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.unwrap()).collect();
+    assert_eq!(rows.len(), ladder(4.97e-3, true).len());
+    let column = |name: &str| COLUMNS.iter().position(|c| *c == name).unwrap();
+    assert_eq!(&rows[0][column("mode")], "dem");
+    assert!(rows.iter().any(|r| &r[column("mode")] == "impulse"));
+    for row in &rows {
+        assert_eq!(row.len(), COLUMNS.len());
+        let cost: f64 = row[column("wall_s_per_cycle")].parse().unwrap();
+        assert!(cost > 0.0, "{row:?}");
+        for name in ["restitution", "contact_time_t0", "base_force_over_weight", "coordination_rms_error"] {
+            let v: f64 = row[column(name)].parse().unwrap();
+            assert!(v.is_finite(), "{name} of {row:?}");
+        }
+    }
+    // The reference row compares with itself.
+    for name in ["restitution_rel_error", "contact_time_rel_error", "coordination_rms_error", "pdf_l1_distance"] {
+        let v: f64 = rows[0][column(name)].parse().unwrap();
+        assert_eq!(v, 0.0, "{name}");
+    }
+    let markdown = std::fs::read_to_string(out.path().join("tradeoff.md")).unwrap();
+    assert!(markdown.starts_with(&format!("| {} |", COLUMNS.join(" | "))));
+    assert!(out.path().join("pareto.svg").exists());
+}
