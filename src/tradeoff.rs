@@ -228,13 +228,13 @@ pub fn bench_tradeoff(
 
 fn compare(setting: &Setting, tc: f64, m: &Measured, r: &Measured) -> TradeoffRow {
     let rel = |a: f64, b: f64| (a - b) / b;
+    // A setting whose every seed was stopped has no curves: its errors are NaN, not 0.
     let rms = |a: &[(f64, f64)], b: &[(f64, f64)]| {
-        let n = a.len().min(b.len()).max(1);
-        (a.iter().zip(b).map(|(x, y)| (x.0 - y.0).powi(2)).sum::<f64>() / n as f64).sqrt()
+        let n = a.len().min(b.len()) as f64;
+        (a.iter().zip(b).map(|(x, y)| (x.0 - y.0).powi(2)).sum::<f64>() / n).sqrt()
     };
-    let spread = |a: &[(f64, f64)]| {
-        (a.iter().map(|x| x.1 * x.1).sum::<f64>() / a.len().max(1) as f64).sqrt()
-    };
+    let spread =
+        |a: &[(f64, f64)]| (a.iter().map(|x| x.1 * x.1).sum::<f64>() / a.len() as f64).sqrt();
     let (rise, rise_spread) = mean_and_spread(&m.rises);
     let (reference_rise, _) = mean_and_spread(&r.rises);
     TradeoffRow {
@@ -304,7 +304,7 @@ fn measure(loaded: &LoadedScene, options: &TradeoffOptions) -> Measured {
             .collect()
     };
     let forces: Vec<f64> = finished.iter().flat_map(|r| r.forces.clone()).collect();
-    let mut pdf = vec![0.0; PDF_BINS];
+    let mut pdf = vec![if forces.is_empty() { f64::NAN } else { 0.0 }; PDF_BINS];
     for f in &forces {
         let bin = (f / PDF_BIN) as usize;
         if bin < PDF_BINS {
@@ -317,7 +317,7 @@ fn measure(loaded: &LoadedScene, options: &TradeoffOptions) -> Measured {
         base_force_ratio,
         mean_overlap,
         seconds_per_cycle: finished.iter().map(|r| r.seconds).sum::<f64>()
-            / (finished.len().max(1) as f64 * options.cycles),
+            / (finished.len() as f64 * options.cycles),
         coordination: ensemble(|r| &r.coordination),
         com: ensemble(|r| &r.com),
         rises: finished.iter().map(|r| r.rise).collect(),

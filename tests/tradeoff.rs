@@ -27,9 +27,11 @@ fn quick_tradeoff_writes_every_column_for_every_setting() {
     assert!(rows.iter().any(|r| &r[column("mode")] == "impulse"));
     for row in &rows {
         assert_eq!(row.len(), COLUMNS.len());
+        // A setting whose every seed a guard stopped reports NaN curves, and says so.
         let cost: f64 = row[column("wall_s_per_cycle")].parse().unwrap();
-        assert!(cost > 0.0, "{row:?}");
-        for name in ["restitution", "contact_time_t0", "base_force_over_weight", "coordination_rms_error"] {
+        let all_stopped = row[column("stopped_seeds")].starts_with("2:");
+        assert!(cost > 0.0 || (cost.is_nan() && all_stopped), "{row:?}");
+        for name in ["restitution", "contact_time_t0", "base_force_over_weight"] {
             let v: f64 = row[column(name)].parse().unwrap();
             assert!(v.is_finite(), "{name} of {row:?}");
         }
