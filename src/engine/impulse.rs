@@ -56,7 +56,9 @@ impl ImpulseEngine {
         let m_common = scene.species[common].mass_of(scene.species[common].diameter);
         let softness = |law: &LawParams, m_eff: f64| {
             let omega = (law.kn / m_eff).sqrt();
-            // The law's damping ratio; rapier's damping gives no bounce, restitution does.
+            // The law's damping ratio. rapier's damping gives no bounce (restitution does);
+            // zeta = 1 or rapier's 10 changed the quick trade-off's errors by less than the
+            // seeds' spread.
             let damping_ratio = law.gamma_n / (2.0 * omega);
             (
                 SpringCoefficients::new(omega / (2.0 * std::f64::consts::PI), damping_ratio),
