@@ -44,8 +44,12 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
     let output_start = Instant::now();
     let dir = std::env::temp_dir().join(format!("bnp-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temporary directory is writable");
-    write_particles(&dir.join("particles.csv"), &loaded.scene, &engine.particles)
-        .expect("temporary file is writable");
+    write_particles(
+        &dir.join("particles.csv"),
+        &loaded.scene,
+        engine.particles(),
+    )
+    .expect("temporary file is writable");
     write_contacts(
         &dir.join("contacts.csv"),
         engine.contact_records().unwrap_or(&[]),
@@ -59,12 +63,12 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
     let phase =
         |now: std::time::Duration, then: std::time::Duration| (now - then).as_secs_f64() / wall;
     BenchReport {
-        particles: engine.particles.len(),
+        particles: engine.particles().len(),
         steps: done,
         dt: engine.dt(),
         wall_seconds: wall,
         steps_per_second: done as f64 / wall,
-        particle_steps_per_second: done as f64 * engine.particles.len() as f64 / wall,
+        particle_steps_per_second: done as f64 * engine.particles().len() as f64 / wall,
         pair_refreshes: engine.refreshes() - refreshes_before,
         shares: [
             phase(t.pair_finding, before.pair_finding),
@@ -279,8 +283,8 @@ fn force_agreement(
         None,
     )
     .map_err(|e| e.to_string())?;
-    let base_z = engine.container.base_z(engine.time());
-    let p = &engine.particles;
+    let base_z = engine.container().base_z(engine.time());
+    let p = engine.particles();
     let index: std::collections::HashMap<i64, usize> =
         p.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
     let mut position_difference: f64 = 0.0;

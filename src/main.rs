@@ -3,10 +3,8 @@
 use anyhow::Context;
 use bnp::cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchStabilityArgs, BenchTradeoffArgs,
-    BenchVsLammpsArgs,
-    Cli, Command,
-    CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs, ImportCommand, PlotArgs,
-    PrepareArgs, RunArgs,
+    BenchVsLammpsArgs, Cli, Command, CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs,
+    ImportCommand, PlotArgs, PrepareArgs, RunArgs,
 };
 use bnp::progress::ProgressBarObserver;
 use bnp::run::{run_scene, RunOptions};

@@ -311,7 +311,10 @@ pub fn plot_runs(
 }
 
 /// Error against cost of every trade-off setting (log cost axis), the Pareto front joined.
-pub fn plot_pareto(rows: &[crate::tradeoff::TradeoffRow], path: &Path) -> Result<PathBuf, PlotError> {
+pub fn plot_pareto(
+    rows: &[crate::tradeoff::TradeoffRow],
+    path: &Path,
+) -> Result<PathBuf, PlotError> {
     let front = crate::tradeoff::pareto_front(rows);
     let points: Vec<(f64, f64, &str)> = rows
         .iter()
@@ -321,11 +324,15 @@ pub fn plot_pareto(rows: &[crate::tradeoff::TradeoffRow], path: &Path) -> Result
     let draw = || -> Result<(), String> {
         let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let (x0, x1) = points
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
+        let (x0, x1) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
         let y1 = points.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-3);
-        let (x0, x1) = if x0.is_finite() { (x0 / 1.5, x1 * 1.5) } else { (0.1, 10.0) };
+        let (x0, x1) = if x0.is_finite() {
+            (x0 / 1.5, x1 * 1.5)
+        } else {
+            (0.1, 10.0)
+        };
         let mut chart = ChartBuilder::on(&root)
             .caption(
                 "trade-off: coordination error against cost (Pareto front joined)",

@@ -227,7 +227,7 @@ pub fn compact_and_settle(
             engine.step()?;
             height_sum += small
                 .iter()
-                .map(|&i| engine.particles.position[i].z)
+                .map(|&i| engine.particles().position[i].z)
                 .sum::<f64>()
                 / small.len().max(1) as f64;
         }
@@ -249,7 +249,7 @@ pub fn compact_and_settle(
     while engine.time() * compact.frequency < periods - 0.5 * engine.dt() * compact.frequency {
         engine.step()?;
     }
-    engine.container.amplitude = 0.0;
+    engine.stop_vibration();
     engine.release_all();
     relax(&mut engine, params, progress)?;
     Ok(settled(&loaded, &engine, vibration_time))
@@ -272,13 +272,13 @@ fn relax(
     params: SettleParams,
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<f64, EngineError> {
-    let n = engine.particles.len() as f64;
+    let n = engine.particles().len() as f64;
     let check_every = (0.05 / engine.dt()).ceil() as u64;
     let start = engine.time();
     loop {
         engine.step()?;
         if engine.steps().is_multiple_of(check_every) {
-            let ke = engine.particles.kinetic_energy() / n;
+            let ke = engine.particles().kinetic_energy() / n;
             progress(&PrepareProgress {
                 phase: "relaxing",
                 time: engine.time(),
@@ -302,7 +302,7 @@ fn lone_large_species(scene: &Scene) -> Option<String> {
 }
 
 fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> SettledBed {
-    let p = &engine.particles;
+    let p = engine.particles();
     let particles = loaded
         .particles
         .iter()
@@ -322,7 +322,7 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
         .iter()
         .map(|a| 4.0 / 3.0 * std::f64::consts::PI * a.powi(3))
         .sum();
-    let cylinder = std::f64::consts::PI * engine.container.radius.powi(2) * bed_height;
+    let cylinder = std::f64::consts::PI * engine.container().radius.powi(2) * bed_height;
     SettledBed {
         particles,
         vibration_time,

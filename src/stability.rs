@@ -136,7 +136,13 @@ fn cell_particles() -> Vec<PackedParticle> {
         spin,
     };
     vec![
-        sphere(1, "small", Vector::new(0.0, 0.0, 0.5), Vector::ZERO, Vector::ZERO),
+        sphere(
+            1,
+            "small",
+            Vector::new(0.0, 0.0, 0.5),
+            Vector::ZERO,
+            Vector::ZERO,
+        ),
         sphere(
             2,
             "small",
@@ -156,9 +162,16 @@ fn cell_particles() -> Vec<PackedParticle> {
 
 /// Runs one cell: refused up front, stopped by a guard, or stable.
 pub fn run_cell(cell: &Cell) -> CellOutcome {
-    let scene = cell_scene(cell.kn, cell.gamma_n, cell.mu, cell.mass_ratio, cell.mode, cell.dt);
-    let loaded = LoadedScene::from_parts(scene, cell_particles())
-        .expect("stability cell scenes are valid");
+    let scene = cell_scene(
+        cell.kn,
+        cell.gamma_n,
+        cell.mu,
+        cell.mass_ratio,
+        cell.mode,
+        cell.dt,
+    );
+    let loaded =
+        LoadedScene::from_parts(scene, cell_particles()).expect("stability cell scenes are valid");
     let outcome = |outcome, detail: String, forced: String| CellOutcome {
         cell: cell.clone(),
         outcome,
@@ -219,7 +232,10 @@ pub fn to_markdown(outcomes: &[CellOutcome]) -> String {
             .collect();
         let count = |what: &str| group.iter().filter(|o| o.outcome == what).count();
         let forced_stable = group.iter().filter(|o| o.forced == "stable").count();
-        let forced_stopped = group.iter().filter(|o| o.forced.starts_with("stopped")).count();
+        let forced_stopped = group
+            .iter()
+            .filter(|o| o.forced.starts_with("stopped"))
+            .count();
         out += &format!(
             "| {kn:e} | {} | {dt} | {} | {} | {} ({forced_stable} / {forced_stopped}) |\n",
             format!("{mode:?}").to_lowercase(),

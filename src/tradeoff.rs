@@ -231,7 +231,12 @@ fn compare(setting: &Setting, tc: f64, m: &Measured, r: &Measured) -> TradeoffRo
     // A setting whose every seed was stopped has no curves: its errors are NaN, not 0.
     let rms = |a: &[(f64, f64)], b: &[(f64, f64)]| {
         let n = a.len().min(b.len()) as f64;
-        (a.iter().zip(b).map(|(x, y)| (x.0 - y.0).powi(2)).sum::<f64>() / n).sqrt()
+        (a.iter()
+            .zip(b)
+            .map(|(x, y)| (x.0 - y.0).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
     };
     let spread =
         |a: &[(f64, f64)]| (a.iter().map(|x| x.1 * x.1).sum::<f64>() / a.len() as f64).sqrt();
@@ -297,7 +302,11 @@ fn measure(loaded: &LoadedScene, options: &TradeoffOptions) -> Measured {
             Err(e) => stopped.push(e.to_string()),
         }
     }
-    let samples = finished.iter().map(|r| r.coordination.len()).min().unwrap_or(0);
+    let samples = finished
+        .iter()
+        .map(|r| r.coordination.len())
+        .min()
+        .unwrap_or(0);
     let ensemble = |pick: fn(&ShakenRun) -> &Vec<f64>| -> Vec<(f64, f64)> {
         (0..samples)
             .map(|k| mean_and_spread(&finished.iter().map(|r| pick(r)[k]).collect::<Vec<_>>()))
@@ -509,7 +518,13 @@ pub fn to_csv(rows: &[TradeoffRow]) -> String {
         let values: Vec<String> = row
             .values()
             .into_iter()
-            .map(|v| if v.contains(',') { format!("\"{v}\"") } else { v })
+            .map(|v| {
+                if v.contains(',') {
+                    format!("\"{v}\"")
+                } else {
+                    v
+                }
+            })
             .collect();
         out += &(values.join(",") + "\n");
     }
@@ -528,7 +543,8 @@ pub fn to_markdown(rows: &[TradeoffRow]) -> String {
 
 /// Settings no other setting beats on both cost and coordination error.
 pub fn pareto_front(rows: &[TradeoffRow]) -> Vec<usize> {
-    let finite = |r: &TradeoffRow| r.seconds_per_cycle.is_finite() && r.coordination_error.is_finite();
+    let finite =
+        |r: &TradeoffRow| r.seconds_per_cycle.is_finite() && r.coordination_error.is_finite();
     (0..rows.len())
         .filter(|&i| {
             finite(&rows[i])

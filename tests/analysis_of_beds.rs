@@ -26,7 +26,7 @@ fn snapshot_of(loaded: &LoadedScene) -> bnp_analysis::Snapshot {
     let mut engine = DemEngine::new(loaded);
     engine.set_recording(true);
     engine.step().unwrap();
-    analysis_snapshot(&engine.particles, engine.contact_records().unwrap())
+    analysis_snapshot(engine.particles(), engine.contact_records().unwrap())
 }
 
 #[test]
@@ -64,7 +64,7 @@ fn pass_one_tcps_partition_a_monodisperse_bed_exactly_as_its_force_networks() {
         for _ in 0..steps {
             engine.step().unwrap();
         }
-        let snapshot = analysis_snapshot(&engine.particles, engine.contact_records().unwrap());
+        let snapshot = analysis_snapshot(engine.particles(), engine.contact_records().unwrap());
         let n = snapshot.particles.len();
         let edges: Vec<(usize, usize)> = snapshot.contacts.iter().map(|c| (c.i, c.j)).collect();
         let centres: Vec<[f64; 3]> = snapshot.particles.iter().map(|p| p.position).collect();

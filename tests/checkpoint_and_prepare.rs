@@ -210,13 +210,13 @@ fn prepare_gives_a_valid_settled_reproducible_bed() {
     // A packing carries no tangential springs, so a reloaded bed shifts a little as friction
     // takes up the load again; it must stay put (a stable packing), not flow.
     let mut engine = bnp::engine::DemEngine::new(&loaded);
-    let start = engine.particles.position.clone();
+    let start = engine.particles().position.clone();
     for _ in 0..(2.0 / engine.dt()) as usize {
         engine.step().unwrap();
     }
     let moved = start
         .iter()
-        .zip(&engine.particles.position)
+        .zip(&engine.particles().position)
         .map(|(a, b)| (*a - *b).length())
         .fold(0.0, f64::max);
     println!("largest displacement over 2 t0 after reloading: {moved:.2e} d0");

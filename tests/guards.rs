@@ -10,7 +10,13 @@ use common::*;
 use rapier3d_f64::math::Vector;
 
 fn one_sphere(z: f64, velocity: Vector) -> Vec<PackedParticle> {
-    vec![particle(1, "small", 0.5, Vector::new(0.0, 0.0, z), velocity)]
+    vec![particle(
+        1,
+        "small",
+        0.5,
+        Vector::new(0.0, 0.0, z),
+        velocity,
+    )]
 }
 
 fn still_scene() -> Scene {
@@ -35,7 +41,10 @@ fn steps_beyond_the_limits_are_refused_before_the_first_step() {
     let mut scene = still_scene();
     scene.run.dt = Some(3e-3);
     let message = scene.check_time_step(false).unwrap_err().to_string();
-    assert!(message.contains("run.dt") && message.contains("t_c/5"), "{message}");
+    assert!(
+        message.contains("run.dt") && message.contains("t_c/5"),
+        "{message}"
+    );
     // dem: an overdamped dashpot (gamma_n = 1e5) limits the step before the contact does.
     let mut scene = still_scene();
     scene.contact.gamma_n = 1e5;

@@ -53,7 +53,10 @@ fn resting_column_presses_on_the_base_with_its_weight_and_the_law_s_overlaps() {
     }
     let mean = force / samples as f64;
     println!("base force {mean:.6} against weight {weight:.6}");
-    assert!(((mean - weight) / weight).abs() < 0.01, "base force {mean} != weight {weight}");
+    assert!(
+        ((mean - weight) / weight).abs() < 0.01,
+        "base force {mean} != weight {weight}"
+    );
 
     // Each contact of the column rests at the overlap where kn delta carries the spheres
     // above it: the contact below sphere k (ids 1..=10, bottom up) carries 11 - k of them.
@@ -64,7 +67,11 @@ fn resting_column_presses_on_the_base_with_its_weight_and_the_law_s_overlaps() {
     let column: Vec<_> = records.iter().filter(|r| r.i != 100).collect();
     assert_eq!(column.len(), 10, "every column contact carries load");
     for record in column {
-        let upper = if record.kind == ContactKind::Base { 1 } else { record.i.max(record.j) };
+        let upper = if record.kind == ContactKind::Base {
+            1
+        } else {
+            record.i.max(record.j)
+        };
         let expected = (11 - upper) as f64 * m_small / 2e5;
         println!(
             "{:?} {}-{}: overlap {:.5e}, kn delta = weight above gives {:.5e}",
@@ -82,7 +89,13 @@ fn heavy_sphere_settles_to_the_law_s_overlap_on_the_base() {
     scene.run.substeps = 1;
     let mut engine = impulse_engine(
         scene,
-        vec![particle(1, "large", 1.58, Vector::new(0.0, 0.0, 1.58), Vector::ZERO)],
+        vec![particle(
+            1,
+            "large",
+            1.58,
+            Vector::new(0.0, 0.0, 1.58),
+            Vector::ZERO,
+        )],
         1e-3,
     );
     let expected = engine.particles().mass[0] / 2e5;
@@ -109,7 +122,13 @@ fn drop_restitution(dt: f64, substeps: usize) -> f64 {
     scene.run.substeps = substeps;
     let mut engine = impulse_engine(
         scene,
-        vec![particle(1, "small", 0.5, Vector::new(0.0, 0.0, 1.5), Vector::ZERO)],
+        vec![particle(
+            1,
+            "small",
+            0.5,
+            Vector::new(0.0, 0.0, 1.5),
+            Vector::ZERO,
+        )],
         dt,
     );
     let (mut impact, mut rebound) = (0.0f64, 0.0f64);
@@ -144,8 +163,20 @@ fn two_spheres_collide_with_the_pair_restitution() {
     let mut engine = impulse_engine(
         scene,
         vec![
-            particle(1, "small", 0.5, Vector::new(-0.6, 0.0, 5.0), Vector::new(v, 0.0, 0.0)),
-            particle(2, "small", 0.5, Vector::new(0.6, 0.0, 5.0), Vector::new(-v, 0.0, 0.0)),
+            particle(
+                1,
+                "small",
+                0.5,
+                Vector::new(-0.6, 0.0, 5.0),
+                Vector::new(v, 0.0, 0.0),
+            ),
+            particle(
+                2,
+                "small",
+                0.5,
+                Vector::new(0.6, 0.0, 5.0),
+                Vector::new(-v, 0.0, 0.0),
+            ),
         ],
         1e-3,
     );
@@ -168,7 +199,13 @@ fn wall_friction_is_bounded_by_mu_wall_and_acts() {
         // Thrown at the wall (+x) with spin about z, no gravity: one bouncing contact.
         let mut scene = free_scene(vec![small(0)]);
         scene.wall.mu = mu_wall;
-        let mut p = particle(1, "small", 0.5, Vector::new(5.0, 0.0, 5.0), Vector::new(2.0, 0.5, 0.0));
+        let mut p = particle(
+            1,
+            "small",
+            0.5,
+            Vector::new(5.0, 0.0, 5.0),
+            Vector::new(2.0, 0.5, 0.0),
+        );
         p.spin = Vector::new(0.0, 0.0, 20.0);
         let mut engine = impulse_engine(scene, vec![p], 1e-3);
         engine.set_recording(true);
@@ -184,7 +221,11 @@ fn wall_friction_is_bounded_by_mu_wall_and_acts() {
         // sliding bounce reaches mu_wall / (1 + e) of the whole normal impulse.
         let e = restitution(2e5, 40.0, engine.particles().mass[0]);
         let peak = ratios.iter().cloned().fold(0.0, f64::max);
-        println!("bounce, mu_wall {mu_wall}: peak Ft/Fn {peak:.5} over {} steps, mu_wall/(1+e) = {:.5}", ratios.len(), mu_wall / (1.0 + e));
+        println!(
+            "bounce, mu_wall {mu_wall}: peak Ft/Fn {peak:.5} over {} steps, mu_wall/(1+e) = {:.5}",
+            ratios.len(),
+            mu_wall / (1.0 + e)
+        );
         assert!(!ratios.is_empty(), "the sphere never reached the wall");
         assert!(peak <= mu_wall * (1.0 + 1e-9));
         assert!(peak >= 0.9 * mu_wall / (1.0 + e));
@@ -192,7 +233,13 @@ fn wall_friction_is_bounded_by_mu_wall_and_acts() {
         // Sliding on the base (wall material) with gravity: Ft = mu_wall Fn while it slides.
         let mut scene = still_scene(vec![small(0)]);
         scene.wall.mu = mu_wall;
-        let slider = particle(1, "small", 0.5, Vector::new(0.0, 0.0, 0.5 - 5e-6), Vector::new(1.0, 0.0, 0.0));
+        let slider = particle(
+            1,
+            "small",
+            0.5,
+            Vector::new(0.0, 0.0, 0.5 - 5e-6),
+            Vector::new(1.0, 0.0, 0.0),
+        );
         let mut engine = impulse_engine(scene, vec![slider], 1e-3);
         engine.set_recording(true);
         for _ in 0..20 {
@@ -201,7 +248,10 @@ fn wall_friction_is_bounded_by_mu_wall_and_acts() {
         let r = engine.contact_records().unwrap()[0];
         let p = engine.particles();
         let slip = p.velocity[0].x - 0.5 * p.spin[0].y;
-        println!("sliding, mu_wall {mu_wall}: Ft/Fn {:.6}, slip speed {slip:.4}", r.tangential_force / r.normal_force);
+        println!(
+            "sliding, mu_wall {mu_wall}: Ft/Fn {:.6}, slip speed {slip:.4}",
+            r.tangential_force / r.normal_force
+        );
         assert!(slip > 0.1, "still sliding");
         assert!((r.tangential_force - mu_wall * r.normal_force).abs() <= 1e-9 * r.normal_force);
     }

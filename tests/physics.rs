@@ -42,8 +42,8 @@ fn sliding_sphere_ends_rolling_at_five_sevenths_of_its_speed() {
     for _ in 0..(4.0 / e.dt()) as usize {
         e.step().unwrap();
     }
-    let v = e.particles.velocity[0].x;
-    let w = e.particles.spin[0].y;
+    let v = e.particles().velocity[0].x;
+    let w = e.particles().spin[0].y;
     println!(
         "final v = {v:.6}, 5/7 v0 = {:.6}, w a = {:.6}",
         5.0 / 7.0 * v0,
@@ -158,7 +158,7 @@ fn resting_column_puts_its_whole_weight_on_the_base() {
         ));
     }
     let mut e = engine(scene, particles);
-    let weight: f64 = e.particles.mass.iter().sum();
+    let weight: f64 = e.particles().mass.iter().sum();
     for _ in 0..(30.0 / e.dt()) as usize {
         e.step().unwrap();
     }
@@ -212,8 +212,8 @@ fn rising_wall_drags_a_sphere_pressed_against_it_with_mu_times_the_normal_force(
         }
     }
     assert!(contact_steps > 10);
-    let m = e.particles.mass[0];
-    let vz = e.particles.velocity[0].z;
+    let m = e.particles().mass[0];
+    let vz = e.particles().velocity[0].z;
     println!(
         "vz after the wall contact {vz:.6}, friction impulse / m {:.6}",
         impulse_z / m
@@ -246,8 +246,8 @@ fn skin_refresh_gives_the_same_trajectory_as_refreshing_every_step() {
             "contact sets differ at step {step}"
         );
     }
-    let worst = (0..with_skin.particles.len())
-        .map(|i| (with_skin.particles.position[i] - every_step.particles.position[i]).length())
+    let worst = (0..with_skin.particles().len())
+        .map(|i| (with_skin.particles().position[i] - every_step.particles().position[i]).length())
         .fold(0.0, f64::max);
     println!(
         "refreshes: skin {} vs every step {}; largest position difference {worst:e}",
@@ -262,7 +262,7 @@ fn skin_refresh_gives_the_same_trajectory_as_refreshing_every_step() {
 fn rapier_pair_finder_returns_exactly_the_pairs_within_the_skin() {
     let loaded = small_bed(&["run.skin=0.3"]);
     let e = DemEngine::new(&loaded);
-    let p = &e.particles;
+    let p = &e.particles();
     let mut brute = Vec::new();
     for i in 0..p.len() {
         for j in i + 1..p.len() {

@@ -51,13 +51,13 @@ fn small_pair_head_on_matches_eqs_9_and_10() {
     );
     let measured = measure_contact(
         &mut e,
-        |e| 1.0 - (e.particles.position[0] - e.particles.position[1]).length(),
+        |e| 1.0 - (e.particles().position[0] - e.particles().position[1]).length(),
         10_000,
     );
     for _ in 0..20 {
         e.step().unwrap();
     }
-    let after = e.particles.velocity[1].x - e.particles.velocity[0].x;
+    let after = e.particles().velocity[1].x - e.particles().velocity[0].x;
     assert_close("small-small t_c", measured, tc, 0.02);
     assert_close(
         "small-small e_n",
@@ -91,13 +91,13 @@ fn large_small_pair_matches_eqs_9_and_10() {
     );
     let measured = measure_contact(
         &mut e,
-        |e| 2.08 - (e.particles.position[0] - e.particles.position[1]).length(),
+        |e| 2.08 - (e.particles().position[0] - e.particles().position[1]).length(),
         10_000,
     );
     for _ in 0..20 {
         e.step().unwrap();
     }
-    let after = e.particles.velocity[1].x - e.particles.velocity[0].x;
+    let after = e.particles().velocity[1].x - e.particles().velocity[0].x;
     let expected_e = restitution(2e5, 40.0, m_eff);
     assert_close("large-small t_c", measured, tc, 0.02);
     assert_close("large-small e_n", after / 1.0, expected_e, 0.005);
@@ -125,14 +125,14 @@ fn small_sphere_on_the_base_uses_wall_parameters() {
             Vector::new(0.0, 0.0, -1.0),
         )],
     );
-    let measured = measure_contact(&mut e, |e| 0.5 - e.particles.position[0].z, 10_000);
+    let measured = measure_contact(&mut e, |e| 0.5 - e.particles().position[0].z, 10_000);
     for _ in 0..20 {
         e.step().unwrap();
     }
     assert_close("small-base t_c", measured, tc, 0.02);
     assert_close(
         "small-base e_n",
-        e.particles.velocity[0].z,
+        e.particles().velocity[0].z,
         restitution(2e5, 40.0, m),
         0.005,
     );
@@ -161,14 +161,18 @@ fn small_sphere_on_the_cylinder_wall_uses_wall_parameters() {
             Vector::new(1.0, 0.0, 0.0),
         )],
     );
-    let measured = measure_contact(&mut e, |e| e.particles.position[0].x + 0.5 - radius, 20_000);
+    let measured = measure_contact(
+        &mut e,
+        |e| e.particles().position[0].x + 0.5 - radius,
+        20_000,
+    );
     for _ in 0..20 {
         e.step().unwrap();
     }
     assert_close("small-wall t_c", measured, tc, 0.02);
     assert_close(
         "small-wall e_n",
-        -e.particles.velocity[0].x,
+        -e.particles().velocity[0].x,
         restitution(1e5, 30.0, m),
         0.005,
     );
@@ -197,14 +201,14 @@ fn free_pair_collision_conserves_momentum_to_round_off() {
             ),
         ],
     );
-    let before = e.particles.momentum();
+    let before = e.particles().momentum();
     let mut touched = false;
     for _ in 0..2000 {
         e.step().unwrap();
         touched |= e.summary().particle_contacts > 0;
     }
     assert!(touched, "the spheres must collide");
-    let drift = (e.particles.momentum() - before).length() / before.length();
+    let drift = (e.particles().momentum() - before).length() / before.length();
     println!("relative momentum drift {drift:e}");
     assert!(drift < 1e-13, "momentum drift {drift}");
 }
@@ -240,11 +244,11 @@ fn hertzian_contact_time_scales_as_speed_to_the_minus_one_fifth() {
         );
         times.push(measure_contact(
             &mut e,
-            |e| 1.0 - (e.particles.position[0] - e.particles.position[1]).length(),
+            |e| 1.0 - (e.particles().position[0] - e.particles().position[1]).length(),
             100_000,
         ));
         // Undamped: the pair separates at the speed it met.
-        let after = e.particles.velocity[1].x - e.particles.velocity[0].x;
+        let after = e.particles().velocity[1].x - e.particles().velocity[0].x;
         assert!(
             (after - v).abs() < 1e-3 * v,
             "elastic Hertz collision: {after} vs {v}"

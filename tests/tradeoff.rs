@@ -12,7 +12,9 @@ fn quick_tradeoff_writes_every_column_for_every_setting() {
         .unwrap()
         .current_dir(root)
         .args(["bench", "tradeoff", "scenes/small_bed.toml", "--quick"])
-        .args(["--cycles", "0.02", "--seeds", "2", "--rest", "0.05", "--out"])
+        .args([
+            "--cycles", "0.02", "--seeds", "2", "--rest", "0.05", "--out",
+        ])
         .arg(out.path())
         .assert()
         .success();
@@ -37,7 +39,12 @@ fn quick_tradeoff_writes_every_column_for_every_setting() {
         }
     }
     // The reference row compares with itself.
-    for name in ["restitution_rel_error", "contact_time_rel_error", "coordination_rms_error", "pdf_l1_distance"] {
+    for name in [
+        "restitution_rel_error",
+        "contact_time_rel_error",
+        "coordination_rms_error",
+        "pdf_l1_distance",
+    ] {
         let v: f64 = rows[0][column(name)].parse().unwrap();
         assert_eq!(v, 0.0, "{name}");
     }

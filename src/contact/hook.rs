@@ -79,9 +79,7 @@ impl PhysicsHooks for ContactLawHook {
                 self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]),
                 self.radius[i] + self.radius[j],
             ),
-            (Some(i), None) | (None, Some(i)) => {
-                (&self.wall, self.mass[i], 2.0 * self.radius[i])
-            }
+            (Some(i), None) | (None, Some(i)) => (&self.wall, self.mass[i], 2.0 * self.radius[i]),
             (None, None) => return,
         };
         let Some(manifold) = context.rigid_mut() else {

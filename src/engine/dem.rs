@@ -3,9 +3,9 @@
 //! half-step velocities). Forces always come from the current state: rapier only supplies
 //! the candidate pairs, refreshed when some particle has moved more than half the skin.
 
-use super::guards::{Bounds, EngineError, EnergyWatch};
+use super::guards::{check_after_step, Bounds, EngineError};
 use super::records::{ContactKind, ContactRecord, StepSummary};
-use super::{Engine, EngineState};
+use super::{Engine, EngineCore, EngineState};
 use crate::contact::hook::PairFinderHook;
 use crate::contact::law::{
     contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams,
@@ -40,8 +40,7 @@ struct PairHistory {
 
 /// The explicit DEM integrator over one scene.
 pub struct DemEngine {
-    pub particles: ParticleSet,
-    pub container: Container,
+    core: EngineCore,
     world: RapierWorld,
     hook: PairFinderHook,
     particle_law: LawParams,
@@ -60,18 +59,11 @@ pub struct DemEngine {
     /// Whether any contact has tangential forces (else spins are never integrated).
     rotations: bool,
     skin: f64,
-    dt: f64,
-    time: f64,
-    steps: u64,
     refreshes: u64,
-    summary: StepSummary,
-    records: Option<Vec<ContactRecord>>,
     times: PhaseTimes,
     /// Particles that ride with the base (index, position relative to the base), as the large
     /// sphere during bed preparation.
     held: Vec<(usize, Vector)>,
-    /// Present when nothing drives the bed (its energy must not grow).
-    energy_watch: Option<EnergyWatch>,
 }
 
 impl DemEngine {
@@ -94,11 +86,8 @@ impl DemEngine {
         let (particle_law, wall_law) = LawParams::of_scene(scene);
         let n = particles.len();
         let world = RapierWorld::build(&particles, &container);
-        let energy_watch = EnergyWatch::for_scene(loaded, &particles.mass, &particles.radius);
         DemEngine {
             reference_positions: particles.position.clone(),
-            particles,
-            container,
             world,
             hook: PairFinderHook::default(),
             rotations: particle_law.has_friction() || wall_law.has_friction(),
@@ -113,15 +102,10 @@ impl DemEngine {
             background_damping: scene.damping.background,
             air_damping: scene.damping.air,
             skin: scene.run.skin,
-            dt: loaded.dt(),
-            time: 0.0,
-            steps: 0,
             refreshes: 0,
-            summary: StepSummary::default(),
-            records: None,
+            core: EngineCore::new(loaded, particles, container),
             times: PhaseTimes::default(),
             held: Vec::new(),
-            energy_watch,
         }
     }
 
@@ -130,7 +114,7 @@ impl DemEngine {
     /// never stopped.
     pub fn from_state(loaded: &LoadedScene, state: &EngineState) -> DemEngine {
         let mut engine = DemEngine::build(loaded);
-        let p = &mut engine.particles;
+        let p = &mut engine.core.particles;
         p.position.clone_from(&state.position);
         p.velocity.clone_from(&state.velocity);
         p.spin.clone_from(&state.spin);
@@ -143,8 +127,8 @@ impl DemEngine {
             .iter()
             .map(|&(i, j, shear)| PairHistory { i, j, shear })
             .collect();
-        engine.time = state.time;
-        engine.steps = state.steps;
+        engine.core.time = state.time;
+        engine.core.steps = state.steps;
         engine.refresh_pairs();
         engine
     }
@@ -166,27 +150,32 @@ impl DemEngine {
     /// Fixes particle `i` to the base from now on: it moves with the container, feels no
     /// force and does not spin (the paper holds the large sphere so while preparing the bed).
     pub fn hold(&mut self, i: usize) {
-        let base = Vector::new(0.0, 0.0, self.container.base_z(self.time));
-        self.held.push((i, self.particles.position[i] - base));
-        self.apply_holds(self.time);
+        let base = Vector::new(0.0, 0.0, self.core.container.base_z(self.core.time));
+        self.held.push((i, self.core.particles.position[i] - base));
+        self.apply_holds(self.core.time);
+    }
+
+    /// Stops the base (and wall) where they are: the vibration ends, the container stays.
+    pub fn stop_vibration(&mut self) {
+        self.core.container.amplitude = 0.0;
     }
 
     /// Frees every held particle (at rest relative to the base).
     pub fn release_all(&mut self) {
         self.held.clear();
-        if let Some(watch) = self.energy_watch.as_mut() {
+        if let Some(watch) = self.core.energy_watch.as_mut() {
             watch.reset();
         }
     }
 
     /// Puts held particles where the base carries them at time `t`.
     fn apply_holds(&mut self, t: f64) {
-        let base = Vector::new(0.0, 0.0, self.container.base_z(t));
-        let velocity = Vector::new(0.0, 0.0, self.container.base_vz(t));
+        let base = Vector::new(0.0, 0.0, self.core.container.base_z(t));
+        let velocity = Vector::new(0.0, 0.0, self.core.container.base_vz(t));
         for &(i, offset) in &self.held {
-            self.particles.position[i] = base + offset;
-            self.particles.velocity[i] = velocity;
-            self.particles.spin[i] = Vector::ZERO;
+            self.core.particles.position[i] = base + offset;
+            self.core.particles.velocity[i] = velocity;
+            self.core.particles.spin[i] = Vector::ZERO;
         }
     }
 
@@ -197,8 +186,8 @@ impl DemEngine {
     /// pass applies the runtime guards: a non-finite position, or a particle through the wall or
     /// the base.
     fn kick_and_drift(&mut self) -> Result<f64, EngineError> {
-        let (dt, half) = (self.dt, 0.5 * self.dt);
-        let p = &mut self.particles;
+        let (dt, half) = (self.core.dt, 0.5 * self.core.dt);
+        let p = &mut self.core.particles;
         let mut total = Vector::ZERO;
         for i in 0..p.len() {
             p.velocity[i] += half * p.inv_mass[i] * self.force[i];
@@ -211,10 +200,10 @@ impl DemEngine {
             }
         }
         if !self.held.is_empty() {
-            self.apply_holds(self.time);
+            self.apply_holds(self.core.time);
         }
-        let p = &self.particles;
-        let bounds = Bounds::at(&self.container, self.time);
+        let p = &self.core.particles;
+        let bounds = Bounds::at(&self.core.container, self.core.time);
         let common = total / p.len().max(1) as f64;
         let mut max_sq: f64 = 0.0;
         for i in 0..p.len() {
@@ -227,8 +216,8 @@ impl DemEngine {
 
     /// Second half kick with the new forces.
     fn kick(&mut self) {
-        let half = 0.5 * self.dt;
-        let p = &mut self.particles;
+        let half = 0.5 * self.core.dt;
+        let p = &mut self.core.particles;
         for i in 0..p.len() {
             p.velocity[i] += half * p.inv_mass[i] * self.force[i];
         }
@@ -238,14 +227,15 @@ impl DemEngine {
             }
         }
         if !self.held.is_empty() {
-            self.apply_holds(self.time);
+            self.apply_holds(self.core.time);
         }
     }
 
     /// Rebuilds the candidate pair list through rapier, keeping the tangential history of
     /// pairs that stay candidates.
     fn refresh_pairs(&mut self) {
-        self.world.sync(&self.particles, &self.container, self.time);
+        self.world
+            .sync(&self.core.particles, &self.core.container, self.core.time);
         self.world
             .detect_pairs(self.skin.max(MIN_PREDICTION), &self.hook);
         let found = self.hook.take_sorted_pairs();
@@ -263,16 +253,16 @@ impl DemEngine {
         }
         self.pairs = merged;
         self.reference_positions
-            .clone_from(&self.particles.position);
+            .clone_from(&self.core.particles.position);
         self.refreshes += 1;
     }
 
     /// Gravity, damping, and every contact force and torque at the current state (Eqs. 5-8),
     /// advancing the shear histories by `history_dt`.
     fn compute_forces(&mut self, history_dt: f64) {
-        let p = &self.particles;
+        let p = &self.core.particles;
         let mut summary = StepSummary::default();
-        if let Some(records) = self.records.as_mut() {
+        if let Some(records) = self.core.records.as_mut() {
             records.clear();
         }
         for i in 0..p.len() {
@@ -281,7 +271,7 @@ impl DemEngine {
         }
         if self.background_damping > 0.0 || self.air_damping > 0.0 {
             // Eq. 7's -b v, and air drag on the slip velocity against air moving with the base.
-            let air = Vector::new(0.0, 0.0, self.container.base_vz(self.time));
+            let air = Vector::new(0.0, 0.0, self.core.container.base_vz(self.core.time));
             for i in 0..p.len() {
                 self.force[i] -= self.background_damping * p.velocity[i]
                     + self.air_damping * (p.velocity[i] - air);
@@ -323,7 +313,7 @@ impl DemEngine {
                 kinematics.overlap,
                 p.radius[i].min(p.radius[j]),
             );
-            if let Some(records) = self.records.as_mut() {
+            if let Some(records) = self.core.records.as_mut() {
                 records.push(ContactRecord {
                     i: p.ids[i],
                     j: p.ids[j],
@@ -339,11 +329,11 @@ impl DemEngine {
             }
         }
 
-        let c = &self.container;
-        let base_z = c.base_z(self.time);
-        let base_velocity = Vector::new(0.0, 0.0, c.base_vz(self.time));
-        let wall_velocity = Vector::new(0.0, 0.0, c.wall_vz(self.time));
-        let wall_bottom = c.wall_bottom(self.time);
+        let c = &self.core.container;
+        let base_z = c.base_z(self.core.time);
+        let base_velocity = Vector::new(0.0, 0.0, c.base_vz(self.core.time));
+        let wall_velocity = Vector::new(0.0, 0.0, c.wall_vz(self.core.time));
+        let wall_bottom = c.wall_bottom(self.core.time);
         for i in 0..p.len() {
             let x = p.position[i];
             let a = p.radius[i];
@@ -397,7 +387,7 @@ impl DemEngine {
                 } else {
                     summary.wall_contacts += 1;
                 }
-                if let Some(records) = self.records.as_mut() {
+                if let Some(records) = self.core.records.as_mut() {
                     records.push(ContactRecord {
                         i: p.ids[i],
                         j: wall_id,
@@ -412,42 +402,7 @@ impl DemEngine {
                 }
             }
         }
-        self.summary = summary;
-    }
-
-    /// Kinetic + gravitational + normal-spring energy, m0 g d0 (conserved with no damping,
-    /// no friction and a still container). A function of the parts, so the energy guard can
-    /// borrow them while holding the watch mutably.
-    fn energy(
-        p: &ParticleSet,
-        c: &Container,
-        pairs: &[PairHistory],
-        time: f64,
-        particle_law: &LawParams,
-        wall_law: &LawParams,
-        g: f64,
-    ) -> f64 {
-        let mut energy = p.kinetic_energy();
-        for i in 0..p.len() {
-            energy += p.mass[i] * g * p.position[i].z;
-        }
-        for pair in pairs {
-            let (i, j) = (pair.i as usize, pair.j as usize);
-            let d = p.radius[i] + p.radius[j];
-            energy += normal_spring_energy(
-                particle_law,
-                d - (p.position[i] - p.position[j]).length(),
-                d,
-            );
-        }
-        let base_z = c.base_z(time);
-        for i in 0..p.len() {
-            let x = p.position[i];
-            let a = p.radius[i];
-            energy += normal_spring_energy(wall_law, a - (x.z - base_z), 2.0 * a);
-            energy += normal_spring_energy(wall_law, x.x.hypot(x.y) + a - c.radius, 2.0 * a);
-        }
-        energy
+        self.core.summary = summary;
     }
 
     /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
@@ -459,8 +414,8 @@ impl DemEngine {
 impl Engine for DemEngine {
     fn step(&mut self) -> Result<(), EngineError> {
         let start = Instant::now();
-        self.time += self.dt;
-        self.steps += 1;
+        self.core.time += self.core.dt;
+        self.core.steps += 1;
         let max_displacement_sq = self.kick_and_drift()?;
         let drifted = Instant::now();
         self.times.integration += drifted - start;
@@ -472,35 +427,21 @@ impl Engine for DemEngine {
         let refreshed = Instant::now();
         self.times.pair_finding += refreshed - drifted;
 
-        self.compute_forces(self.dt);
+        self.compute_forces(self.core.dt);
         let forced = Instant::now();
         self.times.force_law += forced - refreshed;
 
         self.kick();
         self.times.integration += forced.elapsed();
-        self.summary.deepest.check(self.time)?;
-        if let Some(watch) = self.energy_watch.as_mut() {
-            watch.check(self.steps, self.time, || {
-                DemEngine::energy(
-                    &self.particles,
-                    &self.container,
-                    &self.pairs,
-                    self.time,
-                    &self.particle_law,
-                    &self.wall_law,
-                    -self.gravity.z,
-                )
-            })?;
-        }
-        Ok(())
+        check_after_step(self)
     }
 
     /// The state to checkpoint.
     fn state(&self) -> EngineState {
-        let p = &self.particles;
+        let p = &self.core.particles;
         EngineState {
-            time: self.time,
-            steps: self.steps,
+            time: self.core.time,
+            steps: self.core.steps,
             position: p.position.clone(),
             velocity: p.velocity.clone(),
             spin: p.spin.clone(),
@@ -512,50 +453,39 @@ impl Engine for DemEngine {
         }
     }
 
-    fn time(&self) -> f64 {
-        self.time
-    }
-
-    fn dt(&self) -> f64 {
-        self.dt
-    }
-
-    fn steps(&self) -> u64 {
-        self.steps
-    }
-
-    fn particles(&self) -> &ParticleSet {
-        &self.particles
-    }
-
-    fn container(&self) -> &Container {
-        &self.container
-    }
-
-    /// Counts of the last force evaluation.
-    fn summary(&self) -> &StepSummary {
-        &self.summary
-    }
-
-    /// Asks the next steps to build per-contact records (off by default: they cost).
-    fn set_recording(&mut self, on: bool) {
-        self.records = if on { Some(Vec::new()) } else { None };
-    }
-
-    /// Records of the last step, when recording is on.
-    fn contact_records(&self) -> Option<&[ContactRecord]> {
-        self.records.as_deref()
-    }
-
+    /// Kinetic + gravitational + normal-spring energy (conserved with no damping, no
+    /// friction and a still container).
     fn mechanical_energy(&self) -> f64 {
-        DemEngine::energy(
-            &self.particles,
-            &self.container,
-            &self.pairs,
-            self.time,
-            &self.particle_law,
-            &self.wall_law,
-            -self.gravity.z,
-        )
+        let (p, c) = (&self.core.particles, &self.core.container);
+        let g = -self.gravity.z;
+        let mut energy = p.kinetic_energy();
+        for i in 0..p.len() {
+            energy += p.mass[i] * g * p.position[i].z;
+        }
+        for pair in &self.pairs {
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            let d = p.radius[i] + p.radius[j];
+            energy += normal_spring_energy(
+                &self.particle_law,
+                d - (p.position[i] - p.position[j]).length(),
+                d,
+            );
+        }
+        let base_z = c.base_z(self.core.time);
+        for i in 0..p.len() {
+            let x = p.position[i];
+            let a = p.radius[i];
+            energy += normal_spring_energy(&self.wall_law, a - (x.z - base_z), 2.0 * a);
+            energy += normal_spring_energy(&self.wall_law, x.x.hypot(x.y) + a - c.radius, 2.0 * a);
+        }
+        energy
+    }
+
+    fn core(&self) -> &EngineCore {
+        &self.core
+    }
+
+    fn core_mut(&mut self) -> &mut EngineCore {
+        &mut self.core
     }
 }

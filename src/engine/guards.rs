@@ -3,6 +3,7 @@
 //! the container, overlaps below [`OVERLAP_LIMIT`]; and, when nothing drives the bed, that
 //! the mechanical energy does not grow.
 
+use super::Engine;
 use crate::scene::LoadedScene;
 use crate::world::Container;
 use rapier3d_f64::math::Vector;
@@ -129,8 +130,23 @@ impl DeepestContact {
     }
 }
 
+/// The guards every engine applies after its step: the deepest overlap, and the energy of an
+/// undriven scene.
+pub(super) fn check_after_step(engine: &mut dyn Engine) -> Result<(), EngineError> {
+    let core = engine.core();
+    core.summary.deepest.check(core.time)?;
+    let Some(mut watch) = engine.core_mut().energy_watch.take() else {
+        return Ok(());
+    };
+    let (steps, time) = (engine.steps(), engine.time());
+    let verdict = watch.check(steps, time, || engine.mechanical_energy());
+    engine.core_mut().energy_watch = Some(watch);
+    verdict
+}
+
 /// Watches the mechanical energy of an undriven scene (no vibration): it can only fall, so
 /// growth beyond round-off means the integration is pumping energy in.
+#[derive(Debug, Clone)]
 pub(super) struct EnergyWatch {
     /// Energy at the first check and the growth tolerated above it.
     start: Option<(f64, f64)>,

@@ -8,9 +8,9 @@
 //! frequency per contact class, so other mass pairs get their stiffness through the hook's
 //! penetration rescaling. Forces reported are the step's impulses divided by dt.
 
-use super::guards::{Bounds, EngineError, EnergyWatch};
+use super::guards::{check_after_step, Bounds, EngineError};
 use super::records::{ContactKind, ContactRecord, StepSummary};
-use super::{Engine, EngineState};
+use super::{Engine, EngineCore, EngineState};
 use crate::contact::hook::{ContactLawHook, SolverMaterial};
 use crate::contact::law::LawParams;
 use crate::scene::LoadedScene;
@@ -23,20 +23,13 @@ const MIN_PREDICTION: f64 = 0.02;
 
 /// The rapier-solver engine over one scene.
 pub struct ImpulseEngine {
-    particles: ParticleSet,
-    container: Container,
+    core: EngineCore,
     world: PhysicsWorld,
     particle_bodies: Vec<RigidBodyHandle>,
     container_body: RigidBodyHandle,
     hook: ContactLawHook,
     background_damping: f64,
     air_damping: f64,
-    dt: f64,
-    time: f64,
-    steps: u64,
-    summary: StepSummary,
-    records: Option<Vec<ContactRecord>>,
-    energy_watch: Option<EnergyWatch>,
 }
 
 impl ImpulseEngine {
@@ -96,22 +89,14 @@ impl ImpulseEngine {
                 omega_sq: particle_omega_sq,
             },
         };
-        let energy_watch = EnergyWatch::for_scene(loaded, &particles.mass, &particles.radius);
         ImpulseEngine {
-            particles,
-            container,
+            core: EngineCore::new(loaded, particles, container),
             world,
             particle_bodies: sets.particle_bodies,
             container_body: sets.container_body,
             hook,
             background_damping: scene.damping.background,
             air_damping: scene.damping.air,
-            dt,
-            time: 0.0,
-            steps: 0,
-            summary: StepSummary::default(),
-            records: None,
-            energy_watch,
         }
     }
 
@@ -125,10 +110,10 @@ impl ImpulseEngine {
             body.set_linvel(state.velocity[i], false);
             body.set_angvel(state.spin[i], false);
         }
-        let base = Vector::new(0.0, 0.0, engine.container.base_z(state.time));
+        let base = Vector::new(0.0, 0.0, engine.core.container.base_z(state.time));
         engine.world.bodies[engine.container_body].set_translation(base, false);
-        engine.time = state.time;
-        engine.steps = state.steps;
+        engine.core.time = state.time;
+        engine.core.steps = state.steps;
         engine.read_back();
         engine
     }
@@ -138,7 +123,7 @@ impl ImpulseEngine {
         if self.background_damping == 0.0 && self.air_damping == 0.0 {
             return;
         }
-        let air = Vector::new(0.0, 0.0, self.container.base_vz(self.time));
+        let air = Vector::new(0.0, 0.0, self.core.container.base_vz(self.core.time));
         for &handle in &self.particle_bodies {
             let body = &mut self.world.bodies[handle];
             let v = body.linvel();
@@ -150,7 +135,7 @@ impl ImpulseEngine {
 
     /// Copies rapier's bodies into the particle state.
     fn read_back(&mut self) {
-        let p = &mut self.particles;
+        let p = &mut self.core.particles;
         for (i, &handle) in self.particle_bodies.iter().enumerate() {
             let body = &self.world.bodies[handle];
             p.position[i] = body.translation();
@@ -162,14 +147,14 @@ impl ImpulseEngine {
     /// Summarises (and records, when asked) every contact that carried an impulse this step.
     /// Overlaps come from the end-of-step geometry: exact spheres, plane and cylinder.
     fn collect_contacts(&mut self) {
-        let p = &self.particles;
-        let c = &self.container;
-        let base_z = c.base_z(self.time);
+        let p = &self.core.particles;
+        let c = &self.core.container;
+        let base_z = c.base_z(self.core.time);
         let mut summary = StepSummary::default();
-        if let Some(records) = self.records.as_mut() {
+        if let Some(records) = self.core.records.as_mut() {
             records.clear();
         }
-        let inv_dt = 1.0 / self.dt;
+        let inv_dt = 1.0 / self.core.dt;
         let colliders = &self.world.colliders;
         for pair in self.world.narrow_phase.contact_pairs() {
             let tag1 = colliders[pair.collider1].user_data;
@@ -188,8 +173,7 @@ impl ImpulseEngine {
                     .iter()
                     .map(|pt| pt.data.tangent_impulse.x * t1 + pt.data.tangent_impulse.y * t2)
                     .sum();
-                let (normal_force, tangent_force) =
-                    (normal_impulse * inv_dt, tangent * inv_dt);
+                let (normal_force, tangent_force) = (normal_impulse * inv_dt, tangent * inv_dt);
                 // Orient everything as the force on particle i (the lower tag, a particle).
                 let (i, other, sign) = if tag1 < tag2 {
                     (tag1 as usize, tag2, 1.0)
@@ -205,20 +189,40 @@ impl ImpulseEngine {
                     let overlap = p.radius[i] + p.radius[j] - distance;
                     summary.particle_contacts += 1;
                     let point = p.position[j] + (p.radius[j] - 0.5 * overlap) * normal;
-                    (ContactKind::Particle, p.ids[j], overlap, point, a.min(p.radius[j]))
+                    (
+                        ContactKind::Particle,
+                        p.ids[j],
+                        overlap,
+                        point,
+                        a.min(p.radius[j]),
+                    )
                 } else if other == BASE_TAG {
                     let overlap = a - (x.z - base_z);
                     summary.base_contacts += 1;
                     summary.base_force_z += force.z;
-                    (ContactKind::Base, BASE_ID, overlap, x - (a - 0.5 * overlap) * normal, a)
+                    (
+                        ContactKind::Base,
+                        BASE_ID,
+                        overlap,
+                        x - (a - 0.5 * overlap) * normal,
+                        a,
+                    )
                 } else {
                     let overlap = x.x.hypot(x.y) + a - c.radius;
                     summary.wall_contacts += 1;
-                    (ContactKind::Wall, WALL_ID, overlap, x - (a - 0.5 * overlap) * normal, a)
+                    (
+                        ContactKind::Wall,
+                        WALL_ID,
+                        overlap,
+                        x - (a - 0.5 * overlap) * normal,
+                        a,
+                    )
                 };
                 summary.max_overlap = summary.max_overlap.max(overlap);
-                summary.deepest.consider(p.ids[i], j_id, overlap, smaller_radius);
-                if let Some(records) = self.records.as_mut() {
+                summary
+                    .deepest
+                    .consider(p.ids[i], j_id, overlap, smaller_radius);
+                if let Some(records) = self.core.records.as_mut() {
                     records.push(ContactRecord {
                         i: p.ids[i],
                         j: j_id,
@@ -233,74 +237,37 @@ impl ImpulseEngine {
                 }
             }
         }
-        self.summary = summary;
+        self.core.summary = summary;
     }
 }
 
 impl Engine for ImpulseEngine {
     fn step(&mut self) -> Result<(), EngineError> {
         self.apply_damping();
-        let next = self.time + self.dt;
+        let next = self.core.time + self.core.dt;
         self.world.bodies[self.container_body].set_next_kinematic_translation(Vector::new(
             0.0,
             0.0,
-            self.container.base_z(next),
+            self.core.container.base_z(next),
         ));
         self.world.step_with_events(&self.hook, &());
-        self.time = next;
-        self.steps += 1;
+        self.core.time = next;
+        self.core.steps += 1;
         self.read_back();
-        let bounds = Bounds::at(&self.container, self.time);
-        for i in 0..self.particles.len() {
-            bounds.check(self.particles.ids[i], self.particles.position[i])?;
+        let bounds = Bounds::at(&self.core.container, self.core.time);
+        for i in 0..self.core.particles.len() {
+            bounds.check(self.core.particles.ids[i], self.core.particles.position[i])?;
         }
         self.collect_contacts();
-        self.summary.deepest.check(self.time)?;
-        if let Some(watch) = self.energy_watch.as_mut() {
-            let (p, g) = (&self.particles, -self.world.gravity.z);
-            watch.check(self.steps, self.time, || gravitational_and_kinetic(p, g))?;
-        }
-        Ok(())
-    }
-
-    fn time(&self) -> f64 {
-        self.time
-    }
-
-    fn dt(&self) -> f64 {
-        self.dt
-    }
-
-    fn steps(&self) -> u64 {
-        self.steps
-    }
-
-    fn particles(&self) -> &ParticleSet {
-        &self.particles
-    }
-
-    fn container(&self) -> &Container {
-        &self.container
-    }
-
-    fn summary(&self) -> &StepSummary {
-        &self.summary
-    }
-
-    fn set_recording(&mut self, on: bool) {
-        self.records = if on { Some(Vec::new()) } else { None };
-    }
-
-    fn contact_records(&self) -> Option<&[ContactRecord]> {
-        self.records.as_deref()
+        check_after_step(self)
     }
 
     fn state(&self) -> EngineState {
-        let p = &self.particles;
+        let p = &self.core.particles;
         let zeros = vec![Vector::ZERO; p.len()];
         EngineState {
-            time: self.time,
-            steps: self.steps,
+            time: self.core.time,
+            steps: self.core.steps,
             position: p.position.clone(),
             velocity: p.velocity.clone(),
             spin: p.spin.clone(),
@@ -314,13 +281,18 @@ impl Engine for ImpulseEngine {
 
     /// Kinetic + gravitational: rapier's contacts store no elastic energy one can sum.
     fn mechanical_energy(&self) -> f64 {
-        gravitational_and_kinetic(&self.particles, -self.world.gravity.z)
+        let (p, g) = (&self.core.particles, -self.world.gravity.z);
+        p.kinetic_energy()
+            + (0..p.len())
+                .map(|i| p.mass[i] * g * p.position[i].z)
+                .sum::<f64>()
     }
-}
 
-fn gravitational_and_kinetic(p: &ParticleSet, g: f64) -> f64 {
-    p.kinetic_energy()
-        + (0..p.len())
-            .map(|i| p.mass[i] * g * p.position[i].z)
-            .sum::<f64>()
+    fn core(&self) -> &EngineCore {
+        &self.core
+    }
+
+    fn core_mut(&mut self) -> &mut EngineCore {
+        &mut self.core
+    }
 }

@@ -9,6 +9,8 @@ mod records;
 
 pub use dem::{DemEngine, PhaseTimes};
 pub use guards::{DeepestContact, EngineError, OVERLAP_LIMIT};
+
+use guards::EnergyWatch;
 pub use impulse::ImpulseEngine;
 pub use records::{ContactKind, ContactRecord, StepSummary};
 
@@ -33,28 +35,80 @@ pub struct EngineState {
     pub wall_shear: Vec<Vector>,
 }
 
+/// What every engine holds, whatever resolves its contacts: the particles, the container,
+/// the clock and what the last step reports.
+#[derive(Debug, Clone)]
+pub struct EngineCore {
+    pub particles: ParticleSet,
+    pub container: Container,
+    /// Time step, t0.
+    pub dt: f64,
+    /// Simulated time, t0.
+    pub time: f64,
+    pub steps: u64,
+    pub summary: StepSummary,
+    /// Per-contact records of the last step, when asked for.
+    pub records: Option<Vec<ContactRecord>>,
+    /// Present when nothing drives the bed (its energy must not grow).
+    energy_watch: Option<EnergyWatch>,
+}
+
+impl EngineCore {
+    fn new(loaded: &LoadedScene, particles: ParticleSet, container: Container) -> EngineCore {
+        EngineCore {
+            energy_watch: EnergyWatch::for_scene(loaded, &particles.mass, &particles.radius),
+            particles,
+            container,
+            dt: loaded.dt(),
+            time: 0.0,
+            steps: 0,
+            summary: StepSummary::default(),
+            records: None,
+        }
+    }
+}
+
 /// What the run loop, the benches and the tests need of either mode.
 pub trait Engine {
     /// Advances one time step; an unphysical state stops the run with the cause.
     fn step(&mut self) -> Result<(), EngineError>;
-    /// Simulated time, t0.
-    fn time(&self) -> f64;
-    /// Time step, t0.
-    fn dt(&self) -> f64;
-    /// Steps taken so far.
-    fn steps(&self) -> u64;
-    fn particles(&self) -> &ParticleSet;
-    fn container(&self) -> &Container;
-    /// Counts of the last step's contacts.
-    fn summary(&self) -> &StepSummary;
-    /// Asks the next steps to build per-contact records (off by default: they cost).
-    fn set_recording(&mut self, on: bool);
-    /// Records of the last step, when recording is on.
-    fn contact_records(&self) -> Option<&[ContactRecord]>;
     /// The state to checkpoint.
     fn state(&self) -> EngineState;
     /// Kinetic + gravitational (+ elastic, where the mode has springs) energy, m0 g d0.
     fn mechanical_energy(&self) -> f64;
+    fn core(&self) -> &EngineCore;
+    fn core_mut(&mut self) -> &mut EngineCore;
+
+    /// Simulated time, t0.
+    fn time(&self) -> f64 {
+        self.core().time
+    }
+    /// Time step, t0.
+    fn dt(&self) -> f64 {
+        self.core().dt
+    }
+    /// Steps taken so far.
+    fn steps(&self) -> u64 {
+        self.core().steps
+    }
+    fn particles(&self) -> &ParticleSet {
+        &self.core().particles
+    }
+    fn container(&self) -> &Container {
+        &self.core().container
+    }
+    /// Counts of the last step's contacts.
+    fn summary(&self) -> &StepSummary {
+        &self.core().summary
+    }
+    /// Asks the next steps to build per-contact records (off by default: they cost).
+    fn set_recording(&mut self, on: bool) {
+        self.core_mut().records = if on { Some(Vec::new()) } else { None };
+    }
+    /// Records of the last step, when recording is on.
+    fn contact_records(&self) -> Option<&[ContactRecord]> {
+        self.core().records.as_deref()
+    }
 }
 
 /// The engine of the scene's mode, at t = 0.

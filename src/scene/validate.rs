@@ -191,7 +191,10 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     positive("run.series_every", run.series_every)?;
     non_negative("run.skin", run.skin)?;
     if run.substeps == 0 {
-        return Err(invalid("run.substeps", "must be at least 1 (rapier's solver substeps per step)"));
+        return Err(invalid(
+            "run.substeps",
+            "must be at least 1 (rapier's solver substeps per step)",
+        ));
     }
     for (k, t) in run.snapshots.iter().enumerate() {
         non_negative(&format!("run.snapshots[{k}]"), *t)?;
