@@ -310,7 +310,8 @@ pub fn plot_runs(
     ])
 }
 
-/// Error against cost of every trade-off setting (log cost axis), the Pareto front joined.
+/// Centre-of-mass error against cost of every trade-off setting (log cost axis), the Pareto
+/// front joined.
 pub fn plot_pareto(
     rows: &[crate::tradeoff::TradeoffRow],
     path: &Path,
@@ -318,8 +319,8 @@ pub fn plot_pareto(
     let front = crate::tradeoff::pareto_front(rows);
     let points: Vec<(f64, f64, &str)> = rows
         .iter()
-        .filter(|r| r.seconds_per_cycle > 0.0 && r.coordination_error.is_finite())
-        .map(|r| (r.seconds_per_cycle, r.coordination_error, r.label.as_str()))
+        .filter(|r| r.seconds_per_cycle > 0.0 && r.com_error.is_finite())
+        .map(|r| (r.seconds_per_cycle, r.com_error, r.label.as_str()))
         .collect();
     let draw = || -> Result<(), String> {
         let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
@@ -335,7 +336,7 @@ pub fn plot_pareto(
         };
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                "trade-off: coordination error against cost (Pareto front joined)",
+                "trade-off: bed centre-of-mass error against cost (Pareto front joined)",
                 ("sans-serif", 18),
             )
             .margin(15)
@@ -346,13 +347,13 @@ pub fn plot_pareto(
         chart
             .configure_mesh()
             .x_desc("wall seconds per simulated cycle")
-            .y_desc("RMS coordination error vs dem t_c/50")
+            .y_desc("RMS small-sphere COM error vs dem t_c/50 / d0")
             .draw()
             .map_err(|e| e.to_string())?;
         let front_points: Vec<(f64, f64)> = {
             let mut f: Vec<(f64, f64)> = front
                 .iter()
-                .map(|&i| (rows[i].seconds_per_cycle, rows[i].coordination_error))
+                .map(|&i| (rows[i].seconds_per_cycle, rows[i].com_error))
                 .collect();
             f.sort_by(|a, b| a.0.total_cmp(&b.0));
             f

@@ -124,12 +124,15 @@ pub struct TradeoffRow {
     pub rise_error: f64,
     /// L1 distance between the force PDFs pooled over the samples (0 = equal, 2 = disjoint).
     pub pdf_distance: f64,
+    /// Mean L1 distance of each seed's PDF from the setting's pooled one: the noise floor
+    /// below which `pdf_distance` means nothing.
+    pub pdf_seed_spread: f64,
     /// Seeds a runtime guard stopped, with the first cause.
     pub stopped: String,
 }
 
 /// Column names of [`TradeoffRow::values`], with units.
-pub const COLUMNS: [&str; 22] = [
+pub const COLUMNS: [&str; 23] = [
     "setting",
     "mode",
     "dt_t0",
@@ -151,6 +154,7 @@ pub const COLUMNS: [&str; 22] = [
     "rise_spread_d0",
     "rise_abs_error_d0",
     "pdf_l1_distance",
+    "pdf_l1_seed_spread",
     "stopped_seeds",
 ];
 
@@ -179,6 +183,7 @@ impl TradeoffRow {
             format!("{:.3}", self.rise_spread),
             format!("{:.3}", self.rise_error),
             format!("{:.4}", self.pdf_distance),
+            format!("{:.4}", self.pdf_seed_spread),
             self.stopped.clone(),
         ]
     }
@@ -196,6 +201,7 @@ struct Measured {
     com: Vec<(f64, f64)>,
     rises: Vec<f64>,
     pdf: Vec<f64>,
+    pdf_seed_spread: f64,
     stopped: Vec<String>,
 }
 
@@ -263,12 +269,8 @@ fn compare(setting: &Setting, tc: f64, m: &Measured, r: &Measured) -> TradeoffRo
         rise,
         rise_spread,
         rise_error: rise - reference_rise,
-        pdf_distance: m
-            .pdf
-            .iter()
-            .zip(&r.pdf)
-            .map(|(a, b)| (a - b).abs() * PDF_BIN)
-            .sum(),
+        pdf_distance: l1_distance(&m.pdf, &r.pdf),
+        pdf_seed_spread: m.pdf_seed_spread,
         stopped: if m.stopped.is_empty() {
             "0".into()
         } else {
@@ -313,13 +315,12 @@ fn measure(loaded: &LoadedScene, options: &TradeoffOptions) -> Measured {
             .collect()
     };
     let forces: Vec<f64> = finished.iter().flat_map(|r| r.forces.clone()).collect();
-    let mut pdf = vec![if forces.is_empty() { f64::NAN } else { 0.0 }; PDF_BINS];
-    for f in &forces {
-        let bin = (f / PDF_BIN) as usize;
-        if bin < PDF_BINS {
-            pdf[bin] += 1.0 / (forces.len() as f64 * PDF_BIN);
-        }
-    }
+    let pdf = force_pdf(&forces);
+    let pdf_seed_spread = finished
+        .iter()
+        .map(|r| l1_distance(&force_pdf(&r.forces), &pdf))
+        .sum::<f64>()
+        / finished.len() as f64;
     Measured {
         restitution,
         contact_time,
@@ -331,8 +332,25 @@ fn measure(loaded: &LoadedScene, options: &TradeoffOptions) -> Measured {
         com: ensemble(|r| &r.com),
         rises: finished.iter().map(|r| r.rise).collect(),
         pdf,
+        pdf_seed_spread,
         stopped,
     }
+}
+
+/// Histogram density of normalised forces on [0, PDF_BINS PDF_BIN); NaN for no forces.
+fn force_pdf(forces: &[f64]) -> Vec<f64> {
+    let mut pdf = vec![if forces.is_empty() { f64::NAN } else { 0.0 }; PDF_BINS];
+    for f in forces {
+        let bin = (f / PDF_BIN) as usize;
+        if bin < PDF_BINS {
+            pdf[bin] += 1.0 / (forces.len() as f64 * PDF_BIN);
+        }
+    }
+    pdf
+}
+
+fn l1_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs() * PDF_BIN).sum()
 }
 
 /// Two spheres of the commonest species meeting head on at 1 d0/t0 each, mid-container with
@@ -551,9 +569,9 @@ pub fn pareto_front(rows: &[TradeoffRow]) -> Vec<usize> {
                 && !rows.iter().any(|o| {
                     finite(o)
                         && o.seconds_per_cycle <= rows[i].seconds_per_cycle
-                        && o.coordination_error <= rows[i].coordination_error
+                        && o.com_error <= rows[i].com_error
                         && (o.seconds_per_cycle < rows[i].seconds_per_cycle
-                            || o.coordination_error < rows[i].coordination_error)
+                            || o.com_error < rows[i].com_error)
                 })
         })
         .collect()

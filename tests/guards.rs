@@ -90,8 +90,9 @@ fn a_particle_through_the_base_or_the_wall_is_stopped() {
     let e = first_error(&mut engine(scene.clone(), sideways.clone()), 10);
     assert!(matches!(e, EngineError::Escaped { id: 1, .. }), "{e}");
     assert!(e.to_string().contains("left the container"));
-    // impulse: rapier's continuous collision detection catches the sphere in the base (the
-    // overlap guard names the contact) or bounces it back inside; it never leaves silently.
+    // impulse: the sphere passes through (the position guard names it), or rapier's
+    // continuous collision detection catches it in the base (the overlap guard names the
+    // contact) or bounces it back inside; it never leaves silently.
     for packing in [down, sideways] {
         let mut engine = impulse_engine(scene.clone(), packing, 1e-3);
         let mut outcome = Ok(());
@@ -104,7 +105,15 @@ fn a_particle_through_the_base_or_the_wall_is_stopped() {
         match outcome {
             Err(e) => {
                 println!("impulse: {e}");
-                assert!(matches!(e, EngineError::DeepOverlap { i: 1, .. }), "{e}");
+                assert!(
+                    matches!(
+                        e,
+                        EngineError::DeepOverlap { i: 1, .. }
+                            | EngineError::FellThrough { id: 1, .. }
+                            | EngineError::Escaped { id: 1, .. }
+                    ),
+                    "{e}"
+                );
             }
             Ok(()) => {
                 let x = engine.particles().position[0];
@@ -146,7 +155,7 @@ fn the_stability_matrix_refuses_or_stops_its_unstable_cells() {
         .find(|c| {
             c.mode == Mode::Impulse
                 && c.kn == 1e10
-                && c.dt_label == "5e-3"
+                && c.dt_label == "2e-4"
                 && c.mass_ratio > 1.0
                 && c.mu == 0.5
                 && c.damping_label == "0"

@@ -256,3 +256,31 @@ fn wall_friction_is_bounded_by_mu_wall_and_acts() {
         assert!((r.tangential_force - mu_wall * r.normal_force).abs() <= 1e-9 * r.normal_force);
     }
 }
+
+#[test]
+fn an_impulse_run_writes_contacts_that_bnp_analyze_reads() {
+    let out = tempfile::tempdir().unwrap();
+    let run = out.path().join("run");
+    let root = env!("CARGO_MANIFEST_DIR");
+    assert_cmd::Command::cargo_bin("bnp")
+        .unwrap()
+        .current_dir(root)
+        .args(["run", "scenes/small_bed.toml", "--quiet", "--set", "run.mode=impulse"])
+        .args(["--set", "run.cycles=0.005", "--set", "run.snapshots=[0.005]", "--out"])
+        .arg(&run)
+        .assert()
+        .success();
+    let snapshot = run.join("snapshots/particles_0.005.csv");
+    let output = assert_cmd::Command::cargo_bin("bnp")
+        .unwrap()
+        .args(["analyze", "--json"])
+        .arg(&snapshot)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let coordination = report["coordination"].as_f64().unwrap();
+    println!("impulse snapshot: coordination {coordination}");
+    // The resting bed's contacts (about 4 per particle) all carry impulse.
+    assert!(coordination > 3.0 && coordination < 6.0, "{coordination}");
+}

@@ -72,7 +72,7 @@ pub struct Scene {
 #[serde(deny_unknown_fields, default)]
 pub struct RunParams {
     pub mode: Mode,
-    /// Time step in t0; omitted means t_c,min / 25 (`dem`) or 1e-3 (`impulse`).
+    /// Time step in t0; omitted means t_c,min / 25 (`dem`) or 5e-3 (`impulse`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
     /// Run length in cycles (vibrating container).
@@ -88,7 +88,8 @@ pub struct RunParams {
     /// particle has moved more than half of it; 0 rebuilds every step. In `impulse` mode it
     /// caps rapier's speculative-contact distance.
     pub skin: f64,
-    /// `impulse` mode: rapier's solver substeps per step (`num_solver_iterations`).
+    /// `impulse` mode: rapier's solver substeps per step (`num_solver_iterations`). One is
+    /// cheaper and closer to `dem` than rapier's default 4 at 5e-3 and below (docs/tradeoff.md).
     pub substeps: usize,
 }
 
@@ -232,7 +233,7 @@ impl Default for RunParams {
             snapshots: vec![10.0],
             seed: 1,
             skin: 0.3,
-            substeps: 4,
+            substeps: 1,
         }
     }
 }

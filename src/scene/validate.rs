@@ -38,8 +38,9 @@ pub struct TimeStepLimits {
     pub reason: String,
 }
 
-/// `impulse` mode's default step, t0 (the trade-off bench measures the alternatives).
-pub const IMPULSE_DEFAULT_DT: f64 = 1e-3;
+/// `impulse` mode's default step, t0: with one substep its cheapest accurate setting in the
+/// trade-off bench (docs/tradeoff.md); smaller steps cost more and were no closer to `dem`.
+pub const IMPULSE_DEFAULT_DT: f64 = 5e-3;
 
 impl Scene {
     /// Contact-time limits over every species pair and every species against the wall,
