@@ -265,8 +265,20 @@ fn an_impulse_run_writes_contacts_that_bnp_analyze_reads() {
     assert_cmd::Command::cargo_bin("bnp")
         .unwrap()
         .current_dir(root)
-        .args(["run", "scenes/small_bed.toml", "--quiet", "--set", "run.mode=impulse"])
-        .args(["--set", "run.cycles=0.005", "--set", "run.snapshots=[0.005]", "--out"])
+        .args([
+            "run",
+            "scenes/small_bed.toml",
+            "--quiet",
+            "--set",
+            "run.mode=impulse",
+        ])
+        .args([
+            "--set",
+            "run.cycles=0.005",
+            "--set",
+            "run.snapshots=[0.005]",
+            "--out",
+        ])
         .arg(&run)
         .assert()
         .success();
@@ -277,7 +289,11 @@ fn an_impulse_run_writes_contacts_that_bnp_analyze_reads() {
         .arg(&snapshot)
         .output()
         .unwrap();
-    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     let coordination = report["coordination"].as_f64().unwrap();
     println!("impulse snapshot: coordination {coordination}");

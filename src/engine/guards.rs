@@ -103,15 +103,15 @@ pub struct DeepestContact {
 }
 
 impl DeepestContact {
+    /// Called for every contact of a step, so it divides only for a new deepest one.
     #[inline]
     pub(super) fn consider(&mut self, i: i64, j: i64, overlap: f64, smaller_radius: f64) {
-        let fraction = overlap / smaller_radius;
-        if fraction > self.fraction {
+        if overlap > self.fraction * smaller_radius {
             *self = DeepestContact {
                 i,
                 j,
                 overlap,
-                fraction,
+                fraction: overlap / smaller_radius,
             };
         }
     }
