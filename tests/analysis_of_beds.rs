@@ -134,7 +134,7 @@ fn bnp() -> Command {
 
 fn lammps_sample(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/lammps-sample")
+        .join("tests/fixtures/lammps-sample")
         .join(name)
 }
 

@@ -97,7 +97,7 @@ fn eq13_fit_recovers_a_shift() {
 
 fn sample(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/lammps-sample")
+        .join("../tests/fixtures/lammps-sample")
         .join(name)
 }
 
