@@ -193,42 +193,50 @@ fn two_spheres_collide_with_the_pair_restitution() {
     assert!(momentum.length() < 1e-12, "momentum {momentum:?}");
 }
 
+/// Peak Ft/Fn of a small sphere thrown spinning at the wall (no gravity: one bounce).
+fn wall_bounce_peak_ratio(mu_wall: f64, substeps: usize) -> f64 {
+    let mut scene = free_scene(vec![small(0)]);
+    scene.wall.mu = mu_wall;
+    scene.run.substeps = substeps;
+    let mut p = particle(
+        1,
+        "small",
+        0.5,
+        Vector::new(5.0, 0.0, 5.0),
+        Vector::new(2.0, 0.5, 0.0),
+    );
+    p.spin = Vector::new(0.0, 0.0, 20.0);
+    let mut engine = impulse_engine(scene, vec![p], 1e-3);
+    engine.set_recording(true);
+    let mut ratios = Vec::new();
+    for _ in 0..1000 {
+        engine.step().unwrap();
+        for r in engine.contact_records().unwrap() {
+            assert_eq!(r.kind, ContactKind::Wall);
+            ratios.push(r.tangential_force / r.normal_force);
+        }
+    }
+    assert!(!ratios.is_empty(), "the sphere never reached the wall");
+    ratios.into_iter().fold(0.0, f64::max)
+}
+
 #[test]
 fn wall_friction_is_bounded_by_mu_wall_and_acts() {
     for mu_wall in [0.5, 0.1, 0.0] {
-        // Thrown at the wall (+x) with spin about z, no gravity: one bouncing contact.
-        let mut scene = free_scene(vec![small(0)]);
-        scene.wall.mu = mu_wall;
-        let mut p = particle(
-            1,
-            "small",
-            0.5,
-            Vector::new(5.0, 0.0, 5.0),
-            Vector::new(2.0, 0.5, 0.0),
-        );
-        p.spin = Vector::new(0.0, 0.0, 20.0);
-        let mut engine = impulse_engine(scene, vec![p], 1e-3);
-        engine.set_recording(true);
-        let mut ratios = Vec::new();
-        for _ in 0..1000 {
-            engine.step().unwrap();
-            for r in engine.contact_records().unwrap() {
-                assert_eq!(r.kind, ContactKind::Wall);
-                ratios.push(r.tangential_force / r.normal_force);
-            }
+        // rapier solves friction against each substep's normal impulse, and the restitution
+        // impulse after the substeps carries none: with 4 substeps a sliding bounce reaches
+        // mu_wall / (1 + e) of the whole normal impulse, with 1 substep about half of that.
+        let e = restitution(2e5, 40.0, small(1).mass_of(1.0));
+        for substeps in [1, 4] {
+            let peak = wall_bounce_peak_ratio(mu_wall, substeps);
+            println!(
+                "bounce, mu_wall {mu_wall}, {substeps} substeps: peak Ft/Fn {peak:.5}, mu_wall/(1+e) = {:.5}",
+                mu_wall / (1.0 + e)
+            );
+            assert!(peak <= mu_wall * (1.0 + 1e-9));
+            let reached = if substeps == 4 { 0.9 } else { 0.3 };
+            assert!(peak >= reached * mu_wall / (1.0 + e));
         }
-        // The restitution impulse comes after the substeps and carries no friction, so a
-        // sliding bounce reaches mu_wall / (1 + e) of the whole normal impulse.
-        let e = restitution(2e5, 40.0, engine.particles().mass[0]);
-        let peak = ratios.iter().cloned().fold(0.0, f64::max);
-        println!(
-            "bounce, mu_wall {mu_wall}: peak Ft/Fn {peak:.5} over {} steps, mu_wall/(1+e) = {:.5}",
-            ratios.len(),
-            mu_wall / (1.0 + e)
-        );
-        assert!(!ratios.is_empty(), "the sphere never reached the wall");
-        assert!(peak <= mu_wall * (1.0 + 1e-9));
-        assert!(peak >= 0.9 * mu_wall / (1.0 + e));
 
         // Sliding on the base (wall material) with gravity: Ft = mu_wall Fn while it slides.
         let mut scene = still_scene(vec![small(0)]);
