@@ -303,3 +303,59 @@ fn runs_write_plots_and_vtk_files_that_parse() {
     let pvd = std::fs::read_to_string(run.join("snapshots/contacts.pvd")).unwrap();
     assert!(pvd.contains("contacts_0.100.vtp") && pvd.contains("contacts_0.350.vtp"));
 }
+
+#[test]
+fn an_impulse_run_resumes_from_its_checkpoint() {
+    // rapier's warm-start impulses are not checkpointed, so the resumed run only stays close
+    // to the uninterrupted one: resumed at cycle 0.02, while the base drives into the bed, the
+    // bed's centre of mass is 0.03 d0 off a hundredth of a cycle later.
+    let dir = tempfile::tempdir().unwrap();
+    let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
+    let run = |out: &Path, cycles: &str, extra: &[&str]| {
+        Command::cargo_bin("bnp")
+            .unwrap()
+            .args([
+                "run",
+                "--quiet",
+                "--cycles",
+                cycles,
+                "--set",
+                "run.mode=impulse",
+            ])
+            .args(["--set", "run.snapshots=[]", "--out"])
+            .arg(out)
+            .args(extra)
+            .arg(small_bed())
+            .assert()
+            .success();
+    };
+    run(&whole, "0.03", &[]);
+    run(&parts, "0.02", &["--checkpoint-every", "0.01"]);
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(["run", "--quiet", "--cycles", "0.03", "--resume"])
+        .arg(&parts)
+        .assert()
+        .success();
+    let last_row = |dir: &Path| -> Vec<f64> {
+        let series = String::from_utf8(file(dir.join("series.csv"))).unwrap();
+        let times: Vec<&str> = series
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap())
+            .collect();
+        let mut unique = times.clone();
+        unique.dedup();
+        assert_eq!(times.len(), unique.len(), "no duplicated rows");
+        let last = series.lines().last().unwrap();
+        last.split(',')
+            .map(|v| v.parse().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let (a, b) = (last_row(&whole), last_row(&parts));
+    // Columns: t, cycle, base_z, large_z, large_vz, small_com_z, ...
+    assert_eq!(a[0], b[0], "both end at the same time");
+    println!("small COM z: uninterrupted {}, resumed {}", a[5], b[5]);
+    assert!((a[5] - b[5]).abs() < 0.1, "small COM {} vs {}", a[5], b[5]);
+    assert!((a[3] - b[3]).abs() < 0.1, "large z {} vs {}", a[3], b[3]);
+}
