@@ -164,16 +164,30 @@ fn save(
     size: (u32, u32),
     panels: &[(&str, &str, &str, Vec<Curve>)],
 ) -> Result<PathBuf, PlotError> {
-    let draw = || -> Result<(), String> {
-        let root = SVGBackend::new(path, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+    render(path, size, |root| {
         let areas = root.split_evenly((panels.len(), 1));
         for (area, (title, x, y, curves)) in areas.iter().zip(panels) {
             draw_panel(area, title, x, y, curves)?;
         }
-        root.present().map_err(|e| e.to_string())
-    };
-    draw().map_err(|message| PlotError::Draw {
+        Ok(())
+    })
+}
+
+type Svg<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// A white SVG of `size` at `path`, drawn by `draw`; errors name the file.
+fn render(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Svg) -> Result<(), String>,
+) -> Result<PathBuf, PlotError> {
+    let root = SVGBackend::new(path, size).into_drawing_area();
+    let result = root
+        .fill(&WHITE)
+        .map_err(|e| e.to_string())
+        .and_then(|_| draw(&root))
+        .and_then(|_| root.present().map_err(|e| e.to_string()));
+    result.map_err(|message| PlotError::Draw {
         path: path.to_owned(),
         message,
     })?;
@@ -322,9 +336,7 @@ pub fn plot_pareto(
         .filter(|r| r.seconds_per_cycle > 0.0 && r.com_error.is_finite())
         .map(|r| (r.seconds_per_cycle, r.com_error, r.label.as_str()))
         .collect();
-    let draw = || -> Result<(), String> {
-        let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+    render(path, (900, 600), |root| {
         let (x0, x1) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
             (a.min(p.0), b.max(p.0))
         });
@@ -334,7 +346,7 @@ pub fn plot_pareto(
         } else {
             (0.1, 10.0)
         };
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(
                 "trade-off: bed centre-of-mass error against cost (Pareto front joined)",
                 ("sans-serif", 18),
@@ -378,11 +390,6 @@ pub fn plot_pareto(
                 )))
                 .map_err(|e| e.to_string())?;
         }
-        root.present().map_err(|e| e.to_string())
-    };
-    draw().map_err(|message| PlotError::Draw {
-        path: path.to_owned(),
-        message,
-    })?;
-    Ok(path.to_owned())
+        Ok(())
+    })
 }

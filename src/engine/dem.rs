@@ -438,18 +438,13 @@ impl Engine for DemEngine {
 
     /// The state to checkpoint.
     fn state(&self) -> EngineState {
-        let p = &self.core.particles;
         EngineState {
-            time: self.core.time,
-            steps: self.core.steps,
-            position: p.position.clone(),
-            velocity: p.velocity.clone(),
-            spin: p.spin.clone(),
             force: self.force.clone(),
             torque: self.torque.clone(),
             pairs: self.pairs.iter().map(|h| (h.i, h.j, h.shear)).collect(),
             base_shear: self.base_shear.clone(),
             wall_shear: self.wall_shear.clone(),
+            ..EngineState::of_core(&self.core)
         }
     }
 

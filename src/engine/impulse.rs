@@ -263,20 +263,7 @@ impl Engine for ImpulseEngine {
     }
 
     fn state(&self) -> EngineState {
-        let p = &self.core.particles;
-        let zeros = vec![Vector::ZERO; p.len()];
-        EngineState {
-            time: self.core.time,
-            steps: self.core.steps,
-            position: p.position.clone(),
-            velocity: p.velocity.clone(),
-            spin: p.spin.clone(),
-            force: zeros.clone(),
-            torque: zeros.clone(),
-            pairs: Vec::new(),
-            base_shear: zeros.clone(),
-            wall_shear: zeros,
-        }
+        EngineState::of_core(&self.core)
     }
 
     /// Kinetic + gravitational: rapier's contacts store no elastic energy one can sum.

@@ -35,6 +35,27 @@ pub struct EngineState {
     pub wall_shear: Vec<Vector>,
 }
 
+impl EngineState {
+    /// The particles' state at the core's time, with no forces or contact histories (what
+    /// `impulse` mode saves; `dem` adds its own).
+    pub fn of_core(core: &EngineCore) -> EngineState {
+        let p = &core.particles;
+        let zeros = vec![Vector::ZERO; p.len()];
+        EngineState {
+            time: core.time,
+            steps: core.steps,
+            position: p.position.clone(),
+            velocity: p.velocity.clone(),
+            spin: p.spin.clone(),
+            force: zeros.clone(),
+            torque: zeros.clone(),
+            pairs: Vec::new(),
+            base_shear: zeros.clone(),
+            wall_shear: zeros,
+        }
+    }
+}
+
 /// What every engine holds, whatever resolves its contacts: the particles, the container,
 /// the clock and what the last step reports.
 #[derive(Debug, Clone)]
