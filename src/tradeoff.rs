@@ -353,10 +353,30 @@ fn l1_distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs() * PDF_BIN).sum()
 }
 
+/// Contact phases averaged over in [`collision`]: where a contact starts and ends between two
+/// steps changes the discrete restitution by up to 0.4% at t_c/50 (one step of the dashpot's
+/// pull at the end of the contact), so single collisions are not a fair reference.
+const COLLISION_PHASES: usize = 8;
+
 /// Two spheres of the commonest species meeting head on at 1 d0/t0 each, mid-container with
-/// no gravity: restitution and contact time (from the overlap's interpolated zero
-/// crossings, or the steps that carried an impulse when the overlap never opens).
+/// no gravity, started at [`COLLISION_PHASES`] offsets spanning one step: the mean
+/// restitution and contact time.
 fn collision(loaded: &LoadedScene) -> (f64, f64) {
+    let dt = loaded.dt();
+    let (mut restitution, mut contact_time) = (0.0, 0.0);
+    for k in 0..COLLISION_PHASES {
+        let gap = 0.05 + dt * k as f64 / COLLISION_PHASES as f64;
+        let (e, tc) = one_collision(loaded, gap);
+        restitution += e / COLLISION_PHASES as f64;
+        contact_time += tc / COLLISION_PHASES as f64;
+    }
+    (restitution, contact_time)
+}
+
+/// One head-on collision from a gap of 2 `gap`: restitution and contact time (from the
+/// overlap's interpolated zero crossings, or the steps that carried an impulse when the
+/// overlap never opens).
+fn one_collision(loaded: &LoadedScene, gap: f64) -> (f64, f64) {
     let mut scene = loaded.scene.clone();
     scene.vibration = None;
     scene.gravity.g = 0.0;
@@ -376,7 +396,6 @@ fn collision(loaded: &LoadedScene) -> (f64, f64) {
     for s in scene.species.iter_mut() {
         s.count = usize::from(s.name == species.name) * 2;
     }
-    let gap = 0.05;
     let particles = vec![sphere(1, -a - gap, 1.0), sphere(2, a + gap, -1.0)];
     let two = LoadedScene {
         scene,
