@@ -4,16 +4,10 @@
 use crate::engine::{ContactKind, ContactRecord};
 use crate::world::ParticleSet;
 use bnp_analysis::{Contact, Particle, Snapshot};
-use std::collections::HashMap;
 
 /// Particles and the particle-particle contacts with F_n > 0 of `records`.
 pub fn analysis_snapshot(particles: &ParticleSet, records: &[ContactRecord]) -> Snapshot {
-    let index: HashMap<i64, usize> = particles
-        .ids
-        .iter()
-        .enumerate()
-        .map(|(k, &id)| (id, k))
-        .collect();
+    let index = particles.index_by_id();
     Snapshot {
         particles: (0..particles.len())
             .map(|i| {

@@ -143,6 +143,15 @@ impl ParticleSet {
         self.ids.len()
     }
 
+    /// Index of each particle id (contact records name particles by id).
+    pub fn index_by_id(&self) -> std::collections::HashMap<i64, usize> {
+        self.ids
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| (id, k))
+            .collect()
+    }
+
     pub fn is_empty(&self) -> bool {
         self.ids.is_empty()
     }

@@ -6,7 +6,6 @@
 use super::{write_atomically, OutputError};
 use crate::engine::{ContactKind, ContactRecord};
 use crate::world::ParticleSet;
-use std::collections::HashMap;
 use std::path::Path;
 use vtkio::model::*;
 
@@ -81,12 +80,7 @@ pub fn write_contacts_vtp(
     particles: &ParticleSet,
     records: &[ContactRecord],
 ) -> Result<(), OutputError> {
-    let index: HashMap<i64, usize> = particles
-        .ids
-        .iter()
-        .enumerate()
-        .map(|(k, &id)| (id, k))
-        .collect();
+    let index = particles.index_by_id();
     let mut points: Vec<f64> = particles
         .position
         .iter()
