@@ -4,8 +4,9 @@
 
 mod common;
 
+use bnp::contact::law::restitution;
 use bnp::engine::{ContactKind, Engine, ImpulseEngine};
-use bnp::scene::{restitution, Scene};
+use bnp::scene::Scene;
 use common::*;
 use rapier3d_f64::math::Vector;
 

@@ -2,8 +2,9 @@
 //! energy and momentum, static load, the moving wall, and skin-independent trajectories.
 
 mod common;
+use bnp::contact::law::contact_time;
 use bnp::engine::{ContactKind, DemEngine, Engine};
-use bnp::scene::{contact_time, load_scene, LoadedScene};
+use bnp::scene::{load_scene, LoadedScene};
 use common::*;
 use rapier3d_f64::math::Vector;
 use std::path::Path;

@@ -2,8 +2,9 @@
 //! Hertzian contact-time scaling.
 
 mod common;
+use bnp::contact::law::{contact_time, restitution};
 use bnp::engine::Engine;
-use bnp::scene::{contact_time, restitution, ForceModel};
+use bnp::scene::ForceModel;
 use common::*;
 use rapier3d_f64::math::Vector;
 

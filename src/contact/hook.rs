@@ -6,8 +6,7 @@
 //! rapier's impulse solver never acts. rapier calls the hook on its worker threads, hence the
 //! mutex.
 
-use super::law::{elastic_normal_force, LawParams};
-use crate::scene::restitution;
+use super::law::{elastic_normal_force, restitution, LawParams};
 use crate::world::BASE_TAG;
 use rapier3d_f64::prelude::*;
 use std::sync::Mutex;

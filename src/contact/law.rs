@@ -3,8 +3,13 @@
 //! infinite mass and radius, so the caller passes m_eff = m_i and the wall's own velocity.
 //! The update order follows LAMMPS `pair gran/hooke/history`: the shear history is advanced by
 //! v_t dt, projected onto the current tangent plane, then truncated at the Coulomb limit.
+//!
+//! A leaf module: it knows nothing of scenes, rapier's world or the engines, so each equation
+//! here can be read, tested and reused (by both modes, the time-step check and the benches) on
+//! its own. Where each equation lives: Eq. 3 [`tangential_velocity`], Eq. 4 [`advance_history`],
+//! Eq. 5 [`normal_force`], Eq. 6 with the Coulomb limit [`tangential_force`], Eq. 7's damping
+//! [`damping_force`], Eq. 8 [`contact_torque`], Eq. 9 [`restitution`], Eq. 10 [`contact_time`].
 
-use crate::scene::{ForceModel, Scene};
 use rapier3d_f64::math::Vector;
 
 /// Parameters of one kind of contact (particle-particle, or particle-wall).
@@ -27,28 +32,6 @@ pub struct LawParams {
 }
 
 impl LawParams {
-    /// The scene's particle-particle and particle-wall laws, in that order.
-    pub fn of_scene(scene: &Scene) -> (LawParams, LawParams) {
-        let particle = LawParams {
-            kn: scene.contact.kn,
-            kt: scene.contact_kt(),
-            gamma_n: scene.contact.gamma_n,
-            gamma_t: scene.contact.gamma_t,
-            mu: scene.contact.mu,
-            hertz: scene.contact.model == ForceModel::Hertz,
-            clip_attractive: scene.contact.clip_attractive,
-        };
-        let wall = LawParams {
-            kn: scene.wall.kn,
-            kt: scene.wall_kt(),
-            gamma_n: scene.wall.gamma_n,
-            gamma_t: scene.wall.gamma_t,
-            mu: scene.wall.mu,
-            ..particle
-        };
-        (particle, wall)
-    }
-
     /// Whether tangential forces exist at all; when not, no history is kept and no torque arises.
     pub fn has_friction(&self) -> bool {
         self.mu > 0.0 && (self.kt > 0.0 || self.gamma_t > 0.0)
@@ -106,22 +89,60 @@ fn hertz_factor(params: &LawParams, k: &ContactKinematics) -> f64 {
     }
 }
 
-/// Contact force, Eqs. 5-6, advancing the tangential history `shear` (Eq. 4) by one step `dt`.
-/// `shear` must be zero at the first step of a contact; the caller forgets it when the
-/// contact ends.
+/// Eq. 4: advances the tangential history u_t by v_t dt and keeps it in the current tangent
+/// plane (the rigid-rotation term), as LAMMPS does before the Coulomb check.
+pub fn advance_history(shear: &mut Vector, v_t: Vector, normal: Vector, dt: f64) {
+    *shear += v_t * dt;
+    *shear -= shear.dot(normal) * normal;
+}
+
+/// Eq. 5: signed magnitude of the normal force along the normal (positive pushes i away from
+/// j), f(delta/d) (kn delta - gamma_n m_eff v_n); clipped at zero when the law says so.
+pub fn normal_force(params: &LawParams, k: &ContactKinematics) -> f64 {
+    let v_normal = k.relative_velocity.dot(k.normal);
+    let magnitude = hertz_factor(params, k)
+        * (params.kn * k.overlap - params.gamma_n * k.effective_mass * v_normal);
+    if params.clip_attractive && magnitude < 0.0 {
+        0.0
+    } else {
+        magnitude
+    }
+}
+
+/// Eq. 6 with the Coulomb limit: F_t = -f(delta/d) (kt u_t + gamma_t m_eff v_t), truncated at
+/// mu |F_n|. When truncated, the history `shear` is rescaled so that the spring alone gives
+/// |F_t| = mu |F_n| (sliding), as LAMMPS does.
+pub fn tangential_force(
+    params: &LawParams,
+    k: &ContactKinematics,
+    normal_magnitude: f64,
+    v_t: Vector,
+    shear: &mut Vector,
+) -> Vector {
+    let damping = params.gamma_t * k.effective_mass * v_t;
+    let mut tangential = -hertz_factor(params, k) * (params.kt * *shear + damping);
+    let limit = params.mu * normal_magnitude.abs();
+    let magnitude = tangential.length();
+    if magnitude > limit {
+        let ratio = limit / magnitude;
+        if params.kt > 0.0 {
+            *shear = ratio * (*shear + damping / params.kt) - damping / params.kt;
+        }
+        tangential *= ratio;
+    }
+    tangential
+}
+
+/// Contact force of one step: Eq. 5, then Eqs. 3, 4 and 6, advancing the tangential history
+/// `shear` by `dt`. `shear` must be zero at the first step of a contact; the caller forgets it
+/// when the contact ends.
 pub fn contact_force(
     params: &LawParams,
     k: &ContactKinematics,
     dt: f64,
     shear: &mut Vector,
 ) -> ContactForce {
-    let f = hertz_factor(params, k);
-    let v_normal = k.relative_velocity.dot(k.normal);
-    let mut normal_magnitude =
-        f * (params.kn * k.overlap - params.gamma_n * k.effective_mass * v_normal);
-    if params.clip_attractive && normal_magnitude < 0.0 {
-        normal_magnitude = 0.0;
-    }
+    let normal_magnitude = normal_force(params, k);
     let normal = normal_magnitude * k.normal;
     if !params.has_friction() {
         return ContactForce {
@@ -130,29 +151,37 @@ pub fn contact_force(
             tangential: Vector::ZERO,
         };
     }
-
     let v_t = tangential_velocity(k);
-    // Eq. 4: integrate, then keep the history in the current tangent plane (rigid rotation term).
-    *shear += v_t * dt;
-    *shear -= shear.dot(k.normal) * k.normal;
-    let damping = params.gamma_t * k.effective_mass * v_t;
-    let mut tangential = -f * (params.kt * *shear + damping);
-
-    let limit = params.mu * normal_magnitude.abs();
-    let magnitude = tangential.length();
-    if magnitude > limit {
-        let ratio = limit / magnitude;
-        if params.kt > 0.0 {
-            // Rescale the spring so that |F_t| = mu |F_n| exactly (sliding), as LAMMPS does.
-            *shear = ratio * (*shear + damping / params.kt) - damping / params.kt;
-        }
-        tangential *= ratio;
-    }
+    advance_history(shear, v_t, k.normal, dt);
     ContactForce {
         normal_magnitude,
         normal,
-        tangential,
+        tangential: tangential_force(params, k, normal_magnitude, v_t, shear),
     }
+}
+
+/// Eq. 7's damping on a particle of velocity `velocity`: the background term -b v and, for
+/// interstitial air (Section III A), -b_air (v - v_air) on the slip velocity against air moving
+/// at `air_velocity`. Both coefficients in m0 sqrt(g/d0).
+pub fn damping_force(background: f64, air: f64, velocity: Vector, air_velocity: Vector) -> Vector {
+    -(background * velocity + air * (velocity - air_velocity))
+}
+
+/// Contact time of the linear spring-dashpot, Eq. 10: t_c = pi (kn/m_eff - gamma_n^2/4)^(-1/2).
+/// For an overdamped pair (no bounce) the undamped half period pi sqrt(m_eff/kn) is returned,
+/// which is still the time scale the step must resolve.
+pub fn contact_time(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
+    let omega_sq = kn / m_eff - gamma_n * gamma_n / 4.0;
+    if omega_sq > 0.0 {
+        std::f64::consts::PI / omega_sq.sqrt()
+    } else {
+        std::f64::consts::PI * (m_eff / kn).sqrt()
+    }
+}
+
+/// Normal restitution of the linear spring-dashpot, Eq. 9: e_n = exp(-gamma_n t_c / 2).
+pub fn restitution(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
+    (-gamma_n * contact_time(kn, gamma_n, m_eff) / 2.0).exp()
 }
 
 /// Torque of a contact's tangential force on a particle of radius `a`, Eq. 8: -a n x F_t.
@@ -236,6 +265,17 @@ mod tests {
         k.normal = Vector::new(0.6, 0.0, 0.8);
         contact_force(&params(), &k, 2e-4, &mut shear);
         assert!(shear.dot(k.normal).abs() < 1e-18);
+    }
+
+    #[test]
+    fn air_damping_acts_on_the_slip_velocity_only() {
+        let v = Vector::new(0.0, 0.0, 2.0);
+        // A particle moving with the air feels only the background term -b v.
+        assert_eq!(damping_force(0.1, 0.01, v, v), -0.1 * v);
+        // At rest in still air nothing damps it.
+        assert_eq!(damping_force(0.1, 0.01, Vector::ZERO, Vector::ZERO), Vector::ZERO);
+        // Against still air both terms oppose the motion: -(b + b_air) v.
+        assert!((damping_force(0.1, 0.01, v, Vector::ZERO) + 0.11 * v).length() < 1e-15);
     }
 
     #[test]

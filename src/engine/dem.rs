@@ -8,7 +8,8 @@ use super::records::{ContactKind, ContactRecord, StepSummary};
 use super::{Engine, EngineCore, EngineState};
 use crate::contact::hook::PairFinderHook;
 use crate::contact::law::{
-    contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams,
+    contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
+    LawParams,
 };
 use crate::scene::LoadedScene;
 use crate::world::{Container, ParticleSet, RapierWorld, BASE_ID, WALL_ID};
@@ -83,7 +84,7 @@ impl DemEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);
         let container = Container::from_scene(scene);
-        let (particle_law, wall_law) = LawParams::of_scene(scene);
+        let (particle_law, wall_law) = (scene.particle_law(), scene.wall_law());
         let n = particles.len();
         let world = RapierWorld::build(&particles, &container);
         DemEngine {
@@ -270,11 +271,15 @@ impl DemEngine {
             self.torque[i] = Vector::ZERO;
         }
         if self.background_damping > 0.0 || self.air_damping > 0.0 {
-            // Eq. 7's -b v, and air drag on the slip velocity against air moving with the base.
+            // Air moves with the base.
             let air = Vector::new(0.0, 0.0, self.core.container.base_vz(self.core.time));
             for i in 0..p.len() {
-                self.force[i] -= self.background_damping * p.velocity[i]
-                    + self.air_damping * (p.velocity[i] - air);
+                self.force[i] += damping_force(
+                    self.background_damping,
+                    self.air_damping,
+                    p.velocity[i],
+                    air,
+                );
             }
         }
 

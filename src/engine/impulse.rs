@@ -12,7 +12,7 @@ use super::guards::{check_after_step, Bounds, EngineError};
 use super::records::{ContactKind, ContactRecord, StepSummary};
 use super::{Engine, EngineCore, EngineState};
 use crate::contact::hook::{ContactLawHook, SolverMaterial};
-use crate::contact::law::LawParams;
+use crate::contact::law::{damping_force, LawParams};
 use crate::scene::LoadedScene;
 use crate::world::{Container, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, WALL_ID};
 use rapier3d_f64::prelude::*;
@@ -38,7 +38,7 @@ impl ImpulseEngine {
         let particles = ParticleSet::from_scene(loaded);
         let container = Container::from_scene(scene);
         let sets = RapierBodies::build(&particles, &container, true);
-        let (particle_law, wall_law) = LawParams::of_scene(scene);
+        let (particle_law, wall_law) = (scene.particle_law(), scene.wall_law());
         let dt = loaded.dt();
 
         // The global softness is tuned to the commonest pair (the most numerous species with
@@ -127,7 +127,7 @@ impl ImpulseEngine {
         for &handle in &self.particle_bodies {
             let body = &mut self.world.bodies[handle];
             let v = body.linvel();
-            let force = -self.background_damping * v - self.air_damping * (v - air);
+            let force = damping_force(self.background_damping, self.air_damping, v, air);
             body.reset_forces(false);
             body.add_force(force, false);
         }

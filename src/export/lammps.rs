@@ -41,9 +41,10 @@ pub struct ExportedDeck {
     pub warnings: Vec<String>,
 }
 
-/// Hertzian stiffness conversion: bnp's f = sqrt(delta / d) against LAMMPS' sqrt(delta R_eff),
-/// for a pair of radii (a, b): kn_lammps = kn / sqrt(d R_eff). For a wall, d = 2a and R_eff = a.
-fn hertz_factor(a: f64, b: Option<f64>) -> f64 {
+/// Unit conversion of the Hertzian stiffness (not the law's factor f): bnp's
+/// f = sqrt(delta / d) against LAMMPS' sqrt(delta R_eff), for a pair of radii (a, b):
+/// kn_lammps = kn / sqrt(d R_eff). For a wall, d = 2a and R_eff = a.
+fn lammps_hertz_stiffness_scale(a: f64, b: Option<f64>) -> f64 {
     match b {
         Some(b) => 1.0 / ((a + b) * a * b / (a + b)).sqrt(),
         None => 1.0 / (2.0 * a * a).sqrt(),
@@ -201,8 +202,8 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
     let small_radius = scene.species[0].diameter / 2.0;
     let (pair_factor, wall_factor) = if hertz {
         (
-            hertz_factor(small_radius, Some(small_radius)),
-            hertz_factor(small_radius, None),
+            lammps_hertz_stiffness_scale(small_radius, Some(small_radius)),
+            lammps_hertz_stiffness_scale(small_radius, None),
         )
     } else {
         (1.0, 1.0)

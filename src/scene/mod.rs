@@ -5,8 +5,9 @@ mod packing;
 mod validate;
 
 pub use packing::{read_packing, write_packing, PackedParticle};
-pub use validate::{contact_time, restitution, TimeStepLimits};
+pub use validate::TimeStepLimits;
 
+use crate::contact::law::LawParams;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -381,6 +382,32 @@ impl Scene {
     /// Resolved tangential stiffness of wall contacts: (2/7) kn unless given.
     pub fn wall_kt(&self) -> f64 {
         self.wall.kt.unwrap_or(2.0 / 7.0 * self.wall.kn)
+    }
+
+    /// The law of particle-particle contacts (`[contact]`).
+    pub fn particle_law(&self) -> LawParams {
+        LawParams {
+            kn: self.contact.kn,
+            kt: self.contact_kt(),
+            gamma_n: self.contact.gamma_n,
+            gamma_t: self.contact.gamma_t,
+            mu: self.contact.mu,
+            hertz: self.contact.model == ForceModel::Hertz,
+            clip_attractive: self.contact.clip_attractive,
+        }
+    }
+
+    /// The law of particle-wall and particle-base contacts (`[wall]`; the force model and the
+    /// clipping are the particles').
+    pub fn wall_law(&self) -> LawParams {
+        LawParams {
+            kn: self.wall.kn,
+            kt: self.wall_kt(),
+            gamma_n: self.wall.gamma_n,
+            gamma_t: self.wall.gamma_t,
+            mu: self.wall.mu,
+            ..self.particle_law()
+        }
     }
 
     /// Fills every derived default (kt, dt) so the written scene is the one that ran.

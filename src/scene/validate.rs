@@ -2,25 +2,9 @@
 //! and packing checks (known species, inside the container, no large overlaps).
 
 use super::{LoadedScene, Mode, Scene, SceneError};
+use crate::contact::law::contact_time;
 use std::collections::HashMap;
 use std::path::Path;
-
-/// Contact time of the linear spring-dashpot, Eq. 10: t_c = pi (kn/m_eff - gamma_n^2/4)^(-1/2).
-/// For an overdamped pair (no bounce) the undamped half period pi sqrt(m_eff/kn) is returned,
-/// which is still the time scale the step must resolve.
-pub fn contact_time(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
-    let omega_sq = kn / m_eff - gamma_n * gamma_n / 4.0;
-    if omega_sq > 0.0 {
-        std::f64::consts::PI / omega_sq.sqrt()
-    } else {
-        std::f64::consts::PI * (m_eff / kn).sqrt()
-    }
-}
-
-/// Normal restitution of the linear spring-dashpot, Eq. 9: e_n = exp(-gamma_n t_c / 2).
-pub fn restitution(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
-    (-gamma_n * contact_time(kn, gamma_n, m_eff) / 2.0).exp()
-}
 
 /// The shortest contact time among all pairs the scene can form, and the steps it allows.
 #[derive(Debug, Clone)]
