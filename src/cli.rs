@@ -140,7 +140,8 @@ pub struct RunArgs {
     /// Replace an existing run in the output directory.
     #[arg(long)]
     pub overwrite: bool,
-    /// Allow dt above t_c,min/5 (the contact is then badly resolved).
+    /// Allow dt above the mode's limit, e.g. t_c,min/5 (sets run.unsafe_dt; the contact is
+    /// then badly resolved).
     #[arg(long)]
     pub unsafe_dt: bool,
     /// No progress bar (for logs).
@@ -270,6 +271,9 @@ impl RunArgs {
         }
         if let Some(dt) = self.dt {
             all.push(format!("run.dt={dt:e}"));
+        }
+        if self.unsafe_dt {
+            all.push("run.unsafe_dt=true".into());
         }
         all
     }

@@ -82,7 +82,6 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let options = RunOptions {
         out,
         overwrite: args.overwrite,
-        allow_unsafe_dt: args.unsafe_dt,
         checkpoint_every: args.checkpoint_every,
         resume: args.resume.is_some(),
     };
@@ -90,9 +89,11 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let handler_flag = stop.clone();
     ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
         .context("cannot install the Ctrl-C handler")?;
-    let total_steps = (loaded.scene.duration_t0() / loaded.dt()).round() as u64;
-    let mut observer =
-        ProgressBarObserver::new(total_steps, loaded.scene.vibration.is_some(), args.quiet);
+    let mut observer = ProgressBarObserver::new(
+        loaded.total_steps(),
+        loaded.scene.vibration.is_some(),
+        args.quiet,
+    );
     let summary = run_scene(&loaded, &options, &stop, &mut observer)?;
     let plots = bnp::plot::plot_runs(
         &[bnp::plot::Series::read(&summary.out)?],

@@ -36,8 +36,6 @@ pub struct RunOptions {
     pub out: PathBuf,
     /// Replace an existing run in `out`.
     pub overwrite: bool,
-    /// Run even when dt is above t_c,min / 5 (with a warning).
-    pub allow_unsafe_dt: bool,
     /// Write `checkpoint.bin` this often (cycles, or t0 without vibration).
     pub checkpoint_every: Option<f64>,
     /// Continue the run in `out` from its checkpoint instead of starting one.
@@ -140,7 +138,7 @@ pub fn run_scene(
     observer: &mut dyn RunObserver,
 ) -> Result<RunSummary, RunError> {
     let scene = &loaded.scene;
-    if let Some(warning) = scene.check_time_step(options.allow_unsafe_dt)? {
+    if let Some(warning) = scene.check_time_step()? {
         observer.warn(&warning);
     }
     let dir = if options.resume {
@@ -180,7 +178,7 @@ pub fn run_scene(
     let dt = engine.dt();
     let unit = scene.time_unit();
     let end = scene.duration_t0();
-    let total_steps = (end / dt).round() as u64;
+    let total_steps = loaded.total_steps();
     let series_interval = scene.run.series_every * unit;
     let checkpoint_steps = options
         .checkpoint_every

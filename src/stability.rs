@@ -170,21 +170,26 @@ pub fn run_cell(cell: &Cell) -> CellOutcome {
         cell.mode,
         cell.dt,
     );
-    let loaded =
-        LoadedScene::from_parts(scene, cell_particles()).expect("stability cell scenes are valid");
     let outcome = |outcome, detail: String, forced: String| CellOutcome {
         cell: cell.clone(),
         outcome,
         detail,
         forced,
     };
-    if let Err(refusal) = loaded.scene.check_time_step(false) {
-        let forced = match simulate(&loaded) {
-            Ok(_) => "stable".to_string(),
-            Err(cause) => format!("stopped: {cause}"),
-        };
-        return outcome("refused", refusal.to_string(), forced);
-    }
+    let loaded = match LoadedScene::from_parts(scene.clone(), cell_particles()) {
+        Ok(loaded) => loaded,
+        Err(refusal) => {
+            let mut forced_scene = scene;
+            forced_scene.run.unsafe_dt = true;
+            let forced = LoadedScene::from_parts(forced_scene, cell_particles())
+                .expect("a stability cell is valid but for its step");
+            let forced = match simulate(&forced) {
+                Ok(_) => "stable".to_string(),
+                Err(cause) => format!("stopped: {cause}"),
+            };
+            return outcome("refused", refusal.to_string(), forced);
+        }
+    };
     match simulate(&loaded) {
         Ok(detail) => outcome("stable", detail, String::new()),
         Err(cause) => outcome("stopped", cause, String::new()),

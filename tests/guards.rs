@@ -40,7 +40,7 @@ fn steps_beyond_the_limits_are_refused_before_the_first_step() {
     // dem: the contact time.
     let mut scene = still_scene();
     scene.run.dt = Some(3e-3);
-    let message = scene.check_time_step(false).unwrap_err().to_string();
+    let message = scene.check_time_step().unwrap_err().to_string();
     assert!(
         message.contains("run.dt") && message.contains("t_c/5"),
         "{message}"
@@ -49,21 +49,48 @@ fn steps_beyond_the_limits_are_refused_before_the_first_step() {
     let mut scene = still_scene();
     scene.contact.gamma_n = 1e5;
     scene.run.dt = Some(5e-5);
-    let message = scene.check_time_step(false).unwrap_err().to_string();
+    let message = scene.check_time_step().unwrap_err().to_string();
     assert!(message.contains("1/gamma"), "{message}");
     // The default step obeys the dashpot limit as well.
     scene.run.dt = None;
     scene.resolve_defaults();
-    assert!(scene.check_time_step(false).unwrap().is_none());
+    assert!(scene.check_time_step().unwrap().is_none());
     // impulse: the base's stroke per step.
     let mut scene = Scene::default();
     scene.vibration = Some(VibrationParams::default());
     scene.run.mode = Mode::Impulse;
     scene.run.dt = Some(0.2);
-    let message = scene.check_time_step(false).unwrap_err().to_string();
+    let message = scene.check_time_step().unwrap_err().to_string();
     assert!(message.contains("peak speed"), "{message}");
     scene.run.dt = Some(5e-2);
-    assert!(scene.check_time_step(false).unwrap().is_none());
+    assert!(scene.check_time_step().unwrap().is_none());
+}
+
+#[test]
+fn every_loaded_scene_has_its_step_checked_and_the_escape_is_recorded() {
+    // Benches, prepare and the library load scenes as `run` does, so none can skip the check.
+    let mut scene = still_scene();
+    scene.run.dt = Some(3e-3);
+    scene.species[0].count = 1;
+    let particles = one_sphere(0.5, Vector::ZERO);
+    let refusal = bnp::scene::LoadedScene::from_parts(scene.clone(), particles.clone())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        refusal.contains("run.dt") && refusal.contains("--unsafe-dt"),
+        "{refusal}"
+    );
+    scene.run.unsafe_dt = true;
+    let loaded = bnp::scene::LoadedScene::from_parts(scene, particles).unwrap();
+    assert!(loaded
+        .scene
+        .check_time_step()
+        .unwrap()
+        .unwrap()
+        .starts_with("warning"));
+    // The resolved scene says the step was forced; a normal one has no such key.
+    assert!(loaded.scene.to_resolved_toml().contains("unsafe_dt = true"));
+    assert!(!still_scene().to_resolved_toml().contains("unsafe_dt"));
 }
 
 #[test]
@@ -80,7 +107,9 @@ fn a_non_finite_state_is_reported() {
 #[test]
 fn a_particle_through_the_base_or_the_wall_is_stopped() {
     let mut scene = still_scene();
+    // Beyond t_c/5 on purpose: the guards, not the refusal, are under test.
     scene.run.dt = Some(1e-3);
+    scene.run.unsafe_dt = true;
     let down = one_sphere(0.6, Vector::new(0.0, 0.0, -2000.0));
     let sideways = one_sphere(5.0, Vector::new(10_000.0, 0.0, 0.0));
     // dem: one step carries the sphere through; the position guard names it.

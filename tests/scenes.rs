@@ -17,10 +17,6 @@ fn every_committed_scene_loads_and_runs_100_steps() {
     assert!(scenes.len() >= 15, "the per-figure scenes are committed");
     for path in &scenes {
         let loaded = load_scene(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        loaded
-            .scene
-            .check_time_step(false)
-            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut engine = DemEngine::new(&loaded);
         for _ in 0..100 {
             engine
@@ -53,10 +49,6 @@ fn every_committed_scene_runs_in_impulse_mode() {
             continue;
         }
         let loaded = load_scene(&path, &["run.mode=\"impulse\"".into()])
-            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        loaded
-            .scene
-            .check_time_step(false)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut engine = build_engine(&loaded);
         for _ in 0..10 {

@@ -273,7 +273,10 @@ mod tests {
         // A particle moving with the air feels only the background term -b v.
         assert_eq!(damping_force(0.1, 0.01, v, v), -0.1 * v);
         // At rest in still air nothing damps it.
-        assert_eq!(damping_force(0.1, 0.01, Vector::ZERO, Vector::ZERO), Vector::ZERO);
+        assert_eq!(
+            damping_force(0.1, 0.01, Vector::ZERO, Vector::ZERO),
+            Vector::ZERO
+        );
         // Against still air both terms oppose the motion: -(b + b_air) v.
         assert!((damping_force(0.1, 0.01, v, Vector::ZERO) + 0.11 * v).length() < 1e-15);
     }

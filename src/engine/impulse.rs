@@ -63,6 +63,7 @@ impl ImpulseEngine {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -scene.gravity.g);
         let params = &mut world.integration_parameters;
+        // rapier steps by the engine's dt: both come from LoadedScene::dt.
         params.dt = dt;
         params.num_solver_iterations = scene.run.substeps;
         // The kinematic container has a solver body in rapier 0.36, so its contacts take

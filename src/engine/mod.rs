@@ -57,19 +57,21 @@ impl EngineState {
 }
 
 /// What every engine holds, whatever resolves its contacts: the particles, the container,
-/// the clock and what the last step reports.
+/// the clock and what the last step reports. Its fields are the engines' own; the rest of the
+/// crate reads them through [`Engine`]'s accessors, so dt (from [`LoadedScene::dt`]) and the
+/// clock change only by stepping.
 #[derive(Debug, Clone)]
 pub struct EngineCore {
-    pub particles: ParticleSet,
-    pub container: Container,
+    particles: ParticleSet,
+    container: Container,
     /// Time step, t0.
-    pub dt: f64,
+    dt: f64,
     /// Simulated time, t0.
-    pub time: f64,
-    pub steps: u64,
-    pub summary: StepSummary,
+    time: f64,
+    steps: u64,
+    summary: StepSummary,
     /// Per-contact records of the last step, when asked for.
-    pub records: Option<Vec<ContactRecord>>,
+    records: Option<Vec<ContactRecord>>,
     /// Present when nothing drives the bed (its energy must not grow).
     energy_watch: Option<EnergyWatch>,
 }

@@ -33,7 +33,8 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
             scene_path.display()
         ))
     })?;
-    let scene = Scene::from_toml_str(&text, &scene_path)?;
+    let mut scene = Scene::from_toml_str(&text, &scene_path)?;
+    scene.resolve_defaults();
     let series = lammps_dir.join("series.csv");
     if !series.exists() {
         return Err(ImportError::Missing(format!(
@@ -47,7 +48,7 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
         source,
     })?;
     dir.write_scene(&text)?;
-    let dt = scene.run.dt.unwrap_or(scene.time_step_limits().default_dt);
+    let dt = scene.run.dt.expect("resolve_defaults sets dt");
     let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| {
         (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency)
     });

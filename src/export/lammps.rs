@@ -214,7 +214,7 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
         "hooke/history"
     };
     let unit = scene.time_unit();
-    let total_steps = (scene.duration_t0() / dt).round() as u64;
+    let total_steps = loaded.total_steps();
     let series_every = ((scene.run.series_every * unit / dt).round() as u64).max(1);
     let n = loaded.particles.len();
     let large_type = scene.large_species().map(|k| k + 1);

@@ -92,6 +92,10 @@ pub struct RunParams {
     /// `impulse` mode: rapier's solver substeps per step (`num_solver_iterations`). One is
     /// cheaper and closer to `dem` than rapier's default 4 at 5e-3 and below (docs/tradeoff.md).
     pub substeps: usize,
+    /// Run even when dt is above the mode's limit (a warning instead of a refusal); the
+    /// resolved scene records it, so a run with a badly resolved contact says so.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub unsafe_dt: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -235,6 +239,7 @@ impl Default for RunParams {
             seed: 1,
             skin: 0.3,
             substeps: 1,
+            unsafe_dt: false,
         }
     }
 }
@@ -496,6 +501,7 @@ pub fn load_scene(path: &Path, overrides: &[String]) -> Result<LoadedScene, Scen
 pub fn prepare_scene(mut scene: Scene, base_dir: PathBuf) -> Result<LoadedScene, SceneError> {
     validate::validate_parameters(&scene)?;
     scene.resolve_defaults();
+    scene.check_time_step()?;
     let file = scene.packing.file.clone().ok_or_else(|| SceneError::Invalid {
         key: "packing.file".into(),
         message: "no packing given; set it to a CSV of id,species,x,y,z,radius (relative to the scene file)".into(),
@@ -519,6 +525,7 @@ impl LoadedScene {
     ) -> Result<LoadedScene, SceneError> {
         validate::validate_parameters(&scene)?;
         scene.resolve_defaults();
+        scene.check_time_step()?;
         let loaded = LoadedScene {
             scene,
             base_dir: PathBuf::new(),
@@ -528,8 +535,14 @@ impl LoadedScene {
         Ok(loaded)
     }
 
-    /// Resolved time step, t0.
+    /// Resolved time step, t0, checked against the mode's limit on load: the one source of
+    /// dt for the engines, the run loop and the LAMMPS deck.
     pub fn dt(&self) -> f64 {
         self.scene.run.dt.expect("defaults are resolved on load")
+    }
+
+    /// Steps of the whole run (its duration over dt, rounded).
+    pub fn total_steps(&self) -> u64 {
+        (self.scene.duration_t0() / self.dt()).round() as u64
     }
 }

@@ -113,19 +113,19 @@ impl Scene {
         }
     }
 
-    /// Refuses a step above the mode's limit unless `allow_unsafe`, in which case it returns
-    /// the warning to print.
-    pub fn check_time_step(&self, allow_unsafe: bool) -> Result<Option<String>, SceneError> {
+    /// Refuses a step above the mode's limit unless `run.unsafe_dt` is set, in which case it
+    /// returns the warning to print. Run on every load, so no command skips it.
+    pub fn check_time_step(&self) -> Result<Option<String>, SceneError> {
         let dt = self.run.dt.expect("defaults are resolved");
         let limits = self.time_step_limits();
         if dt <= limits.max_dt {
             return Ok(None);
         }
         let message = format!(
-            "dt = {dt:e} is too large: {} (default {:.4e}); lower run.dt, or pass --unsafe-dt to run anyway",
+            "dt = {dt:e} is too large: {} (default {:.4e}); lower run.dt, or pass --unsafe-dt (run.unsafe_dt = true) to run anyway",
             limits.reason, limits.default_dt
         );
-        if allow_unsafe {
+        if self.run.unsafe_dt {
             Ok(Some(format!("warning: {message}")))
         } else {
             Err(SceneError::Invalid {
