@@ -6,18 +6,24 @@
 //! diameter of the bed's initial surface, taken as twice the small spheres' initial
 //! centre-of-mass height (the surface of a uniform bed).
 
-use crate::plot::{PlotError, Series};
+use crate::output::{RunDirectory, SeriesColumn, SeriesTable};
+use crate::plot::PlotError;
 use bnp_analysis::report::{analyze, AnalysisParams};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Columns compared.
-pub const COMPARED: [&str; 4] = ["large_z", "small_com_z", "coordination", "kinetic_energy"];
+pub const COMPARED: [SeriesColumn; 4] = [
+    SeriesColumn::LargeZ,
+    SeriesColumn::SmallComZ,
+    SeriesColumn::Coordination,
+    SeriesColumn::KineticEnergy,
+];
 
 /// Differences of one column of one run against the first.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColumnDifference {
-    pub column: &'static str,
+    pub column: SeriesColumn,
     pub rms: f64,
     pub max: f64,
 }
@@ -36,13 +42,13 @@ fn interpolate(times: &[f64], values: &[f64], t: f64) -> Option<f64> {
 }
 
 /// RMS and largest differences of `run` against `reference` for each compared column.
-pub fn series_differences(reference: &Series, run: &Series) -> Vec<ColumnDifference> {
+pub fn series_differences(reference: &SeriesTable, run: &SeriesTable) -> Vec<ColumnDifference> {
     COMPARED
         .iter()
         .map(|&column| {
-            let (times, values) = (reference.column("t"), reference.column(column));
+            let (times, values) = (reference.column(SeriesColumn::T), reference.column(column));
             let diffs: Vec<f64> = run
-                .column("t")
+                .column(SeriesColumn::T)
                 .iter()
                 .zip(run.column(column))
                 .filter_map(|(&t, &v)| interpolate(times, values, t).map(|r| v - r))
@@ -59,8 +65,8 @@ pub fn series_differences(reference: &Series, run: &Series) -> Vec<ColumnDiffere
 }
 
 /// Diameter of a run's large species, from the run's `scene.toml` (Table I's 3.16 without one).
-fn large_diameter(run_dir: &Path) -> f64 {
-    let path = run_dir.join("scene.toml");
+fn large_diameter(run: &RunDirectory) -> f64 {
+    let path = run.scene_path();
     std::fs::read_to_string(&path)
         .ok()
         .and_then(|text| crate::scene::Scene::from_toml_str(&text, &path).ok())
@@ -69,10 +75,10 @@ fn large_diameter(run_dir: &Path) -> f64 {
 }
 
 /// Rise time in cycles (see the module doc), None if the sphere never got there.
-pub fn rise_time(run: &Series, large_diameter: f64) -> Option<f64> {
-    let surface = 2.0 * run.column("small_com_z").first().copied()?;
-    let cycles = run.column("cycle");
-    let large = run.column("large_z");
+pub fn rise_time(run: &SeriesTable, large_diameter: f64) -> Option<f64> {
+    let surface = 2.0 * run.column(SeriesColumn::SmallComZ).first().copied()?;
+    let cycles = run.column(SeriesColumn::Cycle);
+    let large = run.column(SeriesColumn::LargeZ);
     cycles
         .iter()
         .zip(large)
@@ -82,9 +88,10 @@ pub fn rise_time(run: &Series, large_diameter: f64) -> Option<f64> {
 
 /// The comparison as Markdown, and overlay plots in `plots` when given.
 pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, PlotError> {
-    let series: Vec<Series> = runs
+    let runs: Vec<RunDirectory> = runs.iter().map(|r| RunDirectory::open(r)).collect();
+    let series: Vec<SeriesTable> = runs
         .iter()
-        .map(|r| Series::read(r))
+        .map(RunDirectory::read_series)
         .collect::<Result<_, _>>()?;
     let mut md = String::new();
     let _ = writeln!(md, "## Series against {}\n", series[0].label);
@@ -97,7 +104,10 @@ pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, Pl
             let _ = writeln!(
                 md,
                 "| {} | {} | {:.4e} | {:.4e} |",
-                run.label, d.column, d.rms, d.max
+                run.label,
+                d.column.name(),
+                d.rms,
+                d.max
             );
         }
     }
@@ -106,46 +116,33 @@ pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, Pl
         md,
         "| run | rise time (cycles) | cycles run |\n|---|---|---|"
     );
-    for (run, dir) in series.iter().zip(runs) {
+    for (run, dir) in series.iter().zip(&runs) {
         let rise = rise_time(run, large_diameter(dir))
             .map_or("not reached".to_string(), |c| format!("{c}"));
         let _ = writeln!(
             md,
             "| {} | {rise} | {:.2} |",
             run.label,
-            run.column("cycle").last().copied().unwrap_or(0.0)
+            run.column(SeriesColumn::Cycle)
+                .last()
+                .copied()
+                .unwrap_or(0.0)
         );
     }
     // Snapshots present in every run.
-    let stems = |dir: &Path| -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(dir.join("snapshots"))
-            .into_iter()
-            .flatten()
-            .filter_map(|e| {
-                e.ok()?
-                    .file_name()
-                    .to_str()?
-                    .strip_prefix("particles_")?
-                    .strip_suffix(".csv")
-                    .map(String::from)
-            })
-            .filter(|s| s != "failed")
-            .collect();
-        v.sort();
-        v
-    };
-    let common: Vec<String> = stems(&runs[0])
+    let common: Vec<String> = runs[0]
+        .stems()
         .into_iter()
-        .filter(|s| runs[1..].iter().all(|r| stems(r).contains(s)))
+        .filter(|s| runs[1..].iter().all(|r| r.stems().contains(s)))
         .collect();
     if !common.is_empty() {
         let _ = writeln!(md, "\n## Snapshots\n");
         let _ = writeln!(md, "| snapshot | run | networks | largest (particles, edges, coordination) | strong largest | PDF fit a, b, beta | MST N_E per pass |\n|---|---|---|---|---|---|---|");
         for stem in &common {
-            for (run, dir) in series.iter().zip(runs) {
-                let path = dir.join("snapshots").join(format!("particles_{stem}.csv"));
-                let contacts = dir.join("snapshots").join(format!("contacts_{stem}.csv"));
-                let Ok(snapshot) = bnp_analysis::read::read_bnp(&path, &contacts) else {
+            for (run, dir) in series.iter().zip(&runs) {
+                let Ok(snapshot) =
+                    bnp_analysis::read::read_bnp(&dir.particles_csv(stem), &dir.contacts_csv(stem))
+                else {
                     continue;
                 };
                 let a = analyze(&snapshot, &AnalysisParams::default());

@@ -95,11 +95,8 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         args.quiet,
     );
     let summary = run_scene(&loaded, &options, &stop, &mut observer)?;
-    let plots = bnp::plot::plot_runs(
-        &[bnp::plot::Series::read(&summary.out)?],
-        &summary.out.join("plots"),
-        None,
-    )?;
+    let dir = bnp::output::RunDirectory::open(&summary.out);
+    let plots = bnp::plot::plot_runs(&[dir.read_series()?], &dir.plots_dir(), None)?;
     let state = if summary.stopped_early {
         "stopped early (Ctrl-C)"
     } else {
@@ -112,7 +109,7 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         summary.wall_seconds,
         summary.out.display(),
         plots.len(),
-        summary.out.join("plots").display()
+        dir.plots_dir().display()
     );
     Ok(if summary.stopped_early {
         ExitCode::from(130)
@@ -209,11 +206,11 @@ fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
     let runs = args
         .runs
         .iter()
-        .map(|r| bnp::plot::Series::read(r))
+        .map(|r| bnp::output::RunDirectory::open(r).read_series())
         .collect::<Result<Vec<_>, _>>()?;
     let out = args.out.clone().unwrap_or_else(|| {
         if args.runs.len() == 1 {
-            args.runs[0].join("plots")
+            bnp::output::RunDirectory::open(&args.runs[0]).plots_dir()
         } else {
             PathBuf::from("plots")
         }

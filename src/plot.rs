@@ -2,73 +2,33 @@
 //! the base motion (Figs. 3, 7, 8), one cycle's displacements and velocities (Fig. 9), and the
 //! coordination number (Fig. 10). Several runs overlay in one figure for comparisons.
 
+use crate::output::{OutputError, SeriesColumn, SeriesTable};
 use plotters::prelude::*;
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
-    #[error("cannot read {path}: {message}")]
-    Read { path: PathBuf, message: String },
+    #[error(transparent)]
+    Read(#[from] OutputError),
     #[error("cannot draw {path}: {message}")]
     Draw { path: PathBuf, message: String },
 }
 
-/// A run's `series.csv` as named columns (empty cells are NaN).
-pub struct Series {
-    pub label: String,
-    columns: HashMap<String, Vec<f64>>,
+/// (cycle, column) points of a run with finite values, optionally within [from, to] cycles.
+fn points(run: &SeriesTable, column: SeriesColumn, window: Option<(f64, f64)>) -> Vec<(f64, f64)> {
+    run.column(SeriesColumn::Cycle)
+        .iter()
+        .zip(run.column(column))
+        .filter(|(c, v)| v.is_finite() && window.is_none_or(|(a, b)| **c >= a && **c <= b))
+        .map(|(c, v)| (*c, *v))
+        .collect()
 }
 
-impl Series {
-    pub fn read(run_dir: &Path) -> Result<Series, PlotError> {
-        let path = run_dir.join("series.csv");
-        let err = |message: String| PlotError::Read {
-            path: path.clone(),
-            message,
-        };
-        let mut reader = csv::Reader::from_path(&path).map_err(|e| err(e.to_string()))?;
-        let headers: Vec<String> = reader
-            .headers()
-            .map_err(|e| err(e.to_string()))?
-            .iter()
-            .map(String::from)
-            .collect();
-        let mut columns: HashMap<String, Vec<f64>> =
-            headers.iter().map(|h| (h.clone(), Vec::new())).collect();
-        for record in reader.records() {
-            let record = record.map_err(|e| err(e.to_string()))?;
-            for (h, value) in headers.iter().zip(record.iter()) {
-                columns
-                    .get_mut(h)
-                    .expect("header")
-                    .push(value.parse().unwrap_or(f64::NAN));
-            }
-        }
-        let label = run_dir.file_name().map_or_else(
-            || run_dir.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        );
-        Ok(Series { label, columns })
-    }
-
-    pub fn column(&self, name: &str) -> &[f64] {
-        self.columns.get(name).map_or(&[], Vec::as_slice)
-    }
-
-    /// (cycle, column) points with finite values, optionally within [from, to) cycles.
-    fn points(&self, name: &str, window: Option<(f64, f64)>) -> Vec<(f64, f64)> {
-        self.column("cycle")
-            .iter()
-            .zip(self.column(name))
-            .filter(|(c, v)| v.is_finite() && window.is_none_or(|(a, b)| **c >= a && **c <= b))
-            .map(|(c, v)| (*c, *v))
-            .collect()
-    }
-
-    fn last_cycle(&self) -> f64 {
-        self.column("cycle").last().copied().unwrap_or(0.0)
-    }
+fn last_cycle(run: &SeriesTable) -> f64 {
+    run.column(SeriesColumn::Cycle)
+        .last()
+        .copied()
+        .unwrap_or(0.0)
 }
 
 const COLOURS: [RGBColor; 6] = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
@@ -198,7 +158,7 @@ fn render(
 /// the one-cycle window of Figs. 9 and 10b (default: cycle 10 when every run reached 11, else
 /// the last whole cycle of the shortest run).
 pub fn plot_runs(
-    runs: &[Series],
+    runs: &[SeriesTable],
     out: &Path,
     cycle: Option<f64>,
 ) -> Result<Vec<PathBuf>, PlotError> {
@@ -206,10 +166,7 @@ pub fn plot_runs(
         path: out.to_owned(),
         message: e.to_string(),
     })?;
-    let shortest = runs
-        .iter()
-        .map(Series::last_cycle)
-        .fold(f64::INFINITY, f64::min);
+    let shortest = runs.iter().map(last_cycle).fold(f64::INFINITY, f64::min);
     let from = cycle.unwrap_or(if shortest >= 11.0 {
         10.0
     } else {
@@ -217,34 +174,35 @@ pub fn plot_runs(
     });
     let window = Some((from, from + 1.0));
     let single = runs.len() == 1;
-    let name = |run: &Series, what: &str| {
+    let name = |run: &SeriesTable, what: &str| {
         if single {
             what.to_string()
         } else {
             format!("{} {what}", run.label)
         }
     };
-    let curves = |columns: &[(&str, &str, bool)], window: Option<(f64, f64)>| -> Vec<Curve> {
-        let mut curves = Vec::new();
-        for (k, run) in runs.iter().enumerate() {
-            for (c, (column, what, dashed)) in columns.iter().enumerate() {
-                let colour = if single {
-                    COLOURS[c % COLOURS.len()]
-                } else {
-                    COLOURS[k % COLOURS.len()]
-                };
-                curves.push(Curve {
-                    points: run.points(column, window),
-                    label: name(run, what),
-                    colour,
-                    dashed: *dashed && !single,
-                });
+    let curves =
+        |columns: &[(SeriesColumn, &str, bool)], window: Option<(f64, f64)>| -> Vec<Curve> {
+            let mut curves = Vec::new();
+            for (k, run) in runs.iter().enumerate() {
+                for (c, (column, what, dashed)) in columns.iter().enumerate() {
+                    let colour = if single {
+                        COLOURS[c % COLOURS.len()]
+                    } else {
+                        COLOURS[k % COLOURS.len()]
+                    };
+                    curves.push(Curve {
+                        points: points(run, *column, window),
+                        label: name(run, what),
+                        colour,
+                        dashed: *dashed && !single,
+                    });
+                }
             }
-        }
-        curves
-    };
+            curves
+        };
     let base = |window| Curve {
-        points: runs[0].points("base_z", window),
+        points: points(&runs[0], SeriesColumn::BaseZ, window),
         label: "base z(t)".into(),
         colour: RGBColor(150, 150, 150),
         dashed: false,
@@ -252,24 +210,24 @@ pub fn plot_runs(
 
     let mut rise = curves(
         &[
-            ("large_z", "large sphere z", false),
-            ("small_com_z", "small spheres COM z", true),
+            (SeriesColumn::LargeZ, "large sphere z", false),
+            (SeriesColumn::SmallComZ, "small spheres COM z", true),
         ],
         None,
     );
     rise.push(base(None));
     let mut displacement = curves(
         &[
-            ("large_z", "large z", false),
-            ("small_com_z", "small COM z", true),
+            (SeriesColumn::LargeZ, "large z", false),
+            (SeriesColumn::SmallComZ, "small COM z", true),
         ],
         window,
     );
     displacement.push(base(window));
     let velocity = curves(
         &[
-            ("large_vz", "large vz", false),
-            ("small_com_vz", "small COM vz", true),
+            (SeriesColumn::LargeVz, "large vz", false),
+            (SeriesColumn::SmallComVz, "small COM vz", true),
         ],
         window,
     );
@@ -311,13 +269,16 @@ pub fn plot_runs(
                     "coordination number (Fig. 10a)",
                     "cycles",
                     "contacts per particle",
-                    curves(&[("coordination", "coordination", false)], None),
+                    curves(&[(SeriesColumn::Coordination, "coordination", false)], None),
                 ),
                 (
                     &format!("coordination number, {cycle_title} (Fig. 10b)"),
                     "cycles",
                     "contacts per particle",
-                    curves(&[("coordination", "coordination", false)], window),
+                    curves(
+                        &[(SeriesColumn::Coordination, "coordination", false)],
+                        window,
+                    ),
                 ),
             ],
         )?,

@@ -4,7 +4,7 @@
 //! any run. Dumped positions and velocities are in the container frame; they are moved back to
 //! the lab frame with the base's z(t) and velocity.
 
-use crate::output::{snapshot_stem, write_atomically, OutputError, RunDirectory};
+use crate::output::{snapshot_stem, write_atomically, OutputError, RunDirectory, SeriesColumn};
 use crate::scene::{Scene, SceneError};
 use bnp_analysis::read::read_lammps_dump;
 use bnp_analysis::AnalysisError;
@@ -40,6 +40,17 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
         return Err(ImportError::Missing(format!(
             "{} not found: run the deck first (lmp -in in.bnp)",
             series.display()
+        )));
+    }
+    let header = std::fs::read_to_string(&series)
+        .ok()
+        .and_then(|text| text.lines().next().map(String::from))
+        .unwrap_or_default();
+    if header != SeriesColumn::header() {
+        return Err(ImportError::Missing(format!(
+            "{}: its header `{header}` is not bnp's series columns `{}`; export the deck again with this bnp (bnp export lammps) and rerun it",
+            series.display(),
+            SeriesColumn::header()
         )));
     }
     let dir = RunDirectory::create(out, false)?;
@@ -82,7 +93,7 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
             &scene,
             base_z,
             base_vz,
-            &dir.snapshot_dir().join(format!("particles_{stem}.csv")),
+            &dir.particles_csv(&stem),
         )?;
         let contacts = lammps_dir.join(format!("contacts_{step}.dump"));
         let snapshot = bnp_analysis::read::read_lammps(
@@ -105,10 +116,7 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
                 c.normal_force
             );
         }
-        write_atomically(
-            &dir.snapshot_dir().join(format!("contacts_{stem}.csv")),
-            text.as_bytes(),
-        )?;
+        write_atomically(&dir.contacts_csv(&stem), text.as_bytes())?;
         stems.push(stem);
     }
     Ok(stems)

@@ -13,6 +13,7 @@
 //! empty) and writes a `dump custom` + `dump local` pair at each snapshot time for
 //! `bnp analyze --format lammps`.
 
+use crate::output::SeriesColumn;
 use crate::scene::{ForceModel, LoadedScene, Scene};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -48,6 +49,27 @@ fn lammps_hertz_stiffness_scale(a: f64, b: Option<f64>) -> f64 {
     match b {
         Some(b) => 1.0 / ((a + b) * a * b / (a + b)).sqrt(),
         None => 1.0 / (2.0 * a * a).sqrt(),
+    }
+}
+
+/// Whether the deck defines a variable of the column's name (the others stay empty: LAMMPS
+/// has no per-wall contact counts, base force or largest overlap to print).
+fn lammps_computes(column: SeriesColumn) -> bool {
+    match column {
+        SeriesColumn::T
+        | SeriesColumn::Cycle
+        | SeriesColumn::BaseZ
+        | SeriesColumn::LargeZ
+        | SeriesColumn::LargeVz
+        | SeriesColumn::SmallComZ
+        | SeriesColumn::SmallComVz
+        | SeriesColumn::Coordination
+        | SeriesColumn::Contacts
+        | SeriesColumn::KineticEnergy => true,
+        SeriesColumn::WallContacts
+        | SeriesColumn::BaseContacts
+        | SeriesColumn::BaseForceZ
+        | SeriesColumn::MaxOverlap => false,
     }
 }
 
@@ -328,9 +350,20 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
         s,
         "thermo {series_every}\nthermo_style custom step time c_contact_sum"
     );
+    let row: Vec<String> = SeriesColumn::ALL
+        .map(|c| {
+            if lammps_computes(c) {
+                format!("${{{}}}", c.name())
+            } else {
+                String::new()
+            }
+        })
+        .to_vec();
     let _ = writeln!(
         s,
-        "fix series all print {series_every} \"${{t}},${{cycle}},${{base_z}},${{large_z}},${{large_vz}},${{small_com_z}},${{small_com_vz}},${{coordination}},${{contacts}},,,,${{kinetic_energy}},\" file series.csv screen no title \"t,cycle,base_z,large_z,large_vz,small_com_z,small_com_vz,coordination,contacts,wall_contacts,base_contacts,base_force_z,kinetic_energy,max_overlap\""
+        "fix series all print {series_every} \"{}\" file series.csv screen no title \"{}\"",
+        row.join(","),
+        SeriesColumn::header()
     );
     // Snapshots: the analysis pair of design.md §5, at the snapshot steps of one run, chosen by
     // a variable that returns the next snapshot step (LAMMPS replaces * by the step).

@@ -6,7 +6,7 @@ mod series;
 mod snapshot;
 pub mod vtk;
 
-pub use series::{SeriesRecord, SeriesSink};
+pub use series::{SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
 pub use snapshot::{snapshot_stem, write_contacts, write_particles};
 
 use std::path::{Path, PathBuf};
@@ -23,9 +23,11 @@ pub enum OutputError {
     },
     #[error("cannot write {path}: {source}")]
     Csv { path: PathBuf, source: csv::Error },
+    #[error("cannot read {path}: {message}")]
+    Read { path: PathBuf, message: String },
 }
 
-/// A run's output directory.
+/// A run's output directory, and the one place that knows each of its files' names.
 #[derive(Debug, Clone)]
 pub struct RunDirectory {
     pub root: PathBuf,
@@ -35,9 +37,7 @@ impl RunDirectory {
     /// Creates the directory (and `snapshots/`), refusing to overwrite an existing run unless
     /// `overwrite` is set.
     pub fn create(root: &Path, overwrite: bool) -> Result<RunDirectory, OutputError> {
-        let dir = RunDirectory {
-            root: root.to_owned(),
-        };
+        let dir = RunDirectory::open(root);
         if dir.series_path().exists() && !overwrite {
             return Err(OutputError::Occupied(root.to_owned()));
         }
@@ -49,8 +49,28 @@ impl RunDirectory {
         Ok(dir)
     }
 
+    /// An existing run directory (ours, or one `bnp import` made), to read.
+    pub fn open(root: &Path) -> RunDirectory {
+        RunDirectory {
+            root: root.to_owned(),
+        }
+    }
+
+    /// The run's name in plots and reports: the directory's own name.
+    pub fn label(&self) -> String {
+        self.root.file_name().map_or_else(
+            || self.root.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    }
+
     pub fn series_path(&self) -> PathBuf {
         self.root.join("series.csv")
+    }
+
+    /// The run's `series.csv`, read back.
+    pub fn read_series(&self) -> Result<SeriesTable, OutputError> {
+        SeriesTable::read(&self.series_path(), self.label())
     }
 
     pub fn scene_path(&self) -> PathBuf {
@@ -61,8 +81,56 @@ impl RunDirectory {
         self.root.join("checkpoint.bin")
     }
 
+    pub fn plots_dir(&self) -> PathBuf {
+        self.root.join("plots")
+    }
+
     pub fn snapshot_dir(&self) -> PathBuf {
         self.root.join("snapshots")
+    }
+
+    /// Particle snapshot at `stem` (see [`snapshot_stem`]).
+    pub fn particles_csv(&self, stem: &str) -> PathBuf {
+        self.snapshot_dir().join(format!("particles_{stem}.csv"))
+    }
+
+    /// Contact snapshot at `stem`.
+    pub fn contacts_csv(&self, stem: &str) -> PathBuf {
+        self.snapshot_dir().join(format!("contacts_{stem}.csv"))
+    }
+
+    /// VTK file of `kind` ("particles" or "contacts") at `stem`.
+    pub fn vtp(&self, kind: &str, stem: &str) -> PathBuf {
+        self.snapshot_dir().join(format!("{kind}_{stem}.vtp"))
+    }
+
+    /// ParaView collection of every `kind` VTK file.
+    pub fn collection(&self, kind: &str) -> PathBuf {
+        self.snapshot_dir().join(format!("{kind}.pvd"))
+    }
+
+    /// The particles at the state a guard stopped the run in.
+    pub fn failed_particles(&self) -> PathBuf {
+        self.snapshot_dir().join("particles_failed.csv")
+    }
+
+    /// Stems of the snapshots present (particle file written), sorted by time.
+    pub fn stems(&self) -> Vec<String> {
+        let mut stems: Vec<String> = std::fs::read_dir(self.snapshot_dir())
+            .into_iter()
+            .flatten()
+            .filter_map(|e| {
+                e.ok()?
+                    .file_name()
+                    .to_str()?
+                    .strip_prefix("particles_")?
+                    .strip_suffix(".csv")
+                    .map(String::from)
+            })
+            .filter(|s| s.parse::<f64>().is_ok())
+            .collect();
+        stems.sort_by(|a, b| a.parse::<f64>().unwrap().total_cmp(&b.parse().unwrap()));
+        stems
     }
 
     /// Writes the resolved scene, atomically (temporary file, then rename).
