@@ -8,7 +8,7 @@
 //! Seeds are independent runs on rayon's pool; each run's wall time is its own.
 
 use crate::engine::{build_engine, Engine, EngineError};
-use crate::run::{large_mask, series_record};
+use crate::output::{large_mask, series_record};
 use crate::scene::{LoadedScene, Mode, PackedParticle};
 use rand::{Rng, SeedableRng};
 use rapier3d_f64::math::Vector;
@@ -495,7 +495,7 @@ fn shaken(loaded: &LoadedScene, seed: u64, cycles: f64) -> Result<ShakenRun, Eng
     let interval = loaded.scene.run.series_every * unit;
     let mut engine = build_engine(&loaded);
     let dt = engine.dt();
-    let large = large_mask(&loaded, engine.as_ref());
+    let large = large_mask(loaded.scene.large_species(), engine.particles());
     let total = (cycles * unit / dt).round() as u64;
     let samples = (cycles * unit / interval).round() as u64;
     let (mut coordination, mut com) = (Vec::new(), Vec::new());

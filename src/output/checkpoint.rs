@@ -2,15 +2,16 @@
 //! file with a magic header, the particle count, and an FNV-1a checksum at the end, written
 //! atomically (temporary file, then rename). A truncated or corrupted file is refused.
 
-use super::{write_atomically, OutputError};
-use crate::engine::EngineState;
+use super::sink::Sink;
+use super::{write_atomically, OutputError, RunDirectory};
+use crate::engine::{Engine, EngineState};
 use rapier3d_f64::math::Vector;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"BNPCKPT1";
 
-/// Where the run's outputs stood at the checkpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Where the run's outputs stood at the checkpoint (each sink fills its part).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct OutputPosition {
     /// Index of the next series row.
     pub next_row: u64,
@@ -36,6 +37,44 @@ pub enum CheckpointError {
     },
     #[error("checkpoint {path} is unusable: {reason}; resume from an intact checkpoint or start the run again")]
     Corrupt { path: PathBuf, reason: String },
+}
+
+/// Writes `checkpoint.bin` every `every` steps: the engine's state and where each sink stands.
+pub struct Checkpointer {
+    path: PathBuf,
+    every: u64,
+}
+
+impl Checkpointer {
+    /// A checkpoint every `every` steps (at least one) into `dir`.
+    pub fn new(dir: &RunDirectory, every: u64) -> Checkpointer {
+        Checkpointer {
+            path: dir.checkpoint_path(),
+            every: every.max(1),
+        }
+    }
+
+    /// Writes the checkpoint if the engine's step count is a multiple of the interval.
+    pub fn write_if_due(
+        &self,
+        engine: &dyn Engine,
+        sinks: &[Box<dyn Sink + '_>],
+    ) -> Result<(), OutputError> {
+        if engine.steps() % self.every != 0 {
+            return Ok(());
+        }
+        let mut output = OutputPosition::default();
+        for sink in sinks {
+            sink.save_position(&mut output)?;
+        }
+        write_checkpoint(
+            &self.path,
+            &Checkpoint {
+                state: engine.state(),
+                output,
+            },
+        )
+    }
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {

@@ -3,11 +3,14 @@
 
 pub mod checkpoint;
 mod series;
+mod sink;
 mod snapshot;
 pub mod vtk;
 
-pub use series::{SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
-pub use snapshot::{snapshot_stem, write_contacts, write_particles};
+pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
+pub use sink::{Sink, SnapshotSchedule};
+pub use snapshot::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
+pub use vtk::VtkSink;
 
 use std::path::{Path, PathBuf};
 

@@ -2,14 +2,19 @@
 //! valid file. [`SeriesColumn`] is the one list of its columns: the writer's header, the
 //! LAMMPS deck's `fix print`, `bnp import` and `bnp compare` all take the names from it.
 
-use super::OutputError;
+use super::checkpoint::OutputPosition;
+use super::sink::Sink;
+use super::{OutputError, RunDirectory};
+use crate::engine::Engine;
+use crate::scene::LoadedScene;
+use crate::world::ParticleSet;
 use std::collections::HashMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
 /// The columns of `series.csv`, in file order. Adding one: a variant here (with its unit), the
 /// field of [`SeriesRecord`] in the same place (a test checks the two agree), its value in
-/// `output::series_sink::series_record`, and the LAMMPS deck's match in `lammps::deck`.
+/// [`series_record`], and the LAMMPS deck's match in `lammps::deck`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SeriesColumn {
     T,
@@ -126,51 +131,140 @@ pub struct SeriesRecord {
     pub max_overlap: f64,
 }
 
-/// Writer of `series.csv`.
+/// Which particles the series calls "large": those of the scene's largest species, when
+/// there is more than one species.
+pub fn large_mask(large_species: Option<usize>, particles: &ParticleSet) -> Vec<bool> {
+    particles
+        .species
+        .iter()
+        .map(|&s| Some(s) == large_species)
+        .collect()
+}
+
+/// The series row of the engine's current state (`large` from [`large_mask`]; `time_unit` is
+/// the scene's cycle length, or 1 without vibration).
+pub fn series_record(engine: &dyn Engine, large: &[bool], time_unit: f64) -> SeriesRecord {
+    let p = engine.particles();
+    let (mut large_m, mut large_mz, mut large_mvz) = (0.0, 0.0, 0.0);
+    let (mut small_m, mut small_mz, mut small_mvz) = (0.0, 0.0, 0.0);
+    for i in 0..p.len() {
+        let (m, z, vz) = (p.mass[i], p.position[i].z, p.velocity[i].z);
+        if large[i] {
+            large_m += m;
+            large_mz += m * z;
+            large_mvz += m * vz;
+        } else {
+            small_m += m;
+            small_mz += m * z;
+            small_mvz += m * vz;
+        }
+    }
+    let s = engine.summary();
+    let t = engine.time();
+    SeriesRecord {
+        t,
+        cycle: t / time_unit,
+        base_z: engine.container().base_z(t),
+        large_z: (large_m > 0.0).then(|| large_mz / large_m),
+        large_vz: (large_m > 0.0).then(|| large_mvz / large_m),
+        small_com_z: if small_m > 0.0 {
+            small_mz / small_m
+        } else {
+            f64::NAN
+        },
+        small_com_vz: if small_m > 0.0 {
+            small_mvz / small_m
+        } else {
+            f64::NAN
+        },
+        coordination: 2.0 * s.particle_contacts as f64 / p.len() as f64,
+        contacts: s.particle_contacts,
+        wall_contacts: s.wall_contacts,
+        base_contacts: s.base_contacts,
+        base_force_z: s.base_force_z,
+        kinetic_energy: p.kinetic_energy(),
+        max_overlap: s.max_overlap,
+    }
+}
+
+/// Writes `series.csv`: the start state, then a row every `run.series_every`, each flushed so
+/// an interrupted run keeps a valid file.
 pub struct SeriesSink {
     writer: csv::Writer<File>,
     path: PathBuf,
+    large_species: Option<usize>,
+    large: Vec<bool>,
+    /// Scene time unit (cycle length, or 1), t0.
+    unit: f64,
+    /// Row interval, t0.
+    interval: f64,
+    /// Index of the next row due.
+    next_row: u64,
 }
 
 impl SeriesSink {
-    pub fn create(path: &Path) -> Result<SeriesSink, OutputError> {
-        let writer = csv::Writer::from_path(path).map_err(|source| OutputError::Csv {
-            path: path.to_owned(),
+    /// A new `series.csv` in `dir`; the start state becomes its first row.
+    pub fn create(dir: &RunDirectory, loaded: &LoadedScene) -> Result<SeriesSink, OutputError> {
+        let path = dir.series_path();
+        let writer = csv::Writer::from_path(&path).map_err(|source| OutputError::Csv {
+            path: path.clone(),
             source,
         })?;
-        Ok(SeriesSink {
-            writer,
-            path: path.to_owned(),
-        })
+        Ok(SeriesSink::with_writer(writer, path, loaded, 0))
     }
 
-    /// Reopens an existing series for a resumed run: rows past `keep_bytes` (written after the
-    /// checkpoint) are dropped, new rows are appended without a header.
-    pub fn resume(path: &Path, keep_bytes: u64) -> Result<SeriesSink, OutputError> {
+    /// Reopens the series of a resumed run: rows past the checkpoint's `series_bytes` (written
+    /// after it) are dropped, new rows are appended without a header.
+    pub fn resume(
+        dir: &RunDirectory,
+        loaded: &LoadedScene,
+        position: &OutputPosition,
+    ) -> Result<SeriesSink, OutputError> {
+        let path = dir.series_path();
         let io_err = |source| OutputError::Io {
-            path: path.to_owned(),
+            path: path.clone(),
             source,
         };
         let file = std::fs::OpenOptions::new()
             .write(true)
-            .open(path)
+            .open(&path)
             .map_err(io_err)?;
-        file.set_len(keep_bytes).map_err(io_err)?;
+        file.set_len(position.series_bytes).map_err(io_err)?;
         let file = std::fs::OpenOptions::new()
             .append(true)
-            .open(path)
+            .open(&path)
             .map_err(io_err)?;
         let writer = csv::WriterBuilder::new()
             .has_headers(false)
             .from_writer(file);
-        Ok(SeriesSink {
+        Ok(SeriesSink::with_writer(
             writer,
-            path: path.to_owned(),
-        })
+            path,
+            loaded,
+            position.next_row,
+        ))
+    }
+
+    fn with_writer(
+        writer: csv::Writer<File>,
+        path: PathBuf,
+        loaded: &LoadedScene,
+        next_row: u64,
+    ) -> SeriesSink {
+        let unit = loaded.scene.time_unit();
+        SeriesSink {
+            writer,
+            path,
+            large_species: loaded.scene.large_species(),
+            large: Vec::new(),
+            unit,
+            interval: loaded.scene.run.series_every * unit,
+            next_row,
+        }
     }
 
     /// Appends one row and flushes it.
-    pub fn write(&mut self, record: &SeriesRecord) -> Result<(), OutputError> {
+    fn append(&mut self, record: &SeriesRecord) -> Result<(), OutputError> {
         let csv_err = |source| OutputError::Csv {
             path: self.path.clone(),
             source,
@@ -180,6 +274,37 @@ impl SeriesSink {
             path: self.path.clone(),
             source,
         })
+    }
+}
+
+impl Sink for SeriesSink {
+    fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
+        self.large = large_mask(self.large_species, engine.particles());
+        if self.next_row == 0 {
+            self.append(&series_record(engine, &self.large, self.unit))?;
+            self.next_row = 1;
+        }
+        Ok(())
+    }
+
+    fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
+        let (t, dt) = (engine.time(), engine.dt());
+        if t + 0.5 * dt >= self.next_row as f64 * self.interval {
+            self.append(&series_record(engine, &self.large, self.unit))?;
+            self.next_row = (t / self.interval + 0.5).floor() as u64 + 1;
+        }
+        Ok(())
+    }
+
+    fn save_position(&self, position: &mut OutputPosition) -> Result<(), OutputError> {
+        position.next_row = self.next_row;
+        position.series_bytes = std::fs::metadata(&self.path)
+            .map_err(|source| OutputError::Io {
+                path: self.path.clone(),
+                source,
+            })?
+            .len();
+        Ok(())
     }
 }
 

@@ -1,8 +1,11 @@
-//! Snapshots: `particles_<time>.csv` and `contacts_<time>.csv`, written atomically.
+//! Snapshots: `particles_<time>.csv` and `contacts_<time>.csv`, written atomically at the
+//! scene's snapshot times by [`SnapshotSink`].
 
-use super::{write_atomically, OutputError};
-use crate::engine::ContactRecord;
-use crate::scene::Scene;
+use super::checkpoint::OutputPosition;
+use super::sink::{Sink, SnapshotSchedule};
+use super::{write_atomically, OutputError, RunDirectory};
+use crate::engine::{ContactRecord, Engine};
+use crate::scene::{LoadedScene, Scene};
 use crate::world::ParticleSet;
 use std::fmt::Write;
 use std::path::Path;
@@ -74,4 +77,62 @@ pub fn write_contacts(path: &Path, records: &[ContactRecord]) -> Result<(), Outp
         .expect("writing to a String cannot fail");
     }
     write_atomically(path, text.as_bytes())
+}
+
+/// Writes the particle and contact CSV snapshots at the scene's snapshot times.
+pub struct SnapshotSink {
+    dir: RunDirectory,
+    scene: Scene,
+    schedule: SnapshotSchedule,
+}
+
+impl SnapshotSink {
+    /// The sink of `loaded`'s snapshots into `dir`, the first `done` already written.
+    pub fn new(dir: &RunDirectory, loaded: &LoadedScene, done: usize) -> SnapshotSink {
+        SnapshotSink {
+            dir: dir.clone(),
+            scene: loaded.scene.clone(),
+            schedule: snapshot_schedule(loaded, done),
+        }
+    }
+}
+
+/// The snapshot times of a loaded scene, the first `done` already written.
+pub fn snapshot_schedule(loaded: &LoadedScene, done: usize) -> SnapshotSchedule {
+    let scene = &loaded.scene;
+    SnapshotSchedule::new(
+        &scene.run.snapshots,
+        scene.time_unit(),
+        scene.duration_t0(),
+        loaded.dt(),
+        done,
+    )
+}
+
+impl Sink for SnapshotSink {
+    fn wants_contacts(&self, engine: &dyn Engine) -> bool {
+        self.schedule.due_soon(engine.time(), engine.dt())
+    }
+
+    fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
+        let Some(stem) = self.schedule.due(engine.time(), engine.dt()) else {
+            return Ok(());
+        };
+        write_particles(
+            &self.dir.particles_csv(&stem),
+            &self.scene,
+            engine.particles(),
+        )?;
+        write_contacts(
+            &self.dir.contacts_csv(&stem),
+            engine.contact_records().unwrap_or(&[]),
+        )?;
+        self.schedule.advance();
+        Ok(())
+    }
+
+    fn save_position(&self, position: &mut OutputPosition) -> Result<(), OutputError> {
+        position.snapshots_written = self.schedule.done() as u64;
+        Ok(())
+    }
 }

@@ -3,8 +3,11 @@
 //! end at their contact point), plus `.pvd` collections that list the snapshots by time.
 //! Fig. 11 is these contacts filtered on F_n > mean F_n, coloured and sized by F_n.
 
-use super::{write_atomically, OutputError};
-use crate::engine::{ContactKind, ContactRecord};
+use super::sink::{Sink, SnapshotSchedule};
+use super::snapshot::snapshot_schedule;
+use super::{write_atomically, OutputError, RunDirectory};
+use crate::engine::{ContactKind, ContactRecord, Engine};
+use crate::scene::LoadedScene;
 use crate::world::ParticleSet;
 use std::path::Path;
 use vtkio::model::*;
@@ -139,4 +142,50 @@ pub fn write_collection(path: &Path, entries: &[(f64, String)]) -> Result<(), Ou
     }
     text.push_str("  </Collection>\n</VTKFile>\n");
     write_atomically(path, text.as_bytes())
+}
+
+/// Writes the particle and contact `.vtp` files at the scene's snapshot times, and keeps the
+/// `.pvd` collections listing every one written (a resumed run's earlier ones included).
+pub struct VtkSink {
+    dir: RunDirectory,
+    schedule: SnapshotSchedule,
+}
+
+impl VtkSink {
+    /// The sink of `loaded`'s VTK snapshots into `dir`, the first `done` already written.
+    pub fn new(dir: &RunDirectory, loaded: &LoadedScene, done: usize) -> VtkSink {
+        VtkSink {
+            dir: dir.clone(),
+            schedule: snapshot_schedule(loaded, done),
+        }
+    }
+}
+
+impl Sink for VtkSink {
+    fn wants_contacts(&self, engine: &dyn Engine) -> bool {
+        self.schedule.due_soon(engine.time(), engine.dt())
+    }
+
+    fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
+        let Some(stem) = self.schedule.due(engine.time(), engine.dt()) else {
+            return Ok(());
+        };
+        let records = engine.contact_records().unwrap_or(&[]);
+        write_particles_vtp(&self.dir.vtp("particles", &stem), engine.particles())?;
+        write_contacts_vtp(
+            &self.dir.vtp("contacts", &stem),
+            engine.particles(),
+            records,
+        )?;
+        self.schedule.advance();
+        let written = self.schedule.written();
+        for kind in ["particles", "contacts"] {
+            let entries: Vec<(f64, String)> = written
+                .iter()
+                .map(|(t, s)| (*t, format!("{kind}_{s}.vtp")))
+                .collect();
+            write_collection(&self.dir.collection(kind), &entries)?;
+        }
+        Ok(())
+    }
 }
