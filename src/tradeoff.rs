@@ -337,16 +337,15 @@ fn measure(loaded: &LoadedScene, options: &TradeoffOptions) -> Measured {
     }
 }
 
-/// Histogram density of normalised forces on [0, PDF_BINS PDF_BIN); NaN for no forces.
+/// The analysis crate's PDF of normalised forces, on the fixed bins [0, PDF_BINS PDF_BIN) so
+/// that settings compare bin by bin; NaN for no forces.
 fn force_pdf(forces: &[f64]) -> Vec<f64> {
-    let mut pdf = vec![if forces.is_empty() { f64::NAN } else { 0.0 }; PDF_BINS];
-    for f in forces {
-        let bin = (f / PDF_BIN) as usize;
-        if bin < PDF_BINS {
-            pdf[bin] += 1.0 / (forces.len() as f64 * PDF_BIN);
-        }
+    if forces.is_empty() {
+        return vec![f64::NAN; PDF_BINS];
     }
-    pdf
+    let mut density = bnp_analysis::pdf::histogram(forces, PDF_BIN).density;
+    density.resize(PDF_BINS, 0.0);
+    density
 }
 
 fn l1_distance(a: &[f64], b: &[f64]) -> f64 {
@@ -544,8 +543,7 @@ fn normalised_forces(engine: &dyn Engine) -> Vec<f64> {
         .filter(|r| r.kind == crate::engine::ContactKind::Particle && r.normal_force > 0.0)
         .map(|r| r.normal_force)
         .collect();
-    let mean = normal.iter().sum::<f64>() / normal.len().max(1) as f64;
-    normal.iter().map(|f| f / mean).collect()
+    bnp_analysis::pdf::normalised(&normal)
 }
 
 /// The rows as CSV (header with units in the column names).
@@ -578,10 +576,9 @@ pub fn to_markdown(rows: &[TradeoffRow]) -> String {
     out
 }
 
-/// Settings no other setting beats on both cost and coordination error.
+/// Settings no other setting beats on both cost and the centre-of-mass curve's error.
 pub fn pareto_front(rows: &[TradeoffRow]) -> Vec<usize> {
-    let finite =
-        |r: &TradeoffRow| r.seconds_per_cycle.is_finite() && r.coordination_error.is_finite();
+    let finite = |r: &TradeoffRow| r.seconds_per_cycle.is_finite() && r.com_error.is_finite();
     (0..rows.len())
         .filter(|&i| {
             finite(&rows[i])

@@ -15,6 +15,7 @@ pub mod pdf;
 pub mod plot;
 pub mod read;
 pub mod report;
+mod tables;
 mod snapshot;
 
 pub use snapshot::{AnalysisError, Contact, Particle, Snapshot};
