@@ -4,19 +4,17 @@
 //! Data flows one way: scene file → [`scene::LoadedScene`] → [`world`] (rapier sets, particle
 //! state, container) → [`engine`] step loop → [`output`] records and sinks.
 
+pub mod analysis_input;
 pub mod bench;
 pub mod cli;
 pub mod compare;
 pub mod contact;
 pub mod engine;
-pub mod export;
+pub mod lammps;
 pub mod output;
 pub mod plot;
 pub mod prepare;
 pub mod progress;
 pub mod run;
 pub mod scene;
-pub mod snapshot;
-pub mod stability;
-pub mod tradeoff;
 pub mod world;

@@ -155,7 +155,7 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
 
 fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&args.scene, &args.overrides)?;
-    println!("{}", bnp::bench::bench_dem(&loaded, args.steps));
+    println!("{}", bnp::bench::dem::bench_dem(&loaded, args.steps));
     Ok(ExitCode::SUCCESS)
 }
 
@@ -197,7 +197,7 @@ fn bench_analysis(args: BenchAnalysisArgs) -> anyhow::Result<ExitCode> {
     )?;
     println!(
         "{}",
-        bnp::bench::bench_analysis(&snapshot, args.repeats.max(1))
+        bnp::bench::analysis::bench_analysis(&snapshot, args.repeats.max(1))
     );
     Ok(ExitCode::SUCCESS)
 }
@@ -227,7 +227,7 @@ fn export_lammps(args: ExportArgs) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("lammps").join(&loaded.scene.name));
-    let deck = bnp::export::lammps::export_lammps(&loaded, &out)?;
+    let deck = bnp::lammps::deck::export_lammps(&loaded, &out)?;
     for warning in &deck.warnings {
         eprintln!("warning: {warning}");
     }
@@ -241,7 +241,7 @@ fn export_lammps(args: ExportArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn import_lammps(args: ImportArgs) -> anyhow::Result<ExitCode> {
-    let stems = bnp::export::import::import_lammps(&args.dir, &args.out)?;
+    let stems = bnp::lammps::import::import_lammps(&args.dir, &args.out)?;
     println!(
         "imported {} into {} ({} snapshots)",
         args.dir.display(),
@@ -262,15 +262,19 @@ fn compare(args: CompareArgs) -> anyhow::Result<ExitCode> {
 
 fn bench_vs_lammps(args: BenchVsLammpsArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&args.scene, &[])?;
-    let report =
-        bnp::bench::bench_vs_lammps(&loaded, args.steps, &args.short_steps, args.repeats.max(1))
-            .map_err(anyhow::Error::msg)?;
+    let report = bnp::lammps::vs_lammps::bench_vs_lammps(
+        &loaded,
+        args.steps,
+        &args.short_steps,
+        args.repeats.max(1),
+    )
+    .map_err(anyhow::Error::msg)?;
     println!("{report}");
     Ok(ExitCode::SUCCESS)
 }
 
 fn bench_tradeoff(args: BenchTradeoffArgs) -> anyhow::Result<ExitCode> {
-    use bnp::tradeoff::{bench_tradeoff, to_csv, to_markdown, TradeoffOptions};
+    use bnp::bench::tradeoff::{bench_tradeoff, to_csv, to_markdown, TradeoffOptions};
     let loaded = load_scene(&args.scene, &args.overrides)?;
     anyhow::ensure!(
         loaded.scene.vibration.is_some(),
@@ -326,8 +330,8 @@ fn bench_tradeoff(args: BenchTradeoffArgs) -> anyhow::Result<ExitCode> {
 
 fn bench_stability(args: BenchStabilityArgs) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
-    let outcomes = bnp::stability::bench_stability();
-    let markdown = bnp::stability::to_markdown(&outcomes);
+    let outcomes = bnp::bench::stability::bench_stability();
+    let markdown = bnp::bench::stability::to_markdown(&outcomes);
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }

@@ -288,10 +288,10 @@ pub fn plot_runs(
 /// Centre-of-mass error against cost of every trade-off setting (log cost axis), the Pareto
 /// front joined.
 pub fn plot_pareto(
-    rows: &[crate::tradeoff::TradeoffRow],
+    rows: &[crate::bench::tradeoff::TradeoffRow],
     path: &Path,
 ) -> Result<PathBuf, PlotError> {
-    let front = crate::tradeoff::pareto_front(rows);
+    let front = crate::bench::tradeoff::pareto_front(rows);
     let points: Vec<(f64, f64, &str)> = rows
         .iter()
         .filter(|r| r.seconds_per_cycle > 0.0 && r.com_error.is_finite())

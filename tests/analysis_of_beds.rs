@@ -2,9 +2,9 @@
 
 mod common;
 use assert_cmd::Command;
+use bnp::analysis_input::analysis_snapshot;
 use bnp::engine::{DemEngine, Engine};
 use bnp::scene::{load_scene, LoadedScene};
-use bnp::snapshot::analysis_snapshot;
 use bnp_analysis::mst::multipass;
 use bnp_analysis::network::components;
 use common::*;

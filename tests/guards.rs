@@ -3,9 +3,9 @@
 
 mod common;
 
+use bnp::bench::stability::{matrix, run_cell};
 use bnp::engine::{DemEngine, Engine, EngineError};
 use bnp::scene::{Mode, PackedParticle, Scene, VibrationParams};
-use bnp::stability::{matrix, run_cell};
 use common::*;
 use rapier3d_f64::math::Vector;
 

@@ -2,7 +2,7 @@
 //! setting has a row, and the reference row is the reference. No timing is asserted.
 
 use assert_cmd::Command;
-use bnp::tradeoff::{ladder, COLUMNS};
+use bnp::bench::tradeoff::{ladder, COLUMNS};
 
 #[test]
 fn quick_tradeoff_writes_every_column_for_every_setting() {

@@ -15,7 +15,7 @@ pub mod pdf;
 pub mod plot;
 pub mod read;
 pub mod report;
-mod tables;
 mod snapshot;
+mod tables;
 
 pub use snapshot::{AnalysisError, Contact, Particle, Snapshot};

@@ -270,4 +270,3 @@ impl Analysis {
         s
     }
 }
-

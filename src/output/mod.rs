@@ -4,12 +4,12 @@
 pub mod checkpoint;
 mod series;
 mod sink;
-mod snapshot;
+mod snapshot_csv;
 pub mod vtk;
 
 pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
 pub use sink::{Sink, SnapshotSchedule};
-pub use snapshot::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
+pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
 pub use vtk::VtkSink;
 
 use std::path::{Path, PathBuf};

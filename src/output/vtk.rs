@@ -4,7 +4,7 @@
 //! Fig. 11 is these contacts filtered on F_n > mean F_n, coloured and sized by F_n.
 
 use super::sink::{Sink, SnapshotSchedule};
-use super::snapshot::snapshot_schedule;
+use super::snapshot_csv::snapshot_schedule;
 use super::{write_atomically, OutputError, RunDirectory};
 use crate::engine::{ContactKind, ContactRecord, Engine};
 use crate::scene::LoadedScene;

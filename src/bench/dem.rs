@@ -1,0 +1,111 @@
+//! `bnp bench dem`: `dem` stepping throughput and where its time goes (rapier pair finding,
+//! force law, integration, output).
+
+use crate::engine::{DemEngine, Engine};
+use crate::output::{write_contacts, write_particles};
+use crate::scene::LoadedScene;
+use std::time::Instant;
+
+/// Throughput and phase shares of one benchmark.
+#[derive(Debug, Clone)]
+pub struct BenchReport {
+    pub particles: usize,
+    pub steps: u64,
+    pub dt: f64,
+    pub wall_seconds: f64,
+    pub steps_per_second: f64,
+    pub particle_steps_per_second: f64,
+    pub pair_refreshes: u64,
+    /// Shares of the wall time: pair finding, force law, integration, output.
+    pub shares: [f64; 4],
+    pub mean_candidate_pairs: f64,
+    pub mean_contacts: f64,
+}
+
+/// Steps the bed `steps` times, writing one particle and contact snapshot at the end (the
+/// output share), and times every phase.
+pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
+    let mut engine = DemEngine::new(loaded);
+    let before = engine.phase_times();
+    let refreshes_before = engine.refreshes();
+    let (mut pairs, mut contacts) = (0.0, 0.0);
+    let start = Instant::now();
+    for k in 0..steps {
+        if k + 1 == steps {
+            engine.set_recording(true);
+        }
+        if let Err(e) = engine.step() {
+            eprintln!("benchmark stopped early: {e}");
+            break;
+        }
+        pairs += engine.candidate_pairs() as f64;
+        contacts += engine.summary().particle_contacts as f64;
+    }
+    let output_start = Instant::now();
+    let dir = std::env::temp_dir().join(format!("bnp-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temporary directory is writable");
+    write_particles(
+        &dir.join("particles.csv"),
+        &loaded.scene,
+        engine.particles(),
+    )
+    .expect("temporary file is writable");
+    write_contacts(
+        &dir.join("contacts.csv"),
+        engine.contact_records().unwrap_or(&[]),
+    )
+    .expect("temporary file is writable");
+    let _ = std::fs::remove_dir_all(&dir);
+    let output = output_start.elapsed().as_secs_f64();
+    let wall = start.elapsed().as_secs_f64();
+    let t = engine.phase_times();
+    let done = engine.steps();
+    let phase =
+        |now: std::time::Duration, then: std::time::Duration| (now - then).as_secs_f64() / wall;
+    BenchReport {
+        particles: engine.particles().len(),
+        steps: done,
+        dt: engine.dt(),
+        wall_seconds: wall,
+        steps_per_second: done as f64 / wall,
+        particle_steps_per_second: done as f64 * engine.particles().len() as f64 / wall,
+        pair_refreshes: engine.refreshes() - refreshes_before,
+        shares: [
+            phase(t.pair_finding, before.pair_finding),
+            phase(t.force_law, before.force_law),
+            phase(t.integration, before.integration),
+            output / wall,
+        ],
+        mean_candidate_pairs: pairs / done.max(1) as f64,
+        mean_contacts: contacts / done.max(1) as f64,
+    }
+}
+
+impl std::fmt::Display for BenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "dem mode, {} particles, dt = {:e}, {} steps in {:.3} s",
+            self.particles, self.dt, self.steps, self.wall_seconds
+        )?;
+        writeln!(f, "steps/s            {:.1}", self.steps_per_second)?;
+        writeln!(
+            f,
+            "particle-steps/s   {:.3e}",
+            self.particle_steps_per_second
+        )?;
+        writeln!(
+            f,
+            "pair refreshes     {} (one per {:.1} steps)",
+            self.pair_refreshes,
+            self.steps as f64 / self.pair_refreshes.max(1) as f64
+        )?;
+        writeln!(
+            f,
+            "candidate pairs    {:.0} (contacts {:.0})",
+            self.mean_candidate_pairs, self.mean_contacts
+        )?;
+        let [pairs, law, integration, output] = self.shares.map(|s| 100.0 * s);
+        write!(f, "time share         pair finding {pairs:.1}%, force law {law:.1}%, integration {integration:.1}%, output {output:.1}%")
+    }
+}

@@ -1,0 +1,7 @@
+//! The bridge to LAMMPS, the field's reference DEM code: an input deck of the same scene
+//! (`bnp export lammps`), its outputs read back as a bnp run (`bnp import lammps`), and the
+//! speed and agreement benchmark (`bnp bench vs-lammps`).
+
+pub mod deck;
+pub mod import;
+pub mod vs_lammps;
