@@ -6,7 +6,6 @@
 
 pub mod analysis_input;
 pub mod bench;
-pub mod cli;
 pub mod compare;
 pub mod contact;
 pub mod engine;
@@ -14,7 +13,6 @@ pub mod lammps;
 pub mod output;
 pub mod plot;
 pub mod prepare;
-pub mod progress;
 pub mod run;
 pub mod scene;
 pub mod world;

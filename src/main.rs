@@ -1,12 +1,15 @@
 //! The `bnp` binary: parses the command line and calls the library.
 
+mod cli;
+mod progress;
+
 use anyhow::Context;
-use bnp::cli::{
+use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchStabilityArgs, BenchTradeoffArgs,
     BenchVsLammpsArgs, Cli, Command, CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs,
     ImportCommand, PlotArgs, PrepareArgs, RunArgs,
 };
-use bnp::progress::ProgressBarObserver;
+use progress::ProgressBarObserver;
 use bnp::run::{run_scene, RunOptions};
 use bnp::scene::load_scene;
 use bnp_analysis::correlation::CorrelationParams;
@@ -128,7 +131,7 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         kinetic_energy_per_particle: args.kinetic_energy,
         max_time: args.max_time,
     };
-    let (spinner, mut update) = bnp::progress::prepare_spinner();
+    let (spinner, mut update) = progress::prepare_spinner();
     let bed = bnp::prepare::prepare_file(
         &args.scene.scene,
         &args.scene.overrides,

@@ -1,6 +1,6 @@
 //! Terminal progress bar for runs: simulated time, cycles, steps/s and ETA.
 
-use crate::run::{Progress, RunObserver};
+use bnp::run::{Progress, RunObserver};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Shows a run's progress with indicatif (or nothing when quiet).
@@ -47,14 +47,14 @@ impl RunObserver for ProgressBarObserver {
 }
 
 /// A spinner for `bnp prepare`: phase, simulated time and the phase's measure.
-pub fn prepare_spinner() -> (ProgressBar, impl FnMut(&crate::prepare::PrepareProgress)) {
+pub fn prepare_spinner() -> (ProgressBar, impl FnMut(&bnp::prepare::PrepareProgress)) {
     let bar = ProgressBar::new_spinner();
     bar.set_style(
         ProgressStyle::with_template("{spinner} {elapsed} {msg}")
             .expect("static template is valid"),
     );
     let handle = bar.clone();
-    let update = move |p: &crate::prepare::PrepareProgress| {
+    let update = move |p: &bnp::prepare::PrepareProgress| {
         let measure = if p.phase == "compacting" {
             format!("bed centre of mass {:.3} d0", p.value)
         } else {

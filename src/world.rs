@@ -20,9 +20,9 @@ pub const WALL_ID: i64 = -1;
 pub const BASE_ID: i64 = -2;
 
 /// Collider user data of the cylinder wall's cuboids (particles carry their index).
-pub const WALL_TAG: u128 = u128::MAX;
+pub(crate) const WALL_TAG: u128 = u128::MAX;
 /// Collider user data of the base slab.
-pub const BASE_TAG: u128 = u128::MAX - 1;
+pub(crate) const BASE_TAG: u128 = u128::MAX - 1;
 
 /// The moving container: base plane and cylinder, analytic.
 #[derive(Debug, Clone)]
@@ -176,15 +176,14 @@ impl ParticleSet {
 
 /// rapier's bodies and colliders of a scene: one dynamic body per sphere (collider user data =
 /// particle index), and the kinematic container.
-pub struct RapierBodies {
+pub(crate) struct RapierBodies {
     pub bodies: RigidBodySet,
     pub colliders: ColliderSet,
     /// Body of particle i.
     pub particle_bodies: Vec<RigidBodyHandle>,
-    /// The kinematic base (and the wall, when it moves with the base).
+    /// The kinematic base (and the wall, when it moves with the base; a still wall gets a
+    /// body of its own that nothing moves).
     pub container_body: RigidBodyHandle,
-    /// The body carrying the wall: `container_body`, or a still one when the wall stays put.
-    pub wall_body: RigidBodyHandle,
 }
 
 impl RapierBodies {
@@ -240,14 +239,13 @@ impl RapierBodies {
             colliders,
             particle_bodies,
             container_body,
-            wall_body,
         }
     }
 }
 
 /// rapier's sets for the spheres and the container, and the collision pipeline that finds
 /// candidate pairs (`dem` mode).
-pub struct RapierWorld {
+pub(crate) struct RapierWorld {
     pub sets: RapierBodies,
     islands: IslandManager,
     broad_phase: BroadPhaseBvh,

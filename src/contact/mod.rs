@@ -1,4 +1,4 @@
 //! The spring-dashpot contact law (design.md §2) and where it meets rapier.
 
-pub mod hook;
+pub(crate) mod hook;
 pub mod law;

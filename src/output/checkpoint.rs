@@ -40,7 +40,7 @@ pub enum CheckpointError {
 }
 
 /// Writes `checkpoint.bin` every `every` steps: the engine's state and where each sink stands.
-pub struct Checkpointer {
+pub(crate) struct Checkpointer {
     path: PathBuf,
     every: u64,
 }

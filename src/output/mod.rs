@@ -8,7 +8,7 @@ mod snapshot_csv;
 pub mod vtk;
 
 pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
-pub use sink::{Sink, SnapshotSchedule};
+pub use sink::Sink;
 pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
 pub use vtk::VtkSink;
 
@@ -144,7 +144,7 @@ impl RunDirectory {
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so a reader never sees a
 /// half-written file.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, bytes).map_err(|source| OutputError::Io {
         path: tmp.clone(),

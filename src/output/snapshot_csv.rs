@@ -98,7 +98,7 @@ impl SnapshotSink {
 }
 
 /// The snapshot times of a loaded scene, the first `done` already written.
-pub fn snapshot_schedule(loaded: &LoadedScene, done: usize) -> SnapshotSchedule {
+pub(crate) fn snapshot_schedule(loaded: &LoadedScene, done: usize) -> SnapshotSchedule {
     let scene = &loaded.scene;
     SnapshotSchedule::new(
         &scene.run.snapshots,

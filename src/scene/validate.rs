@@ -24,7 +24,7 @@ pub struct TimeStepLimits {
 
 /// `impulse` mode's default step, t0: with one substep its cheapest accurate setting in the
 /// trade-off bench (docs/tradeoff.md); smaller steps cost more and were no closer to `dem`.
-pub const IMPULSE_DEFAULT_DT: f64 = 5e-3;
+pub(crate) const IMPULSE_DEFAULT_DT: f64 = 5e-3;
 
 impl Scene {
     /// Contact-time limits over every species pair and every species against the wall,
