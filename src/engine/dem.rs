@@ -283,6 +283,15 @@ impl DemEngine {
             }
         }
 
+        self.pair_forces(history_dt, &mut summary);
+        self.container_forces(history_dt, &mut summary);
+        self.core.summary = summary;
+    }
+
+    /// Eqs. 5-8 over the candidate pairs: forces and torques on both particles of each
+    /// touching pair, in pair-list order; a pair that stopped touching forgets its history.
+    fn pair_forces(&mut self, history_dt: f64, summary: &mut StepSummary) {
+        let p = &self.core.particles;
         for pair in self.pairs.iter_mut() {
             let (i, j) = (pair.i as usize, pair.j as usize);
             let r_ij = p.position[i] - p.position[j];
@@ -333,7 +342,11 @@ impl DemEngine {
                 });
             }
         }
+    }
 
+    /// Eqs. 5-8 against the base and the cylinder wall (m_eff = m_i, the boundary's velocity).
+    fn container_forces(&mut self, history_dt: f64, summary: &mut StepSummary) {
+        let p = &self.core.particles;
         let c = &self.core.container;
         let base_z = c.base_z(self.core.time);
         let base_velocity = Vector::new(0.0, 0.0, c.base_vz(self.core.time));
@@ -407,7 +420,6 @@ impl DemEngine {
                 }
             }
         }
-        self.core.summary = summary;
     }
 
     /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.

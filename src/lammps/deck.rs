@@ -235,11 +235,7 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
     } else {
         "hooke/history"
     };
-    let unit = scene.time_unit();
     let total_steps = loaded.total_steps();
-    let series_every = ((scene.run.series_every * unit / dt).round() as u64).max(1);
-    let n = loaded.particles.len();
-    let large_type = scene.large_species().map(|k| k + 1);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -314,7 +310,21 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
     }
     let _ = writeln!(s, "fix integrate all nve/sphere\ntimestep {dt:e}");
 
-    // Series: the columns of bnp's series.csv; those LAMMPS cannot give are left empty.
+    write_series_section(&mut s, loaded);
+    write_snapshot_section(&mut s, loaded);
+    let _ = writeln!(s, "if \"${{dry}} == 1\" then \"run 0\" \"quit\"");
+    let _ = writeln!(s, "run {total_steps}");
+    s
+}
+
+/// The deck's series: a variable per column of bnp's `series.csv` it can compute (lab frame),
+/// printed every series interval under the same header; the others are left empty.
+fn write_series_section(s: &mut String, loaded: &LoadedScene) {
+    let scene = &loaded.scene;
+    let unit = scene.time_unit();
+    let series_every = ((scene.run.series_every * unit / loaded.dt()).round() as u64).max(1);
+    let n = loaded.particles.len();
+    let large_type = scene.large_species().map(|k| k + 1);
     let _ = writeln!(
         s,
         "compute contacts all contact/atom\ncompute contact_sum all reduce sum c_contacts"
@@ -365,8 +375,14 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
         row.join(","),
         SeriesColumn::header()
     );
-    // Snapshots: the analysis pair of design.md §5, at the snapshot steps of one run, chosen by
-    // a variable that returns the next snapshot step (LAMMPS replaces * by the step).
+}
+
+/// The deck's snapshots: the particle + contact dump pair `bnp analyze` reads, at the snapshot
+/// steps of one run, chosen by a variable that returns the next snapshot step (LAMMPS replaces
+/// * by the step).
+fn write_snapshot_section(s: &mut String, loaded: &LoadedScene) {
+    let scene = &loaded.scene;
+    let (unit, dt, total_steps) = (scene.time_unit(), loaded.dt(), loaded.total_steps());
     let _ = writeln!(s, "compute pl all property/local patom1 patom2\ncompute pf all pair/local dist force fx fy fz p1 p2 p3");
     let mut steps: Vec<u64> = scene
         .run
@@ -398,7 +414,4 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
             "dump contacts all local 1 contacts_*.dump c_pl[1] c_pl[2] c_pf[1] c_pf[2] c_pf[3] c_pf[4] c_pf[5] c_pf[6] c_pf[7] c_pf[8]\ndump_modify contacts every v_next_snapshot first no format float %.17g"
         );
     }
-    let _ = writeln!(s, "if \"${{dry}} == 1\" then \"run 0\" \"quit\"");
-    let _ = writeln!(s, "run {total_steps}");
-    s
 }
