@@ -103,7 +103,7 @@ pub struct AnalyzeArgs {
 /// Options shared by commands that load a scene.
 #[derive(Debug, Args)]
 pub struct SceneArgs {
-    /// Scene file (TOML, design.md §4).
+    /// Scene file (TOML; README, "Scenes").
     pub scene: PathBuf,
     /// Override a scene key, e.g. --set contact.mu=0.1 (repeatable).
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
@@ -112,7 +112,7 @@ pub struct SceneArgs {
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Scene file (TOML, design.md §4); omit with --resume.
+    /// Scene file (TOML; README, "Scenes"); omit with --resume.
     #[arg(required_unless_present = "resume")]
     pub scene: Option<PathBuf>,
     /// Override a scene key, e.g. --set contact.mu=0.1 (repeatable).

@@ -4,18 +4,18 @@ mod cli;
 mod progress;
 
 use anyhow::Context;
-use cli::{
-    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchStabilityArgs, BenchTradeoffArgs,
-    BenchVsLammpsArgs, Cli, Command, CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs,
-    ImportCommand, PlotArgs, PrepareArgs, RunArgs,
-};
-use progress::ProgressBarObserver;
 use bnp::run::{run_scene, RunOptions};
 use bnp::scene::load_scene;
 use bnp_analysis::correlation::CorrelationParams;
 use bnp_analysis::read::{read_snapshot, Format};
 use bnp_analysis::report::{analyze, AnalysisParams};
 use clap::Parser;
+use cli::{
+    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchStabilityArgs, BenchTradeoffArgs,
+    BenchVsLammpsArgs, Cli, Command, CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs,
+    ImportCommand, PlotArgs, PrepareArgs, RunArgs,
+};
+use progress::ProgressBarObserver;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -104,7 +104,7 @@ fn large_small_pair_matches_eqs_9_and_10() {
     assert_close("large-small e_n", after / 1.0, expected_e, 0.005);
     assert!(
         (expected_e - 0.869).abs() < 1e-3,
-        "design.md: large-small e_n = 0.869, got {expected_e}"
+        "Table I: large-small e_n = 0.869, got {expected_e}"
     );
     assert!((m_large - 223.7).abs() < 0.1, "Table I large mass");
 }

@@ -55,7 +55,7 @@ impl Setting {
     }
 }
 
-/// The ladder of design §7: dem at t_c/50 (the reference, first), /25, /10, /5; impulse from
+/// The ladder of docs/tradeoff.md: dem at t_c/50 (the reference, first), /25, /10, /5; impulse from
 /// 2e-4 to 5e-2 with 1 and 4 substeps (the quick ladder keeps the cheap end).
 pub fn ladder(tc: f64, quick: bool) -> Vec<Setting> {
     let dem_divisors: &[f64] = if quick {

@@ -1,4 +1,4 @@
-//! Run outputs (design.md §5): the resolved scene, `series.csv`, and particle/contact
+//! Run outputs (README, "Outputs"): the resolved scene, `series.csv`, and particle/contact
 //! snapshots. Units: lengths d0, times t0, velocities d0/t0, forces m0 g, energies m0 g d0.
 
 pub mod checkpoint;

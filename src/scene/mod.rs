@@ -1,4 +1,4 @@
-//! Scenes: the TOML contract of design.md §4 with Table I defaults, `--set` overrides,
+//! Scenes: the TOML format of README "Scenes" with Table I defaults, `--set` overrides,
 //! resolution of derived defaults (kt, dt) and validation that names the key path.
 
 mod packing;
@@ -30,11 +30,11 @@ pub enum SceneError {
     Packing { path: PathBuf, message: String },
 }
 
-/// How contacts are resolved (design.md §3).
+/// How contacts are resolved (README, "How `dem` mode works" and "How `impulse` mode works").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
-    /// Accurate: the spring-dashpot law of design.md §2 integrated by velocity Verlet.
+    /// Accurate: the spring-dashpot law of `contact::law` integrated by velocity Verlet.
     Dem,
     /// Fast: rapier's own soft-constraint impulse solver, with the law's friction,
     /// restitution and stiffness mapped onto it per pair.
