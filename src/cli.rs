@@ -119,11 +119,13 @@ pub struct RunArgs {
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     pub overrides: Vec<String>,
     /// Write an atomic checkpoint (checkpoint.bin in the output directory) this often, in
-    /// cycles (t0 without vibration).
+    /// cycles (t0 without vibration), and at the end (sets run.checkpoint_every).
     #[arg(long, value_name = "CYCLES")]
     pub checkpoint_every: Option<f64>,
-    /// Continue the run in DIR from its checkpoint, appending to its outputs.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "out", "overwrite"])]
+    /// Continue the run in DIR from its checkpoint, appending to its outputs. Only its length
+    /// (--cycles, --duration) and --checkpoint-every may change; the change is recorded in its
+    /// scene.toml.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "out", "overwrite", "overrides", "dt", "unsafe_dt"])]
     pub resume: Option<PathBuf>,
     /// Run length in vibration cycles (sets run.cycles).
     #[arg(long)]
@@ -171,6 +173,12 @@ pub struct PrepareArgs {
     /// High-frequency compaction frequency, 1/t0.
     #[arg(long, default_value_t = 2.0)]
     pub compact_frequency: f64,
+    /// Replace an existing packing file.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Exit 0 even when --max-time ends the relaxation above the kinetic-energy target.
+    #[arg(long)]
+    pub allow_unrelaxed: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -274,6 +282,9 @@ impl RunArgs {
         }
         if self.unsafe_dt {
             all.push("run.unsafe_dt=true".into());
+        }
+        if let Some(every) = self.checkpoint_every {
+            all.push(format!("run.checkpoint_every={every:e}"));
         }
         all
     }

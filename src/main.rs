@@ -85,7 +85,6 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let options = RunOptions {
         out,
         overwrite: args.overwrite,
-        checkpoint_every: args.checkpoint_every,
         resume: args.resume.is_some(),
     };
     let stop = Arc::new(AtomicBool::new(false));
@@ -137,11 +136,13 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         &args.scene.overrides,
         args.seed,
         &args.out,
+        args.overwrite,
         compact,
         settle,
         &mut update,
     )?;
     spinner.finish_and_clear();
+    let relaxed = bed.is_relaxed(&settle);
     println!(
         "wrote {} particles to {}: vibrated {:.1} t0, relaxed {:.1} t0, kinetic energy per particle {:.2e}, bed height {:.2} d0, packing fraction {:.3}, coordination {:.2}",
         bed.particles.len(),
@@ -153,6 +154,18 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         bed.packing_fraction,
         bed.coordination
     );
+    if !relaxed {
+        eprintln!(
+            "warning: --max-time {} t0 ended the relaxation at a kinetic energy per particle of {:.2e}, above the target {:.2e}: the bed is not at rest ({} says relaxed = false); raise --max-time, or pass --allow-unrelaxed to accept it",
+            args.max_time,
+            bed.kinetic_energy_per_particle,
+            args.kinetic_energy,
+            bnp::prepare::prepare_record_path(&args.out).display()
+        );
+        if !args.allow_unrelaxed {
+            return Ok(ExitCode::from(3));
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -177,6 +177,13 @@ pub struct SettledBed {
     pub coordination: f64,
 }
 
+impl SettledBed {
+    /// Whether relaxation reached the kinetic-energy target (not just the time limit).
+    pub fn is_relaxed(&self, params: &SettleParams) -> bool {
+        self.kinetic_energy_per_particle <= params.kinetic_energy_per_particle
+    }
+}
+
 /// Relaxes `particles` under gravity in the scene's container held still, with the scene's
 /// contact law, until the kinetic energy per particle is below the threshold.
 pub fn settle(
@@ -349,21 +356,59 @@ pub fn prepare_file(
     overrides: &[String],
     seed: Option<u64>,
     out: &std::path::Path,
+    overwrite: bool,
     compact: Option<CompactParams>,
     params: SettleParams,
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, PrepareError> {
+    if out.exists() && !overwrite {
+        return Err(PrepareError::Exists(out.to_owned()));
+    }
     let scene = crate::scene::read_scene(scene_path, overrides)?;
-    let lattice = lattice_bed(&scene, seed.unwrap_or(scene.run.seed))?;
+    let seed = seed.unwrap_or(scene.run.seed);
+    let lattice = lattice_bed(&scene, seed)?;
     let bed = match compact {
         Some(c) => compact_and_settle(&scene, lattice, c, params, progress)?,
         None => settle(&scene, lattice, params)?,
     };
-    crate::scene::write_packing(out, &bed.particles).map_err(|source| PrepareError::Write {
-        path: out.to_owned(),
-        source,
-    })?;
+    let write_err = |path: &std::path::Path| {
+        let path = path.to_owned();
+        move |source| PrepareError::Write { path, source }
+    };
+    let staged = out.with_extension("partial.csv");
+    crate::scene::write_packing(&staged, &bed.particles).map_err(write_err(&staged))?;
+    std::fs::rename(&staged, out).map_err(write_err(out))?;
+    let record = prepare_record(scene_path, seed, &bed, &params);
+    let side = prepare_record_path(out);
+    std::fs::write(&side, record).map_err(write_err(&side))?;
     Ok(bed)
+}
+
+/// The file beside a packing that says how it was made and how relaxed it is.
+pub fn prepare_record_path(packing: &std::path::Path) -> std::path::PathBuf {
+    packing.with_extension("prepare.toml")
+}
+
+fn prepare_record(
+    scene_path: &std::path::Path,
+    seed: u64,
+    bed: &SettledBed,
+    params: &SettleParams,
+) -> String {
+    format!(
+        "# written by bnp prepare {} (reduced units)\nscene = {:?}\nseed = {seed}\nparticles = {}\nrelaxed = {}\nkinetic_energy_per_particle = {:e}  # m0 g d0\nkinetic_energy_target = {:e}  # m0 g d0\nvibration_time = {}  # t0\nrelaxation_time = {}  # t0\nbed_height = {}  # d0\npacking_fraction = {}\ncoordination = {}\n",
+        env!("CARGO_PKG_VERSION"),
+        scene_path.display().to_string(),
+        bed.particles.len(),
+        bed.is_relaxed(params),
+        bed.kinetic_energy_per_particle,
+        params.kinetic_energy_per_particle,
+        bed.vibration_time,
+        bed.time,
+        bed.bed_height,
+        bed.packing_fraction,
+        bed.coordination
+    )
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -377,4 +422,6 @@ pub enum PrepareError {
         path: std::path::PathBuf,
         source: std::io::Error,
     },
+    #[error("{0} exists (a packing other scenes may use); pass another --out, or --overwrite to replace it")]
+    Exists(std::path::PathBuf),
 }

@@ -25,6 +25,8 @@ pub enum RunError {
     Engine { cause: EngineError, saved: PathBuf },
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    #[error("{0}")]
+    Resume(String),
 }
 
 /// Options of one run beyond the scene itself.
@@ -33,8 +35,6 @@ pub struct RunOptions {
     pub out: PathBuf,
     /// Replace an existing run in `out`.
     pub overwrite: bool,
-    /// Write `checkpoint.bin` this often (cycles, or t0 without vibration).
-    pub checkpoint_every: Option<f64>,
     /// Continue the run in `out` from its checkpoint instead of starting one.
     pub resume: bool,
 }
@@ -96,6 +96,8 @@ pub fn run_scene_with<'a>(
     let (dir, mut engine, position) = if options.resume {
         let dir = RunDirectory::open(&options.out);
         let checkpoint = read_checkpoint(&dir.checkpoint_path(), loaded.particles.len())?;
+        check_resume_target(loaded, checkpoint.state.time)?;
+        record_resumed_scene(&dir, loaded, checkpoint.state.time)?;
         let engine = engine_from_state(loaded, &checkpoint.state);
         (dir, engine, Some(checkpoint.output))
     } else {
@@ -114,7 +116,7 @@ pub fn run_scene_with<'a>(
     for sink in sinks.iter_mut() {
         sink.start(engine.as_ref())?;
     }
-    let checkpointer = options.checkpoint_every.map(|every| {
+    let checkpointer = scene.run.checkpoint_every.map(|every| {
         let steps = (every * scene.time_unit() / engine.dt()).round() as u64;
         Checkpointer::new(&dir, steps)
     });
@@ -159,6 +161,10 @@ pub fn run_scene_with<'a>(
     for sink in sinks.iter_mut() {
         sink.finish()?;
     }
+    if let Some(checkpointer) = &checkpointer {
+        // The end (or the stop) too, so the run can be extended or continued from here.
+        checkpointer.write(engine.as_ref(), &sinks)?;
+    }
     observer.finish(&progress(engine.as_ref()));
     Ok(RunSummary {
         steps: engine.steps(),
@@ -186,4 +192,71 @@ fn standard_sinks<'a>(
         Box::new(SnapshotSink::new(dir, loaded, done)),
         Box::new(VtkSink::new(dir, loaded, done)),
     ])
+}
+
+/// A resume continues to the scene's end, which must not lie before the checkpoint: rows and
+/// snapshots past a shorter target would be cut off.
+fn check_resume_target(loaded: &LoadedScene, checkpoint_time: f64) -> Result<(), RunError> {
+    let scene = &loaded.scene;
+    let end = scene.duration_t0();
+    if checkpoint_time > end + 0.5 * loaded.dt() {
+        let unit = scene.time_unit();
+        let (key, flag) = if scene.vibration.is_some() {
+            ("run.cycles", "--cycles")
+        } else {
+            ("run.duration", "--duration")
+        };
+        return Err(RunError::Resume(format!(
+            "the checkpoint is at {:.4} (t = {checkpoint_time:.4} t0), past the requested end {:.4} ({key}); nothing was changed. Give {flag} of at least {:.4} to extend the run",
+            checkpoint_time / unit,
+            end / unit,
+            checkpoint_time / unit
+        )));
+    }
+    Ok(())
+}
+
+/// Rewrites the run's `scene.toml` with the scene it resumes with, keeping its history: a
+/// changed length or checkpoint interval gets a comment line with the time it took effect.
+fn record_resumed_scene(
+    dir: &RunDirectory,
+    loaded: &LoadedScene,
+    checkpoint_time: f64,
+) -> Result<(), RunError> {
+    let path = dir.scene_path();
+    let old_text = std::fs::read_to_string(&path).map_err(|source| OutputError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let old = crate::scene::Scene::from_toml_str(&old_text, &path)?;
+    let (was, now) = (&old.run, &loaded.scene.run);
+    let mut history: Vec<String> = old_text
+        .lines()
+        .filter(|l| l.starts_with("# resumed"))
+        .map(String::from)
+        .collect();
+    let mut changes = Vec::new();
+    if was.cycles != now.cycles {
+        changes.push(format!("run.cycles {} -> {}", was.cycles, now.cycles));
+    }
+    if was.duration != now.duration {
+        changes.push(format!("run.duration {} -> {}", was.duration, now.duration));
+    }
+    if was.checkpoint_every != now.checkpoint_every {
+        changes.push(format!(
+            "run.checkpoint_every {:?} -> {:?}",
+            was.checkpoint_every, now.checkpoint_every
+        ));
+    }
+    if changes.is_empty() {
+        return Ok(());
+    }
+    history.push(format!(
+        "# resumed at t = {checkpoint_time} t0 with {}",
+        changes.join(", ")
+    ));
+    let resolved = loaded.scene.to_resolved_toml();
+    let (first, body) = resolved.split_once('\n').unwrap_or((&resolved, ""));
+    dir.write_scene(&format!("{first}\n{}\n{body}", history.join("\n")))?;
+    Ok(())
 }

@@ -63,6 +63,15 @@ impl Checkpointer {
         if engine.steps() % self.every != 0 {
             return Ok(());
         }
+        self.write(engine, sinks)
+    }
+
+    /// Writes the checkpoint of the engine's state now.
+    pub fn write(
+        &self,
+        engine: &dyn Engine,
+        sinks: &[Box<dyn Sink + '_>],
+    ) -> Result<(), OutputError> {
         let mut output = OutputPosition::default();
         for sink in sinks {
             sink.save_position(&mut output)?;

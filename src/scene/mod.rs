@@ -82,6 +82,10 @@ pub struct RunParams {
     pub duration: f64,
     /// Interval between rows of series.csv (cycles, or t0 without vibration).
     pub series_every: f64,
+    /// Write `checkpoint.bin` this often (cycles, or t0 without vibration), and at the end;
+    /// kept in the run's `scene.toml`, so a resumed run goes on checkpointing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
     /// Snapshot times (cycles, or t0 without vibration).
     pub snapshots: Vec<f64>,
     pub seed: u64,
@@ -235,6 +239,7 @@ impl Default for RunParams {
             cycles: 40.0,
             duration: 10.0,
             series_every: 0.02,
+            checkpoint_every: None,
             snapshots: vec![10.0],
             seed: 1,
             skin: 0.3,

@@ -174,6 +174,9 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     positive("run.cycles", run.cycles)?;
     positive("run.duration", run.duration)?;
     positive("run.series_every", run.series_every)?;
+    if let Some(every) = run.checkpoint_every {
+        positive("run.checkpoint_every", every)?;
+    }
     non_negative("run.skin", run.skin)?;
     if run.substeps == 0 {
         return Err(invalid(

@@ -1,0 +1,172 @@
+//! No command truncates, overwrites or misreports a user's data: resumes that would cut a run
+//! short, overrides on resume, packings written over, unrelaxed beds, comparisons against
+//! missing columns, overwritten run directories, mismatched snapshot pairs.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::path::{Path, PathBuf};
+
+fn bnp() -> Command {
+    Command::cargo_bin("bnp").unwrap()
+}
+
+fn small_bed() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml")
+}
+
+fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A small-bed run of `cycles` into `out`, checkpointing every 0.1 cycle, snapshots at 0.1 and
+/// 0.25.
+fn run(out: &Path, cycles: &str) {
+    bnp()
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            cycles,
+            "--checkpoint-every",
+            "0.1",
+        ])
+        .args(["--set", "run.snapshots=[0.1,0.25]", "--out"])
+        .arg(out)
+        .arg(small_bed())
+        .assert()
+        .success();
+}
+
+#[test]
+fn a_resume_never_cuts_a_run_short_and_an_extension_is_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let (short, whole) = (dir.path().join("short"), dir.path().join("whole"));
+    run(&short, "0.2");
+    run(&whole, "0.3");
+    let series = read(&short.join("series.csv"));
+
+    // A target before the checkpoint (the run's end) is refused, and nothing is touched.
+    bnp()
+        .args(["run", "--quiet", "--cycles", "0.1", "--resume"])
+        .arg(&short)
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("past the requested end")
+                .and(predicate::str::contains("--cycles")),
+        );
+    assert_eq!(
+        read(&short.join("series.csv")),
+        series,
+        "a refused resume drops no row"
+    );
+
+    // Scene overrides are refused on resume: the series would diverge from scene.toml.
+    bnp()
+        .args(["run", "--quiet", "--set", "contact.mu=0.1", "--resume"])
+        .arg(&short)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("--set"));
+    assert_eq!(read(&short.join("series.csv")), series);
+
+    // Extending continues from the final checkpoint: the same bits as one 0.3-cycle run, the
+    // 0.25 snapshot written, and scene.toml says what changed and when, and still checkpoints.
+    bnp()
+        .args(["run", "--quiet", "--cycles", "0.3", "--resume"])
+        .arg(&short)
+        .assert()
+        .success();
+    assert_eq!(
+        read(&short.join("series.csv")),
+        read(&whole.join("series.csv"))
+    );
+    assert_eq!(
+        read(&short.join("snapshots/particles_0.250.csv")),
+        read(&whole.join("snapshots/particles_0.250.csv"))
+    );
+    let scene = String::from_utf8(read(&short.join("scene.toml"))).unwrap();
+    assert!(scene.contains("cycles = 0.3"), "{scene}");
+    assert!(
+        scene.contains("# resumed at t = ") && scene.contains("run.cycles 0.2 -> 0.3"),
+        "{scene}"
+    );
+    assert!(scene.contains("checkpoint_every = 0.1"), "{scene}");
+    let loaded = bnp::scene::load_scene(&short.join("scene.toml"), &[]).unwrap();
+    let checkpoint = bnp::output::checkpoint::read_checkpoint(
+        &short.join("checkpoint.bin"),
+        loaded.particles.len(),
+    )
+    .unwrap();
+    assert_eq!(
+        checkpoint.state.steps,
+        loaded.total_steps(),
+        "the resumed run kept checkpointing, to its new end"
+    );
+}
+
+fn tiny_scene(dir: &Path) -> PathBuf {
+    let scene = dir.join("tiny.toml");
+    std::fs::write(
+        &scene,
+        "name = \"tiny\"\n[container]\ndiameter = 5.0\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 60\n[packing]\nfile = \"tiny.csv\"\n",
+    )
+    .unwrap();
+    scene
+}
+
+fn prepare(scene: &Path, out: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
+    bnp()
+        .arg("prepare")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .args(["--compact-amplitude", "0"])
+        .args(extra)
+        .assert()
+}
+
+#[test]
+fn prepare_never_overwrites_a_packing_and_says_when_a_bed_is_not_relaxed() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = tiny_scene(dir.path());
+    let out = dir.path().join("tiny.csv");
+    prepare(&scene, &out, &[]).success();
+    let record = std::fs::read_to_string(dir.path().join("tiny.prepare.toml")).unwrap();
+    assert!(record.contains("relaxed = true"), "{record}");
+    let packing = read(&out);
+
+    prepare(&scene, &out, &["--seed", "9"])
+        .failure()
+        .stderr(predicate::str::contains("exists").and(predicate::str::contains("--overwrite")));
+    assert_eq!(
+        read(&out),
+        packing,
+        "the refused prepare left the packing as it was"
+    );
+
+    // --max-time before the target: the bed is written with its record, a warning and exit 3.
+    prepare(&scene, &out, &["--overwrite", "--max-time", "0.05"])
+        .code(3)
+        .stderr(
+            predicate::str::contains("not at rest")
+                .and(predicate::str::contains("--allow-unrelaxed")),
+        );
+    let record = std::fs::read_to_string(dir.path().join("tiny.prepare.toml")).unwrap();
+    assert!(record.contains("relaxed = false"), "{record}");
+    let energy: f64 = record
+        .lines()
+        .find_map(|l| l.strip_prefix("kinetic_energy_per_particle = "))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap();
+    assert!(
+        energy > 1e-6,
+        "the record holds the final kinetic energy {energy}"
+    );
+    prepare(
+        &scene,
+        &out,
+        &["--overwrite", "--max-time", "0.05", "--allow-unrelaxed"],
+    )
+    .success();
+}
