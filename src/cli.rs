@@ -328,4 +328,8 @@ pub struct CompareArgs {
     /// Write compare.md and the overlay plots here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Another code's name for a series column, THEIRS=OURS, e.g. --column zlarge=large_z
+    /// (repeatable; applies to every run after the first).
+    #[arg(long = "column", value_name = "THEIRS=OURS")]
+    pub columns: Vec<String>,
 }

@@ -8,6 +8,14 @@
 
 use crate::output::{RunDirectory, SeriesColumn, SeriesTable};
 use crate::plot::PlotError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    #[error("{0}")]
+    Usage(String),
+}
 use bnp_analysis::report::{analyze, AnalysisParams};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -24,42 +32,69 @@ pub const COMPARED: [SeriesColumn; 4] = [
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColumnDifference {
     pub column: SeriesColumn,
-    pub rms: f64,
-    pub max: f64,
+    pub outcome: Difference,
 }
 
-/// `value` of the first run at time `t` (linear interpolation; None outside its range).
+/// What comparing one column gave: never agreement by default when data are missing.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Difference {
+    /// RMS and largest difference over the times both runs have a finite value.
+    Measured { rms: f64, max: f64, points: usize },
+    /// The column is absent or has no finite value in the named run.
+    Missing { run: String },
+    /// Both have the column, but no common time with a finite value in both.
+    NoOverlap,
+}
+
+/// `value` of the first run at time `t` (linear interpolation; exact at its own times; None
+/// outside its range).
 fn interpolate(times: &[f64], values: &[f64], t: f64) -> Option<f64> {
     let k = times.partition_point(|&x| x < t);
-    if k == 0 {
-        return (times.first() == Some(&t)).then(|| values[0]);
+    if times.get(k) == Some(&t) {
+        return Some(values[k]);
     }
-    if k == times.len() {
+    if k == 0 || k == times.len() {
         return None;
     }
     let (t0, t1) = (times[k - 1], times[k]);
     Some(values[k - 1] + (values[k] - values[k - 1]) * (t - t0) / (t1 - t0))
 }
 
-/// RMS and largest differences of `run` against `reference` for each compared column.
+/// RMS and largest differences of `run` against `reference` for each compared column; a
+/// column missing or empty in either is reported as such.
 pub fn series_differences(reference: &SeriesTable, run: &SeriesTable) -> Vec<ColumnDifference> {
+    let usable = |table: &SeriesTable, column| table.column(column).iter().any(|v| v.is_finite());
     COMPARED
         .iter()
         .map(|&column| {
-            let (times, values) = (reference.column(SeriesColumn::T), reference.column(column));
-            let diffs: Vec<f64> = run
-                .column(SeriesColumn::T)
-                .iter()
-                .zip(run.column(column))
-                .filter_map(|(&t, &v)| interpolate(times, values, t).map(|r| v - r))
-                .filter(|d| d.is_finite())
-                .collect();
-            let n = diffs.len().max(1) as f64;
-            ColumnDifference {
-                column,
-                rms: (diffs.iter().map(|d| d * d).sum::<f64>() / n).sqrt(),
-                max: diffs.iter().map(|d| d.abs()).fold(0.0, f64::max),
-            }
+            let outcome = if !usable(reference, column) {
+                Difference::Missing {
+                    run: reference.label.clone(),
+                }
+            } else if !usable(run, column) {
+                Difference::Missing {
+                    run: run.label.clone(),
+                }
+            } else {
+                let (times, values) = (reference.column(SeriesColumn::T), reference.column(column));
+                let diffs: Vec<f64> = run
+                    .column(SeriesColumn::T)
+                    .iter()
+                    .zip(run.column(column))
+                    .filter_map(|(&t, &v)| interpolate(times, values, t).map(|r| v - r))
+                    .filter(|d| d.is_finite())
+                    .collect();
+                if diffs.is_empty() {
+                    Difference::NoOverlap
+                } else {
+                    Difference::Measured {
+                        rms: (diffs.iter().map(|d| d * d).sum::<f64>() / diffs.len() as f64).sqrt(),
+                        max: diffs.iter().map(|d| d.abs()).fold(0.0, f64::max),
+                        points: diffs.len(),
+                    }
+                }
+            };
+            ColumnDifference { column, outcome }
         })
         .collect()
 }
@@ -87,12 +122,41 @@ pub fn rise_time(run: &SeriesTable, large_diameter: f64) -> Option<f64> {
 }
 
 /// The comparison as Markdown, and overlay plots in `plots` when given.
-pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, PlotError> {
+/// `column_map` holds THEIRS=OURS names for the runs after the first (another code's series).
+pub fn compare_runs(
+    runs: &[PathBuf],
+    column_map: &[String],
+    plots: Option<&Path>,
+) -> Result<String, CompareError> {
+    let mut renames = Vec::new();
+    for entry in column_map {
+        let (theirs, ours) = entry.split_once('=').ok_or_else(|| {
+            CompareError::Usage(format!(
+                "--column {entry}: expected THEIRS=OURS, e.g. --column zlarge=large_z"
+            ))
+        })?;
+        let column = SeriesColumn::ALL
+            .into_iter()
+            .find(|c| c.name() == ours)
+            .ok_or_else(|| {
+                CompareError::Usage(format!(
+                    "--column {entry}: `{ours}` is not a bnp series column; one of {}",
+                    SeriesColumn::header()
+                ))
+            })?;
+        renames.push((theirs.to_string(), column));
+    }
     let runs: Vec<RunDirectory> = runs.iter().map(|r| RunDirectory::open(r)).collect();
-    let series: Vec<SeriesTable> = runs
+    let mut series: Vec<SeriesTable> = runs
         .iter()
         .map(RunDirectory::read_series)
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, _>>()
+        .map_err(PlotError::from)?;
+    for table in series.iter_mut().skip(1) {
+        for (theirs, ours) in &renames {
+            table.rename(theirs, *ours);
+        }
+    }
     let mut md = String::new();
     let _ = writeln!(md, "## Series against {}\n", series[0].label);
     let _ = writeln!(
@@ -101,13 +165,21 @@ pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, Pl
     );
     for run in &series[1..] {
         for d in series_differences(&series[0], run) {
+            let (rms, max) = match &d.outcome {
+                Difference::Measured { rms, max, .. } => {
+                    (format!("{rms:.4e}"), format!("{max:.4e}"))
+                }
+                Difference::Missing { run } => {
+                    let missing = format!("missing in {run}");
+                    (missing.clone(), missing)
+                }
+                Difference::NoOverlap => ("no common time".into(), "no common time".into()),
+            };
             let _ = writeln!(
                 md,
-                "| {} | {} | {:.4e} | {:.4e} |",
+                "| {} | {} | {rms} | {max} |",
                 run.label,
-                d.column.name(),
-                d.rms,
-                d.max
+                d.column.name()
             );
         }
     }
@@ -117,8 +189,14 @@ pub fn compare_runs(runs: &[PathBuf], plots: Option<&Path>) -> Result<String, Pl
         "| run | rise time (cycles) | cycles run |\n|---|---|---|"
     );
     for (run, dir) in series.iter().zip(&runs) {
-        let rise = rise_time(run, large_diameter(dir))
-            .map_or("not reached".to_string(), |c| format!("{c}"));
+        let missing = [SeriesColumn::LargeZ, SeriesColumn::SmallComZ]
+            .into_iter()
+            .find(|&c| !run.column(c).iter().any(|v| v.is_finite()));
+        let rise = match missing {
+            Some(column) => format!("unknown: {} missing", column.name()),
+            None => rise_time(run, large_diameter(dir))
+                .map_or("not reached".to_string(), |c| format!("{c}")),
+        };
         let _ = writeln!(
             md,
             "| {} | {rise} | {:.2} |",

@@ -268,7 +268,7 @@ fn import_lammps(args: ImportArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn compare(args: CompareArgs) -> anyhow::Result<ExitCode> {
-    let report = bnp::compare::compare_runs(&args.runs, args.out.as_deref())?;
+    let report = bnp::compare::compare_runs(&args.runs, &args.columns, args.out.as_deref())?;
     if let Some(out) = &args.out {
         std::fs::write(out.join("compare.md"), &report)?;
     }

@@ -170,3 +170,70 @@ fn prepare_never_overwrites_a_packing_and_says_when_a_bed_is_not_relaxed() {
     )
     .success();
 }
+
+#[test]
+fn compare_reports_missing_columns_and_maps_another_codes_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let ours = dir.path().join("ours");
+    bnp()
+        .args(["run", "--quiet", "--cycles", "0.05", "--out"])
+        .arg(&ours)
+        .arg(small_bed())
+        .assert()
+        .success();
+    // Another code's series: only time and the large sphere's height, under its own name.
+    let table = bnp::output::RunDirectory::open(&ours)
+        .read_series()
+        .unwrap();
+    let mut text = String::from("t,zlarge\n");
+    for (t, z) in table
+        .column(bnp::output::SeriesColumn::T)
+        .iter()
+        .zip(table.column(bnp::output::SeriesColumn::LargeZ))
+    {
+        text += &format!("{t},{}\n", z + 0.5);
+    }
+    let theirs = dir.path().join("theirs");
+    std::fs::create_dir_all(&theirs).unwrap();
+    std::fs::write(theirs.join("series.csv"), text).unwrap();
+
+    let report = bnp()
+        .arg("compare")
+        .arg(&ours)
+        .arg(&theirs)
+        .assert()
+        .success();
+    let report = String::from_utf8_lossy(&report.get_output().stdout).to_string();
+    assert!(
+        report.contains("| theirs | large_z | missing in theirs |")
+            && report.contains("| theirs | coordination | missing in theirs |"),
+        "absent columns are missing, never agreement:\n{report}"
+    );
+    assert!(!report.contains("0.0000e0"), "{report}");
+
+    // With the name mapped, the height is compared: 0.5 off everywhere.
+    let report = bnp()
+        .arg("compare")
+        .arg(&ours)
+        .arg(&theirs)
+        .args(["--column", "zlarge=large_z"])
+        .assert()
+        .success();
+    let report = String::from_utf8_lossy(&report.get_output().stdout).to_string();
+    assert!(
+        report.contains("| theirs | large_z | 5.0000e-1 | 5.0000e-1 |"),
+        "{report}"
+    );
+    assert!(
+        report.contains("| theirs | small_com_z | missing in theirs |"),
+        "{report}"
+    );
+    bnp()
+        .arg("compare")
+        .arg(&ours)
+        .arg(&theirs)
+        .args(["--column", "zlarge=height"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("not a bnp series column"));
+}

@@ -343,6 +343,13 @@ impl SeriesTable {
         Ok(SeriesTable { label, columns })
     }
 
+    /// Takes another code's column `theirs` as our `column` (replacing ours, if any).
+    pub fn rename(&mut self, theirs: &str, column: SeriesColumn) {
+        if let Some(values) = self.columns.remove(theirs) {
+            self.columns.insert(column.name().to_string(), values);
+        }
+    }
+
     /// The column's values; empty when the file has no such column.
     pub fn column(&self, column: SeriesColumn) -> &[f64] {
         self.columns.get(column.name()).map_or(&[], Vec::as_slice)
