@@ -101,7 +101,11 @@ pub fn run_scene_with<'a>(
         let engine = engine_from_state(loaded, &checkpoint.state);
         (dir, engine, Some(checkpoint.output))
     } else {
-        let dir = RunDirectory::create(&options.out, options.overwrite)?;
+        let dir = if options.overwrite && RunDirectory::holds_run(&options.out) {
+            RunDirectory::create_replacement(&options.out)?
+        } else {
+            RunDirectory::create(&options.out)?
+        };
         // The run directory's scene names its packing by absolute path, so `--resume` finds it.
         let mut resolved = scene.clone();
         resolved.packing.file = resolved
@@ -166,6 +170,11 @@ pub fn run_scene_with<'a>(
         checkpointer.write(engine.as_ref(), &sinks)?;
     }
     observer.finish(&progress(engine.as_ref()));
+    let dir = if dir.root != options.out {
+        dir.replace(&options.out)?
+    } else {
+        dir
+    };
     Ok(RunSummary {
         steps: engine.steps(),
         time: engine.time(),

@@ -237,3 +237,44 @@ fn compare_reports_missing_columns_and_maps_another_codes_names() {
         .failure()
         .stderr(predicate::str::contains("not a bnp series column"));
 }
+
+#[test]
+fn an_overwritten_run_directory_holds_only_the_new_runs_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    run(&out, "0.3");
+    assert!(out.join("snapshots/particles_0.250.csv").exists());
+    // The new run has one snapshot, at 0.05: nothing of the old run may stay beside it.
+    bnp()
+        .args(["run", "--quiet", "--cycles", "0.1", "--overwrite"])
+        .args(["--set", "run.snapshots=[0.05]", "--out"])
+        .arg(&out)
+        .arg(small_bed())
+        .assert()
+        .success();
+    let mut files: Vec<String> = std::fs::read_dir(out.join("snapshots"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(
+        files,
+        [
+            "contacts.pvd",
+            "contacts_0.050.csv",
+            "contacts_0.050.vtp",
+            "particles.pvd",
+            "particles_0.050.csv",
+            "particles_0.050.vtp"
+        ]
+    );
+    assert!(
+        !out.join("checkpoint.bin").exists(),
+        "the old run's checkpoint is gone too"
+    );
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(leftovers, ["run"], "no staging directory is left behind");
+}

@@ -53,7 +53,7 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
             SeriesColumn::header()
         )));
     }
-    let dir = RunDirectory::create(out, false)?;
+    let dir = RunDirectory::create(out)?;
     std::fs::copy(&series, dir.series_path()).map_err(|source| OutputError::Io {
         path: dir.series_path(),
         source,

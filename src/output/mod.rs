@@ -37,11 +37,11 @@ pub struct RunDirectory {
 }
 
 impl RunDirectory {
-    /// Creates the directory (and `snapshots/`), refusing to overwrite an existing run unless
-    /// `overwrite` is set.
-    pub fn create(root: &Path, overwrite: bool) -> Result<RunDirectory, OutputError> {
+    /// Creates the directory (and `snapshots/`), refusing to write into an existing run (an
+    /// `--overwrite` goes through [`RunDirectory::create_replacement`]).
+    pub fn create(root: &Path) -> Result<RunDirectory, OutputError> {
         let dir = RunDirectory::open(root);
-        if dir.series_path().exists() && !overwrite {
+        if dir.series_path().exists() {
             return Err(OutputError::Occupied(root.to_owned()));
         }
         let snapshots = dir.snapshot_dir();
@@ -50,6 +50,47 @@ impl RunDirectory {
             source,
         })?;
         Ok(dir)
+    }
+
+    /// Where a run that replaces the one in `root` is written until it ends: beside it, so an
+    /// interrupted `--overwrite` leaves the old run whole and never a mix of the two.
+    pub fn create_replacement(root: &Path) -> Result<RunDirectory, OutputError> {
+        let name = root
+            .file_name()
+            .map_or_else(|| "run".to_string(), |n| n.to_string_lossy().into_owned());
+        let staging = root.with_file_name(format!("{name}.overwrite-partial"));
+        if staging.exists() {
+            std::fs::remove_dir_all(&staging).map_err(|source| OutputError::Io {
+                path: staging.clone(),
+                source,
+            })?;
+        }
+        RunDirectory::create(&staging)
+    }
+
+    /// Puts this (finished) replacement in place of the run in `root`, removing the old one.
+    pub fn replace(self, root: &Path) -> Result<RunDirectory, OutputError> {
+        let io = |path: &Path| {
+            let path = path.to_owned();
+            move |source| OutputError::Io { path, source }
+        };
+        let old = self.root.with_extension("overwrite-old");
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(io(&old))?;
+        }
+        if root.exists() {
+            std::fs::rename(root, &old).map_err(io(root))?;
+        }
+        std::fs::rename(&self.root, root).map_err(io(root))?;
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(io(&old))?;
+        }
+        Ok(RunDirectory::open(root))
+    }
+
+    /// Whether `root` holds a run (its series).
+    pub fn holds_run(root: &Path) -> bool {
+        RunDirectory::open(root).series_path().exists()
     }
 
     /// An existing run directory (ours, or one `bnp import` made), to read.
