@@ -278,3 +278,71 @@ fn an_overwritten_run_directory_holds_only_the_new_runs_files() {
         .collect();
     assert_eq!(leftovers, ["run"], "no staging directory is left behind");
 }
+
+#[test]
+fn analyze_refuses_a_particles_contacts_pair_of_different_times_or_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    run(&out, "0.3");
+    let snaps = out.join("snapshots");
+    let (p1, c1, c2) = (
+        snaps.join("particles_0.100.csv"),
+        snaps.join("contacts_0.100.csv"),
+        snaps.join("contacts_0.250.csv"),
+    );
+    let analyze = |a: &Path, b: &Path| bnp().arg("analyze").arg(a).arg(b).assert();
+    // One snapshot, in either order: the file kinds come from their headers.
+    let forward = analyze(&p1, &c1).success();
+    let results = |assert: &assert_cmd::assert::Assert| {
+        // Everything but the wall times.
+        String::from_utf8_lossy(&assert.get_output().stdout)
+            .lines()
+            .filter(|l| !l.starts_with("time:"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let reverse = analyze(&c1, &p1).success();
+    assert_eq!(results(&forward), results(&reverse));
+    // Names of different times.
+    analyze(&p1, &c2).failure().stderr(
+        predicate::str::contains("at time 0.100 but").and(predicate::str::contains("0.250")),
+    );
+    // The same pair under names that agree: the geometry gives it away.
+    let disguised = dir.path().join("contacts_0.100.csv");
+    std::fs::copy(&c2, &disguised).unwrap();
+    analyze(&p1, &disguised).failure().stderr(
+        predicate::str::contains("not touching")
+            .and(predicate::str::contains("different runs or times")),
+    );
+    analyze(&p1, &p1)
+        .failure()
+        .stderr(predicate::str::contains("both particle snapshots"));
+}
+
+#[test]
+fn the_bnp_reader_keeps_only_touching_pushing_contacts_as_the_lammps_reader_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let particles = dir.path().join("particles_1.000.csv");
+    let contacts = dir.path().join("contacts_1.000.csv");
+    // Three spheres in a row: 1-2 overlapping, 2-3 just apart (an impulse-mode record of a
+    // speculative contact carries a negative overlap and may carry a force).
+    std::fs::write(
+        &particles,
+        "id,species,x,y,z,radius\n1,small,0,0,1,0.5\n2,small,0.999,0,1,0.5\n3,small,2.0,0,1,0.5\n",
+    )
+    .unwrap();
+    std::fs::write(
+        &contacts,
+        "i,j,kind,px,py,pz,nx,ny,nz,overlap,fn,ft,fx,fy,fz\n\
+         2,1,particle,0.4995,0,1,1,0,0,1e-3,200,0,200,0,0\n\
+         3,2,particle,1.4995,0,1,1,0,0,-1e-3,5,0,5,0,0\n",
+    )
+    .unwrap();
+    let snapshot = bnp_analysis::read::read_bnp(&particles, &contacts).unwrap();
+    assert_eq!(
+        snapshot.contacts.len(),
+        1,
+        "the negative-overlap record is not a contact"
+    );
+    assert_eq!(snapshot.contacts[0].normal_force, 200.0);
+}

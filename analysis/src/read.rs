@@ -77,10 +77,15 @@ pub fn bnp_contacts_path(particles: &Path) -> Option<PathBuf> {
     Some(particles.with_file_name(format!("contacts_{time}")))
 }
 
-/// Reads a bnp snapshot: particle-particle contacts with fn > 0 and overlap > 0 are kept.
+/// Reads a bnp snapshot: particle-particle contacts with fn > 0 and, where the file has the
+/// `overlap` column, overlap > 0 are kept (the LAMMPS reader's definition of a contact: two
+/// touching particles pushing each other apart). The pair is checked to be one state: file
+/// stems that name different times, or contacts between particles that are not touching at
+/// the particles' positions (files of different runs or times), are refused.
 pub fn read_bnp(particles_path: &Path, contacts_path: &Path) -> Result<Snapshot, AnalysisError> {
+    check_stems(particles_path, contacts_path)?;
     let mut snapshot = Snapshot::default();
-    let rows = read_csv(particles_path, &["id", "x", "y", "z", "radius"])?;
+    let rows = read_csv(particles_path, &["id", "x", "y", "z", "radius"], &[])?;
     for (line, row) in rows {
         let number = |k: usize, name: &str| parse_number(particles_path, line, name, &row[k]);
         snapshot.particles.push(Particle {
@@ -90,7 +95,11 @@ pub fn read_bnp(particles_path: &Path, contacts_path: &Path) -> Result<Snapshot,
         });
     }
     let index = id_index(&snapshot.particles, particles_path)?;
-    let rows = read_csv(contacts_path, &["i", "j", "kind", "px", "py", "pz", "fn"])?;
+    let rows = read_csv(
+        contacts_path,
+        &["i", "j", "kind", "px", "py", "pz", "fn"],
+        &["overlap"],
+    )?;
     for (line, row) in rows {
         if row[2] != "particle" {
             continue;
@@ -115,7 +124,9 @@ pub fn read_bnp(particles_path: &Path, contacts_path: &Path) -> Result<Snapshot,
             parse_number(contacts_path, line, "py", &row[4])?,
             parse_number(contacts_path, line, "pz", &row[5])?,
         ];
-        if normal_force > 0.0 {
+        let touching =
+            row[7].is_empty() || parse_number(contacts_path, line, "overlap", &row[7])? > 0.0;
+        if normal_force > 0.0 && touching {
             snapshot.contacts.push(crate::Contact {
                 i,
                 j,
@@ -124,11 +135,97 @@ pub fn read_bnp(particles_path: &Path, contacts_path: &Path) -> Result<Snapshot,
             });
         }
     }
+    check_contacts_touch(&snapshot, particles_path, contacts_path)?;
     Ok(snapshot)
 }
 
-/// Reads the named columns of a CSV file; returns (line number, fields) per row.
-fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<String>)>, AnalysisError> {
+/// The time in a snapshot file's name (`particles_<time>.csv`, `contacts_<time>.csv`).
+fn snapshot_time(path: &Path) -> Option<&str> {
+    let name = path.file_name()?.to_str()?;
+    let rest = name
+        .strip_prefix("particles_")
+        .or_else(|| name.strip_prefix("contacts_"))?;
+    rest.strip_suffix(".csv")
+}
+
+fn check_stems(particles: &Path, contacts: &Path) -> Result<(), AnalysisError> {
+    match (snapshot_time(particles), snapshot_time(contacts)) {
+        (Some(a), Some(b)) if a != b => Err(AnalysisError::Usage(format!(
+            "{} is at time {a} but {} at {b}: give the particles and contacts of one snapshot",
+            particles.display(),
+            contacts.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Contacts whose particles are apart by more than a tenth of the smaller radius cannot be of
+/// this state. An engine records a contact from the state of its own step, so a few may lag;
+/// more than 1% means the files come from different times or runs.
+fn check_contacts_touch(
+    snapshot: &Snapshot,
+    particles: &Path,
+    contacts: &Path,
+) -> Result<(), AnalysisError> {
+    let apart: Vec<&crate::Contact> = snapshot
+        .contacts
+        .iter()
+        .filter(|c| {
+            let (a, b) = (&snapshot.particles[c.i], &snapshot.particles[c.j]);
+            let d = (0..3)
+                .map(|k| (a.position[k] - b.position[k]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            d > a.radius + b.radius + 0.1 * a.radius.min(b.radius)
+        })
+        .collect();
+    if apart.len() as f64 > 0.01 * snapshot.contacts.len() as f64 {
+        let c = apart[0];
+        return Err(AnalysisError::Usage(format!(
+            "{} of the {} contacts in {} join particles that are not touching in {} (e.g. ids {} and {}): the files are from different runs or times; give the particles and contacts of one snapshot",
+            apart.len(),
+            snapshot.contacts.len(),
+            contacts.display(),
+            particles.display(),
+            snapshot.particles[c.i].id,
+            snapshot.particles[c.j].id
+        )));
+    }
+    Ok(())
+}
+
+/// Whether a CSV file is a bnp particle snapshot (an `id` column) rather than a contact one
+/// (`i` and `j`), from its header.
+fn is_particle_file(path: &Path) -> Result<bool, AnalysisError> {
+    let file = std::fs::File::open(path).map_err(|source| AnalysisError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(file);
+    let headers = reader
+        .headers()
+        .map_err(|e| format_error(path, 1, format!("unreadable header: {e}")))?;
+    let has = |name: &str| headers.iter().any(|h| h == name);
+    match (has("id"), has("i") && has("j")) {
+        (true, false) => Ok(true),
+        (false, true) => Ok(false),
+        _ => Err(format_error(
+            path,
+            1,
+            "neither a particle snapshot (an `id` column) nor a contact one (`i`, `j` columns)",
+        )),
+    }
+}
+
+/// Reads the named columns of a CSV file, and the `optional` ones (empty where absent);
+/// returns (line number, fields) per row.
+fn read_csv(
+    path: &Path,
+    columns: &[&str],
+    optional: &[&str],
+) -> Result<Vec<(usize, Vec<String>)>, AnalysisError> {
     let file = std::fs::File::open(path).map_err(|source| AnalysisError::Io {
         path: path.to_owned(),
         source,
@@ -140,7 +237,7 @@ fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<String>)>, 
         .headers()
         .map_err(|e| format_error(path, 1, format!("unreadable header: {e}")))?
         .clone();
-    let positions: Vec<usize> = columns
+    let positions: Vec<Option<usize>> = columns
         .iter()
         .map(|name| {
             headers
@@ -148,7 +245,15 @@ fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<String>)>, 
                 .position(|h| h == *name)
                 .ok_or_else(|| format_error(path, 1, format!("missing column `{name}`")))
         })
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<Vec<usize>, _>>()?
+        .into_iter()
+        .map(Some)
+        .chain(
+            optional
+                .iter()
+                .map(|name| headers.iter().position(|h| h == *name)),
+        )
+        .collect();
     let mut rows = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| {
@@ -160,7 +265,7 @@ fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<String>)>, 
             line,
             positions
                 .iter()
-                .map(|&k| record.get(k).unwrap_or("").to_string())
+                .map(|k| k.and_then(|k| record.get(k)).unwrap_or("").to_string())
                 .collect(),
         ));
     }
@@ -474,17 +579,16 @@ pub fn read_snapshot(
             })?;
             read_bnp(particles, &contacts)
         }
-        (Format::Bnp, [a, b]) => {
-            let a_is_particles = a
-                .file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("particles_"));
-            if a_is_particles {
-                read_bnp(a, b)
-            } else {
-                read_bnp(b, a)
-            }
-        }
+        (Format::Bnp, [a, b]) => match (is_particle_file(a)?, is_particle_file(b)?) {
+            (true, false) => read_bnp(a, b),
+            (false, true) => read_bnp(b, a),
+            (both, _) => Err(AnalysisError::Usage(format!(
+                "{} and {} are both {} snapshots: give one particle file and one contact file",
+                a.display(),
+                b.display(),
+                if both { "particle" } else { "contact" }
+            ))),
+        },
         (Format::Bnp, _) => Err(AnalysisError::Usage(
             "a bnp snapshot is its particles_<time>.csv, or that and contacts_<time>.csv".into(),
         )),
