@@ -346,3 +346,40 @@ fn the_bnp_reader_keeps_only_touching_pushing_contacts_as_the_lammps_reader_does
     );
     assert_eq!(snapshot.contacts[0].normal_force, 200.0);
 }
+
+#[test]
+fn the_series_and_the_analysis_agree_on_the_coordination_of_a_snapshot() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // At series rows (every 0.02 cycle), in flight and in the first impact, where contacts
+    // with F_n <= 0 (a dashpot pulling at the end of a contact) exist.
+    bnp()
+        .args(["run", "--quiet", "--cycles", "0.3"])
+        .args(["--set", "run.snapshots=[0.1,0.2,0.26,0.28,0.3]", "--out"])
+        .arg(&out)
+        .arg(small_bed())
+        .assert()
+        .success();
+    let table = bnp::output::RunDirectory::open(&out).read_series().unwrap();
+    use bnp::output::SeriesColumn::{Coordination, CoordinationRepulsive, Cycle};
+    let mut pulling = 0.0;
+    for stem in ["0.100", "0.200", "0.260", "0.280", "0.300"] {
+        let cycle: f64 = stem.parse().unwrap();
+        let row = table
+            .column(Cycle)
+            .iter()
+            .position(|c| (c - cycle).abs() < 1e-4)
+            .unwrap_or_else(|| panic!("a series row at cycle {cycle}"));
+        let snapshot = bnp_analysis::read::read_bnp(
+            &out.join(format!("snapshots/particles_{stem}.csv")),
+            &out.join(format!("snapshots/contacts_{stem}.csv")),
+        )
+        .unwrap();
+        let analysed = 2.0 * snapshot.contacts.len() as f64 / snapshot.particles.len() as f64;
+        assert_eq!(table.column(CoordinationRepulsive)[row], analysed, "cycle {cycle}");
+        let touching = table.column(Coordination)[row];
+        assert!(touching >= analysed);
+        pulling += touching - analysed;
+    }
+    assert!(pulling > 0.0, "some snapshot holds touching contacts with F_n <= 0");
+}

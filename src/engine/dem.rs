@@ -320,6 +320,7 @@ impl DemEngine {
                 self.torque[j] += p.radius[j] * unit;
             }
             summary.particle_contacts += 1;
+            summary.repulsive_contacts += usize::from(f.normal_magnitude > 0.0);
             summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
             summary.deepest.consider(
                 p.ids[i],

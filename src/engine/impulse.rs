@@ -189,6 +189,7 @@ impl ImpulseEngine {
                     let distance = (x - p.position[j]).length();
                     let overlap = p.radius[i] + p.radius[j] - distance;
                     summary.particle_contacts += 1;
+                    summary.repulsive_contacts += usize::from(overlap > 0.0 && normal_force > 0.0);
                     let point = p.position[j] + (p.radius[j] - 0.5 * overlap) * normal;
                     (
                         ContactKind::Particle,

@@ -46,8 +46,12 @@ pub struct ContactRecord {
 /// Counts and extremes of the last force evaluation, kept every step at no extra cost.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepSummary {
-    /// Particle-particle contacts (overlap > 0).
+    /// Particle-particle contacts: touching pairs (overlap > 0) in `dem`; every particle pair
+    /// rapier's solver holds (speculative ones included) in `impulse`.
     pub particle_contacts: usize,
+    /// Particle-particle contacts that touch and push (overlap > 0 and F_n > 0): the contacts
+    /// of the force-network analysis.
+    pub repulsive_contacts: usize,
     /// Particle-wall contacts.
     pub wall_contacts: usize,
     /// Particle-base contacts.

@@ -66,7 +66,8 @@ fn lammps_computes(column: SeriesColumn) -> bool {
         | SeriesColumn::Coordination
         | SeriesColumn::Contacts
         | SeriesColumn::KineticEnergy => true,
-        SeriesColumn::WallContacts
+        SeriesColumn::CoordinationRepulsive
+        | SeriesColumn::WallContacts
         | SeriesColumn::BaseContacts
         | SeriesColumn::BaseForceZ
         | SeriesColumn::MaxOverlap => false,

@@ -25,6 +25,7 @@ pub enum SeriesColumn {
     SmallComZ,
     SmallComVz,
     Coordination,
+    CoordinationRepulsive,
     Contacts,
     WallContacts,
     BaseContacts,
@@ -35,7 +36,7 @@ pub enum SeriesColumn {
 
 impl SeriesColumn {
     /// Every column, in file order.
-    pub const ALL: [SeriesColumn; 14] = [
+    pub const ALL: [SeriesColumn; 15] = [
         SeriesColumn::T,
         SeriesColumn::Cycle,
         SeriesColumn::BaseZ,
@@ -44,6 +45,7 @@ impl SeriesColumn {
         SeriesColumn::SmallComZ,
         SeriesColumn::SmallComVz,
         SeriesColumn::Coordination,
+        SeriesColumn::CoordinationRepulsive,
         SeriesColumn::Contacts,
         SeriesColumn::WallContacts,
         SeriesColumn::BaseContacts,
@@ -63,6 +65,7 @@ impl SeriesColumn {
             SeriesColumn::SmallComZ => "small_com_z",
             SeriesColumn::SmallComVz => "small_com_vz",
             SeriesColumn::Coordination => "coordination",
+            SeriesColumn::CoordinationRepulsive => "coordination_repulsive",
             SeriesColumn::Contacts => "contacts",
             SeriesColumn::WallContacts => "wall_contacts",
             SeriesColumn::BaseContacts => "base_contacts",
@@ -82,7 +85,9 @@ impl SeriesColumn {
             | SeriesColumn::SmallComZ
             | SeriesColumn::MaxOverlap => "d0",
             SeriesColumn::LargeVz | SeriesColumn::SmallComVz => "d0/t0",
-            SeriesColumn::Coordination => "contacts per particle",
+            SeriesColumn::Coordination | SeriesColumn::CoordinationRepulsive => {
+                "contacts per particle"
+            }
             SeriesColumn::Contacts | SeriesColumn::WallContacts | SeriesColumn::BaseContacts => {
                 "count"
             }
@@ -115,8 +120,11 @@ pub struct SeriesRecord {
     pub small_com_z: f64,
     /// Their centre-of-mass vertical velocity, d0/t0.
     pub small_com_vz: f64,
-    /// Mean particle-particle contacts per particle.
+    /// Mean particle-particle contacts per particle (`StepSummary::particle_contacts`).
     pub coordination: f64,
+    /// The same over contacts with F_n > 0 and overlap > 0 only: the coordination
+    /// `bnp analyze` reports for a snapshot of this state.
+    pub coordination_repulsive: f64,
     /// Particle-particle contacts.
     pub contacts: usize,
     /// Particle-wall contacts.
@@ -178,6 +186,7 @@ pub fn series_record(engine: &dyn Engine, large: &[bool], time_unit: f64) -> Ser
             f64::NAN
         },
         coordination: 2.0 * s.particle_contacts as f64 / p.len() as f64,
+        coordination_repulsive: 2.0 * s.repulsive_contacts as f64 / p.len() as f64,
         contacts: s.particle_contacts,
         wall_contacts: s.wall_contacts,
         base_contacts: s.base_contacts,
@@ -371,6 +380,7 @@ mod tests {
             small_com_z: 0.0,
             small_com_vz: 0.0,
             coordination: 0.0,
+            coordination_repulsive: 0.0,
             contacts: 0,
             wall_contacts: 0,
             base_contacts: 0,
