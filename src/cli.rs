@@ -3,6 +3,59 @@
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+/// A finite number, or the reason it is not, for clap's message (which names the option).
+fn finite(text: &str) -> Result<f64, String> {
+    let value: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number"))?;
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(format!("must be a finite number, got {text}"))
+    }
+}
+
+/// A finite number > 0.
+fn positive(text: &str) -> Result<f64, String> {
+    let value = finite(text)?;
+    if value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("must be positive, got {text}"))
+    }
+}
+
+/// A finite number >= 0.
+fn non_negative(text: &str) -> Result<f64, String> {
+    let value = finite(text)?;
+    if value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("must be zero or positive, got {text}"))
+    }
+}
+
+/// A count of at least one.
+fn at_least_one(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("must be a whole number of at least 1, got {text}")),
+    }
+}
+
+/// A finite number > 1 (an elongation factor).
+fn above_one(text: &str) -> Result<f64, String> {
+    let value = finite(text)?;
+    if value > 1.0 {
+        Ok(value)
+    } else {
+        Err(format!(
+            "must be above 1 (each pass lengthens the edges already chosen), got {text}"
+        ))
+    }
+}
+
 /// Brazil-nut granular segregation on rapier: spring-dashpot DEM of a vibrated bed
 /// (Sun, Battaglia & Subramaniam, PRE 74, 061307). Reduced units: d0 = m0 = g = 1.
 #[derive(Debug, Parser)]
@@ -51,7 +104,7 @@ pub struct PlotArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// First cycle of the one-cycle window [default: 10 if reached, else the last whole cycle].
-    #[arg(long)]
+    #[arg(long, value_parser = non_negative, allow_negative_numbers = true)]
     pub cycle: Option<f64>,
 }
 
@@ -78,19 +131,19 @@ pub struct AnalyzeArgs {
     #[arg(long)]
     pub step: Option<i64>,
     /// Multipass MST passes.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = at_least_one)]
     pub passes: usize,
     /// Factor applied to the length of every chosen edge before each further pass.
-    #[arg(long, default_value_t = 1.2)]
+    #[arg(long, default_value_t = 1.2, value_parser = above_one, allow_negative_numbers = true)]
     pub elongation: f64,
     /// Bin width of the force PDF, in units of the mean force.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = positive, allow_negative_numbers = true)]
     pub pdf_bin: f64,
     /// Bin width of the force correlation, d0.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = positive, allow_negative_numbers = true)]
     pub correlation_bin: f64,
     /// Range of the force correlation, d0.
-    #[arg(long, default_value_t = 6.0)]
+    #[arg(long, default_value_t = 6.0, value_parser = positive, allow_negative_numbers = true)]
     pub correlation_range: f64,
     /// Print the result as one JSON object instead of the summary.
     #[arg(long)]
@@ -120,7 +173,7 @@ pub struct RunArgs {
     pub overrides: Vec<String>,
     /// Write an atomic checkpoint (checkpoint.bin in the output directory) this often, in
     /// cycles (t0 without vibration), and at the end (sets run.checkpoint_every).
-    #[arg(long, value_name = "CYCLES")]
+    #[arg(long, value_name = "CYCLES", value_parser = positive, allow_negative_numbers = true)]
     pub checkpoint_every: Option<f64>,
     /// Continue the run in DIR from its checkpoint, appending to its outputs. Only its length
     /// (--cycles, --duration) and --checkpoint-every may change; the change is recorded in its
@@ -128,13 +181,13 @@ pub struct RunArgs {
     #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "out", "overwrite", "overrides", "dt", "unsafe_dt"])]
     pub resume: Option<PathBuf>,
     /// Run length in vibration cycles (sets run.cycles).
-    #[arg(long)]
+    #[arg(long, value_parser = positive, allow_negative_numbers = true)]
     pub cycles: Option<f64>,
     /// Run length in t0 for a still container (sets run.duration).
-    #[arg(long)]
+    #[arg(long, value_parser = positive, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Time step in t0 (sets run.dt).
-    #[arg(long)]
+    #[arg(long, value_parser = positive, allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// Output directory [default: runs/<scene name>].
     #[arg(long)]
@@ -162,20 +215,23 @@ pub struct PrepareArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Stop relaxing once the kinetic energy per particle is below this (m0 g d0).
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-6, value_parser = positive, allow_negative_numbers = true)]
     pub kinetic_energy: f64,
     /// Longest relaxation, t0.
-    #[arg(long, default_value_t = 200.0)]
+    #[arg(long, default_value_t = 200.0, value_parser = positive, allow_negative_numbers = true)]
     pub max_time: f64,
     /// High-frequency compaction amplitude, d0 (0 skips compaction: relax the lattice only).
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = 0.02, value_parser = non_negative, allow_negative_numbers = true)]
     pub compact_amplitude: f64,
     /// High-frequency compaction frequency, 1/t0.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = positive, allow_negative_numbers = true)]
     pub compact_frequency: f64,
     /// Replace an existing packing file.
     #[arg(long)]
     pub overwrite: bool,
+    /// No spinner and no progress lines.
+    #[arg(long)]
+    pub quiet: bool,
     /// Exit 0 even when --max-time ends the relaxation above the kinetic-energy target.
     #[arg(long)]
     pub allow_unrelaxed: bool,
@@ -212,13 +268,13 @@ pub struct BenchTradeoffArgs {
     #[arg(long)]
     pub quick: bool,
     /// Length of each shaken run, cycles [default: 1, quick 0.05].
-    #[arg(long)]
+    #[arg(long, value_parser = positive, allow_negative_numbers = true)]
     pub cycles: Option<f64>,
     /// Shaken runs per setting.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
     pub seeds: u64,
     /// Length of the resting-bed test, t0 [default: 1, quick 0.2].
-    #[arg(long)]
+    #[arg(long, value_parser = positive, allow_negative_numbers = true)]
     pub rest: Option<f64>,
     /// Directory for tradeoff.csv, tradeoff.md and pareto.svg.
     #[arg(long, default_value = "runs/tradeoff")]
@@ -234,7 +290,7 @@ pub struct BenchVsLammpsArgs {
     #[arg(default_value = "scenes/bnp_7601.toml")]
     pub scene: PathBuf,
     /// Steps timed.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
     /// Lengths (steps) of the identical runs whose contact forces are compared.
     #[arg(long, value_delimiter = ',', default_values_t = [10u64, 100, 1000])]
@@ -260,7 +316,7 @@ pub struct BenchArgs {
     #[arg(default_value = "scenes/bnp_7601.toml")]
     pub scene: PathBuf,
     /// Steps to time.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
     /// Override a scene key (repeatable).
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]

@@ -13,6 +13,7 @@ pub mod lammps;
 pub mod output;
 pub mod plot;
 pub mod prepare;
+pub mod resources;
 pub mod run;
 pub mod scene;
 pub mod world;

@@ -22,6 +22,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 fn main() -> ExitCode {
+    // Die quietly on a closed pipe (`bnp analyze ... | head`), as other Unix tools do, instead
+    // of panicking in println!.
+    // SAFETY: restoring the default disposition of SIGPIPE, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match dispatch(Cli::parse()) {
         Ok(code) => code,
         Err(error) => {
@@ -81,6 +87,17 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         (None, None) => unreachable!("clap requires a scene unless --resume is given"),
     };
     let loaded = load_scene(&scene_path, &args.all_overrides())?;
+    let vibrating = loaded.scene.vibration.is_some();
+    anyhow::ensure!(
+        !(args.cycles.is_some() && !vibrating),
+        "--cycles does nothing here: scene {} has no [vibration], so its length is run.duration; give --duration (t0)",
+        scene_path.display()
+    );
+    anyhow::ensure!(
+        !(args.duration.is_some() && vibrating),
+        "--duration does nothing here: scene {} vibrates, so its length is run.cycles; give --cycles",
+        scene_path.display()
+    );
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&loaded.scene.name));
     let options = RunOptions {
         out,
@@ -113,6 +130,15 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         plots.len(),
         dir.plots_dir().display()
     );
+    if summary.guard_events > 0 {
+        eprintln!(
+            "warning: {} guard events (run.on_guard = \"warn\"): see {}",
+            summary.guard_events,
+            bnp::output::RunDirectory::open(&summary.out)
+                .events_csv()
+                .display()
+        );
+    }
     Ok(if summary.stopped_early {
         ExitCode::from(130)
     } else {
@@ -130,7 +156,17 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         kinetic_energy_per_particle: args.kinetic_energy,
         max_time: args.max_time,
     };
-    let (spinner, mut update) = progress::prepare_spinner();
+    if !args.quiet {
+        let scene = bnp::scene::read_scene(&args.scene.scene, &args.scene.overrides)?;
+        let estimate = bnp::prepare::PrepareEstimate::of(&scene, compact.as_ref(), &settle);
+        eprintln!(
+            "preparing {} particles: about {} of memory, at most {:.0} min on one core (to the time limits)",
+            estimate.particles,
+            bnp::resources::human_bytes(estimate.bytes),
+            estimate.max_seconds / 60.0
+        );
+    }
+    let (spinner, mut update) = progress::prepare_spinner(args.quiet);
     let bed = bnp::prepare::prepare_file(
         &args.scene.scene,
         &args.scene.overrides,
@@ -191,12 +227,45 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
             r_max: args.correlation_range,
         },
     };
+    bnp::resources::check_memory(
+        "this analysis's PDF and correlation bins",
+        params.binned_memory(&snapshot),
+        "use a wider --pdf-bin or --correlation-bin, or a shorter --correlation-range",
+    )
+    .map_err(anyhow::Error::msg)?;
     let analysis = analyze(&snapshot, &params);
     if let Some(out) = &args.out {
         analysis.write_tables(out)?;
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&analysis)?);
+        // The analysis, with what it was made from: inputs, the bnp version and every option.
+        let mut json = serde_json::to_value(&analysis)?;
+        let object = json
+            .as_object_mut()
+            .expect("an analysis serialises to an object");
+        object.insert("bnp_version".into(), env!("CARGO_PKG_VERSION").into());
+        object.insert(
+            "inputs".into(),
+            args.files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .into(),
+        );
+        object.insert(
+            "options".into(),
+            serde_json::json!({
+                "format": format!("{format:?}").to_lowercase(),
+                "lammps_columns": args.lammps_columns,
+                "step": args.step,
+                "passes": args.passes,
+                "elongation": args.elongation,
+                "pdf_bin": args.pdf_bin,
+                "correlation_bin": args.correlation_bin,
+                "correlation_range": args.correlation_range,
+            }),
+        );
+        println!("{}", serde_json::to_string_pretty(&json)?);
     } else {
         println!("{}", analysis.summary());
     }

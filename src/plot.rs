@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 pub enum PlotError {
     #[error(transparent)]
     Read(#[from] OutputError),
+    #[error("{0}")]
+    Window(String),
     #[error("cannot draw {path}: {message}")]
     Draw { path: PathBuf, message: String },
 }
@@ -167,6 +169,13 @@ pub fn plot_runs(
         message: e.to_string(),
     })?;
     let shortest = runs.iter().map(last_cycle).fold(f64::INFINITY, f64::min);
+    if let Some(c) = cycle {
+        if c >= shortest {
+            return Err(PlotError::Window(format!(
+                "--cycle {c} starts past the end of the shortest run (cycle {shortest:.3}); give a cycle below it"
+            )));
+        }
+    }
     let from = cycle.unwrap_or(if shortest >= 11.0 {
         10.0
     } else {

@@ -365,6 +365,14 @@ pub fn prepare_file(
         return Err(PrepareError::Exists(out.to_owned()));
     }
     let scene = crate::scene::read_scene(scene_path, overrides)?;
+    scene.validate()?;
+    let estimate = PrepareEstimate::of(&scene, compact.as_ref(), &params);
+    crate::resources::check_memory(
+        &format!("preparing {} particles", estimate.particles),
+        estimate.bytes,
+        "lower the species counts",
+    )
+    .map_err(PrepareError::Resources)?;
     let seed = seed.unwrap_or(scene.run.seed);
     let lattice = lattice_bed(&scene, seed)?;
     let bed = match compact {
@@ -382,6 +390,33 @@ pub fn prepare_file(
     let side = prepare_record_path(out);
     std::fs::write(&side, record).map_err(write_err(&side))?;
     Ok(bed)
+}
+
+/// What preparing a scene's bed will take, from the measured cost of a `dem` engine.
+#[derive(Debug, Clone, Copy)]
+pub struct PrepareEstimate {
+    pub particles: usize,
+    /// Resident memory, bytes.
+    pub bytes: f64,
+    /// Longest time (compaction and relaxation to their time limits), seconds on one core.
+    pub max_seconds: f64,
+}
+
+impl PrepareEstimate {
+    pub fn of(scene: &Scene, compact: Option<&CompactParams>, params: &SettleParams) -> Self {
+        let particles: usize = scene.species.iter().map(|s| s.count).sum();
+        let mut resolved = scene.clone();
+        resolved.resolve_defaults();
+        let dt = resolved.run.dt.expect("resolve_defaults sets dt");
+        let simulated = compact.map_or(0.0, |c| c.max_time) + params.max_time;
+        PrepareEstimate {
+            particles,
+            bytes: particles as f64 * crate::resources::DEM_BYTES_PER_PARTICLE,
+            max_seconds: particles as f64
+                * (simulated / dt)
+                * crate::resources::DEM_SECONDS_PER_PARTICLE_STEP,
+        }
+    }
 }
 
 /// The file beside a packing that says how it was made and how relaxed it is.
@@ -424,4 +459,6 @@ pub enum PrepareError {
     },
     #[error("{0} exists (a packing other scenes may use); pass another --out, or --overwrite to replace it")]
     Exists(std::path::PathBuf),
+    #[error("{0}")]
+    Resources(String),
 }

@@ -1,12 +1,57 @@
-//! Terminal progress bar for runs: simulated time, cycles, steps/s and ETA.
+//! Progress of long work: a bar (runs) or a spinner (prepare) on a terminal, and off a
+//! terminal (under nohup or a scheduler) a log line every few percent or minute, so a log shows
+//! where the work is.
 
 use bnp::run::{Progress, RunObserver};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::time::{Duration, Instant};
 
-/// Shows a run's progress with indicatif (or nothing when quiet).
+/// Off a terminal: a line at least every this much of the run, and every [`LOG_EVERY`].
+const LOG_PERCENT: u64 = 5;
+const LOG_EVERY: Duration = Duration::from_secs(60);
+
+/// Writes a progress line to stderr when stderr is not a terminal (where indicatif draws
+/// nothing), at most every [`LOG_PERCENT`] percent or [`LOG_EVERY`].
+struct LogLines {
+    on: bool,
+    started: Instant,
+    last: Instant,
+    last_percent: u64,
+}
+
+impl LogLines {
+    fn new(quiet: bool) -> LogLines {
+        let now = Instant::now();
+        LogLines {
+            on: !quiet && !std::io::stderr().is_terminal(),
+            started: now,
+            last: now,
+            last_percent: 0,
+        }
+    }
+
+    /// Logs `line` if due; `percent` of the work is done (None when unknown).
+    fn maybe(&mut self, percent: Option<u64>, line: impl FnOnce(Duration) -> String) {
+        if !self.on {
+            return;
+        }
+        let by_percent = percent.is_some_and(|p| p >= self.last_percent + LOG_PERCENT);
+        if by_percent || self.last.elapsed() >= LOG_EVERY {
+            self.last = Instant::now();
+            if let Some(p) = percent {
+                self.last_percent = p - p % LOG_PERCENT;
+            }
+            eprintln!("{}", line(self.started.elapsed()));
+        }
+    }
+}
+
+/// Shows a run's progress with indicatif (or nothing when quiet), and log lines off a terminal.
 pub struct ProgressBarObserver {
     bar: ProgressBar,
     unit_name: &'static str,
+    log: LogLines,
 }
 
 impl ProgressBarObserver {
@@ -23,6 +68,7 @@ impl ProgressBarObserver {
         ProgressBarObserver {
             bar,
             unit_name: if vibrating { "cycle" } else { "t0" },
+            log: LogLines::new(quiet),
         }
     }
 }
@@ -34,10 +80,20 @@ impl RunObserver for ProgressBarObserver {
 
     fn progress(&mut self, p: &Progress) {
         self.bar.set_position(p.steps);
-        self.bar.set_message(format!(
+        let message = format!(
             "t = {:.3} t0, {} {:.3}, step {}/{}",
             p.time, self.unit_name, p.scene_time, p.steps, p.total_steps
-        ));
+        );
+        let percent = 100 * p.steps / p.total_steps.max(1);
+        self.log.maybe(Some(percent), |elapsed| {
+            let rate = p.steps as f64 / elapsed.as_secs_f64().max(1e-9);
+            let eta = p.total_steps.saturating_sub(p.steps) as f64 / rate.max(1e-9);
+            format!(
+                "progress {percent:>3}%: {message}, {rate:.0} steps/s, {:.0} s elapsed, ETA {eta:.0} s",
+                elapsed.as_secs_f64()
+            )
+        });
+        self.bar.set_message(message);
     }
 
     fn finish(&mut self, p: &Progress) {
@@ -47,8 +103,13 @@ impl RunObserver for ProgressBarObserver {
 }
 
 /// A spinner for `bnp prepare`: phase, simulated time and the phase's measure.
-pub fn prepare_spinner() -> (ProgressBar, impl FnMut(&bnp::prepare::PrepareProgress)) {
-    let bar = ProgressBar::new_spinner();
+pub fn prepare_spinner(quiet: bool) -> (ProgressBar, impl FnMut(&bnp::prepare::PrepareProgress)) {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner()
+    };
+    let mut log = LogLines::new(quiet);
     bar.set_style(
         ProgressStyle::with_template("{spinner} {elapsed} {msg}")
             .expect("static template is valid"),
@@ -60,7 +121,11 @@ pub fn prepare_spinner() -> (ProgressBar, impl FnMut(&bnp::prepare::PrepareProgr
         } else {
             format!("kinetic energy per particle {:.2e}", p.value)
         };
-        handle.set_message(format!("{}: t = {:.1} t0, {measure}", p.phase, p.time));
+        let message = format!("{}: t = {:.1} t0, {measure}", p.phase, p.time);
+        log.maybe(None, |elapsed| {
+            format!("prepare: {message}, {:.0} s elapsed", elapsed.as_secs_f64())
+        });
+        handle.set_message(message);
         handle.tick();
     };
     (bar, update)

@@ -5,7 +5,7 @@
 use crate::engine::{build_engine, engine_from_state, Engine, EngineError};
 use crate::output::checkpoint::{read_checkpoint, CheckpointError, Checkpointer, OutputPosition};
 use crate::output::{
-    write_particles, OutputError, RunDirectory, SeriesSink, Sink, SnapshotSink, VtkSink,
+    write_particles, EventsSink, OutputError, RunDirectory, SeriesSink, Sink, SnapshotSink, VtkSink,
 };
 use crate::scene::{LoadedScene, SceneError};
 use std::path::PathBuf;
@@ -65,6 +65,8 @@ pub struct RunSummary {
     pub time: f64,
     pub stopped_early: bool,
     pub wall_seconds: f64,
+    /// Guards that fired in `run.on_guard = "warn"` mode (each a row of `events.csv`).
+    pub guard_events: usize,
     pub out: PathBuf,
 }
 
@@ -92,6 +94,9 @@ pub fn run_scene_with<'a>(
     if let Some(warning) = scene.check_time_step()? {
         observer.warn(&warning);
     }
+    for warning in scene.warnings() {
+        observer.warn(&warning);
+    }
     let started = Instant::now();
     let (dir, mut engine, position) = if options.resume {
         let dir = RunDirectory::open(&options.out);
@@ -115,7 +120,8 @@ pub fn run_scene_with<'a>(
         dir.write_scene(&resolved.to_resolved_toml())?;
         (dir, build_engine(loaded), None)
     };
-    let mut sinks = standard_sinks(&dir, loaded, position.as_ref())?;
+    let resume_from = position.as_ref().map(|p| (p, engine.time()));
+    let mut sinks = standard_sinks(&dir, loaded, resume_from)?;
     sinks.extend(extra);
     for sink in sinks.iter_mut() {
         sink.start(engine.as_ref())?;
@@ -180,6 +186,7 @@ pub fn run_scene_with<'a>(
         time: engine.time(),
         stopped_early,
         wall_seconds: started.elapsed().as_secs_f64(),
+        guard_events: engine.guard_events().len(),
         out: dir.root,
     })
 }
@@ -189,17 +196,21 @@ pub fn run_scene_with<'a>(
 fn standard_sinks<'a>(
     dir: &RunDirectory,
     loaded: &LoadedScene,
-    position: Option<&OutputPosition>,
+    resume_from: Option<(&OutputPosition, f64)>,
 ) -> Result<Vec<Box<dyn Sink + 'a>>, OutputError> {
-    let series = match position {
-        Some(position) => SeriesSink::resume(dir, loaded, position)?,
-        None => SeriesSink::create(dir, loaded)?,
+    let (series, events) = match resume_from {
+        Some((position, time)) => (
+            SeriesSink::resume(dir, loaded, position)?,
+            EventsSink::resume(dir, time)?,
+        ),
+        None => (SeriesSink::create(dir, loaded)?, EventsSink::create(dir)),
     };
-    let done = position.map_or(0, |p| p.snapshots_written as usize);
+    let done = resume_from.map_or(0, |(p, _)| p.snapshots_written as usize);
     Ok(vec![
         Box::new(series),
         Box::new(SnapshotSink::new(dir, loaded, done)),
         Box::new(VtkSink::new(dir, loaded, done)),
+        Box::new(events),
     ])
 }
 

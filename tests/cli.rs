@@ -157,7 +157,7 @@ fn good_run_writes_resolved_scene_series_and_snapshots() {
     let series = std::fs::read_to_string(run.join("series.csv")).unwrap();
     let rows: Vec<&str> = series.lines().collect();
     assert!(rows[0].starts_with(
-        "t,cycle,base_z,large_z,large_vz,small_com_z,small_com_vz,coordination,contacts"
+        "t,cycle,base_z,large_z,large_vz,small_com_z,small_com_vz,coordination,coordination_repulsive,contacts"
     ));
     assert_eq!(rows.len(), 1 + 6, "rows at t = 0, 0.1, ..., 0.5");
     let particles = std::fs::read_to_string(run.join("snapshots/particles_0.200.csv")).unwrap();

@@ -376,10 +376,325 @@ fn the_series_and_the_analysis_agree_on_the_coordination_of_a_snapshot() {
         )
         .unwrap();
         let analysed = 2.0 * snapshot.contacts.len() as f64 / snapshot.particles.len() as f64;
-        assert_eq!(table.column(CoordinationRepulsive)[row], analysed, "cycle {cycle}");
+        assert_eq!(
+            table.column(CoordinationRepulsive)[row],
+            analysed,
+            "cycle {cycle}"
+        );
         let touching = table.column(Coordination)[row];
         assert!(touching >= analysed);
         pulling += touching - analysed;
     }
-    assert!(pulling > 0.0, "some snapshot holds touching contacts with F_n <= 0");
+    assert!(
+        pulling > 0.0,
+        "some snapshot holds touching contacts with F_n <= 0"
+    );
+}
+
+#[test]
+fn numeric_options_are_range_checked_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    // Each is refused by the option parser, before any file is read.
+    let particles = dir.path().join("particles_0.000.csv");
+    let cases: &[(&[&str], &str)] = &[
+        (&["analyze", "P", "--pdf-bin", "0"], "--pdf-bin"),
+        (&["analyze", "P", "--pdf-bin", "-1"], "--pdf-bin"),
+        (&["analyze", "P", "--pdf-bin", "NaN"], "--pdf-bin"),
+        (&["analyze", "P", "--elongation", "1"], "--elongation"),
+        (&["analyze", "P", "--passes", "0"], "--passes"),
+        (
+            &["analyze", "P", "--correlation-bin", "0"],
+            "--correlation-bin",
+        ),
+        (
+            &["analyze", "P", "--correlation-range", "-6"],
+            "--correlation-range",
+        ),
+        (
+            &["prepare", "S", "--out", "x.csv", "--kinetic-energy", "-1"],
+            "--kinetic-energy",
+        ),
+        (
+            &[
+                "prepare",
+                "S",
+                "--out",
+                "x.csv",
+                "--compact-amplitude",
+                "-0.1",
+            ],
+            "--compact-amplitude",
+        ),
+        (
+            &["run", "S", "--checkpoint-every", "0"],
+            "--checkpoint-every",
+        ),
+        (&["run", "S", "--cycles", "-1"], "--cycles"),
+        (&["run", "S", "--cycles", "nan"], "--cycles"),
+        (&["run", "S", "--dt", "NaN"], "--dt"),
+    ];
+    for (args, option) in cases {
+        let args: Vec<String> = args
+            .iter()
+            .map(|a| match *a {
+                "P" => particles.display().to_string(),
+                "S" => small_bed().display().to_string(),
+                a => a.to_string(),
+            })
+            .collect();
+        bnp().args(&args).assert().code(2).stderr(
+            predicate::str::contains(format!("'{option} <"))
+                .and(predicate::str::contains("--set").not()),
+        );
+    }
+}
+
+#[test]
+fn work_that_cannot_fit_in_memory_is_refused_with_its_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    bnp()
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            "0.02",
+            "--set",
+            "run.snapshots=[0.02]",
+            "--out",
+        ])
+        .arg(&out)
+        .arg(small_bed())
+        .assert()
+        .success();
+    bnp()
+        .arg("analyze")
+        .arg(out.join("snapshots/particles_0.020.csv"))
+        .args(["--correlation-bin", "1e-9"])
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("would need about")
+                .and(predicate::str::contains("--correlation-bin")),
+        );
+    // A bed of 10^7 spheres: the estimate first, then the refusal, and no file.
+    let scene = dir.path().join("huge.toml");
+    std::fs::write(
+        &scene,
+        "name = \"huge\"\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 10000000\n[packing]\nfile = \"huge.csv\"\n",
+    )
+    .unwrap();
+    bnp()
+        .arg("prepare")
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.path().join("huge.csv"))
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("preparing 10000000 particles: about")
+                .and(predicate::str::contains("more than the")),
+        );
+    assert!(!dir.path().join("huge.csv").exists());
+}
+
+#[test]
+fn a_closed_pipe_ends_output_quietly_and_progress_is_logged_off_a_terminal() {
+    use std::io::Read;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // Off a terminal (stderr is a pipe here), the run logs its progress.
+    let assert = bnp()
+        .args([
+            "run",
+            "--cycles",
+            "0.05",
+            "--set",
+            "run.snapshots=[0.05]",
+            "--out",
+        ])
+        .arg(&out)
+        .arg(small_bed())
+        .assert()
+        .success();
+    let log = String::from_utf8_lossy(&assert.get_output().stderr).to_string();
+    assert!(
+        log.lines().filter(|l| l.starts_with("progress ")).count() >= 2,
+        "{log}"
+    );
+    assert!(log.contains("steps/s") && log.contains("ETA"), "{log}");
+    // `bnp analyze --json ... | head -c 1`: the reader goes away after one byte.
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("bnp"))
+        .arg("analyze")
+        .arg("--json")
+        .arg(out.join("snapshots/particles_0.050.csv"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut byte = [0u8; 1];
+    child
+        .stdout
+        .as_mut()
+        .unwrap()
+        .read_exact(&mut byte)
+        .unwrap();
+    drop(child.stdout.take());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_ne!(output.status.code(), Some(101), "no panic exit");
+}
+
+#[test]
+fn options_that_would_do_nothing_warn_or_refuse() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("one.csv"),
+        "id,species,x,y,z,radius\n1,small,0,0,0.5,0.5\n",
+    )
+    .unwrap();
+    let still = dir.path().join("still.toml");
+    std::fs::write(
+        &still,
+        "name = \"still\"\n[run]\nduration = 0.1\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n[packing]\nfile = \"one.csv\"\n",
+    )
+    .unwrap();
+    bnp()
+        .args(["run", "--quiet", "--cycles", "2", "--out"])
+        .arg(dir.path().join("a"))
+        .arg(&still)
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("--cycles does nothing")
+                .and(predicate::str::contains("--duration")),
+        );
+    let out = dir.path().join("b");
+    bnp()
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            "0.02",
+            "--set",
+            "run.snapshots=[0.01,5.0]",
+            "--out",
+        ])
+        .arg(&out)
+        .arg(small_bed())
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("run.snapshots 5 are past the end"));
+    bnp()
+        .args(["plot", "--cycle", "3"])
+        .arg(&out)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("past the end of the shortest run"));
+    bnp()
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            "0.01",
+            "--set",
+            "vibration.amplitude=0",
+            "--out",
+        ])
+        .arg(dir.path().join("c"))
+        .arg(small_bed())
+        .assert()
+        .success()
+        .stderr(
+            predicate::str::contains("vibration.amplitude = 0")
+                .and(predicate::str::contains("run.duration")),
+        );
+    // A container narrower than the large sphere names the diameter, not the height.
+    bnp()
+        .args([
+            "prepare",
+            "--quiet",
+            "--set",
+            "container.diameter=3.0",
+            "--out",
+        ])
+        .arg(dir.path().join("narrow.csv"))
+        .arg(small_bed())
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("container.diameter")
+                .and(predicate::str::contains("too narrow for species `large`")),
+        );
+}
+
+#[test]
+fn the_analysis_json_names_its_inputs_and_options_and_flags_what_it_cannot_fit() {
+    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/lammps-sample");
+    let json = |args: &[&std::ffi::OsStr]| -> serde_json::Value {
+        let assert = bnp()
+            .arg("analyze")
+            .arg("--json")
+            .args(args)
+            .assert()
+            .success();
+        serde_json::from_slice(&assert.get_output().stdout).unwrap()
+    };
+    let (particles, contacts) = (sample.join("particles.dump"), sample.join("contacts.dump"));
+    let lammps = json(&[
+        particles.as_os_str(),
+        contacts.as_os_str(),
+        std::ffi::OsStr::new("--passes"),
+        std::ffi::OsStr::new("3"),
+    ]);
+    assert_eq!(lammps["bnp_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(lammps["inputs"][0], particles.display().to_string());
+    assert_eq!(lammps["options"]["passes"], 3);
+    assert_eq!(lammps["options"]["format"], "lammps");
+    // Eq. 11 has no alpha: null, not 0. Eq. 13 has one.
+    assert!(
+        lammps["pdf"]["fit"]["alpha"].is_null(),
+        "{}",
+        lammps["pdf"]["fit"]
+    );
+    assert!(lammps["pdf"]["fit_eq13"]["alpha"].is_f64());
+    assert_eq!(
+        lammps["pdf"]["fit"]["unconstrained"], false,
+        "1044 contacts fix the fit"
+    );
+
+    // 23 contacts of a bed in flight cannot fix three parameters: flagged.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    bnp()
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            "0.1",
+            "--set",
+            "run.snapshots=[0.1]",
+            "--out",
+        ])
+        .arg(&out)
+        .arg(small_bed())
+        .assert()
+        .success();
+    let sparse = json(&[out.join("snapshots/particles_0.100.csv").as_os_str()]);
+    let fit = &sparse["pdf"]["fit"];
+    let overrun = ["a", "b", "beta"]
+        .iter()
+        .any(|p| fit[format!("{p}_err")].as_f64().unwrap() > fit[*p].as_f64().unwrap().abs());
+    assert!(
+        overrun,
+        "this snapshot's fit has an error above its value: {fit}"
+    );
+    assert_eq!(fit["unconstrained"], true, "{fit}");
+    let summary = bnp()
+        .arg("analyze")
+        .arg(out.join("snapshots/particles_0.100.csv"))
+        .assert()
+        .success();
+    assert!(String::from_utf8_lossy(&summary.get_output().stdout).contains("UNCONSTRAINED"));
 }

@@ -210,3 +210,99 @@ fn the_stability_matrix_refuses_or_stops_its_unstable_cells() {
         assert_eq!(outcome.outcome, "stable", "{mode:?}: {}", outcome.detail);
     }
 }
+
+/// A still one-sphere scene on disk whose sphere hits the base at 30 d0/t0 with kn = 200: the
+/// overlap passes half a radius, then the sphere goes through the base.
+fn too_soft_scene(dir: &std::path::Path) -> std::path::PathBuf {
+    std::fs::write(
+        dir.join("drop.csv"),
+        "id,species,x,y,z,radius,vx,vy,vz,wx,wy,wz\n1,small,0,0,0.6,0.5,0,0,-30,0,0,0\n",
+    )
+    .unwrap();
+    let scene = dir.join("drop.toml");
+    std::fs::write(
+        &scene,
+        "name = \"drop\"\n[run]\nduration = 0.5\nsnapshots = []\n[contact]\nkn = 200.0\n[wall]\nkn = 200.0\n\
+         [[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n[packing]\nfile = \"drop.csv\"\n",
+    )
+    .unwrap();
+    scene
+}
+
+#[test]
+fn guards_stop_by_default_and_record_events_in_warn_mode() {
+    use assert_cmd::Command;
+    use predicates::prelude::*;
+    let dir = tempfile::tempdir().unwrap();
+    let scene = too_soft_scene(dir.path());
+    let run = |out: &str, extra: &[&str]| {
+        Command::cargo_bin("bnp")
+            .unwrap()
+            .args(["run", "--quiet", "--out"])
+            .arg(dir.path().join(out))
+            .args(extra)
+            .arg(&scene)
+            .assert()
+    };
+    // stop: the overlap guard ends the run with its cause and the state.
+    run("stop", &[]).failure().stderr(
+        predicate::str::contains("too soft").and(predicate::str::contains("run.max_overlap")),
+    );
+    assert!(dir
+        .path()
+        .join("stop/snapshots/particles_failed.csv")
+        .exists());
+    // warn: the run goes to its end; each event once, when it starts, in events.csv.
+    run("warn", &["--set", "run.on_guard=\"warn\""])
+        .success()
+        .stderr(predicate::str::contains("guard events"));
+    let events = std::fs::read_to_string(dir.path().join("warn/events.csv")).unwrap();
+    let rows: Vec<&str> = events.lines().skip(1).collect();
+    assert!(
+        events.starts_with("t,kind,i,j,value,fraction,message"),
+        "{events}"
+    );
+    let deep: Vec<&&str> = rows
+        .iter()
+        .filter(|r| r.contains(",deep_overlap,1,-2,"))
+        .collect();
+    assert_eq!(
+        deep.len(),
+        1,
+        "one episode of deep overlap is one event:\n{events}"
+    );
+    assert!(
+        rows.iter().any(|r| r.contains(",fell_through,1,")),
+        "{events}"
+    );
+    let series = std::fs::read_to_string(dir.path().join("warn/series.csv")).unwrap();
+    let last_t: f64 = series
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        (last_t - 0.5).abs() < 1e-3,
+        "the warned run reached its end, t = {last_t}"
+    );
+    // A larger limit: no overlap event before the sphere passes the base.
+    run(
+        "lenient",
+        &[
+            "--set",
+            "run.on_guard=\"warn\"",
+            "--set",
+            "run.max_overlap=10.0",
+        ],
+    )
+    .success();
+    let events = std::fs::read_to_string(dir.path().join("lenient/events.csv")).unwrap();
+    assert!(
+        !events.contains("deep_overlap") && events.contains("fell_through"),
+        "{events}"
+    );
+}

@@ -53,12 +53,15 @@ pub struct Fit {
     pub a: f64,
     pub b: f64,
     pub beta: f64,
-    /// alpha = gamma of Eq. 13 (0 for Eq. 11).
-    pub alpha: f64,
+    /// alpha = gamma of Eq. 13; None (null in JSON) for Eq. 11, which has no such parameter.
+    pub alpha: Option<f64>,
     pub a_err: f64,
     pub b_err: f64,
     pub beta_err: f64,
-    pub alpha_err: f64,
+    pub alpha_err: Option<f64>,
+    /// Some parameter's one-sigma error exceeds its magnitude: the data do not determine the
+    /// fit (too few or too noisy bins), so its values are not to be quoted.
+    pub unconstrained: bool,
     /// Weighted sum of squared residuals divided by the degrees of freedom.
     pub reduced_chi_square: f64,
     /// Root-mean-square of the unweighted residuals (density units).
@@ -68,7 +71,7 @@ pub struct Fit {
 
 impl Fit {
     pub fn parameters(&self) -> Vec<f64> {
-        vec![self.a, self.b, self.beta, self.alpha]
+        vec![self.a, self.b, self.beta, self.alpha.unwrap_or(0.0)]
     }
 
     pub fn value(&self, f: f64) -> f64 {
@@ -171,16 +174,18 @@ fn fit_from(pdf: &Pdf, model: Model, start: [f64; 4]) -> Option<Fit> {
         .sum::<f64>()
         / f.len() as f64)
         .sqrt();
+    let unconstrained = (0..n).any(|k| !(err(k) <= p[k].abs()));
     Some(Fit {
         model,
         a: p[0],
         b: p[1],
         beta: p[2],
-        alpha: if n > 3 { p[3] } else { 0.0 },
+        alpha: (n > 3).then(|| p[3]),
         a_err: err(0),
         b_err: err(1),
         beta_err: err(2),
-        alpha_err: err(3),
+        alpha_err: (n > 3).then(|| err(3)),
+        unconstrained,
         reduced_chi_square,
         rms_residual,
         bins_used: used.len(),

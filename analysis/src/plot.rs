@@ -71,26 +71,35 @@ fn write_pdf_plot(analysis: &Analysis, path: &Path) -> Result<(), AnalysisError>
             .draw_series(LineSeries::new(curve, BLACK.stroke_width(2)))
             .map_err(|e| plot_error(path, e))?
             .label(format!(
-                "Eq. 11: a = {:.2}, b = {:.2}, beta = {:.2}",
-                fit.a, fit.b, fit.beta
+                "Eq. 11: a = {:.2}, b = {:.2}, beta = {:.2}{}",
+                fit.a,
+                fit.b,
+                fit.beta,
+                if fit.unconstrained {
+                    " (unconstrained: errors exceed values)"
+                } else {
+                    ""
+                }
             ))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     }
     for (k, pass) in analysis.mst.passes.iter().enumerate() {
         let colour = PASS_COLOURS[k % PASS_COLOURS.len()];
-        let series: Vec<(f64, f64)> = pass
-            .pdf
-            .f
-            .iter()
-            .zip(&pass.pdf.density)
-            .filter(|(_, d)| **d > 0.0)
-            .map(|(f, d)| (*f, *d))
-            .collect();
-        chart
-            .draw_series(LineSeries::new(series, colour))
-            .map_err(|e| plot_error(path, e))?
-            .label(format!("MST pass {}", pass.pass))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        // On a log axis an empty bin has no point: each run of non-empty bins is its own line,
+        // so no line is drawn across a gap.
+        for (n, run) in non_empty_runs(&pass.pdf.f, &pass.pdf.density)
+            .into_iter()
+            .enumerate()
+        {
+            let drawn = chart
+                .draw_series(LineSeries::new(run, colour))
+                .map_err(|e| plot_error(path, e))?;
+            if n == 0 {
+                drawn
+                    .label(format!("MST pass {}", pass.pass))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+            }
+        }
     }
     chart
         .configure_series_labels()
@@ -99,6 +108,23 @@ fn write_pdf_plot(analysis: &Analysis, path: &Path) -> Result<(), AnalysisError>
         .draw()
         .map_err(|e| plot_error(path, e))?;
     root.present().map_err(|e| plot_error(path, e))
+}
+
+/// The (f, density) points of consecutive non-empty bins, one list per run of them.
+fn non_empty_runs(f: &[f64], density: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut current = Vec::new();
+    for (&x, &d) in f.iter().zip(density) {
+        if d > 0.0 {
+            current.push((x, d));
+        } else if !current.is_empty() {
+            runs.push(std::mem::take(&mut current));
+        }
+    }
+    if !current.is_empty() {
+        runs.push(current);
+    }
+    runs
 }
 
 fn write_correlation_plot(analysis: &Analysis, path: &Path) -> Result<(), AnalysisError> {
@@ -161,4 +187,15 @@ fn write_correlation_plot(analysis: &Analysis, path: &Path) -> Result<(), Analys
         .draw()
         .map_err(|e| plot_error(path, e))?;
     root.present().map_err(|e| plot_error(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::non_empty_runs;
+
+    #[test]
+    fn empty_bins_split_the_line() {
+        let runs = non_empty_runs(&[0.5, 1.5, 2.5, 3.5, 4.5], &[1.0, 0.5, 0.0, 0.2, 0.0]);
+        assert_eq!(runs, vec![vec![(0.5, 1.0), (1.5, 0.5)], vec![(3.5, 0.2)]]);
+    }
 }

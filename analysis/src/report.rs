@@ -31,6 +31,21 @@ impl Default for AnalysisParams {
     }
 }
 
+impl AnalysisParams {
+    /// Bytes the binned parts (force PDF and correlation, for all contacts and each MST pass)
+    /// will allocate for `snapshot`: what a too-fine bin costs, checked before the work starts.
+    pub fn binned_memory(&self, snapshot: &Snapshot) -> f64 {
+        let forces: Vec<f64> = snapshot.contacts.iter().map(|c| c.normal_force).collect();
+        let mean = forces.iter().sum::<f64>() / forces.len().max(1) as f64;
+        let largest = forces.iter().copied().fold(0.0, f64::max) / mean.max(f64::MIN_POSITIVE);
+        let levels = (self.passes + 1) as f64;
+        let pdf_bins = largest / self.pdf_bin_width + 1.0;
+        let correlation_bins = self.correlation.r_max / self.correlation.bin_width + 1.0;
+        // PDF: centre, density, error, count; correlation: two sums, then r and value.
+        levels * (32.0 * pdf_bins + 40.0 * correlation_bins)
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct NetworkSummary {
     pub count: usize,
@@ -202,14 +217,21 @@ pub fn analyze(snapshot: &Snapshot, params: &AnalysisParams) -> Analysis {
 }
 
 fn fit_line(name: &str, fit: &Option<Fit>) -> String {
+    let flag = |f: &Fit| {
+        if f.unconstrained {
+            " UNCONSTRAINED: errors exceed values, do not quote"
+        } else {
+            ""
+        }
+    };
     match fit {
         Some(f) if f.model == Model::Eq11 => format!(
-            "{name}: a = {:.3} ± {:.3}, b = {:.3} ± {:.3}, beta = {:.3} ± {:.3} (reduced chi² {:.2}, rms residual {:.3e}, {} bins)",
-            f.a, f.a_err, f.b, f.b_err, f.beta, f.beta_err, f.reduced_chi_square, f.rms_residual, f.bins_used
+            "{name}: a = {:.3} ± {:.3}, b = {:.3} ± {:.3}, beta = {:.3} ± {:.3} (reduced chi² {:.2}, rms residual {:.3e}, {} bins){}",
+            f.a, f.a_err, f.b, f.b_err, f.beta, f.beta_err, f.reduced_chi_square, f.rms_residual, f.bins_used, flag(f)
         ),
         Some(f) => format!(
-            "{name}: a = {:.3} ± {:.3}, b = {:.3} ± {:.3}, beta = {:.3} ± {:.3}, alpha = gamma = {:.3} ± {:.3} (reduced chi² {:.2}, rms residual {:.3e})",
-            f.a, f.a_err, f.b, f.b_err, f.beta, f.beta_err, f.alpha, f.alpha_err, f.reduced_chi_square, f.rms_residual
+            "{name}: a = {:.3} ± {:.3}, b = {:.3} ± {:.3}, beta = {:.3} ± {:.3}, alpha = gamma = {:.3} ± {:.3} (reduced chi² {:.2}, rms residual {:.3e}){}",
+            f.a, f.a_err, f.b, f.b_err, f.beta, f.beta_err, f.alpha.unwrap_or(f64::NAN), f.alpha_err.unwrap_or(f64::NAN), f.reduced_chi_square, f.rms_residual, flag(f)
         ),
         None => format!("{name}: not fitted (too few non-empty bins, or the fit did not converge)"),
     }

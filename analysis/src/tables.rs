@@ -57,12 +57,13 @@ impl Analysis {
     }
 
     fn fit_table(&self) -> String {
-        let mut s = String::from("sample,model,a,a_err,b,b_err,beta,beta_err,alpha,alpha_err,reduced_chi_square,rms_residual\n");
+        let mut s = String::from("sample,model,a,a_err,b,b_err,beta,beta_err,alpha,alpha_err,reduced_chi_square,rms_residual,unconstrained\n");
+        let optional = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         let mut row = |sample: &str, fit: &Option<Fit>| {
             if let Some(f) = fit {
                 let _ = writeln!(
                     s,
-                    "{sample},{:?},{},{},{},{},{},{},{},{},{},{}",
+                    "{sample},{:?},{},{},{},{},{},{},{},{},{},{},{}",
                     f.model,
                     f.a,
                     f.a_err,
@@ -70,10 +71,11 @@ impl Analysis {
                     f.b_err,
                     f.beta,
                     f.beta_err,
-                    f.alpha,
-                    f.alpha_err,
+                    optional(f.alpha),
+                    optional(f.alpha_err),
                     f.reduced_chi_square,
-                    f.rms_residual
+                    f.rms_residual,
+                    f.unconstrained
                 );
             }
         };

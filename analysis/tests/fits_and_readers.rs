@@ -82,8 +82,8 @@ fn eq13_fit_recovers_a_shift() {
     let fit = fit_pdf(&histogram(&samples, 0.05), Model::Eq13).expect("fit converges");
     println!("{fit:?}");
     assert!(
-        (fit.alpha - shift).abs() < 3.0 * fit.alpha_err.max(0.01),
-        "alpha = {} ± {}",
+        (fit.alpha.unwrap() - shift).abs() < 3.0 * fit.alpha_err.unwrap().max(0.01),
+        "alpha = {:?} ± {:?}",
         fit.alpha,
         fit.alpha_err
     );

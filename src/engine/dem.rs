@@ -210,7 +210,9 @@ impl DemEngine {
         for i in 0..p.len() {
             let x = p.position[i];
             max_sq = max_sq.max((x - self.reference_positions[i] - common).length_squared());
-            bounds.check(p.ids[i], x)?;
+            if let Err(e) = bounds.check(p.ids[i], x) {
+                self.core.guards.handle(e)?;
+            }
         }
         Ok(max_sq)
     }

@@ -1,14 +1,17 @@
 //! Runtime guards shared by both modes: a run that turns unphysical stops with the cause and
 //! a fix instead of writing garbage. Checked every step: finite positions, particles inside
-//! the container, overlaps below [`OVERLAP_LIMIT`]; and, when nothing drives the bed, that
-//! the mechanical energy does not grow.
+//! the container, overlaps below `run.max_overlap` (default [`OVERLAP_LIMIT`]); and, when
+//! nothing drives the bed, that the mechanical energy does not grow. With `run.on_guard =
+//! "warn"` every guard but a non-finite state records a [`GuardEvent`] and the run goes on.
 
 use super::Engine;
-use crate::scene::LoadedScene;
+use crate::scene::{GuardAction, LoadedScene};
 use crate::world::Container;
 use rapier3d_f64::math::Vector;
+use std::collections::HashSet;
 
-/// Largest overlap allowed, as a fraction of the smaller radius of the pair. A healthy
+/// Default largest overlap allowed (`run.max_overlap`), as a fraction of the smaller radius of
+/// the pair. A healthy
 /// Table I bed peaks near 0.2 (0.1 d0 on a small sphere); beyond one half the contact law is
 /// outside the small-overlap regime it models and the particle is about to pass through.
 pub const OVERLAP_LIMIT: f64 = 0.5;
@@ -36,12 +39,13 @@ pub enum EngineError {
         z: f64,
         base: f64,
     },
-    #[error("contact {i}-{j} overlaps by {overlap:.4} d0 at t = {time:.6}, {:.0}% of the smaller radius (limit {:.0}%): the contact is too soft for this impact; raise contact.kn or wall.kn, or lower run.dt", 100.0 * fraction, 100.0 * OVERLAP_LIMIT)]
+    #[error("contact {i}-{j} overlaps by {overlap:.4} d0 at t = {time:.6}, {:.0}% of the smaller radius (limit {:.0}%, run.max_overlap): the contact is too soft for this impact; raise contact.kn or wall.kn, or lower run.dt (or set run.on_guard = \"warn\" to record such events in events.csv and go on)", 100.0 * fraction, 100.0 * limit)]
     DeepOverlap {
         i: i64,
         j: i64,
         overlap: f64,
         fraction: f64,
+        limit: f64,
         time: f64,
     },
     #[error("mechanical energy grew from {start:.6e} to {now:.6e} m0 g d0 by t = {time:.6} with nothing driving the bed: the integration is unstable; lower run.dt")]
@@ -116,13 +120,14 @@ impl DeepestContact {
         }
     }
 
-    pub(super) fn check(&self, time: f64) -> Result<(), EngineError> {
-        if self.fraction > OVERLAP_LIMIT {
+    pub(super) fn check(&self, time: f64, limit: f64) -> Result<(), EngineError> {
+        if self.fraction > limit {
             return Err(EngineError::DeepOverlap {
                 i: self.i,
                 j: self.j,
                 overlap: self.overlap,
                 fraction: self.fraction,
+                limit,
                 time,
             });
         }
@@ -130,18 +135,131 @@ impl DeepestContact {
     }
 }
 
+/// A guard that fired in `warn` mode: what, when, and the numbers behind it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuardEvent {
+    /// Time, t0.
+    pub time: f64,
+    /// `deep_overlap`, `escaped`, `fell_through` or `energy_growth`.
+    pub kind: &'static str,
+    /// Particle ids (the contact's pair; j = -1 wall, -2 base; 0 where there is none).
+    pub i: i64,
+    pub j: i64,
+    /// The overlap, d0 (or the distance from the axis, or the height, for a particle outside).
+    pub value: f64,
+    /// The same relative to its limit (overlap / smaller radius; energy now / start).
+    pub fraction: f64,
+    /// The full message of the guard.
+    pub message: String,
+}
+
+/// What the scene asks the guards to do: the overlap limit, and stop or warn.
+#[derive(Debug, Clone)]
+pub(super) struct GuardPolicy {
+    pub(super) max_overlap: f64,
+    action: GuardAction,
+    /// Every event recorded since the start, in order.
+    events: Vec<GuardEvent>,
+    /// The conditions that held at the last step and the current one, so a condition lasting
+    /// many steps is one event (when it starts), not one per step.
+    previous: HashSet<(&'static str, i64, i64)>,
+    current: HashSet<(&'static str, i64, i64)>,
+}
+
+impl GuardPolicy {
+    pub(super) fn of_scene(loaded: &LoadedScene) -> GuardPolicy {
+        GuardPolicy {
+            max_overlap: loaded.scene.run.max_overlap,
+            action: loaded.scene.run.on_guard,
+            events: Vec::new(),
+            previous: HashSet::new(),
+            current: HashSet::new(),
+        }
+    }
+
+    /// Passes `error` on (stop), or records it and lets the run go on (warn). A non-finite
+    /// state always stops: there is nothing physical to go on from.
+    pub(super) fn handle(&mut self, error: EngineError) -> Result<(), EngineError> {
+        let (kind, i, j, value, fraction) = match &error {
+            EngineError::NonFinite { .. } => return Err(error),
+            _ if self.action == GuardAction::Stop => return Err(error),
+            EngineError::Escaped { id, r, .. } => ("escaped", *id, 0, *r, f64::NAN),
+            EngineError::FellThrough { id, z, .. } => ("fell_through", *id, 0, *z, f64::NAN),
+            EngineError::DeepOverlap {
+                i,
+                j,
+                overlap,
+                fraction,
+                ..
+            } => ("deep_overlap", *i, *j, *overlap, *fraction),
+            EngineError::EnergyGrowth { start, now, .. } => {
+                ("energy_growth", 0, 0, *now, *now / *start)
+            }
+        };
+        let time = match &error {
+            EngineError::Escaped { time, .. }
+            | EngineError::FellThrough { time, .. }
+            | EngineError::DeepOverlap { time, .. }
+            | EngineError::EnergyGrowth { time, .. }
+            | EngineError::NonFinite { time, .. } => *time,
+        };
+        let key = (kind, i, j);
+        if self.current.insert(key) && !self.previous.contains(&key) {
+            self.events.push(GuardEvent {
+                time,
+                kind,
+                i,
+                j,
+                value,
+                fraction,
+                message: error.to_string(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Ends a step: what held in it is what the next step's conditions are compared with.
+    pub(super) fn end_step(&mut self) {
+        if !self.previous.is_empty() || !self.current.is_empty() {
+            std::mem::swap(&mut self.previous, &mut self.current);
+            self.current.clear();
+        }
+    }
+
+    pub(super) fn events(&self) -> &[GuardEvent] {
+        &self.events
+    }
+}
+
 /// The guards every engine applies after its step: the deepest overlap, and the energy of an
 /// undriven scene.
 pub(super) fn check_after_step(engine: &mut dyn Engine) -> Result<(), EngineError> {
     let core = engine.core();
-    core.summary.deepest.check(core.time)?;
-    let Some(mut watch) = engine.core_mut().energy_watch.take() else {
-        return Ok(());
+    if let Err(e) = core
+        .summary
+        .deepest
+        .check(core.time, core.guards.max_overlap)
+    {
+        engine.core_mut().guards.handle(e)?;
+    }
+    let verdict = match engine.core_mut().energy_watch.take() {
+        Some(mut watch) => {
+            let (steps, time) = (engine.steps(), engine.time());
+            let verdict = watch.check(steps, time, || engine.mechanical_energy());
+            engine.core_mut().energy_watch = Some(watch);
+            verdict
+        }
+        None => Ok(()),
     };
-    let (steps, time) = (engine.steps(), engine.time());
-    let verdict = watch.check(steps, time, || engine.mechanical_energy());
-    engine.core_mut().energy_watch = Some(watch);
-    verdict
+    if let Err(e) = verdict {
+        engine.core_mut().guards.handle(e)?;
+        // Warned: measure further growth from here, so one event is one episode of growth.
+        if let Some(watch) = engine.core_mut().energy_watch.as_mut() {
+            watch.reset();
+        }
+    }
+    engine.core_mut().guards.end_step();
+    Ok(())
 }
 
 /// Watches the mechanical energy of an undriven scene (no vibration): it can only fall, so

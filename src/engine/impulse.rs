@@ -258,7 +258,11 @@ impl Engine for ImpulseEngine {
         self.read_back();
         let bounds = Bounds::at(&self.core.container, self.core.time);
         for i in 0..self.core.particles.len() {
-            bounds.check(self.core.particles.ids[i], self.core.particles.position[i])?;
+            if let Err(e) =
+                bounds.check(self.core.particles.ids[i], self.core.particles.position[i])
+            {
+                self.core.guards.handle(e)?;
+            }
         }
         self.collect_contacts();
         check_after_step(self)

@@ -8,9 +8,9 @@ mod impulse;
 mod records;
 
 pub use dem::{DemEngine, PhaseTimes};
-pub use guards::{DeepestContact, EngineError, OVERLAP_LIMIT};
+pub use guards::{DeepestContact, EngineError, GuardEvent, OVERLAP_LIMIT};
 
-use guards::EnergyWatch;
+use guards::{EnergyWatch, GuardPolicy};
 pub use impulse::ImpulseEngine;
 pub use records::{ContactKind, ContactRecord, StepSummary};
 
@@ -74,6 +74,8 @@ pub struct EngineCore {
     records: Option<Vec<ContactRecord>>,
     /// Present when nothing drives the bed (its energy must not grow).
     energy_watch: Option<EnergyWatch>,
+    /// The scene's overlap limit and stop-or-warn choice, and the events recorded.
+    guards: GuardPolicy,
 }
 
 impl EngineCore {
@@ -87,6 +89,7 @@ impl EngineCore {
             steps: 0,
             summary: StepSummary::default(),
             records: None,
+            guards: GuardPolicy::of_scene(loaded),
         }
     }
 }
@@ -131,6 +134,10 @@ pub trait Engine {
     /// Records of the last step, when recording is on.
     fn contact_records(&self) -> Option<&[ContactRecord]> {
         self.core().records.as_deref()
+    }
+    /// Guard events (`run.on_guard = "warn"`) since the engine started, in order.
+    fn guard_events(&self) -> &[GuardEvent] {
+        self.core().guards.events()
     }
 }
 

@@ -2,11 +2,13 @@
 //! snapshots. Units: lengths d0, times t0, velocities d0/t0, forces m0 g, energies m0 g d0.
 
 pub mod checkpoint;
+mod events;
 mod series;
 mod sink;
 mod snapshot_csv;
 pub mod vtk;
 
+pub use events::EventsSink;
 pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
 pub use sink::Sink;
 pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
@@ -151,6 +153,11 @@ impl RunDirectory {
     /// ParaView collection of every `kind` VTK file.
     pub fn collection(&self, kind: &str) -> PathBuf {
         self.snapshot_dir().join(format!("{kind}.pvd"))
+    }
+
+    /// Guard events of a `run.on_guard = "warn"` run.
+    pub fn events_csv(&self) -> PathBuf {
+        self.root.join("events.csv")
     }
 
     /// The particles at the state a guard stopped the run in.

@@ -42,6 +42,16 @@ pub enum Mode {
 }
 
 /// Normal-force law, Eq. 5: f = 1 (linear) or f = sqrt(delta/d) (Hertzian).
+/// What a runtime guard does when it fires (`run.on_guard`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GuardAction {
+    /// Stop the run with the cause (the default).
+    Stop,
+    /// Record the event in `events.csv`, count it, and go on.
+    Warn,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ForceModel {
@@ -96,6 +106,11 @@ pub struct RunParams {
     /// `impulse` mode: rapier's solver substeps per step (`num_solver_iterations`). One is
     /// cheaper and closer to `dem` than rapier's default 4 at 5e-3 and below (docs/tradeoff.md).
     pub substeps: usize,
+    /// Largest overlap the guard allows, as a fraction of the smaller radius of the pair.
+    pub max_overlap: f64,
+    /// What a runtime guard does: stop the run (default), or record the event in `events.csv`
+    /// and go on (a non-finite state always stops).
+    pub on_guard: GuardAction,
     /// Run even when dt is above the mode's limit (a warning instead of a refusal); the
     /// resolved scene records it, so a run with a badly resolved contact says so.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
@@ -245,6 +260,8 @@ impl Default for RunParams {
             skin: 0.3,
             substeps: 1,
             unsafe_dt: false,
+            max_overlap: crate::engine::OVERLAP_LIMIT,
+            on_guard: GuardAction::Stop,
         }
     }
 }

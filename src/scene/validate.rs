@@ -136,6 +136,48 @@ impl Scene {
     }
 }
 
+impl Scene {
+    /// Checks every parameter's range (what a scene needs before it has a packing, e.g. in
+    /// `bnp prepare`); errors name the key.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        validate_parameters(self)
+    }
+
+    /// What the scene asks for that would silently do nothing or surprise: said before a run.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut warnings = Vec::new();
+        let unit = self.time_unit();
+        let end = self.duration_t0() / unit;
+        let (length_key, unit_name) = match &self.vibration {
+            Some(_) => ("run.cycles", "cycles"),
+            None => ("run.duration", "t0"),
+        };
+        let late: Vec<String> = self
+            .run
+            .snapshots
+            .iter()
+            .filter(|&&t| t > end * (1.0 + 1e-12))
+            .map(|t| t.to_string())
+            .collect();
+        if !late.is_empty() {
+            warnings.push(format!(
+                "warning: run.snapshots {} are past the end of the run ({end} {unit_name}, {length_key}): they will not be written",
+                late.join(", ")
+            ));
+        }
+        if let Some(v) = &self.vibration {
+            if v.amplitude == 0.0 {
+                warnings.push(format!(
+                    "warning: vibration.amplitude = 0, so the base does not move, yet the run lasts run.cycles = {} cycles ({:.1} t0); for a still scene remove [vibration] and set run.duration",
+                    self.run.cycles,
+                    self.duration_t0()
+                ));
+            }
+        }
+        warnings
+    }
+}
+
 fn invalid(key: impl Into<String>, message: impl Into<String>) -> SceneError {
     SceneError::Invalid {
         key: key.into(),
@@ -174,6 +216,7 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     positive("run.cycles", run.cycles)?;
     positive("run.duration", run.duration)?;
     positive("run.series_every", run.series_every)?;
+    positive("run.max_overlap", run.max_overlap)?;
     if let Some(every) = run.checkpoint_every {
         positive("run.checkpoint_every", every)?;
     }
@@ -227,6 +270,16 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
         }
         if names.insert(s.name.clone(), k).is_some() {
             return Err(invalid(key("name"), "species names must be unique"));
+        }
+        let widest = s.diameter * (1.0 + s.polydispersity);
+        if widest >= scene.container.diameter {
+            return Err(invalid(
+                "container.diameter",
+                format!(
+                    "{} is too narrow for species `{}` (diameter up to {widest}); widen container.diameter or shrink the species",
+                    scene.container.diameter, s.name
+                ),
+            ));
         }
     }
     non_negative("packing.overlap_tolerance", scene.packing.overlap_tolerance)?;
