@@ -4,7 +4,7 @@ mod common;
 use assert_cmd::Command;
 use bnp::analysis_input::analysis_snapshot;
 use bnp::engine::{DemEngine, Engine};
-use bnp::scene::{load_scene, LoadedScene};
+use bnp::scene::LoadedScene;
 use bnp_analysis::mst::multipass;
 use bnp_analysis::network::components;
 use common::*;
@@ -100,32 +100,24 @@ fn pass_one_tcps_partition_a_monodisperse_bed_exactly_as_its_force_networks() {
 }
 
 #[test]
-fn the_large_sphere_bed_reports_the_particles_pass_one_misses() {
-    let loaded = load_scene(
-        Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/scenes/small_bed.toml"
-        )),
-        &[],
-    )
-    .unwrap();
-    let snapshot = snapshot_of(&loaded);
-    let n = snapshot.particles.len();
-    let edges: Vec<(usize, usize)> = snapshot.contacts.iter().map(|c| (c.i, c.j)).collect();
-    let centres: Vec<[f64; 3]> = snapshot.particles.iter().map(|p| p.position).collect();
-    let result = multipass(&centres, &edges, 5, 1.2);
-    let pass1: Vec<(usize, usize)> = result.passes[0]
-        .recovered_contacts
-        .iter()
-        .map(|&c| edges[c])
-        .collect();
-    let covered = components(n, &pass1).labels;
-    let in_network = components(n, &edges).labels;
-    let missed = (0..n)
-        .filter(|&k| in_network[k] != usize::MAX && covered[k] == usize::MAX)
-        .count();
-    println!("{missed} particles with contacts missed by pass 1 (of {n})");
-    assert_eq!(result.missed_particles, missed);
+fn pass_one_misses_a_contact_that_shorter_non_contacts_bypass() {
+    // A large sphere A (radius 1.58) touches a small one B (radius 0.5) at distance 2.0
+    // (< 2.08). A tiny sphere C (radius 0.1) sits 1.799 from A (> 1.68: not touching) and
+    // 1.279 from B (> 0.6: not touching). Kruskal takes B-C (1.279), then A-C (1.799); A-B
+    // (2.0) would close a cycle. Pass 1's tree holds no contact, so both particles of the
+    // contact A-B are missed: 2. Pass 2 lengthens B-C and A-C by 1.2 (1.535, 2.159), so A-B
+    // is taken and the contact recovered.
+    let points = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.4, 1.13, 0.0]];
+    let distance = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    assert!(distance(points[0], points[1]) < 1.58 + 0.5);
+    assert!(distance(points[0], points[2]) > 1.58 + 0.1);
+    assert!(distance(points[1], points[2]) > 0.5 + 0.1);
+    let result = multipass(&points, &[(0, 1)], 2, 1.2);
+    assert_eq!(result.missed_particles, 2);
+    assert_eq!(result.passes[0].recovered, 0);
+    assert_eq!(result.passes[1].recovered, 1);
 }
 
 fn bnp() -> Command {

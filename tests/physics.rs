@@ -261,32 +261,70 @@ fn skin_refresh_gives_the_same_trajectory_as_refreshing_every_step() {
 
 #[test]
 fn rapier_pair_finder_returns_exactly_the_pairs_within_the_skin() {
+    // The candidate set equals the brute-force set of pairs closer than the skin, at the start
+    // and right after refreshes once the shaken bed has moved (the list is rebuilt from the
+    // positions of that step). Pairs within 1e-9 of the skin are left out of the comparison.
+    let skin = 0.3;
     let loaded = small_bed(&["run.skin=0.3"]);
-    let e = DemEngine::new(&loaded);
-    let p = &e.particles();
-    let mut brute = Vec::new();
-    for i in 0..p.len() {
-        for j in i + 1..p.len() {
-            let gap = (p.position[i] - p.position[j]).length() - p.radius[i] - p.radius[j];
-            if gap < 0.3 - 1e-9 {
-                brute.push((i as u32, j as u32));
+    let mut e = DemEngine::new(&loaded);
+    let compare = |e: &DemEngine, when: &str| {
+        let p = e.particles();
+        let (mut brute, mut borderline) = (Vec::new(), Vec::new());
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let gap = (p.position[i] - p.position[j]).length() - p.radius[i] - p.radius[j];
+                let pair = (i as u32, j as u32);
+                if (gap - skin).abs() < 1e-9 {
+                    borderline.push(pair);
+                } else if gap < skin {
+                    brute.push(pair);
+                }
+            }
+        }
+        let found: Vec<(u32, u32)> = e
+            .candidate_pair_indices()
+            .into_iter()
+            .filter(|p| !borderline.contains(p))
+            .collect();
+        let missing: Vec<_> = brute
+            .iter()
+            .filter(|p| found.binary_search(p).is_err())
+            .collect();
+        let extra: Vec<_> = found
+            .iter()
+            .filter(|p| brute.binary_search(p).is_err())
+            .collect();
+        assert!(
+            missing.is_empty() && extra.is_empty(),
+            "{when}: rapier missed {} pairs within the skin (e.g. {:?}) and found {} beyond it (e.g. {:?})",
+            missing.len(),
+            missing.first(),
+            extra.len(),
+            extra.first()
+        );
+        println!(
+            "{when}: {} candidate pairs, equal to brute force",
+            found.len()
+        );
+    };
+    compare(&e, "t = 0");
+    let mut checked = 0;
+    for _ in 0..20_000 {
+        let before = e.refreshes();
+        e.step().unwrap();
+        if e.refreshes() > before {
+            compare(
+                &e,
+                &format!("refresh {} at t = {:.4}", e.refreshes(), e.time()),
+            );
+            checked += 1;
+            if checked == 3 {
+                break;
             }
         }
     }
-    let found = e.candidate_pair_indices();
-    let missing: Vec<_> = brute
-        .iter()
-        .filter(|p| found.binary_search(p).is_err())
-        .collect();
-    assert!(
-        missing.is_empty(),
-        "rapier missed {} pairs within the skin, e.g. {:?}",
-        missing.len(),
-        missing.first()
-    );
-    println!(
-        "{} candidate pairs, {} within the skin by brute force",
-        found.len(),
-        brute.len()
+    assert_eq!(
+        checked, 3,
+        "the shaken bed moved enough to refresh the list three times"
     );
 }

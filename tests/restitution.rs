@@ -112,10 +112,20 @@ fn large_small_pair_matches_eqs_9_and_10() {
 #[test]
 fn small_sphere_on_the_base_uses_wall_parameters() {
     let mut scene = free_scene(vec![small(1)]);
-    scene.wall.gamma_n = 40.0;
+    // Wall values unlike the particle ones, so a base that used the particle law would fail.
+    scene.wall.kn = 1.2e5;
+    scene.wall.gamma_n = 25.0;
+    scene.contact.kn = 5e5;
+    scene.contact.gamma_n = 80.0;
     let m = 1.91 * std::f64::consts::PI / 6.0;
-    let tc = contact_time(2e5, 40.0, m);
-    set_dt(&mut scene, tc);
+    let tc = contact_time(1.2e5, 25.0, m);
+    let particle_tc = contact_time(5e5, 80.0, m);
+    assert!(
+        (tc - particle_tc).abs() > 0.2 * tc,
+        "the two laws are told apart"
+    );
+    let tc_min = tc.min(scene.time_step_limits().tc_min);
+    set_dt(&mut scene, tc_min);
     let mut e = engine(
         scene,
         vec![particle(
@@ -134,10 +144,14 @@ fn small_sphere_on_the_base_uses_wall_parameters() {
     assert_close(
         "small-base e_n",
         e.particles().velocity[0].z,
-        restitution(2e5, 40.0, m),
+        restitution(1.2e5, 25.0, m),
         0.005,
     );
-    assert!((tc - 7.032e-3).abs() < 1e-5 && (restitution(2e5, 40.0, m) - 0.8688).abs() < 1e-3);
+    // Eqs. 9-10 give Table I's small-wall numbers.
+    let table_tc = contact_time(2e5, 40.0, m);
+    assert!(
+        (table_tc - 7.032e-3).abs() < 1e-5 && (restitution(2e5, 40.0, m) - 0.8688).abs() < 1e-3
+    );
 }
 
 #[test]
@@ -270,4 +284,97 @@ fn hertzian_contact_time_scales_as_speed_to_the_minus_one_fifth() {
         / xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
     println!("Hertz contact times {times:?}, slope {slope:.5}");
     assert!((slope + 0.2).abs() < 0.005, "slope {slope}, expected -1/5");
+}
+
+/// Undamped Hertzian contact time: m_eff delta'' = -(kn / sqrt(d)) delta^(3/2) gives
+/// delta_max = (5 m_eff v^2 sqrt(d) / (4 kn))^(2/5) and t_c = 2 (delta_max / v) I with
+/// I = int_0^1 (1 - x^(5/2))^(-1/2) dx, computed here by Simpson's rule after x = 1 - s^2
+/// (which removes the end-point singularity); I = 1.4716.
+fn hertz_contact_time(kn: f64, m_eff: f64, d: f64, v: f64) -> f64 {
+    let integrand = |s: f64| {
+        if s == 0.0 {
+            2.0 / 2.5f64.sqrt()
+        } else {
+            2.0 * s / (1.0 - (1.0 - s * s).powf(2.5)).sqrt()
+        }
+    };
+    let n = 20_000;
+    let h = 1.0 / n as f64;
+    let integral = (0..=n)
+        .map(|k| {
+            let weight = if k == 0 || k == n {
+                1.0
+            } else if k % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            weight * integrand(k as f64 * h)
+        })
+        .sum::<f64>()
+        * h
+        / 3.0;
+    assert!((integral - 1.4716).abs() < 1e-4, "I = {integral}");
+    let delta_max = (5.0 * m_eff * v * v * d.sqrt() / (4.0 * kn)).powf(0.4);
+    2.0 * delta_max / v * integral
+}
+
+#[test]
+fn hertzian_contact_times_match_the_analytic_value_for_every_contact_length() {
+    // Each kind of contact has its own Hertz length d (a_i + a_j, or 2 a_i against a wall)
+    // and mass; the wall law its own kn. A wrong length or stiffness moves t_c by > 5%.
+    let (m_small, m_large) = (1.91 * std::f64::consts::PI / 6.0, large(1).mass_of(3.16));
+    let (kn, kn_wall, v) = (2e5, 5e4, 1.0);
+    let scene = |species| {
+        let mut scene = free_scene(species);
+        scene.contact.model = ForceModel::Hertz;
+        scene.contact.gamma_n = 0.0;
+        scene.contact.mu = 0.0;
+        scene.contact.kn = kn;
+        scene.wall.kn = kn_wall;
+        scene.wall.gamma_n = 0.0;
+        scene.wall.mu = 0.0;
+        scene.run.dt = Some(contact_time(2e5, 0.0, 0.5) / 400.0);
+        scene
+    };
+    let at = |x: f64, z: f64| Vector::new(x, 0.0, z);
+    // small-large pair, head on at relative speed v.
+    let mut e = engine(
+        scene(vec![small(1), large(1)]),
+        vec![
+            particle(1, "small", 0.5, at(-2.09, 5.0), Vector::new(v, 0.0, 0.0)),
+            particle(2, "large", 1.58, at(0.0, 5.0), Vector::ZERO),
+        ],
+    );
+    let measured = measure_contact(
+        &mut e,
+        |e| 2.08 - (e.particles().position[0] - e.particles().position[1]).length(),
+        200_000,
+    );
+    let m_eff = m_small * m_large / (m_small + m_large);
+    assert_close(
+        "Hertz small-large t_c",
+        measured,
+        hertz_contact_time(kn, m_eff, 2.08, v),
+        0.01,
+    );
+    // small and large spheres against the base (wall law, d = 2a, m_eff = m).
+    for (name, radius, mass, species) in [
+        ("small", 0.5, m_small, small(1)),
+        ("large", 1.58, m_large, large(1)),
+    ] {
+        let mut e = engine(
+            scene(vec![species]),
+            vec![particle(
+                1,
+                name,
+                radius,
+                at(0.0, radius + 0.01),
+                Vector::new(0.0, 0.0, -v),
+            )],
+        );
+        let measured = measure_contact(&mut e, |e| radius - e.particles().position[0].z, 200_000);
+        let expected = hertz_contact_time(kn_wall, mass, 2.0 * radius, v);
+        assert_close(&format!("Hertz {name}-base t_c"), measured, expected, 0.01);
+    }
 }

@@ -118,7 +118,7 @@ fn multipass_oracle(
     contacts: &[(usize, usize)],
     passes: usize,
     elongation: f64,
-) -> Vec<usize> {
+) -> Vec<std::collections::BTreeSet<(usize, usize)>> {
     let n = points.len();
     let mut factor = vec![vec![1.0; n]; n];
     let mut chosen = vec![vec![false; n]; n];
@@ -126,8 +126,8 @@ fn multipass_oracle(
         .iter()
         .map(|&(i, j)| (i.min(j), i.max(j)))
         .collect();
-    let mut recovered = std::collections::HashSet::new();
-    let mut counts = Vec::new();
+    let mut recovered = std::collections::BTreeSet::new();
+    let mut per_pass = Vec::new();
     for pass in 0..passes {
         if pass > 0 {
             for i in 0..n {
@@ -146,9 +146,9 @@ fn multipass_oracle(
                 recovered.insert((i, j));
             }
         }
-        counts.push(recovered.len());
+        per_pass.push(recovered.clone());
     }
-    counts
+    per_pass
 }
 
 /// Random polydisperse spheres: contacts are overlapping pairs.
@@ -182,14 +182,37 @@ fn cutoff_multipass_recovers_the_same_contacts_as_the_complete_graph() {
         assert!(contacts.len() > 100, "a dense bed has contacts");
         let ours = multipass(&points, &contacts, 5, 1.2);
         let oracle = multipass_oracle(&points, &contacts, 5, 1.2);
-        let recovered: Vec<usize> = ours.passes.iter().map(|p| p.recovered).collect();
-        assert_eq!(
-            recovered, oracle,
-            "seed {seed}: per-pass recovered contacts"
-        );
+        for (pass, expected) in oracle.iter().enumerate() {
+            // The contacts ours had recovered by this pass (first_pass counts from 1).
+            let recovered: std::collections::BTreeSet<(usize, usize)> = contacts
+                .iter()
+                .zip(&ours.first_pass)
+                .filter(|(_, &first)| first <= pass + 1)
+                .map(|(&(i, j), _)| (i.min(j), i.max(j)))
+                .collect();
+            assert_eq!(
+                &recovered,
+                expected,
+                "seed {seed}, pass {}: the same contact edges",
+                pass + 1
+            );
+            assert_eq!(ours.passes[pass].recovered, expected.len());
+        }
+        // The neighbour graph's cutoff is the proof's bound, and a real restriction: below
+        // the largest distance between two points.
+        let longest = contacts
+            .iter()
+            .map(|&(i, j)| dist(points[i], points[j]))
+            .fold(0.0, f64::max);
+        assert!((ours.cutoff - longest * 1.2f64.powi(4)).abs() < 1e-11 * ours.cutoff);
+        let widest = (0..points.len())
+            .flat_map(|i| (0..i).map(move |j| (i, j)))
+            .map(|(i, j)| dist(points[i], points[j]))
+            .fold(0.0, f64::max);
         assert!(
-            ours.cutoff < 10.0,
-            "the neighbour graph is a real restriction"
+            ours.cutoff < widest,
+            "cutoff {} against widest {widest}",
+            ours.cutoff
         );
     }
 }
@@ -217,7 +240,11 @@ fn multipass_recovers_every_contact_of_an_fcc_cluster_in_five_passes() {
     assert_eq!(contacts.len(), 36);
     let result = multipass(&points, &contacts, 5, 1.2);
     let recovered: Vec<usize> = result.passes.iter().map(|p| p.recovered).collect();
-    assert_eq!(recovered, multipass_oracle(&points, &contacts, 5, 1.2));
+    let oracle: Vec<usize> = multipass_oracle(&points, &contacts, 5, 1.2)
+        .iter()
+        .map(|set| set.len())
+        .collect();
+    assert_eq!(recovered, oracle);
     assert_eq!(recovered, vec![12, 23, 32, 35, 36]);
     let largest = &result.passes[4].largest;
     assert_eq!((largest.particles, largest.edges), (13, 36));
