@@ -194,9 +194,10 @@ fn check_contacts_touch(
     Ok(())
 }
 
-/// Whether a CSV file is a bnp particle snapshot (an `id` column) rather than a contact one
-/// (`i` and `j`), from its header.
-fn is_particle_file(path: &Path) -> Result<bool, AnalysisError> {
+/// A trimming CSV reader of `path` and its header.
+fn csv_reader(
+    path: &Path,
+) -> Result<(csv::Reader<std::fs::File>, csv::StringRecord), AnalysisError> {
     let file = std::fs::File::open(path).map_err(|source| AnalysisError::Io {
         path: path.to_owned(),
         source,
@@ -206,7 +207,15 @@ fn is_particle_file(path: &Path) -> Result<bool, AnalysisError> {
         .from_reader(file);
     let headers = reader
         .headers()
-        .map_err(|e| format_error(path, 1, format!("unreadable header: {e}")))?;
+        .map_err(|e| format_error(path, 1, format!("unreadable header: {e}")))?
+        .clone();
+    Ok((reader, headers))
+}
+
+/// Whether a CSV file is a bnp particle snapshot (an `id` column) rather than a contact one
+/// (`i` and `j`), from its header.
+fn is_particle_file(path: &Path) -> Result<bool, AnalysisError> {
+    let (_, headers) = csv_reader(path)?;
     let has = |name: &str| headers.iter().any(|h| h == name);
     match (has("id"), has("i") && has("j")) {
         (true, false) => Ok(true),
@@ -226,17 +235,7 @@ fn read_csv(
     columns: &[&str],
     optional: &[&str],
 ) -> Result<Vec<(usize, Vec<String>)>, AnalysisError> {
-    let file = std::fs::File::open(path).map_err(|source| AnalysisError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(file);
-    let headers = reader
-        .headers()
-        .map_err(|e| format_error(path, 1, format!("unreadable header: {e}")))?
-        .clone();
+    let (mut reader, headers) = csv_reader(path)?;
     let positions: Vec<Option<usize>> = columns
         .iter()
         .map(|name| {
