@@ -128,24 +128,7 @@ pub fn compare_runs(
     column_map: &[String],
     plots: Option<&Path>,
 ) -> Result<String, CompareError> {
-    let mut renames = Vec::new();
-    for entry in column_map {
-        let (theirs, ours) = entry.split_once('=').ok_or_else(|| {
-            CompareError::Usage(format!(
-                "--column {entry}: expected THEIRS=OURS, e.g. --column zlarge=large_z"
-            ))
-        })?;
-        let column = SeriesColumn::ALL
-            .into_iter()
-            .find(|c| c.name() == ours)
-            .ok_or_else(|| {
-                CompareError::Usage(format!(
-                    "--column {entry}: `{ours}` is not a bnp series column; one of {}",
-                    SeriesColumn::header()
-                ))
-            })?;
-        renames.push((theirs.to_string(), column));
-    }
+    let renames = parse_column_map(column_map)?;
     let runs: Vec<RunDirectory> = runs.iter().map(|r| RunDirectory::open(r)).collect();
     let mut series: Vec<SeriesTable> = runs
         .iter()
@@ -207,6 +190,39 @@ pub fn compare_runs(
                 .unwrap_or(0.0)
         );
     }
+    write_snapshot_table(&mut md, &runs, &series);
+    if let Some(out) = plots {
+        crate::plot::plot_runs(&series, out, None)?;
+        let _ = writeln!(md, "\nOverlay plots: {}", out.display());
+    }
+    Ok(md)
+}
+
+/// THEIRS=OURS entries of `--column`, checked against the series columns.
+fn parse_column_map(column_map: &[String]) -> Result<Vec<(String, SeriesColumn)>, CompareError> {
+    let mut renames = Vec::new();
+    for entry in column_map {
+        let (theirs, ours) = entry.split_once('=').ok_or_else(|| {
+            CompareError::Usage(format!(
+                "--column {entry}: expected THEIRS=OURS, e.g. --column zlarge=large_z"
+            ))
+        })?;
+        let column = SeriesColumn::ALL
+            .into_iter()
+            .find(|c| c.name() == ours)
+            .ok_or_else(|| {
+                CompareError::Usage(format!(
+                    "--column {entry}: `{ours}` is not a bnp series column; one of {}",
+                    SeriesColumn::header()
+                ))
+            })?;
+        renames.push((theirs.to_string(), column));
+    }
+    Ok(renames)
+}
+
+/// The analyses of the snapshots every run holds, side by side.
+fn write_snapshot_table(md: &mut String, runs: &[RunDirectory], series: &[SeriesTable]) {
     // Snapshots present in every run.
     let common: Vec<String> = runs[0]
         .stems()
@@ -217,7 +233,7 @@ pub fn compare_runs(
         let _ = writeln!(md, "\n## Snapshots\n");
         let _ = writeln!(md, "| snapshot | run | networks | largest (particles, edges, coordination) | strong largest | PDF fit a, b, beta | MST N_E per pass |\n|---|---|---|---|---|---|---|");
         for stem in &common {
-            for (run, dir) in series.iter().zip(&runs) {
+            for (run, dir) in series.iter().zip(runs) {
                 let Ok(snapshot) =
                     bnp_analysis::read::read_bnp(&dir.particles_csv(stem), &dir.contacts_csv(stem))
                 else {
@@ -248,9 +264,4 @@ pub fn compare_runs(
             }
         }
     }
-    if let Some(out) = plots {
-        crate::plot::plot_runs(&series, out, None)?;
-        let _ = writeln!(md, "\nOverlay plots: {}", out.display());
-    }
-    Ok(md)
 }
