@@ -156,6 +156,46 @@ fn render(
     Ok(path.to_owned())
 }
 
+/// First cycle of the one-cycle window: `cycle` if the shortest run reaches it, else cycle 10
+/// when every run reached 11, else the last whole cycle of the shortest run.
+fn window_start(runs: &[SeriesTable], cycle: Option<f64>) -> Result<f64, PlotError> {
+    let shortest = runs.iter().map(last_cycle).fold(f64::INFINITY, f64::min);
+    match cycle {
+        Some(c) if c >= shortest => Err(PlotError::Window(format!(
+            "--cycle {c} starts past the end of the shortest run (cycle {shortest:.3}); give a cycle below it"
+        ))),
+        Some(c) => Ok(c),
+        None if shortest >= 11.0 => Ok(10.0),
+        None => Ok((shortest - 1.0).floor().max(0.0)),
+    }
+}
+
+/// One curve per run and column (`(column, label, dashed)`), within `window` cycles: colours
+/// tell columns apart for one run and runs apart for several (then the dashed columns dash).
+fn curves(
+    runs: &[SeriesTable],
+    columns: &[(SeriesColumn, &str, bool)],
+    window: Option<(f64, f64)>,
+) -> Vec<Curve> {
+    let single = runs.len() == 1;
+    let mut curves = Vec::new();
+    for (k, run) in runs.iter().enumerate() {
+        for (c, (column, what, dashed)) in columns.iter().enumerate() {
+            curves.push(Curve {
+                points: points(run, *column, window),
+                label: if single {
+                    what.to_string()
+                } else {
+                    format!("{} {what}", run.label)
+                },
+                colour: COLOURS[if single { c } else { k } % COLOURS.len()],
+                dashed: *dashed && !single,
+            });
+        }
+    }
+    curves
+}
+
 /// Writes `rise.svg`, `cycle.svg` and `coordination.svg` for the runs into `out`. `cycle` picks
 /// the one-cycle window of Figs. 9 and 10b (default: cycle 10 when every run reached 11, else
 /// the last whole cycle of the shortest run).
@@ -168,48 +208,9 @@ pub fn plot_runs(
         path: out.to_owned(),
         message: e.to_string(),
     })?;
-    let shortest = runs.iter().map(last_cycle).fold(f64::INFINITY, f64::min);
-    if let Some(c) = cycle {
-        if c >= shortest {
-            return Err(PlotError::Window(format!(
-                "--cycle {c} starts past the end of the shortest run (cycle {shortest:.3}); give a cycle below it"
-            )));
-        }
-    }
-    let from = cycle.unwrap_or(if shortest >= 11.0 {
-        10.0
-    } else {
-        (shortest - 1.0).floor().max(0.0)
-    });
+    let from = window_start(runs, cycle)?;
     let window = Some((from, from + 1.0));
-    let single = runs.len() == 1;
-    let name = |run: &SeriesTable, what: &str| {
-        if single {
-            what.to_string()
-        } else {
-            format!("{} {what}", run.label)
-        }
-    };
-    let curves =
-        |columns: &[(SeriesColumn, &str, bool)], window: Option<(f64, f64)>| -> Vec<Curve> {
-            let mut curves = Vec::new();
-            for (k, run) in runs.iter().enumerate() {
-                for (c, (column, what, dashed)) in columns.iter().enumerate() {
-                    let colour = if single {
-                        COLOURS[c % COLOURS.len()]
-                    } else {
-                        COLOURS[k % COLOURS.len()]
-                    };
-                    curves.push(Curve {
-                        points: points(run, *column, window),
-                        label: name(run, what),
-                        colour,
-                        dashed: *dashed && !single,
-                    });
-                }
-            }
-            curves
-        };
+    let curves = |columns: &[(SeriesColumn, &str, bool)], window| curves(runs, columns, window);
     let base = |window| Curve {
         points: points(&runs[0], SeriesColumn::BaseZ, window),
         label: "base z(t)".into(),
