@@ -89,12 +89,12 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&scene_path, &args.all_overrides())?;
     let vibrating = loaded.scene.vibration.is_some();
     anyhow::ensure!(
-        !(args.cycles.is_some() && !vibrating),
+        args.cycles.is_none() || vibrating,
         "--cycles does nothing here: scene {} has no [vibration], so its length is run.duration; give --duration (t0)",
         scene_path.display()
     );
     anyhow::ensure!(
-        !(args.duration.is_some() && vibrating),
+        args.duration.is_none() || !vibrating,
         "--duration does nothing here: scene {} vibrates, so its length is run.cycles; give --cycles",
         scene_path.display()
     );
@@ -167,14 +167,17 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let (spinner, mut update) = progress::prepare_spinner(args.quiet);
+    let how = bnp::prepare::PrepareParams {
+        seed: args.seed,
+        compact,
+        settle,
+    };
     let bed = bnp::prepare::prepare_file(
         &args.scene.scene,
         &args.scene.overrides,
-        args.seed,
         &args.out,
         args.overwrite,
-        compact,
-        settle,
+        &how,
         &mut update,
     )?;
     spinner.finish_and_clear();

@@ -354,13 +354,12 @@ pub enum SettleError {
 pub fn prepare_file(
     scene_path: &std::path::Path,
     overrides: &[String],
-    seed: Option<u64>,
     out: &std::path::Path,
     overwrite: bool,
-    compact: Option<CompactParams>,
-    params: SettleParams,
+    how: &PrepareParams,
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, PrepareError> {
+    let (compact, params) = (how.compact, how.settle);
     if out.exists() && !overwrite {
         return Err(PrepareError::Exists(out.to_owned()));
     }
@@ -373,7 +372,7 @@ pub fn prepare_file(
         "lower the species counts",
     )
     .map_err(PrepareError::Resources)?;
-    let seed = seed.unwrap_or(scene.run.seed);
+    let seed = how.seed.unwrap_or(scene.run.seed);
     let lattice = lattice_bed(&scene, seed)?;
     let bed = match compact {
         Some(c) => compact_and_settle(&scene, lattice, c, params, progress)?,
@@ -390,6 +389,15 @@ pub fn prepare_file(
     let side = prepare_record_path(out);
     std::fs::write(&side, record).map_err(write_err(&side))?;
     Ok(bed)
+}
+
+/// How `bnp prepare` makes a bed: the lattice seed (default `run.seed`), the compaction (None:
+/// relax the lattice only) and the relaxation.
+#[derive(Debug, Clone, Copy)]
+pub struct PrepareParams {
+    pub seed: Option<u64>,
+    pub compact: Option<CompactParams>,
+    pub settle: SettleParams,
 }
 
 /// What preparing a scene's bed will take, from the measured cost of a `dem` engine.

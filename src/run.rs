@@ -98,28 +98,7 @@ pub fn run_scene_with<'a>(
         observer.warn(&warning);
     }
     let started = Instant::now();
-    let (dir, mut engine, position) = if options.resume {
-        let dir = RunDirectory::open(&options.out);
-        let checkpoint = read_checkpoint(&dir.checkpoint_path(), loaded.particles.len())?;
-        check_resume_target(loaded, checkpoint.state.time)?;
-        record_resumed_scene(&dir, loaded, checkpoint.state.time)?;
-        let engine = engine_from_state(loaded, &checkpoint.state);
-        (dir, engine, Some(checkpoint.output))
-    } else {
-        let dir = if options.overwrite && RunDirectory::holds_run(&options.out) {
-            RunDirectory::create_replacement(&options.out)?
-        } else {
-            RunDirectory::create(&options.out)?
-        };
-        // The run directory's scene names its packing by absolute path, so `--resume` finds it.
-        let mut resolved = scene.clone();
-        resolved.packing.file = resolved
-            .packing
-            .file
-            .map(|f| std::path::absolute(loaded.base_dir.join(f)).unwrap_or_default());
-        dir.write_scene(&resolved.to_resolved_toml())?;
-        (dir, build_engine(loaded), None)
-    };
+    let (dir, mut engine, position) = open_run(loaded, options)?;
     let resume_from = position.as_ref().map(|p| (p, engine.time()));
     let mut sinks = standard_sinks(&dir, loaded, resume_from)?;
     sinks.extend(extra);
@@ -188,6 +167,38 @@ pub fn run_scene_with<'a>(
         wall_seconds: started.elapsed().as_secs_f64(),
         guard_events: engine.guard_events().len(),
         out: dir.root,
+    })
+}
+
+/// Where a run writes, the engine it steps, and (for a resume) where its outputs stood.
+type OpenedRun = (RunDirectory, Box<dyn Engine>, Option<OutputPosition>);
+
+/// The run directory and the engine a run starts from: a checkpoint's state for a resume
+/// (checked and recorded first), or a fresh engine in a new directory (beside the old run for
+/// `--overwrite`) with the resolved scene written.
+fn open_run(loaded: &LoadedScene, options: &RunOptions) -> Result<OpenedRun, RunError> {
+    let scene = &loaded.scene;
+    Ok(if options.resume {
+        let dir = RunDirectory::open(&options.out);
+        let checkpoint = read_checkpoint(&dir.checkpoint_path(), loaded.particles.len())?;
+        check_resume_target(loaded, checkpoint.state.time)?;
+        record_resumed_scene(&dir, loaded, checkpoint.state.time)?;
+        let engine = engine_from_state(loaded, &checkpoint.state);
+        (dir, engine, Some(checkpoint.output))
+    } else {
+        let dir = if options.overwrite && RunDirectory::holds_run(&options.out) {
+            RunDirectory::create_replacement(&options.out)?
+        } else {
+            RunDirectory::create(&options.out)?
+        };
+        // The run directory's scene names its packing by absolute path, so `--resume` finds it.
+        let mut resolved = scene.clone();
+        resolved.packing.file = resolved
+            .packing
+            .file
+            .map(|f| std::path::absolute(loaded.base_dir.join(f)).unwrap_or_default());
+        dir.write_scene(&resolved.to_resolved_toml())?;
+        (dir, build_engine(loaded), None)
     })
 }
 

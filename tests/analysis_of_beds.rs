@@ -22,13 +22,6 @@ fn same_partition(a: &[usize], b: &[usize]) -> bool {
     })
 }
 
-fn snapshot_of(loaded: &LoadedScene) -> bnp_analysis::Snapshot {
-    let mut engine = DemEngine::new(loaded);
-    engine.set_recording(true);
-    engine.step().unwrap();
-    analysis_snapshot(engine.particles(), engine.contact_records().unwrap())
-}
-
 #[test]
 fn pass_one_tcps_partition_a_monodisperse_bed_exactly_as_its_force_networks() {
     let mut scene = free_scene(vec![small(400)]);

@@ -174,7 +174,7 @@ fn fit_from(pdf: &Pdf, model: Model, start: [f64; 4]) -> Option<Fit> {
         .sum::<f64>()
         / f.len() as f64)
         .sqrt();
-    let unconstrained = (0..n).any(|k| !(err(k) <= p[k].abs()));
+    let unconstrained = (0..n).any(|k| err(k).is_nan() || err(k) > p[k].abs());
     Some(Fit {
         model,
         a: p[0],

@@ -60,7 +60,7 @@ impl Checkpointer {
         engine: &dyn Engine,
         sinks: &[Box<dyn Sink + '_>],
     ) -> Result<(), OutputError> {
-        if engine.steps() % self.every != 0 {
+        if !engine.steps().is_multiple_of(self.every) {
             return Ok(());
         }
         self.write(engine, sinks)
