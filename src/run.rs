@@ -152,7 +152,7 @@ pub fn run_scene_with<'a>(
     }
     if let Some(checkpointer) = &checkpointer {
         // The end (or the stop) too, so the run can be extended or continued from here.
-        checkpointer.write(engine.as_ref(), &sinks)?;
+        checkpointer.write_final(engine.as_ref(), &sinks)?;
     }
     observer.finish(&progress(engine.as_ref()));
     let dir = if dir.root != options.out {

@@ -66,8 +66,20 @@ impl Checkpointer {
         self.write(engine, sinks)
     }
 
+    /// Writes the checkpoint at the end of a run, unless its last step already wrote one.
+    pub fn write_final(
+        &self,
+        engine: &dyn Engine,
+        sinks: &[Box<dyn Sink + '_>],
+    ) -> Result<(), OutputError> {
+        if engine.steps().is_multiple_of(self.every) {
+            return Ok(());
+        }
+        self.write(engine, sinks)
+    }
+
     /// Writes the checkpoint of the engine's state now.
-    pub fn write(
+    fn write(
         &self,
         engine: &dyn Engine,
         sinks: &[Box<dyn Sink + '_>],
