@@ -243,59 +243,6 @@ impl RapierBodies {
     }
 }
 
-/// rapier's sets for the spheres and the container, and the collision pipeline that finds
-/// candidate pairs (`dem` mode).
-pub(crate) struct RapierWorld {
-    pub sets: RapierBodies,
-    islands: IslandManager,
-    broad_phase: BroadPhaseBvh,
-    narrow_phase: NarrowPhase,
-    pipeline: CollisionPipeline,
-}
-
-impl RapierWorld {
-    pub fn build(particles: &ParticleSet, container: &Container) -> RapierWorld {
-        RapierWorld {
-            sets: RapierBodies::build(particles, container, false),
-            islands: IslandManager::new(),
-            broad_phase: BroadPhaseBvh::new(),
-            narrow_phase: NarrowPhase::new(),
-            pipeline: CollisionPipeline::new(),
-        }
-    }
-
-    /// Moves every rapier body to the DEM state (positions and velocities) and the container
-    /// to its height at time `t`.
-    pub fn sync(&mut self, particles: &ParticleSet, container: &Container, t: f64) {
-        let sets = &mut self.sets;
-        for (i, handle) in sets.particle_bodies.iter().enumerate() {
-            let body = &mut sets.bodies[*handle];
-            body.set_translation(particles.position[i], false);
-            body.set_linvel(particles.velocity[i], false);
-        }
-        sets.bodies[sets.container_body].set_next_kinematic_translation(Vector::new(
-            0.0,
-            0.0,
-            container.base_z(t),
-        ));
-    }
-
-    /// Runs rapier's broad and narrow phase with `skin` as the prediction distance; the hook
-    /// collects every pair within it.
-    pub fn detect_pairs(&mut self, skin: f64, hooks: &dyn PhysicsHooks) {
-        self.pipeline.step(
-            skin,
-            &mut self.islands,
-            &mut self.broad_phase,
-            &mut self.narrow_phase,
-            &mut self.sets.bodies,
-            &mut self.sets.colliders,
-            hooks,
-            &(),
-        );
-    }
-}
-
 /// Base slab and a ring of thin cuboids for the wall, in their bodies' frames. The cuboids'
 /// inner faces touch the cylinder at their centres; their corners stand 0.2% of the radius
 /// outside it (48 segments).

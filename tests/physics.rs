@@ -260,7 +260,7 @@ fn skin_refresh_gives_the_same_trajectory_as_refreshing_every_step() {
 }
 
 #[test]
-fn rapier_pair_finder_returns_exactly_the_pairs_within_the_skin() {
+fn the_pair_finder_returns_exactly_the_pairs_within_the_skin() {
     // The candidate set equals the brute-force set of pairs closer than the skin, at the start
     // and right after refreshes once the shaken bed has moved (the list is rebuilt from the
     // positions of that step). Pairs within 1e-9 of the skin are left out of the comparison.
@@ -296,7 +296,7 @@ fn rapier_pair_finder_returns_exactly_the_pairs_within_the_skin() {
             .collect();
         assert!(
             missing.is_empty() && extra.is_empty(),
-            "{when}: rapier missed {} pairs within the skin (e.g. {:?}) and found {} beyond it (e.g. {:?})",
+            "{when}: the pair finder missed {} pairs within the skin (e.g. {:?}) and found {} beyond it (e.g. {:?})",
             missing.len(),
             missing.first(),
             extra.len(),

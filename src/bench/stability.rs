@@ -108,6 +108,8 @@ fn cell_scene(kn: f64, gamma_n: f64, mu: f64, mass_ratio: f64, mode: Mode, dt: f
     scene.name = "stability-cell".into();
     scene.vibration = None;
     scene.run.mode = mode;
+    // The cells run side by side on rayon's pool: each engine on one thread of its own.
+    scene.run.threads = 1;
     scene.run.dt = Some(dt);
     scene.run.duration = CELL_DURATION;
     scene.run.snapshots.clear();

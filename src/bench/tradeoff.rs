@@ -290,6 +290,10 @@ fn mean_and_spread(values: &[f64]) -> (f64, f64) {
 }
 
 fn measure(loaded: &LoadedScene, options: &TradeoffOptions) -> Measured {
+    // The seeds run side by side on rayon's pool: each engine on one thread of its own.
+    let mut single = loaded.clone();
+    single.scene.run.threads = 1;
+    let loaded = &single;
     let (restitution, contact_time) = collision(loaded);
     let (base_force_ratio, mean_overlap) = resting_bed(loaded, options.rest_time);
     let runs: Vec<Result<ShakenRun, EngineError>> = (0..options.seeds)

@@ -1,29 +1,42 @@
 //! `dem` mode: the spring-dashpot law of design.md §2 integrated by velocity Verlet, exactly
 //! as LAMMPS `fix nve/sphere` does (half kick, drift, forces, half kick; the forces see the
-//! half-step velocities). Forces always come from the current state: rapier only supplies
-//! the candidate pairs, refreshed when some particle has moved more than half the skin.
+//! half-step velocities). Forces always come from the current state; the candidate pairs
+//! (`pairs.rs`) are refreshed when some particle has moved more than half the skin.
+//!
+//! Every pass runs on the engine's own thread pool (`run.threads`) over chunks of a fixed
+//! size, and whatever is summed is summed in a fixed order: each pair's force is computed on
+//! its own, then each particle adds its pairs' forces in pair-list order, as a serial loop
+//! over the list would. A run is therefore bitwise the same on any number of threads.
 
 use super::guards::{check_after_step, Bounds, EngineError};
+use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, StepSummary};
 use super::{Engine, EngineCore, EngineState};
-use crate::contact::hook::PairFinderHook;
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
     LawParams,
 };
 use crate::scene::LoadedScene;
-use crate::world::{Container, ParticleSet, RapierWorld, BASE_ID, WALL_ID};
+use crate::world::{Container, ParticleSet, BASE_ID, WALL_ID};
+use parry3d_f64::partitioning::BvhWorkspace;
 use rapier3d_f64::math::Vector;
+use rayon::prelude::*;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Prediction distance used when the skin is 0 (refresh every step): a pair must be found the
-/// step its overlap starts, so rapier is asked for pairs closer than this.
+/// step its overlap starts, so pairs closer than this are candidates.
 const MIN_PREDICTION: f64 = 1e-9;
+
+/// Particles per task of every pass (the pair pass takes these particles' blocks of pairs).
+/// Fixed, so the partial results (counts, extremes, records) are merged in the same order on
+/// any pool.
+const PARTICLE_CHUNK: usize = 1024;
 
 /// Wall-clock time spent in each phase of the step since the engine was built.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PhaseTimes {
-    /// rapier broad + narrow phase and pair-list merging.
+    /// Pair finding and pair-list merging at refreshes.
     pub pair_finding: Duration,
     /// The contact law over all pairs and walls, gravity and damping.
     pub force_law: Duration,
@@ -31,27 +44,23 @@ pub struct PhaseTimes {
     pub integration: Duration,
 }
 
-/// A candidate pair and its tangential history u_t (zero while not touching).
-#[derive(Debug, Clone, Copy)]
-struct PairHistory {
-    i: u32,
-    j: u32,
-    shear: Vector,
-}
-
 /// The explicit DEM integrator over one scene.
 pub struct DemEngine {
     core: EngineCore,
-    world: RapierWorld,
-    hook: PairFinderHook,
     particle_law: LawParams,
     wall_law: LawParams,
-    /// Sorted by (i, j) so that forces are summed in a deterministic order.
-    pairs: Vec<PairHistory>,
+    /// Sorted by (i, j); forces are summed in this order.
+    pairs: PairList,
+    /// Each pair's force and torque at the last evaluation (zero when not touching).
+    pair_out: Vec<PairOutput>,
     base_shear: Vec<Vector>,
     wall_shear: Vec<Vector>,
+    /// Each particle's base force along z at the last evaluation (summed in particle order).
+    base_force_z: Vec<f64>,
     /// Positions at the last pair refresh.
     reference_positions: Vec<Vector>,
+    /// The bed's mean displacement since the last refresh, at the last step, d0.
+    common_displacement: Vector,
     force: Vec<Vector>,
     torque: Vec<Vector>,
     gravity: Vector,
@@ -65,38 +74,93 @@ pub struct DemEngine {
     /// Particles that ride with the base (index, position relative to the base), as the large
     /// sphere during bed preparation.
     held: Vec<(usize, Vector)>,
+    tree_workspace: BvhWorkspace,
+    pool: Arc<rayon::ThreadPool>,
+}
+
+/// What the pair pass leaves for the particles' gather.
+#[derive(Debug, Clone, Copy, Default)]
+struct PairOutput {
+    /// The pair's force on its i, m0 g.
+    force: Vector,
+    /// Its torque per unit radius, -n x F_t, on either particle, m0 g.
+    torque: Vector,
+}
+
+/// The kinematics of pair (i, j) when the spheres overlap.
+#[inline]
+fn pair_kinematics(p: &ParticleSet, i: usize, j: usize) -> Option<ContactKinematics> {
+    let r_ij = p.position[i] - p.position[j];
+    let contact_distance = p.radius[i] + p.radius[j];
+    let distance_sq = r_ij.length_squared();
+    if distance_sq >= contact_distance * contact_distance {
+        return None;
+    }
+    let distance = distance_sq.sqrt();
+    Some(ContactKinematics {
+        normal: r_ij / distance,
+        overlap: contact_distance - distance,
+        hertz_length: contact_distance,
+        effective_mass: p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]),
+        relative_velocity: p.velocity[i] - p.velocity[j],
+        rolling: p.radius[i] * p.spin[i] + p.radius[j] * p.spin[j],
+    })
+}
+
+/// Merges the counts and extremes of a later chunk into `total` (its base force is summed
+/// apart, in particle order).
+fn absorb(total: &mut StepSummary, part: &StepSummary) {
+    total.particle_contacts += part.particle_contacts;
+    total.repulsive_contacts += part.repulsive_contacts;
+    total.wall_contacts += part.wall_contacts;
+    total.base_contacts += part.base_contacts;
+    total.max_overlap = total.max_overlap.max(part.max_overlap);
+    total.deepest.absorb(&part.deepest);
+}
+
+/// The thread pool of `run.threads` (0: one thread per core).
+fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|k| format!("bnp-dem-{k}"))
+        .build()
+        .expect("the dem thread pool starts");
+    Arc::new(pool)
 }
 
 impl DemEngine {
-    /// Builds the rapier world and the particle state, finds the first pairs and evaluates the
-    /// forces at t = 0.
+    /// Builds the particle state, finds the first pairs and evaluates the forces at t = 0.
     pub fn new(loaded: &LoadedScene) -> DemEngine {
         let mut engine = DemEngine::build(loaded);
-        engine.refresh_pairs();
-        // The forces at t = 0 see every shear history at zero, as a contact starts with u_t = 0;
-        // the first step advances it (LAMMPS likewise skips the history update in its setup).
-        engine.compute_forces(0.0);
+        let pool = Arc::clone(&engine.pool);
+        pool.install(|| {
+            engine.refresh_pairs();
+            // The forces at t = 0 see every shear history at zero, as a contact starts with
+            // u_t = 0; the first step advances it (LAMMPS likewise skips the history update in
+            // its setup).
+            engine.compute_forces(0.0);
+        });
         engine
     }
 
-    /// The rapier world and particle state of the scene, with no pairs and no forces yet.
+    /// The particle state of the scene, with no pairs and no forces yet.
     fn build(loaded: &LoadedScene) -> DemEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);
         let container = Container::from_scene(scene);
         let (particle_law, wall_law) = (scene.particle_law(), scene.wall_law());
         let n = particles.len();
-        let world = RapierWorld::build(&particles, &container);
         DemEngine {
             reference_positions: particles.position.clone(),
-            world,
-            hook: PairFinderHook::default(),
+            common_displacement: Vector::ZERO,
             rotations: particle_law.has_friction() || wall_law.has_friction(),
             particle_law,
             wall_law,
-            pairs: Vec::new(),
+            pairs: PairList::default(),
+            pair_out: Vec::new(),
             base_shear: vec![Vector::ZERO; n],
             wall_shear: vec![Vector::ZERO; n],
+            base_force_z: vec![0.0; n],
             force: vec![Vector::ZERO; n],
             torque: vec![Vector::ZERO; n],
             gravity: Vector::new(0.0, 0.0, -scene.gravity.g),
@@ -107,12 +171,13 @@ impl DemEngine {
             core: EngineCore::new(loaded, particles, container),
             times: PhaseTimes::default(),
             held: Vec::new(),
+            tree_workspace: BvhWorkspace::default(),
+            pool: thread_pool(scene.run.threads),
         }
     }
 
-    /// Builds the engine at a checkpointed state: the pair list is found anew through rapier
-    /// (histories carried over) and the saved forces are kept, so the run continues as if
-    /// never stopped.
+    /// Builds the engine at a checkpointed state: the pair list is found anew (histories
+    /// carried over) and the saved forces are kept, so the run continues as if never stopped.
     pub fn from_state(loaded: &LoadedScene, state: &EngineState) -> DemEngine {
         let mut engine = DemEngine::build(loaded);
         let p = &mut engine.core.particles;
@@ -123,18 +188,15 @@ impl DemEngine {
         engine.torque.clone_from(&state.torque);
         engine.base_shear.clone_from(&state.base_shear);
         engine.wall_shear.clone_from(&state.wall_shear);
-        engine.pairs = state
-            .pairs
-            .iter()
-            .map(|&(i, j, shear)| PairHistory { i, j, shear })
-            .collect();
+        engine.pairs = PairList::from_histories(&state.pairs, p.len());
         engine.core.time = state.time;
         engine.core.steps = state.steps;
-        engine.refresh_pairs();
+        let pool = Arc::clone(&engine.pool);
+        pool.install(|| engine.refresh_pairs());
         engine
     }
 
-    /// Pair-list rebuilds through rapier so far (including the initial one).
+    /// Pair-list rebuilds so far (including the initial one).
     pub fn refreshes(&self) -> u64 {
         self.refreshes
     }
@@ -146,6 +208,11 @@ impl DemEngine {
 
     pub fn phase_times(&self) -> PhaseTimes {
         self.times
+    }
+
+    /// Threads of the engine's pool.
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
     }
 
     /// Fixes particle `i` to the base from now on: it moves with the container, feels no
@@ -180,39 +247,68 @@ impl DemEngine {
         }
     }
 
-    /// First half kick and drift to the (already advanced) time; returns the largest squared
-    /// displacement since the last pair refresh, measured from the mean displacement. A gap
-    /// between two particles changes by at most |(dx_i - u) - (dx_j - u)| for any common u, so
-    /// motion shared by the whole bed (flight with the base) does not force a refresh. The same
-    /// pass applies the runtime guards: a non-finite position, or a particle through the wall or
-    /// the base.
+    /// First half kick and drift to the (already advanced) time, with the runtime guards (a
+    /// non-finite position, or a particle through the wall or the base, in particle order);
+    /// returns the largest squared displacement since the last pair refresh, measured from
+    /// the bed's mean displacement at the previous step. A gap between two particles changes
+    /// by at most |(dx_i - u) - (dx_j - u)| for any common u, so motion shared by the whole
+    /// bed (its flight with the base) does not force a refresh, and u may lag by one step.
     fn kick_and_drift(&mut self) -> Result<f64, EngineError> {
         let (dt, half) = (self.core.dt, 0.5 * self.core.dt);
-        let p = &mut self.core.particles;
-        let mut total = Vector::ZERO;
-        for i in 0..p.len() {
-            p.velocity[i] += half * p.inv_mass[i] * self.force[i];
-            p.position[i] += dt * p.velocity[i];
-            total += p.position[i] - self.reference_positions[i];
-        }
-        if self.rotations {
-            for i in 0..p.len() {
-                p.spin[i] += half * p.inv_inertia[i] * self.torque[i];
-            }
-        }
-        if !self.held.is_empty() {
-            self.apply_holds(self.core.time);
-        }
-        let p = &self.core.particles;
+        let (force, torque, reference) = (&self.force, &self.torque, &self.reference_positions);
+        let common = self.common_displacement;
         let bounds = Bounds::at(&self.core.container, self.core.time);
-        let common = total / p.len().max(1) as f64;
+        let holding = !self.held.is_empty();
+        let p = &mut self.core.particles;
+        let (inv_mass, inv_inertia, ids) = (&p.inv_mass, &p.inv_inertia, &p.ids);
+        let rotations = self.rotations;
+        let parts: Vec<(Vector, f64, Vec<EngineError>)> = p
+            .position
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .zip(p.velocity.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(p.spin.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(|(chunk, ((position, velocity), spin))| {
+                let first = chunk * PARTICLE_CHUNK;
+                let mut total = Vector::ZERO;
+                let mut max_sq: f64 = 0.0;
+                let mut errors = Vec::new();
+                for k in 0..position.len() {
+                    let i = first + k;
+                    velocity[k] += half * inv_mass[i] * force[i];
+                    if rotations {
+                        spin[k] += half * inv_inertia[i] * torque[i];
+                    }
+                    position[k] += dt * velocity[k];
+                    let moved = position[k] - reference[i];
+                    total += moved;
+                    max_sq = max_sq.max((moved - common).length_squared());
+                    // With held particles the guards wait until the base has placed them.
+                    if !holding {
+                        if let Err(e) = bounds.check(ids[i], position[k]) {
+                            errors.push(e);
+                        }
+                    }
+                }
+                (total, max_sq, errors)
+            })
+            .collect();
+        let mut total = Vector::ZERO;
         let mut max_sq: f64 = 0.0;
-        for i in 0..p.len() {
-            let x = p.position[i];
-            max_sq = max_sq.max((x - self.reference_positions[i] - common).length_squared());
-            if let Err(e) = bounds.check(p.ids[i], x) {
-                self.core.guards.handle(e)?;
-            }
+        let mut errors = Vec::new();
+        for (part_total, part_max, part_errors) in parts {
+            total += part_total;
+            max_sq = max_sq.max(part_max);
+            errors.extend(part_errors);
+        }
+        if holding {
+            self.apply_holds(self.core.time);
+            let p = &self.core.particles;
+            errors.extend((0..p.len()).filter_map(|i| bounds.check(p.ids[i], p.position[i]).err()));
+        }
+        self.common_displacement = total / self.core.particles.len().max(1) as f64;
+        for e in errors {
+            self.core.guards.handle(e)?;
         }
         Ok(max_sq)
     }
@@ -220,219 +316,338 @@ impl DemEngine {
     /// Second half kick with the new forces.
     fn kick(&mut self) {
         let half = 0.5 * self.core.dt;
+        let (force, torque) = (&self.force, &self.torque);
         let p = &mut self.core.particles;
-        for i in 0..p.len() {
-            p.velocity[i] += half * p.inv_mass[i] * self.force[i];
-        }
-        if self.rotations {
-            for i in 0..p.len() {
-                p.spin[i] += half * p.inv_inertia[i] * self.torque[i];
-            }
-        }
+        let (inv_mass, inv_inertia) = (&p.inv_mass, &p.inv_inertia);
+        let rotations = self.rotations;
+        p.velocity
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .zip(p.spin.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .for_each(|(chunk, (velocity, spin))| {
+                let first = chunk * PARTICLE_CHUNK;
+                for k in 0..velocity.len() {
+                    let i = first + k;
+                    velocity[k] += half * inv_mass[i] * force[i];
+                    if rotations {
+                        spin[k] += half * inv_inertia[i] * torque[i];
+                    }
+                }
+            });
         if !self.held.is_empty() {
             self.apply_holds(self.core.time);
         }
     }
 
-    /// Rebuilds the candidate pair list through rapier, keeping the tangential history of
-    /// pairs that stay candidates.
+    /// Rebuilds the candidate pair list, keeping the tangential history of pairs that stay
+    /// candidates.
     fn refresh_pairs(&mut self) {
-        self.world
-            .sync(&self.core.particles, &self.core.container, self.core.time);
-        self.world
-            .detect_pairs(self.skin.max(MIN_PREDICTION), &self.hook);
-        let found = self.hook.take_sorted_pairs();
-        let mut merged = Vec::with_capacity(found.len());
-        let mut old = self.pairs.iter().peekable();
-        for (i, j) in found {
-            while old.peek().is_some_and(|p| (p.i, p.j) < (i, j)) {
-                old.next();
-            }
-            let shear = match old.peek() {
-                Some(p) if (p.i, p.j) == (i, j) => p.shear,
-                _ => Vector::ZERO,
-            };
-            merged.push(PairHistory { i, j, shear });
-        }
-        self.pairs = merged;
-        self.reference_positions
-            .clone_from(&self.core.particles.position);
+        let p = &self.core.particles;
+        let found = find_pairs(
+            &p.position,
+            &p.radius,
+            self.skin.max(MIN_PREDICTION),
+            &mut self.tree_workspace,
+        );
+        self.pairs.replace(&found, p.len());
+        self.pair_out = vec![PairOutput::default(); found.len()];
+        self.reference_positions.clone_from(&p.position);
+        self.common_displacement = Vector::ZERO;
         self.refreshes += 1;
     }
 
     /// Gravity, damping, and every contact force and torque at the current state (Eqs. 5-8),
     /// advancing the shear histories by `history_dt`.
     fn compute_forces(&mut self, history_dt: f64) {
-        let p = &self.core.particles;
-        let mut summary = StepSummary::default();
+        let (mut summary, pair_records) = self.pair_forces(history_dt);
+        let (particles, container_records) = self.particle_forces(history_dt);
+        absorb(&mut summary, &particles);
+        summary.base_force_z = self.base_force_z.iter().fold(0.0, |sum, &f| sum + f);
         if let Some(records) = self.core.records.as_mut() {
             records.clear();
+            records.extend(pair_records);
+            records.extend(container_records);
         }
-        for i in 0..p.len() {
-            self.force[i] = p.mass[i] * self.gravity;
-            self.torque[i] = Vector::ZERO;
-        }
-        if self.background_damping > 0.0 || self.air_damping > 0.0 {
-            // Air moves with the base.
-            let air = Vector::new(0.0, 0.0, self.core.container.base_vz(self.core.time));
-            for i in 0..p.len() {
-                self.force[i] += damping_force(
-                    self.background_damping,
-                    self.air_damping,
-                    p.velocity[i],
-                    air,
-                );
-            }
-        }
-
-        self.pair_forces(history_dt, &mut summary);
-        self.container_forces(history_dt, &mut summary);
         self.core.summary = summary;
     }
 
-    /// Eqs. 5-8 over the candidate pairs: forces and torques on both particles of each
-    /// touching pair, in pair-list order; a pair that stopped touching forgets its history.
-    fn pair_forces(&mut self, history_dt: f64, summary: &mut StepSummary) {
+    /// Eqs. 5-8 over the candidate pairs, each on its own (the tasks take the blocks of
+    /// consecutive particles): its force on i and its torque per unit radius; a pair that
+    /// stopped touching forgets its history. Returns the pairs' counts and extremes, and their
+    /// records (in pair-list order) when recording.
+    fn pair_forces(&mut self, history_dt: f64) -> (StepSummary, Vec<ContactRecord>) {
         let p = &self.core.particles;
-        for pair in self.pairs.iter_mut() {
-            let (i, j) = (pair.i as usize, pair.j as usize);
-            let r_ij = p.position[i] - p.position[j];
-            let contact_distance = p.radius[i] + p.radius[j];
-            let distance_sq = r_ij.length_squared();
-            if distance_sq >= contact_distance * contact_distance {
-                pair.shear = Vector::ZERO;
+        let n = p.len();
+        let (law, rotations) = (&self.particle_law, self.rotations);
+        let recording = self.core.records.is_some();
+        let ranges: Vec<std::ops::Range<usize>> = (0..n)
+            .step_by(PARTICLE_CHUNK)
+            .map(|first| self.pairs.blocks_of(first, (first + PARTICLE_CHUNK).min(n)))
+            .collect();
+        let (pair_i, pair_j) = (&self.pairs.i, &self.pairs.j);
+        let mut tasks = Vec::with_capacity(ranges.len());
+        let (mut shear, mut out) = (&mut self.pairs.shear[..], &mut self.pair_out[..]);
+        for range in ranges {
+            let (task_shear, rest_shear) = shear.split_at_mut(range.len());
+            let (task_out, rest_out) = out.split_at_mut(range.len());
+            tasks.push((range.start, task_shear, task_out));
+            (shear, out) = (rest_shear, rest_out);
+        }
+        let parts: Vec<(StepSummary, Vec<ContactRecord>)> = tasks
+            .into_par_iter()
+            .map(|(first, shear, out)| {
+                let mut summary = StepSummary::default();
+                let mut records = Vec::new();
+                for k in 0..shear.len() {
+                    let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
+                    let Some(kinematics) = pair_kinematics(p, i, j) else {
+                        shear[k] = Vector::ZERO;
+                        out[k] = PairOutput::default();
+                        continue;
+                    };
+                    let f = contact_force(law, &kinematics, history_dt, &mut shear[k]);
+                    let total = f.total();
+                    out[k] = PairOutput {
+                        force: total,
+                        torque: if rotations {
+                            contact_torque(1.0, kinematics.normal, f.tangential)
+                        } else {
+                            Vector::ZERO
+                        },
+                    };
+                    summary.particle_contacts += 1;
+                    summary.repulsive_contacts += usize::from(f.normal_magnitude > 0.0);
+                    summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
+                    summary.deepest.consider(
+                        p.ids[i],
+                        p.ids[j],
+                        kinematics.overlap,
+                        p.radius[i].min(p.radius[j]),
+                    );
+                    if recording {
+                        records.push(ContactRecord {
+                            i: p.ids[i],
+                            j: p.ids[j],
+                            kind: ContactKind::Particle,
+                            point: p.position[j]
+                                + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
+                            normal: kinematics.normal,
+                            overlap: kinematics.overlap,
+                            normal_force: f.normal_magnitude,
+                            tangential_force: f.tangential.length(),
+                            force: total,
+                        });
+                    }
+                }
+                (summary, records)
+            })
+            .collect();
+        let mut summary = StepSummary::default();
+        let mut records = Vec::new();
+        for (part, part_records) in parts {
+            absorb(&mut summary, &part);
+            records.extend(part_records);
+        }
+        (summary, records)
+    }
+
+    /// Each particle's force and torque: gravity, damping, its pairs' forces in pair-list
+    /// order, then the base and the cylinder wall (Eqs. 5-8 with m_eff = m_i and the
+    /// boundary's velocity). Returns the container contacts' counts and extremes, and their
+    /// records (in particle order, base before wall) when recording.
+    fn particle_forces(&mut self, history_dt: f64) -> (StepSummary, Vec<ContactRecord>) {
+        let p = &self.core.particles;
+        let c = &self.core.container;
+        let t = self.core.time;
+        let walls = ContainerAt {
+            law: &self.wall_law,
+            base_z: c.base_z(t),
+            base_velocity: Vector::new(0.0, 0.0, c.base_vz(t)),
+            wall_velocity: Vector::new(0.0, 0.0, c.wall_vz(t)),
+            wall_bottom: c.wall_bottom(t),
+            wall_top: c.wall_bottom(t) + c.height,
+            radius: c.radius,
+            rotations: self.rotations,
+            recording: self.core.records.is_some(),
+        };
+        let damped = self.background_damping > 0.0 || self.air_damping > 0.0;
+        // Air moves with the base.
+        let air = walls.base_velocity;
+        let (background, air_damping, gravity) =
+            (self.background_damping, self.air_damping, self.gravity);
+        let (pairs, pair_out) = (&self.pairs, &self.pair_out);
+        let parts: Vec<(StepSummary, Vec<ContactRecord>)> = self
+            .force
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .zip(self.torque.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(self.base_shear.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(self.wall_shear.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(self.base_force_z.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(
+                |(chunk, ((((force, torque), base_shear), wall_shear), base_force_z))| {
+                    let first = chunk * PARTICLE_CHUNK;
+                    let mut out = ChunkOutput::default();
+                    for k in 0..force.len() {
+                        let i = first + k;
+                        let mut f = p.mass[i] * gravity;
+                        let mut tau = Vector::ZERO;
+                        if damped {
+                            f += damping_force(background, air_damping, p.velocity[i], air);
+                        }
+                        // The serial loop's order: pairs as j, then the block as i. A pair not
+                        // touching holds zero force and torque: adding it changes nothing (a
+                        // sum that starts at +0 is never -0).
+                        let a = p.radius[i];
+                        for &pair in pairs.as_j_of(i) {
+                            let o = &pair_out[pair as usize];
+                            f -= o.force;
+                            tau += a * o.torque;
+                        }
+                        for o in &pair_out[pairs.block_of(i)] {
+                            f += o.force;
+                            tau += a * o.torque;
+                        }
+                        base_force_z[k] = walls.act_on(
+                            p,
+                            i,
+                            history_dt,
+                            [&mut base_shear[k], &mut wall_shear[k]],
+                            (&mut f, &mut tau),
+                            &mut out,
+                        );
+                        force[k] = f;
+                        torque[k] = tau;
+                    }
+                    (out.summary, out.records)
+                },
+            )
+            .collect();
+        let mut summary = StepSummary::default();
+        let mut records = Vec::new();
+        for (part, part_records) in parts {
+            absorb(&mut summary, &part);
+            records.extend(part_records);
+        }
+        (summary, records)
+    }
+
+    /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
+    pub fn candidate_pair_indices(&self) -> Vec<(u32, u32)> {
+        self.pairs.i.iter().copied().zip(self.pairs.j.iter().copied()).collect()
+    }
+}
+
+/// What one task of the particle pass reports.
+#[derive(Default)]
+struct ChunkOutput {
+    summary: StepSummary,
+    records: Vec<ContactRecord>,
+}
+
+/// The base and the cylinder wall at the current time, as the particle pass sees them.
+struct ContainerAt<'a> {
+    law: &'a LawParams,
+    base_z: f64,
+    base_velocity: Vector,
+    wall_velocity: Vector,
+    wall_bottom: f64,
+    wall_top: f64,
+    radius: f64,
+    rotations: bool,
+    recording: bool,
+}
+
+impl ContainerAt<'_> {
+    /// Eqs. 5-8 of particle i against the base and the wall (m_eff = m_i, the boundary's
+    /// velocity), added to its force and torque; `shears` are its base and wall histories.
+    /// Returns the base contact's force along z (0 without one).
+    fn act_on(
+        &self,
+        p: &ParticleSet,
+        i: usize,
+        history_dt: f64,
+        shears: [&mut Vector; 2],
+        (force, torque): (&mut Vector, &mut Vector),
+        out: &mut ChunkOutput,
+    ) -> f64 {
+        let x = p.position[i];
+        let a = p.radius[i];
+        let base_overlap = a - (x.z - self.base_z);
+        let under_rim = x.z >= self.wall_bottom && x.z <= self.wall_top;
+        // hypot is costly and most particles are far from the wall: it is only evaluated
+        // where the cheap r^2 cannot rule a contact out (the margin is far above round-off).
+        let inner = self.radius - a;
+        let near_wall = under_rim && x.x * x.x + x.y * x.y >= inner * inner * (1.0 - 1e-9);
+        let (wall_overlap, wall_normal) = if near_wall {
+            let wall_r = x.x.hypot(x.y);
+            (
+                wall_r + a - self.radius,
+                Vector::new(-x.x / wall_r, -x.y / wall_r, 0.0),
+            )
+        } else {
+            (0.0, Vector::ZERO)
+        };
+        let contacts = [
+            (ContactKind::Base, base_overlap, Vector::Z, self.base_velocity),
+            (ContactKind::Wall, wall_overlap, wall_normal, self.wall_velocity),
+        ];
+        let mut base_force_z = 0.0;
+        for ((kind, overlap, normal, velocity), shear) in contacts.into_iter().zip(shears) {
+            if overlap <= 0.0 {
+                *shear = Vector::ZERO;
                 continue;
             }
-            let distance = distance_sq.sqrt();
             let kinematics = ContactKinematics {
-                normal: r_ij / distance,
-                overlap: contact_distance - distance,
-                hertz_length: contact_distance,
-                effective_mass: p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]),
-                relative_velocity: p.velocity[i] - p.velocity[j],
-                rolling: p.radius[i] * p.spin[i] + p.radius[j] * p.spin[j],
+                normal,
+                overlap,
+                hertz_length: 2.0 * a,
+                effective_mass: p.mass[i],
+                relative_velocity: p.velocity[i] - velocity,
+                rolling: a * p.spin[i],
             };
-            let f = contact_force(&self.particle_law, &kinematics, history_dt, &mut pair.shear);
+            let f = contact_force(self.law, &kinematics, history_dt, shear);
             let total = f.total();
-            self.force[i] += total;
-            self.force[j] -= total;
+            *force += total;
             if self.rotations {
-                let unit = contact_torque(1.0, kinematics.normal, f.tangential);
-                self.torque[i] += p.radius[i] * unit;
-                self.torque[j] += p.radius[j] * unit;
+                *torque += contact_torque(a, normal, f.tangential);
             }
-            summary.particle_contacts += 1;
-            summary.repulsive_contacts += usize::from(f.normal_magnitude > 0.0);
-            summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
-            summary.deepest.consider(
-                p.ids[i],
-                p.ids[j],
-                kinematics.overlap,
-                p.radius[i].min(p.radius[j]),
-            );
-            if let Some(records) = self.core.records.as_mut() {
-                records.push(ContactRecord {
+            let summary = &mut out.summary;
+            summary.max_overlap = summary.max_overlap.max(overlap);
+            let wall_id = if kind == ContactKind::Base {
+                BASE_ID
+            } else {
+                WALL_ID
+            };
+            summary.deepest.consider(p.ids[i], wall_id, overlap, a);
+            if kind == ContactKind::Base {
+                summary.base_contacts += 1;
+                base_force_z = total.z;
+            } else {
+                summary.wall_contacts += 1;
+            }
+            if self.recording {
+                out.records.push(ContactRecord {
                     i: p.ids[i],
-                    j: p.ids[j],
-                    kind: ContactKind::Particle,
-                    point: p.position[j]
-                        + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
-                    normal: kinematics.normal,
-                    overlap: kinematics.overlap,
+                    j: wall_id,
+                    kind,
+                    point: x - (a - 0.5 * overlap) * normal,
+                    normal,
+                    overlap,
                     normal_force: f.normal_magnitude,
                     tangential_force: f.tangential.length(),
                     force: total,
                 });
             }
         }
-    }
-
-    /// Eqs. 5-8 against the base and the cylinder wall (m_eff = m_i, the boundary's velocity).
-    fn container_forces(&mut self, history_dt: f64, summary: &mut StepSummary) {
-        let p = &self.core.particles;
-        let c = &self.core.container;
-        let base_z = c.base_z(self.core.time);
-        let base_velocity = Vector::new(0.0, 0.0, c.base_vz(self.core.time));
-        let wall_velocity = Vector::new(0.0, 0.0, c.wall_vz(self.core.time));
-        let wall_bottom = c.wall_bottom(self.core.time);
-        for i in 0..p.len() {
-            let x = p.position[i];
-            let a = p.radius[i];
-            let base_overlap = a - (x.z - base_z);
-            let wall_r = x.x.hypot(x.y);
-            let wall_overlap = wall_r + a - c.radius;
-            let under_rim = x.z >= wall_bottom && x.z <= wall_bottom + c.height;
-            let walls = [
-                (ContactKind::Base, base_overlap, Vector::Z, base_velocity),
-                (
-                    ContactKind::Wall,
-                    if under_rim { wall_overlap } else { 0.0 },
-                    Vector::new(-x.x / wall_r, -x.y / wall_r, 0.0),
-                    wall_velocity,
-                ),
-            ];
-            for (kind, overlap, normal, velocity) in walls {
-                let shear = if kind == ContactKind::Base {
-                    &mut self.base_shear[i]
-                } else {
-                    &mut self.wall_shear[i]
-                };
-                if overlap <= 0.0 {
-                    *shear = Vector::ZERO;
-                    continue;
-                }
-                let kinematics = ContactKinematics {
-                    normal,
-                    overlap,
-                    hertz_length: 2.0 * a,
-                    effective_mass: p.mass[i],
-                    relative_velocity: p.velocity[i] - velocity,
-                    rolling: a * p.spin[i],
-                };
-                let f = contact_force(&self.wall_law, &kinematics, history_dt, shear);
-                let total = f.total();
-                self.force[i] += total;
-                if self.rotations {
-                    self.torque[i] += contact_torque(a, normal, f.tangential);
-                }
-                summary.max_overlap = summary.max_overlap.max(overlap);
-                let wall_id = if kind == ContactKind::Base {
-                    BASE_ID
-                } else {
-                    WALL_ID
-                };
-                summary.deepest.consider(p.ids[i], wall_id, overlap, a);
-                if kind == ContactKind::Base {
-                    summary.base_contacts += 1;
-                    summary.base_force_z += total.z;
-                } else {
-                    summary.wall_contacts += 1;
-                }
-                if let Some(records) = self.core.records.as_mut() {
-                    records.push(ContactRecord {
-                        i: p.ids[i],
-                        j: wall_id,
-                        kind,
-                        point: x - (a - 0.5 * overlap) * normal,
-                        normal,
-                        overlap,
-                        normal_force: f.normal_magnitude,
-                        tangential_force: f.tangential.length(),
-                        force: total,
-                    });
-                }
-            }
-        }
-    }
-
-    /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
-    pub fn candidate_pair_indices(&self) -> Vec<(u32, u32)> {
-        self.pairs.iter().map(|p| (p.i, p.j)).collect()
+        base_force_z
     }
 }
 
-impl Engine for DemEngine {
-    fn step(&mut self) -> Result<(), EngineError> {
+
+impl DemEngine {
+    /// One velocity-Verlet step, on the engine's pool.
+    fn step_on_pool(&mut self) -> Result<(), EngineError> {
         let start = Instant::now();
         self.core.time += self.core.dt;
         self.core.steps += 1;
@@ -455,13 +670,20 @@ impl Engine for DemEngine {
         self.times.integration += forced.elapsed();
         check_after_step(self)
     }
+}
+
+impl Engine for DemEngine {
+    fn step(&mut self) -> Result<(), EngineError> {
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| self.step_on_pool())
+    }
 
     /// The state to checkpoint.
     fn state(&self) -> EngineState {
         EngineState {
             force: self.force.clone(),
             torque: self.torque.clone(),
-            pairs: self.pairs.iter().map(|h| (h.i, h.j, h.shear)).collect(),
+            pairs: self.pairs.histories(),
             base_shear: self.base_shear.clone(),
             wall_shear: self.wall_shear.clone(),
             ..EngineState::of_core(&self.core)
@@ -477,8 +699,8 @@ impl Engine for DemEngine {
         for i in 0..p.len() {
             energy += p.mass[i] * g * p.position[i].z;
         }
-        for pair in &self.pairs {
-            let (i, j) = (pair.i as usize, pair.j as usize);
+        for (&i, &j) in self.pairs.i.iter().zip(&self.pairs.j) {
+            let (i, j) = (i as usize, j as usize);
             let d = p.radius[i] + p.radius[j];
             energy += normal_spring_energy(
                 &self.particle_law,

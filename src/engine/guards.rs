@@ -120,6 +120,15 @@ impl DeepestContact {
         }
     }
 
+    /// Takes `later`, the deepest of contacts met after this one's, if it is relatively
+    /// deeper (ties keep the earlier, as [`Self::consider`] does).
+    #[inline]
+    pub(super) fn absorb(&mut self, later: &DeepestContact) {
+        if later.fraction > self.fraction {
+            *self = *later;
+        }
+    }
+
     pub(super) fn check(&self, time: f64, limit: f64) -> Result<(), EngineError> {
         if self.fraction > limit {
             return Err(EngineError::DeepOverlap {

@@ -5,6 +5,7 @@
 mod dem;
 mod guards;
 mod impulse;
+mod pairs;
 mod records;
 
 pub use dem::{DemEngine, PhaseTimes};

@@ -6,6 +6,9 @@ use crate::contact::law::contact_time;
 use std::collections::HashMap;
 use std::path::Path;
 
+/// More threads than this is a typo, not a machine.
+const MAX_THREADS: usize = 4096;
+
 /// The shortest contact time among all pairs the scene can form, and the steps it allows.
 #[derive(Debug, Clone)]
 pub struct TimeStepLimits {
@@ -221,6 +224,12 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
         positive("run.checkpoint_every", every)?;
     }
     non_negative("run.skin", run.skin)?;
+    if run.threads > MAX_THREADS {
+        return Err(invalid(
+            "run.threads",
+            format!("must be at most {MAX_THREADS} (0 uses one thread per core)"),
+        ));
+    }
     if run.substeps == 0 {
         return Err(invalid(
             "run.substeps",

@@ -1,0 +1,148 @@
+//! `dem` mode's candidate pairs: every pair of spheres closer than the skin, found at each
+//! refresh by rapier's broad-phase algorithm (parry's bounding-volume tree, the structure
+//! rapier's `BroadPhaseBvh` is built on, over each sphere's box loosened by half the skin,
+//! traversed against itself), then tested exactly.
+//!
+//! The list lives in flat arrays in (i, j) order, beside each particle's own pairs in the same
+//! order, so the force pass can run over the particles' blocks of pairs in parallel and each
+//! particle can then sum its pairs' forces in parallel too, in exactly the order a serial loop
+//! over the list would: the result does not depend on the thread count.
+//!
+//! rapier's own `CollisionPipeline` did this job before: its narrow phase builds a contact
+//! manifold and graph edge per pair, which cost 150-230 ms per refresh of the 7601 bed and
+//! kept ~37 B per sphere more memory after every call; the tree alone costs a few ms.
+
+use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
+use rapier3d_f64::math::Vector;
+
+/// The candidate pair list with its tangential histories, and each particle's pairs.
+///
+/// In a list sorted by (i, j), particle k's pairs where it is the higher index j all come
+/// before those where it is i (their i is below k), and those where it is i are one block.
+/// A serial loop over the list therefore adds to particle k first its pairs as j, in list
+/// order, then its block: the force gather adds them in that order too.
+#[derive(Debug, Clone, Default)]
+pub(super) struct PairList {
+    /// Lower particle index of each pair; sorted with `j` as (i, j).
+    pub i: Vec<u32>,
+    /// Higher particle index of each pair.
+    pub j: Vec<u32>,
+    /// Tangential history u_t of each pair (zero while not touching), d0.
+    pub shear: Vec<Vector>,
+    /// Particle k's pairs as i are `block[k]..block[k + 1]`.
+    block: Vec<u32>,
+    /// Particle k's pairs as j are `as_j[as_j_start[k]..as_j_start[k + 1]]`, in list order.
+    as_j_start: Vec<u32>,
+    as_j: Vec<u32>,
+}
+
+impl PairList {
+    /// A list of these pairs (sorted, each once) with their histories, for `particles` spheres.
+    pub fn from_histories(pairs: &[(u32, u32, Vector)], particles: usize) -> PairList {
+        let mut list = PairList {
+            i: pairs.iter().map(|p| p.0).collect(),
+            j: pairs.iter().map(|p| p.1).collect(),
+            shear: pairs.iter().map(|p| p.2).collect(),
+            ..PairList::default()
+        };
+        list.index_particles(particles);
+        list
+    }
+
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+
+    /// Replaces the list by `found` (sorted (i, j), each once), keeping the history of every
+    /// pair that stays a candidate.
+    pub fn replace(&mut self, found: &[(u32, u32)], particles: usize) {
+        let mut shear = Vec::with_capacity(found.len());
+        let mut old = 0;
+        for &(i, j) in found {
+            while old < self.len() && (self.i[old], self.j[old]) < (i, j) {
+                old += 1;
+            }
+            let kept = old < self.len() && (self.i[old], self.j[old]) == (i, j);
+            shear.push(if kept { self.shear[old] } else { Vector::ZERO });
+        }
+        self.i = found.iter().map(|p| p.0).collect();
+        self.j = found.iter().map(|p| p.1).collect();
+        self.shear = shear;
+        self.index_particles(particles);
+    }
+
+    /// Builds each particle's block and its pairs as j (a counting sort, so they keep the
+    /// list order).
+    fn index_particles(&mut self, particles: usize) {
+        let mut block = vec![0u32; particles + 1];
+        let mut as_j_start = vec![0u32; particles + 1];
+        for (&i, &j) in self.i.iter().zip(&self.j) {
+            block[i as usize + 1] += 1;
+            as_j_start[j as usize + 1] += 1;
+        }
+        for k in 0..particles {
+            block[k + 1] += block[k];
+            as_j_start[k + 1] += as_j_start[k];
+        }
+        let mut next = as_j_start.clone();
+        let mut as_j = vec![0u32; self.len()];
+        for (pair, &j) in self.j.iter().enumerate() {
+            let slot = &mut next[j as usize];
+            as_j[*slot as usize] = pair as u32;
+            *slot += 1;
+        }
+        self.block = block;
+        self.as_j_start = as_j_start;
+        self.as_j = as_j;
+    }
+
+    /// The pairs whose i is particle k (a range of the list).
+    #[inline]
+    pub fn block_of(&self, k: usize) -> std::ops::Range<usize> {
+        self.block[k] as usize..self.block[k + 1] as usize
+    }
+
+    /// The pairs whose i is one of the particles `first..end` (a range of the list).
+    pub fn blocks_of(&self, first: usize, end: usize) -> std::ops::Range<usize> {
+        self.block[first] as usize..self.block[end] as usize
+    }
+
+    /// The pairs whose j is particle k, in list order.
+    #[inline]
+    pub fn as_j_of(&self, k: usize) -> &[u32] {
+        &self.as_j[self.as_j_start[k] as usize..self.as_j_start[k + 1] as usize]
+    }
+
+    /// (i, j, u_t) of every pair, in list order (the checkpoint's form).
+    pub fn histories(&self) -> Vec<(u32, u32, Vector)> {
+        (0..self.len())
+            .map(|p| (self.i[p], self.j[p], self.shear[p]))
+            .collect()
+    }
+}
+
+/// Every pair (i < j) whose gap a_i + a_j - |x_i - x_j| is above -`skin`, sorted.
+pub(super) fn find_pairs(
+    position: &[Vector],
+    radius: &[f64],
+    skin: f64,
+    workspace: &mut BvhWorkspace,
+) -> Vec<(u32, u32)> {
+    let loosen = Vector::splat(skin / 2.0);
+    let boxes = position.iter().zip(radius).map(|(&x, &a)| {
+        let half = Vector::splat(a) + loosen;
+        Aabb::new(x - half, x + half)
+    });
+    let tree = Bvh::from_iter(BvhBuildStrategy::Binned, boxes.enumerate());
+    let mut pairs = Vec::new();
+    tree.traverse_bvtt_single_tree::<false>(workspace, &mut |a, b| {
+        let (i, j) = (a.min(b), a.max(b));
+        let reach = radius[i as usize] + radius[j as usize] + skin;
+        if (position[i as usize] - position[j as usize]).length_squared() < reach * reach {
+            pairs.push((i, j));
+        }
+    });
+    pairs.sort_unstable();
+    pairs
+}
