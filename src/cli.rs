@@ -245,6 +245,9 @@ pub enum BenchCommand {
     Analysis(BenchAnalysisArgs),
     /// bnp `dem` against LAMMPS (1 and 2 processes) on the same bed, and their force difference.
     VsLammps(BenchVsLammpsArgs),
+    /// Cost per particle-step and peak memory against the bed's size (1.5k to 120k spheres),
+    /// bnp (1 thread, every core) beside LAMMPS (1, 2 processes): a Markdown table and a log-log plot
+    Scaling(BenchScalingArgs),
     /// Cost per cycle and error against dem at t_c/50 of every mode and time step (CSV,
     /// Markdown table and the error-vs-cost plot).
     Tradeoff(BenchTradeoffArgs),
@@ -298,6 +301,16 @@ pub struct BenchVsLammpsArgs {
     /// Alternating repeats; the best of each is reported.
     #[arg(long, default_value_t = 2)]
     pub repeats: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchScalingArgs {
+    /// Where the table (scaling.md) and the plot (scaling.svg) go.
+    #[arg(long, default_value = "runs/scaling")]
+    pub out: PathBuf,
+    /// The folder holding small_bed.toml, bnp_7601.toml and scaling/bed_30k.toml.
+    #[arg(long, default_value = "scenes")]
+    pub scenes: PathBuf,
 }
 
 #[derive(Debug, Args)]

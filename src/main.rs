@@ -11,9 +11,9 @@ use bnp_analysis::read::{read_snapshot, Format};
 use bnp_analysis::report::{analyze, AnalysisParams};
 use clap::Parser;
 use cli::{
-    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchStabilityArgs, BenchTradeoffArgs,
-    BenchVsLammpsArgs, Cli, Command, CompareArgs, ExportArgs, ExportCommand, FormatArg, ImportArgs,
-    ImportCommand, PlotArgs, PrepareArgs, RunArgs,
+    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchScalingArgs, BenchStabilityArgs,
+    BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs, ExportArgs, ExportCommand,
+    FormatArg, ImportArgs, ImportCommand, PlotArgs, PrepareArgs, RunArgs,
 };
 use progress::ProgressBarObserver;
 use std::path::PathBuf;
@@ -62,6 +62,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench {
             which: BenchCommand::VsLammps(args),
         } => bench_vs_lammps(args),
+        Command::Bench {
+            which: BenchCommand::Scaling(args),
+        } => bench_scaling(args),
         Command::Bench {
             which: BenchCommand::Tradeoff(args),
         } => bench_tradeoff(args),
@@ -358,6 +361,22 @@ fn bench_vs_lammps(args: BenchVsLammpsArgs) -> anyhow::Result<ExitCode> {
     )
     .map_err(anyhow::Error::msg)?;
     println!("{report}");
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_scaling(args: BenchScalingArgs) -> anyhow::Result<ExitCode> {
+    use bnp::bench::scaling::{beds, bench_scaling, plot, to_markdown};
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let work = args.out.join("beds");
+    let scenes = beds(&args.scenes, &work).map_err(anyhow::Error::msg)?;
+    let rows = bench_scaling(&scenes, &work, &mut |line| eprintln!("{line}"))
+        .map_err(anyhow::Error::msg)?;
+    let table = to_markdown(&rows);
+    std::fs::write(args.out.join("scaling.md"), &table)?;
+    plot(&rows, &args.out.join("scaling.svg")).map_err(anyhow::Error::msg)?;
+    println!("{table}");
+    println!("table and plot in {}", args.out.display());
     Ok(ExitCode::SUCCESS)
 }
 

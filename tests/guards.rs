@@ -56,8 +56,10 @@ fn steps_beyond_the_limits_are_refused_before_the_first_step() {
     scene.resolve_defaults();
     assert!(scene.check_time_step().unwrap().is_none());
     // impulse: the base's stroke per step.
-    let mut scene = Scene::default();
-    scene.vibration = Some(VibrationParams::default());
+    let mut scene = Scene {
+        vibration: Some(VibrationParams::default()),
+        ..Scene::default()
+    };
     scene.run.mode = Mode::Impulse;
     scene.run.dt = Some(0.2);
     let message = scene.check_time_step().unwrap_err().to_string();

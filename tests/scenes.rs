@@ -16,7 +16,7 @@ fn every_committed_scene_loads_and_runs_100_steps() {
     scenes.sort();
     assert!(scenes.len() >= 15, "the per-figure scenes are committed");
     for path in &scenes {
-        let loaded = load_scene(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let loaded = load_scene(path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut engine = DemEngine::new(&loaded);
         for _ in 0..100 {
             engine

@@ -11,7 +11,12 @@ fn run_on(threads: usize, out: &Path) {
         .unwrap()
         .args(["run", "--quiet", "--cycles", "0.08"])
         .args(["--set", &format!("run.threads={threads}")])
-        .args(["--set", "run.snapshots=[0.08]", "--set", "run.series_every=0.002"])
+        .args([
+            "--set",
+            "run.snapshots=[0.08]",
+            "--set",
+            "run.series_every=0.002",
+        ])
         .arg("--out")
         .arg(out)
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml"))
@@ -54,7 +59,10 @@ fn one_two_and_four_threads_write_identical_series_and_snapshots() {
         "series, particles and contacts snapshots written"
     );
     let series = String::from_utf8(reference[0].1.clone()).unwrap();
-    assert!(series.lines().count() > 40, "a series row every 0.002 cycle");
+    assert!(
+        series.lines().count() > 40,
+        "a series row every 0.002 cycle"
+    );
     for (threads, files) in &runs[1..] {
         assert_eq!(files.len(), reference.len());
         for ((name, bytes), (_, expected)) in files.iter().zip(reference) {

@@ -6,18 +6,21 @@
 const SUBDIVISION: i64 = 2;
 
 /// Points binned into cubic cells; every pair closer than `radius` is found.
-pub struct CellList<'a> {
-    points: &'a [[f64; 3]],
+pub struct CellList {
     cell: f64,
     origin: [f64; 3],
     dims: [i64; 3],
     /// `members[start[c]..start[c + 1]]` are the points of cell c.
     start: Vec<usize>,
     members: Vec<usize>,
+    /// The points in `members` order, so a scan reads memory in sequence.
+    member_points: Vec<[f64; 3]>,
+    /// The slot of each point.
+    slot_of: Vec<usize>,
 }
 
-impl<'a> CellList<'a> {
-    pub fn new(points: &'a [[f64; 3]], radius: f64) -> Self {
+impl CellList {
+    pub fn new(points: &[[f64; 3]], radius: f64) -> Self {
         let mut origin = [f64::INFINITY; 3];
         let mut top = [f64::NEG_INFINITY; 3];
         for p in points {
@@ -38,12 +41,13 @@ impl<'a> CellList<'a> {
             .max(1e-12);
         let dims = std::array::from_fn(|k| ((top[k] - origin[k]) / cell).floor() as i64 + 1);
         let mut list = CellList {
-            points,
             cell,
             origin,
             dims,
             start: Vec::new(),
             members: Vec::new(),
+            member_points: Vec::new(),
+            slot_of: Vec::new(),
         };
         let cell_of: Vec<usize> = points.iter().map(|&p| list.index(list.key(p))).collect();
         let cells = (dims[0] * dims[1] * dims[2]) as usize;
@@ -60,6 +64,11 @@ impl<'a> CellList<'a> {
             members[fill[c]] = k;
             fill[c] += 1;
         }
+        list.member_points = members.iter().map(|&k| points[k]).collect();
+        list.slot_of = vec![0; points.len()];
+        for (slot, &k) in members.iter().enumerate() {
+            list.slot_of[k] = slot;
+        }
         list.start = start;
         list.members = members;
         list
@@ -75,32 +84,81 @@ impl<'a> CellList<'a> {
         ((c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]) as usize
     }
 
-    /// Calls `visit(j, r^2)` for every j > i closer to point i than `radius`.
-    pub fn for_each_partner_above(&self, i: usize, radius: f64, mut visit: impl FnMut(usize, f64)) {
-        let p = self.points[i];
+    /// The point at each slot: slots number the points in cell order.
+    pub fn members(&self) -> &[usize] {
+        &self.members
+    }
+
+    /// Calls `visit(a, b, r^2)` once for every pair of points closer than `radius`, by their
+    /// slots (a < b; see [`Self::members`]). The slots of a column of cells are one run, so
+    /// the pairs above a slot are whole runs: no point is looked at twice.
+    pub fn for_each_pair(&self, radius: f64, mut visit: impl FnMut(usize, usize, f64)) {
+        for a in 0..self.members.len() {
+            self.for_each_slot_near(a, radius, a + 1, &mut |b, r2| visit(a, b, r2));
+        }
+    }
+
+    /// Calls `visit(j, r^2)` for every other point j closer to point i than `radius`.
+    pub fn for_each_partner(&self, i: usize, radius: f64, mut visit: impl FnMut(usize, f64)) {
+        let a = self.slot_of[i];
+        self.for_each_slot_near(a, radius, 0, &mut |b, r2| {
+            if b != a {
+                visit(self.members[b], r2)
+            }
+        });
+    }
+
+    /// `visit(b, r^2)` for every slot b >= `from` whose point is closer to slot a's than
+    /// `radius` (at most the radius the list was built for).
+    fn for_each_slot_near(
+        &self,
+        a: usize,
+        radius: f64,
+        from: usize,
+        visit: &mut impl FnMut(usize, f64),
+    ) {
+        let p = self.member_points[a];
         let c = self.key(p);
         let limit = radius * radius;
-        // Cells are at least radius/2 wide (or span the box), so two cells out covers radius.
+        // Cells are at least radius/SUBDIVISION wide (or span the box), so SUBDIVISION cells
+        // out covers the radius in x and y; columns wholly beyond it are skipped, and each
+        // column is scanned only over the z cells the remaining reach allows. The margin is
+        // far above the rounding of a point's cell, so no point within the radius is skipped.
+        let margin = 1e-6 * self.cell;
         let reach = |k: usize| {
             (
                 (c[k] - SUBDIVISION).max(0),
                 (c[k] + SUBDIVISION).min(self.dims[k] - 1),
             )
         };
+        let gap = |k: usize, cell: i64| {
+            let low = self.origin[k] + cell as f64 * self.cell;
+            ((low - p[k]).max(p[k] - (low + self.cell)) - margin).max(0.0)
+        };
+        let cell_z =
+            |z: f64| (((z - self.origin[2]) / self.cell).floor() as i64).clamp(0, self.dims[2] - 1);
         let (x0, x1) = reach(0);
         let (y0, y1) = reach(1);
-        let (z0, z1) = reach(2);
         for x in x0..=x1 {
+            let gx = gap(0, x);
             for y in y0..=y1 {
+                let gy = gap(1, y);
+                let left = limit - gx * gx - gy * gy;
+                if left < 0.0 {
+                    continue;
+                }
+                let dz = left.sqrt() + margin;
+                let (z0, z1) = (cell_z(p[2] - dz), cell_z(p[2] + dz));
                 let row = self.index([x, y, z0]);
-                for &j in &self.members[self.start[row]..self.start[row + (z1 - z0) as usize + 1]] {
-                    if j > i {
-                        let q = self.points[j];
-                        let r2 =
-                            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
-                        if r2 <= limit {
-                            visit(j, r2);
-                        }
+                let end = self.start[row + (z1 - z0) as usize + 1];
+                let first = self.start[row].max(from);
+                if first >= end {
+                    continue;
+                }
+                for (b, q) in (first..end).zip(&self.member_points[first..end]) {
+                    let r2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+                    if r2 <= limit {
+                        visit(b, r2);
                     }
                 }
             }

@@ -14,6 +14,21 @@ use serde::Serialize;
 /// Scale of the fixed-point sums: products are rounded to multiples of 2^-40 (~1e-12).
 const FIXED_POINT: f64 = (1u64 << 40) as f64;
 
+/// `(x * 2^40).round() as i128`, without the library calls `round` and the i128 conversion
+/// are on a baseline x86-64 target: below 2^52 the value is truncated by one instruction and
+/// its exact fraction decides the rounding (half away from zero, as `round`).
+#[inline]
+fn to_fixed_point(x: f64) -> i128 {
+    let scaled = x * FIXED_POINT;
+    if scaled.abs() < (1u64 << 52) as f64 {
+        let whole = scaled as i64;
+        let fraction = scaled - whole as f64;
+        (whole + i64::from(fraction >= 0.5) - i64::from(fraction <= -0.5)) as i128
+    } else {
+        scaled.round() as i128
+    }
+}
+
 /// The correlation function on bins [k w, (k+1) w).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Correlation {
@@ -66,7 +81,7 @@ impl Accumulator {
         if r < self.params.r_max {
             let bins = self.pairs[level].len();
             let k = ((r / self.params.bin_width) as usize).min(bins - 1);
-            self.sums[level][k] += (product * FIXED_POINT).round() as i128;
+            self.sums[level][k] += to_fixed_point(product);
             self.pairs[level][k] += 1;
         }
     }
@@ -121,17 +136,15 @@ pub fn force_correlations_by_level(
 ) -> Vec<Correlation> {
     let cells = CellList::new(points, params.r_max);
     let mut acc = Accumulator::new(params, levels);
-    for i in 0..points.len() {
-        if level[i] >= levels {
-            continue;
+    // Forces and levels in the cell list's slot order, read in sequence as the pairs are.
+    let (f, level): (Vec<f64>, Vec<usize>) =
+        cells.members().iter().map(|&k| (f[k], level[k])).unzip();
+    cells.for_each_pair(params.r_max, |a, b, r2| {
+        let pair_level = level[a].max(level[b]);
+        if pair_level < levels {
+            acc.add(r2, f[a] * f[b], pair_level);
         }
-        cells.for_each_partner_above(i, params.r_max, |j, r2| {
-            let pair_level = level[i].max(level[j]);
-            if pair_level < levels {
-                acc.add(r2, f[i] * f[j], pair_level);
-            }
-        });
-    }
+    });
     acc.finish()
 }
 
@@ -152,4 +165,43 @@ pub fn force_correlation_brute_force(
         }
     }
     acc.finish().pop().expect("one level")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fixed_point_rounding_is_rounds_half_away_from_zero() {
+        let step = 1.0 / FIXED_POINT;
+        let mut values = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5 * step,
+            -0.5 * step,
+            1.5 * step,
+            -2.5 * step,
+        ];
+        values.extend([
+            3.7,
+            -3.7,
+            1e-13,
+            -1e-13,
+            123.456789,
+            4096.0 + 0.5 * step,
+            1e5,
+            -1e5,
+        ]);
+        let mut x = 0.1;
+        for _ in 0..1000 {
+            x = (x * 7.31 + 0.37) % 50.0 - 25.0;
+            values.push(x);
+            values.push(x * step * 3.0);
+        }
+        for v in values {
+            assert_eq!(to_fixed_point(v), (v * FIXED_POINT).round() as i128, "{v}");
+        }
+    }
 }

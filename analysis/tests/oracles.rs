@@ -26,8 +26,8 @@ fn prim(n: usize, weight: impl Fn(usize, usize) -> f64) -> Vec<(usize, usize)> {
     let mut best: Vec<Option<(f64, usize, usize)>> = vec![None; n];
     let mut edges = Vec::new();
     in_tree[0] = true;
-    for j in 1..n {
-        best[j] = Some(key(weight(0, j), 0, j));
+    for (j, slot) in best.iter_mut().enumerate().skip(1) {
+        *slot = Some(key(weight(0, j), 0, j));
     }
     for _ in 1..n {
         let next = (0..n)
@@ -153,12 +153,22 @@ fn multipass_oracle(
 
 /// Random polydisperse spheres: contacts are overlapping pairs.
 fn polydisperse_bed(n: usize, seed: u64) -> (Vec<[f64; 3]>, Vec<(usize, usize)>) {
+    polydisperse_bed_with(n, seed, 1.58)
+}
+
+/// Random spheres of radius 0.45-0.55 and one (point 0) of `large_radius`; contacts are
+/// overlapping pairs.
+fn polydisperse_bed_with(
+    n: usize,
+    seed: u64,
+    large_radius: f64,
+) -> (Vec<[f64; 3]>, Vec<(usize, usize)>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let points = random_points(n, seed, (n as f64 * 0.9).cbrt());
     let radii: Vec<f64> = (0..n)
         .map(|k| {
             if k == 0 {
-                1.58
+                large_radius
             } else {
                 rng.random_range(0.45..0.55)
             }
@@ -214,6 +224,84 @@ fn cutoff_multipass_recovers_the_same_contacts_as_the_complete_graph() {
             "cutoff {} against widest {widest}",
             ours.cutoff
         );
+    }
+}
+
+#[test]
+fn multipass_is_exact_when_trees_join_only_beyond_the_common_contacts_reach() {
+    // Two polydisperse clumps, the first with a large sphere, and lone points, all farther
+    // apart than the common contact's reach times 1.2^4 but within the longest (large-sphere)
+    // contact's: the trees of the dense graph join only through the longer pairs a pass adds.
+    // The large sphere is large enough that all its contacts are longer than that reach: it
+    // joins the bed only through the longer pairs too.
+    let clump = 300;
+    for seed in [11, 12] {
+        let (mut points, mut contacts) = polydisperse_bed_with(clump, seed, 2.3);
+        // Nothing nearer the large sphere's centre than 2.4: it has no short pair at all.
+        let centre = points[0];
+        let cleared: Vec<usize> = (1..points.len())
+            .filter(|&k| dist(points[k], centre) < 2.4)
+            .collect();
+        for &k in &cleared {
+            points[k] = [-50.0 - 5.0 * k as f64, -50.0, -50.0];
+        }
+        contacts.retain(|(i, j)| !cleared.contains(i) && !cleared.contains(j));
+        assert!(
+            contacts.iter().filter(|&&(i, _)| i == 0).count() >= 5,
+            "the large sphere keeps contacts"
+        );
+        let (other, other_contacts) = polydisperse_bed(clump, seed + 100);
+        let side = (clump as f64 * 0.9).cbrt();
+        let shift = side + 2.9;
+        let n = points.len();
+        // The second clump without its large sphere (its point 0 is moved far off).
+        points.extend(other.iter().enumerate().map(|(k, p)| {
+            if k == 0 {
+                [-100.0, -100.0, -100.0]
+            } else {
+                [p[0] + shift, p[1], p[2]]
+            }
+        }));
+        contacts.extend(
+            other_contacts
+                .iter()
+                .filter(|&&(i, j)| i != 0 && j != 0)
+                .map(|&(i, j)| (i + n, j + n)),
+        );
+        points.push([-3.0, side / 2.0, side / 2.0]);
+        points.push([shift + side + 3.2, side / 2.0, side / 2.0]);
+        let mut lengths: Vec<f64> = contacts
+            .iter()
+            .map(|&(i, j)| dist(points[i], points[j]))
+            .collect();
+        lengths.sort_by(f64::total_cmp);
+        let median = lengths[lengths.len() / 2];
+        let common = lengths
+            .iter()
+            .copied()
+            .filter(|&l| l <= 1.5 * median)
+            .fold(0.0, f64::max)
+            * 1.2f64.powi(4);
+        let longest = lengths.last().unwrap() * 1.2f64.powi(4);
+        let closest_across = (0..n)
+            .flat_map(|i| (n + 1..2 * n).map(move |j| (i, j)))
+            .map(|(i, j)| dist(points[i], points[j]))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            common < closest_across && closest_across < longest,
+            "the clumps are {closest_across} apart: beyond {common}, within {longest}"
+        );
+        let ours = multipass(&points, &contacts, 5, 1.2);
+        let oracle = multipass_oracle(&points, &contacts, 5, 1.2);
+        for (pass, expected) in oracle.iter().enumerate() {
+            let recovered: std::collections::BTreeSet<(usize, usize)> = contacts
+                .iter()
+                .zip(&ours.first_pass)
+                .filter(|(_, &first)| first <= pass + 1)
+                .map(|(&(i, j), _)| (i.min(j), i.max(j)))
+                .collect();
+            assert_eq!(&recovered, expected, "seed {seed}, pass {}", pass + 1);
+        }
     }
 }
 

@@ -1,8 +1,10 @@
-//! The benchmarks behind `bnp bench`: stepping throughput, analysis cost, the speed/accuracy
+//! The benchmarks behind `bnp bench`: stepping throughput and its scaling with the bed's size,
+//! analysis cost, the speed/accuracy
 //! trade-off of the two modes, and the stability matrix at the extremes. The comparison with
 //! LAMMPS lives with the rest of the LAMMPS bridge, in [`crate::lammps`].
 
 pub mod analysis;
 pub mod dem;
+pub mod scaling;
 pub mod stability;
 pub mod tradeoff;

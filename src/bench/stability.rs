@@ -104,9 +104,11 @@ fn small_species() -> SpeciesParams {
 /// Table I everywhere except the cell's parameters (particle and wall alike); the heavy
 /// sphere has the small one's size and `mass_ratio` times its density.
 fn cell_scene(kn: f64, gamma_n: f64, mu: f64, mass_ratio: f64, mode: Mode, dt: f64) -> Scene {
-    let mut scene = Scene::default();
-    scene.name = "stability-cell".into();
-    scene.vibration = None;
+    let mut scene = Scene {
+        name: "stability-cell".into(),
+        vibration: None,
+        ..Scene::default()
+    };
     scene.run.mode = mode;
     // The cells run side by side on rayon's pool: each engine on one thread of its own.
     scene.run.threads = 1;

@@ -534,7 +534,12 @@ impl DemEngine {
 
     /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
     pub fn candidate_pair_indices(&self) -> Vec<(u32, u32)> {
-        self.pairs.i.iter().copied().zip(self.pairs.j.iter().copied()).collect()
+        self.pairs
+            .i
+            .iter()
+            .copied()
+            .zip(self.pairs.j.iter().copied())
+            .collect()
     }
 }
 
@@ -589,8 +594,18 @@ impl ContainerAt<'_> {
             (0.0, Vector::ZERO)
         };
         let contacts = [
-            (ContactKind::Base, base_overlap, Vector::Z, self.base_velocity),
-            (ContactKind::Wall, wall_overlap, wall_normal, self.wall_velocity),
+            (
+                ContactKind::Base,
+                base_overlap,
+                Vector::Z,
+                self.base_velocity,
+            ),
+            (
+                ContactKind::Wall,
+                wall_overlap,
+                wall_normal,
+                self.wall_velocity,
+            ),
         ];
         let mut base_force_z = 0.0;
         for ((kind, overlap, normal, velocity), shear) in contacts.into_iter().zip(shears) {
@@ -643,7 +658,6 @@ impl ContainerAt<'_> {
         base_force_z
     }
 }
-
 
 impl DemEngine {
     /// One velocity-Verlet step, on the engine's pool.

@@ -8,15 +8,16 @@ use std::time::Instant;
 /// One timing of `bnp bench vs-lammps`.
 #[derive(Debug, Clone, Copy)]
 pub struct VsLammpsTiming {
-    pub bnp: f64,
+    /// bnp on one thread and on every core, seconds.
+    pub bnp_1: f64,
+    pub bnp_all: f64,
     pub lammps_1: f64,
     pub lammps_2: f64,
 }
 
-/// Runs the exported deck in `dir` with `ranks` MPI processes; returns LAMMPS' own loop time
-/// (from "Loop time of X on P procs"), seconds.
-fn lammps_loop_time(dir: &std::path::Path, ranks: usize) -> Result<f64, String> {
-    let mut command = if ranks > 1 {
+/// The command that starts LAMMPS on `ranks` MPI processes (arguments still to add).
+pub(crate) fn lammps_command(ranks: usize) -> std::process::Command {
+    if ranks > 1 {
         let mut c = std::process::Command::new("mpirun");
         c.args([
             "--allow-run-as-root",
@@ -28,8 +29,28 @@ fn lammps_loop_time(dir: &std::path::Path, ranks: usize) -> Result<f64, String> 
         c
     } else {
         std::process::Command::new("lmp")
-    };
-    let output = command
+    }
+}
+
+/// LAMMPS' own loop time in a log ("Loop time of X on P procs"), seconds.
+pub(crate) fn loop_time(log: &std::path::Path) -> Result<f64, String> {
+    let text = std::fs::read_to_string(log).map_err(|e| format!("{}: {e}", log.display()))?;
+    text.lines()
+        .rev()
+        .find_map(|l| {
+            l.strip_prefix("Loop time of ")?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()
+        })
+        .ok_or_else(|| format!("no loop time in {}", log.display()))
+}
+
+/// Runs the exported deck in `dir` with `ranks` MPI processes; returns LAMMPS' own loop time,
+/// seconds.
+fn lammps_loop_time(dir: &std::path::Path, ranks: usize) -> Result<f64, String> {
+    let output = lammps_command(ranks)
         .args(["-in", "in.bnp", "-log", "log.lammps", "-screen", "none"])
         .current_dir(dir)
         .output()
@@ -40,17 +61,40 @@ fn lammps_loop_time(dir: &std::path::Path, ranks: usize) -> Result<f64, String> 
             String::from_utf8_lossy(&output.stderr)
         ));
     }
-    let log = std::fs::read_to_string(dir.join("log.lammps")).map_err(|e| e.to_string())?;
-    log.lines()
-        .filter_map(|l| {
-            l.strip_prefix("Loop time of ")?
-                .split_whitespace()
-                .next()?
-                .parse()
-                .ok()
-        })
-        .last()
-        .ok_or_else(|| "no loop time in the LAMMPS log".into())
+    loop_time(&dir.join("log.lammps"))
+}
+
+/// Exports the scene's LAMMPS deck into `out`, run for exactly `steps` steps, with one
+/// snapshot at the end when `snapshot` (else no output but its log).
+pub(crate) fn export_deck_for_steps(
+    loaded: &LoadedScene,
+    steps: u64,
+    snapshot: bool,
+    out: &std::path::Path,
+) -> Result<(), String> {
+    let mut scene = loaded.clone();
+    let length = steps as f64 * loaded.dt() / scene.scene.time_unit();
+    match scene.scene.vibration {
+        Some(_) => scene.scene.run.cycles = length,
+        None => scene.scene.run.duration = length,
+    }
+    scene.scene.run.series_every = length;
+    scene.scene.run.snapshots = if snapshot { vec![length] } else { vec![] };
+    crate::lammps::deck::export_lammps(&scene, out).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// Wall seconds of `steps` bnp `dem` steps of the bed on `threads` threads (0: every core),
+/// and the threads used.
+fn time_bnp(loaded: &LoadedScene, steps: u64, threads: usize) -> Result<(f64, usize), String> {
+    let mut scene = loaded.clone();
+    scene.scene.run.threads = threads;
+    let mut engine = DemEngine::new(&scene);
+    let start = Instant::now();
+    for _ in 0..steps {
+        engine.step().map_err(|e| e.to_string())?;
+    }
+    Ok((start.elapsed().as_secs_f64(), engine.threads()))
 }
 
 /// bnp `dem` and LAMMPS on the same bed, same dt and step count, alternating `repeats` times
@@ -64,38 +108,29 @@ pub fn bench_vs_lammps(
 ) -> Result<String, String> {
     let dir = std::env::temp_dir().join(format!("bnp-vs-lammps-{}", std::process::id()));
     let deck_for = |n: u64, snapshot: bool| -> Result<std::path::PathBuf, String> {
-        let mut scene = loaded.clone();
-        let unit = scene.scene.time_unit();
-        let length = n as f64 * loaded.dt() / unit;
-        match scene.scene.vibration {
-            Some(_) => scene.scene.run.cycles = length,
-            None => scene.scene.run.duration = length,
-        }
-        scene.scene.run.series_every = length;
-        scene.scene.run.snapshots = if snapshot { vec![length] } else { vec![] };
         let out = dir.join(if snapshot { "short" } else { "timing" });
-        crate::lammps::deck::export_lammps(&scene, &out).map_err(|e| e.to_string())?;
+        export_deck_for_steps(loaded, n, snapshot, &out)?;
         Ok(out)
     };
     let timing_deck = deck_for(steps, false)?;
     let mut timings = Vec::new();
+    let mut threads = 1;
     for _ in 0..repeats {
-        let mut engine = DemEngine::new(loaded);
-        let start = Instant::now();
-        for _ in 0..steps {
-            engine.step().map_err(|e| e.to_string())?;
-        }
-        let bnp = start.elapsed().as_secs_f64();
+        let (bnp_1, _) = time_bnp(loaded, steps, 1)?;
+        let (bnp_all, used) = time_bnp(loaded, steps, 0)?;
+        threads = used;
         let lammps_1 = lammps_loop_time(&timing_deck, 1)?;
         let lammps_2 = lammps_loop_time(&timing_deck, 2)?;
         timings.push(VsLammpsTiming {
-            bnp,
+            bnp_1,
+            bnp_all,
             lammps_1,
             lammps_2,
         });
     }
     let best = |f: fn(&VsLammpsTiming) -> f64| timings.iter().map(f).fold(f64::INFINITY, f64::min);
-    let (bnp, l1, l2) = (best(|t| t.bnp), best(|t| t.lammps_1), best(|t| t.lammps_2));
+    let (bnp_1, bnp_all) = (best(|t| t.bnp_1), best(|t| t.bnp_all));
+    let (l1, l2) = (best(|t| t.lammps_1), best(|t| t.lammps_2));
     let rate = |s: f64| steps as f64 / s;
 
     let mut agreement = String::new();
@@ -109,21 +144,23 @@ pub fn bench_vs_lammps(
     let _ = std::fs::remove_dir_all(&dir);
     Ok(format!(
         "{} particles, dt = {:e}, {steps} steps, best of {repeats} alternating runs\n\
-         bnp dem          {:.1} steps/s\n\
-         LAMMPS 1 process {:.1} steps/s   bnp/LAMMPS = {:.2}\n\
-         LAMMPS 2 procs   {:.1} steps/s   bnp/LAMMPS = {:.2}\n\
+         bnp dem, 1 thread    {:.1} steps/s   against LAMMPS 1 process: {:.2}\n\
+         bnp dem, {threads} threads   {:.1} steps/s   against LAMMPS 1 process: {:.2}, against 2 processes: {:.2}\n\
+         LAMMPS 1 process     {:.1} steps/s\n\
+         LAMMPS 2 processes   {:.1} steps/s\n\
          per-contact agreement after identical runs from the same state:\n\
          {agreement}",
         loaded.particles.len(),
         loaded.dt(),
-        rate(bnp),
+        rate(bnp_1),
+        rate(bnp_1) / rate(l1),
+        rate(bnp_all),
+        rate(bnp_all) / rate(l1),
+        rate(bnp_all) / rate(l2),
         rate(l1),
-        rate(bnp) / rate(l1),
         rate(l2),
-        rate(bnp) / rate(l2),
     ))
 }
-
 /// Runs the exported deck in `deck` (one snapshot after `steps`) and bnp for as many steps;
 /// one line on how far apart their states are: each contact's overlap, and each particle's
 /// position (LAMMPS' dumped positions moved from the container frame to the lab frame).

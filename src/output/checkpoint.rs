@@ -79,11 +79,7 @@ impl Checkpointer {
     }
 
     /// Writes the checkpoint of the engine's state now.
-    fn write(
-        &self,
-        engine: &dyn Engine,
-        sinks: &[Box<dyn Sink + '_>],
-    ) -> Result<(), OutputError> {
+    fn write(&self, engine: &dyn Engine, sinks: &[Box<dyn Sink + '_>]) -> Result<(), OutputError> {
         let mut output = OutputPosition::default();
         for sink in sinks {
             sink.save_position(&mut output)?;

@@ -155,9 +155,9 @@ pub fn series_record(engine: &dyn Engine, large: &[bool], time_unit: f64) -> Ser
     let p = engine.particles();
     let (mut large_m, mut large_mz, mut large_mvz) = (0.0, 0.0, 0.0);
     let (mut small_m, mut small_mz, mut small_mvz) = (0.0, 0.0, 0.0);
-    for i in 0..p.len() {
+    for (i, &is_large) in large.iter().enumerate().take(p.len()) {
         let (m, z, vz) = (p.mass[i], p.position[i].z, p.velocity[i].z);
-        if large[i] {
+        if is_large {
             large_m += m;
             large_mz += m * z;
             large_mvz += m * vz;

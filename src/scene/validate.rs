@@ -388,26 +388,29 @@ fn check_overlaps(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
     let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
     let cells = bnp_analysis::cells::CellList::new(&centres, 2.0 * max_radius);
     let tolerance = loaded.scene.packing.overlap_tolerance;
-    let mut first_overlap = None;
-    for a in 0..particles.len() {
-        cells.for_each_partner_above(a, 2.0 * max_radius, |b, r2| {
-            let (p, q) = (&particles[a], &particles[b]);
-            let overlap = p.radius + q.radius - r2.sqrt();
-            if overlap > tolerance * 2.0 * p.radius.min(q.radius) && first_overlap.is_none() {
-                first_overlap = Some((a, b, overlap));
-            }
-        });
-        if let Some((a, b, overlap)) = first_overlap {
-            let (p, q) = (&particles[a], &particles[b]);
-            let allowed = tolerance * 2.0 * p.radius.min(q.radius);
-            return Err(SceneError::Packing {
-                path: path.to_owned(),
-                message: format!(
-                    "particles {} (line {}) and {} (line {}) overlap by {overlap:.4} d0, more than packing.overlap_tolerance allows ({allowed:.4}); move them apart or raise the tolerance",
-                    p.id, a + 2, q.id, b + 2
-                ),
-            });
+    // The overlapping pair that comes first in the file.
+    let mut first_overlap: Option<(usize, usize, f64)> = None;
+    let members = cells.members();
+    cells.for_each_pair(2.0 * max_radius, |a, b, r2| {
+        let (a, b) = (members[a].min(members[b]), members[a].max(members[b]));
+        let (p, q) = (&particles[a], &particles[b]);
+        let overlap = p.radius + q.radius - r2.sqrt();
+        if overlap > tolerance * 2.0 * p.radius.min(q.radius)
+            && first_overlap.is_none_or(|(c, d, _)| (a, b) < (c, d))
+        {
+            first_overlap = Some((a, b, overlap));
         }
+    });
+    if let Some((a, b, overlap)) = first_overlap {
+        let (p, q) = (&particles[a], &particles[b]);
+        let allowed = tolerance * 2.0 * p.radius.min(q.radius);
+        return Err(SceneError::Packing {
+            path: path.to_owned(),
+            message: format!(
+                "particles {} (line {}) and {} (line {}) overlap by {overlap:.4} d0, more than packing.overlap_tolerance allows ({allowed:.4}); move them apart or raise the tolerance",
+                p.id, a + 2, q.id, b + 2
+            ),
+        });
     }
     Ok(())
 }

@@ -1,0 +1,298 @@
+//! `bnp bench scaling`: the cost of a `dem` step against the bed's size, bnp (one thread and
+//! every core) beside LAMMPS (one and two processes), each run in its own process so that its
+//! peak resident memory is its own.
+//!
+//! The beds keep the paper's packing and depth and widen the container: the 1501-sphere small
+//! bed (the paper's cylinder, a shallower bed), the 7601 reference bed, the 30401 bed in a
+//! cylinder twice as wide (`scenes/scaling/bed_30k.toml`), and that bed stacked four high
+//! (121604 spheres, 4 large ones) for the deepest.
+
+use crate::lammps::vs_lammps::{export_deck_for_steps, lammps_command, loop_time};
+use crate::scene::write_packing;
+use crate::scene::{load_scene, PackedParticle};
+use rapier3d_f64::math::Vector;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Particle-steps each timed run takes (the steps are this over the bed's size, at least 50),
+/// so every run costs about the same wall time.
+pub const PARTICLE_STEPS: f64 = 1.2e7;
+
+/// Copies of the 30k bed stacked for the largest bed, and the clearance between copies, d0.
+const STACK: usize = 4;
+const STACK_GAP: f64 = 0.05;
+
+/// What one configuration measured on one bed.
+#[derive(Debug, Clone, Copy)]
+pub struct Timing {
+    pub steps_per_second: f64,
+    /// Peak resident memory of the process, bytes (for LAMMPS on 2 processes: of one).
+    pub peak_bytes: f64,
+}
+
+/// One bed's row.
+#[derive(Debug, Clone)]
+pub struct ScalingRow {
+    pub particles: usize,
+    pub steps: u64,
+    /// bnp on 1 thread, bnp on every core, LAMMPS on 1 and on 2 processes.
+    pub timings: [Timing; 4],
+}
+
+/// Labels of [`ScalingRow::timings`], in order.
+pub const CONFIGURATIONS: [&str; 4] = [
+    "bnp 1 thread",
+    "bnp all cores",
+    "LAMMPS 1 process",
+    "LAMMPS 2 processes",
+];
+
+/// The scaling beds: their scenes, in size order (the largest written into `work`).
+pub fn beds(scenes: &Path, work: &Path) -> Result<Vec<PathBuf>, String> {
+    let wide = scenes.join("scaling/bed_30k.toml");
+    Ok(vec![
+        scenes.join("small_bed.toml"),
+        scenes.join("bnp_7601.toml"),
+        wide.clone(),
+        stacked_bed(&wide, work)?,
+    ])
+}
+
+/// The bed of `scene` stacked [`STACK`] high: each copy above the highest particle top of
+/// the one below, with fresh ids; written as a scene and packing into `work`.
+fn stacked_bed(scene: &Path, work: &Path) -> Result<PathBuf, String> {
+    let loaded = load_scene(scene, &[]).map_err(|e| e.to_string())?;
+    let top = loaded
+        .particles
+        .iter()
+        .map(|p| p.position.z + p.radius)
+        .fold(0.0, f64::max);
+    let mut particles: Vec<PackedParticle> = Vec::new();
+    for copy in 0..STACK {
+        let lift = Vector::new(0.0, 0.0, copy as f64 * (top + STACK_GAP));
+        for p in &loaded.particles {
+            particles.push(PackedParticle {
+                id: particles.len() as i64 + 1,
+                position: p.position + lift,
+                ..p.clone()
+            });
+        }
+    }
+    std::fs::create_dir_all(work).map_err(|e| format!("{}: {e}", work.display()))?;
+    let packing = work.join("stacked.csv");
+    write_packing(&packing, &particles).map_err(|e| format!("{}: {e}", packing.display()))?;
+    let mut stacked = loaded.scene.clone();
+    stacked.name = format!("{}_x{STACK}", loaded.scene.name);
+    stacked.container.height = stacked
+        .container
+        .height
+        .max(STACK as f64 * (top + STACK_GAP) + 50.0);
+    for s in stacked.species.iter_mut() {
+        s.count *= STACK;
+    }
+    stacked.packing.file = Some(PathBuf::from("stacked.csv"));
+    let path = work.join("stacked.toml");
+    std::fs::write(&path, toml::to_string(&stacked).map_err(|e| e.to_string())?)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path)
+}
+
+/// Runs `command` to its end; its peak resident memory (bytes) and its standard output.
+/// The peak is the kernel's record for the process and the children it waited for.
+fn run_measured(command: &mut Command) -> Result<(f64, String), String> {
+    let child = command
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot start {command:?}: {e}"))?;
+    let pid = child.id() as libc::pid_t;
+    // Drain the pipes on their own threads, so a chatty child never blocks on a full pipe.
+    let read_all = |pipe: Option<Box<dyn std::io::Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut text = String::new();
+            if let Some(mut pipe) = pipe {
+                let _ = pipe.read_to_string(&mut text);
+            }
+            text
+        })
+    };
+    let stdout = read_all(child.stdout.map(|p| Box::new(p) as _));
+    let stderr = read_all(child.stderr.map(|p| Box::new(p) as _));
+    let mut status = 0;
+    // SAFETY: rusage is plain data the kernel fills; pid is our own unwaited child.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let waited = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    let (out, err) = (
+        stdout.join().unwrap_or_default(),
+        stderr.join().unwrap_or_default(),
+    );
+    if waited != pid {
+        return Err(format!("waiting for {command:?} failed"));
+    }
+    if !(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0) {
+        return Err(format!("{command:?} failed: {err}"));
+    }
+    // Linux reports ru_maxrss in KiB.
+    Ok((usage.ru_maxrss as f64 * 1024.0, out))
+}
+
+/// bnp's `bench dem` on the scene in a process of its own.
+fn time_bnp(scene: &Path, steps: u64, threads: usize) -> Result<Timing, String> {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let (peak_bytes, out) = run_measured(
+        Command::new(exe)
+            .args(["bench", "dem", "--steps", &steps.to_string()])
+            .args(["--set", &format!("run.threads={threads}")])
+            .arg(scene),
+    )?;
+    let steps_per_second = out
+        .lines()
+        .find_map(|l| l.strip_prefix("steps/s")?.trim().parse().ok())
+        .ok_or_else(|| format!("no steps/s in bnp's output: {out}"))?;
+    Ok(Timing {
+        steps_per_second,
+        peak_bytes,
+    })
+}
+
+/// LAMMPS on the scene's exported deck (`steps` steps), on `ranks` processes.
+fn time_lammps(deck: &Path, steps: u64, ranks: usize) -> Result<Timing, String> {
+    let mut command = lammps_command(ranks);
+    command
+        .args(["-in", "in.bnp", "-log", "log.lammps", "-screen", "none"])
+        .current_dir(deck);
+    let (peak_bytes, _) = run_measured(&mut command)?;
+    let seconds = loop_time(&deck.join("log.lammps"))?;
+    Ok(Timing {
+        steps_per_second: steps as f64 / seconds,
+        peak_bytes,
+    })
+}
+
+/// Every bed in every configuration; `progress` hears of each run as it ends.
+pub fn bench_scaling(
+    scenes: &[PathBuf],
+    work: &Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<ScalingRow>, String> {
+    let mut rows = Vec::new();
+    for scene in scenes {
+        let loaded = load_scene(scene, &[]).map_err(|e| format!("{}: {e}", scene.display()))?;
+        let particles = loaded.particles.len();
+        let steps = ((PARTICLE_STEPS / particles as f64).round() as u64).max(50);
+        let deck = work.join(format!("deck_{particles}"));
+        export_deck_for_steps(&loaded, steps, false, &deck)?;
+        let timings = [
+            time_bnp(scene, steps, 1)?,
+            time_bnp(scene, steps, 0)?,
+            time_lammps(&deck, steps, 1)?,
+            time_lammps(&deck, steps, 2)?,
+        ];
+        for (label, t) in CONFIGURATIONS.iter().zip(&timings) {
+            progress(&format!(
+                "{particles} spheres, {label}: {:.1} steps/s, {:.0} MB",
+                t.steps_per_second,
+                t.peak_bytes / 1e6
+            ));
+        }
+        rows.push(ScalingRow {
+            particles,
+            steps,
+            timings,
+        });
+    }
+    Ok(rows)
+}
+
+/// The table of `docs/performance.md`: steps/s, particle-steps/s and peak memory per particle.
+pub fn to_markdown(rows: &[ScalingRow]) -> String {
+    let mut text = String::from(
+        "| spheres | steps | configuration | steps/s | particle-steps/s | µs per particle-step | peak memory | per particle |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    for row in rows {
+        for (label, t) in CONFIGURATIONS.iter().zip(&row.timings) {
+            let rate = t.steps_per_second * row.particles as f64;
+            text.push_str(&format!(
+                "| {} | {} | {label} | {:.1} | {:.3e} | {:.3} | {:.0} MB | {:.2} kB |\n",
+                row.particles,
+                row.steps,
+                t.steps_per_second,
+                rate,
+                1e6 / rate,
+                t.peak_bytes / 1e6,
+                t.peak_bytes / row.particles as f64 / 1e3,
+            ));
+        }
+    }
+    text
+}
+
+/// Log-log plot of the cost per particle-step against the bed's size, one curve per
+/// configuration.
+pub fn plot(rows: &[ScalingRow], path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let cost =
+        |row: &ScalingRow, k: usize| 1e6 / (row.timings[k].steps_per_second * row.particles as f64);
+    let (n_min, n_max) = (
+        rows.iter().map(|r| r.particles).min().unwrap_or(1) as f64,
+        rows.iter().map(|r| r.particles).max().unwrap_or(2) as f64,
+    );
+    let costs: Vec<f64> = rows
+        .iter()
+        .flat_map(|r| (0..CONFIGURATIONS.len()).map(move |k| cost(r, k)))
+        .collect();
+    let (c_min, c_max) = (
+        costs.iter().copied().fold(f64::INFINITY, f64::min),
+        costs.iter().copied().fold(0.0, f64::max),
+    );
+    let root = SVGBackend::new(path, (800, 560)).into_drawing_area();
+    let draw = |e: DrawingAreaErrorKind<_>| e.to_string();
+    root.fill(&WHITE).map_err(draw)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("dem step cost against bed size", ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(
+            (n_min / 1.5..n_max * 1.5).log_scale(),
+            (c_min / 1.5..c_max * 1.5).log_scale(),
+        )
+        .map_err(draw)?;
+    chart
+        .configure_mesh()
+        .x_desc("spheres")
+        .y_desc("wall µs per particle-step")
+        .draw()
+        .map_err(draw)?;
+    let colours = [BLUE, CYAN, RED, MAGENTA];
+    for (k, label) in CONFIGURATIONS.iter().enumerate() {
+        let points: Vec<(f64, f64)> = rows
+            .iter()
+            .map(|r| (r.particles as f64, cost(r, k)))
+            .collect();
+        let colour = colours[k];
+        chart
+            .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+            .map_err(draw)?
+            .label(*label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+        chart
+            .draw_series(
+                points
+                    .into_iter()
+                    .map(|p| Circle::new(p, 4, colour.filled())),
+            )
+            .map_err(draw)?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(draw)?;
+    root.present().map_err(draw)?;
+    Ok(())
+}
