@@ -34,13 +34,14 @@ pub fn human_bytes(bytes: f64) -> String {
     format!("{value:.1} {}", units[unit])
 }
 
-/// Resident memory of a `dem` engine per particle, bytes: measured with `bnp bench dem` on the
-/// 7601 bed (218 MB resident, README "Benchmarks"), rapier's sets and the pair list included.
-pub const DEM_BYTES_PER_PARTICLE: f64 = 29e3;
+/// Resident memory of a `dem` run per particle, bytes: `bnp bench scaling` peaks at 1.7 kB
+/// per particle on the 121604 bed and 3.6 kB on the 7601 one (its fixed ~27 MB included),
+/// a snapshot's contact records and the pair list included (docs/performance.md).
+pub const DEM_BYTES_PER_PARTICLE: f64 = 3e3;
 
-/// Cost of one particle-step of `dem`, seconds: the 7601 bed at ~450 steps/s on one core of
-/// this machine (README "Benchmarks").
-pub const DEM_SECONDS_PER_PARTICLE_STEP: f64 = 3e-7;
+/// Cost of one particle-step of `dem` on one thread, seconds: 0.45-0.50 us from 7.6k to 120k
+/// spheres on this machine (docs/performance.md).
+pub const DEM_SECONDS_PER_PARTICLE_STEP: f64 = 5e-7;
 
 #[cfg(test)]
 mod tests {
@@ -53,4 +54,13 @@ mod tests {
         assert!(check_memory("a test", 1.0, "").is_ok());
         assert_eq!(human_bytes(3.0 * 1024.0 * 1024.0 * 1024.0), "3.0 GiB");
     }
+}
+
+/// The process's peak resident memory so far (`VmHWM` of /proc/self/status), bytes; None
+/// where the system does not report it.
+pub fn peak_resident_bytes() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
 }

@@ -5,9 +5,7 @@
 use crate::scene::{LoadedScene, Scene};
 use rapier3d_f64::prelude::*;
 
-/// Collision group of the spheres. In `dem` mode spheres only see each other through rapier
-/// (base and wall are analytic: exact plane, exact cylinder); in `impulse` mode they also see
-/// the container's colliders.
+/// Collision group of the spheres (`impulse` mode: they see each other and the container).
 const PARTICLE_GROUP: Group = Group::GROUP_1;
 /// Collision group of the container's colliders.
 const CONTAINER_GROUP: Group = Group::GROUP_2;
@@ -186,18 +184,26 @@ pub(crate) struct RapierBodies {
     pub container_body: RigidBodyHandle,
 }
 
+/// The material rapier's own contact model gives a collider: pairs of two colliders that
+/// both have one need no hook (their law is the solver's reference one).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ColliderMaterial {
+    pub friction: f64,
+    pub restitution: f64,
+}
+
 impl RapierBodies {
-    /// `see_container`: whether sphere colliders collide with the container's (only the
-    /// `impulse` mode lets rapier resolve those contacts).
-    pub fn build(particles: &ParticleSet, container: &Container, see_container: bool) -> Self {
+    /// Every sphere a dynamic body; `material[i]` is particle i's own material, or None when
+    /// its contacts go through the contact-modification hook (as all container contacts do).
+    pub fn build(
+        particles: &ParticleSet,
+        container: &Container,
+        material: &[Option<ColliderMaterial>],
+    ) -> Self {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut particle_bodies = Vec::with_capacity(particles.len());
-        let filter = if see_container {
-            PARTICLE_GROUP | CONTAINER_GROUP
-        } else {
-            PARTICLE_GROUP
-        };
+        let filter = PARTICLE_GROUP | CONTAINER_GROUP;
         for i in 0..particles.len() {
             let body = RigidBodyBuilder::dynamic()
                 .translation(particles.position[i])
@@ -206,16 +212,20 @@ impl RapierBodies {
                 .can_sleep(false)
                 .build();
             let handle = bodies.insert(body);
-            let collider = ColliderBuilder::ball(particles.radius[i])
+            let builder = ColliderBuilder::ball(particles.radius[i])
                 .mass(particles.mass[i])
                 .user_data(i as u128)
-                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
                 .collision_groups(InteractionGroups::new(
                     PARTICLE_GROUP,
                     filter,
                     InteractionTestMode::And,
-                ))
-                .build();
+                ));
+            // Equal coefficients combine to themselves under rapier's default (average) rule.
+            let collider = match material[i] {
+                Some(m) => builder.friction(m.friction).restitution(m.restitution),
+                None => builder.active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS),
+            }
+            .build();
             colliders.insert_with_parent(collider, handle, &mut bodies);
             particle_bodies.push(handle);
         }
@@ -254,6 +264,7 @@ fn container_colliders(container: &Container) -> (Collider, Vec<Collider>) {
     let base = ColliderBuilder::cuboid(outer, outer, thickness / 2.0)
         .translation(Vector::new(0.0, 0.0, -thickness / 2.0))
         .collision_groups(groups)
+        .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
         .user_data(BASE_TAG)
         .build();
     let half_width =
@@ -267,6 +278,7 @@ fn container_colliders(container: &Container) -> (Collider, Vec<Collider>) {
                 .translation(centre + Vector::new(0.0, 0.0, half_height))
                 .rotation(Vector::new(0.0, 0.0, angle))
                 .collision_groups(groups)
+                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
                 .user_data(WALL_TAG)
                 .build()
         })

@@ -13,8 +13,12 @@ pub struct BenchReport {
     pub steps: u64,
     pub dt: f64,
     pub wall_seconds: f64,
+    /// Rates of the stepping alone (the snapshot written at the end is in `shares`).
     pub steps_per_second: f64,
     pub particle_steps_per_second: f64,
+    pub threads: usize,
+    /// The process's peak resident memory so far, bytes (None where the system does not say).
+    pub peak_bytes: Option<f64>,
     pub pair_refreshes: u64,
     /// Shares of the wall time: pair finding, force law, integration, output.
     pub shares: [f64; 4],
@@ -41,6 +45,7 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
         pairs += engine.candidate_pairs() as f64;
         contacts += engine.summary().particle_contacts as f64;
     }
+    let stepping = start.elapsed().as_secs_f64();
     let output_start = Instant::now();
     let dir = std::env::temp_dir().join(format!("bnp-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temporary directory is writable");
@@ -67,8 +72,10 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
         steps: done,
         dt: engine.dt(),
         wall_seconds: wall,
-        steps_per_second: done as f64 / wall,
-        particle_steps_per_second: done as f64 * engine.particles().len() as f64 / wall,
+        steps_per_second: done as f64 / stepping,
+        particle_steps_per_second: done as f64 * engine.particles().len() as f64 / stepping,
+        threads: engine.threads(),
+        peak_bytes: crate::resources::peak_resident_bytes(),
         pair_refreshes: engine.refreshes() - refreshes_before,
         shares: [
             phase(t.pair_finding, before.pair_finding),
@@ -85,8 +92,8 @@ impl std::fmt::Display for BenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "dem mode, {} particles, dt = {:e}, {} steps in {:.3} s",
-            self.particles, self.dt, self.steps, self.wall_seconds
+            "dem mode, {} particles, dt = {:e}, {} steps in {:.3} s (with the snapshot written at the end), {} threads",
+            self.particles, self.dt, self.steps, self.wall_seconds, self.threads
         )?;
         writeln!(f, "steps/s            {:.1}", self.steps_per_second)?;
         writeln!(
@@ -105,6 +112,14 @@ impl std::fmt::Display for BenchReport {
             "candidate pairs    {:.0} (contacts {:.0})",
             self.mean_candidate_pairs, self.mean_contacts
         )?;
+        if let Some(bytes) = self.peak_bytes {
+            writeln!(
+                f,
+                "peak memory        {:.0} MB ({:.2} kB per particle)",
+                bytes / 1e6,
+                bytes / self.particles as f64 / 1e3
+            )?;
+        }
         let [pairs, law, integration, output] = self.shares.map(|s| 100.0 * s);
         write!(f, "time share         pair finding {pairs:.1}%, force law {law:.1}%, integration {integration:.1}%, output {output:.1}%")
     }

@@ -75,12 +75,14 @@ impl ContactForce {
 
 /// Relative tangential velocity at the contact point, Eq. 3:
 /// v_t = v_ij - (v_ij . n) n - (a_i w_i + a_j w_j) x n.
+#[inline]
 pub fn tangential_velocity(k: &ContactKinematics) -> Vector {
     let v_n = k.relative_velocity.dot(k.normal) * k.normal;
     k.relative_velocity - v_n - k.rolling.cross(k.normal)
 }
 
 /// The Hertzian factor f(delta/d) of Eqs. 5-6.
+#[inline]
 fn hertz_factor(params: &LawParams, k: &ContactKinematics) -> f64 {
     if params.hertz {
         (k.overlap / k.hertz_length).sqrt()
@@ -91,6 +93,7 @@ fn hertz_factor(params: &LawParams, k: &ContactKinematics) -> f64 {
 
 /// Eq. 4: advances the tangential history u_t by v_t dt and keeps it in the current tangent
 /// plane (the rigid-rotation term), as LAMMPS does before the Coulomb check.
+#[inline]
 pub fn advance_history(shear: &mut Vector, v_t: Vector, normal: Vector, dt: f64) {
     *shear += v_t * dt;
     *shear -= shear.dot(normal) * normal;
@@ -98,6 +101,7 @@ pub fn advance_history(shear: &mut Vector, v_t: Vector, normal: Vector, dt: f64)
 
 /// Eq. 5: signed magnitude of the normal force along the normal (positive pushes i away from
 /// j), f(delta/d) (kn delta - gamma_n m_eff v_n); clipped at zero when the law says so.
+#[inline]
 pub fn normal_force(params: &LawParams, k: &ContactKinematics) -> f64 {
     let v_normal = k.relative_velocity.dot(k.normal);
     let magnitude = hertz_factor(params, k)
@@ -112,6 +116,7 @@ pub fn normal_force(params: &LawParams, k: &ContactKinematics) -> f64 {
 /// Eq. 6 with the Coulomb limit: F_t = -f(delta/d) (kt u_t + gamma_t m_eff v_t), truncated at
 /// mu |F_n|. When truncated, the history `shear` is rescaled so that the spring alone gives
 /// |F_t| = mu |F_n| (sliding), as LAMMPS does.
+#[inline]
 pub fn tangential_force(
     params: &LawParams,
     k: &ContactKinematics,
@@ -136,6 +141,7 @@ pub fn tangential_force(
 /// Contact force of one step: Eq. 5, then Eqs. 3, 4 and 6, advancing the tangential history
 /// `shear` by `dt`. `shear` must be zero at the first step of a contact; the caller forgets it
 /// when the contact ends.
+#[inline]
 pub fn contact_force(
     params: &LawParams,
     k: &ContactKinematics,
@@ -163,6 +169,7 @@ pub fn contact_force(
 /// Eq. 7's damping on a particle of velocity `velocity`: the background term -b v and, for
 /// interstitial air (Section III A), -b_air (v - v_air) on the slip velocity against air moving
 /// at `air_velocity`. Both coefficients in m0 sqrt(g/d0).
+#[inline]
 pub fn damping_force(background: f64, air: f64, velocity: Vector, air_velocity: Vector) -> Vector {
     -(background * velocity + air * (velocity - air_velocity))
 }
@@ -186,6 +193,7 @@ pub fn restitution(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
 
 /// Torque of a contact's tangential force on a particle of radius `a`, Eq. 8: -a n x F_t.
 /// The same expression (with its own radius) holds for both particles of a pair.
+#[inline]
 pub fn contact_torque(radius: f64, normal: Vector, tangential: Vector) -> Vector {
     -radius * normal.cross(tangential)
 }

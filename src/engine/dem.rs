@@ -31,14 +31,15 @@ const MIN_PREDICTION: f64 = 1e-9;
 /// Particles per task of every pass (the pair pass takes these particles' blocks of pairs).
 /// Fixed, so the partial results (counts, extremes, records) are merged in the same order on
 /// any pool.
-const PARTICLE_CHUNK: usize = 1024;
+const PARTICLE_CHUNK: usize = 256;
 
 /// Wall-clock time spent in each phase of the step since the engine was built.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PhaseTimes {
     /// Pair finding and pair-list merging at refreshes.
     pub pair_finding: Duration,
-    /// The contact law over all pairs and walls, gravity and damping.
+    /// The contact law over all pairs and walls, gravity and damping, and the second half
+    /// kick that goes with them.
     pub force_law: Duration,
     /// Velocity-Verlet kicks and drift.
     pub integration: Duration,
@@ -85,6 +86,9 @@ struct PairOutput {
     force: Vector,
     /// Its torque per unit radius, -n x F_t, on either particle, m0 g.
     torque: Vector,
+    /// Whether the force, torque or shear history may be nonzero: a pair that stays apart
+    /// is then left untouched (no memory written for it).
+    live: bool,
 }
 
 /// The kinematics of pair (i, j) when the spheres overlap.
@@ -138,7 +142,7 @@ impl DemEngine {
             // The forces at t = 0 see every shear history at zero, as a contact starts with
             // u_t = 0; the first step advances it (LAMMPS likewise skips the history update in
             // its setup).
-            engine.compute_forces(0.0);
+            engine.compute_forces(0.0, None);
         });
         engine
     }
@@ -313,32 +317,6 @@ impl DemEngine {
         Ok(max_sq)
     }
 
-    /// Second half kick with the new forces.
-    fn kick(&mut self) {
-        let half = 0.5 * self.core.dt;
-        let (force, torque) = (&self.force, &self.torque);
-        let p = &mut self.core.particles;
-        let (inv_mass, inv_inertia) = (&p.inv_mass, &p.inv_inertia);
-        let rotations = self.rotations;
-        p.velocity
-            .par_chunks_mut(PARTICLE_CHUNK)
-            .zip(p.spin.par_chunks_mut(PARTICLE_CHUNK))
-            .enumerate()
-            .for_each(|(chunk, (velocity, spin))| {
-                let first = chunk * PARTICLE_CHUNK;
-                for k in 0..velocity.len() {
-                    let i = first + k;
-                    velocity[k] += half * inv_mass[i] * force[i];
-                    if rotations {
-                        spin[k] += half * inv_inertia[i] * torque[i];
-                    }
-                }
-            });
-        if !self.held.is_empty() {
-            self.apply_holds(self.core.time);
-        }
-    }
-
     /// Rebuilds the candidate pair list, keeping the tangential history of pairs that stay
     /// candidates.
     fn refresh_pairs(&mut self) {
@@ -350,24 +328,38 @@ impl DemEngine {
             &mut self.tree_workspace,
         );
         self.pairs.replace(&found, p.len());
-        self.pair_out = vec![PairOutput::default(); found.len()];
+        // A pair kept with a history is live; the forces are all evaluated before use. (The
+        // buffer is refilled in place: a refresh of a large bed allocates no second copy.)
+        self.pair_out.clear();
+        self.pair_out
+            .extend(self.pairs.shear.iter().map(|&u| PairOutput {
+                live: u != Vector::ZERO,
+                ..PairOutput::default()
+            }));
         self.reference_positions.clone_from(&p.position);
         self.common_displacement = Vector::ZERO;
         self.refreshes += 1;
     }
 
     /// Gravity, damping, and every contact force and torque at the current state (Eqs. 5-8),
-    /// advancing the shear histories by `history_dt`.
-    fn compute_forces(&mut self, history_dt: f64) {
-        let (mut summary, pair_records) = self.pair_forces(history_dt);
-        let (particles, container_records) = self.particle_forces(history_dt);
-        absorb(&mut summary, &particles);
-        summary.base_force_z = self.base_force_z.iter().fold(0.0, |sum, &f| sum + f);
+    /// advancing the shear histories by `history_dt`; with `kick` = dt/2, then the second
+    /// half kick.
+    fn compute_forces(&mut self, history_dt: f64, kick: Option<f64>) {
+        let pairs = self.pair_forces(history_dt);
+        let particles = self.particle_forces(history_dt, kick);
+        let mut summary = StepSummary::default();
         if let Some(records) = self.core.records.as_mut() {
             records.clear();
-            records.extend(pair_records);
-            records.extend(container_records);
         }
+        // Pairs' records first (in list order), then the container's (in particle order); each
+        // chunk's are moved in and freed in turn, so they are held about once.
+        for part in pairs.into_iter().chain(particles) {
+            absorb(&mut summary, &part.summary);
+            if let Some(records) = self.core.records.as_mut() {
+                records.extend(part.records);
+            }
+        }
+        summary.base_force_z = self.base_force_z.iter().fold(0.0, |sum, &f| sum + f);
         self.core.summary = summary;
     }
 
@@ -375,7 +367,7 @@ impl DemEngine {
     /// consecutive particles): its force on i and its torque per unit radius; a pair that
     /// stopped touching forgets its history. Returns the pairs' counts and extremes, and their
     /// records (in pair-list order) when recording.
-    fn pair_forces(&mut self, history_dt: f64) -> (StepSummary, Vec<ContactRecord>) {
+    fn pair_forces(&mut self, history_dt: f64) -> Vec<ChunkOutput> {
         let p = &self.core.particles;
         let n = p.len();
         let (law, rotations) = (&self.particle_law, self.rotations);
@@ -393,16 +385,18 @@ impl DemEngine {
             tasks.push((range.start, task_shear, task_out));
             (shear, out) = (rest_shear, rest_out);
         }
-        let parts: Vec<(StepSummary, Vec<ContactRecord>)> = tasks
+        let parts: Vec<ChunkOutput> = tasks
             .into_par_iter()
             .map(|(first, shear, out)| {
-                let mut summary = StepSummary::default();
-                let mut records = Vec::new();
+                let mut out_chunk = ChunkOutput::default();
+                let (summary, records) = (&mut out_chunk.summary, &mut out_chunk.records);
                 for k in 0..shear.len() {
                     let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
                     let Some(kinematics) = pair_kinematics(p, i, j) else {
-                        shear[k] = Vector::ZERO;
-                        out[k] = PairOutput::default();
+                        if out[k].live {
+                            shear[k] = Vector::ZERO;
+                            out[k] = PairOutput::default();
+                        }
                         continue;
                     };
                     let f = contact_force(law, &kinematics, history_dt, &mut shear[k]);
@@ -414,6 +408,7 @@ impl DemEngine {
                         } else {
                             Vector::ZERO
                         },
+                        live: true,
                     };
                     summary.particle_contacts += 1;
                     summary.repulsive_contacts += usize::from(f.normal_magnitude > 0.0);
@@ -439,24 +434,18 @@ impl DemEngine {
                         });
                     }
                 }
-                (summary, records)
+                out_chunk
             })
             .collect();
-        let mut summary = StepSummary::default();
-        let mut records = Vec::new();
-        for (part, part_records) in parts {
-            absorb(&mut summary, &part);
-            records.extend(part_records);
-        }
-        (summary, records)
+        parts
     }
 
     /// Each particle's force and torque: gravity, damping, its pairs' forces in pair-list
     /// order, then the base and the cylinder wall (Eqs. 5-8 with m_eff = m_i and the
-    /// boundary's velocity). Returns the container contacts' counts and extremes, and their
-    /// records (in particle order, base before wall) when recording.
-    fn particle_forces(&mut self, history_dt: f64) -> (StepSummary, Vec<ContactRecord>) {
-        let p = &self.core.particles;
+    /// boundary's velocity); then, given `kick` = dt/2, the step's second half kick with them
+    /// (a particle's kick needs only its own force). Returns the container contacts' counts
+    /// and extremes, and their records (in particle order, base before wall) when recording.
+    fn particle_forces(&mut self, history_dt: f64, kick: Option<f64>) -> Vec<ChunkOutput> {
         let c = &self.core.container;
         let t = self.core.time;
         let walls = ContainerAt {
@@ -476,29 +465,41 @@ impl DemEngine {
         let (background, air_damping, gravity) =
             (self.background_damping, self.air_damping, self.gravity);
         let (pairs, pair_out) = (&self.pairs, &self.pair_out);
-        let parts: Vec<(StepSummary, Vec<ContactRecord>)> = self
-            .force
-            .par_chunks_mut(PARTICLE_CHUNK)
-            .zip(self.torque.par_chunks_mut(PARTICLE_CHUNK))
-            .zip(self.base_shear.par_chunks_mut(PARTICLE_CHUNK))
-            .zip(self.wall_shear.par_chunks_mut(PARTICLE_CHUNK))
-            .zip(self.base_force_z.par_chunks_mut(PARTICLE_CHUNK))
+        let p = &mut self.core.particles;
+        let body = Bodies {
+            ids: &p.ids,
+            position: &p.position,
+            radius: &p.radius,
+            mass: &p.mass,
+            inv_mass: &p.inv_mass,
+            inv_inertia: &p.inv_inertia,
+        };
+        let parts: Vec<ChunkOutput> = (
+            self.force.par_chunks_mut(PARTICLE_CHUNK),
+            self.torque.par_chunks_mut(PARTICLE_CHUNK),
+            self.base_shear.par_chunks_mut(PARTICLE_CHUNK),
+            self.wall_shear.par_chunks_mut(PARTICLE_CHUNK),
+            self.base_force_z.par_chunks_mut(PARTICLE_CHUNK),
+            p.velocity.par_chunks_mut(PARTICLE_CHUNK),
+            p.spin.par_chunks_mut(PARTICLE_CHUNK),
+        )
+            .into_par_iter()
             .enumerate()
             .map(
-                |(chunk, ((((force, torque), base_shear), wall_shear), base_force_z))| {
+                |(chunk, (force, torque, base_shear, wall_shear, base_force_z, velocity, spin))| {
                     let first = chunk * PARTICLE_CHUNK;
                     let mut out = ChunkOutput::default();
                     for k in 0..force.len() {
                         let i = first + k;
-                        let mut f = p.mass[i] * gravity;
+                        let mut f = body.mass[i] * gravity;
                         let mut tau = Vector::ZERO;
                         if damped {
-                            f += damping_force(background, air_damping, p.velocity[i], air);
+                            f += damping_force(background, air_damping, velocity[k], air);
                         }
                         // The serial loop's order: pairs as j, then the block as i. A pair not
                         // touching holds zero force and torque: adding it changes nothing (a
                         // sum that starts at +0 is never -0).
-                        let a = p.radius[i];
+                        let a = body.radius[i];
                         for &pair in pairs.as_j_of(i) {
                             let o = &pair_out[pair as usize];
                             f -= o.force;
@@ -509,8 +510,9 @@ impl DemEngine {
                             tau += a * o.torque;
                         }
                         base_force_z[k] = walls.act_on(
-                            p,
+                            &body,
                             i,
+                            (velocity[k], spin[k]),
                             history_dt,
                             [&mut base_shear[k], &mut wall_shear[k]],
                             (&mut f, &mut tau),
@@ -518,18 +520,18 @@ impl DemEngine {
                         );
                         force[k] = f;
                         torque[k] = tau;
+                        if let Some(half) = kick {
+                            velocity[k] += half * body.inv_mass[i] * f;
+                            if walls.rotations {
+                                spin[k] += half * body.inv_inertia[i] * tau;
+                            }
+                        }
                     }
-                    (out.summary, out.records)
+                    out
                 },
             )
             .collect();
-        let mut summary = StepSummary::default();
-        let mut records = Vec::new();
-        for (part, part_records) in parts {
-            absorb(&mut summary, &part);
-            records.extend(part_records);
-        }
-        (summary, records)
+        parts
     }
 
     /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
@@ -541,6 +543,17 @@ impl DemEngine {
             .zip(self.pairs.j.iter().copied())
             .collect()
     }
+}
+
+/// The particles' fixed properties and positions, as the particle pass reads them (their
+/// velocities and spins are the pass's to update).
+struct Bodies<'a> {
+    ids: &'a [i64],
+    position: &'a [Vector],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
 }
 
 /// What one task of the particle pass reports.
@@ -567,10 +580,12 @@ impl ContainerAt<'_> {
     /// Eqs. 5-8 of particle i against the base and the wall (m_eff = m_i, the boundary's
     /// velocity), added to its force and torque; `shears` are its base and wall histories.
     /// Returns the base contact's force along z (0 without one).
+    #[allow(clippy::too_many_arguments)]
     fn act_on(
         &self,
-        p: &ParticleSet,
+        p: &Bodies,
         i: usize,
+        (velocity, spin): (Vector, Vector),
         history_dt: f64,
         shears: [&mut Vector; 2],
         (force, torque): (&mut Vector, &mut Vector),
@@ -578,6 +593,7 @@ impl ContainerAt<'_> {
     ) -> f64 {
         let x = p.position[i];
         let a = p.radius[i];
+        let particle_velocity = velocity;
         let base_overlap = a - (x.z - self.base_z);
         let under_rim = x.z >= self.wall_bottom && x.z <= self.wall_top;
         // hypot is costly and most particles are far from the wall: it is only evaluated
@@ -618,8 +634,8 @@ impl ContainerAt<'_> {
                 overlap,
                 hertz_length: 2.0 * a,
                 effective_mass: p.mass[i],
-                relative_velocity: p.velocity[i] - velocity,
-                rolling: a * p.spin[i],
+                relative_velocity: particle_velocity - velocity,
+                rolling: a * spin,
             };
             let f = contact_force(self.law, &kinematics, history_dt, shear);
             let total = f.total();
@@ -676,12 +692,12 @@ impl DemEngine {
         let refreshed = Instant::now();
         self.times.pair_finding += refreshed - drifted;
 
-        self.compute_forces(self.core.dt);
-        let forced = Instant::now();
-        self.times.force_law += forced - refreshed;
-
-        self.kick();
-        self.times.integration += forced.elapsed();
+        // The forces, and with them the second half kick.
+        self.compute_forces(self.core.dt, Some(0.5 * self.core.dt));
+        if !self.held.is_empty() {
+            self.apply_holds(self.core.time);
+        }
+        self.times.force_law += refreshed.elapsed();
         check_after_step(self)
     }
 }

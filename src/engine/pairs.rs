@@ -66,8 +66,10 @@ impl PairList {
             let kept = old < self.len() && (self.i[old], self.j[old]) == (i, j);
             shear.push(if kept { self.shear[old] } else { Vector::ZERO });
         }
-        self.i = found.iter().map(|p| p.0).collect();
-        self.j = found.iter().map(|p| p.1).collect();
+        self.i.clear();
+        self.i.extend(found.iter().map(|p| p.0));
+        self.j.clear();
+        self.j.extend(found.iter().map(|p| p.1));
         self.shear = shear;
         self.index_particles(particles);
     }

@@ -193,11 +193,26 @@ impl RunDirectory {
 /// Writes `bytes` to `path` through a temporary file and a rename, so a reader never sees a
 /// half-written file.
 pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    write_atomically_with(path, |out| out.write_all(bytes))
+}
+
+/// As [`write_atomically`], streaming: `fill` writes the content through a buffer, so a
+/// large snapshot is never held in memory whole.
+pub(crate) fn write_atomically_with(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
+) -> Result<(), OutputError> {
+    use std::io::Write;
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|source| OutputError::Io {
+    let io = |source| OutputError::Io {
         path: tmp.clone(),
         source,
-    })?;
+    };
+    let file = std::fs::File::create(&tmp).map_err(io)?;
+    let mut out = std::io::BufWriter::new(file);
+    fill(&mut out).map_err(io)?;
+    out.flush().map_err(io)?;
+    drop(out);
     std::fs::rename(&tmp, path).map_err(|source| OutputError::Io {
         path: path.to_owned(),
         source,

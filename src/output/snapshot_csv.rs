@@ -3,11 +3,10 @@
 
 use super::checkpoint::OutputPosition;
 use super::sink::{Sink, SnapshotSchedule};
-use super::{write_atomically, OutputError, RunDirectory};
+use super::{write_atomically_with, OutputError, RunDirectory};
 use crate::engine::{ContactRecord, Engine};
 use crate::scene::{LoadedScene, Scene};
 use crate::world::ParticleSet;
-use std::fmt::Write;
 use std::path::Path;
 
 /// File-name stem of a snapshot at `time` (in cycles, or t0 without vibration).
@@ -21,62 +20,64 @@ pub fn write_particles(
     scene: &Scene,
     particles: &ParticleSet,
 ) -> Result<(), OutputError> {
-    let mut text = String::from("id,species,x,y,z,radius,vx,vy,vz,wx,wy,wz\n");
-    for i in 0..particles.len() {
-        let (x, v, w) = (
-            particles.position[i],
-            particles.velocity[i],
-            particles.spin[i],
-        );
-        writeln!(
-            text,
-            "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-            particles.ids[i],
-            scene.species[particles.species[i]].name,
-            x.x,
-            x.y,
-            x.z,
-            particles.radius[i],
-            v.x,
-            v.y,
-            v.z,
-            w.x,
-            w.y,
-            w.z
-        )
-        .expect("writing to a String cannot fail");
-    }
-    write_atomically(path, text.as_bytes())
+    write_atomically_with(path, |text| {
+        writeln!(text, "id,species,x,y,z,radius,vx,vy,vz,wx,wy,wz")?;
+        for i in 0..particles.len() {
+            let (x, v, w) = (
+                particles.position[i],
+                particles.velocity[i],
+                particles.spin[i],
+            );
+            writeln!(
+                text,
+                "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+                particles.ids[i],
+                scene.species[particles.species[i]].name,
+                x.x,
+                x.y,
+                x.z,
+                particles.radius[i],
+                v.x,
+                v.y,
+                v.z,
+                w.x,
+                w.y,
+                w.z
+            )?;
+        }
+        Ok(())
+    })
 }
 
 /// Contact snapshot: i, j (wall -1, base -2), kind, contact point px py pz (d0), unit normal
 /// nx ny nz (from j to i), overlap (d0), fn (signed normal force), ft (|tangential force|) and
 /// the force on i fx fy fz, all forces in m0 g.
 pub fn write_contacts(path: &Path, records: &[ContactRecord]) -> Result<(), OutputError> {
-    let mut text = String::from("i,j,kind,px,py,pz,nx,ny,nz,overlap,fn,ft,fx,fy,fz\n");
-    for r in records {
-        writeln!(
-            text,
-            "{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-            r.i,
-            r.j,
-            r.kind.as_str(),
-            r.point.x,
-            r.point.y,
-            r.point.z,
-            r.normal.x,
-            r.normal.y,
-            r.normal.z,
-            r.overlap,
-            r.normal_force,
-            r.tangential_force,
-            r.force.x,
-            r.force.y,
-            r.force.z
-        )
-        .expect("writing to a String cannot fail");
-    }
-    write_atomically(path, text.as_bytes())
+    write_atomically_with(path, |text| {
+        writeln!(text, "i,j,kind,px,py,pz,nx,ny,nz,overlap,fn,ft,fx,fy,fz")?;
+        for r in records {
+            writeln!(
+                text,
+                "{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+                r.i,
+                r.j,
+                r.kind.as_str(),
+                r.point.x,
+                r.point.y,
+                r.point.z,
+                r.normal.x,
+                r.normal.y,
+                r.normal.z,
+                r.overlap,
+                r.normal_force,
+                r.tangential_force,
+                r.force.x,
+                r.force.y,
+                r.force.z
+            )?;
+        }
+        Ok(())
+    })
 }
 
 /// Writes the particle and contact CSV snapshots at the scene's snapshot times.
