@@ -311,6 +311,9 @@ pub struct BenchScalingArgs {
     /// The folder holding small_bed.toml, bnp_7601.toml and scaling/bed_30k.toml.
     #[arg(long, default_value = "scenes")]
     pub scenes: PathBuf,
+    /// Rounds over every bed and configuration; the fastest of each is reported.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..))]
+    pub repeats: u64,
 }
 
 #[derive(Debug, Args)]

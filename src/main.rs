@@ -370,8 +370,10 @@ fn bench_scaling(args: BenchScalingArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let work = args.out.join("beds");
     let scenes = beds(&args.scenes, &work).map_err(anyhow::Error::msg)?;
-    let rows = bench_scaling(&scenes, &work, &mut |line| eprintln!("{line}"))
-        .map_err(anyhow::Error::msg)?;
+    let rows = bench_scaling(&scenes, &work, args.repeats as usize, &mut |line| {
+        eprintln!("{line}")
+    })
+    .map_err(anyhow::Error::msg)?;
     let table = to_markdown(&rows);
     std::fs::write(args.out.join("scaling.md"), &table)?;
     plot(&rows, &args.out.join("scaling.svg")).map_err(anyhow::Error::msg)?;

@@ -255,3 +255,32 @@ fn ctrl_c_stops_cleanly_with_valid_outputs() {
         );
     }
 }
+
+#[test]
+fn bench_scaling_names_a_scenes_folder_without_its_beds() {
+    let empty = tempfile::tempdir().unwrap();
+    bnp()
+        .args(["bench", "scaling", "--scenes"])
+        .arg(empty.path())
+        .arg("--out")
+        .arg(empty.path().join("out"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("bed_30k.toml"));
+}
+
+#[test]
+fn run_threads_beyond_any_machine_is_refused_naming_the_key() {
+    let out = tempfile::tempdir().unwrap();
+    bnp()
+        .args(["run", "--quiet", "--set", "run.threads=100000", "--out"])
+        .arg(out.path().join("run"))
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml"))
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("run.threads")
+                .and(predicate::str::contains("0 uses one thread per core")),
+        );
+    assert!(!out.path().join("run").exists());
+}

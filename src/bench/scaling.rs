@@ -169,10 +169,12 @@ fn time_lammps(deck: &Path, steps: u64, ranks: usize) -> Result<Timing, String> 
     })
 }
 
-/// Every bed in every configuration; `progress` hears of each run as it ends.
+/// Every bed in every configuration, `repeats` times in turn (each configuration's fastest
+/// run and its largest peak are kept: the machine is shared); `progress` hears of each run.
 pub fn bench_scaling(
     scenes: &[PathBuf],
     work: &Path,
+    repeats: usize,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<ScalingRow>, String> {
     let mut rows = Vec::new();
@@ -182,18 +184,26 @@ pub fn bench_scaling(
         let steps = ((PARTICLE_STEPS / particles as f64).round() as u64).max(50);
         let deck = work.join(format!("deck_{particles}"));
         export_deck_for_steps(&loaded, steps, false, &deck)?;
-        let timings = [
-            time_bnp(scene, steps, 1)?,
-            time_bnp(scene, steps, 0)?,
-            time_lammps(&deck, steps, 1)?,
-            time_lammps(&deck, steps, 2)?,
-        ];
-        for (label, t) in CONFIGURATIONS.iter().zip(&timings) {
-            progress(&format!(
-                "{particles} spheres, {label}: {:.1} steps/s, {:.0} MB",
-                t.steps_per_second,
-                t.peak_bytes / 1e6
-            ));
+        let mut timings = [Timing {
+            steps_per_second: 0.0,
+            peak_bytes: 0.0,
+        }; 4];
+        for _ in 0..repeats.max(1) {
+            let runs = [
+                time_bnp(scene, steps, 1)?,
+                time_bnp(scene, steps, 0)?,
+                time_lammps(&deck, steps, 1)?,
+                time_lammps(&deck, steps, 2)?,
+            ];
+            for ((label, best), run) in CONFIGURATIONS.iter().zip(&mut timings).zip(runs) {
+                progress(&format!(
+                    "{particles} spheres, {label}: {:.1} steps/s, {:.0} MB",
+                    run.steps_per_second,
+                    run.peak_bytes / 1e6
+                ));
+                best.steps_per_second = best.steps_per_second.max(run.steps_per_second);
+                best.peak_bytes = best.peak_bytes.max(run.peak_bytes);
+            }
         }
         rows.push(ScalingRow {
             particles,
@@ -295,4 +305,31 @@ pub fn plot(rows: &[ScalingRow], path: &Path) -> Result<(), String> {
         .map_err(draw)?;
     root.present().map_err(draw)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_deepest_bed_is_the_wide_bed_four_times_over_without_overlaps() {
+        let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        let work = tempfile::tempdir().unwrap();
+        let wide = load_scene(&scenes.join("scaling/bed_30k.toml"), &[]).unwrap();
+        // Loading validates the packing: inside the container, no overlaps beyond tolerance.
+        let stacked = load_scene(
+            &stacked_bed(&scenes.join("scaling/bed_30k.toml"), work.path()).unwrap(),
+            &[],
+        )
+        .unwrap();
+        assert_eq!(stacked.particles.len(), STACK * wide.particles.len());
+        let large = |l: &crate::scene::LoadedScene| {
+            l.particles.iter().filter(|p| p.species == "large").count()
+        };
+        assert_eq!(large(&stacked), STACK * large(&wide));
+        let top = |l: &crate::scene::LoadedScene| {
+            l.particles.iter().map(|p| p.position.z).fold(0.0, f64::max)
+        };
+        assert!(top(&stacked) > (STACK as f64 - 1.0) * top(&wide));
+    }
 }
