@@ -43,6 +43,15 @@ pub const DEM_BYTES_PER_PARTICLE: f64 = 3e3;
 /// spheres on this machine (docs/performance.md).
 pub const DEM_SECONDS_PER_PARTICLE_STEP: f64 = 5e-7;
 
+/// The process's peak resident memory so far (`VmHWM` of /proc/self/status), bytes; None
+/// where the system does not report it.
+pub fn peak_resident_bytes() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -54,13 +63,4 @@ mod tests {
         assert!(check_memory("a test", 1.0, "").is_ok());
         assert_eq!(human_bytes(3.0 * 1024.0 * 1024.0 * 1024.0), "3.0 GiB");
     }
-}
-
-/// The process's peak resident memory so far (`VmHWM` of /proc/self/status), bytes; None
-/// where the system does not report it.
-pub fn peak_resident_bytes() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
 }

@@ -204,7 +204,8 @@ impl RapierBodies {
         let mut colliders = ColliderSet::new();
         let mut particle_bodies = Vec::with_capacity(particles.len());
         let filter = PARTICLE_GROUP | CONTAINER_GROUP;
-        for i in 0..particles.len() {
+        assert_eq!(material.len(), particles.len(), "one material per particle");
+        for (i, &own_material) in material.iter().enumerate() {
             let body = RigidBodyBuilder::dynamic()
                 .translation(particles.position[i])
                 .linvel(particles.velocity[i])
@@ -221,7 +222,7 @@ impl RapierBodies {
                     InteractionTestMode::And,
                 ));
             // Equal coefficients combine to themselves under rapier's default (average) rule.
-            let collider = match material[i] {
+            let collider = match own_material {
                 Some(m) => builder.friction(m.friction).restitution(m.restitution),
                 None => builder.active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS),
             }
