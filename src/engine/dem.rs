@@ -41,7 +41,7 @@ pub struct PhaseTimes {
     /// The contact law over all pairs and walls, gravity and damping, and the second half
     /// kick that goes with them.
     pub force_law: Duration,
-    /// Velocity-Verlet kicks and drift.
+    /// The first half kick, the drift, the displacement check and the guards.
     pub integration: Duration,
 }
 
@@ -76,7 +76,9 @@ pub struct DemEngine {
     /// sphere during bed preparation.
     held: Vec<(usize, Vector)>,
     tree_workspace: BvhWorkspace,
-    pool: Arc<rayon::ThreadPool>,
+    /// None with one thread: every pass then runs inline on the stepping thread (handing
+    /// each pass to a one-thread pool would cost a thread wake-up each time).
+    pool: Option<Arc<rayon::ThreadPool>>,
 }
 
 /// What the pair pass leaves for the particles' gather.
@@ -122,22 +124,38 @@ fn absorb(total: &mut StepSummary, part: &StepSummary) {
     total.deepest.absorb(&part.deepest);
 }
 
-/// The thread pool of `run.threads` (0: one thread per core).
-fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
+/// Runs `work` on every task, in order: inline on this thread, or on the current pool's
+/// threads. Either way the results come back in task order.
+fn run_chunks<T: Send, R: Send>(
+    inline: bool,
+    tasks: Vec<T>,
+    work: impl Fn(T) -> R + Sync + Send,
+) -> Vec<R> {
+    if inline {
+        tasks.into_iter().map(work).collect()
+    } else {
+        tasks.into_par_iter().map(work).collect()
+    }
+}
+
+/// The thread pool of `run.threads` (0: one thread per core); None for one thread.
+fn thread_pool(threads: usize) -> Option<Arc<rayon::ThreadPool>> {
+    if threads == 1 {
+        return None;
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .thread_name(|k| format!("bnp-dem-{k}"))
         .build()
         .expect("the dem thread pool starts");
-    Arc::new(pool)
+    Some(Arc::new(pool))
 }
 
 impl DemEngine {
     /// Builds the particle state, finds the first pairs and evaluates the forces at t = 0.
     pub fn new(loaded: &LoadedScene) -> DemEngine {
         let mut engine = DemEngine::build(loaded);
-        let pool = Arc::clone(&engine.pool);
-        pool.install(|| {
+        engine.on_pool(|engine| {
             engine.refresh_pairs();
             // The forces at t = 0 see every shear history at zero, as a contact starts with
             // u_t = 0; the first step advances it (LAMMPS likewise skips the history update in
@@ -195,8 +213,7 @@ impl DemEngine {
         engine.pairs = PairList::from_histories(&state.pairs, p.len());
         engine.core.time = state.time;
         engine.core.steps = state.steps;
-        let pool = Arc::clone(&engine.pool);
-        pool.install(|| engine.refresh_pairs());
+        engine.on_pool(DemEngine::refresh_pairs);
         engine
     }
 
@@ -214,9 +231,17 @@ impl DemEngine {
         self.times
     }
 
-    /// Threads of the engine's pool.
+    /// Threads the engine steps on.
     pub fn threads(&self) -> usize {
-        self.pool.current_num_threads()
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+    }
+
+    /// Runs `work` on the engine's pool (or here, with one thread).
+    fn on_pool<R: Send>(&mut self, work: impl FnOnce(&mut Self) -> R + Send) -> R {
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| work(self)),
+            None => work(self),
+        }
     }
 
     /// Fixes particle `i` to the base from now on: it moves with the container, feels no
@@ -263,16 +288,19 @@ impl DemEngine {
         let common = self.common_displacement;
         let bounds = Bounds::at(&self.core.container, self.core.time);
         let holding = !self.held.is_empty();
+        let inline = self.pool.is_none();
         let p = &mut self.core.particles;
         let (inv_mass, inv_inertia, ids) = (&p.inv_mass, &p.inv_inertia, &p.ids);
         let rotations = self.rotations;
-        let parts: Vec<(Vector, f64, Vec<EngineError>)> = p
+        let tasks: Vec<_> = p
             .position
-            .par_chunks_mut(PARTICLE_CHUNK)
-            .zip(p.velocity.par_chunks_mut(PARTICLE_CHUNK))
-            .zip(p.spin.par_chunks_mut(PARTICLE_CHUNK))
+            .chunks_mut(PARTICLE_CHUNK)
+            .zip(p.velocity.chunks_mut(PARTICLE_CHUNK))
+            .zip(p.spin.chunks_mut(PARTICLE_CHUNK))
             .enumerate()
-            .map(|(chunk, ((position, velocity), spin))| {
+            .collect();
+        let parts: Vec<(Vector, f64, Vec<EngineError>)> =
+            run_chunks(inline, tasks, |(chunk, ((position, velocity), spin))| {
                 let first = chunk * PARTICLE_CHUNK;
                 let mut total = Vector::ZERO;
                 let mut max_sq: f64 = 0.0;
@@ -295,8 +323,7 @@ impl DemEngine {
                     }
                 }
                 (total, max_sq, errors)
-            })
-            .collect();
+            });
         let mut total = Vector::ZERO;
         let mut max_sq: f64 = 0.0;
         let mut errors = Vec::new();
@@ -372,6 +399,7 @@ impl DemEngine {
         let n = p.len();
         let (law, rotations) = (&self.particle_law, self.rotations);
         let recording = self.core.records.is_some();
+        let inline = self.pool.is_none();
         let ranges: Vec<std::ops::Range<usize>> = (0..n)
             .step_by(PARTICLE_CHUNK)
             .map(|first| self.pairs.blocks_of(first, (first + PARTICLE_CHUNK).min(n)))
@@ -385,58 +413,55 @@ impl DemEngine {
             tasks.push((range.start, task_shear, task_out));
             (shear, out) = (rest_shear, rest_out);
         }
-        let parts: Vec<ChunkOutput> = tasks
-            .into_par_iter()
-            .map(|(first, shear, out)| {
-                let mut out_chunk = ChunkOutput::default();
-                let (summary, records) = (&mut out_chunk.summary, &mut out_chunk.records);
-                for k in 0..shear.len() {
-                    let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
-                    let Some(kinematics) = pair_kinematics(p, i, j) else {
-                        if out[k].live {
-                            shear[k] = Vector::ZERO;
-                            out[k] = PairOutput::default();
-                        }
-                        continue;
-                    };
-                    let f = contact_force(law, &kinematics, history_dt, &mut shear[k]);
-                    let total = f.total();
-                    out[k] = PairOutput {
-                        force: total,
-                        torque: if rotations {
-                            contact_torque(1.0, kinematics.normal, f.tangential)
-                        } else {
-                            Vector::ZERO
-                        },
-                        live: true,
-                    };
-                    summary.particle_contacts += 1;
-                    summary.repulsive_contacts += usize::from(f.normal_magnitude > 0.0);
-                    summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
-                    summary.deepest.consider(
-                        p.ids[i],
-                        p.ids[j],
-                        kinematics.overlap,
-                        p.radius[i].min(p.radius[j]),
-                    );
-                    if recording {
-                        records.push(ContactRecord {
-                            i: p.ids[i],
-                            j: p.ids[j],
-                            kind: ContactKind::Particle,
-                            point: p.position[j]
-                                + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
-                            normal: kinematics.normal,
-                            overlap: kinematics.overlap,
-                            normal_force: f.normal_magnitude,
-                            tangential_force: f.tangential.length(),
-                            force: total,
-                        });
+        let parts: Vec<ChunkOutput> = run_chunks(inline, tasks, |(first, shear, out)| {
+            let mut out_chunk = ChunkOutput::default();
+            let (summary, records) = (&mut out_chunk.summary, &mut out_chunk.records);
+            for k in 0..shear.len() {
+                let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
+                let Some(kinematics) = pair_kinematics(p, i, j) else {
+                    if out[k].live {
+                        shear[k] = Vector::ZERO;
+                        out[k] = PairOutput::default();
                     }
+                    continue;
+                };
+                let f = contact_force(law, &kinematics, history_dt, &mut shear[k]);
+                let total = f.total();
+                out[k] = PairOutput {
+                    force: total,
+                    torque: if rotations {
+                        contact_torque(1.0, kinematics.normal, f.tangential)
+                    } else {
+                        Vector::ZERO
+                    },
+                    live: true,
+                };
+                summary.particle_contacts += 1;
+                summary.repulsive_contacts += usize::from(f.normal_magnitude > 0.0);
+                summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
+                summary.deepest.consider(
+                    p.ids[i],
+                    p.ids[j],
+                    kinematics.overlap,
+                    p.radius[i].min(p.radius[j]),
+                );
+                if recording {
+                    records.push(ContactRecord {
+                        i: p.ids[i],
+                        j: p.ids[j],
+                        kind: ContactKind::Particle,
+                        point: p.position[j]
+                            + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
+                        normal: kinematics.normal,
+                        overlap: kinematics.overlap,
+                        normal_force: f.normal_magnitude,
+                        tangential_force: f.tangential.length(),
+                        force: total,
+                    });
                 }
-                out_chunk
-            })
-            .collect();
+            }
+            out_chunk
+        });
         parts
     }
 
@@ -465,6 +490,7 @@ impl DemEngine {
         let (background, air_damping, gravity) =
             (self.background_damping, self.air_damping, self.gravity);
         let (pairs, pair_out) = (&self.pairs, &self.pair_out);
+        let inline = self.pool.is_none();
         let p = &mut self.core.particles;
         let body = Bodies {
             ids: &p.ids,
@@ -474,63 +500,83 @@ impl DemEngine {
             inv_mass: &p.inv_mass,
             inv_inertia: &p.inv_inertia,
         };
-        let parts: Vec<ChunkOutput> = (
-            self.force.par_chunks_mut(PARTICLE_CHUNK),
-            self.torque.par_chunks_mut(PARTICLE_CHUNK),
-            self.base_shear.par_chunks_mut(PARTICLE_CHUNK),
-            self.wall_shear.par_chunks_mut(PARTICLE_CHUNK),
-            self.base_force_z.par_chunks_mut(PARTICLE_CHUNK),
-            p.velocity.par_chunks_mut(PARTICLE_CHUNK),
-            p.spin.par_chunks_mut(PARTICLE_CHUNK),
-        )
-            .into_par_iter()
+        let tasks: Vec<_> = self
+            .force
+            .chunks_mut(PARTICLE_CHUNK)
+            .zip(self.torque.chunks_mut(PARTICLE_CHUNK))
+            .zip(self.base_shear.chunks_mut(PARTICLE_CHUNK))
+            .zip(self.wall_shear.chunks_mut(PARTICLE_CHUNK))
+            .zip(self.base_force_z.chunks_mut(PARTICLE_CHUNK))
+            .zip(p.velocity.chunks_mut(PARTICLE_CHUNK))
+            .zip(p.spin.chunks_mut(PARTICLE_CHUNK))
             .enumerate()
             .map(
-                |(chunk, (force, torque, base_shear, wall_shear, base_force_z, velocity, spin))| {
-                    let first = chunk * PARTICLE_CHUNK;
-                    let mut out = ChunkOutput::default();
-                    for k in 0..force.len() {
-                        let i = first + k;
-                        let mut f = body.mass[i] * gravity;
-                        let mut tau = Vector::ZERO;
-                        if damped {
-                            f += damping_force(background, air_damping, velocity[k], air);
-                        }
-                        // The serial loop's order: pairs as j, then the block as i. A pair not
-                        // touching holds zero force and torque: adding it changes nothing (a
-                        // sum that starts at +0 is never -0).
-                        let a = body.radius[i];
-                        for &pair in pairs.as_j_of(i) {
-                            let o = &pair_out[pair as usize];
-                            f -= o.force;
-                            tau += a * o.torque;
-                        }
-                        for o in &pair_out[pairs.block_of(i)] {
-                            f += o.force;
-                            tau += a * o.torque;
-                        }
-                        base_force_z[k] = walls.act_on(
-                            &body,
-                            i,
-                            (velocity[k], spin[k]),
-                            history_dt,
-                            [&mut base_shear[k], &mut wall_shear[k]],
-                            (&mut f, &mut tau),
-                            &mut out,
-                        );
-                        force[k] = f;
-                        torque[k] = tau;
-                        if let Some(half) = kick {
-                            velocity[k] += half * body.inv_mass[i] * f;
-                            if walls.rotations {
-                                spin[k] += half * body.inv_inertia[i] * tau;
-                            }
-                        }
-                    }
-                    out
+                |(
+                    chunk,
+                    ((((((force, torque), base_shear), wall_shear), base_force_z), velocity), spin),
+                )| {
+                    (
+                        chunk,
+                        (
+                            force,
+                            torque,
+                            base_shear,
+                            wall_shear,
+                            base_force_z,
+                            velocity,
+                            spin,
+                        ),
+                    )
                 },
             )
             .collect();
+        let parts: Vec<ChunkOutput> = run_chunks(
+            inline,
+            tasks,
+            |(chunk, (force, torque, base_shear, wall_shear, base_force_z, velocity, spin))| {
+                let first = chunk * PARTICLE_CHUNK;
+                let mut out = ChunkOutput::default();
+                for k in 0..force.len() {
+                    let i = first + k;
+                    let mut f = body.mass[i] * gravity;
+                    let mut tau = Vector::ZERO;
+                    if damped {
+                        f += damping_force(background, air_damping, velocity[k], air);
+                    }
+                    // The serial loop's order: pairs as j, then the block as i. A pair not
+                    // touching holds zero force and torque: adding it changes nothing (a
+                    // sum that starts at +0 is never -0).
+                    let a = body.radius[i];
+                    for &pair in pairs.as_j_of(i) {
+                        let o = &pair_out[pair as usize];
+                        f -= o.force;
+                        tau += a * o.torque;
+                    }
+                    for o in &pair_out[pairs.block_of(i)] {
+                        f += o.force;
+                        tau += a * o.torque;
+                    }
+                    base_force_z[k] = walls.act_on(
+                        &body,
+                        i,
+                        (velocity[k], spin[k]),
+                        history_dt,
+                        [&mut base_shear[k], &mut wall_shear[k]],
+                        (&mut f, &mut tau),
+                        &mut out,
+                    );
+                    force[k] = f;
+                    torque[k] = tau;
+                    if let Some(half) = kick {
+                        velocity[k] += half * body.inv_mass[i] * f;
+                        if walls.rotations {
+                            spin[k] += half * body.inv_inertia[i] * tau;
+                        }
+                    }
+                }
+                out
+            },
+        );
         parts
     }
 
@@ -704,8 +750,7 @@ impl DemEngine {
 
 impl Engine for DemEngine {
     fn step(&mut self) -> Result<(), EngineError> {
-        let pool = Arc::clone(&self.pool);
-        pool.install(|| self.step_on_pool())
+        self.on_pool(DemEngine::step_on_pool)
     }
 
     /// The state to checkpoint.
