@@ -149,6 +149,25 @@ fn kruskal_into(
     }
 }
 
+/// One phase of a pass: Kruskal over `unchosen` (edges never chosen, in order of length) and
+/// `chosen` (the edges chosen before, in order of their grown weight), merged.
+fn kruskal_phase(
+    sets: &mut UnionFind<usize>,
+    forest: &mut Vec<usize>,
+    edges: &[Edge],
+    (unchosen, chosen): (&[usize], &[usize]),
+    chosen_ever: &[bool],
+) {
+    let n = sets.len();
+    kruskal_into(
+        sets,
+        forest,
+        n,
+        edges,
+        merge_sorted(edges, unchosen, chosen, chosen_ever),
+    );
+}
+
 /// The points outside the largest tree of the forest in `sets`.
 fn outside_largest_tree(sets: &mut UnionFind<usize>, n: usize) -> Vec<usize> {
     let roots: Vec<usize> = (0..n).map(|k| sets.find_mut(k)).collect();
@@ -259,12 +278,9 @@ pub fn multipass(
         .last()
         .unwrap_or(0.0);
     let dense = (common * stretch).min(cutoff);
-    let mut graph = CandidateEdges::new(points, (dense * (1.0 + 1e-9)).min(cutoff));
+    let built = (dense * (1.0 + 1e-9)).min(cutoff);
+    let mut graph = CandidateEdges::new(points, built);
     let far = (dense < cutoff).then(|| CellList::new(points, cutoff));
-    let reach_sq = {
-        let built = (dense * (1.0 + 1e-9)).min(cutoff);
-        built * built
-    };
     // Which candidate edge is which contact.
     let contact_of: HashMap<(usize, usize), usize> = contacts
         .iter()
@@ -288,37 +304,19 @@ pub fn multipass(
         chosen_list.sort_unstable_by(|&a, &b| edge_order(&graph.edges, a, b));
         let mut sets = UnionFind::<usize>::new(n);
         let mut chosen = Vec::with_capacity(n.saturating_sub(1));
-        // Weights below `dense`: every such pair is in the dense graph.
-        let lighter = |list: &[usize], g: &CandidateEdges, by_weight: bool| {
-            list.partition_point(|&k| {
-                (if by_weight {
-                    g.edges[k].weight
-                } else {
-                    g.length[k]
-                }) < dense
-            })
-        };
-        let (a, b) = (
-            lighter(&graph.by_length, &graph, false),
-            lighter(&chosen_list, &graph, true),
-        );
-        kruskal_into(
-            &mut sets,
-            &mut chosen,
-            n,
-            &graph.edges,
-            merge_sorted(
-                &graph.edges,
-                &graph.by_length[..a],
-                &chosen_list[..b],
-                &chosen_ever,
-            ),
-        );
+        // Weights below `dense` (every such pair is in the dense graph): an unchosen edge
+        // weighs its length.
+        let a = graph
+            .by_length
+            .partition_point(|&k| graph.length[k] < dense);
+        let b = chosen_list.partition_point(|&k| graph.edges[k].weight < dense);
+        let phase = (&graph.by_length[..a], &chosen_list[..b]);
+        kruskal_phase(&mut sets, &mut chosen, &graph.edges, phase, &chosen_ever);
         if let Some(far) = &far {
             let mut longer = Vec::new();
             for s in outside_largest_tree(&mut sets, n) {
                 far.for_each_partner(s, cutoff, |j, r2| {
-                    if r2 > reach_sq {
+                    if r2 > built * built {
                         longer.push((s.min(j), s.max(j), r2.sqrt()));
                     }
                 });
@@ -327,19 +325,9 @@ pub fn multipass(
                 chosen_ever.resize(graph.edges.len(), false);
             }
         }
-        let a = lighter(&graph.by_length, &graph, false);
-        kruskal_into(
-            &mut sets,
-            &mut chosen,
-            n,
-            &graph.edges,
-            merge_sorted(
-                &graph.edges,
-                &graph.by_length[a..],
-                &chosen_list[b..],
-                &chosen_ever,
-            ),
-        );
+        // The longer pairs were added at lengths >= `dense`: the split point is unchanged.
+        let phase = (&graph.by_length[a..], &chosen_list[b..]);
+        kruskal_phase(&mut sets, &mut chosen, &graph.edges, phase, &chosen_ever);
         let mut new_edges = 0;
         for k in chosen {
             if !chosen_ever[k] {

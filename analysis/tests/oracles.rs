@@ -185,6 +185,20 @@ fn polydisperse_bed_with(
     (points, contacts)
 }
 
+/// The contacts recovered by pass `pass` (first_pass counts from 1), as (lower, higher).
+fn recovered_by(
+    contacts: &[(usize, usize)],
+    first_pass: &[usize],
+    pass: usize,
+) -> std::collections::BTreeSet<(usize, usize)> {
+    contacts
+        .iter()
+        .zip(first_pass)
+        .filter(|(_, &first)| first <= pass)
+        .map(|(&(i, j), _)| (i.min(j), i.max(j)))
+        .collect()
+}
+
 #[test]
 fn cutoff_multipass_recovers_the_same_contacts_as_the_complete_graph() {
     for seed in [4, 5, 6] {
@@ -193,13 +207,7 @@ fn cutoff_multipass_recovers_the_same_contacts_as_the_complete_graph() {
         let ours = multipass(&points, &contacts, 5, 1.2);
         let oracle = multipass_oracle(&points, &contacts, 5, 1.2);
         for (pass, expected) in oracle.iter().enumerate() {
-            // The contacts ours had recovered by this pass (first_pass counts from 1).
-            let recovered: std::collections::BTreeSet<(usize, usize)> = contacts
-                .iter()
-                .zip(&ours.first_pass)
-                .filter(|(_, &first)| first <= pass + 1)
-                .map(|(&(i, j), _)| (i.min(j), i.max(j)))
-                .collect();
+            let recovered = recovered_by(&contacts, &ours.first_pass, pass + 1);
             assert_eq!(
                 &recovered,
                 expected,
@@ -294,12 +302,7 @@ fn multipass_is_exact_when_trees_join_only_beyond_the_common_contacts_reach() {
         let ours = multipass(&points, &contacts, 5, 1.2);
         let oracle = multipass_oracle(&points, &contacts, 5, 1.2);
         for (pass, expected) in oracle.iter().enumerate() {
-            let recovered: std::collections::BTreeSet<(usize, usize)> = contacts
-                .iter()
-                .zip(&ours.first_pass)
-                .filter(|(_, &first)| first <= pass + 1)
-                .map(|(&(i, j), _)| (i.min(j), i.max(j)))
-                .collect();
+            let recovered = recovered_by(&contacts, &ours.first_pass, pass + 1);
             assert_eq!(&recovered, expected, "seed {seed}, pass {}", pass + 1);
         }
     }
