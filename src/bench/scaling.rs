@@ -273,6 +273,8 @@ pub fn plot(rows: &[ScalingRow], path: &Path) -> Result<(), String> {
         .configure_mesh()
         .x_desc("spheres")
         .y_desc("wall µs per particle-step")
+        .x_label_formatter(&|n| format!("{n:.0}"))
+        .y_label_formatter(&|c| format!("{c:.2}"))
         .draw()
         .map_err(draw)?;
     let colours = [BLUE, CYAN, RED, MAGENTA];
@@ -299,6 +301,7 @@ pub fn plot(rows: &[ScalingRow], path: &Path) -> Result<(), String> {
     }
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
