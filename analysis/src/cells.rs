@@ -5,6 +5,9 @@
 /// scan 15.6 r^3 of volume per point instead of 27 r^3 with cells of side r.
 const SUBDIVISION: i64 = 2;
 
+/// Points tested for reach before the ones in reach are visited.
+const BATCH: usize = 64;
+
 /// Points binned into cubic cells; every pair closer than `radius` is found.
 pub struct CellList {
     cell: f64,
@@ -139,6 +142,7 @@ impl CellList {
             |z: f64| (((z - self.origin[2]) / self.cell).floor() as i64).clamp(0, self.dims[2] - 1);
         let (x0, x1) = reach(0);
         let (y0, y1) = reach(1);
+        let (mut hit_slot, mut hit_r2) = ([0usize; BATCH], [0.0f64; BATCH]);
         for x in x0..=x1 {
             let gx = gap(0, x);
             for y in y0..=y1 {
@@ -155,9 +159,19 @@ impl CellList {
                 if first >= end {
                     continue;
                 }
-                for (b, q) in (first..end).zip(&self.member_points[first..end]) {
-                    let r2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
-                    if r2 <= limit {
+                // Whether a point is in reach is a coin toss the branch predictor loses, so
+                // each batch is first compacted without branches, then visited.
+                for batch in (first..end).step_by(BATCH) {
+                    let batch_end = (batch + BATCH).min(end);
+                    let mut hits = 0;
+                    for (b, q) in (batch..batch_end).zip(&self.member_points[batch..batch_end]) {
+                        let r2 =
+                            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+                        hit_slot[hits] = b;
+                        hit_r2[hits] = r2;
+                        hits += usize::from(r2 <= limit);
+                    }
+                    for (&b, &r2) in hit_slot[..hits].iter().zip(&hit_r2[..hits]) {
                         visit(b, r2);
                     }
                 }
