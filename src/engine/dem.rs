@@ -622,6 +622,14 @@ struct ContainerAt<'a> {
     recording: bool,
 }
 
+/// One boundary contact of particle i, as `ContainerAt::act_on` sees it.
+struct BoundaryContact {
+    kind: ContactKind,
+    overlap: f64,
+    normal: Vector,
+    velocity: Vector,
+}
+
 impl ContainerAt<'_> {
     /// Eqs. 5-8 of particle i against the base and the wall (m_eff = m_i, the boundary's
     /// velocity), added to its force and torque; `shears` are its base and wall histories.
@@ -633,91 +641,124 @@ impl ContainerAt<'_> {
         i: usize,
         (velocity, spin): (Vector, Vector),
         history_dt: f64,
-        shears: [&mut Vector; 2],
+        [base_shear, wall_shear]: [&mut Vector; 2],
         (force, torque): (&mut Vector, &mut Vector),
         out: &mut ChunkOutput,
     ) -> f64 {
         let x = p.position[i];
         let a = p.radius[i];
-        let particle_velocity = velocity;
-        let base_overlap = a - (x.z - self.base_z);
+        let base = BoundaryContact {
+            kind: ContactKind::Base,
+            overlap: a - (x.z - self.base_z),
+            normal: Vector::Z,
+            velocity: self.base_velocity,
+        };
+        let base_force_z = self
+            .add_contact(
+                p,
+                i,
+                &base,
+                (velocity, spin),
+                history_dt,
+                base_shear,
+                (force, torque),
+                out,
+            )
+            .z;
         let under_rim = x.z >= self.wall_bottom && x.z <= self.wall_top;
         // hypot is costly and most particles are far from the wall: it is only evaluated
         // where the cheap r^2 cannot rule a contact out (the margin is far above round-off).
         let inner = self.radius - a;
-        let near_wall = under_rim && x.x * x.x + x.y * x.y >= inner * inner * (1.0 - 1e-9);
-        let (wall_overlap, wall_normal) = if near_wall {
+        if under_rim && x.x * x.x + x.y * x.y >= inner * inner * (1.0 - 1e-9) {
             let wall_r = x.x.hypot(x.y);
-            (
-                wall_r + a - self.radius,
-                Vector::new(-x.x / wall_r, -x.y / wall_r, 0.0),
-            )
-        } else {
-            (0.0, Vector::ZERO)
-        };
-        let contacts = [
-            (
-                ContactKind::Base,
-                base_overlap,
-                Vector::Z,
-                self.base_velocity,
-            ),
-            (
-                ContactKind::Wall,
-                wall_overlap,
-                wall_normal,
-                self.wall_velocity,
-            ),
-        ];
-        let mut base_force_z = 0.0;
-        for ((kind, overlap, normal, velocity), shear) in contacts.into_iter().zip(shears) {
-            if overlap <= 0.0 {
-                *shear = Vector::ZERO;
-                continue;
-            }
-            let kinematics = ContactKinematics {
-                normal,
-                overlap,
-                hertz_length: 2.0 * a,
-                effective_mass: p.mass[i],
-                relative_velocity: particle_velocity - velocity,
-                rolling: a * spin,
+            let wall = BoundaryContact {
+                kind: ContactKind::Wall,
+                overlap: wall_r + a - self.radius,
+                normal: Vector::new(-x.x / wall_r, -x.y / wall_r, 0.0),
+                velocity: self.wall_velocity,
             };
-            let f = contact_force(self.law, &kinematics, history_dt, shear);
-            let total = f.total();
-            *force += total;
-            if self.rotations {
-                *torque += contact_torque(a, normal, f.tangential);
-            }
-            let summary = &mut out.summary;
-            summary.max_overlap = summary.max_overlap.max(overlap);
-            let wall_id = if kind == ContactKind::Base {
-                BASE_ID
-            } else {
-                WALL_ID
-            };
-            summary.deepest.consider(p.ids[i], wall_id, overlap, a);
-            if kind == ContactKind::Base {
-                summary.base_contacts += 1;
-                base_force_z = total.z;
-            } else {
-                summary.wall_contacts += 1;
-            }
-            if self.recording {
-                out.records.push(ContactRecord {
-                    i: p.ids[i],
-                    j: wall_id,
-                    kind,
-                    point: x - (a - 0.5 * overlap) * normal,
-                    normal,
-                    overlap,
-                    normal_force: f.normal_magnitude,
-                    tangential_force: f.tangential.length(),
-                    force: total,
-                });
-            }
+            self.add_contact(
+                p,
+                i,
+                &wall,
+                (velocity, spin),
+                history_dt,
+                wall_shear,
+                (force, torque),
+                out,
+            );
+        } else if *wall_shear != Vector::ZERO {
+            *wall_shear = Vector::ZERO;
         }
         base_force_z
+    }
+
+    /// One boundary contact's force and torque added to particle i's (none, and the history
+    /// cleared, without overlap), counted and recorded. Returns the force (zero without one).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn add_contact(
+        &self,
+        p: &Bodies,
+        i: usize,
+        contact: &BoundaryContact,
+        (velocity, spin): (Vector, Vector),
+        history_dt: f64,
+        shear: &mut Vector,
+        (force, torque): (&mut Vector, &mut Vector),
+        out: &mut ChunkOutput,
+    ) -> Vector {
+        let &BoundaryContact {
+            kind,
+            overlap,
+            normal,
+            velocity: boundary_velocity,
+        } = contact;
+        if overlap <= 0.0 {
+            if *shear != Vector::ZERO {
+                *shear = Vector::ZERO;
+            }
+            return Vector::ZERO;
+        }
+        let a = p.radius[i];
+        let kinematics = ContactKinematics {
+            normal,
+            overlap,
+            hertz_length: 2.0 * a,
+            effective_mass: p.mass[i],
+            relative_velocity: velocity - boundary_velocity,
+            rolling: a * spin,
+        };
+        let f = contact_force(self.law, &kinematics, history_dt, shear);
+        let total = f.total();
+        *force += total;
+        if self.rotations {
+            *torque += contact_torque(a, normal, f.tangential);
+        }
+        let summary = &mut out.summary;
+        summary.max_overlap = summary.max_overlap.max(overlap);
+        let wall_id = if kind == ContactKind::Base {
+            summary.base_contacts += 1;
+            BASE_ID
+        } else {
+            summary.wall_contacts += 1;
+            WALL_ID
+        };
+        summary.deepest.consider(p.ids[i], wall_id, overlap, a);
+        if self.recording {
+            out.records.push(ContactRecord {
+                i: p.ids[i],
+                j: wall_id,
+                kind,
+                point: p.position[i] - (a - 0.5 * overlap) * normal,
+                normal,
+                overlap,
+                normal_force: f.normal_magnitude,
+                tangential_force: f.tangential.length(),
+                force: total,
+            });
+        }
+        total
     }
 }
 
