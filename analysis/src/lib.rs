@@ -15,6 +15,8 @@ pub mod pdf;
 pub mod plot;
 pub mod read;
 pub mod report;
+pub mod stream;
+pub mod timeline;
 mod snapshot;
 mod tables;
 
