@@ -184,28 +184,17 @@ pub(crate) struct RapierBodies {
     pub container_body: RigidBodyHandle,
 }
 
-/// The material rapier's own contact model gives a collider: pairs of two colliders that
-/// both have one need no hook (their law is the solver's reference one).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct ColliderMaterial {
-    pub friction: f64,
-    pub restitution: f64,
-}
-
 impl RapierBodies {
-    /// Every sphere a dynamic body; `material[i]` is particle i's own material, or None when
-    /// its contacts go through the contact-modification hook (as all container contacts do).
-    pub fn build(
-        particles: &ParticleSet,
-        container: &Container,
-        material: &[Option<ColliderMaterial>],
-    ) -> Self {
+    /// Every sphere a dynamic body whose contacts all go through the contact-modification
+    /// hook. (Pairs of two common spheres were once left to their colliders' own material and
+    /// rapier's contact recycling: 23% faster, but the resting bed's overlaps doubled, +115%
+    /// against the law's instead of +3%: docs/performance.md.)
+    pub fn build(particles: &ParticleSet, container: &Container) -> Self {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut particle_bodies = Vec::with_capacity(particles.len());
         let filter = PARTICLE_GROUP | CONTAINER_GROUP;
-        assert_eq!(material.len(), particles.len(), "one material per particle");
-        for (i, &own_material) in material.iter().enumerate() {
+        for i in 0..particles.len() {
             let body = RigidBodyBuilder::dynamic()
                 .translation(particles.position[i])
                 .linvel(particles.velocity[i])
@@ -213,20 +202,16 @@ impl RapierBodies {
                 .can_sleep(false)
                 .build();
             let handle = bodies.insert(body);
-            let builder = ColliderBuilder::ball(particles.radius[i])
+            let collider = ColliderBuilder::ball(particles.radius[i])
                 .mass(particles.mass[i])
                 .user_data(i as u128)
                 .collision_groups(InteractionGroups::new(
                     PARTICLE_GROUP,
                     filter,
                     InteractionTestMode::And,
-                ));
-            // Equal coefficients combine to themselves under rapier's default (average) rule.
-            let collider = match own_material {
-                Some(m) => builder.friction(m.friction).restitution(m.restitution),
-                None => builder.active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS),
-            }
-            .build();
+                ))
+                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+                .build();
             colliders.insert_with_parent(collider, handle, &mut bodies);
             particle_bodies.push(handle);
         }

@@ -309,3 +309,22 @@ fn an_impulse_run_writes_contacts_that_bnp_analyze_reads() {
     // The resting bed's contacts (about 4 per particle) all carry impulse.
     assert!(coordination > 3.0 && coordination < 6.0, "{coordination}");
 }
+
+/// The packed small bed at rest for 1 t0: impulse mode's contacts settle to the law's
+/// overlaps, as `dem`'s do. (Leaving common-sphere pairs to rapier's own material and contact
+/// recycling, without the hook, once doubled them: +115% instead of +3%.)
+#[test]
+fn the_resting_bed_s_overlaps_in_impulse_mode_are_the_law_s() {
+    let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml");
+    let mean_overlap = |mode: &str, dt: &str| {
+        let overrides = [format!("run.mode=\"{mode}\""), format!("run.dt={dt}")];
+        let loaded = bnp::scene::load_scene(&scene, &overrides).unwrap();
+        bnp::bench::tradeoff::resting_bed(&loaded, 1.0).1
+    };
+    let (dem, impulse) = (mean_overlap("dem", "2e-4"), mean_overlap("impulse", "5e-3"));
+    println!("mean overlap: dem {dem:.4e}, impulse {impulse:.4e}");
+    assert!(
+        ((impulse - dem) / dem).abs() < 0.1,
+        "impulse {impulse:e} against dem {dem:e}"
+    );
+}

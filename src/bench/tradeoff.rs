@@ -439,7 +439,7 @@ fn one_collision(loaded: &LoadedScene, gap: f64) -> (f64, f64) {
 
 /// The bed in a still container for `time` t0: base force over weight (mean over the second
 /// half) and the mean particle overlap at the end.
-fn resting_bed(loaded: &LoadedScene, time: f64) -> (f64, f64) {
+pub fn resting_bed(loaded: &LoadedScene, time: f64) -> (f64, f64) {
     let mut still = loaded.clone();
     still.scene.vibration = None;
     let mut engine = build_engine(&still);

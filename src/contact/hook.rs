@@ -16,8 +16,7 @@ pub struct SolverMaterial {
 }
 
 /// `impulse` mode: rapier's solver resolves every contact, and this hook gives each manifold
-/// that needs it (any pair but two common spheres under the linear law, whose material is
-/// their colliders' own) the law's material. Friction is mu (or mu_wall), restitution the pair's e_n from Eq. 9
+/// the law's material. Friction is mu (or mu_wall), restitution the pair's e_n from Eq. 9
 /// with its own m_eff, and the stiffness is mapped per pair by rescaling the penetration the
 /// solver sees: rapier's soft contact rests where m_eff omega^2 |dist| balances the load, so
 /// handing it |dist'| = F_elastic(delta) / (m_eff omega^2) makes it rest where the law's spring

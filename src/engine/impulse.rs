@@ -1,8 +1,6 @@
 //! `impulse` mode: rapier's `PhysicsPipeline` and soft-constraint solver resolve every
 //! contact, sphere-sphere and sphere-container (a kinematic base and a ring of cuboids).
-//! [`ContactLawHook`] gives each manifold the law's friction, restitution and stiffness;
-//! pairs of two common spheres under the linear law are the solver's reference and take their
-//! colliders' friction and restitution with no hook at all.
+//! [`ContactLawHook`] gives each manifold the law's friction, restitution and stiffness.
 //!
 //! What rapier fixes and bnp cannot change: contacts are rigid in the tangent direction
 //! (Coulomb stick/slip, no kt spring), the dashpot acts only through the restitution
@@ -14,11 +12,9 @@ use super::guards::{check_after_step, Bounds, EngineError};
 use super::records::{ContactKind, ContactRecord, StepSummary};
 use super::{Engine, EngineCore, EngineState};
 use crate::contact::hook::{ContactLawHook, SolverMaterial};
-use crate::contact::law::{damping_force, restitution, LawParams};
+use crate::contact::law::{damping_force, LawParams};
 use crate::scene::LoadedScene;
-use crate::world::{
-    ColliderMaterial, Container, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, WALL_ID,
-};
+use crate::world::{Container, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, WALL_ID};
 use rapier3d_f64::prelude::*;
 use rapier3d_f64::utils::OrthonormalBasis;
 
@@ -62,19 +58,7 @@ impl ImpulseEngine {
             )
         };
         let (particle_softness, particle_omega_sq) = softness(&particle_law, 0.5 * m_common);
-        // A linear-law pair of two common spheres is the softness's reference: its stiffness
-        // needs no rescaling and its friction and restitution are the colliders' own, so
-        // only the other pairs (other masses, the container, any Hertzian pair) are hooked.
-        let reference = ColliderMaterial {
-            friction: particle_law.mu,
-            restitution: restitution(particle_law.kn, particle_law.gamma_n, 0.5 * m_common),
-        };
-        let material: Vec<Option<ColliderMaterial>> = particles
-            .mass
-            .iter()
-            .map(|&m| (!particle_law.hertz && m == m_common).then_some(reference))
-            .collect();
-        let sets = RapierBodies::build(&particles, &container, &material);
+        let sets = RapierBodies::build(&particles, &container);
 
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -scene.gravity.g);
