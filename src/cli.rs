@@ -118,9 +118,22 @@ pub enum FormatArg {
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
     /// A bnp particles_<time>.csv (contacts_<time>.csv is found beside it) or both files; or
-    /// the LAMMPS `dump custom` and `dump local` files, in either order.
+    /// the LAMMPS `dump custom` and `dump local` files, in either order; or a run directory
+    /// with a contact stream (with --at or --every).
     #[arg(required = true, num_args = 1..=2)]
     pub files: Vec<PathBuf>,
+    /// Run directory: analyse the contact-stream frame nearest this time (cycles, or t0
+    /// without vibration) as a snapshot.
+    #[arg(long, conflicts_with = "every", allow_negative_numbers = true)]
+    pub at: Option<f64>,
+    /// Run directory: write analysis.csv (the in-run analysis's table) of every K-th frame of
+    /// the contact stream into --out [default: RUN/stream_analysis].
+    #[arg(long, value_parser = at_least_one)]
+    pub every: Option<usize>,
+    /// With --every: the parts to compute, comma-separated [default: all of networks,
+    /// strong, pdf, mst, correlation, length].
+    #[arg(long, value_delimiter = ',', requires = "every")]
+    pub analyses: Vec<String>,
     /// Input format [default: detected from the first file's `ITEM:` header].
     #[arg(long, value_enum)]
     pub format: Option<FormatArg>,
@@ -366,6 +379,23 @@ impl RunArgs {
 pub enum ExportCommand {
     /// LAMMPS input deck (in.bnp) and data file (data.bnp): gran/hooke/history, wall/gran, wiggle.
     Lammps(ExportArgs),
+    /// A run's contact stream as LAMMPS dumps: `bnp export contacts RUN --lammps`.
+    Contacts(ExportContactsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExportContactsArgs {
+    /// Run directory with a contact stream (run.contacts_every).
+    pub run: PathBuf,
+    /// Write LAMMPS `dump custom` (particles.dump) and `dump local` (contacts.dump) files.
+    #[arg(long, required = true)]
+    pub lammps: bool,
+    /// Every K-th frame.
+    #[arg(long, default_value_t = 1, value_parser = at_least_one)]
+    pub every: usize,
+    /// New directory for the dumps [default: RUN/lammps_contacts].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

@@ -16,4 +16,5 @@ pub mod prepare;
 pub mod resources;
 pub mod run;
 pub mod scene;
+pub mod stream;
 pub mod world;

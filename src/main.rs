@@ -9,11 +9,12 @@ use bnp::scene::load_scene;
 use bnp_analysis::correlation::CorrelationParams;
 use bnp_analysis::read::{read_snapshot, Format};
 use bnp_analysis::report::{analyze, AnalysisParams};
+use bnp_analysis::timeline::Part;
 use clap::Parser;
 use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchScalingArgs, BenchStabilityArgs,
     BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs, ExportArgs, ExportCommand,
-    FormatArg, ImportArgs, ImportCommand, PlotArgs, PrepareArgs, RunArgs,
+    ExportContactsArgs, FormatArg, ImportArgs, ImportCommand, PlotArgs, PrepareArgs, RunArgs,
 };
 use progress::ProgressBarObserver;
 use std::path::PathBuf;
@@ -80,6 +81,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Export {
             to: ExportCommand::Lammps(args),
         } => export_lammps(args),
+        Command::Export {
+            to: ExportCommand::Contacts(args),
+        } => export_contacts(args),
     }
 }
 
@@ -218,12 +222,6 @@ fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    let format = match args.format {
-        Some(FormatArg::Bnp) => Format::Bnp,
-        Some(FormatArg::Lammps) => Format::Lammps,
-        None => Format::detect(&args.files[0])?,
-    };
-    let snapshot = read_snapshot(&args.files, format, &args.lammps_columns, args.step)?;
     let params = AnalysisParams {
         passes: args.passes,
         elongation: args.elongation,
@@ -232,6 +230,58 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
             bin_width: args.correlation_bin,
             r_max: args.correlation_range,
         },
+    };
+    let run_dir = (args.files.len() == 1 && args.files[0].is_dir()).then(|| args.files[0].clone());
+    if let (Some(run), Some(every)) = (&run_dir, args.every) {
+        let parts = if args.analyses.is_empty() {
+            Part::ALL.to_vec()
+        } else {
+            args.analyses
+                .iter()
+                .map(|name| Part::parse(name).map_err(|e| anyhow::anyhow!("--analyses: {e}")))
+                .collect::<anyhow::Result<_>>()?
+        };
+        let out = args
+            .out
+            .clone()
+            .unwrap_or_else(|| run.join("stream_analysis"));
+        let done = bnp::stream::analyze_stream(run, every, &parts, &params, &out)?;
+        println!(
+            "{} rows from {} frames of the contact stream: {}",
+            done.rows,
+            done.frames,
+            done.out.join("analysis.csv").display()
+        );
+        if done.lost_bytes > 0 {
+            eprintln!(
+                "warning: the stream ends with {} bytes of a frame cut off (a killed run?); it was not analysed",
+                done.lost_bytes
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let (snapshot, format) = match &run_dir {
+        Some(run) => {
+            let Some(at) = args.at else {
+                anyhow::bail!(
+                    "{} is a directory: give --at T (one frame of its contact stream) or --every K (analysis.csv of its frames)",
+                    run.display()
+                );
+            };
+            (bnp::stream::stream_snapshot(run, at)?.0, None)
+        }
+        None => {
+            if args.at.is_some() || args.every.is_some() {
+                anyhow::bail!("--at and --every read a run directory's contact stream; give the run directory");
+            }
+            let format = match args.format {
+                Some(FormatArg::Bnp) => Format::Bnp,
+                Some(FormatArg::Lammps) => Format::Lammps,
+                None => Format::detect(&args.files[0])?,
+            };
+            let snapshot = read_snapshot(&args.files, format, &args.lammps_columns, args.step)?;
+            (snapshot, Some(format))
+        }
     };
     bnp::resources::check_memory(
         "this analysis's PDF and correlation bins",
@@ -261,7 +311,8 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         object.insert(
             "options".into(),
             serde_json::json!({
-                "format": format!("{format:?}").to_lowercase(),
+                "format": format.map_or("stream".into(), |f| format!("{f:?}").to_lowercase()),
+                "at": args.at,
                 "lammps_columns": args.lammps_columns,
                 "step": args.step,
                 "passes": args.passes,
@@ -309,6 +360,17 @@ fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
     for path in bnp::plot::plot_runs(&runs, &out, args.cycle)? {
         println!("wrote {}", path.display());
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn export_contacts(args: ExportContactsArgs) -> anyhow::Result<ExitCode> {
+    let out = args.out.unwrap_or_else(|| args.run.join("lammps_contacts"));
+    let frames = bnp::stream::export_stream_lammps(&args.run, args.every, &out)?;
+    println!(
+        "wrote {frames} frames to {} and {}",
+        out.join("particles.dump").display(),
+        out.join("contacts.dump").display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 

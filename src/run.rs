@@ -5,7 +5,8 @@
 use crate::engine::{build_engine, engine_from_state, Engine, EngineError};
 use crate::output::checkpoint::{read_checkpoint, CheckpointError, Checkpointer, OutputPosition};
 use crate::output::{
-    write_particles, EventsSink, OutputError, RunDirectory, SeriesSink, Sink, SnapshotSink, VtkSink,
+    write_particles, AnalysisSink, ContactStreamSink, EventsSink, OutputError, RunDirectory,
+    SeriesSink, Sink, SnapshotSink, VtkSink,
 };
 use crate::scene::{LoadedScene, SceneError};
 use std::path::PathBuf;
@@ -202,8 +203,9 @@ fn open_run(loaded: &LoadedScene, options: &RunOptions) -> Result<OpenedRun, Run
     })
 }
 
-/// The outputs every run writes: `series.csv`, the CSV snapshots and their VTK twins, opened
-/// fresh or at a checkpoint's `position`.
+/// The run's outputs: `series.csv`, the CSV snapshots and their VTK twins, `events.csv`, and
+/// the in-run analysis and the contact stream when the scene asks for them; opened fresh or at
+/// a checkpoint's `position`.
 fn standard_sinks<'a>(
     dir: &RunDirectory,
     loaded: &LoadedScene,
@@ -216,13 +218,21 @@ fn standard_sinks<'a>(
         ),
         None => (SeriesSink::create(dir, loaded)?, EventsSink::create(dir)),
     };
-    let done = resume_from.map_or(0, |(p, _)| p.snapshots_written as usize);
-    Ok(vec![
+    let position = resume_from.map(|(p, _)| p);
+    let done = position.map_or(0, |p| p.snapshots_written as usize);
+    let mut sinks: Vec<Box<dyn Sink + 'a>> = vec![
         Box::new(series),
         Box::new(SnapshotSink::new(dir, loaded, done)),
         Box::new(VtkSink::new(dir, loaded, done)),
         Box::new(events),
-    ])
+    ];
+    if let Some(analysis) = AnalysisSink::new(dir, loaded, position)? {
+        sinks.push(Box::new(analysis));
+    }
+    if let Some(stream) = ContactStreamSink::new(dir, loaded, position)? {
+        sinks.push(Box::new(stream));
+    }
+    Ok(sinks)
 }
 
 /// A resume continues to the scene's end, which must not lie before the checkpoint: rows and

@@ -15,9 +15,9 @@ pub mod pdf;
 pub mod plot;
 pub mod read;
 pub mod report;
-pub mod stream;
-pub mod timeline;
 mod snapshot;
+pub mod stream;
 mod tables;
+pub mod timeline;
 
 pub use snapshot::{AnalysisError, Contact, Particle, Snapshot};

@@ -6,7 +6,7 @@
 //! `contacts.bin`: the header (`STREAM_MAGIC`, version u64), then frames. A frame: its header
 //! (`FRAME_MAGIC`, step u64, t f64, cycle f64 (NaN without vibration), particles u64,
 //! contacts u64), the particles (id i64, radius, x, y, z: 40 bytes each), the contacts (i i64,
-//! j i64, kind u64 (0 particle-particle, 1 base, 2 wall; j is then -1 or -2), normal x y z,
+//! j i64, kind u64 (0 particle-particle, 1 base, 2 wall; j is then -2 (base) or -1 (wall)), normal x y z,
 //! overlap, F_n, |F_t|, force x y z, point x y z: 120 bytes each). All little-endian; units
 //! d0, m0 g, t0.
 //!
@@ -44,7 +44,7 @@ pub enum StreamKind {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamContact {
     pub i: i64,
-    /// The other particle's id, or -1 (base), -2 (wall).
+    /// The other particle's id, or -2 (base), -1 (wall).
     pub j: i64,
     pub kind: StreamKind,
     /// Unit normal, from j to i.
@@ -174,7 +174,12 @@ fn stream_error(path: &Path, message: impl Into<String>) -> AnalysisError {
 }
 
 /// Checks a file header: the magic, then the version.
-fn check_header(path: &Path, bytes: &[u8], magic: [u8; 8], what: &str) -> Result<(), AnalysisError> {
+fn check_header(
+    path: &Path,
+    bytes: &[u8],
+    magic: [u8; 8],
+    what: &str,
+) -> Result<(), AnalysisError> {
     if bytes.len() < HEADER_BYTES as usize || bytes[..8] != magic {
         return Err(stream_error(path, format!("not a bnp {what} (bad header)")));
     }
@@ -276,7 +281,8 @@ impl StreamReader {
         }
         let mut fields = Fields(&head[32..]);
         let (particles, contacts) = (fields.u64(), fields.u64());
-        let end = offset + FRAME_HEADER_BYTES + particles * PARTICLE_BYTES + contacts * CONTACT_BYTES;
+        let end =
+            offset + FRAME_HEADER_BYTES + particles * PARTICLE_BYTES + contacts * CONTACT_BYTES;
         Ok((end <= length).then_some(end))
     }
 
@@ -314,7 +320,9 @@ impl StreamReader {
                 other => {
                     return Err(stream_error(
                         &self.path,
-                        format!("frame at byte {offset}: contact kind {other} (0, 1 or 2 expected)"),
+                        format!(
+                            "frame at byte {offset}: contact kind {other} (0, 1 or 2 expected)"
+                        ),
                     ))
                 }
             };
@@ -483,7 +491,10 @@ mod tests {
         bytes[8..16].copy_from_slice(&7u64.to_le_bytes());
         std::fs::write(&path, &bytes).unwrap();
         let err = StreamReader::open(&path).err().unwrap().to_string();
-        assert!(err.contains("version 7") && err.contains("version 1"), "{err}");
+        assert!(
+            err.contains("version 7") && err.contains("version 1"),
+            "{err}"
+        );
         std::fs::write(&path, b"id,x,y\n1,2,3\n").unwrap();
         let err = StreamReader::open(&path).err().unwrap().to_string();
         assert!(err.contains("not a bnp contact stream"), "{err}");

@@ -257,7 +257,10 @@ mod tests {
         let n = snapshot.particles.len();
         for i in 0..n {
             for j in i + 1..n {
-                let (p, q) = (snapshot.particles[i].position, snapshot.particles[j].position);
+                let (p, q) = (
+                    snapshot.particles[i].position,
+                    snapshot.particles[j].position,
+                );
                 let d = crate::snapshot::distance(p, q);
                 if d < 1.0 && (i * 31 + j * 17) % 5 != 0 {
                     snapshot.contacts.push(Contact {
@@ -287,11 +290,18 @@ mod tests {
         let strong = row.strong.expect("asked");
         assert_eq!(
             (strong.count, strong.largest, strong.mean_fn),
-            (whole.strong.count, whole.strong.largest, whole.strong.mean_fn)
+            (
+                whole.strong.count,
+                whole.strong.largest,
+                whole.strong.mean_fn
+            )
         );
         let fit = row.fit.expect("asked").expect("fitted");
         let reference = whole.pdf.fit.expect("fitted");
-        assert_eq!((fit.a, fit.b, fit.beta), (reference.a, reference.b, reference.beta));
+        assert_eq!(
+            (fit.a, fit.b, fit.beta),
+            (reference.a, reference.b, reference.beta)
+        );
         let edges: Vec<usize> = whole.mst.passes.iter().map(|p| p.largest.edges).collect();
         assert_eq!(row.mst_edges.expect("asked"), edges);
         let correlation = row.correlation.expect("asked");
@@ -315,7 +325,10 @@ mod tests {
         assert_eq!(cell("cycle"), "");
         assert_eq!(cell("networks"), "");
         assert_eq!(cell("mst_edges_5"), "");
-        assert_eq!(cell("strong_networks"), &row.strong.unwrap().count.to_string());
+        assert_eq!(
+            cell("strong_networks"),
+            &row.strong.unwrap().count.to_string()
+        );
         assert_eq!(cell("contacts"), &snapshot.contacts.len().to_string());
     }
 
@@ -323,6 +336,10 @@ mod tests {
     fn an_unknown_part_names_the_known_ones() {
         assert_eq!(Part::parse("mst"), Ok(Part::Mst));
         let err = Part::parse("msts").unwrap_err();
-        assert!(err.contains("`msts`") && err.contains("networks, strong, pdf, mst, correlation, length"), "{err}");
+        assert!(
+            err.contains("`msts`")
+                && err.contains("networks, strong, pdf, mst, correlation, length"),
+            "{err}"
+        );
     }
 }

@@ -19,6 +19,12 @@ pub struct OutputPosition {
     pub snapshots_written: u64,
     /// Length of series.csv in bytes (rows after it are dropped on resume).
     pub series_bytes: u64,
+    /// Lengths in bytes of the in-run analysis files and the contact stream and its index
+    /// (0 for a file the run does not write); what lies past them is dropped on resume.
+    pub analysis_bytes: u64,
+    pub correlation_bytes: u64,
+    pub stream_bytes: u64,
+    pub stream_index_bytes: u64,
 }
 
 /// A checkpoint's content.
@@ -181,6 +187,14 @@ pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), Outp
     e.u64(o.next_row);
     e.u64(o.snapshots_written);
     e.u64(o.series_bytes);
+    for bytes in [
+        o.analysis_bytes,
+        o.correlation_bytes,
+        o.stream_bytes,
+        o.stream_index_bytes,
+    ] {
+        e.u64(bytes);
+    }
     let sum = fnv1a(&e.0);
     e.u64(sum);
     write_atomically(path, &e.0)
@@ -223,11 +237,19 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
         for _ in 0..pair_count {
             pairs.push((d.u64()? as u32, d.u64()? as u32, d.vector()?));
         }
-        let output = OutputPosition {
+        let mut output = OutputPosition {
             next_row: d.u64()?,
             snapshots_written: d.u64()?,
             series_bytes: d.u64()?,
+            ..OutputPosition::default()
         };
+        // Checkpoints written before the in-run analysis and the stream end here.
+        if d.at < body.len() {
+            output.analysis_bytes = d.u64()?;
+            output.correlation_bytes = d.u64()?;
+            output.stream_bytes = d.u64()?;
+            output.stream_index_bytes = d.u64()?;
+        }
         if d.at != body.len() {
             return Err("trailing bytes".into());
         }

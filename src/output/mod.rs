@@ -1,13 +1,17 @@
 //! Run outputs (README, "Outputs"): the resolved scene, `series.csv`, and particle/contact
 //! snapshots. Units: lengths d0, times t0, velocities d0/t0, forces m0 g, energies m0 g d0.
 
+mod analysis_sink;
 pub mod checkpoint;
+mod contact_stream;
 mod events;
 mod series;
 mod sink;
 mod snapshot_csv;
 pub mod vtk;
 
+pub use analysis_sink::{AnalysisSink, AnalysisTables};
+pub use contact_stream::ContactStreamSink;
 pub use events::EventsSink;
 pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
 pub use sink::Sink;
@@ -155,6 +159,26 @@ impl RunDirectory {
         self.snapshot_dir().join(format!("{kind}.pvd"))
     }
 
+    /// The in-run analysis, one row per analysis time (`run.analyze_every`).
+    pub fn analysis_csv(&self) -> PathBuf {
+        self.root.join("analysis.csv")
+    }
+
+    /// The in-run force correlation, one row per (analysis time, bin).
+    pub fn analysis_correlation_csv(&self) -> PathBuf {
+        self.root.join("analysis_correlation.csv")
+    }
+
+    /// The contact-force stream (`run.contacts_every`); its index is beside it.
+    pub fn contact_stream(&self) -> PathBuf {
+        self.root.join("contacts.bin")
+    }
+
+    /// The contact stream's index by time.
+    pub fn contact_stream_index(&self) -> PathBuf {
+        self.root.join("contacts.index")
+    }
+
     /// Guard events of a `run.on_guard = "warn"` run.
     pub fn events_csv(&self) -> PathBuf {
         self.root.join("events.csv")
@@ -217,4 +241,40 @@ pub(crate) fn write_atomically_with(
         path: path.to_owned(),
         source,
     })
+}
+
+/// Opens `path` to append after its first `length` bytes (what a checkpoint saw; anything
+/// later is dropped), or, for a file not yet written (`length` 0), creates it with `header`.
+pub(crate) fn reopen_at(
+    path: &Path,
+    length: u64,
+    header: &[u8],
+) -> Result<std::fs::File, OutputError> {
+    let io = |source| OutputError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    if length == 0 {
+        std::fs::write(path, header).map_err(io)?;
+    } else {
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(io)?;
+        file.set_len(length).map_err(io)?;
+    }
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(io)
+}
+
+/// The length of `path` in bytes, for a checkpoint.
+pub(crate) fn file_length(path: &Path) -> Result<u64, OutputError> {
+    Ok(std::fs::metadata(path)
+        .map_err(|source| OutputError::Io {
+            path: path.to_owned(),
+            source,
+        })?
+        .len())
 }

@@ -230,19 +230,7 @@ impl SeriesSink {
         position: &OutputPosition,
     ) -> Result<SeriesSink, OutputError> {
         let path = dir.series_path();
-        let io_err = |source| OutputError::Io {
-            path: path.clone(),
-            source,
-        };
-        let file = std::fs::OpenOptions::new()
-            .write(true)
-            .open(&path)
-            .map_err(io_err)?;
-        file.set_len(position.series_bytes).map_err(io_err)?;
-        let file = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&path)
-            .map_err(io_err)?;
+        let file = super::reopen_at(&path, position.series_bytes, b"")?;
         let writer = csv::WriterBuilder::new()
             .has_headers(false)
             .from_writer(file);
@@ -307,12 +295,7 @@ impl Sink for SeriesSink {
 
     fn save_position(&self, position: &mut OutputPosition) -> Result<(), OutputError> {
         position.next_row = self.next_row;
-        position.series_bytes = std::fs::metadata(&self.path)
-            .map_err(|source| OutputError::Io {
-                path: self.path.clone(),
-                source,
-            })?
-            .len();
+        position.series_bytes = super::file_length(&self.path)?;
         Ok(())
     }
 }

@@ -1,6 +1,7 @@
 //! Scenes: the TOML format of README "Scenes" with Table I defaults, `--set` overrides,
 //! resolution of derived defaults (kt, dt) and validation that names the key path.
 
+mod intervals;
 mod packing;
 mod validate;
 
@@ -8,6 +9,7 @@ pub use packing::{read_packing, write_packing, PackedParticle};
 pub use validate::TimeStepLimits;
 
 use crate::contact::law::LawParams;
+pub use intervals::{analysis_plan, Every, Interval};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -78,6 +80,10 @@ pub struct Scene {
     pub packing: PackingParams,
 }
 
+fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
 /// Run control. Times are in vibration cycles when the container vibrates, in t0 otherwise.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -114,6 +120,30 @@ pub struct RunParams {
     /// What a runtime guard does: stop the run (default), or record the event in `events.csv`
     /// and go on (a non-finite state always stops).
     pub on_guard: GuardAction,
+    /// In-run analysis: how often (cycles, t0 without vibration, or "N steps") the parts in
+    /// `analyses` are computed from the engine's contacts into `analysis.csv`; none when absent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub analyze_every: Option<Interval>,
+    /// Parts of the in-run analysis: `networks`, `strong`, `pdf`, `mst`, `correlation`,
+    /// `length` (README, "Analysis through time").
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub analyses: Vec<String>,
+    /// Own interval of the PDF fit (default `analyze_every`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pdf_every: Option<Interval>,
+    /// Own interval of the multipass MST (default `analyze_every`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mst_every: Option<Interval>,
+    /// Own interval of the force correlation (default `analyze_every`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub correlation_every: Option<Interval>,
+    /// Own interval of the length scale (default `analyze_every`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub length_every: Option<Interval>,
+    /// Write every contact and particle to the contact stream `contacts.bin` every this many
+    /// steps (0: never).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub contacts_every: u64,
     /// Run even when dt is above the mode's limit (a warning instead of a refusal); the
     /// resolved scene records it, so a run with a badly resolved contact says so.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
@@ -266,6 +296,13 @@ impl Default for RunParams {
             unsafe_dt: false,
             max_overlap: crate::engine::OVERLAP_LIMIT,
             on_guard: GuardAction::Stop,
+            analyze_every: None,
+            analyses: Vec::new(),
+            pdf_every: None,
+            mst_every: None,
+            correlation_every: None,
+            length_every: None,
+            contacts_every: 0,
         }
     }
 }
@@ -528,6 +565,7 @@ pub fn prepare_scene(mut scene: Scene, base_dir: PathBuf) -> Result<LoadedScene,
     validate::validate_parameters(&scene)?;
     scene.resolve_defaults();
     scene.check_time_step()?;
+    analysis_plan(&scene, scene.run.dt.expect("defaults are resolved"))?;
     let file = scene.packing.file.clone().ok_or_else(|| SceneError::Invalid {
         key: "packing.file".into(),
         message: "no packing given; set it to a CSV of id,species,x,y,z,radius (relative to the scene file)".into(),
