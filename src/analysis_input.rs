@@ -23,8 +23,8 @@ pub fn analysis_snapshot(particles: &ParticleSet, records: &[ContactRecord]) -> 
             .iter()
             .filter(|r| r.kind == ContactKind::Particle && r.normal_force > 0.0)
             .map(|r| Contact {
-                i: index[&r.i],
-                j: index[&r.j],
+                i: index.of(r.i),
+                j: index.of(r.j),
                 normal_force: r.normal_force,
                 point: [r.point.x, r.point.y, r.point.z],
             })

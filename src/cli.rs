@@ -189,9 +189,10 @@ pub struct RunArgs {
     #[arg(long, value_name = "CYCLES", value_parser = positive, allow_negative_numbers = true)]
     pub checkpoint_every: Option<f64>,
     /// Continue the run in DIR from its checkpoint, appending to its outputs. Only its length
-    /// (--cycles, --duration) and --checkpoint-every may change; the change is recorded in its
-    /// scene.toml.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "out", "overwrite", "overrides", "dt", "unsafe_dt"])]
+    /// (--cycles, --duration), --checkpoint-every and its in-run analysis and contact stream
+    /// (--set run.analyze_every=..., run.analyses, run.*_every, run.contacts_every) may change;
+    /// the change is recorded in its scene.toml.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "out", "overwrite", "dt", "unsafe_dt"])]
     pub resume: Option<PathBuf>,
     /// Run length in vibration cycles (sets run.cycles).
     #[arg(long, value_parser = positive, allow_negative_numbers = true)]

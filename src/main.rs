@@ -93,6 +93,9 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         (None, Some(scene)) => (scene.clone(), args.out.clone()),
         (None, None) => unreachable!("clap requires a scene unless --resume is given"),
     };
+    if args.resume.is_some() {
+        bnp::run::check_resume_overrides(&args.overrides)?;
+    }
     let loaded = load_scene(&scene_path, &args.all_overrides())?;
     let vibrating = loaded.scene.vibration.is_some();
     anyhow::ensure!(
@@ -122,7 +125,7 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     );
     let summary = run_scene(&loaded, &options, &stop, &mut observer)?;
     let dir = bnp::output::RunDirectory::open(&summary.out);
-    let plots = bnp::plot::plot_runs(&[dir.read_series()?], &dir.plots_dir(), None)?;
+    let plots = bnp::plot::plot_run_directory(&dir, &dir.plots_dir(), None)?;
     let state = if summary.stopped_early {
         "stopped early (Ctrl-C)"
     } else {
@@ -345,11 +348,6 @@ fn bench_analysis(args: BenchAnalysisArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
-    let runs = args
-        .runs
-        .iter()
-        .map(|r| bnp::output::RunDirectory::open(r).read_series())
-        .collect::<Result<Vec<_>, _>>()?;
     let out = args.out.clone().unwrap_or_else(|| {
         if args.runs.len() == 1 {
             bnp::output::RunDirectory::open(&args.runs[0]).plots_dir()
@@ -357,7 +355,17 @@ fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
             PathBuf::from("plots")
         }
     });
-    for path in bnp::plot::plot_runs(&runs, &out, args.cycle)? {
+    let written = if let [run] = &args.runs[..] {
+        bnp::plot::plot_run_directory(&bnp::output::RunDirectory::open(run), &out, args.cycle)?
+    } else {
+        let runs = args
+            .runs
+            .iter()
+            .map(|r| bnp::output::RunDirectory::open(r).read_series())
+            .collect::<Result<Vec<_>, _>>()?;
+        bnp::plot::plot_runs(&runs, &out, args.cycle)?
+    };
+    for path in written {
         println!("wrote {}", path.display());
     }
     Ok(ExitCode::SUCCESS)

@@ -295,6 +295,171 @@ pub fn plot_runs(
     ])
 }
 
+/// Contacts a PDF fit must have been made of to be drawn in `networks.svg`.
+const FIT_MIN_CONTACTS: f64 = 1000.0;
+
+/// (x, y) points of two columns of a table, finite ones within `window` of x (and, given
+/// `keep`, only the rows it marks).
+fn named_points(
+    table: &SeriesTable,
+    (x, y): (&str, &str),
+    window: (f64, f64),
+    keep: Option<&[bool]>,
+) -> Vec<(f64, f64)> {
+    table
+        .named(x)
+        .iter()
+        .zip(table.named(y))
+        .enumerate()
+        .filter(|(k, (a, b))| {
+            keep.is_none_or(|keep| keep[*k])
+                && a.is_finite()
+                && b.is_finite()
+                && **a >= window.0
+                && **a <= window.1
+        })
+        .map(|(_, (a, b))| (*a, *b))
+        .collect()
+}
+
+/// Writes `networks.svg` from a run's in-run analysis (`analysis.csv`): the number of force
+/// networks, the largest network's and the strong subnetwork's sizes, the coordination number
+/// (Fig. 10b), and the Eq. 11 fit's parameters where the PDF was fitted, through one cycle
+/// (`cycle`, or cycle 10 when the analysis covers it, else its last whole cycle, else all of
+/// it). Returns None when the table has no network or fit columns filled.
+pub fn plot_networks(
+    analysis: &SeriesTable,
+    series: &SeriesTable,
+    out: &Path,
+    cycle: Option<f64>,
+) -> Result<Option<PathBuf>, PlotError> {
+    let vibrating = analysis.named("cycle").iter().any(|c| c.is_finite());
+    let x = if vibrating { "cycle" } else { "t" };
+    let xs: Vec<f64> = analysis
+        .named(x)
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
+    let (Some(&first), Some(&last)) = (xs.first(), xs.last()) else {
+        return Ok(None);
+    };
+    let window = match cycle {
+        Some(c) => (c, c + 1.0),
+        None if vibrating && last - first >= 1.0 => {
+            let from = if first <= 10.0 && last >= 11.0 {
+                10.0
+            } else {
+                (last - 1.0).floor().max(first)
+            };
+            (from, from + 1.0)
+        }
+        None => (first, last),
+    };
+    let curve = |column: &str, label: &str, colour: RGBColor, dashed: bool| Curve {
+        points: named_points(analysis, (x, column), window, None),
+        label: label.into(),
+        colour,
+        dashed,
+    };
+    let networks = vec![curve("networks", "force networks", BLUE, false)];
+    let sizes = vec![
+        curve("largest_particles", "largest network", BLUE, false),
+        curve(
+            "strong_largest_particles",
+            "largest strong (F_n > mean) network",
+            RED,
+            false,
+        ),
+    ];
+    // Only fits the data determine: each error below its value, over at least
+    // `FIT_MIN_CONTACTS` contacts (in flight a PDF of a few hundred contacts fits anything).
+    let contacts = analysis.named("contacts");
+    let determined: Vec<bool> = (0..analysis.named(x).len())
+        .map(|k| {
+            contacts.get(k).is_some_and(|&n| n >= FIT_MIN_CONTACTS)
+                && ["eq11_a", "eq11_b", "eq11_beta"].iter().all(|name| {
+                    let (v, e) = (analysis.named(name), analysis.named(&format!("{name}_err")));
+                    e.get(k).zip(v.get(k)).is_some_and(|(e, v)| *e < v.abs())
+                })
+        })
+        .collect();
+    let fit_curve = |column: &str, label: &str, colour: RGBColor| Curve {
+        points: named_points(analysis, (x, column), window, Some(&determined)),
+        label: label.into(),
+        colour,
+        dashed: false,
+    };
+    let fit = vec![
+        fit_curve("eq11_a", "a", BLUE),
+        fit_curve("eq11_b", "b", RED),
+        fit_curve("eq11_beta", "beta", GREEN),
+    ];
+    let mut coordination = vec![curve(
+        "coordination",
+        "pushing contacts (F_n > 0), the analysis's",
+        BLACK,
+        false,
+    )];
+    if vibrating {
+        coordination.push(Curve {
+            points: points(series, SeriesColumn::Coordination, Some(window)),
+            label: "touching contacts, series.csv (Fig. 10)".into(),
+            colour: RGBColor(150, 150, 150),
+            dashed: false,
+        });
+    }
+    let filled = |curves: &[Curve]| curves.iter().any(|c| !c.points.is_empty());
+    if !filled(&networks) && !filled(&sizes) && !filled(&fit) {
+        return Ok(None);
+    }
+    let x_label = if vibrating { "cycles" } else { "t / t0" };
+    let span = format!("{:.3} to {:.3} {x_label}", window.0, window.1);
+    let titles = [
+        format!("force networks, {span}"),
+        format!("largest network and strong subnetwork, {span}"),
+        format!("coordination number, {span} (Fig. 10b)"),
+        format!("force PDF, Eq. 11 fit ({FIT_MIN_CONTACTS} contacts or more, errors below values), {span}"),
+    ];
+    let fitted = filled(&fit);
+    let mut panels = vec![
+        (titles[0].as_str(), x_label, "networks", networks),
+        (titles[1].as_str(), x_label, "particles", sizes),
+        (
+            titles[2].as_str(),
+            x_label,
+            "contacts per particle",
+            coordination,
+        ),
+    ];
+    if fitted {
+        panels.push((titles[3].as_str(), x_label, "a, b, beta", fit));
+    }
+    save(
+        &out.join("networks.svg"),
+        (900, 300 * panels.len() as u32),
+        &panels,
+    )
+    .map(Some)
+}
+
+/// Every plot of one run directory into `out`: those of [`plot_runs`], and `networks.svg`
+/// when the run has an in-run analysis.
+pub fn plot_run_directory(
+    dir: &crate::output::RunDirectory,
+    out: &Path,
+    cycle: Option<f64>,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let series = dir.read_series()?;
+    let mut written = plot_runs(std::slice::from_ref(&series), out, cycle)?;
+    let analysis_path = dir.analysis_csv();
+    if analysis_path.exists() {
+        let analysis = SeriesTable::read(&analysis_path, dir.label())?;
+        written.extend(plot_networks(&analysis, &series, out, cycle)?);
+    }
+    Ok(written)
+}
+
 /// Centre-of-mass error against cost of every trade-off setting (log cost axis), the Pareto
 /// front joined.
 pub fn plot_pareto(

@@ -52,6 +52,8 @@ pub struct ProgressBarObserver {
     bar: ProgressBar,
     unit_name: &'static str,
     log: LogLines,
+    /// The step of the first report (a resumed run starts past 0): rates count from it.
+    first_step: Option<u64>,
 }
 
 impl ProgressBarObserver {
@@ -69,6 +71,7 @@ impl ProgressBarObserver {
             bar,
             unit_name: if vibrating { "cycle" } else { "t0" },
             log: LogLines::new(quiet),
+            first_step: None,
         }
     }
 }
@@ -85,8 +88,15 @@ impl RunObserver for ProgressBarObserver {
             p.time, self.unit_name, p.scene_time, p.steps, p.total_steps
         );
         let percent = 100 * p.steps / p.total_steps.max(1);
+        let Some(first) = self.first_step else {
+            // The starting point: nothing run yet, so no rate to log.
+            self.first_step = Some(p.steps);
+            self.bar.reset_eta();
+            self.bar.set_message(message);
+            return;
+        };
         self.log.maybe(Some(percent), |elapsed| {
-            let rate = p.steps as f64 / elapsed.as_secs_f64().max(1e-9);
+            let rate = p.steps.saturating_sub(first) as f64 / elapsed.as_secs_f64().max(1e-9);
             let eta = p.total_steps.saturating_sub(p.steps) as f64 / rate.max(1e-9);
             format!(
                 "progress {percent:>3}%: {message}, {rate:.0} steps/s, {:.0} s elapsed, ETA {eta:.0} s",

@@ -118,6 +118,7 @@ pub fn run_scene_with<'a>(
         scene_time: engine.time() / scene.time_unit(),
     };
 
+    observer.progress(&progress(engine.as_ref()));
     let mut stopped_early = false;
     while engine.steps() < total_steps {
         if stop.load(Ordering::Relaxed) {
@@ -235,6 +236,32 @@ fn standard_sinks<'a>(
     Ok(sinks)
 }
 
+/// Scene keys a resume may `--set`: outputs that start from the checkpoint on and change no
+/// result (the in-run analysis and the contact stream).
+pub const RESUMABLE_KEYS: [&str; 7] = [
+    "run.analyze_every",
+    "run.analyses",
+    "run.pdf_every",
+    "run.mst_every",
+    "run.correlation_every",
+    "run.length_every",
+    "run.contacts_every",
+];
+
+/// Refuses a `--set` on a resume that would change anything but [`RESUMABLE_KEYS`].
+pub fn check_resume_overrides(overrides: &[String]) -> Result<(), RunError> {
+    for o in overrides {
+        let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+        if !RESUMABLE_KEYS.contains(&key) {
+            return Err(RunError::Resume(format!(
+                "--set {key} cannot change on --resume: the run continues with the scene it started with. A resume may set only {} (and --cycles, --duration, --checkpoint-every)",
+                RESUMABLE_KEYS.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// A resume continues to the scene's end, which must not lie before the checkpoint: rows and
 /// snapshots past a shorter target would be cut off.
 fn check_resume_target(loaded: &LoadedScene, checkpoint_time: f64) -> Result<(), RunError> {
@@ -287,6 +314,20 @@ fn record_resumed_scene(
         changes.push(format!(
             "run.checkpoint_every {:?} -> {:?}",
             was.checkpoint_every, now.checkpoint_every
+        ));
+    }
+    // The outputs the run writes from here on (they change no result).
+    let outputs = |r: &crate::scene::RunParams| {
+        format!(
+            "analyze_every {:?}, analyses {:?}, pdf/mst/correlation/length_every {:?}/{:?}/{:?}/{:?}, contacts_every {}",
+            r.analyze_every, r.analyses, r.pdf_every, r.mst_every, r.correlation_every, r.length_every, r.contacts_every
+        )
+    };
+    if outputs(was) != outputs(now) {
+        changes.push(format!(
+            "run outputs ({}) -> ({})",
+            outputs(was),
+            outputs(now)
         ));
     }
     if changes.is_empty() {

@@ -78,6 +78,51 @@ impl Container {
     }
 }
 
+/// Particle ids to indices. The ids of a packing are nearly always 1..=n, so a table
+/// indexed by id is the common case (built and read in a few µs for a 7601 bed, where hashing
+/// every contact's two ids each step of an in-run analysis cost a millisecond); scattered ids
+/// fall back to a hash map.
+pub enum IdIndex {
+    Dense { first: i64, index: Vec<usize> },
+    Sparse(std::collections::HashMap<i64, usize>),
+}
+
+impl IdIndex {
+    pub fn new(ids: &[i64]) -> IdIndex {
+        let (low, high) = ids
+            .iter()
+            .fold((i64::MAX, i64::MIN), |(a, b), &id| (a.min(id), b.max(id)));
+        let span = high.saturating_sub(low) as u128 + 1;
+        if ids.is_empty() || span > 4 * ids.len() as u128 {
+            return IdIndex::Sparse(ids.iter().enumerate().map(|(k, &id)| (id, k)).collect());
+        }
+        let mut index = vec![usize::MAX; span as usize];
+        for (k, &id) in ids.iter().enumerate() {
+            index[(id - low) as usize] = k;
+        }
+        IdIndex::Dense { first: low, index }
+    }
+
+    /// The index of particle `id`, if there is one.
+    pub fn get(&self, id: i64) -> Option<usize> {
+        match self {
+            IdIndex::Dense { first, index } => id
+                .checked_sub(*first)
+                .and_then(|k| usize::try_from(k).ok())
+                .and_then(|k| index.get(k))
+                .copied()
+                .filter(|&k| k != usize::MAX),
+            IdIndex::Sparse(map) => map.get(&id).copied(),
+        }
+    }
+
+    /// The index of particle `id`, which must exist (it came from the same particle set).
+    pub fn of(&self, id: i64) -> usize {
+        self.get(id)
+            .unwrap_or_else(|| panic!("particle id {id} is not in the set"))
+    }
+}
+
 /// Particle state, structure of arrays, indexed 0..N in packing order.
 #[derive(Debug, Clone)]
 pub struct ParticleSet {
@@ -142,12 +187,8 @@ impl ParticleSet {
     }
 
     /// Index of each particle id (contact records name particles by id).
-    pub fn index_by_id(&self) -> std::collections::HashMap<i64, usize> {
-        self.ids
-            .iter()
-            .enumerate()
-            .map(|(k, &id)| (id, k))
-            .collect()
+    pub fn index_by_id(&self) -> IdIndex {
+        IdIndex::new(&self.ids)
     }
 
     pub fn is_empty(&self) -> bool {
@@ -270,4 +311,27 @@ fn container_colliders(container: &Container) -> (Collider, Vec<Collider>) {
         })
         .collect();
     (base, walls)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::IdIndex;
+
+    #[test]
+    fn ids_find_their_index_dense_or_scattered() {
+        for ids in [vec![3, 1, 2, 5], vec![10, -4, 1 << 40, 7]] {
+            let index = IdIndex::new(&ids);
+            assert_eq!(
+                matches!(index, IdIndex::Dense { .. }),
+                ids[0] == 3,
+                "a compact range is a table"
+            );
+            for (k, &id) in ids.iter().enumerate() {
+                assert_eq!(index.get(id), Some(k));
+            }
+            for missing in [4, 0, -5, i64::MAX, i64::MIN] {
+                assert_eq!(index.get(missing), None, "{missing}");
+            }
+        }
+    }
 }

@@ -344,7 +344,13 @@ impl SeriesTable {
 
     /// The column's values; empty when the file has no such column.
     pub fn column(&self, column: SeriesColumn) -> &[f64] {
-        self.columns.get(column.name()).map_or(&[], Vec::as_slice)
+        self.named(column.name())
+    }
+
+    /// The values of the column called `name` (any table read this way, e.g. `analysis.csv`);
+    /// empty when there is none.
+    pub fn named(&self, name: &str) -> &[f64] {
+        self.columns.get(name).map_or(&[], Vec::as_slice)
     }
 }
 

@@ -92,9 +92,9 @@ pub fn write_contacts_vtp(
     let mut connectivity = Vec::with_capacity(2 * records.len());
     let (mut fn_values, mut ft_values, mut kinds) = (Vec::new(), Vec::new(), Vec::new());
     for r in records {
-        let i = index[&r.i] as u64;
+        let i = index.of(r.i) as u64;
         let j = match r.kind {
-            ContactKind::Particle => index[&r.j] as u64,
+            ContactKind::Particle => index.of(r.j) as u64,
             ContactKind::Wall | ContactKind::Base => {
                 points.extend([r.point.x, r.point.y, r.point.z]);
                 (points.len() / 3 - 1) as u64
