@@ -20,6 +20,12 @@ fn run_args(out: &Path, cycles: &str) -> Vec<String> {
         cycles,
         "--set",
         "run.snapshots=[0.1,0.35]",
+        "--set",
+        "run.analyze_every=0.01",
+        "--set",
+        r#"run.analyses=["networks","strong","pdf","correlation"]"#,
+        "--set",
+        "run.contacts_every=1000",
         "--out",
     ]
     .iter()
@@ -93,6 +99,20 @@ fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
         whole_series, resumed_series,
         "series.csv has no gap or duplicate and equals the uninterrupted one"
     );
+    // The in-run analysis (but its wall times) and the contact stream resume as the series do.
+    let without_wall_time = |path: PathBuf| -> Vec<String> {
+        String::from_utf8(file(path))
+            .unwrap()
+            .lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_string())
+            .collect()
+    };
+    let rows = without_wall_time(whole.join("analysis.csv"));
+    assert_eq!(rows.len(), 41, "a header and a row every 0.01 cycle");
+    assert_eq!(rows, without_wall_time(killed.join("analysis.csv")));
+    for name in ["analysis_correlation.csv", "contacts.bin", "contacts.index"] {
+        assert_eq!(file(whole.join(name)), file(killed.join(name)), "{name} bitwise equal");
+    }
     for name in [
         "particles_0.100.csv",
         "contacts_0.100.csv",
@@ -235,8 +255,8 @@ fn runs_write_plots_and_vtk_files_that_parse() {
         .args(run_args(&run, "0.4"))
         .assert()
         .success()
-        .stdout(predicate::str::contains("3 plots"));
-    for plot in ["rise.svg", "cycle.svg", "coordination.svg"] {
+        .stdout(predicate::str::contains("4 plots"));
+    for plot in ["rise.svg", "cycle.svg", "coordination.svg", "networks.svg"] {
         let text = std::fs::read_to_string(run.join("plots").join(plot)).unwrap();
         assert!(
             text.starts_with("<svg") && text.contains("<polyline") && text.len() > 5000,
