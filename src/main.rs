@@ -12,9 +12,10 @@ use bnp_analysis::report::{analyze, AnalysisParams};
 use bnp_analysis::timeline::Part;
 use clap::Parser;
 use cli::{
-    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchScalingArgs, BenchStabilityArgs,
-    BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs, ExportArgs, ExportCommand,
-    ExportContactsArgs, FormatArg, ImportArgs, ImportCommand, PlotArgs, PrepareArgs, RunArgs,
+    AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchInRunArgs, BenchScalingArgs,
+    BenchStabilityArgs, BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs,
+    ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs, ImportCommand, PlotArgs,
+    PrepareArgs, RunArgs,
 };
 use progress::ProgressBarObserver;
 use std::path::PathBuf;
@@ -60,6 +61,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench {
             which: BenchCommand::Analysis(args),
         } => bench_analysis(args),
+        Command::Bench {
+            which: BenchCommand::InRun(args),
+        } => bench_in_run(args),
         Command::Bench {
             which: BenchCommand::VsLammps(args),
         } => bench_vs_lammps(args),
@@ -221,6 +225,14 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
 fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&args.scene, &args.overrides)?;
     println!("{}", bnp::bench::dem::bench_dem(&loaded, args.steps));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_in_run(args: BenchInRunArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_scene(&args.scene, &args.overrides)?;
+    let report =
+        bnp::bench::in_run::bench_in_run(&loaded, args.steps, args.stream_every, args.repeats)?;
+    println!("{report}");
     Ok(ExitCode::SUCCESS)
 }
 

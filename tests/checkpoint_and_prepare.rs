@@ -111,7 +111,11 @@ fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
     assert_eq!(rows.len(), 41, "a header and a row every 0.01 cycle");
     assert_eq!(rows, without_wall_time(killed.join("analysis.csv")));
     for name in ["analysis_correlation.csv", "contacts.bin", "contacts.index"] {
-        assert_eq!(file(whole.join(name)), file(killed.join(name)), "{name} bitwise equal");
+        assert_eq!(
+            file(whole.join(name)),
+            file(killed.join(name)),
+            "{name} bitwise equal"
+        );
     }
     for name in [
         "particles_0.100.csv",

@@ -115,7 +115,11 @@ pub fn analyze_parts(snapshot: &Snapshot, parts: &[Part], params: &AnalysisParam
     if asked(Part::Strong) {
         row.strong = Some(strong_subnetwork(n, &edges, &forces));
     }
-    let f = normalised(&forces);
+    let f = if asked(Part::Pdf) || asked(Part::Correlation) {
+        normalised(&forces)
+    } else {
+        Vec::new()
+    };
     if asked(Part::Pdf) {
         row.fit = Some(fit_pdf(&histogram(&f, params.pdf_bin_width), Model::Eq11));
     }

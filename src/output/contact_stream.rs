@@ -105,12 +105,12 @@ impl ContactStreamSink {
 
 impl Sink for ContactStreamSink {
     fn wants_contacts(&self, engine: &dyn Engine) -> bool {
-        (engine.steps() + 1) % self.every == 0
+        (engine.steps() + 1).is_multiple_of(self.every)
     }
 
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
         let step = engine.steps();
-        if step == 0 || step % self.every != 0 {
+        if step == 0 || !step.is_multiple_of(self.every) {
             return Ok(());
         }
         let t = engine.time();

@@ -62,7 +62,7 @@ impl Every {
     pub fn due(&self, step: u64, t: f64, dt: f64) -> bool {
         step > 0
             && match *self {
-                Every::Steps(n) => step % n == 0,
+                Every::Steps(n) => step.is_multiple_of(n),
                 Every::Time(tau) => ((t + 0.5 * dt) / tau).floor() > ((t - 0.5 * dt) / tau).floor(),
             }
     }
