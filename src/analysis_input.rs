@@ -8,6 +8,19 @@ use bnp_analysis::{Contact, Particle, Snapshot};
 /// Particles and the particle-particle contacts with F_n > 0 of `records`.
 pub fn analysis_snapshot(particles: &ParticleSet, records: &[ContactRecord]) -> Snapshot {
     let index = particles.index_by_id();
+    // Sized for every record up front: grown push by push, it was copied a dozen times.
+    let mut contacts = Vec::with_capacity(records.len());
+    contacts.extend(
+        records
+            .iter()
+            .filter(|r| r.kind == ContactKind::Particle && r.normal_force > 0.0)
+            .map(|r| Contact {
+                i: index.of(r.i),
+                j: index.of(r.j),
+                normal_force: r.normal_force,
+                point: [r.point.x, r.point.y, r.point.z],
+            }),
+    );
     Snapshot {
         particles: (0..particles.len())
             .map(|i| {
@@ -19,15 +32,6 @@ pub fn analysis_snapshot(particles: &ParticleSet, records: &[ContactRecord]) -> 
                 }
             })
             .collect(),
-        contacts: records
-            .iter()
-            .filter(|r| r.kind == ContactKind::Particle && r.normal_force > 0.0)
-            .map(|r| Contact {
-                i: index.of(r.i),
-                j: index.of(r.j),
-                normal_force: r.normal_force,
-                point: [r.point.x, r.point.y, r.point.z],
-            })
-            .collect(),
+        contacts,
     }
 }

@@ -54,6 +54,10 @@ pub struct DemEngine {
     pairs: PairList,
     /// Each pair's force and torque at the last evaluation (zero when not touching).
     pair_out: Vec<PairOutput>,
+    /// The pair pass's record buffers, kept from step to step while recording: a chunk's
+    /// records fill a few hundred kB, which the allocator maps fresh each time, and the page
+    /// faults of touching them cost more than an every-step network analysis itself.
+    record_buffers: Vec<Vec<ContactRecord>>,
     base_shear: Vec<Vector>,
     wall_shear: Vec<Vector>,
     /// Each particle's base force along z at the last evaluation (summed in particle order).
@@ -180,6 +184,7 @@ impl DemEngine {
             wall_law,
             pairs: PairList::default(),
             pair_out: Vec::new(),
+            record_buffers: Vec::new(),
             base_shear: vec![Vector::ZERO; n],
             wall_shear: vec![Vector::ZERO; n],
             base_force_z: vec![0.0; n],
@@ -378,13 +383,20 @@ impl DemEngine {
         if let Some(records) = self.core.records.as_mut() {
             records.clear();
         }
-        // Pairs' records first (in list order), then the container's (in particle order); each
-        // chunk's are moved in and freed in turn, so they are held about once.
-        for part in pairs.into_iter().chain(particles) {
+        // Pairs' records first (in list order), then the container's (in particle order); the
+        // pair pass's emptied buffers are kept for the next step.
+        let pair_chunks = pairs.len();
+        for (k, mut part) in pairs.into_iter().chain(particles).enumerate() {
             absorb(&mut summary, &part.summary);
             if let Some(records) = self.core.records.as_mut() {
-                records.extend(part.records);
+                records.append(&mut part.records);
+                if k < pair_chunks {
+                    self.record_buffers.push(part.records);
+                }
             }
+        }
+        if self.core.records.is_none() {
+            self.record_buffers = Vec::new();
         }
         summary.base_force_z = self.base_force_z.iter().fold(0.0, |sum, &f| sum + f);
         self.core.summary = summary;
@@ -410,11 +422,24 @@ impl DemEngine {
         for range in ranges {
             let (task_shear, rest_shear) = shear.split_at_mut(range.len());
             let (task_out, rest_out) = out.split_at_mut(range.len());
-            tasks.push((range.start, task_shear, task_out));
+            let buffer = if recording {
+                self.record_buffers.pop().unwrap_or_default()
+            } else {
+                Vec::new()
+            };
+            tasks.push((range.start, task_shear, task_out, buffer));
             (shear, out) = (rest_shear, rest_out);
         }
-        let parts: Vec<ChunkOutput> = run_chunks(inline, tasks, |(first, shear, out)| {
-            let mut out_chunk = ChunkOutput::default();
+        let parts: Vec<ChunkOutput> = run_chunks(inline, tasks, |(first, shear, out, buffer)| {
+            let mut out_chunk = ChunkOutput {
+                records: buffer,
+                ..ChunkOutput::default()
+            };
+            if recording {
+                // At most one record per candidate: no regrowth (and copying) as it fills.
+                out_chunk.records.clear();
+                out_chunk.records.reserve_exact(shear.len());
+            }
             let (summary, records) = (&mut out_chunk.summary, &mut out_chunk.records);
             for k in 0..shear.len() {
                 let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);

@@ -9,7 +9,9 @@ use crate::engine::Engine;
 use crate::scene::{analysis_plan, Every, LoadedScene};
 use bnp_analysis::report::AnalysisParams;
 use bnp_analysis::timeline::{self, analyze_parts, Part, Row, CORRELATION_HEADER};
+use bnp_analysis::Snapshot;
 use std::path::PathBuf;
+use std::sync::mpsc;
 
 /// One CSV file the sink appends to.
 struct Table {
@@ -46,6 +48,14 @@ impl Table {
     }
 }
 
+/// The lengths of `analysis.csv` and of the correlation's table (0 without it).
+fn lengths(
+    rows: &std::path::Path,
+    correlation: Option<&std::path::Path>,
+) -> Result<(u64, u64), OutputError> {
+    Ok((file_length(rows)?, correlation.map_or(Ok(0), file_length)?))
+}
+
 /// `analysis.csv` and, when the correlation is computed, `analysis_correlation.csv`: the in-run
 /// sink and `bnp analyze RUN --every` write them the same way.
 pub struct AnalysisTables {
@@ -78,6 +88,14 @@ impl AnalysisTables {
         })
     }
 
+    /// The tables' lengths in bytes, for a checkpoint.
+    fn lengths(&self) -> Result<(u64, u64), OutputError> {
+        lengths(
+            &self.rows.path,
+            self.correlation.as_ref().map(|t| t.path.as_path()),
+        )
+    }
+
     /// Writes the row of time `t` (t0; `cycle` without vibration None).
     pub fn write(&mut self, t: f64, cycle: Option<f64>, row: &Row) -> Result<(), OutputError> {
         if let (Some(table), Some(c)) = (&mut self.correlation, &row.correlation) {
@@ -88,14 +106,58 @@ impl AnalysisTables {
     }
 }
 
-/// Writes the scene's in-run analysis.
+/// What the stepping thread hands the analysis thread.
+enum Job {
+    /// Analyse `parts` of `snapshot`, the state at `t` (t0) and `cycle`, into a row.
+    Row {
+        t: f64,
+        cycle: Option<f64>,
+        snapshot: Snapshot,
+        parts: Vec<Part>,
+    },
+    /// Reply with the tables' lengths once every earlier row is written (for a checkpoint).
+    Lengths(mpsc::Sender<Result<(u64, u64), OutputError>>),
+}
+
+/// Rows in flight at most: the stepping thread waits beyond it, so memory stays bounded.
+const JOBS_IN_FLIGHT: usize = 4;
+
+/// Writes the scene's in-run analysis. The stepping thread builds each due time's snapshot
+/// and goes on; one analysis thread computes and writes the rows in order, so the tables are
+/// those an inline analysis would write, and the simulation waits only for the snapshot.
 pub struct AnalysisSink {
     plan: Vec<(Part, Every)>,
     dt: f64,
-    params: AnalysisParams,
-    tables: AnalysisTables,
     /// One cycle in t0, when the container vibrates.
     period: Option<f64>,
+    jobs: Option<mpsc::SyncSender<Job>>,
+    worker: Option<std::thread::JoinHandle<Result<(), OutputError>>>,
+    /// `analysis.csv` and `analysis_correlation.csv` (when computed), for the lengths once the
+    /// thread is done.
+    paths: (PathBuf, Option<PathBuf>),
+}
+
+/// The analysis thread: rows in the order sent, until the sender is dropped or a write fails.
+fn analyse(
+    jobs: mpsc::Receiver<Job>,
+    mut tables: AnalysisTables,
+    params: AnalysisParams,
+) -> Result<(), OutputError> {
+    for job in jobs {
+        match job {
+            Job::Row {
+                t,
+                cycle,
+                snapshot,
+                parts,
+            } => tables.write(t, cycle, &analyze_parts(&snapshot, &parts, &params))?,
+            Job::Lengths(reply) => {
+                let lengths = tables.lengths();
+                let _ = reply.send(lengths);
+            }
+        }
+    }
+    Ok(())
 }
 
 impl AnalysisSink {
@@ -125,13 +187,49 @@ impl AnalysisSink {
             correlation,
             params.passes,
         )?;
+        let paths = (
+            tables.rows.path.clone(),
+            tables.correlation.as_ref().map(|t| t.path.clone()),
+        );
+        let (jobs, received) = mpsc::sync_channel(JOBS_IN_FLIGHT);
+        let worker = std::thread::Builder::new()
+            .name("bnp-analysis".into())
+            .spawn(move || analyse(received, tables, params))
+            .map_err(|source| OutputError::Io {
+                path: dir.analysis_csv(),
+                source,
+            })?;
         Ok(Some(AnalysisSink {
             plan,
             dt: loaded.dt(),
-            params,
-            tables,
             period: scene.vibration.is_some().then(|| scene.time_unit()),
+            jobs: Some(jobs),
+            worker: Some(worker),
+            paths,
         }))
+    }
+
+    /// Sends `job`; if the analysis thread has stopped, its error.
+    fn send(&mut self, job: Job) -> Result<(), OutputError> {
+        let sent = self.jobs.as_ref().map(|jobs| jobs.send(job).is_ok());
+        if sent == Some(true) {
+            Ok(())
+        } else {
+            self.join()
+        }
+    }
+
+    /// Waits for the analysis thread to write every row sent, and returns what it met.
+    fn join(&mut self) -> Result<(), OutputError> {
+        self.jobs = None;
+        match self.worker.take().map(|w| w.join()) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(OutputError::Read {
+                path: "analysis.csv".into(),
+                message: "the in-run analysis thread panicked".into(),
+            }),
+            None => Ok(()),
+        }
     }
 
     /// The parts due after `step`, at time `t` (none at step 0: no force is computed yet).
@@ -157,18 +255,48 @@ impl Sink for AnalysisSink {
             return Ok(());
         }
         let records = engine.contact_records().unwrap_or(&[]);
-        let snapshot = analysis_snapshot(engine.particles(), records);
-        let row = analyze_parts(&snapshot, &parts, &self.params);
         let t = engine.time();
-        let cycle = self.period.map(|p| t / p);
-        self.tables.write(t, cycle, &row)
+        self.send(Job::Row {
+            t,
+            cycle: self.period.map(|p| t / p),
+            snapshot: analysis_snapshot(engine.particles(), records),
+            parts,
+        })
     }
 
     fn save_position(&self, position: &mut OutputPosition) -> Result<(), OutputError> {
-        position.analysis_bytes = file_length(&self.tables.rows.path)?;
-        if let Some(table) = &self.tables.correlation {
-            position.correlation_bytes = file_length(&table.path)?;
+        if self.worker.is_none() {
+            // Finished: every row is in the files.
+            (position.analysis_bytes, position.correlation_bytes) =
+                lengths(&self.paths.0, self.paths.1.as_deref())?;
+            return Ok(());
         }
-        Ok(())
+        let (reply, lengths) = mpsc::channel();
+        let asked = self
+            .jobs
+            .as_ref()
+            .is_some_and(|jobs| jobs.send(Job::Lengths(reply)).is_ok());
+        match lengths.recv() {
+            Ok(result) if asked => {
+                (position.analysis_bytes, position.correlation_bytes) = result?;
+                Ok(())
+            }
+            // The thread stopped on an error, which `write` or `finish` reports.
+            _ => Err(OutputError::Read {
+                path: "analysis.csv".into(),
+                message: "the in-run analysis stopped before this checkpoint".into(),
+            }),
+        }
+    }
+
+    fn finish(&mut self) -> Result<(), OutputError> {
+        self.join()
+    }
+}
+
+impl Drop for AnalysisSink {
+    /// A run that ends on an error still gets every row already sent.
+    fn drop(&mut self) {
+        let _ = self.join();
     }
 }
