@@ -356,20 +356,20 @@ pub fn plot_networks(
         }
         None => (first, last),
     };
-    let curve = |column: &str, label: &str, colour: RGBColor, dashed: bool| Curve {
-        points: named_points(analysis, (x, column), window, None),
+    let curve = |column: &str, label: &str, colour: RGBColor, keep: Option<&[bool]>| Curve {
+        points: named_points(analysis, (x, column), window, keep),
         label: label.into(),
         colour,
-        dashed,
+        dashed: false,
     };
-    let networks = vec![curve("networks", "force networks", BLUE, false)];
+    let networks = vec![curve("networks", "force networks", BLUE, None)];
     let sizes = vec![
-        curve("largest_particles", "largest network", BLUE, false),
+        curve("largest_particles", "largest network", BLUE, None),
         curve(
             "strong_largest_particles",
             "largest strong (F_n > mean) network",
             RED,
-            false,
+            None,
         ),
     ];
     // Only fits the data determine: each error below its value, over at least
@@ -384,22 +384,16 @@ pub fn plot_networks(
                 })
         })
         .collect();
-    let fit_curve = |column: &str, label: &str, colour: RGBColor| Curve {
-        points: named_points(analysis, (x, column), window, Some(&determined)),
-        label: label.into(),
-        colour,
-        dashed: false,
-    };
     let fit = vec![
-        fit_curve("eq11_a", "a", BLUE),
-        fit_curve("eq11_b", "b", RED),
-        fit_curve("eq11_beta", "beta", GREEN),
+        curve("eq11_a", "a", BLUE, Some(&determined)),
+        curve("eq11_b", "b", RED, Some(&determined)),
+        curve("eq11_beta", "beta", GREEN, Some(&determined)),
     ];
     let mut coordination = vec![curve(
         "coordination",
         "pushing contacts (F_n > 0), the analysis's",
         BLACK,
-        false,
+        None,
     )];
     if vibrating {
         coordination.push(Curve {

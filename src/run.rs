@@ -316,19 +316,19 @@ fn record_resumed_scene(
             was.checkpoint_every, now.checkpoint_every
         ));
     }
-    // The outputs the run writes from here on (they change no result).
-    let outputs = |r: &crate::scene::RunParams| {
-        format!(
-            "analyze_every {:?}, analyses {:?}, pdf/mst/correlation/length_every {:?}/{:?}/{:?}/{:?}, contacts_every {}",
-            r.analyze_every, r.analyses, r.pdf_every, r.mst_every, r.correlation_every, r.length_every, r.contacts_every
-        )
-    };
-    if outputs(was) != outputs(now) {
-        changes.push(format!(
-            "run outputs ({}) -> ({})",
-            outputs(was),
-            outputs(now)
-        ));
+    // The outputs a resume may set (they change no result), named as in the scene.
+    let table = |r: &crate::scene::RunParams| toml::Table::try_from(r).unwrap_or_default();
+    let (was_table, now_table) = (table(was), table(now));
+    for key in RESUMABLE_KEYS {
+        let name = key.trim_start_matches("run.");
+        let show = |t: &toml::Table| t.get(name).map_or("none".to_string(), |v| v.to_string());
+        if was_table.get(name) != now_table.get(name) {
+            changes.push(format!(
+                "{key} {} -> {}",
+                show(&was_table),
+                show(&now_table)
+            ));
+        }
     }
     if changes.is_empty() {
         return Ok(());

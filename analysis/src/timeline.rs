@@ -97,11 +97,15 @@ pub fn analyze_parts(snapshot: &Snapshot, parts: &[Part], params: &AnalysisParam
         coordination: snapshot.coordination(),
         ..Row::default()
     };
+    let centres: Vec<[f64; 3]> = if asked(Part::Mst) || asked(Part::Length) {
+        snapshot.particles.iter().map(|p| p.position).collect()
+    } else {
+        Vec::new()
+    };
     if asked(Part::Networks) || asked(Part::Length) {
         let networks = components(n, &edges);
         if asked(Part::Length) {
             let largest: Vec<usize> = (0..n).filter(|&k| networks.labels[k] == 0).collect();
-            let centres: Vec<[f64; 3]> = snapshot.particles.iter().map(|p| p.position).collect();
             row.length_scale = Some(largest_extent(&centres, &largest));
         }
         if asked(Part::Networks) {
@@ -124,7 +128,6 @@ pub fn analyze_parts(snapshot: &Snapshot, parts: &[Part], params: &AnalysisParam
         row.fit = Some(fit_pdf(&histogram(&f, params.pdf_bin_width), Model::Eq11));
     }
     if asked(Part::Mst) {
-        let centres: Vec<[f64; 3]> = snapshot.particles.iter().map(|p| p.position).collect();
         let result = multipass(&centres, &edges, params.passes, params.elongation);
         row.mst_edges = Some(result.passes.iter().map(|p| p.largest.edges).collect());
     }

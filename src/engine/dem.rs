@@ -395,7 +395,7 @@ impl DemEngine {
                 }
             }
         }
-        if self.core.records.is_none() {
+        if self.core.records.is_none() && !self.record_buffers.is_empty() {
             self.record_buffers = Vec::new();
         }
         summary.base_force_z = self.base_force_z.iter().fold(0.0, |sum, &f| sum + f);
@@ -436,8 +436,8 @@ impl DemEngine {
                 ..ChunkOutput::default()
             };
             if recording {
-                // At most one record per candidate: no regrowth (and copying) as it fills.
-                out_chunk.records.clear();
+                // At most one record per candidate (the buffer comes back emptied): no
+                // regrowth, and no copying, as it fills.
                 out_chunk.records.reserve_exact(shear.len());
             }
             let (summary, records) = (&mut out_chunk.summary, &mut out_chunk.records);

@@ -244,9 +244,10 @@ impl AnalysisSink {
 
 impl Sink for AnalysisSink {
     fn wants_contacts(&self, engine: &dyn Engine) -> bool {
-        !self
-            .due(engine.steps() + 1, engine.time() + self.dt)
-            .is_empty()
+        let (step, t) = (engine.steps() + 1, engine.time() + self.dt);
+        self.plan
+            .iter()
+            .any(|(_, every)| every.due(step, t, self.dt))
     }
 
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
