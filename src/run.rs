@@ -125,11 +125,13 @@ pub fn run_scene_with<'a>(
             stopped_early = true;
             break;
         }
-        let wants_contacts = |engine: &dyn Engine, sinks: &[Box<dyn Sink + 'a>]| {
-            sinks.iter().any(|s| s.wants_contacts(engine))
-        };
-        if engine.contact_records().is_none() && wants_contacts(engine.as_ref(), &sinks) {
-            engine.set_recording(true);
+        let needed = sinks
+            .iter()
+            .map(|s| s.recording_needed(engine.as_ref()))
+            .max()
+            .unwrap_or_default();
+        if engine.recording() != needed {
+            engine.set_recording(needed);
         }
         if let Err(cause) = engine.step() {
             let saved = dir.failed_particles();
@@ -138,9 +140,6 @@ pub fn run_scene_with<'a>(
         }
         for sink in sinks.iter_mut() {
             sink.write(engine.as_ref())?;
-        }
-        if engine.contact_records().is_some() && !wants_contacts(engine.as_ref(), &sinks) {
-            engine.set_recording(false);
         }
         if let Some(checkpointer) = &checkpointer {
             checkpointer.write_if_due(engine.as_ref(), &sinks)?;

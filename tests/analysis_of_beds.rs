@@ -3,7 +3,7 @@
 mod common;
 use assert_cmd::Command;
 use bnp::analysis_input::analysis_snapshot;
-use bnp::engine::{DemEngine, Engine};
+use bnp::engine::{DemEngine, Engine, Recording};
 use bnp::scene::LoadedScene;
 use bnp_analysis::mst::multipass;
 use bnp_analysis::network::components;
@@ -45,7 +45,7 @@ fn pass_one_tcps_partition_a_monodisperse_bed_exactly_as_its_force_networks() {
     scene.vibration = Some(bnp::scene::VibrationParams::default());
     let mut engine = DemEngine::new(&LoadedScene::from_parts(scene, bed.particles).unwrap());
     let steps_per_cycle = (1.0 / 0.107 / engine.dt()) as usize;
-    engine.set_recording(true);
+    engine.set_recording(Recording::Full);
     let mut most_networks = 0;
     let mut largest_network = 0;
     for snapshot_index in 0..41 {

@@ -19,21 +19,39 @@ fn bnp() -> Command {
 /// Snapshot times, cycles: the base's first impact on the bed and the compression after it.
 const TIMES: [&str; 3] = ["0.02", "0.04", "0.06"];
 
-/// A small-bed run of `cycles` with snapshots at `times`, and (when `observed`) every analysis
-/// every 0.02 cycles and the contact stream every 470 steps (0.01 cycles at this dt: a frame
-/// falls on the steps of the snapshots at 0.01 and 0.02 cycles).
-fn run(out: &Path, cycles: &str, times: &[&str], observed: bool) {
+/// What a test run observes besides its series and snapshots.
+#[derive(Clone, Copy, PartialEq)]
+enum Observed {
+    Nothing,
+    /// Every analysis every 0.02 cycles and the contact stream every 470 steps (0.01 cycles
+    /// at this dt: a frame falls on the steps of the snapshots at 0.01 and 0.02 cycles).
+    Everything,
+    /// Only the analyses that need no positions (the engine then reports only its pushing
+    /// pairs), every 0.02 cycles.
+    GraphOnly,
+}
+
+/// A small-bed run of `cycles` with snapshots at `times`, observing `observed`.
+fn run(out: &Path, cycles: &str, times: &[&str], observed: Observed) {
     let mut cmd = bnp();
     cmd.args(["run", "--quiet", "--cycles", cycles])
         .args(["--set", &format!("run.snapshots=[{}]", times.join(","))])
         .args(["--set", "run.series_every=0.002"]);
-    if observed {
-        cmd.args(["--set", "run.analyze_every=0.02"])
-            .args([
+    if observed != Observed::Nothing {
+        cmd.args(["--set", "run.analyze_every=0.02"]);
+    }
+    match observed {
+        Observed::Nothing => {}
+        Observed::Everything => {
+            cmd.args([
                 "--set",
                 r#"run.analyses=["networks","strong","pdf","mst","correlation","length"]"#,
             ])
             .args(["--set", "run.contacts_every=470"]);
+        }
+        Observed::GraphOnly => {
+            cmd.args(["--set", r#"run.analyses=["networks","strong","pdf"]"#]);
+        }
     }
     cmd.arg("--out")
         .arg(out)
@@ -81,17 +99,32 @@ fn close(a: f64, b: f64, what: &str) {
 fn analysis_rows_equal_the_analysis_of_snapshots_at_the_same_steps_and_change_nothing() {
     let root = tempfile::tempdir().unwrap();
     let (plain, observed) = (root.path().join("plain"), root.path().join("observed"));
-    run(&plain, "0.06", &TIMES, false);
-    run(&observed, "0.06", &TIMES, true);
-    assert_eq!(
-        std::fs::read(plain.join("series.csv")).unwrap(),
-        std::fs::read(observed.join("series.csv")).unwrap(),
-        "the in-run analysis and the stream leave series.csv bitwise as it was"
-    );
+    let graph_only = root.path().join("graph_only");
+    run(&plain, "0.06", &TIMES, Observed::Nothing);
+    run(&observed, "0.06", &TIMES, Observed::Everything);
+    run(&graph_only, "0.06", &TIMES, Observed::GraphOnly);
+    for other in [&observed, &graph_only] {
+        assert_eq!(
+            std::fs::read(plain.join("series.csv")).unwrap(),
+            std::fs::read(other.join("series.csv")).unwrap(),
+            "the in-run analysis and the stream leave series.csv bitwise as it was"
+        );
+    }
     assert!(!plain.join("analysis.csv").exists() && !plain.join("contacts.bin").exists());
 
     let (header, rows) = table(&observed.join("analysis.csv"));
     assert_eq!(rows.len(), TIMES.len());
+    // From the pushing pairs alone, the same networks, strong subnetwork and fit to the digit.
+    let (graph_header, graph_rows) = table(&graph_only.join("analysis.csv"));
+    assert_eq!(graph_header, header);
+    let graph_columns = header.iter().position(|h| h == "mst_edges_1").unwrap();
+    for (row, graph_row) in rows.iter().zip(&graph_rows) {
+        assert_eq!(row[..graph_columns], graph_row[..graph_columns]);
+        assert!(graph_row[graph_columns..header.len() - 1]
+            .iter()
+            .all(String::is_empty));
+    }
+    assert_eq!(graph_rows.len(), rows.len());
     let col = |row: &[String], name: &str| -> f64 {
         let k = header
             .iter()
@@ -200,7 +233,7 @@ fn the_stream_reads_back_as_the_snapshots_and_converts_to_lammps_dumps() {
     let root = tempfile::tempdir().unwrap();
     let out = root.path().join("run");
     let times = ["0.01", "0.02"];
-    run(&out, "0.03", &times, true);
+    run(&out, "0.03", &times, Observed::Everything);
     let index_length = std::fs::metadata(out.join("contacts.index")).unwrap().len();
     assert_eq!(
         (index_length - 16) / 24,
@@ -285,7 +318,7 @@ fn the_stream_reads_back_as_the_snapshots_and_converts_to_lammps_dumps() {
 fn a_cut_off_stream_is_read_to_its_last_whole_frame_and_bad_settings_are_refused() {
     let root = tempfile::tempdir().unwrap();
     let out = root.path().join("run");
-    run(&out, "0.03", &["0.03"], true);
+    run(&out, "0.03", &["0.03"], Observed::Everything);
     let stream = out.join("contacts.bin");
     let length = std::fs::metadata(&stream).unwrap().len();
     let file = std::fs::OpenOptions::new()

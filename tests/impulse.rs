@@ -5,7 +5,7 @@
 mod common;
 
 use bnp::contact::law::restitution;
-use bnp::engine::{ContactKind, Engine, ImpulseEngine};
+use bnp::engine::{ContactKind, Engine, ImpulseEngine, Recording};
 use bnp::scene::Scene;
 use common::*;
 use rapier3d_f64::math::Vector;
@@ -61,7 +61,7 @@ fn resting_column_presses_on_the_base_with_its_weight_and_the_law_s_overlaps() {
 
     // Each contact of the column rests at the overlap where kn delta carries the spheres
     // above it: the contact below sphere k (ids 1..=10, bottom up) carries 11 - k of them.
-    engine.set_recording(true);
+    engine.set_recording(Recording::Full);
     engine.step().unwrap();
     let m_small = engine.particles().mass[0];
     let records = engine.contact_records().unwrap();
@@ -208,7 +208,7 @@ fn wall_bounce_peak_ratio(mu_wall: f64, substeps: usize) -> f64 {
     );
     p.spin = Vector::new(0.0, 0.0, 20.0);
     let mut engine = impulse_engine(scene, vec![p], 1e-3);
-    engine.set_recording(true);
+    engine.set_recording(Recording::Full);
     let mut ratios = Vec::new();
     for _ in 0..1000 {
         engine.step().unwrap();
@@ -250,7 +250,7 @@ fn wall_friction_is_bounded_by_mu_wall_and_acts() {
             Vector::new(1.0, 0.0, 0.0),
         );
         let mut engine = impulse_engine(scene, vec![slider], 1e-3);
-        engine.set_recording(true);
+        engine.set_recording(Recording::Full);
         for _ in 0..20 {
             engine.step().unwrap();
         }

@@ -1,9 +1,10 @@
 //! Physics regression tests of the dem engine: friction and rolling, the Coulomb bound,
-//! energy and momentum, static load, the moving wall, and skin-independent trajectories.
+//! energy and momentum, static load, the moving wall, skin-independent trajectories, and the
+//! contacts each recording level reports.
 
 mod common;
 use bnp::contact::law::contact_time;
-use bnp::engine::{ContactKind, DemEngine, Engine};
+use bnp::engine::{build_engine, ContactKind, DemEngine, Engine, PushingPair, Recording};
 use bnp::scene::{load_scene, LoadedScene};
 use common::*;
 use rapier3d_f64::math::Vector;
@@ -62,7 +63,7 @@ fn sliding_sphere_ends_rolling_at_five_sevenths_of_its_speed() {
 fn tangential_force_never_exceeds_the_coulomb_limit_in_a_shaken_bed() {
     let loaded = small_bed(&[]);
     let mut e = DemEngine::new(&loaded);
-    e.set_recording(true);
+    e.set_recording(Recording::Full);
     let (mut checked, mut sliding) = (0usize, 0usize);
     for _ in 0..3000 {
         e.step().unwrap();
@@ -192,7 +193,7 @@ fn rising_wall_drags_a_sphere_pressed_against_it_with_mu_times_the_normal_force(
             Vector::new(1.0, 0.0, 0.0),
         )],
     );
-    e.set_recording(true);
+    e.set_recording(Recording::Full);
     let mut impulse_z = 0.0;
     let mut contact_steps = 0;
     for _ in 0..200 {
@@ -229,8 +230,8 @@ fn rising_wall_drags_a_sphere_pressed_against_it_with_mu_times_the_normal_force(
 fn skin_refresh_gives_the_same_trajectory_as_refreshing_every_step() {
     let mut with_skin = DemEngine::new(&small_bed(&["run.skin=0.3"]));
     let mut every_step = DemEngine::new(&small_bed(&["run.skin=0"]));
-    with_skin.set_recording(true);
-    every_step.set_recording(true);
+    with_skin.set_recording(Recording::Full);
+    every_step.set_recording(Recording::Full);
     for step in 0..500 {
         with_skin.step().unwrap();
         every_step.step().unwrap();
@@ -327,4 +328,45 @@ fn the_pair_finder_returns_exactly_the_pairs_within_the_skin() {
         checked, 3,
         "the shaken bed moved enough to refresh the list three times"
     );
+}
+
+/// The particle-particle records of `e`'s last step that push, as the pushing pairs they stand
+/// for.
+fn pushing_records(e: &dyn Engine) -> Vec<PushingPair> {
+    let index = e.particles().index_by_id();
+    e.contact_records()
+        .unwrap()
+        .iter()
+        .filter(|r| r.kind == ContactKind::Particle && r.normal_force > 0.0)
+        .map(|r| PushingPair {
+            i: index.of(r.i) as u32,
+            j: index.of(r.j) as u32,
+            normal_force: r.normal_force,
+        })
+        .collect()
+}
+
+#[test]
+fn pushing_pairs_are_the_records_that_push_at_either_recording_level() {
+    for mode in ["dem", "impulse"] {
+        let loaded = small_bed(&[&format!("run.mode=\"{mode}\"")]);
+        let (mut full, mut pairs_only) = (build_engine(&loaded), build_engine(&loaded));
+        full.set_recording(Recording::Full);
+        pairs_only.set_recording(Recording::PushingPairs);
+        let mut pushing = 0;
+        for _ in 0..200 {
+            full.step().unwrap();
+            pairs_only.step().unwrap();
+            let expected = pushing_records(full.as_ref());
+            assert_eq!(full.pushing_pairs().unwrap(), &expected[..], "{mode}");
+            assert_eq!(pairs_only.pushing_pairs().unwrap(), &expected[..], "{mode}");
+            assert!(pairs_only.contact_records().is_none());
+            pushing += expected.len();
+        }
+        println!("{mode}: {pushing} pushing pairs over 200 steps");
+        assert!(pushing > 1000, "{mode}: the resting bed pushes");
+        full.set_recording(Recording::Off);
+        full.step().unwrap();
+        assert!(full.pushing_pairs().is_none() && full.contact_records().is_none());
+    }
 }

@@ -44,17 +44,19 @@ pub fn components(n: usize, edges: &[(usize, usize)]) -> Networks {
     for &(i, j) in edges {
         sets.union(i, j);
     }
+    // Every node's root, found once (with path compression) rather than per use.
+    let root = sets.into_labeling();
     let mut root_particles = vec![0usize; n];
     let mut root_edges = vec![0usize; n];
     let mut on_edge = vec![false; n];
     for &(i, j) in edges {
-        root_edges[sets.find(i)] += 1;
+        root_edges[root[i]] += 1;
         on_edge[i] = true;
         on_edge[j] = true;
     }
     for k in 0..n {
         if on_edge[k] {
-            root_particles[sets.find(k)] += 1;
+            root_particles[root[k]] += 1;
         }
     }
     let mut roots: Vec<usize> = (0..n).filter(|&r| root_particles[r] > 0).collect();
@@ -80,7 +82,7 @@ pub fn components(n: usize, edges: &[(usize, usize)]) -> Networks {
     let labels = (0..n)
         .map(|k| {
             if on_edge[k] {
-                label_of_root[sets.find(k)]
+                label_of_root[root[k]]
             } else {
                 usize::MAX
             }

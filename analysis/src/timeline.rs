@@ -85,26 +85,93 @@ pub struct Row {
     pub wall_seconds: f64,
 }
 
+/// The contact graph of one time: what the networks, the strong subnetwork and the PDF need,
+/// without the particles' positions (a run hands it over every step for little).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ContactGraph {
+    /// Number of particles (the graph's nodes, isolated ones included).
+    pub particles: usize,
+    /// The contacts with F_n > 0, as pairs of particle indices.
+    pub edges: Vec<(usize, usize)>,
+    /// Their normal forces, m0 g.
+    pub normal_forces: Vec<f64>,
+}
+
+impl ContactGraph {
+    /// The graph of `snapshot`'s contacts, in their order.
+    pub fn of(snapshot: &Snapshot) -> ContactGraph {
+        ContactGraph {
+            particles: snapshot.particles.len(),
+            edges: snapshot.contacts.iter().map(|c| (c.i, c.j)).collect(),
+            normal_forces: snapshot.contacts.iter().map(|c| c.normal_force).collect(),
+        }
+    }
+}
+
+impl Part {
+    /// Whether the part needs positions (the particles' or the contacts'), not only the
+    /// contact graph.
+    pub fn needs_positions(self) -> bool {
+        matches!(self, Part::Mst | Part::Correlation | Part::Length)
+    }
+}
+
 /// Computes `parts` of the analysis of `snapshot` with `params`.
 pub fn analyze_parts(snapshot: &Snapshot, parts: &[Part], params: &AnalysisParams) -> Row {
     let clock = Instant::now();
+    analyze(
+        &ContactGraph::of(snapshot),
+        Some(snapshot),
+        parts,
+        params,
+        clock,
+    )
+}
+
+/// Computes `parts` of the analysis of `graph` with `params`: the same row as
+/// [`analyze_parts`] on a snapshot of the same contacts. A part that needs positions is an
+/// error naming it.
+pub fn analyze_graph(
+    graph: &ContactGraph,
+    parts: &[Part],
+    params: &AnalysisParams,
+) -> Result<Row, String> {
+    let clock = Instant::now();
+    if let Some(part) = parts.iter().find(|p| p.needs_positions()) {
+        return Err(format!(
+            "the `{}` analysis needs positions: analyse a snapshot, not a contact graph",
+            part.name()
+        ));
+    }
+    Ok(analyze(graph, None, parts, params, clock))
+}
+
+/// `parts` of the analysis of `graph`; `positions` (the snapshot the graph is of) only where a
+/// part needs them; `clock` started when the row was asked for.
+fn analyze(
+    graph: &ContactGraph,
+    positions: Option<&Snapshot>,
+    parts: &[Part],
+    params: &AnalysisParams,
+    clock: Instant,
+) -> Row {
     let asked = |part| parts.contains(&part);
-    let n = snapshot.particles.len();
-    let edges: Vec<(usize, usize)> = snapshot.contacts.iter().map(|c| (c.i, c.j)).collect();
-    let forces: Vec<f64> = snapshot.contacts.iter().map(|c| c.normal_force).collect();
+    let located = |part| asked(part) && positions.is_some();
+    let (n, edges, forces) = (graph.particles, &graph.edges, &graph.normal_forces);
     let mut row = Row {
         contacts: edges.len(),
-        coordination: snapshot.coordination(),
+        coordination: 2.0 * edges.len() as f64 / n.max(1) as f64,
         ..Row::default()
     };
-    let centres: Vec<[f64; 3]> = if asked(Part::Mst) || asked(Part::Length) {
-        snapshot.particles.iter().map(|p| p.position).collect()
-    } else {
-        Vec::new()
+    let centres: Vec<[f64; 3]> = match positions {
+        Some(s) if asked(Part::Mst) || asked(Part::Length) => {
+            s.particles.iter().map(|p| p.position).collect()
+        }
+        _ => Vec::new(),
     };
-    if asked(Part::Networks) || asked(Part::Length) {
-        let networks = components(n, &edges);
-        if asked(Part::Length) {
+    if asked(Part::Networks) || located(Part::Length) {
+        let networks = components(n, edges);
+        if located(Part::Length) {
             let largest: Vec<usize> = (0..n).filter(|&k| networks.labels[k] == 0).collect();
             row.length_scale = Some(largest_extent(&centres, &largest));
         }
@@ -117,22 +184,22 @@ pub fn analyze_parts(snapshot: &Snapshot, parts: &[Part], params: &AnalysisParam
         }
     }
     if asked(Part::Strong) {
-        row.strong = Some(strong_subnetwork(n, &edges, &forces));
+        row.strong = Some(strong_subnetwork(n, edges, forces));
     }
-    let f = if asked(Part::Pdf) || asked(Part::Correlation) {
-        normalised(&forces)
+    let f = if asked(Part::Pdf) || located(Part::Correlation) {
+        normalised(forces)
     } else {
         Vec::new()
     };
     if asked(Part::Pdf) {
         row.fit = Some(fit_pdf(&histogram(&f, params.pdf_bin_width), Model::Eq11));
     }
-    if asked(Part::Mst) {
-        let result = multipass(&centres, &edges, params.passes, params.elongation);
+    if located(Part::Mst) {
+        let result = multipass(&centres, edges, params.passes, params.elongation);
         row.mst_edges = Some(result.passes.iter().map(|p| p.largest.edges).collect());
     }
-    if asked(Part::Correlation) {
-        let points: Vec<[f64; 3]> = snapshot.contacts.iter().map(|c| c.point).collect();
+    if let Some(s) = positions.filter(|_| asked(Part::Correlation)) {
+        let points: Vec<[f64; 3]> = s.contacts.iter().map(|c| c.point).collect();
         row.correlation = Some(force_correlation(&points, &f, params.correlation));
     }
     row.wall_seconds = clock.elapsed().as_secs_f64();
@@ -337,6 +404,27 @@ mod tests {
             &row.strong.unwrap().count.to_string()
         );
         assert_eq!(cell("contacts"), &snapshot.contacts.len().to_string());
+    }
+
+    #[test]
+    fn the_contact_graph_alone_gives_the_snapshot_s_row_and_refuses_parts_with_positions() {
+        let snapshot = lattice_snapshot();
+        let params = AnalysisParams::default();
+        let parts = [Part::Networks, Part::Strong, Part::Pdf];
+        let graph = ContactGraph::of(&snapshot);
+        let from_graph = analyze_graph(&graph, &parts, &params).unwrap();
+        let from_snapshot = analyze_parts(&snapshot, &parts, &params);
+        let cells = |row: &Row| {
+            let mut c = super::cells(0.5, Some(0.1), row, params.passes);
+            c.pop(); // wall_s
+            c
+        };
+        assert_eq!(cells(&from_graph), cells(&from_snapshot));
+        assert!(from_graph.networks.unwrap().count > 1 && from_graph.fit.is_some());
+        for part in [Part::Mst, Part::Correlation, Part::Length] {
+            let err = analyze_graph(&graph, &[Part::Networks, part], &params).unwrap_err();
+            assert!(err.contains(&format!("`{}`", part.name())), "{err}");
+        }
     }
 
     #[test]

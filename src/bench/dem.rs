@@ -1,7 +1,7 @@
 //! `bnp bench dem`: `dem` stepping throughput and where its time goes (rapier pair finding,
 //! force law, integration, output).
 
-use crate::engine::{DemEngine, Engine};
+use crate::engine::{DemEngine, Engine, Recording};
 use crate::output::{write_contacts, write_particles};
 use crate::scene::LoadedScene;
 use std::time::Instant;
@@ -36,7 +36,7 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
     let start = Instant::now();
     for k in 0..steps {
         if k + 1 == steps {
-            engine.set_recording(true);
+            engine.set_recording(Recording::Full);
         }
         if let Err(e) = engine.step() {
             eprintln!("benchmark stopped early: {e}");

@@ -7,7 +7,7 @@
 //!     force PDF pooled over every sample.
 //! Seeds are independent runs on rayon's pool; each run's wall time is its own.
 
-use crate::engine::{build_engine, Engine, EngineError};
+use crate::engine::{build_engine, Engine, EngineError, Recording};
 use crate::output::{large_mask, series_record};
 use crate::scene::{LoadedScene, Mode, PackedParticle};
 use rand::{Rng, SeedableRng};
@@ -448,7 +448,7 @@ pub fn resting_bed(loaded: &LoadedScene, time: f64) -> (f64, f64) {
     let (mut force, mut samples) = (0.0, 0);
     for k in 0..steps {
         if k + 1 == steps {
-            engine.set_recording(true);
+            engine.set_recording(Recording::Full);
         }
         if engine.step().is_err() {
             return (f64::NAN, f64::NAN);
@@ -520,7 +520,7 @@ fn shaken(loaded: &LoadedScene, seed: u64, cycles: f64) -> Result<ShakenRun, Eng
     let mut next = 1;
     for step in 1..=total {
         let is_sample = next <= samples && step == sample_step(next);
-        engine.set_recording(is_sample);
+        engine.set_recording(Recording::Full.when(is_sample));
         engine.step()?;
         if is_sample {
             z_end = sample(engine.as_ref());

@@ -10,7 +10,7 @@
 
 use super::guards::{check_after_step, Bounds, EngineError};
 use super::pairs::{find_pairs, PairList};
-use super::records::{ContactKind, ContactRecord, StepSummary};
+use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{Engine, EngineCore, EngineState};
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
@@ -54,10 +54,10 @@ pub struct DemEngine {
     pairs: PairList,
     /// Each pair's force and torque at the last evaluation (zero when not touching).
     pair_out: Vec<PairOutput>,
-    /// The pair pass's record buffers, kept from step to step while recording: a chunk's
-    /// records fill a few hundred kB, which the allocator maps fresh each time, and the page
-    /// faults of touching them cost more than an every-step network analysis itself.
-    record_buffers: Vec<Vec<ContactRecord>>,
+    /// The pair pass's outputs, kept from step to step while recording: a chunk's records fill
+    /// a few hundred kB, which the allocator maps fresh each time, and the page faults of
+    /// touching them cost more than an every-step network analysis itself.
+    spare_outputs: Vec<ChunkOutput>,
     base_shear: Vec<Vector>,
     wall_shear: Vec<Vector>,
     /// Each particle's base force along z at the last evaluation (summed in particle order).
@@ -184,7 +184,7 @@ impl DemEngine {
             wall_law,
             pairs: PairList::default(),
             pair_out: Vec::new(),
-            record_buffers: Vec::new(),
+            spare_outputs: Vec::new(),
             base_shear: vec![Vector::ZERO; n],
             wall_shear: vec![Vector::ZERO; n],
             base_force_z: vec![0.0; n],
@@ -380,23 +380,22 @@ impl DemEngine {
         let pairs = self.pair_forces(history_dt);
         let particles = self.particle_forces(history_dt, kick);
         let mut summary = StepSummary::default();
-        if let Some(records) = self.core.records.as_mut() {
-            records.clear();
-        }
+        let core = &mut self.core;
+        core.records.clear();
+        core.pushing_pairs.clear();
         // Pairs' records first (in list order), then the container's (in particle order); the
-        // pair pass's emptied buffers are kept for the next step.
+        // pair pass's emptied outputs are kept for the next step.
         let pair_chunks = pairs.len();
         for (k, mut part) in pairs.into_iter().chain(particles).enumerate() {
             absorb(&mut summary, &part.summary);
-            if let Some(records) = self.core.records.as_mut() {
-                records.append(&mut part.records);
-                if k < pair_chunks {
-                    self.record_buffers.push(part.records);
-                }
+            core.records.append(&mut part.records);
+            core.pushing_pairs.append(&mut part.pushing_pairs);
+            if k < pair_chunks && core.recording > Recording::Off {
+                self.spare_outputs.push(part);
             }
         }
-        if self.core.records.is_none() && !self.record_buffers.is_empty() {
-            self.record_buffers = Vec::new();
+        if core.recording == Recording::Off && !self.spare_outputs.is_empty() {
+            self.spare_outputs = Vec::new();
         }
         summary.base_force_z = self.base_force_z.iter().fold(0.0, |sum, &f| sum + f);
         self.core.summary = summary;
@@ -405,12 +404,12 @@ impl DemEngine {
     /// Eqs. 5-8 over the candidate pairs, each on its own (the tasks take the blocks of
     /// consecutive particles): its force on i and its torque per unit radius; a pair that
     /// stopped touching forgets its history. Returns the pairs' counts and extremes, and their
-    /// records (in pair-list order) when recording.
+    /// records or pushing pairs (in pair-list order) when recording.
     fn pair_forces(&mut self, history_dt: f64) -> Vec<ChunkOutput> {
         let p = &self.core.particles;
         let n = p.len();
         let (law, rotations) = (&self.particle_law, self.rotations);
-        let recording = self.core.records.is_some();
+        let recording = self.core.recording;
         let inline = self.pool.is_none();
         let ranges: Vec<std::ops::Range<usize>> = (0..n)
             .step_by(PARTICLE_CHUNK)
@@ -422,25 +421,34 @@ impl DemEngine {
         for range in ranges {
             let (task_shear, rest_shear) = shear.split_at_mut(range.len());
             let (task_out, rest_out) = out.split_at_mut(range.len());
-            let buffer = if recording {
-                self.record_buffers.pop().unwrap_or_default()
+            let output = if recording > Recording::Off {
+                self.spare_outputs.pop().unwrap_or_default()
             } else {
-                Vec::new()
+                ChunkOutput::default()
             };
-            tasks.push((range.start, task_shear, task_out, buffer));
+            tasks.push((range.start, task_shear, task_out, output));
             (shear, out) = (rest_shear, rest_out);
         }
-        let parts: Vec<ChunkOutput> = run_chunks(inline, tasks, |(first, shear, out, buffer)| {
+        let parts: Vec<ChunkOutput> = run_chunks(inline, tasks, |(first, shear, out, output)| {
             let mut out_chunk = ChunkOutput {
-                records: buffer,
-                ..ChunkOutput::default()
+                summary: StepSummary::default(),
+                ..output
             };
-            if recording {
-                // At most one record per candidate (the buffer comes back emptied): no
-                // regrowth, and no copying, as it fills.
-                out_chunk.records.reserve_exact(shear.len());
+            // At most one record or pair per candidate (the buffers come back emptied): no
+            // regrowth, and no copying, as they fill.
+            match recording {
+                Recording::Off => {}
+                Recording::PushingPairs => out_chunk.pushing_pairs.reserve_exact(shear.len()),
+                Recording::Full => {
+                    out_chunk.records.reserve_exact(shear.len());
+                    out_chunk.pushing_pairs.reserve_exact(shear.len());
+                }
             }
-            let (summary, records) = (&mut out_chunk.summary, &mut out_chunk.records);
+            let ChunkOutput {
+                summary,
+                records,
+                pushing_pairs,
+            } = &mut out_chunk;
             for k in 0..shear.len() {
                 let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
                 let Some(kinematics) = pair_kinematics(p, i, j) else {
@@ -462,7 +470,8 @@ impl DemEngine {
                     live: true,
                 };
                 summary.particle_contacts += 1;
-                summary.repulsive_contacts += usize::from(f.normal_magnitude > 0.0);
+                let pushing = f.normal_magnitude > 0.0;
+                summary.repulsive_contacts += usize::from(pushing);
                 summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
                 summary.deepest.consider(
                     p.ids[i],
@@ -470,7 +479,14 @@ impl DemEngine {
                     kinematics.overlap,
                     p.radius[i].min(p.radius[j]),
                 );
-                if recording {
+                if recording > Recording::Off && pushing {
+                    pushing_pairs.push(PushingPair {
+                        i: i as u32,
+                        j: j as u32,
+                        normal_force: f.normal_magnitude,
+                    });
+                }
+                if recording == Recording::Full {
                     records.push(ContactRecord {
                         i: p.ids[i],
                         j: p.ids[j],
@@ -507,7 +523,7 @@ impl DemEngine {
             wall_top: c.wall_bottom(t) + c.height,
             radius: c.radius,
             rotations: self.rotations,
-            recording: self.core.records.is_some(),
+            recording: self.core.recording == Recording::Full,
         };
         let damped = self.background_damping > 0.0 || self.air_damping > 0.0;
         // Air moves with the base.
@@ -627,11 +643,13 @@ struct Bodies<'a> {
     inv_inertia: &'a [f64],
 }
 
-/// What one task of the particle pass reports.
+/// What one task of the pair or the particle pass reports.
 #[derive(Default)]
 struct ChunkOutput {
     summary: StepSummary,
     records: Vec<ContactRecord>,
+    /// The pair pass's only.
+    pushing_pairs: Vec<PushingPair>,
 }
 
 /// The base and the cylinder wall at the current time, as the particle pass sees them.

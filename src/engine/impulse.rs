@@ -9,7 +9,7 @@
 //! penetration rescaling. Forces reported are the step's impulses divided by dt.
 
 use super::guards::{check_after_step, Bounds, EngineError};
-use super::records::{ContactKind, ContactRecord, StepSummary};
+use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{Engine, EngineCore, EngineState};
 use crate::contact::hook::{ContactLawHook, SolverMaterial};
 use crate::contact::law::{damping_force, LawParams};
@@ -152,9 +152,9 @@ impl ImpulseEngine {
         let c = &self.core.container;
         let base_z = c.base_z(self.core.time);
         let mut summary = StepSummary::default();
-        if let Some(records) = self.core.records.as_mut() {
-            records.clear();
-        }
+        let recording = self.core.recording;
+        self.core.records.clear();
+        self.core.pushing_pairs.clear();
         let inv_dt = 1.0 / self.core.dt;
         let colliders = &self.world.colliders;
         for pair in self.world.narrow_phase.contact_pairs() {
@@ -190,6 +190,14 @@ impl ImpulseEngine {
                     let overlap = p.radius[i] + p.radius[j] - distance;
                     summary.particle_contacts += 1;
                     summary.repulsive_contacts += usize::from(overlap > 0.0 && normal_force > 0.0);
+                    if recording > Recording::Off {
+                        // The analysis's contacts: every particle pair that pushes.
+                        self.core.pushing_pairs.push(PushingPair {
+                            i: i as u32,
+                            j: j as u32,
+                            normal_force,
+                        });
+                    }
                     let point = p.position[j] + (p.radius[j] - 0.5 * overlap) * normal;
                     (
                         ContactKind::Particle,
@@ -224,8 +232,8 @@ impl ImpulseEngine {
                 summary
                     .deepest
                     .consider(p.ids[i], j_id, overlap, smaller_radius);
-                if let Some(records) = self.core.records.as_mut() {
-                    records.push(ContactRecord {
+                if recording == Recording::Full {
+                    self.core.records.push(ContactRecord {
                         i: p.ids[i],
                         j: j_id,
                         kind,

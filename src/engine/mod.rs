@@ -13,7 +13,7 @@ pub use guards::{DeepestContact, EngineError, GuardEvent, OVERLAP_LIMIT};
 
 use guards::{EnergyWatch, GuardPolicy};
 pub use impulse::ImpulseEngine;
-pub use records::{ContactKind, ContactRecord, StepSummary};
+pub use records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 
 use crate::scene::{LoadedScene, Mode};
 use crate::world::{Container, ParticleSet};
@@ -71,8 +71,12 @@ pub struct EngineCore {
     time: f64,
     steps: u64,
     summary: StepSummary,
-    /// Per-contact records of the last step, when asked for.
-    records: Option<Vec<ContactRecord>>,
+    /// What the steps report of each contact.
+    recording: Recording,
+    /// Per-contact records of the last step (filled with `Recording::Full`).
+    records: Vec<ContactRecord>,
+    /// The last step's pushing particle pairs (filled with `Recording::PushingPairs` and up).
+    pushing_pairs: Vec<PushingPair>,
     /// Present when nothing drives the bed (its energy must not grow).
     energy_watch: Option<EnergyWatch>,
     /// The scene's overlap limit and stop-or-warn choice, and the events recorded.
@@ -89,7 +93,9 @@ impl EngineCore {
             time: 0.0,
             steps: 0,
             summary: StepSummary::default(),
-            records: None,
+            recording: Recording::Off,
+            records: Vec::new(),
+            pushing_pairs: Vec::new(),
             guards: GuardPolicy::of_scene(loaded),
         }
     }
@@ -128,13 +134,32 @@ pub trait Engine {
     fn summary(&self) -> &StepSummary {
         &self.core().summary
     }
-    /// Asks the next steps to build per-contact records (off by default: they cost).
-    fn set_recording(&mut self, on: bool) {
-        self.core_mut().records = if on { Some(Vec::new()) } else { None };
+    /// Asks the next steps to report `level` of each contact (off by default: it costs). What
+    /// a lower level no longer fills is freed.
+    fn set_recording(&mut self, level: Recording) {
+        let core = self.core_mut();
+        core.recording = level;
+        if level < Recording::Full {
+            core.records = Vec::new();
+        }
+        if level < Recording::PushingPairs {
+            core.pushing_pairs = Vec::new();
+        }
     }
-    /// Records of the last step, when recording is on.
+    /// What the steps report now.
+    fn recording(&self) -> Recording {
+        self.core().recording
+    }
+    /// Records of the last step, with `Recording::Full`.
     fn contact_records(&self) -> Option<&[ContactRecord]> {
-        self.core().records.as_deref()
+        let core = self.core();
+        (core.recording == Recording::Full).then_some(&core.records[..])
+    }
+    /// The last step's pushing particle pairs, in the order of its records, with
+    /// `Recording::PushingPairs` and up.
+    fn pushing_pairs(&self) -> Option<&[PushingPair]> {
+        let core = self.core();
+        (core.recording >= Recording::PushingPairs).then_some(&core.pushing_pairs[..])
     }
     /// Guard events (`run.on_guard = "warn"`) since the engine started, in order.
     fn guard_events(&self) -> &[GuardEvent] {

@@ -64,3 +64,38 @@ pub struct StepSummary {
     /// The contact with the largest overlap relative to its smaller radius (the overlap guard).
     pub deepest: DeepestContact,
 }
+
+/// A particle pair that touches and pushes (overlap > 0 and F_n > 0) at the current step: an
+/// edge of the force networks, without the rest of its record (built when only the networks,
+/// the strong subnetwork or the PDF are due, so an every-step analysis stays cheap).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushingPair {
+    /// Indices into the engine's particles (the order of [`crate::world::ParticleSet`]).
+    pub i: u32,
+    pub j: u32,
+    /// Normal force, m0 g.
+    pub normal_force: f64,
+}
+
+/// How much the next steps report of each contact; each level includes the ones below.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Recording {
+    /// The step summary only.
+    #[default]
+    Off,
+    /// The pushing particle pairs.
+    PushingPairs,
+    /// Full records of every contact, particle and boundary.
+    Full,
+}
+
+impl Recording {
+    /// This level if `due`, else `Off`.
+    pub fn when(self, due: bool) -> Recording {
+        if due {
+            self
+        } else {
+            Recording::Off
+        }
+    }
+}

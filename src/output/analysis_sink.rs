@@ -1,14 +1,18 @@
 //! `analysis.csv` (and `analysis_correlation.csv`): the in-run analysis. At each analysis time
-//! the engine's contact records go straight into `bnp-analysis` (no files), and the parts
-//! due then (`scene::analysis_plan`) become one row; a part not due is an empty cell.
+//! the engine's contacts go straight into `bnp-analysis` (no files), and the parts due then
+//! (`scene::analysis_plan`) become one row; a part not due is an empty cell. When no part due
+//! needs positions, the engine reports only its pushing pairs (no full records), which keeps
+//! an every-step network analysis cheap.
 
 use super::checkpoint::OutputPosition;
 use super::{file_length, reopen_at, OutputError, RunDirectory, Sink};
 use crate::analysis_input::analysis_snapshot;
-use crate::engine::Engine;
+use crate::engine::{Engine, PushingPair, Recording};
 use crate::scene::{analysis_plan, Every, LoadedScene};
 use bnp_analysis::report::AnalysisParams;
-use bnp_analysis::timeline::{self, analyze_parts, Part, Row, CORRELATION_HEADER};
+use bnp_analysis::timeline::{
+    self, analyze_graph, analyze_parts, ContactGraph, Part, Row, CORRELATION_HEADER,
+};
 use bnp_analysis::Snapshot;
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -106,13 +110,42 @@ impl AnalysisTables {
     }
 }
 
+/// The contacts of one analysis time, as the stepping thread copied them.
+enum Contacts {
+    /// Particles and contacts, for parts that need positions.
+    Snapshot(Snapshot),
+    /// The pushing pairs among `particles` particles, for the others.
+    PushingPairs {
+        particles: usize,
+        pairs: Vec<PushingPair>,
+    },
+}
+
+impl Contacts {
+    /// The row of `parts` of these contacts.
+    fn analyze(&self, parts: &[Part], params: &AnalysisParams) -> Row {
+        match self {
+            Contacts::Snapshot(snapshot) => analyze_parts(snapshot, parts, params),
+            Contacts::PushingPairs { particles, pairs } => {
+                let graph = ContactGraph {
+                    particles: *particles,
+                    edges: pairs.iter().map(|p| (p.i as usize, p.j as usize)).collect(),
+                    normal_forces: pairs.iter().map(|p| p.normal_force).collect(),
+                };
+                analyze_graph(&graph, parts, params)
+                    .expect("pushing pairs are sent only for parts without positions")
+            }
+        }
+    }
+}
+
 /// What the stepping thread hands the analysis thread.
 enum Job {
-    /// Analyse `parts` of `snapshot`, the state at `t` (t0) and `cycle`, into a row.
+    /// Analyse `parts` of `contacts`, the state at `t` (t0) and `cycle`, into a row.
     Row {
         t: f64,
         cycle: Option<f64>,
-        snapshot: Snapshot,
+        contacts: Contacts,
         parts: Vec<Part>,
     },
     /// Reply with the tables' lengths once every earlier row is written (for a checkpoint).
@@ -148,9 +181,9 @@ fn analyse(
             Job::Row {
                 t,
                 cycle,
-                snapshot,
+                contacts,
                 parts,
-            } => tables.write(t, cycle, &analyze_parts(&snapshot, &parts, &params))?,
+            } => tables.write(t, cycle, &contacts.analyze(&parts, &params))?,
             Job::Lengths(reply) => {
                 let lengths = tables.lengths();
                 let _ = reply.send(lengths);
@@ -233,34 +266,48 @@ impl AnalysisSink {
     }
 
     /// The parts due after `step`, at time `t` (none at step 0: no force is computed yet).
-    fn due(&self, step: u64, t: f64) -> Vec<Part> {
+    fn due(&self, step: u64, t: f64) -> impl Iterator<Item = Part> + '_ {
         self.plan
             .iter()
-            .filter(|(_, every)| every.due(step, t, self.dt))
+            .filter(move |(_, every)| every.due(step, t, self.dt))
             .map(|(part, _)| *part)
-            .collect()
     }
 }
 
+/// What the engine must report for `parts`: full records where a part needs positions.
+fn recording_for(parts: impl Iterator<Item = Part>) -> Recording {
+    parts.fold(Recording::Off, |level, part| {
+        level.max(if part.needs_positions() {
+            Recording::Full
+        } else {
+            Recording::PushingPairs
+        })
+    })
+}
+
 impl Sink for AnalysisSink {
-    fn wants_contacts(&self, engine: &dyn Engine) -> bool {
-        let (step, t) = (engine.steps() + 1, engine.time() + self.dt);
-        self.plan
-            .iter()
-            .any(|(_, every)| every.due(step, t, self.dt))
+    fn recording_needed(&self, engine: &dyn Engine) -> Recording {
+        recording_for(self.due(engine.steps() + 1, engine.time() + self.dt))
     }
 
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
-        let parts = self.due(engine.steps(), engine.time());
-        if parts.is_empty() {
-            return Ok(());
-        }
-        let records = engine.contact_records().unwrap_or(&[]);
+        let parts: Vec<Part> = self.due(engine.steps(), engine.time()).collect();
+        let contacts = match recording_for(parts.iter().copied()) {
+            Recording::Off => return Ok(()),
+            Recording::PushingPairs => Contacts::PushingPairs {
+                particles: engine.particles().len(),
+                pairs: engine.pushing_pairs().unwrap_or(&[]).to_vec(),
+            },
+            Recording::Full => Contacts::Snapshot(analysis_snapshot(
+                engine.particles(),
+                engine.contact_records().unwrap_or(&[]),
+            )),
+        };
         let t = engine.time();
         self.send(Job::Row {
             t,
             cycle: self.period.map(|p| t / p),
-            snapshot: analysis_snapshot(engine.particles(), records),
+            contacts,
             parts,
         })
     }

@@ -3,7 +3,7 @@
 
 use super::checkpoint::OutputPosition;
 use super::{file_length, reopen_at, OutputError, RunDirectory, Sink};
-use crate::engine::{ContactKind, ContactRecord, Engine};
+use crate::engine::{ContactKind, ContactRecord, Engine, Recording};
 use crate::scene::LoadedScene;
 use crate::world::ParticleSet;
 use bnp_analysis::stream::{
@@ -104,8 +104,8 @@ impl ContactStreamSink {
 }
 
 impl Sink for ContactStreamSink {
-    fn wants_contacts(&self, engine: &dyn Engine) -> bool {
-        (engine.steps() + 1).is_multiple_of(self.every)
+    fn recording_needed(&self, engine: &dyn Engine) -> Recording {
+        Recording::Full.when((engine.steps() + 1).is_multiple_of(self.every))
     }
 
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {

@@ -5,7 +5,7 @@
 
 use super::checkpoint::OutputPosition;
 use super::OutputError;
-use crate::engine::Engine;
+use crate::engine::{Engine, Recording};
 
 /// One output of a run.
 pub trait Sink {
@@ -14,10 +14,10 @@ pub trait Sink {
         Ok(())
     }
 
-    /// Whether the engine's next step must build per-contact records for this sink (they cost,
+    /// What the engine's next step must report of each contact for this sink (records cost,
     /// so they are off unless some sink is about to write them).
-    fn wants_contacts(&self, _engine: &dyn Engine) -> bool {
-        false
+    fn recording_needed(&self, _engine: &dyn Engine) -> Recording {
+        Recording::Off
     }
 
     /// After every step: writes if the sink is due at the engine's time.

@@ -4,7 +4,7 @@
 use super::checkpoint::OutputPosition;
 use super::sink::{Sink, SnapshotSchedule};
 use super::{write_atomically_with, OutputError, RunDirectory};
-use crate::engine::{ContactRecord, Engine};
+use crate::engine::{ContactRecord, Engine, Recording};
 use crate::scene::{LoadedScene, Scene};
 use crate::world::ParticleSet;
 use std::path::Path;
@@ -111,8 +111,8 @@ pub(crate) fn snapshot_schedule(loaded: &LoadedScene, done: usize) -> SnapshotSc
 }
 
 impl Sink for SnapshotSink {
-    fn wants_contacts(&self, engine: &dyn Engine) -> bool {
-        self.schedule.due_soon(engine.time(), engine.dt())
+    fn recording_needed(&self, engine: &dyn Engine) -> Recording {
+        Recording::Full.when(self.schedule.due_soon(engine.time(), engine.dt()))
     }
 
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {

@@ -6,7 +6,7 @@
 use super::sink::{Sink, SnapshotSchedule};
 use super::snapshot_csv::snapshot_schedule;
 use super::{write_atomically, OutputError, RunDirectory};
-use crate::engine::{ContactKind, ContactRecord, Engine};
+use crate::engine::{ContactKind, ContactRecord, Engine, Recording};
 use crate::scene::LoadedScene;
 use crate::world::ParticleSet;
 use std::path::Path;
@@ -162,8 +162,8 @@ impl VtkSink {
 }
 
 impl Sink for VtkSink {
-    fn wants_contacts(&self, engine: &dyn Engine) -> bool {
-        self.schedule.due_soon(engine.time(), engine.dt())
+    fn recording_needed(&self, engine: &dyn Engine) -> Recording {
+        Recording::Full.when(self.schedule.due_soon(engine.time(), engine.dt()))
     }
 
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
