@@ -213,6 +213,7 @@ pub fn compact_and_settle(
     shaken.vibration = Some(crate::scene::VibrationParams {
         amplitude: compact.amplitude,
         frequency: compact.frequency,
+        gamma: None,
     });
     let held_species: Vec<String> = lone_large_species(scene).into_iter().collect();
     let loaded = LoadedScene::from_parts(shaken, particles)?;

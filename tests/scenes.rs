@@ -67,3 +67,82 @@ fn every_committed_scene_runs_in_impulse_mode() {
         assert!(s.particle_contacts > 0 && s.max_overlap < 0.25);
     }
 }
+
+fn small_bed_path() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml")
+}
+
+/// The error of reading the small bed with `overrides`.
+fn refusal(overrides: &[&str]) -> String {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    bnp::scene::read_scene(&small_bed_path(), &overrides)
+        .map(|_| ())
+        .expect_err("refused")
+        .to_string()
+}
+
+#[test]
+fn key_paths_address_a_species_by_name_and_name_the_key_when_wrong() {
+    let set = |o: &str| bnp::scene::read_scene(&small_bed_path(), &[o.to_string()]).unwrap();
+    let scene = set("species.large.density=10.5");
+    assert_eq!(scene.species[1].name, "large");
+    assert_eq!(scene.species[1].density, 10.5);
+    assert_eq!(
+        scene.species[0].density, 1.91,
+        "the other species untouched"
+    );
+    assert_eq!(set("species.small.count=1499").species[0].count, 1499);
+
+    let unknown_name = refusal(&["species.huge.count=3"]);
+    assert!(
+        unknown_name.contains("no entry named `huge`") && unknown_name.contains("small, large"),
+        "{unknown_name}"
+    );
+    let no_name = refusal(&["species.count=3"]);
+    assert!(no_name.contains("species.<name>.<key>"), "{no_name}");
+    let unknown_key = refusal(&["species.small.colour=3"]);
+    assert!(
+        unknown_key.contains("unknown field `colour`"),
+        "{unknown_key}"
+    );
+    let not_a_table = refusal(&["run.cycles.x=3"]);
+    assert!(
+        not_a_table.contains("`run.cycles` is not a table"),
+        "{not_a_table}"
+    );
+}
+
+#[test]
+fn vibration_gamma_sets_the_amplitude_and_excludes_it() {
+    let load = |o: &[&str]| {
+        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+        load_scene(&small_bed_path(), &o).unwrap()
+    };
+    // Table I: A = 7.5 d0 at f = 0.107 / t0 is Gamma = 3.39 (to the three digits quoted).
+    let paper = load(&[]).scene.vibration.unwrap();
+    assert!((paper.gamma_of(1.0) - 3.39).abs() < 5e-3);
+    let by_gamma = load(&["vibration.gamma=3.39"]).scene.vibration.unwrap();
+    assert!((by_gamma.gamma_of(1.0) - 3.39).abs() < 1e-12);
+    assert!((by_gamma.amplitude - 7.5).abs() < 1e-3);
+    assert_eq!(
+        by_gamma.gamma, None,
+        "the resolved scene states the amplitude"
+    );
+    let doubled = load(&["vibration.gamma=6.78", "gravity.g=2"])
+        .scene
+        .vibration
+        .unwrap();
+    assert!((doubled.amplitude - by_gamma.amplitude * 4.0).abs() < 1e-12);
+
+    let both = refusal(&["vibration.gamma=3", "vibration.amplitude=2"]);
+    assert!(
+        both.contains("vibration.amplitude and vibration.gamma are both given"),
+        "{both}"
+    );
+    let o = ["vibration.gamma=-1".to_string()];
+    let negative = load_scene(&small_bed_path(), &o).map(|_| ()).unwrap_err();
+    assert!(
+        negative.to_string().contains("vibration.gamma"),
+        "{negative}"
+    );
+}

@@ -168,14 +168,55 @@ pub struct ContainerParams {
     pub wall_moves: bool,
 }
 
-/// Base motion z(t) = A sin(2 pi f t).
+/// Base motion z(t) = A sin(2 pi f t), given by its amplitude or by Gamma = A (2 pi f)^2 / g.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(try_from = "VibrationInput")]
 pub struct VibrationParams {
-    /// A, d0.
+    /// A, d0 (from `gamma` once the scene's defaults are resolved, when that is given).
     pub amplitude: f64,
     /// f, cycles per t0.
     pub frequency: f64,
+    /// Gamma, the peak base acceleration over g, when the scene gives it instead of A; the
+    /// resolved scene states A.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
+}
+
+/// `[vibration]` as written: the amplitude or Gamma, not both.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VibrationInput {
+    amplitude: Option<f64>,
+    frequency: Option<f64>,
+    gamma: Option<f64>,
+}
+
+impl TryFrom<VibrationInput> for VibrationParams {
+    type Error = String;
+
+    fn try_from(input: VibrationInput) -> Result<Self, String> {
+        let default = VibrationParams::default();
+        if input.amplitude.is_some() && input.gamma.is_some() {
+            return Err("vibration.amplitude and vibration.gamma are both given; give one (Gamma = A (2 pi f)^2 / g)".into());
+        }
+        Ok(VibrationParams {
+            amplitude: input.amplitude.unwrap_or(default.amplitude),
+            frequency: input.frequency.unwrap_or(default.frequency),
+            gamma: input.gamma,
+        })
+    }
+}
+
+impl VibrationParams {
+    /// (2 pi f)^2: the base's peak acceleration per unit amplitude, 1/t0^2.
+    fn peak_acceleration_per_amplitude(&self) -> f64 {
+        (2.0 * std::f64::consts::PI * self.frequency).powi(2)
+    }
+
+    /// Gamma = A (2 pi f)^2 / g: the base's peak acceleration in units of `g`.
+    pub fn gamma_of(&self, g: f64) -> f64 {
+        self.amplitude * self.peak_acceleration_per_amplitude() / g
+    }
 }
 
 /// Particle-particle contact parameters (Table I).
@@ -328,6 +369,7 @@ impl Default for VibrationParams {
         VibrationParams {
             amplitude: 7.5,
             frequency: 0.107,
+            gamma: None,
         }
     }
 }
@@ -480,6 +522,12 @@ impl Scene {
 
     /// Fills every derived default (kt, dt) so the written scene is the one that ran.
     pub fn resolve_defaults(&mut self) {
+        let g = self.gravity.g;
+        if let Some(v) = self.vibration.as_mut() {
+            if let Some(gamma) = v.gamma.take() {
+                v.amplitude = gamma * g / v.peak_acceleration_per_amplitude();
+            }
+        }
         self.contact.kt = Some(self.contact_kt());
         self.wall.kt = Some(self.wall_kt());
         if self.run.dt.is_none() {
@@ -502,31 +550,80 @@ impl Scene {
 /// boolean, array, quoted string); a bare word is taken as a string.
 pub fn apply_overrides(table: &mut toml::Table, assignments: &[String]) -> Result<(), SceneError> {
     for assignment in assignments {
-        let err = |message: String| SceneError::Override {
-            assignment: assignment.clone(),
-            message,
-        };
         let (path, raw) = assignment
             .split_once('=')
-            .ok_or_else(|| err("expected key.path=value, e.g. --set contact.mu=0.1".into()))?;
+            .ok_or_else(|| SceneError::Override {
+                assignment: assignment.clone(),
+                message: "expected key.path=value, e.g. --set contact.mu=0.1".into(),
+            })?;
         let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
             Ok(mut t) => t.remove("v").expect("key v was just parsed"),
             Err(_) => toml::Value::String(raw.to_string()),
         };
-        let keys: Vec<&str> = path.trim().split('.').collect();
-        let (last, parents) = keys.split_last().expect("split yields at least one key");
-        let mut current = &mut *table;
-        for key in parents {
-            let entry = current
-                .entry(key.to_string())
-                .or_insert_with(|| toml::Value::Table(Default::default()));
-            current = entry
-                .as_table_mut()
-                .ok_or_else(|| err(format!("`{key}` is not a table, so `{path}` cannot be set")))?;
-        }
-        current.insert(last.to_string(), value);
+        set_key_path(table, path.trim(), value).map_err(|message| SceneError::Override {
+            assignment: assignment.clone(),
+            message,
+        })?;
     }
     Ok(())
+}
+
+/// Sets the key at `path` (keys joined by dots) of `table` to `value`. In a list of named
+/// tables (`[[species]]`) the next key is a name and picks that table:
+/// `species.large.diameter`. Tables on the way are created (the scene's own check then refuses
+/// an unknown key, naming it).
+pub fn set_key_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
+    let keys: Vec<&str> = path.split('.').collect();
+    let mut current = table;
+    let mut k = 0;
+    while k + 1 < keys.len() {
+        let key = keys[k];
+        let walked = keys[..=k].join(".");
+        current = match current
+            .entry(key.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()))
+        {
+            toml::Value::Table(t) => t,
+            toml::Value::Array(items) if k + 2 < keys.len() => {
+                k += 1;
+                named_table(items, &walked, keys[k], path)?
+            }
+            toml::Value::Array(_) => {
+                return Err(format!(
+                    "`{walked}` is a list of named entries: give a name and a key, e.g. `{walked}.<name>.<key>`"
+                ))
+            }
+            _ => return Err(format!("`{walked}` is not a table, so `{path}` cannot be set")),
+        };
+        k += 1;
+    }
+    current.insert(keys[k].to_string(), value);
+    Ok(())
+}
+
+/// The table whose `name` is `name` among `items`, the list at key path `list`.
+fn named_table<'a>(
+    items: &'a mut [toml::Value],
+    list: &str,
+    name: &str,
+    path: &str,
+) -> Result<&'a mut toml::Table, String> {
+    let name_of = |t: &toml::Value| {
+        t.get("name")
+            .and_then(toml::Value::as_str)
+            .map(String::from)
+    };
+    let names: Vec<String> = items.iter().filter_map(name_of).collect();
+    items
+        .iter_mut()
+        .find(|t| name_of(t).as_deref() == Some(name))
+        .and_then(toml::Value::as_table_mut)
+        .ok_or_else(|| {
+            format!(
+                "`{list}` has no entry named `{name}`, so `{path}` cannot be set; its names are {}",
+                names.join(", ")
+            )
+        })
 }
 
 /// Reads a scene file and applies overrides, without validating it or loading its packing

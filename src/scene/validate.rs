@@ -243,7 +243,13 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     positive("container.diameter", scene.container.diameter)?;
     positive("container.height", scene.container.height)?;
     if let Some(v) = &scene.vibration {
-        non_negative("vibration.amplitude", v.amplitude)?;
+        match v.gamma {
+            Some(gamma) => {
+                non_negative("vibration.gamma", gamma)?;
+                positive("gravity.g (with vibration.gamma)", scene.gravity.g)?;
+            }
+            None => non_negative("vibration.amplitude", v.amplitude)?,
+        }
         positive("vibration.frequency", v.frequency)?;
     }
     let c = &scene.contact;
