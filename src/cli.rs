@@ -93,6 +93,22 @@ pub enum Command {
     Compare(CompareArgs),
     /// Plot one run, or overlay several: rise (Figs. 3, 7, 8), one cycle (Fig. 9), coordination (Fig. 10).
     Plot(PlotArgs),
+    /// A run's metrics from its series: rise cycle and rate, final height, first arrival,
+    /// coordination on the base and in flight, take-off and landing phases (README).
+    Metrics(MetricsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct MetricsArgs {
+    /// Run directory (with a series.csv).
+    pub run: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Fraction of the bed height the large sphere must reach for the rise cycle and the
+    /// first arrival.
+    #[arg(long, default_value_t = bnp::metrics::DEFAULT_RISE_FRACTION, value_parser = positive)]
+    pub fraction: f64,
 }
 
 #[derive(Debug, Args)]

@@ -1,10 +1,7 @@
 //! `bnp compare RUN_A RUN_B ...`: each run against the first, aligned on time (the first run
 //! interpolated linearly at the other's times): RMS and largest differences of the series
-//! columns, the rise time, and the analysis of the snapshots both runs hold, side by side.
-//!
-//! Rise time: the first whole cycle at which the large sphere's height is within one large
-//! diameter of the bed's initial surface, taken as twice the small spheres' initial
-//! centre-of-mass height (the surface of a uniform bed).
+//! columns, the rise cycle (of [`crate::metrics`]), and the analysis of the snapshots both runs
+//! hold, side by side.
 
 use crate::output::{RunDirectory, SeriesColumn, SeriesTable};
 use crate::plot::PlotError;
@@ -99,28 +96,6 @@ pub fn series_differences(reference: &SeriesTable, run: &SeriesTable) -> Vec<Col
         .collect()
 }
 
-/// Diameter of a run's large species, from the run's `scene.toml` (Table I's 3.16 without one).
-fn large_diameter(run: &RunDirectory) -> f64 {
-    let path = run.scene_path();
-    std::fs::read_to_string(&path)
-        .ok()
-        .and_then(|text| crate::scene::Scene::from_toml_str(&text, &path).ok())
-        .and_then(|scene| scene.large_species().map(|k| scene.species[k].diameter))
-        .unwrap_or(3.16)
-}
-
-/// Rise time in cycles (see the module doc), None if the sphere never got there.
-pub fn rise_time(run: &SeriesTable, large_diameter: f64) -> Option<f64> {
-    let surface = 2.0 * run.column(SeriesColumn::SmallComZ).first().copied()?;
-    let cycles = run.column(SeriesColumn::Cycle);
-    let large = run.column(SeriesColumn::LargeZ);
-    cycles
-        .iter()
-        .zip(large)
-        .find(|(c, z)| (*c - c.round()).abs() < 1e-6 && **z >= surface - large_diameter)
-        .map(|(c, _)| c.round())
-}
-
 /// The comparison as Markdown, and overlay plots in `plots` when given.
 /// `column_map` holds THEIRS=OURS names for the runs after the first (another code's series).
 pub fn compare_runs(
@@ -166,19 +141,16 @@ pub fn compare_runs(
             );
         }
     }
-    let _ = writeln!(md, "\n## Rise time (first whole cycle with the large sphere within one large diameter of the initial surface)\n");
-    let _ = writeln!(
-        md,
-        "| run | rise time (cycles) | cycles run |\n|---|---|---|"
-    );
-    for (run, dir) in series.iter().zip(&runs) {
-        let missing = [SeriesColumn::LargeZ, SeriesColumn::SmallComZ]
-            .into_iter()
-            .find(|&c| !run.column(c).iter().any(|v| v.is_finite()));
-        let rise = match missing {
-            Some(column) => format!("unknown: {} missing", column.name()),
-            None => rise_time(run, large_diameter(dir))
-                .map_or("not reached".to_string(), |c| format!("{c}")),
+    let _ = writeln!(md, "\n## Rise cycle (first whole cycle whose mean large-sphere height reaches {} of the bed height; `bnp metrics`)\n", crate::metrics::DEFAULT_RISE_FRACTION);
+    let _ = writeln!(md, "| run | rise cycle | cycles run |\n|---|---|---|");
+    for run in &series {
+        let rise = match crate::metrics::SeriesColumns::of(run) {
+            Err(column) => format!("unknown: {} missing", column.name()),
+            Ok(columns) => {
+                crate::metrics::run_metrics(&columns, crate::metrics::DEFAULT_RISE_FRACTION)
+                    .rise_cycle
+                    .map_or("not reached".to_string(), |c| format!("{c}"))
+            }
         };
         let _ = writeln!(
             md,

@@ -10,6 +10,7 @@ pub mod compare;
 pub mod contact;
 pub mod engine;
 pub mod lammps;
+pub mod metrics;
 pub mod output;
 pub mod plot;
 pub mod prepare;

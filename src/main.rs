@@ -14,8 +14,8 @@ use clap::Parser;
 use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchInRunArgs, BenchScalingArgs,
     BenchStabilityArgs, BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs,
-    ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs, ImportCommand, PlotArgs,
-    PrepareArgs, RunArgs,
+    ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs, ImportCommand,
+    MetricsArgs, PlotArgs, PrepareArgs, RunArgs,
 };
 use progress::ProgressBarObserver;
 use std::path::PathBuf;
@@ -78,6 +78,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         } => bench_stability(args),
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
+        Command::Metrics(args) => metrics(args),
         Command::Import {
             from: ImportCommand::Lammps(args),
         } => import_lammps(args),
@@ -356,6 +357,19 @@ fn bench_analysis(args: BenchAnalysisArgs) -> anyhow::Result<ExitCode> {
         "{}",
         bnp::bench::analysis::bench_analysis(&snapshot, args.repeats.max(1))
     );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn metrics(args: MetricsArgs) -> anyhow::Result<ExitCode> {
+    let dir = bnp::output::RunDirectory::open(&args.run);
+    let metrics = bnp::metrics::metrics_of_run(&dir, args.fraction)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&metrics)?);
+    } else {
+        for (name, value) in metrics.cells() {
+            println!("{name:24} {}", if value.is_empty() { "-" } else { &value });
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -360,11 +360,24 @@ pub fn prepare_file(
     how: &PrepareParams,
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, PrepareError> {
-    let (compact, params) = (how.compact, how.settle);
     if out.exists() && !overwrite {
         return Err(PrepareError::Exists(out.to_owned()));
     }
     let scene = crate::scene::read_scene(scene_path, overrides)?;
+    prepare_packing(&scene, scene_path, out, how, progress)
+}
+
+/// Builds, compacts and relaxes `scene`'s bed (its packing need not exist) and writes it to
+/// `out` (replacing it; written beside and renamed, so `out` is never half written), with the
+/// record of how it was made naming `scene_path`.
+pub fn prepare_packing(
+    scene: &Scene,
+    scene_path: &std::path::Path,
+    out: &std::path::Path,
+    how: &PrepareParams,
+    progress: &mut dyn FnMut(&PrepareProgress),
+) -> Result<SettledBed, PrepareError> {
+    let (compact, params) = (how.compact, how.settle);
     scene.validate()?;
     let estimate = PrepareEstimate::of(&scene, compact.as_ref(), &params);
     crate::resources::check_memory(
@@ -374,16 +387,16 @@ pub fn prepare_file(
     )
     .map_err(PrepareError::Resources)?;
     let seed = how.seed.unwrap_or(scene.run.seed);
-    let lattice = lattice_bed(&scene, seed)?;
+    let lattice = lattice_bed(scene, seed)?;
     let bed = match compact {
-        Some(c) => compact_and_settle(&scene, lattice, c, params, progress)?,
-        None => settle(&scene, lattice, params)?,
+        Some(c) => compact_and_settle(scene, lattice, c, params, progress)?,
+        None => settle(scene, lattice, params)?,
     };
     let write_err = |path: &std::path::Path| {
         let path = path.to_owned();
         move |source| PrepareError::Write { path, source }
     };
-    let staged = out.with_extension("partial.csv");
+    let staged = out.with_extension(format!("partial-{}.csv", std::process::id()));
     crate::scene::write_packing(&staged, &bed.particles).map_err(write_err(&staged))?;
     std::fs::rename(&staged, out).map_err(write_err(out))?;
     let record = prepare_record(scene_path, seed, &bed, &params);

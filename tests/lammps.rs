@@ -208,7 +208,7 @@ fn shaken_bed_series_agree_with_lammps_early_on() {
         "compare says {largest}, row by row {}",
         worst["large_z"]
     );
-    assert!(text.contains("Rise time"));
+    assert!(text.contains("Rise cycle"));
 }
 
 #[test]

@@ -1,0 +1,326 @@
+//! `bnp metrics RUN`: the numbers that sum up a shaken run, from its `series.csv` (definitions
+//! in README, "Sweeps and scripting"). The bed height H is twice the small spheres' initial
+//! centre-of-mass height above the base (the surface of a uniform bed); "height" is above the
+//! base unless said otherwise; cycle k is the rows with k <= cycle < k + 1, and only whole
+//! cycles count.
+
+use crate::output::{OutputError, RunDirectory, SeriesColumn, SeriesTable};
+use serde::Serialize;
+
+/// The fraction of the bed height the large sphere must reach (README).
+pub const DEFAULT_RISE_FRACTION: f64 = 0.8;
+
+/// The series columns the metrics read, one value per row.
+#[derive(Debug, Clone, Copy)]
+pub struct SeriesColumns<'a> {
+    /// t0.
+    pub t: &'a [f64],
+    /// Cycles (not finite without vibration).
+    pub cycle: &'a [f64],
+    /// d0.
+    pub base_z: &'a [f64],
+    /// d0.
+    pub large_z: &'a [f64],
+    /// d0.
+    pub small_com_z: &'a [f64],
+    /// Contacts per particle and particle-base contacts (another code's series may lack
+    /// them: the metrics that need them are then None).
+    pub contacts: Option<(&'a [f64], &'a [f64])>,
+}
+
+impl<'a> SeriesColumns<'a> {
+    /// The columns of `series`, or the first one it lacks (another code's series may; every
+    /// column must have a value in every row). Coordination and base contacts are optional.
+    pub fn of(series: &'a SeriesTable) -> Result<SeriesColumns<'a>, SeriesColumn> {
+        let rows = series.column(SeriesColumn::T).len();
+        let column = |c: SeriesColumn| {
+            let values = series.column(c);
+            let known = values.len() == rows && rows > 0;
+            let finite = c == SeriesColumn::Cycle || values.iter().all(|v| v.is_finite());
+            if known && finite {
+                Ok(values)
+            } else {
+                Err(c)
+            }
+        };
+        Ok(SeriesColumns {
+            t: column(SeriesColumn::T)?,
+            cycle: column(SeriesColumn::Cycle)?,
+            base_z: column(SeriesColumn::BaseZ)?,
+            large_z: column(SeriesColumn::LargeZ)?,
+            small_com_z: column(SeriesColumn::SmallComZ)?,
+            contacts: column(SeriesColumn::Coordination)
+                .ok()
+                .zip(column(SeriesColumn::BaseContacts).ok()),
+        })
+    }
+
+    fn rows(&self) -> usize {
+        self.t.len()
+    }
+
+    /// The large sphere's height above the base at row `k`, d0.
+    fn large_height(&self, k: usize) -> f64 {
+        self.large_z[k] - self.base_z[k]
+    }
+
+    /// The rows of each whole cycle, in order (none without vibration).
+    fn whole_cycles(&self) -> Vec<std::ops::Range<usize>> {
+        let last = self.cycle.last().copied().unwrap_or(f64::NAN);
+        if !last.is_finite() {
+            return Vec::new();
+        }
+        // A row at the end of cycle k (cycle = k + 1 up to rounding) starts cycle k + 1.
+        let cycle_of = |c: f64| (c + 1e-9).floor();
+        let whole = cycle_of(last) as usize;
+        let mut ranges = Vec::with_capacity(whole);
+        let mut start = 0;
+        for k in 0..whole {
+            let end = start
+                + self.cycle[start..]
+                    .iter()
+                    .take_while(|&&c| cycle_of(c) <= k as f64)
+                    .count();
+            ranges.push(start..end);
+            start = end;
+        }
+        ranges
+    }
+}
+
+/// A run's metrics; `None` where the run does not have it (no rise, no vibration, no flight).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunMetrics {
+    /// Whole cycles in the series.
+    pub cycles: usize,
+    /// H, d0.
+    pub bed_height: f64,
+    /// The fraction of H of the rise criteria.
+    pub rise_fraction: f64,
+    /// First whole cycle whose mean large-sphere height reaches rise_fraction H.
+    pub rise_cycle: Option<usize>,
+    /// Slope of the cycles' mean large-sphere height over cycles 0 to the rise cycle (every
+    /// whole cycle without a rise), least squares, d0 per cycle.
+    pub rise_rate: Option<f64>,
+    /// Mean of (large_z - small_com_z) over the last whole cycle, d0.
+    pub final_height_above_com: Option<f64>,
+    /// First time the large sphere's height reaches rise_fraction H, t0, and in cycles.
+    pub first_arrival_t: Option<f64>,
+    pub first_arrival_cycle: Option<f64>,
+    /// Mean coordination over the rows with the bed on the base (base contacts) and in flight
+    /// (none).
+    pub coordination_on_base: Option<f64>,
+    pub coordination_in_flight: Option<f64>,
+    /// Mean phase (fraction of a cycle) at which the bed leaves the base (first row of a cycle
+    /// without base contacts after one with them) and lands again (first row with them after
+    /// that; above 1 when it lands in the next cycle), over the whole cycles that have them.
+    pub takeoff_phase: Option<f64>,
+    pub landing_phase: Option<f64>,
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / n as f64)
+}
+
+/// Least-squares slope of y against x (None below two points).
+fn slope(points: &[(f64, f64)]) -> Option<f64> {
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let (mx, my) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
+    let (sxy, sxx) = points.iter().fold((0.0, 0.0), |(a, b), (x, y)| {
+        (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
+    });
+    Some(sxy / sxx)
+}
+
+/// The bed's take-off and landing phases in cycle `k`, whose rows are `rows` (None without a
+/// take-off in it, or a landing after it).
+fn takeoff_and_landing(
+    s: &SeriesColumns,
+    rows: std::ops::Range<usize>,
+    k: usize,
+) -> Option<(f64, f64)> {
+    let (_, base_contacts) = s.contacts?;
+    let on_base = |r: usize| base_contacts[r] > 0.0;
+    let takeoff = (rows.start.max(1)..rows.end).find(|&r| on_base(r - 1) && !on_base(r))?;
+    let landing = (takeoff + 1..s.rows()).find(|&r| on_base(r))?;
+    let phase = |r: usize| s.cycle[r] - k as f64;
+    Some((phase(takeoff), phase(landing)))
+}
+
+/// The metrics of a series, with the rise criteria at `fraction` of the bed height.
+pub fn run_metrics(s: &SeriesColumns, fraction: f64) -> RunMetrics {
+    let bed_height = 2.0 * (s.small_com_z.first().copied().unwrap_or(0.0) - s.base_z[0]);
+    let target = fraction * bed_height;
+    let cycles = s.whole_cycles();
+    let cycle_means: Vec<f64> = cycles
+        .iter()
+        .map(|rows| mean(rows.clone().map(|r| s.large_height(r))).unwrap_or(f64::NAN))
+        .collect();
+    let rise_cycle = cycle_means.iter().position(|&h| h >= target);
+    let fitted = rise_cycle.map_or(cycle_means.len(), |k| k + 1);
+    let points: Vec<(f64, f64)> = cycle_means[..fitted]
+        .iter()
+        .enumerate()
+        .map(|(k, &h)| (k as f64, h))
+        .collect();
+    let arrival = (0..s.rows()).find(|&r| s.large_height(r) >= target);
+    let phases: Vec<(f64, f64)> = cycles
+        .iter()
+        .enumerate()
+        .filter_map(|(k, rows)| takeoff_and_landing(s, rows.clone(), k))
+        .collect();
+    let mean_coordination = |flying: bool| {
+        let (coordination, base_contacts) = s.contacts?;
+        mean(
+            (0..s.rows())
+                .filter(|&r| (base_contacts[r] == 0.0) == flying)
+                .map(|r| coordination[r]),
+        )
+    };
+    RunMetrics {
+        cycles: cycles.len(),
+        bed_height,
+        rise_fraction: fraction,
+        rise_cycle,
+        rise_rate: slope(&points),
+        final_height_above_com: cycles
+            .last()
+            .and_then(|rows| mean(rows.clone().map(|r| s.large_z[r] - s.small_com_z[r]))),
+        first_arrival_t: arrival.map(|r| s.t[r]),
+        first_arrival_cycle: arrival.map(|r| s.cycle[r]).filter(|c| c.is_finite()),
+        coordination_on_base: mean_coordination(false),
+        coordination_in_flight: mean_coordination(true),
+        takeoff_phase: mean(phases.iter().map(|p| p.0)),
+        landing_phase: mean(phases.iter().map(|p| p.1)),
+    }
+}
+
+/// The metrics of the run in `dir`.
+pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, OutputError> {
+    let series = dir.read_series()?;
+    let columns = SeriesColumns::of(&series).map_err(|missing| OutputError::Read {
+        path: dir.series_path(),
+        message: format!(
+            "column `{}` is missing or incomplete (or the run has no row yet)",
+            missing.name()
+        ),
+    })?;
+    Ok(run_metrics(&columns, fraction))
+}
+
+impl RunMetrics {
+    /// The metrics' names and values as text (empty where None), in the order of the fields:
+    /// the columns of `bnp metrics` and of a sweep's `summary.csv`.
+    pub fn cells(&self) -> Vec<(&'static str, String)> {
+        let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+        vec![
+            ("cycles", self.cycles.to_string()),
+            ("bed_height", format!("{}", self.bed_height)),
+            ("rise_fraction", format!("{}", self.rise_fraction)),
+            (
+                "rise_cycle",
+                self.rise_cycle.map(|c| c.to_string()).unwrap_or_default(),
+            ),
+            ("rise_rate", opt(self.rise_rate)),
+            ("final_height_above_com", opt(self.final_height_above_com)),
+            ("first_arrival_t", opt(self.first_arrival_t)),
+            ("first_arrival_cycle", opt(self.first_arrival_cycle)),
+            ("coordination_on_base", opt(self.coordination_on_base)),
+            ("coordination_in_flight", opt(self.coordination_in_flight)),
+            ("takeoff_phase", opt(self.takeoff_phase)),
+            ("landing_phase", opt(self.landing_phase)),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hand-made run: 4 cycles of 10 rows (phase 0, 0.1, ... 0.9) and a last row at cycle
+    /// 4; the base still at 0; the bed of small spheres with its centre of mass at 5 (H = 10);
+    /// the large sphere at 1 + 2.5 k + phase in cycle k; the bed off the base from phase 0.2
+    /// to 0.7 in every cycle, with coordination 0.5 in flight and 3 on the base.
+    fn hand_made() -> Vec<Vec<f64>> {
+        let rows = 41;
+        let cycle: Vec<f64> = (0..rows).map(|r| r as f64 / 10.0).collect();
+        let phase = |c: f64| c - (c + 1e-9).floor();
+        let flying = |c: f64| (0.2 - 1e-9..0.7 - 1e-9).contains(&phase(c));
+        vec![
+            cycle.iter().map(|c| c * 9.0).collect(),
+            cycle.clone(),
+            vec![0.0; rows],
+            cycle
+                .iter()
+                .map(|&c| 1.0 + 2.5 * c.floor() + phase(c))
+                .collect(),
+            vec![5.0; rows],
+            cycle
+                .iter()
+                .map(|&c| if flying(c) { 0.5 } else { 3.0 })
+                .collect(),
+            cycle
+                .iter()
+                .map(|&c| if flying(c) { 0.0 } else { 40.0 })
+                .collect(),
+        ]
+    }
+
+    fn columns(c: &[Vec<f64>]) -> SeriesColumns<'_> {
+        SeriesColumns {
+            t: &c[0],
+            cycle: &c[1],
+            base_z: &c[2],
+            large_z: &c[3],
+            small_com_z: &c[4],
+            contacts: Some((&c[5], &c[6])),
+        }
+    }
+
+    #[test]
+    fn each_metric_of_a_hand_made_series_is_its_known_value() {
+        let data = hand_made();
+        let m = run_metrics(&columns(&data), 0.8);
+        assert_eq!(m.cycles, 4);
+        assert_eq!(m.bed_height, 10.0);
+        // Cycle means 1.45, 3.95, 6.45, 8.95: the first at or above 8 is cycle 3.
+        assert_eq!(m.rise_cycle, Some(3));
+        assert!((m.rise_rate.unwrap() - 2.5).abs() < 1e-12);
+        // Last whole cycle: mean large_z 8.95, minus the centre of mass 5.
+        assert!((m.final_height_above_com.unwrap() - 3.95).abs() < 1e-12);
+        // First row at height >= 8: cycle 3.0 has 8.5; cycle 2.9 has 6.9.
+        assert!((m.first_arrival_cycle.unwrap() - 3.0).abs() < 1e-12);
+        assert!((m.first_arrival_t.unwrap() - 27.0).abs() < 1e-12);
+        assert!((m.coordination_in_flight.unwrap() - 0.5).abs() < 1e-12);
+        assert!((m.coordination_on_base.unwrap() - 3.0).abs() < 1e-12);
+        assert!((m.takeoff_phase.unwrap() - 0.2).abs() < 1e-9);
+        assert!((m.landing_phase.unwrap() - 0.7).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_bed_that_never_rises_nor_flies_has_no_rise_and_no_phases() {
+        let mut data = hand_made();
+        data[3] = vec![1.0; data[3].len()];
+        data[6] = vec![40.0; data[6].len()];
+        let m = run_metrics(&columns(&data), 0.8);
+        assert_eq!((m.rise_cycle, m.first_arrival_t), (None, None));
+        assert!(
+            m.rise_rate.unwrap().abs() < 1e-12,
+            "fitted over every cycle"
+        );
+        assert_eq!((m.takeoff_phase, m.coordination_in_flight), (None, None));
+        let still: Vec<f64> = vec![f64::NAN; data[1].len()];
+        data[1] = still;
+        let m = run_metrics(&columns(&data), 0.8);
+        assert_eq!(
+            (m.cycles, m.rise_rate, m.first_arrival_cycle),
+            (0, None, None)
+        );
+    }
+}
