@@ -93,9 +93,62 @@ pub enum Command {
     Compare(CompareArgs),
     /// Plot one run, or overlay several: rise (Figs. 3, 7, 8), one cycle (Fig. 9), coordination (Fig. 10).
     Plot(PlotArgs),
+    /// Run a sweep file (a scene plus [sweep]: key paths with lists, seeds) as one run per case
+    /// on every core, resumable; `--slurm` writes a job array instead; `collect` sums it up.
+    Sweep(SweepArgs),
     /// A run's metrics from its series: rise cycle and rate, final height, first arrival,
     /// coordination on the base and in flight, take-off and landing phases (README).
     Metrics(MetricsArgs),
+}
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
+    /// Sweep file: a scene plus a [sweep] table (README, "Sweeps and scripting").
+    #[arg(required = true)]
+    pub file: Option<PathBuf>,
+    /// Where the case directories go [default: sweeps/<scene name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Cases at once [default: one per core].
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// run.threads of each case that leaves it at 0 [default: the cores shared among the jobs].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Run only case K (0-based; what a SLURM array task does).
+    #[arg(long)]
+    pub case: Option<usize>,
+    /// Write OUT/sweep.slurm, a SLURM job array with one task per case, and run nothing.
+    #[arg(long, conflicts_with = "case")]
+    pub slurm: bool,
+    /// Allow more than 10^4 cases.
+    #[arg(long)]
+    pub yes: bool,
+    /// No progress line.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Write DIR/summary.csv (a row per case: swept values, seed, metrics, wall time, status)
+    /// and, with --x and --y, a plot of a metric against a swept key with the seeds pooled.
+    Collect(CollectArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CollectArgs {
+    /// The sweep's directory.
+    pub dir: PathBuf,
+    /// A swept key (the plot's x axis).
+    #[arg(long, requires = "y")]
+    pub x: Option<String>,
+    /// A metric of `bnp metrics` (the plot's y axis).
+    #[arg(long, requires = "x")]
+    pub y: Option<String>,
 }
 
 #[derive(Debug, Args)]

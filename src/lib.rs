@@ -18,4 +18,5 @@ pub mod resources;
 pub mod run;
 pub mod scene;
 pub mod stream;
+pub mod sweep;
 pub mod world;

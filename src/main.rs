@@ -15,7 +15,7 @@ use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchInRunArgs, BenchScalingArgs,
     BenchStabilityArgs, BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs,
     ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs, ImportCommand,
-    MetricsArgs, PlotArgs, PrepareArgs, RunArgs,
+    MetricsArgs, PlotArgs, PrepareArgs, RunArgs, SweepArgs, SweepCommand,
 };
 use progress::ProgressBarObserver;
 use std::path::PathBuf;
@@ -79,6 +79,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
         Command::Metrics(args) => metrics(args),
+        Command::Sweep(args) => sweep(args),
         Command::Import {
             from: ImportCommand::Lammps(args),
         } => import_lammps(args),
@@ -358,6 +359,101 @@ fn bench_analysis(args: BenchAnalysisArgs) -> anyhow::Result<ExitCode> {
         bnp::bench::analysis::bench_analysis(&snapshot, args.repeats.max(1))
     );
     Ok(ExitCode::SUCCESS)
+}
+
+fn sweep(args: SweepArgs) -> anyhow::Result<ExitCode> {
+    use bnp::sweep::{CaseState, Sweep, SweepOptions};
+    if let Some(SweepCommand::Collect(c)) = &args.command {
+        let summary = bnp::sweep::collect_sweep(&c.dir)?;
+        println!(
+            "wrote {} ({} cases)",
+            c.dir.join("summary.csv").display(),
+            summary.rows.len()
+        );
+        if let (Some(x), Some(y)) = (&c.x, &c.y) {
+            let path = bnp::sweep::plot_sweep(&c.dir, &summary, x, y)?;
+            println!("wrote {}", path.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let file = args.file.as_ref().expect("clap requires FILE without a subcommand");
+    let sweep = Sweep::read(file, args.yes)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("sweeps").join(&sweep.name));
+    let mut options = SweepOptions::new(out.clone(), args.jobs);
+    if let Some(threads) = args.threads {
+        options.threads_per_case = threads;
+    }
+    if args.slurm {
+        std::fs::create_dir_all(&out)?;
+        bnp::sweep::keep_sweep_file(&sweep, &out)?;
+        let script = out.join("sweep.slurm");
+        let bnp = std::env::current_exe()?;
+        std::fs::write(&script, bnp::sweep::slurm_script(&sweep, &out, &bnp))?;
+        println!(
+            "wrote {} ({} tasks); submit it with sbatch {}",
+            script.display(),
+            sweep.cases.len(),
+            script.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let handler_flag = stop.clone();
+    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
+        .context("cannot install the Ctrl-C handler")?;
+    if let Some(k) = args.case {
+        let case = sweep.cases.get(k).with_context(|| {
+            format!(
+                "--case {k}: the sweep has cases 0 to {}",
+                sweep.cases.len().saturating_sub(1)
+            )
+        })?;
+        bnp::sweep::keep_sweep_file(&sweep, &out)?;
+        let mut observer = ProgressBarObserver::new(1, false, args.quiet);
+        let (status, skipped) = bnp::sweep::run_case(
+            &sweep,
+            case,
+            &options,
+            &stop,
+            &mut observer,
+            &Default::default(),
+        )?;
+        println!(
+            "case {} {}",
+            case.name,
+            if skipped { "was finished before" } else { "" }
+        );
+        return Ok(match status.state {
+            CaseState::Finished => ExitCode::SUCCESS,
+            CaseState::Stopped => ExitCode::from(130),
+            CaseState::Failed => {
+                eprintln!("error: {}", status.error.unwrap_or_default());
+                ExitCode::FAILURE
+            }
+        });
+    }
+    let bar = progress::SweepBar::new(sweep.cases.len(), args.quiet);
+    let report = bnp::sweep::run_sweep(&sweep, &options, &stop, &bar)?;
+    bar.finish();
+    println!(
+        "sweep {}: {} cases finished, {} skipped (finished before), {} failed, {} stopped, in {:.0} s with {} jobs; outputs in {}",
+        sweep.name,
+        report.finished,
+        report.skipped,
+        report.failed,
+        report.stopped,
+        report.wall_seconds,
+        options.jobs,
+        out.display()
+    );
+    Ok(if report.failed > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn metrics(args: MetricsArgs) -> anyhow::Result<ExitCode> {

@@ -89,7 +89,7 @@ impl<'a> SeriesColumns<'a> {
 }
 
 /// A run's metrics; `None` where the run does not have it (no rise, no vibration, no flight).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct RunMetrics {
     /// Whole cycles in the series.
     pub cycles: usize,
@@ -215,6 +215,15 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
 }
 
 impl RunMetrics {
+    /// The metrics' names, in the order of [`RunMetrics::cells`].
+    pub fn names() -> Vec<&'static str> {
+        RunMetrics::default()
+            .cells()
+            .into_iter()
+            .map(|(name, _)| name)
+            .collect()
+    }
+
     /// The metrics' names and values as text (empty where None), in the order of the fields:
     /// the columns of `bnp metrics` and of a sweep's `summary.csv`.
     pub fn cells(&self) -> Vec<(&'static str, String)> {

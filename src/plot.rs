@@ -523,3 +523,76 @@ pub fn plot_pareto(
         Ok(())
     })
 }
+
+/// One group of a [`plot_spread`]: its label and (x, mean, spread) points.
+pub type SpreadGroup = (String, Vec<(f64, f64, f64)>);
+
+/// Means against x with error bars of +- the spread, one colour per group (a sweep's metric
+/// against a swept key, seeds pooled).
+pub fn plot_spread(
+    path: &Path,
+    title: &str,
+    axes: (&str, &str),
+    groups: &[SpreadGroup],
+) -> Result<PathBuf, PlotError> {
+    let all = || groups.iter().flat_map(|(_, p)| p.iter());
+    let (x0, x1) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+        (a.min(p.0), b.max(p.0))
+    });
+    let (y0, y1) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+        (a.min(p.1 - p.2), b.max(p.1 + p.2))
+    });
+    let (x0, x1, y0, y1) = if x0.is_finite() {
+        let (xpad, ypad) = (0.05 * (x1 - x0).max(1e-9), 0.05 * (y1 - y0).max(1e-9));
+        (x0 - xpad, x1 + xpad, y0 - ypad, y1 + ypad)
+    } else {
+        (0.0, 1.0, 0.0, 1.0)
+    };
+    render(path, (800, 550), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 18))
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(axes.0)
+            .y_desc(axes.1)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (k, (label, points)) in groups.iter().enumerate() {
+            let colour = COLOURS[k % COLOURS.len()];
+            let mut sorted = points.clone();
+            sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+            chart
+                .draw_series(LineSeries::new(
+                    sorted.iter().map(|p| (p.0, p.1)),
+                    colour.stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?
+                .label(label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+            chart
+                .draw_series(sorted.iter().map(|&(x, m, s)| {
+                    ErrorBar::new_vertical(x, m - s, m, m + s, colour.filled(), 8)
+                }))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(
+                    sorted
+                        .iter()
+                        .map(|&(x, m, _)| Circle::new((x, m), 4, colour.filled())),
+                )
+                .map_err(|e| e.to_string())?;
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}

@@ -140,3 +140,72 @@ pub fn prepare_spinner(quiet: bool) -> (ProgressBar, impl FnMut(&bnp::prepare::P
     };
     (bar, update)
 }
+
+/// One progress line for a sweep: cases finished / running / failed and an ETA from the share
+/// of the work done (running cases count by their fraction); each case's end on its own line.
+pub struct SweepBar {
+    bar: ProgressBar,
+    log: std::sync::Mutex<LogLines>,
+}
+
+/// Bar positions per case (the bar counts thousandths of cases).
+const SWEEP_BAR_PER_CASE: f64 = 1000.0;
+
+impl SweepBar {
+    pub fn new(cases: usize, quiet: bool) -> SweepBar {
+        let bar = if quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new((cases as f64 * SWEEP_BAR_PER_CASE) as u64)
+        };
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} | {elapsed} | ETA {eta}")
+                .expect("static template is valid"),
+        );
+        SweepBar {
+            bar,
+            log: std::sync::Mutex::new(LogLines::new(quiet)),
+        }
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish();
+    }
+}
+
+impl bnp::sweep::SweepObserver for SweepBar {
+    fn progress(&self, p: &bnp::sweep::SweepProgress) {
+        let message = format!(
+            "cases: {} finished, {} running, {} failed, of {}",
+            p.finished, p.running, p.failed, p.cases
+        );
+        let percent = (100.0 * p.work_done) as u64;
+        if let Ok(mut log) = self.log.lock() {
+            log.maybe(Some(percent), |elapsed| {
+                let eta = elapsed.as_secs_f64() * (1.0 - p.work_done) / p.work_done.max(1e-9);
+                format!(
+                    "sweep {percent:>3}%: {message}, {:.0} s elapsed, ETA {eta:.0} s",
+                    elapsed.as_secs_f64()
+                )
+            });
+        }
+        self.bar
+            .set_position((p.work_done * p.cases as f64 * SWEEP_BAR_PER_CASE) as u64);
+        self.bar.set_message(message);
+    }
+
+    fn case_ended(&self, case: &bnp::sweep::Case, status: &bnp::sweep::CaseStatus, skipped: bool) {
+        let what = match (status.state, skipped) {
+            (_, true) => "finished before: skipped".to_string(),
+            (bnp::sweep::CaseState::Finished, _) => {
+                format!("finished in {:.0} s", status.wall_seconds)
+            }
+            (bnp::sweep::CaseState::Stopped, _) => "stopped; the next call resumes it".into(),
+            (bnp::sweep::CaseState::Failed, _) => format!(
+                "FAILED: {}",
+                status.error.as_deref().unwrap_or("no message")
+            ),
+        };
+        self.bar.suspend(|| eprintln!("case {}: {what}", case.name));
+    }
+}

@@ -657,12 +657,21 @@ pub fn load_scene(path: &Path, overrides: &[String]) -> Result<LoadedScene, Scen
     prepare_scene(scene, base_dir)
 }
 
+impl Scene {
+    /// The scene with its defaults resolved, once its parameters, time step and in-run
+    /// analysis are checked (everything but the packing).
+    pub fn checked(mut self) -> Result<Scene, SceneError> {
+        validate::validate_parameters(&self)?;
+        self.resolve_defaults();
+        self.check_time_step()?;
+        analysis_plan(&self, self.run.dt.expect("defaults are resolved"))?;
+        Ok(self)
+    }
+}
+
 /// Validates a scene built in code and loads its packing from `base_dir`.
-pub fn prepare_scene(mut scene: Scene, base_dir: PathBuf) -> Result<LoadedScene, SceneError> {
-    validate::validate_parameters(&scene)?;
-    scene.resolve_defaults();
-    scene.check_time_step()?;
-    analysis_plan(&scene, scene.run.dt.expect("defaults are resolved"))?;
+pub fn prepare_scene(scene: Scene, base_dir: PathBuf) -> Result<LoadedScene, SceneError> {
+    let scene = scene.checked()?;
     let file = scene.packing.file.clone().ok_or_else(|| SceneError::Invalid {
         key: "packing.file".into(),
         message: "no packing given; set it to a CSV of id,species,x,y,z,radius (relative to the scene file)".into(),
