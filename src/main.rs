@@ -376,8 +376,14 @@ fn sweep(args: SweepArgs) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let file = args.file.as_ref().expect("clap requires FILE without a subcommand");
+    let file = args
+        .file
+        .as_ref()
+        .expect("clap requires FILE without a subcommand");
     let sweep = Sweep::read(file, args.yes)?;
+    for warning in &sweep.warnings {
+        eprintln!("{warning}");
+    }
     let out = args
         .out
         .clone()
@@ -387,11 +393,7 @@ fn sweep(args: SweepArgs) -> anyhow::Result<ExitCode> {
         options.threads_per_case = threads;
     }
     if args.slurm {
-        std::fs::create_dir_all(&out)?;
-        bnp::sweep::keep_sweep_file(&sweep, &out)?;
-        let script = out.join("sweep.slurm");
-        let bnp = std::env::current_exe()?;
-        std::fs::write(&script, bnp::sweep::slurm_script(&sweep, &out, &bnp))?;
+        let script = bnp::sweep::write_slurm_script(&sweep, &out, &std::env::current_exe()?)?;
         println!(
             "wrote {} ({} tasks); submit it with sbatch {}",
             script.display(),

@@ -47,7 +47,9 @@ pub fn collect_sweep(dir: &Path) -> Result<Summary, SweepError> {
         }));
         row.push(case.seed.to_string());
         let status = read_status(dir, case);
-        let finished = status.as_ref().is_some_and(|s| s.state == CaseState::Finished);
+        let finished = status
+            .as_ref()
+            .is_some_and(|s| s.state == CaseState::Finished);
         match finished {
             true => {
                 let run = RunDirectory::open(&dir.join(&case.name));
@@ -108,7 +110,12 @@ pub fn pooled(
     let xc = summary
         .column(x)
         .filter(|_| keys.iter().any(|k| k == x))
-        .ok_or_else(|| format!("--x {x} is not a swept key; the swept keys are {}", keys.join(", ")))?;
+        .ok_or_else(|| {
+            format!(
+                "--x {x} is not a swept key; the swept keys are {}",
+                keys.join(", ")
+            )
+        })?;
     let yc = summary
         .column(y)
         .filter(|&c| c > keys.len() + 1)
@@ -155,7 +162,14 @@ pub fn pooled(
                     (xv, m, s, ys.len())
                 })
                 .collect();
-            (if label.is_empty() { y.to_string() } else { label }, points)
+            (
+                if label.is_empty() {
+                    y.to_string()
+                } else {
+                    label
+                },
+                points,
+            )
         })
         .collect())
 }

@@ -9,8 +9,8 @@ pub mod runner;
 pub use collect::{collect_sweep, plot_sweep, pooled, Summary};
 pub use plan::{Case, Sweep, MAX_CASES_WITHOUT_YES};
 pub use runner::{
-    keep_sweep_file, read_status, run_case, run_sweep, slurm_script, CaseState, CaseStatus, SweepObserver,
-    SweepOptions, SweepProgress, SweepReport,
+    keep_sweep_file, read_status, run_case, run_sweep, slurm_script, write_slurm_script, CaseState,
+    CaseStatus, SweepObserver, SweepOptions, SweepProgress, SweepReport,
 };
 
 use std::path::PathBuf;

@@ -39,6 +39,8 @@ pub struct Sweep {
     pub cases: Vec<Case>,
     /// Whether each case prepares its own packing (`prepare = true`).
     pub prepare: bool,
+    /// What the file asks for that would surprise (said before the sweep runs).
+    pub warnings: Vec<String>,
 }
 
 /// The list values of `table` as (key path, values), nested tables flattened into key paths.
@@ -182,6 +184,12 @@ impl Sweep {
             )));
         }
         let combinations = combine(&swept, zip).map_err(invalid)?;
+        let mut warnings = Vec::new();
+        if seeds.len() > 1 && packings.is_none() && !prepare {
+            warnings.push(
+                "warning: sweep.seeds with one packing for every seed: run.seed only seeds a bed's preparation, so the seeds of one combination are the same run; give sweep.packing_per_seed or sweep.prepare = true".to_string(),
+            );
+        }
         let keys: Vec<String> = swept.iter().map(|(k, _)| k.clone()).collect();
         let mut cases = Vec::with_capacity(count);
         for values in combinations {
@@ -209,6 +217,7 @@ impl Sweep {
             keys,
             cases,
             prepare,
+            warnings,
         };
         sweep.check_cases()?;
         Ok(sweep)
@@ -216,7 +225,10 @@ impl Sweep {
 
     /// The directory holding the sweep file (packings are relative to it).
     pub fn base_dir(&self) -> PathBuf {
-        self.path.parent().map(Path::to_path_buf).unwrap_or_default()
+        self.path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default()
     }
 
     /// Checks every case's scene: each key on its own first (so an error names the key),
@@ -262,8 +274,12 @@ impl Sweep {
         for (key, value) in self.keys.iter().zip(&case.values) {
             set_key_path(&mut table, key, value.clone()).map_err(case_err)?;
         }
-        set_key_path(&mut table, "run.seed", toml::Value::Integer(case.seed as i64))
-            .map_err(case_err)?;
+        set_key_path(
+            &mut table,
+            "run.seed",
+            toml::Value::Integer(case.seed as i64),
+        )
+        .map_err(case_err)?;
         let packing = prepared
             .map(Path::to_path_buf)
             .or_else(|| case.packing.as_ref().map(|p| self.base_dir().join(p)));

@@ -54,7 +54,11 @@ fn write_status(out: &Path, case: &Case, status: &CaseStatus) -> Result<(), Swee
     };
     std::fs::create_dir_all(path.parent().expect("status files live in a folder")).map_err(io)?;
     let staged = path.with_extension("toml.partial");
-    std::fs::write(&staged, toml::to_string(status).expect("a status serialises")).map_err(io)?;
+    std::fs::write(
+        &staged,
+        toml::to_string(status).expect("a status serialises"),
+    )
+    .map_err(io)?;
     std::fs::rename(&staged, &path).map_err(io)
 }
 
@@ -387,6 +391,17 @@ pub fn run_sweep(
     let mut report = report.into_inner().expect("the threads are done");
     report.wall_seconds = started.elapsed().as_secs_f64();
     Ok(report)
+}
+
+/// Writes `out/sweep.slurm` (and the copy of the sweep file) and returns its path.
+pub fn write_slurm_script(sweep: &Sweep, out: &Path, bnp: &Path) -> Result<PathBuf, SweepError> {
+    keep_sweep_file(sweep, out)?;
+    let path = out.join("sweep.slurm");
+    std::fs::write(&path, slurm_script(sweep, out, bnp)).map_err(|source| SweepError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    Ok(path)
 }
 
 /// The SLURM job-array script of the sweep (design §12): task K runs case K.

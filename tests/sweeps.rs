@@ -1,0 +1,367 @@
+//! Sweeps: expansion of the sweep file (product, zip, seeds, key paths into named species), bad
+//! files refused naming the key, a failing case recorded while the others finish, `--case K`,
+//! the SLURM script, a killed sweep resumed to the uninterrupted one's results, and `collect`.
+
+use assert_cmd::Command;
+use bnp::sweep::Sweep;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+fn scenes() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
+}
+
+/// The small bed as a sweep's base: `cycles` long, no snapshots, rows every 0.005 cycles,
+/// its packing by absolute path; then `sweep`, the body of `[sweep]`.
+fn sweep_file(dir: &Path, name: &str, cycles: &str, sweep: &str) -> PathBuf {
+    let scene = std::fs::read_to_string(scenes().join("small_bed.toml"))
+        .unwrap()
+        .replace(
+            "file = \"packings/small_bed.csv\"",
+            &format!(
+                "file = \"{}\"",
+                scenes().join("packings/small_bed.csv").display()
+            ),
+        )
+        .replace(
+            "cycles = 5.0",
+            &format!("cycles = {cycles}\nseries_every = 0.005"),
+        )
+        .replace("snapshots = [2.0, 5.0]", "snapshots = []");
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, format!("{scene}\n[sweep]\n{sweep}\n")).unwrap();
+    path
+}
+
+fn refused(dir: &Path, sweep: &str) -> String {
+    let path = sweep_file(dir, "bad", "0.01", sweep);
+    Sweep::read(&path, false).unwrap_err().to_string()
+}
+
+fn bnp() -> Command {
+    Command::cargo_bin("bnp").unwrap()
+}
+
+#[test]
+fn a_sweep_expands_as_a_product_or_a_zip_times_the_seeds_with_named_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let product = sweep_file(
+        dir.path(),
+        "product",
+        "0.01",
+        "seeds = [1, 2]\n\"vibration.gamma\" = [2.0, 3.0]\n\"species.large.density\" = [10.0, 13.54]",
+    );
+    let sweep = Sweep::read(&product, false).unwrap();
+    assert_eq!(sweep.keys, ["species.large.density", "vibration.gamma"]);
+    assert_eq!(sweep.cases.len(), 8);
+    assert_eq!(sweep.cases[0].name, "0000_density=10.0_gamma=2.0_seed1");
+    assert_eq!(sweep.cases[7].name, "0007_density=13.54_gamma=3.0_seed2");
+    assert!(
+        sweep.warnings[0].contains("packing_per_seed"),
+        "seeds sharing a packing are said"
+    );
+    let seeds: Vec<u64> = sweep.cases.iter().map(|c| c.seed).collect();
+    assert_eq!(seeds, [1, 2, 1, 2, 1, 2, 1, 2]);
+    let scene = sweep
+        .scene_of(&sweep.cases[5], None)
+        .unwrap()
+        .checked()
+        .unwrap();
+    assert_eq!(scene.species[1].density, 13.54);
+    assert_eq!(scene.species[0].density, 1.91);
+    assert!((scene.vibration.unwrap().gamma_of(1.0) - 2.0).abs() < 1e-12);
+    assert_eq!(scene.run.seed, 2);
+
+    let zip = sweep_file(
+        dir.path(),
+        "zip",
+        "0.01",
+        "mode = \"zip\"\nseeds = [4]\n[sweep.contact]\nmu = [0.1, 0.2, 0.3]\nkn = [1e5, 2e5, 4e5]",
+    );
+    let sweep = Sweep::read(&zip, false).unwrap();
+    assert_eq!(sweep.keys, ["contact.kn", "contact.mu"]);
+    let pairs: Vec<(f64, f64)> = sweep
+        .cases
+        .iter()
+        .map(|c| {
+            let s = sweep.scene_of(c, None).unwrap();
+            (s.contact.kn, s.contact.mu)
+        })
+        .collect();
+    assert_eq!(pairs, [(1e5, 0.1), (2e5, 0.2), (4e5, 0.3)]);
+
+    let per_seed = sweep_file(
+        dir.path(),
+        "per_seed",
+        "0.01",
+        "seeds = [1, 2]\npacking_per_seed = [\"a.csv\", \"b.csv\"]",
+    );
+    let sweep = Sweep::read(&per_seed, false).unwrap();
+    assert!(sweep.warnings.is_empty());
+    let packing = sweep.scene_of(&sweep.cases[1], None).unwrap().packing.file;
+    assert_eq!(packing, Some(dir.path().join("b.csv")));
+}
+
+#[test]
+fn bad_sweep_files_are_refused_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cases = [
+        ("\"vibration.gama\" = [1.0, 2.0]", "vibration.gama"),
+        ("\"species.huge.count\" = [3]", "no entry named `huge`"),
+        ("\"contact.mu\" = []", "`contact.mu` has an empty list"),
+        ("\"contact.mu\" = 0.3", "expected a list of values"),
+        (
+            "mode = \"zip\"\n\"contact.mu\" = [0.1, 0.2]\n\"contact.kn\" = [1e5]",
+            "`contact.kn` 1, `contact.mu` 2",
+        ),
+        ("mode = \"grid\"\n\"contact.mu\" = [0.1]", "sweep.mode"),
+        (
+            "seeds = [1, 2]\npacking_per_seed = [\"a.csv\"]",
+            "1 files for 2 seeds",
+        ),
+        (
+            "prepare = true\nseeds = [1]\npacking_per_seed = [\"a.csv\"]",
+            "both given",
+        ),
+        ("\"contact.mu\" = [0.1, -0.2]", "contact.mu"),
+    ];
+    for (sweep, expected) in cases {
+        let message = refused(d, sweep);
+        assert!(message.contains(expected), "{sweep}: {message}");
+    }
+    let values = (0..101)
+        .map(|k| format!("{}", 0.1 + k as f64 * 1e-3))
+        .collect::<Vec<_>>();
+    let many = format!(
+        "\"contact.mu\" = [{}]\n\"wall.mu\" = [{}]",
+        values.join(", "),
+        values.join(", ")
+    );
+    let message = refused(d, &many);
+    assert!(
+        message.contains("10201 cases") && message.contains("--yes"),
+        "{message}"
+    );
+    let path = sweep_file(d, "many", "0.01", &many);
+    assert_eq!(Sweep::read(&path, true).unwrap().cases.len(), 10201);
+    let no_sweep = d.join("plain.toml");
+    std::fs::copy(scenes().join("small_bed.toml"), &no_sweep).unwrap();
+    let message = Sweep::read(&no_sweep, false).unwrap_err().to_string();
+    assert!(message.contains("no [sweep] table"), "{message}");
+}
+
+fn table(path: &Path) -> Vec<Vec<String>> {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_path(path)
+        .unwrap()
+        .records()
+        .map(|r| r.unwrap().iter().map(String::from).collect())
+        .collect()
+}
+
+/// summary.csv without its wall-time column.
+fn summary_without_wall_time(dir: &Path) -> Vec<Vec<String>> {
+    let rows = table(&dir.join("summary.csv"));
+    let wall = rows[0].iter().position(|h| h == "wall_s").unwrap();
+    rows.into_iter()
+        .map(|mut r| {
+            r.remove(wall);
+            r
+        })
+        .collect()
+}
+
+#[test]
+fn a_failing_case_is_recorded_while_the_others_finish_and_collect_reports_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let packing = scenes().join("packings/small_bed.csv");
+    let file = sweep_file(
+        dir.path(),
+        "failing",
+        "0.01",
+        &format!(
+            "seeds = [1, 2, 3]\npacking_per_seed = [\"{0}\", \"missing.csv\", \"{0}\"]",
+            packing.display()
+        ),
+    );
+    let out = dir.path().join("out");
+    bnp()
+        .args(["sweep", "--quiet", "--jobs", "2", "--out"])
+        .arg(&out)
+        .arg(&file)
+        .assert()
+        .failure();
+    bnp()
+        .args(["sweep", "collect"])
+        .arg(&out)
+        .assert()
+        .success();
+    let rows = table(&out.join("summary.csv"));
+    let col = |name: &str| rows[0].iter().position(|h| h == name).unwrap();
+    let (status, error, rate) = (col("status"), col("error"), col("bed_height"));
+    assert_eq!(rows.len(), 4);
+    assert_eq!(rows[1][status], "finished");
+    assert_eq!(rows[2][status], "failed");
+    assert_eq!(rows[3][status], "finished");
+    assert!(rows[2][error].contains("missing.csv"), "{}", rows[2][error]);
+    assert!(rows[2][rate].is_empty() && !rows[1][rate].is_empty());
+    assert!(
+        out.join("0000_seed1/series.csv").exists() && out.join("0002_seed3/series.csv").exists()
+    );
+}
+
+#[test]
+fn case_k_runs_that_case_alone_and_the_slurm_script_runs_it_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = sweep_file(
+        dir.path(),
+        "array",
+        "0.01",
+        "\"vibration.gamma\" = [2.0, 3.0, 4.0]",
+    );
+    let out = dir.path().join("out");
+    bnp()
+        .args(["sweep", "--quiet", "--case", "1", "--out"])
+        .arg(&out)
+        .arg(&file)
+        .assert()
+        .success();
+    let dirs = |out: &Path| -> Vec<String> {
+        let mut d: Vec<String> = std::fs::read_dir(out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.starts_with("000"))
+            .collect();
+        d.sort();
+        d
+    };
+    assert_eq!(dirs(&out), ["0001_gamma=3.0_seed1"]);
+    bnp()
+        .args(["sweep", "--quiet", "--case", "3", "--out"])
+        .arg(&out)
+        .arg(&file)
+        .assert()
+        .failure()
+        .stderr(predicates::str::contains("cases 0 to 2"));
+
+    bnp()
+        .args(["sweep", "--slurm", "--out"])
+        .arg(&out)
+        .arg(&file)
+        .assert()
+        .success();
+    let script = std::fs::read_to_string(out.join("sweep.slurm")).unwrap();
+    assert!(script.starts_with("#!/bin/bash\n"));
+    assert!(script.contains("#SBATCH --array=0-2\n"), "{script}");
+    let abs_out = std::path::absolute(&out).unwrap();
+    assert!(script.contains(&format!(
+        "sweep {} --out {} --case \"$SLURM_ARRAY_TASK_ID\"",
+        std::path::absolute(&file).unwrap().display(),
+        abs_out.display()
+    )));
+    // What a SLURM array task does: the script with its task id runs that case.
+    let ran = std::process::Command::new("bash")
+        .arg(out.join("sweep.slurm"))
+        .env("SLURM_ARRAY_TASK_ID", "2")
+        .output()
+        .unwrap();
+    assert!(
+        ran.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ran.stderr)
+    );
+    assert_eq!(dirs(&out), ["0001_gamma=3.0_seed1", "0002_gamma=4.0_seed1"]);
+}
+
+#[test]
+fn a_killed_sweep_resumes_its_interrupted_case_and_skips_the_finished_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = "\"vibration.gamma\" = [2.0, 3.0]";
+    let file = sweep_file(dir.path(), "resumed", "0.08", body);
+    std::fs::write(
+        &file,
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("[run]\n", "[run]\ncheckpoint_every = 0.02\n"),
+    )
+    .unwrap();
+    let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
+    bnp()
+        .args(["sweep", "--quiet", "--jobs", "1", "--out"])
+        .arg(&whole)
+        .arg(&file)
+        .assert()
+        .success();
+
+    // Case 0 to its end; case 1 killed after its second checkpoint.
+    bnp()
+        .args(["sweep", "--quiet", "--case", "0", "--out"])
+        .arg(&killed)
+        .arg(&file)
+        .assert()
+        .success();
+    let finished_series = killed.join("0000_gamma=2.0_seed1/series.csv");
+    let finished_at = std::fs::metadata(&finished_series)
+        .unwrap()
+        .modified()
+        .unwrap();
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("bnp"))
+        .args(["sweep", "--quiet", "--case", "1", "--out"])
+        .arg(&killed)
+        .arg(&file)
+        .spawn()
+        .unwrap();
+    let checkpoint = killed.join("0001_gamma=3.0_seed1/checkpoint.bin");
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let mut seen = None;
+    loop {
+        let modified = std::fs::metadata(&checkpoint)
+            .and_then(|m| m.modified())
+            .ok();
+        if let (Some(first), Some(now)) = (seen, modified) {
+            if now != first {
+                break;
+            }
+        }
+        seen = seen.or(modified);
+        assert!(Instant::now() < deadline, "no checkpoints written");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        bnp::sweep::read_status(&killed, &Sweep::read(&file, false).unwrap().cases[1]).is_none(),
+        "the case was killed before it ended"
+    );
+
+    bnp()
+        .args(["sweep", "--jobs", "2", "--out"])
+        .arg(&killed)
+        .arg(&file)
+        .assert()
+        .success()
+        .stdout(predicates::str::contains("1 cases finished, 1 skipped"));
+    assert_eq!(
+        std::fs::metadata(&finished_series)
+            .unwrap()
+            .modified()
+            .unwrap(),
+        finished_at,
+        "the finished case is left as it was"
+    );
+    for case in ["0000_gamma=2.0_seed1", "0001_gamma=3.0_seed1"] {
+        assert_eq!(
+            std::fs::read(whole.join(case).join("series.csv")).unwrap(),
+            std::fs::read(killed.join(case).join("series.csv")).unwrap(),
+            "{case}: bitwise the uninterrupted sweep's"
+        );
+    }
+    for out in [&whole, &killed] {
+        bnp().args(["sweep", "collect"]).arg(out).assert().success();
+    }
+    let summary = summary_without_wall_time(&whole);
+    assert_eq!(summary, summary_without_wall_time(&killed));
+    assert_eq!(summary.len(), 3);
+}
