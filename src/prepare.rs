@@ -379,7 +379,7 @@ pub fn prepare_packing(
 ) -> Result<SettledBed, PrepareError> {
     let (compact, params) = (how.compact, how.settle);
     scene.validate()?;
-    let estimate = PrepareEstimate::of(&scene, compact.as_ref(), &params);
+    let estimate = PrepareEstimate::of(scene, compact.as_ref(), &params);
     crate::resources::check_memory(
         &format!("preparing {} particles", estimate.particles),
         estimate.bytes,

@@ -99,14 +99,18 @@ fn mean_and_spread(values: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// The metric `y` against the swept key `x`, seeds pooled: one group per combination of the
-/// other swept keys, each point the mean over its cases with a value (and their count).
+/// One point of a pooled metric: x, the mean over the cases there, their standard deviation,
+/// and how many cases had a value.
+pub type PooledPoint = (f64, f64, f64, usize);
+
+/// The metric `y` against the swept key `x`, seeds pooled: one group (label, points) per
+/// combination of the other swept keys, each point over its cases with a value.
 pub fn pooled(
     summary: &Summary,
     keys: &[String],
     x: &str,
     y: &str,
-) -> Result<Vec<(String, Vec<(f64, f64, f64, usize)>)>, String> {
+) -> Result<Vec<(String, Vec<PooledPoint>)>, String> {
     let xc = summary
         .column(x)
         .filter(|_| keys.iter().any(|k| k == x))
@@ -130,7 +134,9 @@ pub fn pooled(
         .filter(|k| *k != x)
         .filter_map(|k| summary.column(k))
         .collect();
-    let mut groups: Vec<(String, Vec<(f64, Vec<f64>)>)> = Vec::new();
+    // (label, (x, the values there)).
+    type Gathered = (String, Vec<(f64, Vec<f64>)>);
+    let mut groups: Vec<Gathered> = Vec::new();
     for row in &summary.rows {
         let (Ok(xv), Ok(yv)) = (row[xc].parse::<f64>(), row[yc].parse::<f64>()) else {
             continue;
@@ -189,4 +195,40 @@ pub fn plot_sweep(dir: &Path, summary: &Summary, x: &str, y: &str) -> Result<Pat
     let path = dir.join(format!("{y}_vs_{x}.svg"));
     let title = format!("{y} against {x} (mean over seeds, error bars: their standard deviation)");
     Ok(crate::plot::plot_spread(&path, &title, (x, y), &groups)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pooling_groups_by_the_other_keys_and_averages_the_seeds() {
+        let row = |g: &str, mu: &str, seed: &str, rise: &str| {
+            ["case", g, mu, seed, rise].map(String::from).to_vec()
+        };
+        let summary = Summary {
+            header: ["case", "vibration.gamma", "wall.mu", "seed", "rise_rate"]
+                .map(String::from)
+                .to_vec(),
+            rows: vec![
+                row("2.0", "0.5", "1", "1.0"),
+                row("2.0", "0.5", "2", "3.0"),
+                row("3.0", "0.5", "1", "4.0"),
+                row("3.0", "0.5", "2", ""),
+                row("2.0", "0.1", "1", "0.5"),
+            ],
+        };
+        let keys = ["vibration.gamma", "wall.mu"].map(String::from).to_vec();
+        let groups = pooled(&summary, &keys, "vibration.gamma", "rise_rate").unwrap();
+        assert_eq!(groups.len(), 2);
+        assert_eq!(groups[0].0, "wall.mu=0.5");
+        // Mean 2 and sample deviation sqrt(2) of 1 and 3; a case without a value is left out.
+        assert_eq!(groups[0].1[0], (2.0, 2.0, 2f64.sqrt(), 2));
+        assert_eq!(groups[0].1[1], (3.0, 4.0, 0.0, 1));
+        assert_eq!(groups[1].1, vec![(2.0, 0.5, 0.0, 1)]);
+        let not_swept = pooled(&summary, &keys, "seed", "rise_rate").unwrap_err();
+        assert!(not_swept.contains("not a swept key"), "{not_swept}");
+        let not_metric = pooled(&summary, &keys, "wall.mu", "wall.mu").unwrap_err();
+        assert!(not_metric.contains("not a metric"), "{not_metric}");
+    }
 }
