@@ -154,6 +154,23 @@ fn takeoff_and_landing(
 }
 
 /// The metrics of a series, with the rise criteria at `fraction` of the bed height.
+///
+/// ```
+/// use bnp::metrics::{run_metrics, SeriesColumns};
+/// // Three cycles of four rows; the large sphere climbs 2 d0 per cycle in a bed of H = 8.
+/// let cycle: Vec<f64> = (0..13).map(|r| r as f64 / 4.0).collect();
+/// let t: Vec<f64> = cycle.iter().map(|c| c * 9.3).collect();
+/// let large_z: Vec<f64> = cycle.iter().map(|c| 1.0 + 2.0 * c.floor()).collect();
+/// let (base_z, com) = (vec![0.0; 13], vec![4.0; 13]);
+/// let columns = SeriesColumns {
+///     t: &t, cycle: &cycle, base_z: &base_z, large_z: &large_z, small_com_z: &com,
+///     contacts: None,
+/// };
+/// let m = run_metrics(&columns, 0.6); // 0.6 H = 4.8: reached in cycle 2 (height 5)
+/// assert_eq!(m.rise_cycle, Some(2));
+/// assert!((m.rise_rate.unwrap() - 2.0).abs() < 1e-12);
+/// assert_eq!(m.coordination_in_flight, None); // no contact columns given
+/// ```
 pub fn run_metrics(s: &SeriesColumns, fraction: f64) -> RunMetrics {
     let bed_height = 2.0 * (s.small_com_z.first().copied().unwrap_or(0.0) - s.base_z[0]);
     let target = fraction * bed_height;

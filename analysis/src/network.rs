@@ -39,6 +39,16 @@ pub struct Networks {
 /// Connected components of the graph on `n` nodes with `edges` (pairs of node indices).
 /// Isolated nodes are not components. Ties in size are broken by more edges, then by the
 /// smallest particle index.
+///
+/// ```
+/// // A triangle 0-1-2, a pair 3-4, and node 5 alone.
+/// let networks = bnp_analysis::network::components(6, &[(0, 1), (1, 2), (2, 0), (3, 4)]);
+/// assert_eq!(networks.count, 2);
+/// assert_eq!((networks.largest.particles, networks.largest.edges), (3, 3));
+/// assert_eq!(networks.largest.coordination, 2.0);
+/// assert_eq!((networks.rest.count, networks.rest.edges), (1, 1));
+/// assert_eq!(networks.labels[5], usize::MAX);
+/// ```
 pub fn components(n: usize, edges: &[(usize, usize)]) -> Networks {
     let mut sets = UnionFind::<usize>::new(n);
     for &(i, j) in edges {

@@ -572,6 +572,19 @@ pub fn apply_overrides(table: &mut toml::Table, assignments: &[String]) -> Resul
 /// tables (`[[species]]`) the next key is a name and picks that table:
 /// `species.large.diameter`. Tables on the way are created (the scene's own check then refuses
 /// an unknown key, naming it).
+///
+/// ```
+/// let mut table: toml::Table = toml::from_str(
+///     "[[species]]\nname = \"small\"\ncount = 10\n[[species]]\nname = \"large\"\ncount = 1",
+/// )
+/// .unwrap();
+/// bnp::scene::set_key_path(&mut table, "species.large.diameter", 4.0.into()).unwrap();
+/// bnp::scene::set_key_path(&mut table, "contact.mu", 0.2.into()).unwrap();
+/// assert_eq!(table["species"][1]["diameter"].as_float(), Some(4.0));
+/// assert_eq!(table["contact"]["mu"].as_float(), Some(0.2));
+/// let err = bnp::scene::set_key_path(&mut table, "species.huge.count", 3.into()).unwrap_err();
+/// assert!(err.contains("no entry named `huge`") && err.contains("small, large"));
+/// ```
 pub fn set_key_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
     let keys: Vec<&str> = path.split('.').collect();
     let mut current = table;
