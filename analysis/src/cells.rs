@@ -23,6 +23,7 @@ pub struct CellList {
 }
 
 impl CellList {
+    /// The cells of side `radius` (at least) holding `points`.
     pub fn new(points: &[[f64; 3]], radius: f64) -> Self {
         let mut origin = [f64::INFINITY; 3];
         let mut top = [f64::NEG_INFINITY; 3];

@@ -39,13 +39,16 @@ pub struct Correlation {
     /// Pairs per bin.
     #[serde(skip)]
     pub pairs: Vec<u64>,
+    /// Bin width, d0.
     pub bin_width: f64,
 }
 
 /// Bin settings.
 #[derive(Debug, Clone, Copy)]
 pub struct CorrelationParams {
+    /// Bin width, d0.
     pub bin_width: f64,
+    /// Largest pair distance binned, d0.
     pub r_max: f64,
 }
 

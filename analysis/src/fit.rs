@@ -49,15 +49,23 @@ impl Model {
 /// A fit's parameters, their one-sigma errors, and its quality.
 #[derive(Debug, Clone, Serialize)]
 pub struct Fit {
+    /// Eq. 11 or Eq. 13.
     pub model: Model,
+    /// Prefactor a of the exponential (Eq. 11).
     pub a: f64,
+    /// Coefficient b of the exponent.
     pub b: f64,
+    /// Exponent beta of F_n.
     pub beta: f64,
     /// alpha = gamma of Eq. 13; None (null in JSON) for Eq. 11, which has no such parameter.
     pub alpha: Option<f64>,
+    /// One-sigma error of a.
     pub a_err: f64,
+    /// One-sigma error of b.
     pub b_err: f64,
+    /// One-sigma error of beta.
     pub beta_err: f64,
+    /// One-sigma error of alpha (Eq. 13 only).
     pub alpha_err: Option<f64>,
     /// Some parameter's one-sigma error exceeds its magnitude: the data do not determine the
     /// fit (too few or too noisy bins), so its values are not to be quoted.
@@ -66,14 +74,17 @@ pub struct Fit {
     pub reduced_chi_square: f64,
     /// Root-mean-square of the unweighted residuals (density units).
     pub rms_residual: f64,
+    /// Bins with samples that the fit used.
     pub bins_used: usize,
 }
 
 impl Fit {
+    /// The parameters in the order the model takes them: a, b, beta, alpha (0 for Eq. 11).
     pub fn parameters(&self) -> Vec<f64> {
         vec![self.a, self.b, self.beta, self.alpha.unwrap_or(0.0)]
     }
 
+    /// The fitted density at F_n / <F_n> = `f`.
     pub fn value(&self, f: f64) -> f64 {
         self.model.value(&self.parameters(), f)
     }

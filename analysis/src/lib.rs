@@ -6,6 +6,8 @@
 //! It knows nothing of any simulator: a [`Snapshot`] comes from bnp's CSV files or from a
 //! LAMMPS `dump custom` + `dump local` pair (see [`read`]).
 
+#![warn(missing_docs)]
+
 pub mod cells;
 pub mod correlation;
 pub mod fit;

@@ -29,8 +29,11 @@ use std::collections::HashMap;
 /// A candidate edge between points `i < j` with its current weight.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
+    /// One end (index), the smaller.
     pub i: usize,
+    /// The other end (index).
     pub j: usize,
+    /// Length, d0 (elongated by the passes that chose it).
     pub weight: f64,
 }
 
@@ -101,6 +104,7 @@ fn merge_sorted<'a>(
 /// Table II row of one pass.
 #[derive(Debug, Clone, Serialize)]
 pub struct PassStats {
+    /// Pass number, from 1.
     pub pass: usize,
     /// The largest TCP: N_P and N_E (distinct contact edges recovered so far).
     pub largest: Component,
@@ -118,7 +122,9 @@ pub struct PassStats {
 /// The multipass result.
 #[derive(Debug, Clone, Serialize)]
 pub struct Multipass {
+    /// The elongation factor used.
     pub elongation: f64,
+    /// Table II, one row per pass.
     pub passes: Vec<PassStats>,
     /// Particles with a contact that no pass-1 TCP reaches (zero in a monodisperse bed;
     /// a large sphere or polydispersity can make a contact longer than a non-contact

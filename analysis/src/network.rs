@@ -8,7 +8,9 @@ use serde::Serialize;
 /// Size of one component.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Component {
+    /// Particles in the component.
     pub particles: usize,
+    /// Contacts (edges) in the component.
     pub edges: usize,
     /// Mean contacts per particle within the component, 2 edges / particles.
     pub coordination: f64,
@@ -17,7 +19,9 @@ pub struct Component {
 /// Totals over the components other than the largest.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Rest {
+    /// Number of components.
     pub count: usize,
+    /// Their edges together.
     pub edges: usize,
 }
 
@@ -26,7 +30,9 @@ pub struct Rest {
 pub struct Networks {
     /// Number of components, the largest included.
     pub count: usize,
+    /// The component with the most particles (ties: more edges, then the lowest index).
     pub largest: Component,
+    /// The other components together.
     pub rest: Rest,
     /// Every component, largest first.
     #[serde(skip)]
@@ -119,7 +125,9 @@ pub struct StrongNetworks {
     pub mean_fn: f64,
     /// Number of strong components.
     pub count: usize,
+    /// The largest strong component.
     pub largest: Component,
+    /// The other strong components together.
     pub rest: Rest,
 }
 

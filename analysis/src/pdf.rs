@@ -9,6 +9,7 @@ use serde::Serialize;
 pub struct Pdf {
     /// Bin centres.
     pub f: Vec<f64>,
+    /// Probability density of each bin (integrates to 1).
     pub density: Vec<f64>,
     /// One-sigma Poisson error of each density.
     #[serde(skip)]
@@ -16,7 +17,9 @@ pub struct Pdf {
     /// Samples per bin.
     #[serde(skip)]
     pub counts: Vec<usize>,
+    /// Bin width, in units of the mean force.
     pub bin_width: f64,
+    /// Forces binned.
     pub samples: usize,
 }
 

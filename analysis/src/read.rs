@@ -274,6 +274,7 @@ fn read_csv(
 /// One timestep of a LAMMPS dump file.
 #[derive(Debug, Clone)]
 pub struct DumpFrame {
+    /// The step of the frame (`ITEM: TIMESTEP`).
     pub timestep: i64,
     /// `ITEM: ATOMS` (per-atom) or `ITEM: ENTRIES` (local).
     pub local: bool,
@@ -597,7 +598,9 @@ pub fn read_snapshot(
 /// Input format of `bnp analyze`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
+    /// A bnp snapshot: `particles_T.csv` and `contacts_T.csv`.
     Bnp,
+    /// A LAMMPS dump pair: `dump custom` of the atoms and `dump local` of the pairs.
     Lammps,
 }
 

@@ -14,9 +14,13 @@ use std::time::Instant;
 /// Analysis settings.
 #[derive(Debug, Clone, Copy)]
 pub struct AnalysisParams {
+    /// Multipass MST passes (Table II has 5).
     pub passes: usize,
+    /// Factor each chosen edge's length is multiplied by before the next pass (1.2 in the paper).
     pub elongation: f64,
+    /// Bin width of the force PDF, in units of the mean force.
     pub pdf_bin_width: f64,
+    /// Bins of the force-force correlation.
     pub correlation: CorrelationParams,
 }
 
@@ -47,16 +51,24 @@ impl AnalysisParams {
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// The force networks of a snapshot (Section III B).
 pub struct NetworkSummary {
+    /// Number of networks (components of two or more particles).
     pub count: usize,
+    /// The network with the most particles.
     pub largest: Component,
+    /// The other networks together.
     pub rest: Rest,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// A force PDF and its fits (Section III C).
 pub struct PdfSummary {
+    /// Bin centres, F_n over its mean.
     pub f: Vec<f64>,
+    /// Probability density of each bin.
     pub density: Vec<f64>,
+    /// Bin width, in units of the mean force.
     pub bin_width: f64,
     /// Eq. 11 fit (None when too few bins or no convergence).
     pub fit: Option<Fit>,
@@ -65,21 +77,34 @@ pub struct PdfSummary {
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// One row of Table II with the pass's own PDF and correlation.
 pub struct PassSummary {
+    /// Pass number, from 1.
     pub pass: usize,
+    /// The largest tree of connected particles (TCP): N_P and N_E.
     pub largest: Component,
+    /// The other TCPs: N_T and their edges.
     pub rest: Rest,
+    /// Contact edges recovered for the first time in this pass.
     pub new_edges: usize,
+    /// Contact edges recovered by this pass and the earlier ones.
     pub recovered: usize,
+    /// PDF of the forces on the contacts recovered so far.
     pub pdf: PdfSummary,
+    /// Correlation of the forces on the contacts recovered so far.
     pub correlation: Correlation,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// The multipass minimum spanning tree (Table II).
 pub struct MstSummary {
+    /// The elongation factor used.
     pub elongation: f64,
+    /// Neighbour cutoff the spanning trees were built within, d0 (exact: see `mst`).
     pub cutoff: f64,
+    /// Particles with a contact that no pass-1 tree reaches.
     pub missed_particles: usize,
+    /// Every pass, in order.
     pub passes: Vec<PassSummary>,
 }
 
@@ -87,26 +112,40 @@ pub struct MstSummary {
 /// the per-pass correlations).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Timings {
+    /// Force networks and the strong subnetwork.
     pub networks: f64,
+    /// The force PDF and its fits, for all contacts and each pass.
     pub pdf: f64,
+    /// The force correlation, for all contacts and each pass.
     pub correlation: f64,
+    /// The multipass MST.
     pub mst: f64,
+    /// The length scale.
     pub length_scale: f64,
 }
 
 /// Everything `bnp analyze` reports about one snapshot.
 #[derive(Debug, Clone, Serialize)]
 pub struct Analysis {
+    /// Particles in the snapshot.
     pub particles: usize,
+    /// Particle-particle contacts with F_n > 0.
     pub contacts: usize,
+    /// 2 contacts / particles.
     pub coordination: f64,
+    /// The force networks.
     pub networks: NetworkSummary,
+    /// The strong subnetwork (F_n above the mean).
     pub strong: StrongNetworks,
+    /// The force PDF of all contacts and its fits.
     pub pdf: PdfSummary,
+    /// The force-force correlation of Eq. 12 over all contacts.
     pub correlation: Correlation,
+    /// The multipass MST (Table II).
     pub mst: MstSummary,
     /// Largest distance between two particles of the largest network, d0.
     pub length_scale: f64,
+    /// Wall time of each part.
     pub timings: Timings,
 }
 

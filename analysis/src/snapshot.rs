@@ -29,6 +29,7 @@ pub struct Contact {
 /// Particles and their contacts at one instant.
 #[derive(Debug, Clone, Default)]
 pub struct Snapshot {
+    /// Every particle; contacts refer to them by index.
     pub particles: Vec<Particle>,
     /// Particle-particle contacts with overlap > 0 and normal force > 0.
     pub contacts: Vec<Contact>,
@@ -38,20 +39,34 @@ pub struct Snapshot {
 #[derive(Debug, thiserror::Error)]
 pub enum AnalysisError {
     #[error("cannot read {path}: {source}")]
+    /// A file could not be read or written.
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
     #[error("{path}, line {line}: {message}")]
+    /// A file's content is not what it should be.
     Format {
+        /// The file.
         path: PathBuf,
+        /// Line of the problem, from 1.
         line: usize,
+        /// What is wrong and what is expected.
         message: String,
     },
     #[error("{0}")]
+    /// The request itself cannot be met (an option, a pairing of files).
     Usage(String),
     #[error("cannot write {path}: {message}")]
-    Write { path: PathBuf, message: String },
+    /// An output could not be written.
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
 }
 
 pub(crate) fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {

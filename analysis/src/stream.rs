@@ -20,32 +20,44 @@ use std::collections::HashMap;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
+/// First bytes of `contacts.bin`.
 pub const STREAM_MAGIC: [u8; 8] = *b"BNPCSTRM";
+/// First bytes of `contacts.index`.
 pub const INDEX_MAGIC: [u8; 8] = *b"BNPCINDX";
+/// First bytes of every frame.
 pub const FRAME_MAGIC: [u8; 8] = *b"BNPFRAME";
 /// Layout version; a reader refuses any other.
 pub const VERSION: u64 = 1;
 /// Magic and version.
 pub const HEADER_BYTES: u64 = 16;
+/// Bytes of a frame's header: magic, step, t, cycle, particle and contact counts.
 pub const FRAME_HEADER_BYTES: u64 = 48;
+/// Bytes per particle: id, radius, position.
 pub const PARTICLE_BYTES: u64 = 40;
+/// Bytes per contact: ids, kind, normal, overlap, F_n, F_t, force vector.
 pub const CONTACT_BYTES: u64 = 120;
+/// Bytes per index entry: step, t, offset.
 pub const INDEX_ENTRY_BYTES: u64 = 24;
 
 /// What a contact is between.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StreamKind {
+    /// Two particles.
     Particle = 0,
+    /// A particle and the base.
     Base = 1,
+    /// A particle and the cylinder wall.
     Wall = 2,
 }
 
 /// One contact of a frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamContact {
+    /// Id of particle i.
     pub i: i64,
     /// The other particle's id, or -2 (base), -1 (wall).
     pub j: i64,
+    /// What the contact is between.
     pub kind: StreamKind,
     /// Unit normal, from j to i.
     pub normal: [f64; 3],
@@ -64,20 +76,26 @@ pub struct StreamContact {
 /// One step's particles and contacts.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Frame {
+    /// Step of the frame.
     pub step: u64,
     /// t0.
     pub t: f64,
     /// Cycles since the start, None without vibration.
     pub cycle: Option<f64>,
+    /// Every particle, in the run's order.
     pub particles: Vec<Particle>,
+    /// Every contact of the step: particle pairs that touch, then base and wall contacts.
     pub contacts: Vec<StreamContact>,
 }
 
 /// Where a frame is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IndexEntry {
+    /// Step of the frame.
     pub step: u64,
+    /// Its time, t0.
     pub t: f64,
+    /// Byte offset of the frame in `contacts.bin`.
     pub offset: u64,
 }
 

@@ -31,6 +31,7 @@ pub enum Part {
 }
 
 impl Part {
+    /// Every part, in the order of `analysis.csv`'s columns.
     pub const ALL: [Part; 6] = [
         Part::Networks,
         Part::Strong,
@@ -40,6 +41,7 @@ impl Part {
         Part::Length,
     ];
 
+    /// The part's name in `run.analyses`.
     pub fn name(self) -> &'static str {
         match self {
             Part::Networks => "networks",
@@ -72,12 +74,15 @@ pub struct Row {
     pub contacts: usize,
     /// 2 contacts / particles.
     pub coordination: f64,
+    /// Force networks: count, largest, the rest.
     pub networks: Option<NetworkSummary>,
+    /// The strong subnetwork.
     pub strong: Option<StrongNetworks>,
     /// `Some(None)`: the PDF was asked for but could not be fitted.
     pub fit: Option<Option<Fit>>,
     /// N_E of the largest tree of passes 1..P.
     pub mst_edges: Option<Vec<usize>>,
+    /// The force-force correlation (rows of `analysis_correlation.csv`).
     pub correlation: Option<Correlation>,
     /// d0.
     pub length_scale: Option<f64>,
