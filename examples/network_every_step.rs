@@ -34,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let strong = row.strong.expect("asked for");
         contact_steps += row.contacts as u64;
         largest_sum += networks.largest.particles as f64;
-        if engine.steps() % PRINT_EVERY == 0 {
+        if engine.steps().is_multiple_of(PRINT_EVERY) {
             println!(
                 "step {:5} cycle {:.3}: {:5} contacts, {:3} networks, largest {:4} particles, strong subnetwork {:4} particles (mean F_n {:.2} m0 g)",
                 engine.steps(),

@@ -7,10 +7,13 @@ use crate::output::{RunDirectory, SeriesColumn, SeriesTable};
 use crate::plot::PlotError;
 
 #[derive(Debug, thiserror::Error)]
+/// Why runs could not be compared.
 pub enum CompareError {
     #[error(transparent)]
+    /// A plot could not be drawn.
     Plot(#[from] PlotError),
     #[error("{0}")]
+    /// The request cannot be met.
     Usage(String),
 }
 use bnp_analysis::report::{analyze, AnalysisParams};
@@ -28,7 +31,9 @@ pub const COMPARED: [SeriesColumn; 4] = [
 /// Differences of one column of one run against the first.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColumnDifference {
+    /// The column.
     pub column: SeriesColumn,
+    /// How it compares.
     pub outcome: Difference,
 }
 
@@ -36,9 +41,19 @@ pub struct ColumnDifference {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Difference {
     /// RMS and largest difference over the times both runs have a finite value.
-    Measured { rms: f64, max: f64, points: usize },
+    Measured {
+        /// RMS difference.
+        rms: f64,
+        /// Largest difference.
+        max: f64,
+        /// Times compared.
+        points: usize,
+    },
     /// The column is absent or has no finite value in the named run.
-    Missing { run: String },
+    Missing {
+        /// The run without it.
+        run: String,
+    },
     /// Both have the column, but no common time with a finite value in both.
     NoOverlap,
 }

@@ -4,6 +4,8 @@
 //! Data flows one way: scene file → [`scene::LoadedScene`] → [`world`] (rapier sets, particle
 //! state, container) → [`engine`] step loop → [`output`] records and sinks.
 
+#![warn(missing_docs)]
+
 pub mod analysis_input;
 pub mod bench;
 pub mod compare;

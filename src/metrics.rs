@@ -106,15 +106,18 @@ pub struct RunMetrics {
     pub final_height_above_com: Option<f64>,
     /// First time the large sphere's height reaches rise_fraction H, t0, and in cycles.
     pub first_arrival_t: Option<f64>,
+    /// See `first_arrival_t`: the same, cycles.
     pub first_arrival_cycle: Option<f64>,
     /// Mean coordination over the rows with the bed on the base (base contacts) and in flight
     /// (none).
     pub coordination_on_base: Option<f64>,
+    /// See `coordination_on_base`: in flight.
     pub coordination_in_flight: Option<f64>,
     /// Mean phase (fraction of a cycle) at which the bed leaves the base (first row of a cycle
     /// without base contacts after one with them) and lands again (first row with them after
     /// that; above 1 when it lands in the next cycle), over the whole cycles that have them.
     pub takeoff_phase: Option<f64>,
+    /// See `takeoff_phase`: the landing.
     pub landing_phase: Option<f64>,
 }
 

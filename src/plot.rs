@@ -7,13 +7,22 @@ use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
+/// Why a plot could not be made.
 pub enum PlotError {
     #[error(transparent)]
+    /// Its data could not be read.
     Read(#[from] OutputError),
     #[error("{0}")]
+    /// The cycle window is outside the runs.
     Window(String),
     #[error("cannot draw {path}: {message}")]
-    Draw { path: PathBuf, message: String },
+    /// The SVG could not be drawn or written.
+    Draw {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
 }
 
 /// (cycle, column) points of a run with finite values, optionally within [from, to] cycles.

@@ -140,7 +140,9 @@ pub struct CompactParams {
     pub amplitude: f64,
     /// Frequency, 1/t0.
     pub frequency: f64,
+    /// Periods per averaging window of the bed height.
     pub window_periods: usize,
+    /// Relative change of the bed height between windows that counts as steady.
     pub steady_tolerance: f64,
     /// Longest vibration, t0.
     pub max_time: f64,
@@ -163,11 +165,13 @@ impl Default for CompactParams {
 /// What preparation reached.
 #[derive(Debug, Clone)]
 pub struct SettledBed {
+    /// The bed.
     pub particles: Vec<PackedParticle>,
     /// Time vibrated at high frequency, t0 (0 when relaxed only).
     pub vibration_time: f64,
     /// Time relaxed, t0.
     pub time: f64,
+    /// Kinetic energy per particle at the end, m0 g d0.
     pub kinetic_energy_per_particle: f64,
     /// Height of the highest particle top, d0.
     pub bed_height: f64,
@@ -266,6 +270,7 @@ pub fn compact_and_settle(
 /// Where preparation is, for a progress display.
 #[derive(Debug, Clone, Copy)]
 pub struct PrepareProgress {
+    /// `compacting` or `relaxing`.
     pub phase: &'static str,
     /// Simulated time, t0.
     pub time: f64,
@@ -343,10 +348,13 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
 }
 
 #[derive(Debug, thiserror::Error)]
+/// Why a bed could not be settled.
 pub enum SettleError {
     #[error(transparent)]
+    /// The scene is invalid.
     Scene(#[from] SceneError),
     #[error(transparent)]
+    /// The bed turned unphysical.
     Engine(#[from] EngineError),
 }
 
@@ -409,14 +417,18 @@ pub fn prepare_packing(
 /// relax the lattice only) and the relaxation.
 #[derive(Debug, Clone, Copy)]
 pub struct PrepareParams {
+    /// Seed of the lattice jitter and polydisperse sizes (default `run.seed`).
     pub seed: Option<u64>,
+    /// High-frequency compaction (None: relax the lattice only).
     pub compact: Option<CompactParams>,
+    /// When relaxation stops.
     pub settle: SettleParams,
 }
 
 /// What preparing a scene's bed will take, from the measured cost of a `dem` engine.
 #[derive(Debug, Clone, Copy)]
 pub struct PrepareEstimate {
+    /// Particles in the bed.
     pub particles: usize,
     /// Resident memory, bytes.
     pub bytes: f64,
@@ -425,6 +437,7 @@ pub struct PrepareEstimate {
 }
 
 impl PrepareEstimate {
+    /// The estimate for `scene`'s bed with `compact` and `params`.
     pub fn of(scene: &Scene, compact: Option<&CompactParams>, params: &SettleParams) -> Self {
         let particles: usize = scene.species.iter().map(|s| s.count).sum();
         let mut resolved = scene.clone();
@@ -469,18 +482,26 @@ fn prepare_record(
 }
 
 #[derive(Debug, thiserror::Error)]
+/// Why `bnp prepare` could not make a bed.
 pub enum PrepareError {
     #[error(transparent)]
+    /// The scene is invalid.
     Scene(#[from] SceneError),
     #[error(transparent)]
+    /// Settling failed.
     Settle(#[from] SettleError),
     #[error("cannot write {path}: {source}")]
+    /// The packing could not be written.
     Write {
+        /// The file.
         path: std::path::PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
     #[error("{0} exists (a packing other scenes may use); pass another --out, or --overwrite to replace it")]
+    /// The output exists (pass --overwrite).
     Exists(std::path::PathBuf),
     #[error("{0}")]
+    /// The bed would not fit in memory.
     Resources(String),
 }

@@ -17,22 +17,34 @@ use std::time::Instant;
 const PROGRESS_EVERY: u64 = 500;
 
 #[derive(Debug, thiserror::Error)]
+/// Why a run stopped with an error.
 pub enum RunError {
     #[error(transparent)]
+    /// The scene is invalid.
     Scene(#[from] SceneError),
     #[error(transparent)]
+    /// An output could not be written.
     Output(#[from] OutputError),
     #[error("{cause}; the state at the failure is in {saved}")]
-    Engine { cause: EngineError, saved: PathBuf },
+    /// The engine met an unphysical state.
+    Engine {
+        /// What happened.
+        cause: EngineError,
+        /// Where the state at the failure was written.
+        saved: PathBuf,
+    },
     #[error(transparent)]
+    /// The checkpoint could not be read or written.
     Checkpoint(#[from] CheckpointError),
     #[error("{0}")]
+    /// A resume was asked for something it cannot do.
     Resume(String),
 }
 
 /// Options of one run beyond the scene itself.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
+    /// The run directory.
     pub out: PathBuf,
     /// Replace an existing run in `out`.
     pub overwrite: bool,
@@ -43,7 +55,9 @@ pub struct RunOptions {
 /// Where a run is, for progress displays.
 #[derive(Debug, Clone, Copy)]
 pub struct Progress {
+    /// Steps done.
     pub steps: u64,
+    /// Steps of the whole run.
     pub total_steps: u64,
     /// Simulated time, t0.
     pub time: f64,
@@ -53,21 +67,28 @@ pub struct Progress {
 
 /// Receives a run's progress and warnings (the CLI shows a progress bar).
 pub trait RunObserver {
+    /// A warning about the scene, before the first step.
     fn warn(&mut self, message: &str);
+    /// Called every few hundred steps.
     fn progress(&mut self, progress: &Progress);
+    /// Called once, at the end.
     fn finish(&mut self, progress: &Progress);
 }
 
 /// What a finished (or stopped) run did.
 #[derive(Debug, Clone)]
 pub struct RunSummary {
+    /// Steps done.
     pub steps: u64,
     /// Simulated time reached, t0.
     pub time: f64,
+    /// Whether a stop request (Ctrl-C) ended the run before its end.
     pub stopped_early: bool,
+    /// Wall time of the run, s.
     pub wall_seconds: f64,
     /// Guards that fired in `run.on_guard = "warn"` mode (each a row of `events.csv`).
     pub guard_events: usize,
+    /// The run directory.
     pub out: PathBuf,
 }
 

@@ -12,12 +12,16 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
+/// Why a contact stream could not be read or converted.
 pub enum StreamError {
     #[error(transparent)]
+    /// A frame could not be read.
     Analysis(#[from] AnalysisError),
     #[error(transparent)]
+    /// An output could not be written.
     Output(#[from] OutputError),
     #[error("{0}")]
+    /// The request cannot be met.
     Usage(String),
 }
 
@@ -52,10 +56,13 @@ fn new_directory(out: &Path) -> Result<(), StreamError> {
 
 /// What `analyze_stream` did.
 pub struct StreamAnalysis {
+    /// Rows written to `analysis.csv`.
     pub rows: usize,
+    /// Frames in the stream.
     pub frames: usize,
     /// Bytes of a frame cut off at the stream's end (a killed run), not analysed.
     pub lost_bytes: u64,
+    /// Where the output went.
     pub out: PathBuf,
 }
 

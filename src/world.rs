@@ -38,6 +38,7 @@ pub struct Container {
 }
 
 impl Container {
+    /// The container of `scene` (the paper's: base plane and cylinder).
     pub fn from_scene(scene: &Scene) -> Container {
         let vibration = scene.vibration.as_ref();
         Container {
@@ -83,11 +84,19 @@ impl Container {
 /// every contact's two ids each step of an in-run analysis cost a millisecond); scattered ids
 /// fall back to a hash map.
 pub enum IdIndex {
-    Dense { first: i64, index: Vec<usize> },
+    /// Ids within a span of at most four times their number: a table indexed by id - first.
+    Dense {
+        /// The smallest id.
+        first: i64,
+        /// The index of each id (usize::MAX for none).
+        index: Vec<usize>,
+    },
+    /// Scattered ids: a hash map.
     Sparse(std::collections::HashMap<i64, usize>),
 }
 
 impl IdIndex {
+    /// The index of `ids`.
     pub fn new(ids: &[i64]) -> IdIndex {
         let (low, high) = ids
             .iter()
@@ -147,6 +156,7 @@ pub struct ParticleSet {
 }
 
 impl ParticleSet {
+    /// The particles of `loaded`'s packing, with their species' masses and inertias.
     pub fn from_scene(loaded: &LoadedScene) -> ParticleSet {
         let scene = &loaded.scene;
         let n = loaded.particles.len();
@@ -182,6 +192,7 @@ impl ParticleSet {
         set
     }
 
+    /// Number of particles.
     pub fn len(&self) -> usize {
         self.ids.len()
     }
@@ -191,6 +202,7 @@ impl ParticleSet {
         IdIndex::new(&self.ids)
     }
 
+    /// Whether there is none.
     pub fn is_empty(&self) -> bool {
         self.ids.is_empty()
     }

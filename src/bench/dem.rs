@@ -9,20 +9,29 @@ use std::time::Instant;
 /// Throughput and phase shares of one benchmark.
 #[derive(Debug, Clone)]
 pub struct BenchReport {
+    /// Particles in the bed.
     pub particles: usize,
+    /// Steps timed.
     pub steps: u64,
+    /// Time step, t0.
     pub dt: f64,
+    /// Wall time of the steps, s.
     pub wall_seconds: f64,
     /// Rates of the stepping alone (the snapshot written at the end is in `shares`).
     pub steps_per_second: f64,
+    /// Particles times steps per wall second.
     pub particle_steps_per_second: f64,
+    /// Threads the engine used.
     pub threads: usize,
     /// The process's peak resident memory so far, bytes (None where the system does not say).
     pub peak_bytes: Option<f64>,
+    /// Pair-list refreshes during the steps.
     pub pair_refreshes: u64,
     /// Shares of the wall time: pair finding, force law, integration, output.
     pub shares: [f64; 4],
+    /// Mean candidate pairs in the list.
     pub mean_candidate_pairs: f64,
+    /// Mean touching pairs per step.
     pub mean_contacts: f64,
 }
 

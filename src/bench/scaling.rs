@@ -25,6 +25,7 @@ const STACK_GAP: f64 = 0.05;
 /// What one configuration measured on one bed.
 #[derive(Debug, Clone, Copy)]
 pub struct Timing {
+    /// Steps per wall second.
     pub steps_per_second: f64,
     /// Peak resident memory of the process, bytes (for LAMMPS on 2 processes: of one).
     pub peak_bytes: f64,
@@ -33,7 +34,9 @@ pub struct Timing {
 /// One bed's row.
 #[derive(Debug, Clone)]
 pub struct ScalingRow {
+    /// Spheres in the bed.
     pub particles: usize,
+    /// Steps timed.
     pub steps: u64,
     /// bnp on 1 thread, bnp on every core, LAMMPS on 1 and on 2 processes.
     pub timings: [Timing; 4],

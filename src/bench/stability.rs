@@ -13,21 +13,28 @@ use rayon::prelude::*;
 /// One cell of the matrix.
 #[derive(Debug, Clone)]
 pub struct Cell {
+    /// Normal stiffness, m0 g / d0.
     pub kn: f64,
+    /// `dem` or `impulse`.
     pub mode: Mode,
     /// The step as written in the table: "t_c/25" or "5e-3".
     pub dt_label: String,
+    /// Time step, t0.
     pub dt: f64,
     /// "0", "table" (Table I's 40) or "overdamped" (3x critical).
     pub damping_label: &'static str,
+    /// Normal damping, 1/t0.
     pub gamma_n: f64,
+    /// Friction coefficient.
     pub mu: f64,
+    /// Large-to-small mass ratio.
     pub mass_ratio: f64,
 }
 
 /// How a cell ended.
 #[derive(Debug, Clone)]
 pub struct CellOutcome {
+    /// The cell.
     pub cell: Cell,
     /// "stable", "stopped" or "refused".
     pub outcome: &'static str,

@@ -31,12 +31,16 @@ pub struct TradeoffOptions {
 /// One point of the ladder.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Setting {
+    /// `dem` or `impulse`.
     pub mode: Mode,
+    /// Time step, t0.
     pub dt: f64,
+    /// rapier solver iterations (impulse mode).
     pub substeps: usize,
 }
 
 impl Setting {
+    /// The setting's name in tables and plots (`dem t_c/50`, `impulse 2e-3 x4`), given the contact time `tc`.
     pub fn label(&self, tc: f64) -> String {
         match self.mode {
             Mode::Dem => format!("dem t_c/{:.0}", tc / self.dt),
@@ -95,21 +99,31 @@ pub fn ladder(tc: f64, quick: bool) -> Vec<Setting> {
 /// The measured row of one setting; errors are against the reference row.
 #[derive(Debug, Clone, Default)]
 pub struct TradeoffRow {
+    /// The setting's name.
     pub label: String,
+    /// `dem` or `impulse`.
     pub mode: String,
+    /// Time step, t0.
     pub dt: f64,
+    /// rapier solver iterations (impulse mode).
     pub substeps: usize,
     /// Wall seconds per simulated cycle of the shaken bed (mean over seeds).
     pub seconds_per_cycle: f64,
+    /// Restitution of a binary collision.
     pub restitution: f64,
+    /// Its error against the reference.
     pub restitution_error: f64,
     /// t0.
     pub contact_time: f64,
+    /// Error of the contact time against the reference.
     pub contact_time_error: f64,
+    /// Base force over the resting bed's weight.
     pub base_force_ratio: f64,
+    /// Its error against the reference's.
     pub base_force_error: f64,
     /// d0.
     pub mean_overlap: f64,
+    /// Error of the resting bed's mean overlap against the reference's.
     pub mean_overlap_error: f64,
     /// RMS over time of the ensemble-mean coordination minus the reference's.
     pub coordination_error: f64,
@@ -117,10 +131,13 @@ pub struct TradeoffRow {
     pub coordination_spread: f64,
     /// RMS over time of the ensemble-mean small-sphere COM height minus the reference's, d0.
     pub com_error: f64,
+    /// RMS over time of the ensemble standard deviation of the COM height, d0.
     pub com_spread: f64,
     /// Large-sphere rise over the run (ensemble mean and standard deviation), d0.
     pub rise: f64,
+    /// Ensemble standard deviation of the rise, d0.
     pub rise_spread: f64,
+    /// Rise minus the reference's, d0.
     pub rise_error: f64,
     /// L1 distance between the force PDFs pooled over the samples (0 = equal, 2 = disjoint).
     pub pdf_distance: f64,
@@ -159,6 +176,7 @@ pub const COLUMNS: [&str; 23] = [
 ];
 
 impl TradeoffRow {
+    /// The row's cells in the order of `tradeoff.csv`'s header.
     pub fn values(&self) -> Vec<String> {
         let g = |v: f64| format!("{v:.4e}");
         vec![

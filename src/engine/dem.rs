@@ -232,6 +232,7 @@ impl DemEngine {
         self.pairs.len()
     }
 
+    /// Wall time spent in each phase of the steps so far.
     pub fn phase_times(&self) -> PhaseTimes {
         self.times
     }

@@ -29,27 +29,61 @@ const ENERGY_CHECK_EVERY: u64 = 50;
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
     #[error("particle {id} has a non-finite position at t = {time:.6}: the integration blew up; lower run.dt or check kn and gamma_n")]
-    NonFinite { id: i64, time: f64 },
-    #[error("particle {id} left the container through the wall at t = {time:.6} (r = {r:.4}); lower run.dt or raise wall.kn")]
-    Escaped { id: i64, time: f64, r: f64 },
-    #[error("particle {id} fell through the base at t = {time:.6} (z = {z:.4}, base at {base:.4}); lower run.dt or raise wall.kn")]
-    FellThrough {
+    /// A position or velocity became NaN or infinite.
+    NonFinite {
+        /// The particle.
         id: i64,
+        /// When, t0.
         time: f64,
+    },
+    #[error("particle {id} left the container through the wall at t = {time:.6} (r = {r:.4}); lower run.dt or raise wall.kn")]
+    /// A particle left the container sideways.
+    Escaped {
+        /// The particle.
+        id: i64,
+        /// When, t0.
+        time: f64,
+        /// Its distance from the axis, d0.
+        r: f64,
+    },
+    #[error("particle {id} fell through the base at t = {time:.6} (z = {z:.4}, base at {base:.4}); lower run.dt or raise wall.kn")]
+    /// A particle went through the base.
+    FellThrough {
+        /// The particle.
+        id: i64,
+        /// When, t0.
+        time: f64,
+        /// Its height, d0.
         z: f64,
+        /// The base's height, d0.
         base: f64,
     },
     #[error("contact {i}-{j} overlaps by {overlap:.4} d0 at t = {time:.6}, {:.0}% of the smaller radius (limit {:.0}%, run.max_overlap): the contact is too soft for this impact; raise contact.kn or wall.kn, or lower run.dt (or set run.on_guard = \"warn\" to record such events in events.csv and go on)", 100.0 * fraction, 100.0 * limit)]
+    /// A contact overlapped by more than `run.max_overlap` of the smaller radius.
     DeepOverlap {
+        /// One particle's id.
         i: i64,
+        /// The other's id, or -1 (wall), -2 (base).
         j: i64,
+        /// The overlap, d0.
         overlap: f64,
+        /// The overlap over the smaller radius.
         fraction: f64,
+        /// The limit, `run.max_overlap`.
         limit: f64,
+        /// When, t0.
         time: f64,
     },
     #[error("mechanical energy grew from {start:.6e} to {now:.6e} m0 g d0 by t = {time:.6} with nothing driving the bed: the integration is unstable; lower run.dt")]
-    EnergyGrowth { start: f64, now: f64, time: f64 },
+    /// The energy of an undriven bed grew.
+    EnergyGrowth {
+        /// Its energy at the start, m0 g d0.
+        start: f64,
+        /// Its energy now, m0 g d0.
+        now: f64,
+        /// When, t0.
+        time: f64,
+    },
 }
 
 /// The container's extent at one instant, for the per-particle position guard.
@@ -99,8 +133,11 @@ impl Bounds {
 /// The deepest contact of a step, relative to the smaller radius.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct DeepestContact {
+    /// One particle's id.
     pub i: i64,
+    /// The other's id, or -1 (wall), -2 (base).
     pub j: i64,
+    /// The overlap, d0.
     pub overlap: f64,
     /// overlap / smaller radius.
     pub fraction: f64,
@@ -153,6 +190,7 @@ pub struct GuardEvent {
     pub kind: &'static str,
     /// Particle ids (the contact's pair; j = -1 wall, -2 base; 0 where there is none).
     pub i: i64,
+    /// See `i`.
     pub j: i64,
     /// The overlap, d0 (or the distance from the axis, or the height, for a particle outside).
     pub value: f64,

@@ -33,6 +33,7 @@ pub struct ImpulseEngine {
 }
 
 impl ImpulseEngine {
+    /// The engine of `loaded` at t = 0, its bodies and colliders in a fresh rapier world.
     pub fn new(loaded: &LoadedScene) -> ImpulseEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);

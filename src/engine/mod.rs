@@ -23,16 +23,25 @@ use rapier3d_f64::math::Vector;
 /// mode, the last forces (the next half kick uses them) and every tangential history.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EngineState {
+    /// Simulated time, t0.
     pub time: f64,
+    /// Steps taken.
     pub steps: u64,
+    /// Particle centres, d0.
     pub position: Vec<Vector>,
+    /// Velocities, d0/t0.
     pub velocity: Vec<Vector>,
+    /// Angular velocities, 1/t0.
     pub spin: Vec<Vector>,
+    /// Forces of the last evaluation, m0 g.
     pub force: Vec<Vector>,
+    /// Torques of the last evaluation, m0 g d0.
     pub torque: Vec<Vector>,
     /// (i, j, u_t) of every candidate pair.
     pub pairs: Vec<(u32, u32, Vector)>,
+    /// Each particle's tangential history against the base, d0.
     pub base_shear: Vec<Vector>,
+    /// Each particle's tangential history against the cylinder wall, d0.
     pub wall_shear: Vec<Vector>,
 }
 
@@ -109,7 +118,9 @@ pub trait Engine {
     fn state(&self) -> EngineState;
     /// Kinetic + gravitational (+ elastic, where the mode has springs) energy, m0 g d0.
     fn mechanical_energy(&self) -> f64;
+    /// The state every engine holds.
     fn core(&self) -> &EngineCore;
+    /// The same, to change (the engines' own use).
     fn core_mut(&mut self) -> &mut EngineCore;
 
     /// Simulated time, t0.
@@ -124,9 +135,11 @@ pub trait Engine {
     fn steps(&self) -> u64 {
         self.core().steps
     }
+    /// The particles' state.
     fn particles(&self) -> &ParticleSet {
         &self.core().particles
     }
+    /// The container, analytic.
     fn container(&self) -> &Container {
         &self.core().container
     }

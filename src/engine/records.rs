@@ -6,12 +6,16 @@ use rapier3d_f64::math::Vector;
 /// What a contact touches besides particle i.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ContactKind {
+    /// Another particle.
     Particle,
+    /// The cylinder wall.
     Wall,
+    /// The base.
     Base,
 }
 
 impl ContactKind {
+    /// The kind's name in contact records (`particle`, `wall`, `base`).
     pub fn as_str(self) -> &'static str {
         match self {
             ContactKind::Particle => "particle",
@@ -28,6 +32,7 @@ pub struct ContactRecord {
     pub i: i64,
     /// Id of particle j, or [`crate::world::WALL_ID`] / [`crate::world::BASE_ID`].
     pub j: i64,
+    /// What particle i touches.
     pub kind: ContactKind,
     /// Contact point (middle of the overlap), d0.
     pub point: Vector,
@@ -72,6 +77,7 @@ pub struct StepSummary {
 pub struct PushingPair {
     /// Indices into the engine's particles (the order of [`crate::world::ParticleSet`]).
     pub i: u32,
+    /// The other particle's index.
     pub j: u32,
     /// Normal force, m0 g.
     pub normal_force: f64,

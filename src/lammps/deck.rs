@@ -19,16 +19,24 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
+/// Why a scene could not be written as a LAMMPS deck.
 pub enum ExportError {
     #[error("LAMMPS cannot express {feature}: {why}; change the scene (e.g. --set {key}=...) to export it")]
+    /// The scene uses something LAMMPS cannot express.
     Unsupported {
+        /// The feature.
         feature: String,
+        /// Why LAMMPS cannot have it.
         why: String,
+        /// The scene key that asks for it.
         key: String,
     },
     #[error("cannot write {path}: {source}")]
+    /// A deck file could not be written.
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
 }
@@ -36,7 +44,9 @@ pub enum ExportError {
 /// The files of an exported scene.
 #[derive(Debug, Clone)]
 pub struct ExportedDeck {
+    /// `in.bnp`, the input script.
     pub input: PathBuf,
+    /// `data.bnp`, the particles.
     pub data: PathBuf,
     /// Features approximated, also written as comments at the top of the deck.
     pub warnings: Vec<String>,

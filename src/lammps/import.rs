@@ -12,14 +12,19 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
+/// Why a LAMMPS run could not be imported.
 pub enum ImportError {
     #[error(transparent)]
+    /// The exported scene is invalid.
     Scene(#[from] SceneError),
     #[error(transparent)]
+    /// A dump could not be read.
     Read(#[from] AnalysisError),
     #[error(transparent)]
+    /// An output could not be written.
     Output(#[from] OutputError),
     #[error("{0}")]
+    /// A file the import needs is missing.
     Missing(String),
 }
 

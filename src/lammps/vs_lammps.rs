@@ -10,8 +10,11 @@ use std::time::Instant;
 pub struct VsLammpsTiming {
     /// bnp on one thread and on every core, seconds.
     pub bnp_1: f64,
+    /// bnp on every core, s.
     pub bnp_all: f64,
+    /// LAMMPS on one process, s.
     pub lammps_1: f64,
+    /// LAMMPS on two MPI processes, s.
     pub lammps_2: f64,
 }
 

@@ -22,27 +22,42 @@ pub struct OutputPosition {
     /// Lengths in bytes of the in-run analysis files and the contact stream and its index
     /// (0 for a file the run does not write); what lies past them is dropped on resume.
     pub analysis_bytes: u64,
+    /// Length of `analysis_correlation.csv`.
     pub correlation_bytes: u64,
+    /// Length of `contacts.bin`.
     pub stream_bytes: u64,
+    /// Length of `contacts.index`.
     pub stream_index_bytes: u64,
 }
 
 /// A checkpoint's content.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Checkpoint {
+    /// The engine's state.
     pub state: EngineState,
+    /// Where each output stood.
     pub output: OutputPosition,
 }
 
 #[derive(Debug, thiserror::Error)]
+/// What can be wrong with a checkpoint.
 pub enum CheckpointError {
     #[error("cannot read checkpoint {path}: {source}")]
+    /// It could not be read or written.
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
     #[error("checkpoint {path} is unusable: {reason}; resume from an intact checkpoint or start the run again")]
-    Corrupt { path: PathBuf, reason: String },
+    /// It is damaged or of another bed.
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// What does not match.
+        reason: String,
+    },
 }
 
 /// Writes `checkpoint.bin` every `every` steps: the engine's state and where each sink stands.

@@ -24,21 +24,38 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
     #[error("output directory {0} already holds a run (series.csv); pass another --out, or --overwrite to replace it")]
+    /// The output directory holds a run already.
     Occupied(PathBuf),
     #[error("cannot write {path}: {source}")]
+    /// A file could not be written.
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
     #[error("cannot write {path}: {source}")]
-    Csv { path: PathBuf, source: csv::Error },
+    /// A CSV file could not be written.
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// What the CSV writer said.
+        source: csv::Error,
+    },
     #[error("cannot read {path}: {message}")]
-    Read { path: PathBuf, message: String },
+    /// A file could not be read back.
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// A run's output directory, and the one place that knows each of its files' names.
 #[derive(Debug, Clone)]
 pub struct RunDirectory {
+    /// The directory.
     pub root: PathBuf,
 }
 
@@ -114,6 +131,7 @@ impl RunDirectory {
         )
     }
 
+    /// `series.csv`.
     pub fn series_path(&self) -> PathBuf {
         self.root.join("series.csv")
     }
@@ -123,18 +141,22 @@ impl RunDirectory {
         SeriesTable::read(&self.series_path(), self.label())
     }
 
+    /// `scene.toml`, the resolved scene (with a resume's history).
     pub fn scene_path(&self) -> PathBuf {
         self.root.join("scene.toml")
     }
 
+    /// `checkpoint.bin`.
     pub fn checkpoint_path(&self) -> PathBuf {
         self.root.join("checkpoint.bin")
     }
 
+    /// `plots/`.
     pub fn plots_dir(&self) -> PathBuf {
         self.root.join("plots")
     }
 
+    /// `snapshots/`.
     pub fn snapshot_dir(&self) -> PathBuf {
         self.root.join("snapshots")
     }

@@ -17,20 +17,35 @@ use std::path::{Path, PathBuf};
 /// [`series_record`], and the LAMMPS deck's match in `lammps::deck`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SeriesColumn {
+    /// Time, t0.
     T,
+    /// Time in cycles.
     Cycle,
+    /// Base height, d0.
     BaseZ,
+    /// Large sphere's height, d0.
     LargeZ,
+    /// Large sphere's vertical velocity, d0/t0.
     LargeVz,
+    /// Small spheres' centre-of-mass height, d0.
     SmallComZ,
+    /// Small spheres' centre-of-mass vertical velocity, d0/t0.
     SmallComVz,
+    /// Particle-particle contacts per particle (2 contacts / N).
     Coordination,
+    /// The same with only contacts that push (F_n > 0).
     CoordinationRepulsive,
+    /// Particle-particle contacts.
     Contacts,
+    /// Particle-wall contacts.
     WallContacts,
+    /// Particle-base contacts.
     BaseContacts,
+    /// Vertical force of the base on the bed, m0 g.
     BaseForceZ,
+    /// Kinetic energy, m0 g d0.
     KineticEnergy,
+    /// Largest overlap, d0.
     MaxOverlap,
 }
 
@@ -303,6 +318,7 @@ impl Sink for SeriesSink {
 /// A `series.csv` read back as named columns (empty cells are NaN): ours, or one imported from
 /// another code, which may lack some columns.
 pub struct SeriesTable {
+    /// The run's name in plots and reports.
     pub label: String,
     columns: HashMap<String, Vec<f64>>,
 }

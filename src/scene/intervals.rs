@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 /// An interval in the scene's time unit (cycles, or t0 without vibration), or in steps.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Interval {
+    /// In the scene's unit.
     Time(f64),
+    /// In steps.
     Steps(u64),
 }
 
@@ -53,7 +55,9 @@ fn parse_steps(text: &str) -> Option<u64> {
 /// snapshot of that time would be written (the first with t + dt/2 past it).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Every {
+    /// Every n steps.
     Steps(u64),
+    /// At each multiple of this time, t0.
     Time(f64),
 }
 

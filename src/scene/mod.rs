@@ -18,18 +18,45 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     #[error("cannot read scene file {path}: {source}")]
+    /// The scene file could not be read.
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
     #[error("scene file {path}: {message}")]
-    Parse { path: PathBuf, message: String },
+    /// The file is not valid TOML or not a scene.
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with its line.
+        message: String,
+    },
     #[error("--set {assignment}: {message}")]
-    Override { assignment: String, message: String },
+    /// A `--set` could not be applied.
+    Override {
+        /// The `key.path=value` given.
+        assignment: String,
+        /// What is wrong.
+        message: String,
+    },
     #[error("scene key `{key}`: {message}")]
-    Invalid { key: String, message: String },
+    /// A value is out of range or inconsistent.
+    Invalid {
+        /// Its key path.
+        key: String,
+        /// What is allowed, and the fix.
+        message: String,
+    },
     #[error("packing file {path}: {message}")]
-    Packing { path: PathBuf, message: String },
+    /// The packing file is wrong.
+    Packing {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with its line and column.
+        message: String,
+    },
 }
 
 /// How contacts are resolved (README, "How `dem` mode works" and "How `impulse` mode works").
@@ -56,8 +83,11 @@ pub enum GuardAction {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
+/// Normal-force law, Eq. 5: f = 1 (linear) or f = sqrt(delta/d) (Hertzian).
 pub enum ForceModel {
+    /// f = 1: F_n = kn delta.
     Linear,
+    /// f = sqrt(delta / d): the Hertzian law.
     Hertz,
 }
 
@@ -67,16 +97,24 @@ pub enum ForceModel {
 pub struct Scene {
     /// Outputs go to `runs/<name>/` unless `--out` is given.
     pub name: String,
+    /// `[run]`: mode, time step, length, outputs.
     pub run: RunParams,
+    /// `[gravity]`.
     pub gravity: GravityParams,
+    /// `[container]`: the paper's cylinder.
     pub container: ContainerParams,
     /// Absent for a still container.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub vibration: Option<VibrationParams>,
+    /// `[contact]`: the particle-particle law.
     pub contact: ContactParams,
+    /// `[wall]`: the particle-wall and particle-base law.
     pub wall: WallParams,
+    /// `[damping]`: background and air damping.
     pub damping: DampingParams,
+    /// `[[species]]`: the particle kinds.
     pub species: Vec<SpeciesParams>,
+    /// `[packing]`: the initial bed.
     pub packing: PackingParams,
 }
 
@@ -88,6 +126,7 @@ fn is_zero(n: &u64) -> bool {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunParams {
+    /// How contacts are resolved.
     pub mode: Mode,
     /// Time step in t0; omitted means t_c,min / 25 (`dem`) or 5e-3 (`impulse`).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -104,6 +143,7 @@ pub struct RunParams {
     pub checkpoint_every: Option<f64>,
     /// Snapshot times (cycles, or t0 without vibration).
     pub snapshots: Vec<f64>,
+    /// Seed of bed preparation (lattice jitter, polydisperse sizes).
     pub seed: u64,
     /// Neighbour skin in d0 (rapier's prediction distance). The pair list is rebuilt when a
     /// particle has moved more than half of it; 0 rebuilds every step. In `impulse` mode it
@@ -152,6 +192,7 @@ pub struct RunParams {
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// `[gravity]`.
 pub struct GravityParams {
     /// Acceleration along -z in g (1 in reduced units).
     pub g: f64,
@@ -159,6 +200,7 @@ pub struct GravityParams {
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// `[container]`: the paper's cylinder on its base.
 pub struct ContainerParams {
     /// Inner diameter of the cylinder, d0.
     pub diameter: f64,
@@ -223,6 +265,7 @@ impl VibrationParams {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContactParams {
+    /// Linear or Hertzian normal force.
     pub model: ForceModel,
     /// Normal stiffness, m0 g / d0.
     pub kn: f64,
@@ -244,16 +287,22 @@ pub struct ContactParams {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WallParams {
+    /// Normal stiffness, m0 g / d0.
     pub kn: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
+    /// Tangential stiffness, m0 g / d0; default (2/7) kn.
     pub kt: Option<f64>,
+    /// Normal damping, 1/t0 (multiplied by m_i).
     pub gamma_n: f64,
+    /// Tangential damping, 1/t0 (multiplied by m_i).
     pub gamma_t: f64,
+    /// Coulomb friction coefficient.
     pub mu: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// `[damping]`: forces against the motion besides the contacts.
 pub struct DampingParams {
     /// b of Eq. 7, m0 sqrt(g/d0): force -b v.
     pub background: f64,
@@ -263,12 +312,15 @@ pub struct DampingParams {
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// One kind of particle (`[[species]]`).
 pub struct SpeciesParams {
+    /// Its name in packings, key paths and outputs.
     pub name: String,
     /// Mean diameter, d0.
     pub diameter: f64,
     /// Density, m0 / d0^3 (mass = density * pi d^3 / 6).
     pub density: f64,
+    /// Number of particles of this kind.
     pub count: usize,
     /// Half-width p: diameters uniform in [d(1-p), d(1+p)].
     #[serde(default)]
@@ -277,6 +329,7 @@ pub struct SpeciesParams {
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+/// `[packing]`: where the initial bed comes from.
 pub struct PackingParams {
     /// CSV file, relative to the scene file.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -440,9 +493,11 @@ impl SpeciesParams {
 /// A scene ready to run: validated, defaults resolved, packing loaded.
 #[derive(Debug, Clone)]
 pub struct LoadedScene {
+    /// The scene, defaults resolved.
     pub scene: Scene,
     /// Directory the scene file lives in (packing paths are relative to it).
     pub base_dir: PathBuf,
+    /// The packing's particles.
     pub particles: Vec<PackedParticle>,
 }
 

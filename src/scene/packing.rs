@@ -8,7 +8,9 @@ use std::path::Path;
 /// One particle of an initial configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackedParticle {
+    /// The particle's id (kept in every output).
     pub id: i64,
+    /// Its species' name.
     pub species: String,
     /// Centre, d0.
     pub position: Vector,

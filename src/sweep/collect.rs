@@ -16,7 +16,9 @@ pub const SWEEP_COPY: &str = "sweep.toml";
 /// `summary.csv` as text cells.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
+    /// The column names.
     pub header: Vec<String>,
+    /// One row per case, in order.
     pub rows: Vec<Vec<String>>,
 }
 

@@ -16,29 +16,53 @@ pub use runner::{
 use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
+/// Why a sweep could not be read, run or collected.
 pub enum SweepError {
     #[error("cannot read or write {path}: {source}")]
+    /// A file could not be read or written.
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
     #[error("sweep file {path}: {message}")]
-    Invalid { path: PathBuf, message: String },
+    /// The sweep file is wrong.
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the key.
+        message: String,
+    },
     #[error("case {case}: {source}")]
+    /// A case's scene is invalid.
     Case {
+        /// The case.
         case: String,
+        /// What is wrong with it.
         source: crate::scene::SceneError,
     },
     #[error("case {case}: {dir} holds a run of another scene (the sweep file changed since it started); move it away to run the case again")]
-    Changed { case: String, dir: PathBuf },
+    /// A case directory holds another scene's run.
+    Changed {
+        /// The case.
+        case: String,
+        /// Its directory.
+        dir: PathBuf,
+    },
     #[error(transparent)]
+    /// The scene is invalid.
     Scene(#[from] crate::scene::SceneError),
     #[error(transparent)]
+    /// A run failed.
     Run(#[from] crate::run::RunError),
     #[error(transparent)]
+    /// A packing could not be prepared.
     Prepare(#[from] crate::prepare::PrepareError),
     #[error(transparent)]
+    /// An output could not be read or written.
     Output(#[from] crate::output::OutputError),
     #[error(transparent)]
+    /// A plot could not be drawn.
     Plot(#[from] crate::plot::PlotError),
 }

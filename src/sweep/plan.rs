@@ -16,10 +16,13 @@ const RESERVED: [&str; 4] = ["mode", "seeds", "packing_per_seed", "prepare"];
 /// One case: the swept keys' values (in [`Sweep::keys`] order) and a seed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Case {
+    /// Position in the sweep, from 0 (`--case K`, SLURM's task id).
     pub index: usize,
     /// Its directory's name: the index, the values, the seed.
     pub name: String,
+    /// The swept keys' values.
     pub values: Vec<toml::Value>,
+    /// `run.seed`.
     pub seed: u64,
     /// The packing of this seed (`packing_per_seed`), relative to the sweep file.
     pub packing: Option<PathBuf>,
@@ -28,6 +31,7 @@ pub struct Case {
 /// A sweep read from its file, every case checked.
 #[derive(Debug, Clone)]
 pub struct Sweep {
+    /// The sweep file.
     pub path: PathBuf,
     /// The scene's name: the default output is `sweeps/<name>/`.
     pub name: String,
@@ -36,6 +40,7 @@ pub struct Sweep {
     /// The swept key paths, in alphabetical order (the product's order: the last varies
     /// fastest, the seed faster still).
     pub keys: Vec<String>,
+    /// Every case, in order.
     pub cases: Vec<Case>,
     /// Whether each case prepares its own packing (`prepare = true`).
     pub prepare: bool,

@@ -20,7 +20,9 @@ use std::time::Instant;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CaseState {
+    /// Ran to its end.
     Finished,
+    /// Stopped with an error (recorded).
     Failed,
     /// Stopped (Ctrl-C) before its end: the next call resumes it.
     Stopped,
@@ -29,10 +31,12 @@ pub enum CaseState {
 /// `DIR/status/<case>.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaseStatus {
+    /// What became of it.
     pub state: CaseState,
     /// Wall time of the case over every call that ran it (a killed call's part is lost), s.
     pub wall_seconds: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
+    /// The error, for a failed case.
     pub error: Option<String>,
 }
 
@@ -90,9 +94,13 @@ impl SweepOptions {
 /// Where a sweep stands, for a progress line.
 #[derive(Debug, Clone, Default)]
 pub struct SweepProgress {
+    /// Cases of the sweep.
     pub cases: usize,
+    /// Finished cases (skipped ones included).
     pub finished: usize,
+    /// Failed cases.
     pub failed: usize,
+    /// Cases running now.
     pub running: usize,
     /// Finished cases plus the running ones' fractions done, over the cases: the sweep's share
     /// done (for an ETA).
@@ -101,6 +109,7 @@ pub struct SweepProgress {
 
 /// Tells the running cases' progress to whoever watches the sweep.
 pub trait SweepObserver: Send + Sync {
+    /// Called as the running cases advance.
     fn progress(&self, progress: &SweepProgress);
     /// A case ended (skipped cases too, with `skipped`).
     fn case_ended(&self, case: &Case, status: &CaseStatus, skipped: bool);
@@ -292,11 +301,15 @@ pub fn run_case(
 /// What a sweep call did.
 #[derive(Debug, Clone, Default)]
 pub struct SweepReport {
+    /// Cases that ran to their end in this call.
     pub finished: usize,
+    /// Cases that failed.
     pub failed: usize,
+    /// Cases stopped by Ctrl-C (resumed by the next call).
     pub stopped: usize,
     /// Finished before this call.
     pub skipped: usize,
+    /// Wall time of the call, s.
     pub wall_seconds: f64,
 }
 
