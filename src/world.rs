@@ -69,12 +69,15 @@ impl Container {
         }
     }
 
-    /// Height of the cylinder's bottom edge (it rides with the base when it moves).
-    pub fn wall_bottom(&self, t: f64) -> f64 {
+    /// Heights of the cylinder's bottom edge and rim, d0. A moving wall rides with the base
+    /// (its rim `height` above it); a still one reaches from the base's lowest position, -A,
+    /// so no grain finds a gap under it while the base is down, to its rim at `height`.
+    pub fn wall_span(&self, t: f64) -> (f64, f64) {
         if self.wall_moves {
-            self.base_z(t)
+            let bottom = self.base_z(t);
+            (bottom, bottom + self.height)
         } else {
-            0.0
+            (-self.amplitude, self.height)
         }
     }
 }
@@ -298,7 +301,15 @@ impl RapierBodies {
 fn container_colliders(container: &Container) -> (Collider, Vec<Collider>) {
     let groups = InteractionGroups::new(CONTAINER_GROUP, PARTICLE_GROUP, InteractionTestMode::And);
     let thickness = 0.5;
-    let half_height = container.height / 2.0;
+    // In the wall body's frame: the base's at rest when the wall moves with it, the world's
+    // (the span is fixed) when it is still.
+    let (bottom, top) = container.wall_span(0.0);
+    let (bottom, top) = if container.wall_moves {
+        (0.0, top - bottom)
+    } else {
+        (bottom, top)
+    };
+    let half_height = (top - bottom) / 2.0;
     let outer = container.radius + thickness;
     let base = ColliderBuilder::cuboid(outer, outer, thickness / 2.0)
         .translation(Vector::new(0.0, 0.0, -thickness / 2.0))
@@ -314,7 +325,7 @@ fn container_colliders(container: &Container) -> (Collider, Vec<Collider>) {
             let centre =
                 (container.radius + thickness / 2.0) * Vector::new(angle.cos(), angle.sin(), 0.0);
             ColliderBuilder::cuboid(thickness / 2.0, half_width, half_height)
-                .translation(centre + Vector::new(0.0, 0.0, half_height))
+                .translation(centre + Vector::new(0.0, 0.0, bottom + half_height))
                 .rotation(Vector::new(0.0, 0.0, angle))
                 .collision_groups(groups)
                 .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)

@@ -228,9 +228,15 @@ fn every_committed_scene_exports_a_deck_lammps_accepts() {
             .arg(&path)
             .output()
             .unwrap();
-        if path.file_stem().unwrap().to_string_lossy().contains("_air") {
-            assert!(!export.status.success(), "air damping must be refused");
-            assert!(String::from_utf8_lossy(&export.stderr).contains("air (slip-velocity) damping"));
+        // Scenes LAMMPS cannot express are refused, naming what.
+        let stem = path.file_stem().unwrap().to_string_lossy().to_string();
+        let refused = [
+            ("_air", "air (slip-velocity) damping"),
+            ("_still_wall", "a still wall around a vibrating base"),
+        ];
+        if let Some((_, why)) = refused.iter().find(|(part, _)| stem.contains(part)) {
+            assert!(!export.status.success(), "{stem} must be refused");
+            assert!(String::from_utf8_lossy(&export.stderr).contains(why), "{stem}");
             continue;
         }
         assert!(

@@ -371,3 +371,37 @@ fn pushing_pairs_are_the_records_that_push_at_either_recording_level() {
         assert!(full.pushing_pairs().is_none() && full.contact_records().is_none());
     }
 }
+
+#[test]
+fn a_still_wall_reaches_below_the_lowest_base_and_holds_the_bed_through_a_cycle() {
+    for mode in ["dem", "impulse"] {
+        let loaded = small_bed(&["container.wall_moves=false", &format!("run.mode=\"{mode}\"")]);
+        let (radius, amplitude) = (
+            loaded.scene.container.diameter / 2.0,
+            loaded.scene.vibration.as_ref().unwrap().amplitude,
+        );
+        let mut e = build_engine(&loaded);
+        let steps = (loaded.scene.time_unit() / e.dt()).round() as u64;
+        let mut lowest = f64::INFINITY;
+        for _ in 0..steps {
+            // The guards stop a run whose grains leave the container: none may.
+            e.step().unwrap_or_else(|err| panic!("{mode}: {err}"));
+            let p = e.particles();
+            lowest = p.position.iter().map(|x| x.z).fold(lowest, f64::min);
+            let widest = p
+                .position
+                .iter()
+                .zip(&p.radius)
+                .map(|(x, a)| x.x.hypot(x.y) + a)
+                .fold(0.0, f64::max);
+            assert!(widest < radius + 0.05, "{mode}: a grain at r + a = {widest}");
+        }
+        println!("{mode}: lowest centre {lowest:.2} d0 with the base down to -{amplitude}");
+        // The old still wall ended at z = 0: a grain whose centre is below -a was wholly
+        // under it there.
+        assert!(
+            lowest < -0.5,
+            "{mode}: the bed went down with the base, below where the wall used to end"
+        );
+    }
+}

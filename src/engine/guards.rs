@@ -99,7 +99,7 @@ impl Bounds {
         Bounds {
             time,
             base: container.base_z(time),
-            wall_top: container.wall_bottom(time) + container.height,
+            wall_top: container.wall_span(time).1,
             radius_sq: container.radius * container.radius,
         }
     }
