@@ -64,6 +64,13 @@ impl<'a> SeriesColumns<'a> {
         self.large_z[k] - self.base_z[k]
     }
 
+    /// Whether the bed is on the base at row `k` (it has base contacts; every row when the
+    /// series has no contact columns). Heights above the base are compared only then: in
+    /// flight the whole bed is far above a base that has gone down (by up to 2A).
+    fn on_base(&self, k: usize) -> bool {
+        self.contacts.is_none_or(|(_, base_contacts)| base_contacts[k] > 0.0)
+    }
+
     /// The rows of each whole cycle, in order (none without vibration).
     fn whole_cycles(&self) -> Vec<std::ops::Range<usize>> {
         let last = self.cycle.last().copied().unwrap_or(f64::NAN);
@@ -97,14 +104,16 @@ pub struct RunMetrics {
     pub bed_height: f64,
     /// The fraction of H of the rise criteria.
     pub rise_fraction: f64,
-    /// First whole cycle whose mean large-sphere height reaches rise_fraction H.
+    /// First whole cycle whose mean large-sphere height, over its rows with the bed on the
+    /// base, reaches rise_fraction H.
     pub rise_cycle: Option<usize>,
-    /// Slope of the cycles' mean large-sphere height over cycles 0 to the rise cycle (every
-    /// whole cycle without a rise), least squares, d0 per cycle.
+    /// Slope of those cycle means over cycles 0 to the rise cycle (every whole cycle without a
+    /// rise), least squares, d0 per cycle.
     pub rise_rate: Option<f64>,
     /// Mean of (large_z - small_com_z) over the last whole cycle, d0.
     pub final_height_above_com: Option<f64>,
-    /// First time the large sphere's height reaches rise_fraction H, t0, and in cycles.
+    /// First time, with the bed on the base, the large sphere's height reaches rise_fraction
+    /// H, t0, and in cycles.
     pub first_arrival_t: Option<f64>,
     /// See `first_arrival_t`: the same, cycles.
     pub first_arrival_cycle: Option<f64>,
@@ -180,7 +189,10 @@ pub fn run_metrics(s: &SeriesColumns, fraction: f64) -> RunMetrics {
     let cycles = s.whole_cycles();
     let cycle_means: Vec<f64> = cycles
         .iter()
-        .map(|rows| mean(rows.clone().map(|r| s.large_height(r))).unwrap_or(f64::NAN))
+        .map(|rows| {
+            let on_base = rows.clone().filter(|&r| s.on_base(r));
+            mean(on_base.map(|r| s.large_height(r))).unwrap_or(f64::NAN)
+        })
         .collect();
     let rise_cycle = cycle_means.iter().position(|&h| h >= target);
     let fitted = rise_cycle.map_or(cycle_means.len(), |k| k + 1);
@@ -189,7 +201,7 @@ pub fn run_metrics(s: &SeriesColumns, fraction: f64) -> RunMetrics {
         .enumerate()
         .map(|(k, &h)| (k as f64, h))
         .collect();
-    let arrival = (0..s.rows()).find(|&r| s.large_height(r) >= target);
+    let arrival = (0..s.rows()).find(|&r| s.on_base(r) && s.large_height(r) >= target);
     let phases: Vec<(f64, f64)> = cycles
         .iter()
         .enumerate()
@@ -318,12 +330,13 @@ mod tests {
         let m = run_metrics(&columns(&data), 0.8);
         assert_eq!(m.cycles, 4);
         assert_eq!(m.bed_height, 10.0);
-        // Cycle means 1.45, 3.95, 6.45, 8.95: the first at or above 8 is cycle 3.
+        // Means over the rows on the base (phases 0, 0.1, 0.7, 0.8, 0.9): 1.5, 4, 6.5, 9; the
+        // first at or above 8 is cycle 3.
         assert_eq!(m.rise_cycle, Some(3));
         assert!((m.rise_rate.unwrap() - 2.5).abs() < 1e-12);
         // Last whole cycle: mean large_z 8.95, minus the centre of mass 5.
         assert!((m.final_height_above_com.unwrap() - 3.95).abs() < 1e-12);
-        // First row at height >= 8: cycle 3.0 has 8.5; cycle 2.9 has 6.9.
+        // First row on the base at height >= 8: cycle 3.0 has 8.5; cycle 2.9 has 6.9.
         assert!((m.first_arrival_cycle.unwrap() - 3.0).abs() < 1e-12);
         assert!((m.first_arrival_t.unwrap() - 27.0).abs() < 1e-12);
         assert!((m.coordination_in_flight.unwrap() - 0.5).abs() < 1e-12);
