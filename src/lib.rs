@@ -8,6 +8,7 @@
 
 pub mod analysis_input;
 pub mod bench;
+pub mod boundary;
 pub mod compare;
 pub mod contact;
 pub mod engine;

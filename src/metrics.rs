@@ -68,7 +68,8 @@ impl<'a> SeriesColumns<'a> {
     /// series has no contact columns). Heights above the base are compared only then: in
     /// flight the whole bed is far above a base that has gone down (by up to 2A).
     fn on_base(&self, k: usize) -> bool {
-        self.contacts.is_none_or(|(_, base_contacts)| base_contacts[k] > 0.0)
+        self.contacts
+            .is_none_or(|(_, base_contacts)| base_contacts[k] > 0.0)
     }
 
     /// The rows of each whole cycle, in order (none without vibration).
