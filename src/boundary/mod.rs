@@ -1,6 +1,9 @@
 //! Boundaries (design §10): each a rigid shape, the side the particles are on, a motion and the
-//! wall law's parameters. [`shape`] is the geometry.
+//! wall law's parameters. [`shape`] is the geometry in a boundary's own frame, [`motion`] how
+//! that frame moves.
 
+pub mod motion;
 pub mod shape;
 
+pub use motion::{Motion, Pose};
 pub use shape::{Shape, Touch};
