@@ -1,9 +1,11 @@
 //! Boundaries (design §10): each a rigid shape, the side the particles are on, a motion and the
 //! wall law's parameters. [`shape`] is the geometry in a boundary's own frame, [`motion`] how
-//! that frame moves.
+//! that frame moves, [`params`] the `[[boundary]]` table of a scene and its checks.
 
 pub mod motion;
+pub mod params;
 pub mod shape;
 
 pub use motion::{Motion, Pose};
+pub use params::{Boundary, BoundaryParams, MotionParams};
 pub use shape::{Shape, Touch};
