@@ -1,11 +1,14 @@
 //! Boundaries (design §10): each a rigid shape, the side the particles are on, a motion and the
 //! wall law's parameters. [`shape`] is the geometry in a boundary's own frame, [`motion`] how
-//! that frame moves, [`params`] the `[[boundary]]` table of a scene and its checks.
+//! that frame moves, [`params`] the `[[boundary]]` table of a scene and its checks, [`set`]
+//! a scene's boundaries at run time.
 
 pub mod motion;
 pub mod params;
+pub mod set;
 pub mod shape;
 
 pub use motion::{Motion, Pose};
 pub use params::{Boundary, BoundaryParams, MotionParams};
+pub use set::{BoundarySet, BoundaryTouch};
 pub use shape::{Shape, Touch};

@@ -1,7 +1,9 @@
 //! The drives of design §10: how a boundary's frame moves. A pose maps a point of the
 //! boundary's own frame to the world, x = R(t) (x0 - c) + c + d(t), for a rotation R about the
 //! axis through c and a translation d; the velocity of the boundary's material at a world point
-//! is what a contact's relative velocity needs.
+//! is what a contact's relative velocity needs. Translations along an axis have their -0
+//! components made +0 (`+ Vector::ZERO`), so a drive along z is bitwise the scalar one the
+//! paper's container has always used.
 
 use rapier3d_f64::math::Vector;
 
@@ -94,7 +96,7 @@ impl Motion {
                 omega,
                 phase,
             } => Pose {
-                translation: amplitude * (omega * t + phase).sin() * axis,
+                translation: amplitude * (omega * t + phase).sin() * axis + Vector::ZERO,
                 ..still
             },
             Motion::Rotate {
@@ -116,7 +118,7 @@ impl Motion {
                 }
             }
             Motion::Taps { axis, .. } => Pose {
-                translation: self.tap(t).0 * axis,
+                translation: self.tap(t).0 * axis + Vector::ZERO,
                 ..still
             },
         }
@@ -151,7 +153,7 @@ impl Motion {
                 amplitude,
                 omega,
                 phase,
-            } => amplitude * omega * (omega * t + phase).cos() * axis,
+            } => amplitude * omega * (omega * t + phase).cos() * axis + Vector::ZERO,
             Motion::Rotate {
                 axis,
                 point,
@@ -161,7 +163,7 @@ impl Motion {
                 let rate = if t < ramp { omega * t / ramp } else { omega };
                 rate * axis.cross(x - point)
             }
-            Motion::Taps { axis, .. } => self.tap(t).1 * axis,
+            Motion::Taps { axis, .. } => self.tap(t).1 * axis + Vector::ZERO,
         }
     }
 }

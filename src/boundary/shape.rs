@@ -144,21 +144,46 @@ impl Shape {
                 inside,
             } => {
                 let (s, radial) = split(x - center, axis);
-                let rho = radial.length();
-                let outward = if rho > 0.0 {
-                    radial / rho
-                } else {
-                    any_perpendicular(axis)
-                };
                 let half = length.map_or(f64::INFINITY, |l| 0.5 * l);
                 if s.abs() <= half {
-                    let (distance, normal) = if inside {
-                        (radius - rho, -outward)
+                    // The lateral surface. hypot is costly and most particles are far from a
+                    // container's wall: it is evaluated only where the cheap squared radius
+                    // cannot rule a contact out (the margin is far above round-off).
+                    let inner = radius - a;
+                    if inside
+                        && inner > 0.0
+                        && radial.length_squared() < inner * inner * (1.0 - 1e-9)
+                    {
+                        return;
+                    }
+                    let rho = radial.x.hypot(radial.y).hypot(radial.z);
+                    let outward = if rho > 0.0 {
+                        radial / rho
                     } else {
-                        (rho - radius, outward)
+                        any_perpendicular(axis)
                     };
-                    out.extend(touch_face(0, x, a, distance, normal));
+                    // The overlap and normal as the paper container's wall has always computed
+                    // them (bitwise: + ZERO turns the normal's -0 along the axis into +0).
+                    let (overlap, normal) = if inside {
+                        (rho + a - radius, -outward + Vector::ZERO)
+                    } else {
+                        (radius + a - rho, outward)
+                    };
+                    if overlap > 0.0 {
+                        out.push(Touch {
+                            facet: 0,
+                            overlap,
+                            normal,
+                            point: x - (a - overlap) * normal,
+                        });
+                    }
                 } else {
+                    let rho = radial.length();
+                    let outward = if rho > 0.0 {
+                        radial / rho
+                    } else {
+                        any_perpendicular(axis)
+                    };
                     let (facet, end) = if s > 0.0 { (2, half) } else { (1, -half) };
                     let q = center + end * axis + radius * outward;
                     out.extend(touch_point(facet, x, a, q));

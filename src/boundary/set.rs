@@ -1,0 +1,207 @@
+//! A scene's boundaries at run time: each boundary's facets numbered into one list of history
+//! slots per particle, and every contact of a sphere with them in the world frame, with the
+//! boundary's velocity at the contact.
+
+use super::{Boundary, Motion, Shape, Touch};
+use crate::world::Container;
+use rapier3d_f64::math::Vector;
+
+/// One contact of a sphere with a boundary, in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundaryTouch {
+    /// The boundary's index in the scene's list.
+    pub boundary: usize,
+    /// The history slot of the contact (boundary facets numbered in order).
+    pub slot: usize,
+    /// d0, > 0.
+    pub overlap: f64,
+    /// Unit normal from the surface towards the sphere's centre.
+    pub normal: Vector,
+    /// The boundary's material velocity at the contact point, d0/t0.
+    pub velocity: Vector,
+}
+
+/// The boundaries of a scene with their history slots.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundarySet {
+    pub boundaries: Vec<Boundary>,
+    /// The first slot of each boundary.
+    first_slot: Vec<usize>,
+    /// Slots per particle.
+    pub slots: usize,
+}
+
+impl BoundarySet {
+    /// The set of `boundaries`, slots numbered in order.
+    pub fn new(boundaries: Vec<Boundary>) -> BoundarySet {
+        let mut first_slot = Vec::with_capacity(boundaries.len());
+        let mut slots = 0;
+        for b in &boundaries {
+            first_slot.push(slots);
+            slots += b.shape.facets();
+        }
+        BoundarySet {
+            boundaries,
+            first_slot,
+            slots,
+        }
+    }
+
+    /// The paper's container as boundaries: the base plane (z = 0 at rest) moving with
+    /// A sin(omega t), and the cylinder wall, moving with it (its rim `height` above the base)
+    /// or still from the base's lowest position to its rim.
+    pub fn of_container(c: &Container) -> BoundarySet {
+        let sine = Motion::Sine {
+            axis: Vector::Z,
+            amplitude: c.amplitude,
+            omega: c.omega,
+            phase: 0.0,
+        };
+        let (bottom, top) = if c.wall_moves {
+            (0.0, c.height)
+        } else {
+            c.wall_span(0.0)
+        };
+        BoundarySet::new(vec![
+            Boundary {
+                name: "base".into(),
+                shape: Shape::Plane {
+                    point: Vector::ZERO,
+                    normal: Vector::Z,
+                },
+                motion: sine.clone(),
+            },
+            Boundary {
+                name: "wall".into(),
+                shape: Shape::Cylinder {
+                    center: Vector::new(0.0, 0.0, 0.5 * (bottom + top)),
+                    axis: Vector::Z,
+                    radius: c.radius,
+                    length: Some(top - bottom),
+                    inside: true,
+                },
+                motion: if c.wall_moves { sine } else { Motion::Still },
+            },
+        ])
+    }
+
+    /// Every contact at time `t` of the sphere of centre `x` and radius `a`, in boundary and
+    /// facet order; `scratch` is reused between calls.
+    pub fn touches(
+        &self,
+        t: f64,
+        x: Vector,
+        a: f64,
+        scratch: &mut Vec<Touch>,
+        out: &mut Vec<BoundaryTouch>,
+    ) {
+        for (k, b) in self.boundaries.iter().enumerate() {
+            scratch.clear();
+            let pose = b.motion.pose(t);
+            let rotates = pose.angle != 0.0;
+            let x_body = if rotates {
+                pose.to_body(x)
+            } else {
+                x - pose.translation
+            };
+            b.shape.touches(x_body, a, scratch);
+            for touch in scratch.iter() {
+                let (normal, point) = if rotates {
+                    (
+                        pose.direction_to_world(touch.normal),
+                        pose.to_world(touch.point),
+                    )
+                } else {
+                    (touch.normal, touch.point + pose.translation)
+                };
+                out.push(BoundaryTouch {
+                    boundary: k,
+                    slot: self.first_slot[k] + touch.facet,
+                    overlap: touch.overlap,
+                    normal,
+                    velocity: b.motion.velocity_at(t, point),
+                });
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The paper's container as the dem engine has always computed it: the base's overlap,
+    /// normal and velocity, then the wall's (the centre between its bottom and rim heights).
+    fn container_contacts(c: &Container, t: f64, x: Vector, a: f64) -> Vec<(f64, Vector, Vector)> {
+        let mut out = Vec::new();
+        let base_overlap = a - (x.z - c.base_z(t));
+        if base_overlap > 0.0 {
+            out.push((base_overlap, Vector::Z, Vector::new(0.0, 0.0, c.base_vz(t))));
+        }
+        let (bottom, top) = c.wall_span(t);
+        let inner = c.radius - a;
+        if x.z >= bottom && x.z <= top && x.x * x.x + x.y * x.y >= inner * inner * (1.0 - 1e-9) {
+            let r = x.x.hypot(x.y);
+            let overlap = r + a - c.radius;
+            if overlap > 0.0 {
+                out.push((
+                    overlap,
+                    Vector::new(-x.x / r, -x.y / r, 0.0),
+                    Vector::new(0.0, 0.0, c.wall_vz(t)),
+                ));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_paper_container_as_boundaries_is_bitwise_the_container() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for wall_moves in [true, false] {
+            let c = Container {
+                radius: 6.125,
+                height: 300.0,
+                amplitude: 7.5,
+                omega: 2.0 * std::f64::consts::PI * 0.107,
+                wall_moves,
+            };
+            let set = BoundarySet::of_container(&c);
+            assert_eq!(set.slots, 4, "the base's face, the wall and its two rims");
+            let (mut scratch, mut touches) = (Vec::new(), Vec::new());
+            let mut compared = 0;
+            for _ in 0..200_000 {
+                let t = rng.random_range(0.0..50.0);
+                let a = if rng.random_bool(0.9) { 0.5 } else { 1.58 };
+                let base = c.base_z(t);
+                // Centres above the base (the guards stop a run with one below it).
+                let x = Vector::new(
+                    rng.random_range(-6.2..6.2),
+                    rng.random_range(-6.2..6.2),
+                    base + rng.random_range(0.0..4.0),
+                );
+                touches.clear();
+                set.touches(t, x, a, &mut scratch, &mut touches);
+                let expected = container_contacts(&c, t, x, a);
+                let got: Vec<(f64, Vector, Vector)> = touches
+                    .iter()
+                    .map(|t| (t.overlap, t.normal, t.velocity))
+                    .collect();
+                for ((o1, n1, v1), (o2, n2, v2)) in got.iter().zip(&expected) {
+                    assert_eq!(o1.to_bits(), o2.to_bits(), "overlap at {x:?}");
+                    for k in 0..3 {
+                        assert_eq!(n1[k].to_bits(), n2[k].to_bits(), "normal at {x:?}");
+                        assert_eq!(v1[k].to_bits(), v2[k].to_bits(), "velocity at {x:?}");
+                    }
+                }
+                assert_eq!(
+                    got.len(),
+                    expected.len(),
+                    "{x:?} at t {t}: {got:?} {expected:?}"
+                );
+                compared += got.len();
+            }
+            assert!(compared > 20_000, "{compared}");
+        }
+    }
+}
