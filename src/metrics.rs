@@ -68,7 +68,8 @@ impl<'a> SeriesColumns<'a> {
     /// series has no contact columns). Heights above the base are compared only then: in
     /// flight the whole bed is far above a base that has gone down (by up to 2A).
     fn on_base(&self, k: usize) -> bool {
-        self.contacts.is_none_or(|(_, base_contacts)| base_contacts[k] > 0.0)
+        self.contacts
+            .is_none_or(|(_, base_contacts)| base_contacts[k] > 0.0)
     }
 
     /// The rows of each whole cycle, in order (none without vibration).
@@ -247,6 +248,18 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
 }
 
 impl RunMetrics {
+    /// The unit of the metric `name` (README, "Sweeps and scripting"); empty for a count.
+    pub fn unit(name: &str) -> &'static str {
+        match name {
+            "bed_height" | "final_height_above_com" => "d0",
+            "rise_rate" => "d0 per cycle",
+            "first_arrival_t" => "t0",
+            "rise_cycle" | "first_arrival_cycle" | "takeoff_phase" | "landing_phase" => "cycles",
+            "coordination_on_base" | "coordination_in_flight" => "contacts per particle",
+            _ => "",
+        }
+    }
+
     /// The metrics' names, in the order of [`RunMetrics::cells`].
     pub fn names() -> Vec<&'static str> {
         RunMetrics::default()
@@ -343,6 +356,14 @@ mod tests {
         assert!((m.coordination_on_base.unwrap() - 3.0).abs() < 1e-12);
         assert!((m.takeoff_phase.unwrap() - 0.2).abs() < 1e-9);
         assert!((m.landing_phase.unwrap() - 0.7).abs() < 1e-9);
+    }
+
+    #[test]
+    fn every_metric_but_the_count_and_the_fraction_has_a_unit() {
+        for name in RunMetrics::names() {
+            let dimensionless = name == "cycles" || name == "rise_fraction";
+            assert_eq!(RunMetrics::unit(name).is_empty(), dimensionless, "{name}");
+        }
     }
 
     #[test]

@@ -236,7 +236,10 @@ fn every_committed_scene_exports_a_deck_lammps_accepts() {
         ];
         if let Some((_, why)) = refused.iter().find(|(part, _)| stem.contains(part)) {
             assert!(!export.status.success(), "{stem} must be refused");
-            assert!(String::from_utf8_lossy(&export.stderr).contains(why), "{stem}");
+            assert!(
+                String::from_utf8_lossy(&export.stderr).contains(why),
+                "{stem}"
+            );
             continue;
         }
         assert!(

@@ -375,7 +375,10 @@ fn pushing_pairs_are_the_records_that_push_at_either_recording_level() {
 #[test]
 fn a_still_wall_reaches_below_the_lowest_base_and_holds_the_bed_through_a_cycle() {
     for mode in ["dem", "impulse"] {
-        let loaded = small_bed(&["container.wall_moves=false", &format!("run.mode=\"{mode}\"")]);
+        let loaded = small_bed(&[
+            "container.wall_moves=false",
+            &format!("run.mode=\"{mode}\""),
+        ]);
         let (radius, amplitude) = (
             loaded.scene.container.diameter / 2.0,
             loaded.scene.vibration.as_ref().unwrap().amplitude,
@@ -394,7 +397,10 @@ fn a_still_wall_reaches_below_the_lowest_base_and_holds_the_bed_through_a_cycle(
                 .zip(&p.radius)
                 .map(|(x, a)| x.x.hypot(x.y) + a)
                 .fold(0.0, f64::max);
-            assert!(widest < radius + 0.05, "{mode}: a grain at r + a = {widest}");
+            assert!(
+                widest < radius + 0.05,
+                "{mode}: a grain at r + a = {widest}"
+            );
         }
         println!("{mode}: lowest centre {lowest:.2} d0 with the base down to -{amplitude}");
         // The old still wall ended at z = 0: a grain whose centre is below -a was wholly

@@ -196,7 +196,18 @@ pub fn plot_sweep(dir: &Path, summary: &Summary, x: &str, y: &str) -> Result<Pat
         .collect();
     let path = dir.join(format!("{y}_vs_{x}.svg"));
     let title = format!("{y} against {x} (mean over seeds, error bars: their standard deviation)");
-    Ok(crate::plot::plot_spread(&path, &title, (x, y), &groups)?)
+    let unit = crate::metrics::RunMetrics::unit(y);
+    let y_label = if unit.is_empty() {
+        y.to_string()
+    } else {
+        format!("{y} ({unit})")
+    };
+    Ok(crate::plot::plot_spread(
+        &path,
+        &title,
+        (x, &y_label),
+        &groups,
+    )?)
 }
 
 #[cfg(test)]
