@@ -8,7 +8,7 @@ pub mod params;
 pub mod set;
 pub mod shape;
 
-pub use motion::{Motion, Pose};
+pub use motion::{Motion, MotionAt, Pose};
 pub use params::{Boundary, BoundaryParams, MotionParams};
 pub use set::{BoundarySet, BoundaryTouch};
 pub use shape::{Shape, Touch};

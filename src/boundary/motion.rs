@@ -154,16 +154,56 @@ impl Motion {
                 omega,
                 phase,
             } => amplitude * omega * (omega * t + phase).cos() * axis + Vector::ZERO,
-            Motion::Rotate {
-                axis,
-                point,
-                omega,
-                ramp,
-            } => {
-                let rate = if t < ramp { omega * t / ramp } else { omega };
-                rate * axis.cross(x - point)
-            }
+            Motion::Rotate { axis, point, .. } => self.rotation_rate(t) * axis.cross(x - point),
             Motion::Taps { axis, .. } => self.tap(t).1 * axis + Vector::ZERO,
+        }
+    }
+
+    /// A rotation's angular speed at `t`, rad/t0 (0 for the other motions).
+    fn rotation_rate(&self, t: f64) -> f64 {
+        match *self {
+            Motion::Rotate { omega, ramp, .. } if t < ramp => omega * t / ramp,
+            Motion::Rotate { omega, .. } => omega,
+            _ => 0.0,
+        }
+    }
+}
+
+/// A motion at one time: its pose and the velocity field of the boundary's material, computed
+/// once per step (the particles' contacts then need no trigonometry).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionAt {
+    pub pose: Pose,
+    /// Velocity of the frame's translation, d0/t0.
+    translation_velocity: Vector,
+    /// Angular velocity about the axis through `pose.point`, rad/t0 (zero without rotation).
+    spin: Vector,
+}
+
+impl MotionAt {
+    /// The material velocity at the world point `x`, d0/t0.
+    #[inline]
+    pub fn velocity_at(&self, x: Vector) -> Vector {
+        if self.spin == Vector::ZERO {
+            self.translation_velocity
+        } else {
+            self.translation_velocity + self.spin.cross(x - self.pose.point)
+        }
+    }
+}
+
+impl Motion {
+    /// The pose and velocity field at time `t`.
+    pub fn at(&self, t: f64) -> MotionAt {
+        let pose = self.pose(t);
+        let (translation_velocity, spin) = match *self {
+            Motion::Rotate { axis, .. } => (Vector::ZERO, self.rotation_rate(t) * axis),
+            _ => (self.velocity_at(t, Vector::ZERO), Vector::ZERO),
+        };
+        MotionAt {
+            pose,
+            translation_velocity,
+            spin,
         }
     }
 }
@@ -210,6 +250,20 @@ mod tests {
                     (v - numeric).length() < 1e-6 * (1.0 + v.length()),
                     "{motion:?} t {t}: {v:?} against {numeric:?}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn a_motion_at_one_time_gives_the_same_pose_and_velocities() {
+        for motion in motions() {
+            for t in [0.3, 1.7, 4.2] {
+                let at = motion.at(t);
+                assert_eq!(at.pose, motion.pose(t));
+                for x in [Vector::new(3.0, 1.0, -2.0), Vector::new(-1.0, 0.5, 4.0)] {
+                    let (a, b) = (at.velocity_at(x), motion.velocity_at(t, x));
+                    assert!((a - b).length() < 1e-12 * (1.0 + b.length()), "{motion:?}");
+                }
             }
         }
     }

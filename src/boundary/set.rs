@@ -2,7 +2,7 @@
 //! slots per particle, and every contact of a sphere with them in the world frame, with the
 //! boundary's velocity at the contact.
 
-use super::{Boundary, Motion, Shape, Touch};
+use super::{Boundary, Motion, MotionAt, Shape, Touch};
 use crate::world::Container;
 use rapier3d_f64::math::Vector;
 
@@ -85,19 +85,24 @@ impl BoundarySet {
         ])
     }
 
-    /// Every contact at time `t` of the sphere of centre `x` and radius `a`, in boundary and
-    /// facet order; `scratch` is reused between calls.
+    /// The boundaries' motions at time `t`, computed once per step.
+    pub fn at(&self, t: f64) -> Vec<MotionAt> {
+        self.boundaries.iter().map(|b| b.motion.at(t)).collect()
+    }
+
+    /// Every contact of the sphere of centre `x` and radius `a` with the boundaries moved to
+    /// `at` (from [`BoundarySet::at`]), in boundary and facet order; `scratch` is reused.
     pub fn touches(
         &self,
-        t: f64,
+        at: &[MotionAt],
         x: Vector,
         a: f64,
         scratch: &mut Vec<Touch>,
         out: &mut Vec<BoundaryTouch>,
     ) {
-        for (k, b) in self.boundaries.iter().enumerate() {
+        for (k, (b, motion)) in self.boundaries.iter().zip(at).enumerate() {
             scratch.clear();
-            let pose = b.motion.pose(t);
+            let pose = &motion.pose;
             let rotates = pose.angle != 0.0;
             let x_body = if rotates {
                 pose.to_body(x)
@@ -119,7 +124,7 @@ impl BoundarySet {
                     slot: self.first_slot[k] + touch.facet,
                     overlap: touch.overlap,
                     normal,
-                    velocity: b.motion.velocity_at(t, point),
+                    velocity: motion.velocity_at(point),
                 });
             }
         }
@@ -181,7 +186,7 @@ mod tests {
                     base + rng.random_range(0.0..4.0),
                 );
                 touches.clear();
-                set.touches(t, x, a, &mut scratch, &mut touches);
+                set.touches(&set.at(t), x, a, &mut scratch, &mut touches);
                 let expected = container_contacts(&c, t, x, a);
                 let got: Vec<(f64, Vector, Vector)> = touches
                     .iter()
