@@ -12,6 +12,7 @@ use super::guards::{check_after_step, Bounds, EngineError};
 use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{Engine, EngineCore, EngineState};
+use crate::boundary::{BoundarySet, BoundaryTouch, MotionAt, Touch};
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
     LawParams,
@@ -32,6 +33,12 @@ const MIN_PREDICTION: f64 = 1e-9;
 /// Fixed, so the partial results (counts, extremes, records) are merged in the same order on
 /// any pool.
 const PARTICLE_CHUNK: usize = 256;
+
+/// The paper's container as boundaries: the base (its history slot first), then the wall.
+const BASE_BOUNDARY: usize = 0;
+/// The history slots of the base's face and the wall's lateral surface.
+const BASE_SLOT: usize = 0;
+const WALL_SLOT: usize = 1;
 
 /// Wall-clock time spent in each phase of the step since the engine was built.
 #[derive(Debug, Clone, Copy, Default)]
@@ -58,8 +65,11 @@ pub struct DemEngine {
     /// a few hundred kB, which the allocator maps fresh each time, and the page faults of
     /// touching them cost more than an every-step network analysis itself.
     spare_outputs: Vec<ChunkOutput>,
-    base_shear: Vec<Vector>,
-    wall_shear: Vec<Vector>,
+    /// The scene's boundaries (the paper's container: base, then wall).
+    boundaries: BoundarySet,
+    /// Each particle's tangential history with each boundary facet, `boundaries.slots` per
+    /// particle (the base's face first, then the wall's).
+    boundary_shear: Vec<Vector>,
     /// Each particle's base force along z at the last evaluation (summed in particle order).
     base_force_z: Vec<f64>,
     /// Positions at the last pair refresh.
@@ -174,6 +184,11 @@ impl DemEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);
         let container = Container::from_scene(scene);
+        let boundaries = BoundarySet::of_container(&container);
+        assert!(
+            boundaries.slots <= 64,
+            "a particle's touched facets are a 64-bit mask"
+        );
         let (particle_law, wall_law) = (scene.particle_law(), scene.wall_law());
         let n = particles.len();
         DemEngine {
@@ -185,8 +200,8 @@ impl DemEngine {
             pairs: PairList::default(),
             pair_out: Vec::new(),
             spare_outputs: Vec::new(),
-            base_shear: vec![Vector::ZERO; n],
-            wall_shear: vec![Vector::ZERO; n],
+            boundary_shear: vec![Vector::ZERO; n * boundaries.slots],
+            boundaries,
             base_force_z: vec![0.0; n],
             force: vec![Vector::ZERO; n],
             torque: vec![Vector::ZERO; n],
@@ -213,8 +228,11 @@ impl DemEngine {
         p.spin.clone_from(&state.spin);
         engine.force.clone_from(&state.force);
         engine.torque.clone_from(&state.torque);
-        engine.base_shear.clone_from(&state.base_shear);
-        engine.wall_shear.clone_from(&state.wall_shear);
+        let slots = engine.boundaries.slots;
+        for (i, (base, wall)) in state.base_shear.iter().zip(&state.wall_shear).enumerate() {
+            engine.boundary_shear[i * slots + BASE_SLOT] = *base;
+            engine.boundary_shear[i * slots + WALL_SLOT] = *wall;
+        }
         engine.pairs = PairList::from_histories(&state.pairs, p.len());
         engine.core.time = state.time;
         engine.core.steps = state.steps;
@@ -513,22 +531,18 @@ impl DemEngine {
     /// (a particle's kick needs only its own force). Returns the container contacts' counts
     /// and extremes, and their records (in particle order, base before wall) when recording.
     fn particle_forces(&mut self, history_dt: f64, kick: Option<f64>) -> Vec<ChunkOutput> {
-        let c = &self.core.container;
         let t = self.core.time;
-        let walls = ContainerAt {
+        let walls = BoundariesAt {
             law: &self.wall_law,
-            base_z: c.base_z(t),
-            base_velocity: Vector::new(0.0, 0.0, c.base_vz(t)),
-            wall_velocity: Vector::new(0.0, 0.0, c.wall_vz(t)),
-            wall_bottom: c.wall_span(t).0,
-            wall_top: c.wall_span(t).1,
-            radius: c.radius,
+            set: &self.boundaries,
+            motions: self.boundaries.at(t),
             rotations: self.rotations,
             recording: self.core.recording == Recording::Full,
         };
         let damped = self.background_damping > 0.0 || self.air_damping > 0.0;
         // Air moves with the base.
-        let air = walls.base_velocity;
+        let air = walls.motions[BASE_SLOT].velocity_at(Vector::ZERO);
+        let slots = self.boundaries.slots;
         let (background, air_damping, gravity) =
             (self.background_damping, self.air_damping, self.gravity);
         let (pairs, pair_out) = (&self.pairs, &self.pair_out);
@@ -546,38 +560,24 @@ impl DemEngine {
             .force
             .chunks_mut(PARTICLE_CHUNK)
             .zip(self.torque.chunks_mut(PARTICLE_CHUNK))
-            .zip(self.base_shear.chunks_mut(PARTICLE_CHUNK))
-            .zip(self.wall_shear.chunks_mut(PARTICLE_CHUNK))
+            .zip(self.boundary_shear.chunks_mut(PARTICLE_CHUNK * slots))
             .zip(self.base_force_z.chunks_mut(PARTICLE_CHUNK))
             .zip(p.velocity.chunks_mut(PARTICLE_CHUNK))
             .zip(p.spin.chunks_mut(PARTICLE_CHUNK))
             .enumerate()
             .map(
-                |(
-                    chunk,
-                    ((((((force, torque), base_shear), wall_shear), base_force_z), velocity), spin),
-                )| {
-                    (
-                        chunk,
-                        (
-                            force,
-                            torque,
-                            base_shear,
-                            wall_shear,
-                            base_force_z,
-                            velocity,
-                            spin,
-                        ),
-                    )
+                |(chunk, (((((force, torque), shear), base_force_z), velocity), spin))| {
+                    (chunk, (force, torque, shear, base_force_z, velocity, spin))
                 },
             )
             .collect();
         let parts: Vec<ChunkOutput> = run_chunks(
             inline,
             tasks,
-            |(chunk, (force, torque, base_shear, wall_shear, base_force_z, velocity, spin))| {
+            |(chunk, (force, torque, shear, base_force_z, velocity, spin))| {
                 let first = chunk * PARTICLE_CHUNK;
                 let mut out = ChunkOutput::default();
+                let mut scratch = (Vec::new(), Vec::new());
                 for k in 0..force.len() {
                     let i = first + k;
                     let mut f = body.mass[i] * gravity;
@@ -603,9 +603,9 @@ impl DemEngine {
                         i,
                         (velocity[k], spin[k]),
                         history_dt,
-                        [&mut base_shear[k], &mut wall_shear[k]],
+                        &mut shear[k * slots..(k + 1) * slots],
                         (&mut f, &mut tau),
-                        &mut out,
+                        (&mut out, &mut scratch),
                     );
                     force[k] = f;
                     torque[k] = tau;
@@ -620,6 +620,14 @@ impl DemEngine {
             },
         );
         parts
+    }
+
+    /// Every particle's history in facet slot `slot` (a checkpoint's base and wall columns).
+    fn shear_column(&self, slot: usize) -> Vec<Vector> {
+        self.boundary_shear
+            .chunks(self.boundaries.slots)
+            .map(|s| s[slot])
+            .collect()
     }
 
     /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
@@ -653,31 +661,24 @@ struct ChunkOutput {
     pushing_pairs: Vec<PushingPair>,
 }
 
-/// The base and the cylinder wall at the current time, as the particle pass sees them.
-struct ContainerAt<'a> {
+/// The boundaries at the current time, as the particle pass sees them.
+struct BoundariesAt<'a> {
     law: &'a LawParams,
-    base_z: f64,
-    base_velocity: Vector,
-    wall_velocity: Vector,
-    wall_bottom: f64,
-    wall_top: f64,
-    radius: f64,
+    set: &'a BoundarySet,
+    /// Each boundary's pose and velocity field at this time.
+    motions: Vec<MotionAt>,
     rotations: bool,
     recording: bool,
 }
 
-/// One boundary contact of particle i, as `ContainerAt::act_on` sees it.
-struct BoundaryContact {
-    kind: ContactKind,
-    overlap: f64,
-    normal: Vector,
-    velocity: Vector,
-}
+/// The particle pass's reusable lists of one particle's facet and boundary contacts.
+type TouchScratch = (Vec<Touch>, Vec<BoundaryTouch>);
 
-impl ContainerAt<'_> {
-    /// Eqs. 5-8 of particle i against the base and the wall (m_eff = m_i, the boundary's
-    /// velocity), added to its force and torque; `shears` are its base and wall histories.
-    /// Returns the base contact's force along z (0 without one).
+impl BoundariesAt<'_> {
+    /// Eqs. 5-8 of particle i against every boundary it touches (m_eff = m_i, the boundary's
+    /// velocity at the contact), added to its force and torque in boundary order; `shears`
+    /// are its histories, one per facet, and a facet not touched forgets its own. Returns
+    /// the base contact's force along z (0 without one).
     #[allow(clippy::too_many_arguments)]
     fn act_on(
         &self,
@@ -685,85 +686,67 @@ impl ContainerAt<'_> {
         i: usize,
         (velocity, spin): (Vector, Vector),
         history_dt: f64,
-        [base_shear, wall_shear]: [&mut Vector; 2],
+        shears: &mut [Vector],
         (force, torque): (&mut Vector, &mut Vector),
-        out: &mut ChunkOutput,
+        (out, (scratch, touches)): (&mut ChunkOutput, &mut TouchScratch),
     ) -> f64 {
-        let x = p.position[i];
-        let a = p.radius[i];
-        let base = BoundaryContact {
-            kind: ContactKind::Base,
-            overlap: a - (x.z - self.base_z),
-            normal: Vector::Z,
-            velocity: self.base_velocity,
-        };
-        let base_force_z = self
-            .add_contact(
-                p,
-                i,
-                &base,
-                (velocity, spin),
-                history_dt,
-                base_shear,
-                (force, torque),
-                out,
-            )
-            .z;
-        let under_rim = x.z >= self.wall_bottom && x.z <= self.wall_top;
-        // hypot is costly and most particles are far from the wall: it is only evaluated
-        // where the cheap r^2 cannot rule a contact out (the margin is far above round-off).
-        let inner = self.radius - a;
-        if under_rim && x.x * x.x + x.y * x.y >= inner * inner * (1.0 - 1e-9) {
-            let wall_r = x.x.hypot(x.y);
-            let wall = BoundaryContact {
-                kind: ContactKind::Wall,
-                overlap: wall_r + a - self.radius,
-                normal: Vector::new(-x.x / wall_r, -x.y / wall_r, 0.0),
-                velocity: self.wall_velocity,
+        touches.clear();
+        self.set
+            .touches(&self.motions, p.position[i], p.radius[i], scratch, touches);
+        let mut base_force_z = 0.0;
+        let mut touched = 0u64;
+        for touch in touches.iter() {
+            touched |= 1 << touch.slot;
+            let kind = if touch.boundary == BASE_BOUNDARY {
+                ContactKind::Base
+            } else {
+                ContactKind::Wall
             };
-            self.add_contact(
+            let total = self.add_contact(
                 p,
                 i,
-                &wall,
+                kind,
+                touch,
                 (velocity, spin),
                 history_dt,
-                wall_shear,
+                &mut shears[touch.slot],
                 (force, torque),
                 out,
             );
-        } else if *wall_shear != Vector::ZERO {
-            *wall_shear = Vector::ZERO;
+            if kind == ContactKind::Base {
+                base_force_z = total.z;
+            }
+        }
+        for (slot, shear) in shears.iter_mut().enumerate() {
+            if touched & (1 << slot) == 0 && *shear != Vector::ZERO {
+                *shear = Vector::ZERO;
+            }
         }
         base_force_z
     }
 
-    /// One boundary contact's force and torque added to particle i's (none, and the history
-    /// cleared, without overlap), counted and recorded. Returns the force (zero without one).
+    /// One boundary contact's force and torque added to particle i's, counted and recorded.
+    /// Returns the force.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn add_contact(
         &self,
         p: &Bodies,
         i: usize,
-        contact: &BoundaryContact,
+        kind: ContactKind,
+        touch: &BoundaryTouch,
         (velocity, spin): (Vector, Vector),
         history_dt: f64,
         shear: &mut Vector,
         (force, torque): (&mut Vector, &mut Vector),
         out: &mut ChunkOutput,
     ) -> Vector {
-        let &BoundaryContact {
-            kind,
+        let &BoundaryTouch {
             overlap,
             normal,
             velocity: boundary_velocity,
-        } = contact;
-        if overlap <= 0.0 {
-            if *shear != Vector::ZERO {
-                *shear = Vector::ZERO;
-            }
-            return Vector::ZERO;
-        }
+            ..
+        } = touch;
         let a = p.radius[i];
         let kinematics = ContactKinematics {
             normal,
@@ -844,8 +827,8 @@ impl Engine for DemEngine {
             force: self.force.clone(),
             torque: self.torque.clone(),
             pairs: self.pairs.histories(),
-            base_shear: self.base_shear.clone(),
-            wall_shear: self.wall_shear.clone(),
+            base_shear: self.shear_column(BASE_SLOT),
+            wall_shear: self.shear_column(WALL_SLOT),
             ..EngineState::of_core(&self.core)
         }
     }
