@@ -91,17 +91,16 @@ impl BoundarySet {
     }
 
     /// Every contact of the sphere of centre `x` and radius `a` with the boundaries moved to
-    /// `at` (from [`BoundarySet::at`]), in boundary and facet order; `scratch` is reused.
+    /// `at` (from [`BoundarySet::at`]), in boundary and facet order, handed to `out`.
+    #[inline]
     pub fn touches(
         &self,
         at: &[MotionAt],
         x: Vector,
         a: f64,
-        scratch: &mut Vec<Touch>,
-        out: &mut Vec<BoundaryTouch>,
+        out: &mut impl Extend<BoundaryTouch>,
     ) {
         for (k, (b, motion)) in self.boundaries.iter().zip(at).enumerate() {
-            scratch.clear();
             let pose = &motion.pose;
             let rotates = pose.angle != 0.0;
             let x_body = if rotates {
@@ -109,24 +108,41 @@ impl BoundarySet {
             } else {
                 x - pose.translation
             };
-            b.shape.touches(x_body, a, scratch);
-            for touch in scratch.iter() {
-                let (normal, point) = if rotates {
-                    (
-                        pose.direction_to_world(touch.normal),
-                        pose.to_world(touch.point),
-                    )
-                } else {
-                    (touch.normal, touch.point + pose.translation)
-                };
-                out.push(BoundaryTouch {
-                    boundary: k,
-                    slot: self.first_slot[k] + touch.facet,
-                    overlap: touch.overlap,
-                    normal,
-                    velocity: motion.velocity_at(point),
-                });
-            }
+            let first_slot = self.first_slot[k];
+            b.shape.touches(
+                x_body,
+                a,
+                &mut Each(|touch: Touch| {
+                    let (normal, point) = if rotates {
+                        (
+                            pose.direction_to_world(touch.normal),
+                            pose.to_world(touch.point),
+                        )
+                    } else {
+                        (touch.normal, touch.point + pose.translation)
+                    };
+                    out.extend(Some(BoundaryTouch {
+                        boundary: k,
+                        slot: first_slot + touch.facet,
+                        overlap: touch.overlap,
+                        normal,
+                        velocity: motion.velocity_at(point),
+                    }));
+                }),
+            );
+        }
+    }
+}
+
+/// Hands each item to a closure: lets a routine that extends a collection feed a loop body
+/// directly, with no list in between (the contact loops run for every particle every step).
+pub struct Each<F>(pub F);
+
+impl<T, F: FnMut(T)> Extend<T> for Each<F> {
+    #[inline]
+    fn extend<I: IntoIterator<Item = T>>(&mut self, items: I) {
+        for item in items {
+            (self.0)(item);
         }
     }
 }
@@ -173,7 +189,7 @@ mod tests {
             };
             let set = BoundarySet::of_container(&c);
             assert_eq!(set.slots, 4, "the base's face, the wall and its two rims");
-            let (mut scratch, mut touches) = (Vec::new(), Vec::new());
+            let mut touches = Vec::new();
             let mut compared = 0;
             for _ in 0..200_000 {
                 let t = rng.random_range(0.0..50.0);
@@ -186,7 +202,7 @@ mod tests {
                     base + rng.random_range(0.0..4.0),
                 );
                 touches.clear();
-                set.touches(&set.at(t), x, a, &mut scratch, &mut touches);
+                set.touches(&set.at(t), x, a, &mut touches);
                 let expected = container_contacts(&c, t, x, a);
                 let got: Vec<(f64, Vector, Vector)> = touches
                     .iter()

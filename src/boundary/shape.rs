@@ -66,6 +66,7 @@ pub enum Shape {
 
 /// A contact with the point `q` of a facet when the centre `x` is within `a` of it, the normal
 /// from `q` towards `x` (an edge or rim: the nearest point is a curve, not a face).
+#[inline]
 fn touch_point(facet: usize, x: Vector, a: f64, q: Vector) -> Option<Touch> {
     let d = x - q;
     let distance_sq = d.length_squared();
@@ -83,6 +84,7 @@ fn touch_point(facet: usize, x: Vector, a: f64, q: Vector) -> Option<Touch> {
 
 /// A contact with a face whose signed distance from the centre (towards the particles'
 /// side) is `distance` along the unit `normal`.
+#[inline]
 fn touch_face(facet: usize, x: Vector, a: f64, distance: f64, normal: Vector) -> Option<Touch> {
     (distance < a).then(|| Touch {
         facet,
@@ -116,7 +118,8 @@ impl Shape {
     }
 
     /// Every facet the sphere of centre `x` and radius `a` touches, in facet order.
-    pub fn touches(&self, x: Vector, a: f64, out: &mut Vec<Touch>) {
+    #[inline]
+    pub fn touches(&self, x: Vector, a: f64, out: &mut impl Extend<Touch>) {
         match *self {
             Shape::Plane { point, normal } => {
                 out.extend(touch_face(0, x, a, (x - point).dot(normal), normal))
@@ -170,12 +173,12 @@ impl Shape {
                         (radius + a - rho, outward)
                     };
                     if overlap > 0.0 {
-                        out.push(Touch {
+                        out.extend(Some(Touch {
                             facet: 0,
                             overlap,
                             normal,
                             point: x - (a - overlap) * normal,
-                        });
+                        }));
                     }
                 } else {
                     let rho = radial.length();

@@ -141,7 +141,9 @@ pub fn tangential_force(
 /// Contact force of one step: Eq. 5, then Eqs. 3, 4 and 6, advancing the tangential history
 /// `shear` by `dt`. `shear` must be zero at the first step of a contact; the caller forgets it
 /// when the contact ends.
-#[inline]
+/// Always inlined: both the pair pass and the boundary pass call it per contact, and an outlined
+/// copy costs the pair loop its call overhead.
+#[inline(always)]
 pub fn contact_force(
     params: &LawParams,
     k: &ContactKinematics,

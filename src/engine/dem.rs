@@ -12,7 +12,7 @@ use super::guards::{check_after_step, Bounds, EngineError};
 use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{Engine, EngineCore, EngineState};
-use crate::boundary::{BoundarySet, BoundaryTouch, MotionAt, Touch};
+use crate::boundary::{BoundarySet, BoundaryTouch, Each, MotionAt};
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
     LawParams,
@@ -70,6 +70,9 @@ pub struct DemEngine {
     /// Each particle's tangential history with each boundary facet, `boundaries.slots` per
     /// particle (the base's face first, then the wall's).
     boundary_shear: Vec<Vector>,
+    /// Each particle's facets that touched it at the last evaluation, one bit per slot: only
+    /// they can hold a history to forget (no other slot is read).
+    boundary_live: Vec<u64>,
     /// Each particle's base force along z at the last evaluation (summed in particle order).
     base_force_z: Vec<f64>,
     /// Positions at the last pair refresh.
@@ -201,6 +204,7 @@ impl DemEngine {
             pair_out: Vec::new(),
             spare_outputs: Vec::new(),
             boundary_shear: vec![Vector::ZERO; n * boundaries.slots],
+            boundary_live: vec![0; n],
             boundaries,
             base_force_z: vec![0.0; n],
             force: vec![Vector::ZERO; n],
@@ -232,6 +236,8 @@ impl DemEngine {
         for (i, (base, wall)) in state.base_shear.iter().zip(&state.wall_shear).enumerate() {
             engine.boundary_shear[i * slots + BASE_SLOT] = *base;
             engine.boundary_shear[i * slots + WALL_SLOT] = *wall;
+            let live = |shear: &Vector, slot: usize| u64::from(*shear != Vector::ZERO) << slot;
+            engine.boundary_live[i] = live(base, BASE_SLOT) | live(wall, WALL_SLOT);
         }
         engine.pairs = PairList::from_histories(&state.pairs, p.len());
         engine.core.time = state.time;
@@ -560,7 +566,11 @@ impl DemEngine {
             .force
             .chunks_mut(PARTICLE_CHUNK)
             .zip(self.torque.chunks_mut(PARTICLE_CHUNK))
-            .zip(self.boundary_shear.chunks_mut(PARTICLE_CHUNK * slots))
+            .zip(
+                self.boundary_shear
+                    .chunks_mut(PARTICLE_CHUNK * slots)
+                    .zip(self.boundary_live.chunks_mut(PARTICLE_CHUNK)),
+            )
             .zip(self.base_force_z.chunks_mut(PARTICLE_CHUNK))
             .zip(p.velocity.chunks_mut(PARTICLE_CHUNK))
             .zip(p.spin.chunks_mut(PARTICLE_CHUNK))
@@ -574,10 +584,9 @@ impl DemEngine {
         let parts: Vec<ChunkOutput> = run_chunks(
             inline,
             tasks,
-            |(chunk, (force, torque, shear, base_force_z, velocity, spin))| {
+            |(chunk, (force, torque, (shear, live), base_force_z, velocity, spin))| {
                 let first = chunk * PARTICLE_CHUNK;
                 let mut out = ChunkOutput::default();
-                let mut scratch = (Vec::new(), Vec::new());
                 for k in 0..force.len() {
                     let i = first + k;
                     let mut f = body.mass[i] * gravity;
@@ -603,9 +612,9 @@ impl DemEngine {
                         i,
                         (velocity[k], spin[k]),
                         history_dt,
-                        &mut shear[k * slots..(k + 1) * slots],
+                        (&mut shear[k * slots..(k + 1) * slots], &mut live[k]),
                         (&mut f, &mut tau),
-                        (&mut out, &mut scratch),
+                        &mut out,
                     );
                     force[k] = f;
                     torque[k] = tau;
@@ -671,31 +680,26 @@ struct BoundariesAt<'a> {
     recording: bool,
 }
 
-/// The particle pass's reusable lists of one particle's facet and boundary contacts.
-type TouchScratch = (Vec<Touch>, Vec<BoundaryTouch>);
-
 impl BoundariesAt<'_> {
     /// Eqs. 5-8 of particle i against every boundary it touches (m_eff = m_i, the boundary's
     /// velocity at the contact), added to its force and torque in boundary order; `shears`
     /// are its histories, one per facet, and a facet not touched forgets its own. Returns
     /// the base contact's force along z (0 without one).
     #[allow(clippy::too_many_arguments)]
+    #[inline]
     fn act_on(
         &self,
         p: &Bodies,
         i: usize,
         (velocity, spin): (Vector, Vector),
         history_dt: f64,
-        shears: &mut [Vector],
+        (shears, live): (&mut [Vector], &mut u64),
         (force, torque): (&mut Vector, &mut Vector),
-        (out, (scratch, touches)): (&mut ChunkOutput, &mut TouchScratch),
+        out: &mut ChunkOutput,
     ) -> f64 {
-        touches.clear();
-        self.set
-            .touches(&self.motions, p.position[i], p.radius[i], scratch, touches);
         let mut base_force_z = 0.0;
         let mut touched = 0u64;
-        for touch in touches.iter() {
+        let mut each = Each(|touch: BoundaryTouch| {
             touched |= 1 << touch.slot;
             let kind = if touch.boundary == BASE_BOUNDARY {
                 ContactKind::Base
@@ -706,22 +710,26 @@ impl BoundariesAt<'_> {
                 p,
                 i,
                 kind,
-                touch,
+                &touch,
                 (velocity, spin),
                 history_dt,
                 &mut shears[touch.slot],
-                (force, torque),
+                (&mut *force, &mut *torque),
                 out,
             );
             if kind == ContactKind::Base {
                 base_force_z = total.z;
             }
+        });
+        self.set
+            .touches(&self.motions, p.position[i], p.radius[i], &mut each);
+        let mut stale = *live & !touched;
+        while stale != 0 {
+            let slot = stale.trailing_zeros() as usize;
+            shears[slot] = Vector::ZERO;
+            stale &= stale - 1;
         }
-        for (slot, shear) in shears.iter_mut().enumerate() {
-            if touched & (1 << slot) == 0 && *shear != Vector::ZERO {
-                *shear = Vector::ZERO;
-            }
-        }
+        *live = touched;
         base_force_z
     }
 
