@@ -285,6 +285,8 @@ impl DemEngine {
     /// Stops the base (and wall) where they are: the vibration ends, the container stays.
     pub fn stop_vibration(&mut self) {
         self.core.container.amplitude = 0.0;
+        // The boundaries' motions follow the container's (their histories stay).
+        self.boundaries = BoundarySet::of_container(&self.core.container);
     }
 
     /// Frees every held particle (at rest relative to the base).
