@@ -6,7 +6,7 @@ use assert_cmd::Command;
 use bnp::engine::Engine;
 use predicates::prelude::*;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn small_bed() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml")
@@ -56,22 +56,8 @@ fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
         .spawn()
         .unwrap();
     let checkpoint = killed.join("checkpoint.bin");
-    let deadline = Instant::now() + Duration::from_secs(60);
     // Kill after the second checkpoint, so rows past it must be dropped on resume.
-    let mut seen = None;
-    loop {
-        let modified = std::fs::metadata(&checkpoint)
-            .and_then(|m| m.modified())
-            .ok();
-        if let (Some(first), Some(now)) = (seen, modified) {
-            if now != first {
-                break;
-            }
-        }
-        seen = seen.or(modified);
-        assert!(Instant::now() < deadline, "no checkpoints written");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    common::wait_for_second_checkpoint(&checkpoint, Duration::from_secs(60));
     std::thread::sleep(Duration::from_millis(300));
     child.kill().unwrap();
     child.wait().unwrap();

@@ -2,10 +2,12 @@
 //! files refused naming the key, a failing case recorded while the others finish, `--case K`,
 //! the SLURM script, a killed sweep resumed to the uninterrupted one's results, and `collect`.
 
+mod common;
+
 use assert_cmd::Command;
 use bnp::sweep::Sweep;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn scenes() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
@@ -314,21 +316,7 @@ fn a_killed_sweep_resumes_its_interrupted_case_and_skips_the_finished_one() {
         .spawn()
         .unwrap();
     let checkpoint = killed.join("0001_gamma=3.0_seed1/checkpoint.bin");
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let mut seen = None;
-    loop {
-        let modified = std::fs::metadata(&checkpoint)
-            .and_then(|m| m.modified())
-            .ok();
-        if let (Some(first), Some(now)) = (seen, modified) {
-            if now != first {
-                break;
-            }
-        }
-        seen = seen.or(modified);
-        assert!(Instant::now() < deadline, "no checkpoints written");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    common::wait_for_second_checkpoint(&checkpoint, Duration::from_secs(120));
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(

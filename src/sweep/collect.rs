@@ -16,6 +16,8 @@ pub const SWEEP_COPY: &str = "sweep.toml";
 /// `summary.csv` as text cells.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
+    /// The swept key paths (their columns follow `case`).
+    pub keys: Vec<String>,
     /// The column names.
     pub header: Vec<String>,
     /// One row per case, in order.
@@ -70,7 +72,11 @@ pub fn collect_sweep(dir: &Path) -> Result<Summary, SweepError> {
         }
         rows.push(row);
     }
-    let summary = Summary { header, rows };
+    let summary = Summary {
+        keys: sweep.keys.clone(),
+        header,
+        rows,
+    };
     let path = dir.join("summary.csv");
     let mut writer = csv::Writer::from_path(&path).map_err(|e| SweepError::Io {
         path: path.clone(),
@@ -109,10 +115,10 @@ pub type PooledPoint = (f64, f64, f64, usize);
 /// combination of the other swept keys, each point over its cases with a value.
 pub fn pooled(
     summary: &Summary,
-    keys: &[String],
     x: &str,
     y: &str,
 ) -> Result<Vec<(String, Vec<PooledPoint>)>, String> {
+    let keys = &summary.keys;
     let xc = summary
         .column(x)
         .filter(|_| keys.iter().any(|k| k == x))
@@ -182,14 +188,13 @@ pub fn pooled(
         .collect())
 }
 
-/// Plots `y` against `x` of the sweep in `dir` as `dir/<y>_vs_<x>.svg`.
+/// Plots `y` against `x` of the sweep in `dir` (its `summary`) as `dir/<y>_vs_<x>.svg`.
 pub fn plot_sweep(dir: &Path, summary: &Summary, x: &str, y: &str) -> Result<PathBuf, SweepError> {
-    let sweep = Sweep::read(&dir.join(SWEEP_COPY), true)?;
     let invalid = |message: String| SweepError::Invalid {
         path: dir.join(SWEEP_COPY),
         message,
     };
-    let groups = pooled(summary, &sweep.keys, x, y).map_err(invalid)?;
+    let groups = pooled(summary, x, y).map_err(invalid)?;
     let groups: Vec<crate::plot::SpreadGroup> = groups
         .into_iter()
         .map(|(label, p)| (label, p.into_iter().map(|(a, b, c, _)| (a, b, c)).collect()))
@@ -220,6 +225,7 @@ mod tests {
             ["case", g, mu, seed, rise].map(String::from).to_vec()
         };
         let summary = Summary {
+            keys: ["vibration.gamma", "wall.mu"].map(String::from).to_vec(),
             header: ["case", "vibration.gamma", "wall.mu", "seed", "rise_rate"]
                 .map(String::from)
                 .to_vec(),
@@ -231,17 +237,16 @@ mod tests {
                 row("2.0", "0.1", "1", "0.5"),
             ],
         };
-        let keys = ["vibration.gamma", "wall.mu"].map(String::from).to_vec();
-        let groups = pooled(&summary, &keys, "vibration.gamma", "rise_rate").unwrap();
+        let groups = pooled(&summary, "vibration.gamma", "rise_rate").unwrap();
         assert_eq!(groups.len(), 2);
         assert_eq!(groups[0].0, "wall.mu=0.5");
         // Mean 2 and sample deviation sqrt(2) of 1 and 3; a case without a value is left out.
         assert_eq!(groups[0].1[0], (2.0, 2.0, 2f64.sqrt(), 2));
         assert_eq!(groups[0].1[1], (3.0, 4.0, 0.0, 1));
         assert_eq!(groups[1].1, vec![(2.0, 0.5, 0.0, 1)]);
-        let not_swept = pooled(&summary, &keys, "seed", "rise_rate").unwrap_err();
+        let not_swept = pooled(&summary, "seed", "rise_rate").unwrap_err();
         assert!(not_swept.contains("not a swept key"), "{not_swept}");
-        let not_metric = pooled(&summary, &keys, "wall.mu", "wall.mu").unwrap_err();
+        let not_metric = pooled(&summary, "wall.mu", "wall.mu").unwrap_err();
         assert!(not_metric.contains("not a metric"), "{not_metric}");
     }
 }

@@ -95,3 +95,24 @@ pub fn measure_contact(
     }
     panic!("contact did not end within {max_steps} steps");
 }
+
+/// Waits (at most `within`) until the checkpoint at `path` has been written twice: a run
+/// killed then has rows past its checkpoint that a resume must drop.
+pub fn wait_for_second_checkpoint(path: &std::path::Path, within: std::time::Duration) {
+    let deadline = std::time::Instant::now() + within;
+    let mut seen = None;
+    loop {
+        let modified = std::fs::metadata(path).and_then(|m| m.modified()).ok();
+        if let (Some(first), Some(now)) = (seen, modified) {
+            if now != first {
+                return;
+            }
+        }
+        seen = seen.or(modified);
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no checkpoints written"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
