@@ -99,6 +99,62 @@ pub enum Command {
     /// A run's metrics from its series: rise cycle and rate, final height, first arrival,
     /// coordination on the base and in flight, take-off and landing phases (README).
     Metrics(MetricsArgs),
+    /// Replay a finished run's frame file (run.frames_every) in the browser, with a time slider.
+    View(ViewArgs),
+    /// Draw a run's frames as PNG pictures (and an animated GIF) for slides, without a browser.
+    Render(RenderArgs),
+}
+
+/// Where the view's page is served.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Port of the page (0: a free one; the URL is the first line printed).
+    #[arg(long, default_value_t = 8000)]
+    pub port: u16,
+    /// Address to serve on: loopback unless given (another address lets anyone on that
+    /// network watch and control the run).
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind: std::net::IpAddr,
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// Run directory with a frame file (frames.bin).
+    pub run: PathBuf,
+    #[command(flatten)]
+    pub serve: ServeArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Run directory with a frame file (frames.bin).
+    pub run: PathBuf,
+    /// Directory for the pictures.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Every E-th frame.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub every: u64,
+    /// Camera: side, cutaway (front half of the small spheres removed) or top.
+    #[arg(long, value_enum, default_value = "cutaway")]
+    pub view: bnp::view::render::Projection,
+    /// Picture size in pixels, WxH.
+    #[arg(long, default_value = "800x600", value_parser = picture_size)]
+    pub size: (u32, u32),
+    /// Draw the strong force chains.
+    #[arg(long)]
+    pub chains: bool,
+    /// Also write frames.gif, an animation of the pictures.
+    #[arg(long)]
+    pub gif: bool,
+}
+
+/// "WxH" -> (W, H).
+fn picture_size(text: &str) -> Result<(u32, u32), String> {
+    let parse = |t: &str| t.trim().parse::<u32>().ok();
+    text.split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((parse(w)?, parse(h)?)))
+        .ok_or_else(|| format!("`{text}` is not a size: give WxH in pixels, e.g. 800x600"))
 }
 
 #[derive(Debug, Args)]
@@ -285,6 +341,12 @@ pub struct RunArgs {
     /// No progress bar (for logs).
     #[arg(long)]
     pub quiet: bool,
+    /// Serve a live view of the run (README, "Teaching"); the URL is the first line printed,
+    /// and the page stays up after the run until Ctrl-C.
+    #[arg(long)]
+    pub view: bool,
+    #[command(flatten)]
+    pub serve: ServeArgs,
 }
 
 #[derive(Debug, Args)]

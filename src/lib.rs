@@ -21,4 +21,5 @@ pub mod run;
 pub mod scene;
 pub mod stream;
 pub mod sweep;
+pub mod view;
 pub mod world;

@@ -15,7 +15,7 @@ use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchInRunArgs, BenchScalingArgs,
     BenchStabilityArgs, BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs,
     ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs, ImportCommand,
-    MetricsArgs, PlotArgs, PrepareArgs, RunArgs, SweepArgs, SweepCommand,
+    MetricsArgs, PlotArgs, PrepareArgs, RenderArgs, RunArgs, SweepArgs, SweepCommand, ViewArgs,
 };
 use progress::ProgressBarObserver;
 use std::path::PathBuf;
@@ -79,6 +79,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
         Command::Metrics(args) => metrics(args),
+        Command::View(args) => view(args),
+        Command::Render(args) => render(args),
         Command::Sweep(args) => sweep(args),
         Command::Import {
             from: ImportCommand::Lammps(args),
@@ -120,16 +122,36 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         overwrite: args.overwrite,
         resume: args.resume.is_some(),
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    let handler_flag = stop.clone();
-    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
-        .context("cannot install the Ctrl-C handler")?;
+    let stop = stop_flag()?;
     let mut observer = ProgressBarObserver::new(
         loaded.total_steps(),
         loaded.scene.vibration.is_some(),
         args.quiet,
     );
-    let summary = run_scene(&loaded, &options, &stop, &mut observer)?;
+    let summary = if args.view {
+        let particles = bnp::world::ParticleSet::from_scene(&loaded);
+        let (hub, controls) = bnp::view::live_hub(&loaded.scene, &particles);
+        let server = bnp::view::ViewServer::start(args.serve.bind, args.serve.port, hub.clone())
+            .map_err(anyhow::Error::msg)?;
+        println!("{}", server.url);
+        warn_if_not_loopback(args.serve.bind);
+        let scene = loaded.scene.clone();
+        let live = |dir: &bnp::output::RunDirectory| -> Vec<Box<dyn bnp::output::Sink>> {
+            let view = bnp::view::LiveView::new(hub, controls, stop.clone(), dir.clone(), scene);
+            vec![Box::new(view)]
+        };
+        let summary = bnp::run::run_scene_with(&loaded, &options, live, &stop, &mut observer)?;
+        if !summary.stopped_early {
+            eprintln!(
+                "view: the run has ended; {} shows its last state until Ctrl-C",
+                server.url
+            );
+            wait_for(&stop);
+        }
+        summary
+    } else {
+        run_scene(&loaded, &options, &stop, &mut observer)?
+    };
     let dir = bnp::output::RunDirectory::open(&summary.out);
     let plots = bnp::plot::plot_run_directory(&dir, &dir.plots_dir(), None)?;
     let state = if summary.stopped_early {
@@ -160,6 +182,55 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Says what serving beyond loopback means.
+fn warn_if_not_loopback(bind: std::net::IpAddr) {
+    if !bind.is_loopback() {
+        eprintln!("warning: view served on {bind}: anyone who reaches this address can watch the run and change its drive");
+    }
+}
+
+/// Blocks until Ctrl-C.
+fn wait_for(stop: &AtomicBool) {
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
+/// Installs the Ctrl-C handler: it sets the returned flag.
+fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let handler_flag = stop.clone();
+    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
+        .context("cannot install the Ctrl-C handler")?;
+    Ok(stop)
+}
+
+fn view(args: ViewArgs) -> anyhow::Result<ExitCode> {
+    let hub = bnp::view::replay_hub(&args.run).map_err(anyhow::Error::msg)?;
+    let stop = stop_flag()?;
+    let server = bnp::view::ViewServer::start(args.serve.bind, args.serve.port, hub)
+        .map_err(anyhow::Error::msg)?;
+    println!("{}", server.url);
+    warn_if_not_loopback(args.serve.bind);
+    eprintln!("view: replaying {} until Ctrl-C", args.run.display());
+    wait_for(&stop);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn render(args: RenderArgs) -> anyhow::Result<ExitCode> {
+    let options = bnp::view::render::RenderOptions {
+        every: args.every as usize,
+        projection: args.view,
+        size: args.size,
+        chains: args.chains,
+        gif: args.gif,
+    };
+    let written = bnp::view::render::render_run(&args.run, &args.out, &options)
+        .map_err(anyhow::Error::msg)?;
+    println!("{} pictures in {}", written.len(), args.out.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
@@ -402,10 +473,7 @@ fn sweep(args: SweepArgs) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
-    let stop = Arc::new(AtomicBool::new(false));
-    let handler_flag = stop.clone();
-    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
-        .context("cannot install the Ctrl-C handler")?;
+    let stop = stop_flag()?;
     if let Some(k) = args.case {
         let case = sweep.cases.get(k).with_context(|| {
             format!(

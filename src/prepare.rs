@@ -218,6 +218,7 @@ pub fn compact_and_settle(
         amplitude: compact.amplitude,
         frequency: compact.frequency,
         gamma: None,
+        changes: Vec::new(),
     });
     let held_species: Vec<String> = lone_large_species(scene).into_iter().collect();
     let loaded = LoadedScene::from_parts(shaken, particles)?;

@@ -100,15 +100,15 @@ pub fn run_scene(
     stop: &AtomicBool,
     observer: &mut dyn RunObserver,
 ) -> Result<RunSummary, RunError> {
-    run_scene_with(loaded, options, Vec::new(), stop, observer)
+    run_scene_with(loaded, options, |_| Vec::new(), stop, observer)
 }
 
-/// As [`run_scene`], also handing every step to the `extra` sinks (a live view, a frame file)
-/// after the run's own series, snapshot and VTK sinks.
+/// As [`run_scene`], also handing every step to the sinks `extra` makes for the run's
+/// directory (a live view, which records its drive changes there), after the run's own series, snapshot and VTK sinks.
 pub fn run_scene_with<'a>(
     loaded: &LoadedScene,
     options: &RunOptions,
-    extra: Vec<Box<dyn Sink + 'a>>,
+    extra: impl FnOnce(&RunDirectory) -> Vec<Box<dyn Sink + 'a>>,
     stop: &AtomicBool,
     observer: &mut dyn RunObserver,
 ) -> Result<RunSummary, RunError> {
@@ -123,7 +123,7 @@ pub fn run_scene_with<'a>(
     let (dir, mut engine, position) = open_run(loaded, options)?;
     let resume_from = position.as_ref().map(|p| (p, engine.time()));
     let mut sinks = standard_sinks(&dir, loaded, resume_from)?;
-    sinks.extend(extra);
+    sinks.extend(extra(&dir));
     for sink in sinks.iter_mut() {
         sink.start(engine.as_ref())?;
     }
@@ -142,6 +142,13 @@ pub fn run_scene_with<'a>(
     observer.progress(&progress(engine.as_ref()));
     let mut stopped_early = false;
     while engine.steps() < total_steps {
+        if stop.load(Ordering::Relaxed) {
+            stopped_early = true;
+            break;
+        }
+        for sink in sinks.iter_mut() {
+            sink.steer(engine.as_mut())?;
+        }
         if stop.load(Ordering::Relaxed) {
             stopped_early = true;
             break;
@@ -253,12 +260,15 @@ fn standard_sinks<'a>(
     if let Some(stream) = ContactStreamSink::new(dir, loaded, position)? {
         sinks.push(Box::new(stream));
     }
+    if let Some(frames) = crate::view::FrameFileSink::new(dir, loaded, position)? {
+        sinks.push(Box::new(frames));
+    }
     Ok(sinks)
 }
 
 /// Scene keys a resume may `--set`: outputs that start from the checkpoint on and change no
-/// result (the in-run analysis and the contact stream).
-pub const RESUMABLE_KEYS: [&str; 7] = [
+/// result (the in-run analysis, the contact stream and the view's frames).
+pub const RESUMABLE_KEYS: [&str; 8] = [
     "run.analyze_every",
     "run.analyses",
     "run.pdf_every",
@@ -266,6 +276,7 @@ pub const RESUMABLE_KEYS: [&str; 7] = [
     "run.correlation_every",
     "run.length_every",
     "run.contacts_every",
+    "run.frames_every",
 ];
 
 /// Refuses a `--set` on a resume that would change anything but [`RESUMABLE_KEYS`].
@@ -318,11 +329,6 @@ fn record_resumed_scene(
     })?;
     let old = crate::scene::Scene::from_toml_str(&old_text, &path)?;
     let (was, now) = (&old.run, &loaded.scene.run);
-    let mut history: Vec<String> = old_text
-        .lines()
-        .filter(|l| l.starts_with("# resumed"))
-        .map(String::from)
-        .collect();
     let mut changes = Vec::new();
     if was.cycles != now.cycles {
         changes.push(format!("run.cycles {} -> {}", was.cycles, now.cycles));
@@ -353,12 +359,10 @@ fn record_resumed_scene(
     if changes.is_empty() {
         return Ok(());
     }
-    history.push(format!(
+    let note = format!(
         "# resumed at t = {checkpoint_time} t0 with {}",
         changes.join(", ")
-    ));
-    let resolved = loaded.scene.to_resolved_toml();
-    let (first, body) = resolved.split_once('\n').unwrap_or((&resolved, ""));
-    dir.write_scene(&format!("{first}\n{}\n{body}", history.join("\n")))?;
+    );
+    dir.rewrite_scene(&loaded.scene.to_resolved_toml(), &note)?;
     Ok(())
 }

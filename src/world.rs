@@ -29,10 +29,8 @@ pub struct Container {
     pub radius: f64,
     /// Height of the cylinder above the base, d0.
     pub height: f64,
-    /// Vibration amplitude A, d0 (0 for a still container).
-    pub amplitude: f64,
-    /// Angular frequency 2 pi f, 1/t0.
-    pub omega: f64,
+    /// The base's vertical motion.
+    pub drive: Drive,
     /// Whether the cylinder moves with the base.
     pub wall_moves: bool,
 }
@@ -40,24 +38,22 @@ pub struct Container {
 impl Container {
     /// The container of `scene` (the paper's: base plane and cylinder).
     pub fn from_scene(scene: &Scene) -> Container {
-        let vibration = scene.vibration.as_ref();
         Container {
             radius: scene.container.diameter / 2.0,
             height: scene.container.height,
-            amplitude: vibration.map_or(0.0, |v| v.amplitude),
-            omega: vibration.map_or(0.0, |v| 2.0 * std::f64::consts::PI * v.frequency),
+            drive: Drive::of_scene(scene),
             wall_moves: scene.container.wall_moves,
         }
     }
 
-    /// Base height z(t) = A sin(omega t).
+    /// Base height z(t), d0.
     pub fn base_z(&self, t: f64) -> f64 {
-        self.amplitude * (self.omega * t).sin()
+        self.drive.z(t)
     }
 
-    /// Base velocity dz/dt = A omega cos(omega t).
+    /// Base velocity dz/dt, d0/t0.
     pub fn base_vz(&self, t: f64) -> f64 {
-        self.amplitude * self.omega * (self.omega * t).cos()
+        self.drive.vz(t)
     }
 
     /// Vertical velocity of the cylinder wall.
@@ -77,8 +73,127 @@ impl Container {
             let bottom = self.base_z(t);
             (bottom, bottom + self.height)
         } else {
-            (-self.amplitude, self.height)
+            (-self.drive.largest_amplitude(), self.height)
         }
+    }
+}
+
+/// One stretch of the base's sine motion: z = A sin(omega (t - start)) from `start` on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveSegment {
+    /// When it takes over, t0 (a cycle start of the segment before, so z stays continuous).
+    pub start: f64,
+    /// Amplitude A, d0.
+    pub amplitude: f64,
+    /// Angular frequency 2 pi f, 1/t0.
+    pub omega: f64,
+}
+
+impl DriveSegment {
+    /// The segment a scene's drive change stands for (`unit`: the scene's time unit, t0); the
+    /// one formula for a scene's changes and a live view's, so a rerun of the run's scene
+    /// moves the base bit for bit as the live run did.
+    pub fn of_change(change: &crate::scene::DriveChange, unit: f64) -> DriveSegment {
+        DriveSegment {
+            start: change.at_cycle * unit,
+            amplitude: change.amplitude,
+            omega: 2.0 * std::f64::consts::PI * change.frequency,
+        }
+    }
+}
+
+/// The base's motion: the scene's sine, then each drive change (`vibration.changes`, or a
+/// live view's control) from the cycle start it takes effect at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drive {
+    /// In order of start; the first starts at 0.
+    segments: Vec<DriveSegment>,
+}
+
+impl Drive {
+    /// The drive of `scene`: still without `[vibration]`.
+    pub fn of_scene(scene: &Scene) -> Drive {
+        let Some(v) = scene.vibration.as_ref() else {
+            return Drive::still();
+        };
+        let unit = scene.time_unit();
+        let omega = |f: f64| 2.0 * std::f64::consts::PI * f;
+        let first = DriveSegment {
+            start: 0.0,
+            amplitude: v.amplitude,
+            omega: omega(v.frequency),
+        };
+        let changes = v.changes.iter().map(|c| DriveSegment::of_change(c, unit));
+        Drive {
+            segments: std::iter::once(first).chain(changes).collect(),
+        }
+    }
+
+    /// A base that does not move.
+    pub fn still() -> Drive {
+        Drive {
+            segments: vec![DriveSegment {
+                start: 0.0,
+                amplitude: 0.0,
+                omega: 0.0,
+            }],
+        }
+    }
+
+    /// The segment in force at `t`.
+    pub fn at(&self, t: f64) -> &DriveSegment {
+        self.segments
+            .iter()
+            .rev()
+            .find(|s| t >= s.start)
+            .unwrap_or(&self.segments[0])
+    }
+
+    /// The segments, in order.
+    pub fn segments(&self) -> &[DriveSegment] {
+        &self.segments
+    }
+
+    /// Base height z(t) = A sin(omega (t - start)), d0.
+    pub fn z(&self, t: f64) -> f64 {
+        let s = self.at(t);
+        s.amplitude * (s.omega * (t - s.start)).sin()
+    }
+
+    /// Base velocity dz/dt, d0/t0.
+    pub fn vz(&self, t: f64) -> f64 {
+        let s = self.at(t);
+        s.amplitude * s.omega * (s.omega * (t - s.start)).cos()
+    }
+
+    /// The largest amplitude of any segment, d0 (a still wall reaches down that far).
+    pub fn largest_amplitude(&self) -> f64 {
+        self.segments.iter().map(|s| s.amplitude).fold(0.0, f64::max)
+    }
+
+    /// The largest peak base speed A omega of any segment, d0/t0.
+    pub fn peak_speed(&self) -> f64 {
+        self.segments
+            .iter()
+            .map(|s| s.amplitude * s.omega)
+            .fold(0.0, f64::max)
+    }
+
+    /// The first cycle start of the segment in force at `t` that is not before `t`, t0: where
+    /// a change asked for at `t` takes effect with z continuous.
+    pub fn next_cycle_start(&self, t: f64) -> f64 {
+        let s = self.at(t);
+        if s.omega == 0.0 {
+            return t;
+        }
+        let period = 2.0 * std::f64::consts::PI / s.omega;
+        s.start + ((t - s.start) / period).ceil() * period
+    }
+
+    /// Adds a segment from `segment.start` on (which must not lie before the last one's).
+    pub fn push(&mut self, segment: DriveSegment) {
+        debug_assert!(segment.start >= self.segments.last().map_or(0.0, |s| s.start));
+        self.segments.push(segment);
     }
 }
 

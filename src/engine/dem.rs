@@ -260,7 +260,7 @@ impl DemEngine {
 
     /// Stops the base (and wall) where they are: the vibration ends, the container stays.
     pub fn stop_vibration(&mut self) {
-        self.core.container.amplitude = 0.0;
+        self.core.container.drive = crate::world::Drive::still();
     }
 
     /// Frees every held particle (at rest relative to the base).

@@ -30,6 +30,13 @@ pub struct ImpulseEngine {
     hook: ContactLawHook,
     background_damping: f64,
     air_damping: f64,
+    /// `run.skin`: the cap on the speculative distance.
+    skin: f64,
+}
+
+/// Speculative contacts must catch what two steps at the base's peak speed can close.
+fn prediction_distance(peak_speed: f64, dt: f64, skin: f64) -> f64 {
+    (2.0 * peak_speed * dt).clamp(MIN_PREDICTION, skin.max(MIN_PREDICTION))
 }
 
 impl ImpulseEngine {
@@ -72,10 +79,8 @@ impl ImpulseEngine {
         params.contact_softness = particle_softness;
         params.static_contact_softness = particle_softness;
         params.friction_model = FrictionModel::Coulomb;
-        // Speculative contacts must catch what two steps at the base's peak speed can close.
-        let peak_speed = container.amplitude * container.omega;
         params.normalized_prediction_distance =
-            (2.0 * peak_speed * dt).clamp(MIN_PREDICTION, scene.run.skin.max(MIN_PREDICTION));
+            prediction_distance(container.drive.peak_speed(), dt, scene.run.skin);
         world.bodies = sets.bodies;
         world.colliders = sets.colliders;
 
@@ -99,6 +104,7 @@ impl ImpulseEngine {
             hook,
             background_damping: scene.damping.background,
             air_damping: scene.damping.air,
+            skin: scene.run.skin,
         }
     }
 
@@ -253,6 +259,13 @@ impl ImpulseEngine {
 }
 
 impl Engine for ImpulseEngine {
+    fn change_drive(&mut self, segment: crate::world::DriveSegment) {
+        self.core.container.drive.push(segment);
+        let peak_speed = self.core.container.drive.peak_speed();
+        self.world.integration_parameters.normalized_prediction_distance =
+            prediction_distance(peak_speed, self.core.dt, self.skin);
+    }
+
     fn step(&mut self) -> Result<(), EngineError> {
         self.apply_damping();
         let next = self.core.time + self.core.dt;

@@ -16,7 +16,7 @@ pub use impulse::ImpulseEngine;
 pub use records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 
 use crate::scene::{LoadedScene, Mode};
-use crate::world::{Container, ParticleSet};
+use crate::world::{Container, DriveSegment, ParticleSet};
 use rapier3d_f64::math::Vector;
 
 /// Everything a run needs to continue where it was: the particles' state and, in `dem`
@@ -173,6 +173,11 @@ pub trait Engine {
     fn pushing_pairs(&self) -> Option<&[PushingPair]> {
         let core = self.core();
         (core.recording >= Recording::PushingPairs).then_some(&core.pushing_pairs[..])
+    }
+    /// Adds a drive from `segment.start` on (a cycle start of the drive in force, not before
+    /// the engine's time): what a live view's control does.
+    fn change_drive(&mut self, segment: DriveSegment) {
+        self.core_mut().container.drive.push(segment);
     }
     /// Guard events (`run.on_guard = "warn"`) since the engine started, in order.
     fn guard_events(&self) -> &[GuardEvent] {

@@ -108,6 +108,13 @@ fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
             key: "container.wall_moves".into(),
         });
     }
+    if scene.vibration.as_ref().is_some_and(|v| !v.changes.is_empty()) {
+        return Err(ExportError::Unsupported {
+            feature: "drive changes during the run".into(),
+            why: "the deck's frame gravity is one sine A omega^2 sin(omega t) for the whole run".into(),
+            key: "vibration.changes".into(),
+        });
+    }
     if scene.vibration.is_some() {
         warnings.push("run in the container's frame (gravity g - A omega^2 sin(omega t), walls still); dumps hold container-frame z and vz, series.csv the lab frame".into());
     }

@@ -28,6 +28,10 @@ pub struct OutputPosition {
     pub stream_bytes: u64,
     /// Length of `contacts.index`.
     pub stream_index_bytes: u64,
+    /// Length of the view's `frames.bin`.
+    pub frames_bytes: u64,
+    /// Length of `frames.index`.
+    pub frames_index_bytes: u64,
 }
 
 /// A checkpoint's content.
@@ -207,6 +211,8 @@ pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), Outp
         o.correlation_bytes,
         o.stream_bytes,
         o.stream_index_bytes,
+        o.frames_bytes,
+        o.frames_index_bytes,
     ] {
         e.u64(bytes);
     }
@@ -264,6 +270,11 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
             output.correlation_bytes = d.u64()?;
             output.stream_bytes = d.u64()?;
             output.stream_index_bytes = d.u64()?;
+        }
+        // And those written before the view's frame file here.
+        if d.at < body.len() {
+            output.frames_bytes = d.u64()?;
+            output.frames_index_bytes = d.u64()?;
         }
         if d.at != body.len() {
             return Err("trailing bytes".into());

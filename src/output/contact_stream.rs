@@ -1,26 +1,21 @@
 //! `contacts.bin` + `contacts.index`: every contact and particle every `run.contacts_every`
 //! steps, in the layout of `bnp_analysis::stream` (one definition for writer and reader).
 
+use super::appended::AppendedFrames;
 use super::checkpoint::OutputPosition;
-use super::{file_length, reopen_at, OutputError, RunDirectory, Sink};
+use super::{OutputError, RunDirectory, Sink};
 use crate::engine::{ContactKind, ContactRecord, Engine, Recording};
 use crate::scene::LoadedScene;
 use crate::world::ParticleSet;
 use bnp_analysis::stream::{
-    encode_frame, encode_index_entry, header, Frame, IndexEntry, StreamContact, StreamKind,
-    INDEX_MAGIC, STREAM_MAGIC,
+    encode_frame, Frame, StreamContact, StreamKind, INDEX_MAGIC, STREAM_MAGIC,
 };
 use bnp_analysis::Particle;
-use std::io::Write;
-use std::path::PathBuf;
 
 /// Writes the contact stream.
 pub struct ContactStreamSink {
     every: u64,
-    stream: (PathBuf, std::fs::File),
-    index: (PathBuf, std::fs::File),
-    /// Bytes of the stream so far: the next frame's offset.
-    length: u64,
+    files: AppendedFrames,
     period: Option<f64>,
     /// The frame's bytes, reused.
     buffer: Vec<u8>,
@@ -81,22 +76,14 @@ impl ContactStreamSink {
             return Ok(None);
         }
         let at = position.copied().unwrap_or_default();
-        let open = |path: PathBuf, length: u64, magic| -> Result<_, OutputError> {
-            let file = reopen_at(&path, length, &header(magic))?;
-            Ok((path, file))
-        };
-        let stream = open(dir.contact_stream(), at.stream_bytes, STREAM_MAGIC)?;
-        let index = open(
-            dir.contact_stream_index(),
-            at.stream_index_bytes,
-            INDEX_MAGIC,
+        let files = AppendedFrames::open(
+            (dir.contact_stream(), STREAM_MAGIC),
+            (dir.contact_stream_index(), INDEX_MAGIC),
+            (at.stream_bytes, at.stream_index_bytes),
         )?;
-        let length = file_length(&stream.0)?;
         Ok(Some(ContactStreamSink {
             every,
-            stream,
-            index,
-            length,
+            files,
             period: scene.vibration.is_some().then(|| scene.time_unit()),
             buffer: Vec::new(),
         }))
@@ -123,31 +110,11 @@ impl Sink for ContactStreamSink {
         );
         self.buffer.clear();
         encode_frame(&frame, &mut self.buffer);
-        let io = |path: &PathBuf| {
-            let path = path.clone();
-            move |source| OutputError::Io { path, source }
-        };
-        self.stream
-            .1
-            .write_all(&self.buffer)
-            .map_err(io(&self.stream.0))?;
-        // The index names a frame only once the frame is whole in the stream.
-        let entry = IndexEntry {
-            step,
-            t,
-            offset: self.length,
-        };
-        self.index
-            .1
-            .write_all(&encode_index_entry(&entry))
-            .map_err(io(&self.index.0))?;
-        self.length += self.buffer.len() as u64;
-        Ok(())
+        self.files.append(step, t, &self.buffer)
     }
 
     fn save_position(&self, position: &mut OutputPosition) -> Result<(), OutputError> {
-        position.stream_bytes = self.length;
-        position.stream_index_bytes = file_length(&self.index.0)?;
+        (position.stream_bytes, position.stream_index_bytes) = self.files.lengths()?;
         Ok(())
     }
 }

@@ -2,6 +2,7 @@
 //! snapshots. Units: lengths d0, times t0, velocities d0/t0, forces m0 g, energies m0 g d0.
 
 mod analysis_sink;
+mod appended;
 pub mod checkpoint;
 mod contact_stream;
 mod events;
@@ -14,6 +15,7 @@ pub use analysis_sink::{AnalysisSink, AnalysisTables};
 pub use contact_stream::ContactStreamSink;
 pub use events::EventsSink;
 pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
+pub(crate) use appended::AppendedFrames;
 pub use sink::Sink;
 pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
 pub use vtk::VtkSink;
@@ -201,6 +203,26 @@ impl RunDirectory {
         self.root.join("contacts.index")
     }
 
+    /// The view's frames (`run.frames_every`); its index and `frames.json` are beside it.
+    pub fn frames(&self) -> PathBuf {
+        self.root.join("frames.bin")
+    }
+
+    /// The frame file's index by time.
+    pub fn frames_index(&self) -> PathBuf {
+        self.root.join("frames.index")
+    }
+
+    /// What the view needs of the run besides its frames (radii, species, container).
+    pub fn frames_meta(&self) -> PathBuf {
+        self.root.join("frames.json")
+    }
+
+    /// Drive changes made during the run (a live view's controls).
+    pub fn drive_changes_csv(&self) -> PathBuf {
+        self.root.join("drive_changes.csv")
+    }
+
     /// Guard events of a `run.on_guard = "warn"` run.
     pub fn events_csv(&self) -> PathBuf {
         self.root.join("events.csv")
@@ -234,7 +256,28 @@ impl RunDirectory {
     pub fn write_scene(&self, text: &str) -> Result<(), OutputError> {
         write_atomically(&self.scene_path(), text.as_bytes())
     }
+
+    /// Replaces the run's scene with `resolved` (a [`crate::scene::Scene::to_resolved_toml`])
+    /// that a resume or a live control changed, keeping the history comments of the scene it
+    /// replaces and adding `note` (a `# ...` line saying what changed, and when).
+    pub fn rewrite_scene(&self, resolved: &str, note: &str) -> Result<(), OutputError> {
+        let path = self.scene_path();
+        let old = std::fs::read_to_string(&path).map_err(|source| OutputError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let mut history: Vec<&str> = old
+            .lines()
+            .filter(|l| HISTORY_PREFIXES.iter().any(|p| l.starts_with(p)))
+            .collect();
+        history.push(note);
+        let (first, body) = resolved.split_once('\n').unwrap_or((resolved, ""));
+        self.write_scene(&format!("{first}\n{}\n{body}", history.join("\n")))
+    }
 }
+
+/// How the history lines of a run's `scene.toml` begin.
+pub const HISTORY_PREFIXES: [&str; 2] = ["# resumed", "# drive changed"];
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so a reader never sees a
 /// half-written file.

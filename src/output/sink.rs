@@ -20,6 +20,12 @@ pub trait Sink {
         Recording::Off
     }
 
+    /// Before every step: a live view's controls (pause, a drive change) act on the engine
+    /// here; every other sink leaves it.
+    fn steer(&mut self, _engine: &mut dyn Engine) -> Result<(), OutputError> {
+        Ok(())
+    }
+
     /// After every step: writes if the sink is due at the engine's time.
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError>;
 

@@ -184,6 +184,10 @@ pub struct RunParams {
     /// steps (0: never).
     #[serde(skip_serializing_if = "is_zero")]
     pub contacts_every: u64,
+    /// Write a view frame (f32 positions, speeds, strong force chains) to `frames.bin` this
+    /// often (cycles, t0 without vibration, or "N steps"), for `bnp view` and `bnp render`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames_every: Option<Interval>,
     /// Run even when dt is above the mode's limit (a warning instead of a refusal); the
     /// resolved scene records it, so a run with a badly resolved contact says so.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
@@ -222,6 +226,27 @@ pub struct VibrationParams {
     /// resolved scene states A.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gamma: Option<f64>,
+    /// Later drives, in order: each takes over at a cycle start of the one before (a live
+    /// view's controls append here, so the run's `scene.toml` replays them).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub changes: Vec<DriveChange>,
+}
+
+/// `vibration.changes[k]`: from `at_cycle` on, the base moves with this amplitude (or Gamma)
+/// and frequency.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "DriveChangeInput")]
+pub struct DriveChange {
+    /// When it takes effect, in cycles of `vibration.frequency` (the scene's time unit); a
+    /// cycle start of the drive before it.
+    pub at_cycle: f64,
+    /// A, d0.
+    pub amplitude: f64,
+    /// f, cycles per t0 (the drive before's when not given).
+    pub frequency: f64,
+    /// Gamma instead of A, until the scene's defaults are resolved.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
 }
 
 /// `[vibration]` as written: the amplitude or Gamma, not both.
@@ -231,6 +256,38 @@ struct VibrationInput {
     amplitude: Option<f64>,
     frequency: Option<f64>,
     gamma: Option<f64>,
+    #[serde(default)]
+    changes: Vec<DriveChangeInput>,
+}
+
+/// A drive change as written: the amplitude or Gamma (one of them), the frequency if it
+/// changes.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DriveChangeInput {
+    at_cycle: f64,
+    amplitude: Option<f64>,
+    frequency: Option<f64>,
+    gamma: Option<f64>,
+}
+
+impl TryFrom<DriveChangeInput> for DriveChange {
+    type Error = String;
+
+    fn try_from(input: DriveChangeInput) -> Result<Self, String> {
+        let at = input.at_cycle;
+        match (input.amplitude, input.gamma) {
+            (Some(_), Some(_)) => Err(format!("vibration.changes (at_cycle = {at}): amplitude and gamma are both given; give one")),
+            (None, None) => Err(format!("vibration.changes (at_cycle = {at}): give the new amplitude or gamma")),
+            (amplitude, gamma) => Ok(DriveChange {
+                at_cycle: at,
+                amplitude: amplitude.unwrap_or(0.0),
+                // NaN until the change before it is known; `VibrationParams` fills it.
+                frequency: input.frequency.unwrap_or(f64::NAN),
+                gamma,
+            }),
+        }
+    }
 }
 
 impl TryFrom<VibrationInput> for VibrationParams {
@@ -241,10 +298,22 @@ impl TryFrom<VibrationInput> for VibrationParams {
         if input.amplitude.is_some() && input.gamma.is_some() {
             return Err("vibration.amplitude and vibration.gamma are both given; give one (Gamma = A (2 pi f)^2 / g)".into());
         }
+        let frequency = input.frequency.unwrap_or(default.frequency);
+        let mut changes = Vec::with_capacity(input.changes.len());
+        let mut previous = frequency;
+        for change in input.changes {
+            let mut change = DriveChange::try_from(change)?;
+            if change.frequency.is_nan() {
+                change.frequency = previous;
+            }
+            previous = change.frequency;
+            changes.push(change);
+        }
         Ok(VibrationParams {
             amplitude: input.amplitude.unwrap_or(default.amplitude),
-            frequency: input.frequency.unwrap_or(default.frequency),
+            frequency,
             gamma: input.gamma,
+            changes,
         })
     }
 }
@@ -258,6 +327,42 @@ impl VibrationParams {
     /// Gamma = A (2 pi f)^2 / g: the base's peak acceleration in units of `g`.
     pub fn gamma_of(&self, g: f64) -> f64 {
         self.amplitude * self.peak_acceleration_per_amplitude() / g
+    }
+
+    /// The drive in force from each change on, as (amplitude, frequency) after the first.
+    fn drives(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        std::iter::once((self.amplitude, self.frequency))
+            .chain(self.changes.iter().map(|c| (c.amplitude, c.frequency)))
+    }
+
+    /// The largest peak base speed A 2 pi f of the scene's drives, d0/t0.
+    pub fn peak_speed(&self) -> f64 {
+        self.drives()
+            .map(|(a, f)| a * 2.0 * std::f64::consts::PI * f)
+            .fold(0.0, f64::max)
+    }
+
+    /// The shortest period 1/f of the scene's drives, t0.
+    pub fn shortest_period(&self) -> f64 {
+        self.drives().map(|(_, f)| 1.0 / f).fold(f64::INFINITY, f64::min)
+    }
+}
+
+impl DriveChange {
+    /// The change to amplitude `amplitude` (d0) and frequency `frequency` (1/t0) at the scene's
+    /// time `at_cycle`.
+    pub fn new(at_cycle: f64, amplitude: f64, frequency: f64) -> DriveChange {
+        DriveChange {
+            at_cycle,
+            amplitude,
+            frequency,
+            gamma: None,
+        }
+    }
+
+    /// Gamma = A (2 pi f)^2 / g of this drive.
+    pub fn gamma_of(&self, g: f64) -> f64 {
+        self.amplitude * (2.0 * std::f64::consts::PI * self.frequency).powi(2) / g
     }
 }
 
@@ -397,6 +502,7 @@ impl Default for RunParams {
             correlation_every: None,
             length_every: None,
             contacts_every: 0,
+            frames_every: None,
         }
     }
 }
@@ -423,6 +529,7 @@ impl Default for VibrationParams {
             amplitude: 7.5,
             frequency: 0.107,
             gamma: None,
+            changes: Vec::new(),
         }
     }
 }
@@ -582,6 +689,11 @@ impl Scene {
             if let Some(gamma) = v.gamma.take() {
                 v.amplitude = gamma * g / v.peak_acceleration_per_amplitude();
             }
+            for c in &mut v.changes {
+                if let Some(gamma) = c.gamma.take() {
+                    c.amplitude = gamma * g / (2.0 * std::f64::consts::PI * c.frequency).powi(2);
+                }
+            }
         }
         self.contact.kt = Some(self.contact_kt());
         self.wall.kt = Some(self.wall_kt());
@@ -733,7 +845,23 @@ impl Scene {
         self.resolve_defaults();
         self.check_time_step()?;
         analysis_plan(&self, self.run.dt.expect("defaults are resolved"))?;
+        self.frames_every()?;
         Ok(self)
+    }
+
+    /// When the view's frame file is written (`run.frames_every`), if at all; defaults must be
+    /// resolved.
+    pub fn frames_every(&self) -> Result<Option<Every>, SceneError> {
+        let unit_name = if self.vibration.is_some() {
+            "cycles"
+        } else {
+            "t0"
+        };
+        let dt = self.run.dt.expect("defaults are resolved");
+        self.run
+            .frames_every
+            .map(|i| i.resolve("run.frames_every", self.time_unit(), unit_name, dt))
+            .transpose()
     }
 }
 

@@ -97,10 +97,7 @@ impl Scene {
             .fold(f64::INFINITY, f64::min);
         let g_d = (self.gravity.g * 2.0 * a_min).sqrt();
         let (speed, period) = match &self.vibration {
-            Some(v) => (
-                (v.amplitude * 2.0 * std::f64::consts::PI * v.frequency).max(g_d),
-                1.0 / v.frequency,
-            ),
+            Some(v) => (v.peak_speed().max(g_d), v.shortest_period()),
             None => (g_d, f64::INFINITY),
         };
         let stroke_limit = a_min / speed.max(f64::MIN_POSITIVE);
@@ -188,6 +185,37 @@ fn invalid(key: impl Into<String>, message: impl Into<String>) -> SceneError {
     }
 }
 
+/// Each drive change has a valid drive and starts at a cycle start of the drive before it
+/// (so the base's height stays continuous), later than that drive's own start.
+fn check_drive_changes(v: &super::VibrationParams) -> Result<(), SceneError> {
+    let (mut start, mut frequency) = (0.0, v.frequency);
+    for (k, c) in v.changes.iter().enumerate() {
+        let key = |name: &str| format!("vibration.changes[{k}].{name}");
+        match c.gamma {
+            Some(gamma) => non_negative(&key("gamma"), gamma)?,
+            None => non_negative(&key("amplitude"), c.amplitude)?,
+        }
+        positive(&key("frequency"), c.frequency)?;
+        positive(&key("at_cycle"), c.at_cycle)?;
+        // Cycles of the drive before, from its start to this change.
+        let cycles = (c.at_cycle / v.frequency - start) * frequency;
+        if c.at_cycle / v.frequency <= start || (cycles - cycles.round()).abs() > 1e-6 {
+            let next = start + cycles.ceil().max(1.0) / frequency;
+            return Err(invalid(
+                key("at_cycle"),
+                format!(
+                    "{} is not a cycle start of the drive before it after it began (at cycle {}); the next one is at_cycle = {}",
+                    c.at_cycle,
+                    start * v.frequency,
+                    next * v.frequency
+                ),
+            ));
+        }
+        (start, frequency) = (c.at_cycle / v.frequency, c.frequency);
+    }
+    Ok(())
+}
+
 fn positive(key: &str, value: f64) -> Result<(), SceneError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
@@ -251,6 +279,7 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
             None => non_negative("vibration.amplitude", v.amplitude)?,
         }
         positive("vibration.frequency", v.frequency)?;
+        check_drive_changes(v)?;
     }
     let c = &scene.contact;
     positive("contact.kn", c.kn)?;

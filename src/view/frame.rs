@@ -1,0 +1,228 @@
+//! The view's frames: what the page draws of one step, in one compact binary layout for the
+//! live stream and the frame file alike (README, "Teaching"), and the run's fixed facts
+//! (radii, species, container) that the page needs once.
+//!
+//! A frame, little-endian: `BNPV` (4 bytes), particle count n u32, chain count m u32, flags
+//! u32 (bit 0: paused), step u64, t f64 (t0), scene time f64 (cycles, t0 without vibration),
+//! base height f64 (d0), amplitude f32 (d0) and frequency f32 (1/t0) of the drive in force,
+//! steps per wall second f32, real-time factor f32 (simulated t0 per wall second; both 0 in
+//! the frame file), then n positions (x, y, z f32, d0), n speeds (f32, d0/t0), and m force
+//! chains (i u32, j u32, F_n f32 in m0 g): the particle pairs pushing with more than the
+//! mean F_n of the step. 64 bytes of header, so the arrays start 4-byte aligned.
+
+use crate::engine::Engine;
+use crate::scene::Scene;
+use crate::world::ParticleSet;
+use serde::{Deserialize, Serialize};
+
+/// First bytes of every frame.
+pub const FRAME_MAGIC: [u8; 4] = *b"BNPV";
+/// Bytes of a frame's header.
+pub const FRAME_HEADER_BYTES: usize = 64;
+/// Flag bit: the run was paused when the frame was sent.
+pub const FLAG_PAUSED: u32 = 1;
+
+/// What a view needs of a run besides its frames, sent once (the live stream's first message,
+/// `frames.json` of the frame file).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ViewMeta {
+    /// The scene's name.
+    pub scene: String,
+    /// Each particle's radius, d0.
+    pub radius: Vec<f32>,
+    /// Each particle's species, an index into `species_names`.
+    pub species: Vec<u16>,
+    /// The species' names.
+    pub species_names: Vec<String>,
+    /// The species index of the large sphere(s) (the rise curve's), if the scene has one.
+    pub large_species: Option<u16>,
+    /// Cylinder radius, d0.
+    pub container_radius: f64,
+    /// Cylinder height, d0.
+    pub container_height: f64,
+    /// The height the views frame, d0: the bed at the start with room to fly (four
+    /// amplitudes), within the container.
+    pub view_height: f64,
+    /// Whether the cylinder moves with the base.
+    pub wall_moves: bool,
+    /// The scene's time unit in t0 (a cycle, or 1 without vibration).
+    pub time_unit: f64,
+    /// That unit's name: "cycle" or "t0".
+    pub unit_name: String,
+    /// The run's end, in the scene's unit.
+    pub end: f64,
+    /// g, for the page's Gamma = A (2 pi f)^2 / g.
+    pub g: f64,
+    /// Whether the base vibrates at all (no drive controls otherwise).
+    pub vibrating: bool,
+}
+
+impl ViewMeta {
+    /// The view facts of a run of `scene` over `particles`.
+    pub fn of_run(scene: &Scene, particles: &ParticleSet) -> ViewMeta {
+        ViewMeta {
+            scene: scene.name.clone(),
+            radius: particles.radius.iter().map(|&r| r as f32).collect(),
+            species: particles.species.iter().map(|&s| s as u16).collect(),
+            species_names: scene.species.iter().map(|s| s.name.clone()).collect(),
+            large_species: scene.large_species().map(|s| s as u16),
+            container_radius: scene.container.diameter / 2.0,
+            container_height: scene.container.height,
+            view_height: {
+                let bed_top = (0..particles.len())
+                    .map(|k| particles.position[k].z + particles.radius[k])
+                    .fold(0.0, f64::max);
+                let amplitude = scene.vibration.as_ref().map_or(0.0, |v| v.amplitude);
+                scene.container.height.min(bed_top + 4.0 * amplitude + 5.0)
+            },
+            wall_moves: scene.container.wall_moves,
+            time_unit: scene.time_unit(),
+            unit_name: if scene.vibration.is_some() { "cycle" } else { "t0" }.into(),
+            end: scene.duration_t0() / scene.time_unit(),
+            g: scene.gravity.g,
+            vibrating: scene.vibration.is_some(),
+        }
+    }
+}
+
+/// Live figures a frame carries besides the state (zero in the frame file).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameClock {
+    /// Steps per wall-clock second.
+    pub steps_per_second: f32,
+    /// Simulated t0 per wall-clock second.
+    pub real_time_factor: f32,
+    /// Whether the run is paused.
+    pub paused: bool,
+}
+
+/// One decoded frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewFrame {
+    /// Step count.
+    pub step: u64,
+    /// Time, t0.
+    pub t: f64,
+    /// Time in the scene's unit.
+    pub scene_time: f64,
+    /// Base height, d0.
+    pub base_z: f64,
+    /// The drive in force: amplitude (d0) and frequency (1/t0).
+    pub drive: (f32, f32),
+    /// The live clock.
+    pub clock: FrameClock,
+    /// Particle centres, d0.
+    pub positions: Vec<[f32; 3]>,
+    /// Particle speeds, d0/t0.
+    pub speeds: Vec<f32>,
+    /// Force chains: (i, j, F_n in m0 g), particle indices.
+    pub chains: Vec<(u32, u32, f32)>,
+}
+
+/// Appends the frame of the engine's state to `out`: its pushing pairs above the mean force
+/// become the chains (none when the step recorded none).
+pub fn encode_frame(engine: &dyn Engine, clock: FrameClock, out: &mut Vec<u8>) {
+    let particles = engine.particles();
+    let n = particles.len();
+    let pairs = engine.pushing_pairs().unwrap_or(&[]);
+    let mean = pairs.iter().map(|p| p.normal_force).sum::<f64>() / pairs.len().max(1) as f64;
+    let strong = || pairs.iter().filter(move |p| p.normal_force > mean);
+    let t = engine.time();
+    let drive = engine.container().drive.at(t);
+    let scene_time = t * drive_unit(engine);
+    out.reserve(FRAME_HEADER_BYTES + n * 16 + pairs.len() * 12);
+    out.extend_from_slice(&FRAME_MAGIC);
+    out.extend_from_slice(&(n as u32).to_le_bytes());
+    out.extend_from_slice(&(strong().count() as u32).to_le_bytes());
+    let flags = if clock.paused { FLAG_PAUSED } else { 0 };
+    out.extend_from_slice(&flags.to_le_bytes());
+    out.extend_from_slice(&engine.steps().to_le_bytes());
+    for v in [t, scene_time, engine.container().base_z(t)] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    let frequency = drive.omega / (2.0 * std::f64::consts::PI);
+    for v in [
+        drive.amplitude as f32,
+        frequency as f32,
+        clock.steps_per_second,
+        clock.real_time_factor,
+    ] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    for x in &particles.position {
+        for c in [x.x, x.y, x.z] {
+            out.extend_from_slice(&(c as f32).to_le_bytes());
+        }
+    }
+    for v in &particles.velocity {
+        out.extend_from_slice(&(v.length() as f32).to_le_bytes());
+    }
+    for p in strong() {
+        out.extend_from_slice(&p.i.to_le_bytes());
+        out.extend_from_slice(&p.j.to_le_bytes());
+        out.extend_from_slice(&(p.normal_force as f32).to_le_bytes());
+    }
+}
+
+/// 1 / the scene's time unit, from the first drive's frequency (1 without vibration).
+fn drive_unit(engine: &dyn Engine) -> f64 {
+    let first = engine.container().drive.segments()[0];
+    if first.omega > 0.0 {
+        first.omega / (2.0 * std::f64::consts::PI)
+    } else {
+        1.0
+    }
+}
+
+/// The byte length of the frame that starts `bytes`, once its header is there.
+pub fn frame_length(bytes: &[u8]) -> Option<usize> {
+    if bytes.len() < FRAME_HEADER_BYTES || bytes[..4] != FRAME_MAGIC {
+        return None;
+    }
+    let u32_at = |k: usize| u32::from_le_bytes(bytes[k..k + 4].try_into().expect("4 bytes"));
+    let (n, m) = (u32_at(4) as usize, u32_at(8) as usize);
+    Some(FRAME_HEADER_BYTES + n * 16 + m * 12)
+}
+
+/// Decodes one frame, refusing a wrong magic or a short buffer.
+pub fn decode_frame(bytes: &[u8]) -> Result<ViewFrame, String> {
+    let length = frame_length(bytes).ok_or("not a view frame (bad magic or header)")?;
+    if bytes.len() < length {
+        return Err(format!(
+            "the frame is cut off: {} of {length} bytes",
+            bytes.len()
+        ));
+    }
+    let u32_at = |k: usize| u32::from_le_bytes(bytes[k..k + 4].try_into().expect("4 bytes"));
+    let f32_at = |k: usize| f32::from_le_bytes(bytes[k..k + 4].try_into().expect("4 bytes"));
+    let f64_at = |k: usize| f64::from_le_bytes(bytes[k..k + 8].try_into().expect("8 bytes"));
+    let (n, m) = (u32_at(4) as usize, u32_at(8) as usize);
+    let positions_at = FRAME_HEADER_BYTES;
+    let speeds_at = positions_at + 12 * n;
+    let chains_at = speeds_at + 4 * n;
+    Ok(ViewFrame {
+        step: u64::from_le_bytes(bytes[16..24].try_into().expect("8 bytes")),
+        t: f64_at(24),
+        scene_time: f64_at(32),
+        base_z: f64_at(40),
+        drive: (f32_at(48), f32_at(52)),
+        clock: FrameClock {
+            steps_per_second: f32_at(56),
+            real_time_factor: f32_at(60),
+            paused: u32_at(12) & FLAG_PAUSED != 0,
+        },
+        positions: (0..n)
+            .map(|k| {
+                let at = positions_at + 12 * k;
+                [f32_at(at), f32_at(at + 4), f32_at(at + 8)]
+            })
+            .collect(),
+        speeds: (0..n).map(|k| f32_at(speeds_at + 4 * k)).collect(),
+        chains: (0..m)
+            .map(|k| {
+                let at = chains_at + 12 * k;
+                (u32_at(at), u32_at(at + 4), f32_at(at + 8))
+            })
+            .collect(),
+    })
+}

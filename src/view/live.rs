@@ -1,0 +1,240 @@
+//! The live view's sink: publishes a frame to the server's hub at most `FRAME_RATE` times a
+//! wall-clock second while a browser watches, keeps the rise curve, and carries out the
+//! page's controls before each step: pause, resume, and a drive change that takes effect at
+//! the next cycle start and is written to the run's `scene.toml` and `drive_changes.csv`.
+
+use super::frame::{encode_frame, FrameClock};
+use super::server::{Control, ControlRequest, Hub};
+use crate::engine::{Engine, Recording};
+use crate::output::{large_mask, series_record, OutputError, RunDirectory, Sink};
+use crate::scene::{DriveChange, Scene};
+use crate::world::DriveSegment;
+use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+/// Frames per wall-clock second at most: a display's rate, whatever the run's speed.
+pub const FRAME_RATE: f64 = 30.0;
+/// Rise-curve points per scene time unit (cycle).
+const HISTORY_PER_UNIT: f64 = 50.0;
+
+/// The live view of one run.
+pub struct LiveView {
+    hub: Arc<Hub>,
+    controls: mpsc::Receiver<ControlRequest>,
+    stop: Arc<AtomicBool>,
+    dir: RunDirectory,
+    /// The scene as it runs now (with the drive changes made so far).
+    scene: Scene,
+    large: Vec<bool>,
+    history_every: u64,
+    paused: bool,
+    last_frame: Option<Instant>,
+    /// (wall time, steps, t) at the last frame, for the clock.
+    last_clock: Option<(Instant, u64, f64)>,
+    clock: FrameClock,
+}
+
+impl LiveView {
+    /// The view of the run of `scene` in `dir`, publishing into `hub`; `controls` is the
+    /// receiving end of the hub's control channel, `stop` the run's stop flag (a paused run
+    /// still stops on Ctrl-C).
+    pub fn new(
+        hub: Arc<Hub>,
+        controls: mpsc::Receiver<ControlRequest>,
+        stop: Arc<AtomicBool>,
+        dir: RunDirectory,
+        scene: Scene,
+    ) -> LiveView {
+        let steps_per_unit = scene.time_unit() / scene.run.dt.expect("defaults are resolved");
+        LiveView {
+            hub,
+            controls,
+            stop,
+            dir,
+            large: Vec::new(),
+            history_every: (steps_per_unit / HISTORY_PER_UNIT).round().max(1.0) as u64,
+            scene,
+            paused: false,
+            last_frame: None,
+            last_clock: None,
+            clock: FrameClock::default(),
+        }
+    }
+
+    fn frame_due(&self) -> bool {
+        self.hub.clients() > 0
+            && self
+                .last_frame
+                .is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0 / FRAME_RATE)
+    }
+
+    fn publish(&mut self, engine: &dyn Engine) {
+        let now = Instant::now();
+        if let Some((then, steps, t)) = self.last_clock {
+            let wall = now.duration_since(then).as_secs_f64();
+            if wall > 0.0 && engine.steps() > steps {
+                self.clock.steps_per_second = ((engine.steps() - steps) as f64 / wall) as f32;
+                self.clock.real_time_factor = ((engine.time() - t) / wall) as f32;
+            }
+        }
+        self.last_clock = Some((now, engine.steps(), engine.time()));
+        self.last_frame = Some(now);
+        self.clock.paused = self.paused;
+        let mut bytes = Vec::new();
+        encode_frame(engine, self.clock, &mut bytes);
+        self.hub.publish(bytes);
+    }
+
+    fn add_history(&self, engine: &dyn Engine) {
+        let r = series_record(engine, &self.large, self.scene.time_unit());
+        let large = r.large_z.map_or(f64::NAN, |z| z - r.base_z);
+        self.hub
+            .add_history([r.cycle, large, r.small_com_z - r.base_z]);
+    }
+
+    /// Carries out one control; the answer goes back to the page.
+    fn handle(&mut self, control: Control, engine: &mut dyn Engine) -> Result<String, String> {
+        match control {
+            Control::Pause => {
+                self.paused = true;
+                Ok(format!("paused at t = {:.4} t0", engine.time()))
+            }
+            Control::Resume => {
+                self.paused = false;
+                Ok("running".into())
+            }
+            Control::Drive {
+                amplitude,
+                gamma,
+                frequency,
+            } => self.change_drive(engine, amplitude, gamma, frequency),
+        }
+    }
+
+    /// Queues a drive change at the next cycle start (after any change already queued),
+    /// checked as a scene with it would be, and records it.
+    fn change_drive(
+        &mut self,
+        engine: &mut dyn Engine,
+        amplitude: Option<f64>,
+        gamma: Option<f64>,
+        frequency: Option<f64>,
+    ) -> Result<String, String> {
+        if self.scene.vibration.is_none() {
+            return Err("the scene has no [vibration]: there is no drive to change".into());
+        }
+        if amplitude.is_some() && gamma.is_some() {
+            return Err("give the amplitude or gamma, not both".into());
+        }
+        let (t, dt, g) = (engine.time(), engine.dt(), self.scene.gravity.g);
+        let drive = &engine.container().drive;
+        let last = *drive.segments().last().expect("a drive has a segment");
+        // Strictly after this step, and after the start of a change already queued.
+        let after = (t + 0.5 * dt).max(last.start + 0.5 * dt);
+        let at = drive.next_cycle_start(after);
+        let frequency = frequency.unwrap_or(last.omega / (2.0 * std::f64::consts::PI));
+        if !(frequency.is_finite() && frequency > 0.0) {
+            return Err(format!("frequency must be a positive number, got {frequency}"));
+        }
+        let amplitude = match (amplitude, gamma) {
+            (Some(a), _) => a,
+            (None, Some(gamma)) => gamma * g / (2.0 * std::f64::consts::PI * frequency).powi(2),
+            (None, None) => last.amplitude,
+        };
+        let unit = self.scene.time_unit();
+        let change = DriveChange::new(at / unit, amplitude, frequency);
+        let mut candidate = self.scene.clone();
+        if let Some(v) = candidate.vibration.as_mut() {
+            v.changes.push(change.clone());
+        }
+        let candidate = candidate.checked().map_err(|e| e.to_string())?;
+        engine.change_drive(DriveSegment::of_change(&change, unit));
+        let note = format!(
+            "# drive changed at t = {t} t0 (live view): from cycle {} A = {} d0, f = {} 1/t0",
+            change.at_cycle, change.amplitude, change.frequency
+        );
+        self.scene = candidate;
+        self.dir
+            .rewrite_scene(&self.scene.to_resolved_toml(), &note)
+            .map_err(|e| e.to_string())?;
+        self.log_change(engine, &change).map_err(|e| e.to_string())?;
+        Ok(format!(
+            "from cycle {:.3}: A = {:.4} d0, f = {:.4} 1/t0, Gamma = {:.3}",
+            change.at_cycle,
+            change.amplitude,
+            change.frequency,
+            change.gamma_of(g)
+        ))
+    }
+
+    /// Appends the change to `drive_changes.csv` (headed on first use).
+    fn log_change(&self, engine: &dyn Engine, change: &DriveChange) -> std::io::Result<()> {
+        let path = self.dir.drive_changes_csv();
+        let fresh = !path.exists();
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)?;
+        if fresh {
+            writeln!(file, "step,t,at_cycle,amplitude,frequency,gamma")?;
+        }
+        writeln!(
+            file,
+            "{},{:e},{},{:e},{:e},{:e}",
+            engine.steps(),
+            engine.time(),
+            change.at_cycle,
+            change.amplitude,
+            change.frequency,
+            change.gamma_of(self.scene.gravity.g)
+        )
+    }
+
+    fn answer(&mut self, request: ControlRequest, engine: &mut dyn Engine) {
+        let answer = self.handle(request.control, engine);
+        let _ = request.reply.send(answer);
+    }
+}
+
+impl Sink for LiveView {
+    fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
+        self.large = large_mask(self.scene.large_species(), engine.particles());
+        self.add_history(engine);
+        self.publish(engine);
+        Ok(())
+    }
+
+    fn recording_needed(&self, _engine: &dyn Engine) -> Recording {
+        Recording::PushingPairs.when(self.frame_due())
+    }
+
+    fn steer(&mut self, engine: &mut dyn Engine) -> Result<(), OutputError> {
+        while let Ok(request) = self.controls.try_recv() {
+            self.answer(request, engine);
+        }
+        if !self.paused {
+            return Ok(());
+        }
+        // Held: the page still gets the (paused) state, and controls and Ctrl-C still act.
+        self.publish(engine);
+        while self.paused && !self.stop.load(Ordering::Relaxed) {
+            if let Ok(request) = self.controls.recv_timeout(Duration::from_millis(50)) {
+                self.answer(request, engine);
+                self.publish(engine);
+            }
+        }
+        Ok(())
+    }
+
+    fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
+        if engine.steps().is_multiple_of(self.history_every) {
+            self.add_history(engine);
+        }
+        if self.frame_due() {
+            self.publish(engine);
+        }
+        Ok(())
+    }
+}

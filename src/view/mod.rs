@@ -1,0 +1,56 @@
+//! The teaching view (design §11, README "Teaching"): a page served from the binary that shows
+//! a run live (`bnp run --view`) or replays its frame file (`bnp view`), and pictures for
+//! slides drawn without a browser (`bnp render`).
+//!
+//! The run loop hands each step to a [`LiveView`] sink, which publishes a compact frame
+//! ([`frame`]) into a [`Hub`] at the display's rate; the [`ViewServer`] pushes the newest
+//! frame to each browser on its own thread, and passes the page's controls back to the sink,
+//! which acts on the engine before the next step.
+
+pub mod frame;
+mod frame_file;
+mod live;
+pub mod render;
+mod server;
+
+pub use frame::{decode_frame, encode_frame, FrameClock, ViewFrame, ViewMeta};
+pub use frame_file::{FrameFile, FrameFileSink};
+pub use live::{LiveView, FRAME_RATE};
+pub use server::{Control, ControlRequest, Hub, Source, ViewServer};
+
+use crate::output::{RunDirectory, SeriesColumn, SeriesTable};
+use std::path::Path;
+use std::sync::{mpsc, Arc, Mutex};
+
+/// A live view's hub and the receiving end of its controls, for a run of `scene` over
+/// `particles`.
+pub fn live_hub(
+    scene: &crate::scene::Scene,
+    particles: &crate::world::ParticleSet,
+) -> (Arc<Hub>, mpsc::Receiver<ControlRequest>) {
+    let (send, receive) = mpsc::channel();
+    let meta = ViewMeta::of_run(scene, particles);
+    (Hub::new(meta, Source::Live(Mutex::new(send)), Vec::new()), receive)
+}
+
+/// The hub of a replay of the run in `dir`: its frame file, and its rise curve from
+/// `series.csv` (empty when that is missing).
+pub fn replay_hub(dir: &Path) -> Result<Arc<Hub>, String> {
+    let frames = FrameFile::open(dir)?;
+    let meta = frames.meta.clone();
+    let history = match SeriesTable::read(&RunDirectory::open(dir).series_path(), String::new()) {
+        Ok(series) => {
+            let column = |c| series.column(c);
+            let (cycle, base) = (column(SeriesColumn::Cycle), column(SeriesColumn::BaseZ));
+            let (large, com) = (column(SeriesColumn::LargeZ), column(SeriesColumn::SmallComZ));
+            (0..cycle.len().min(base.len()).min(com.len()))
+                .map(|k| {
+                    let above = large.get(k).map_or(f64::NAN, |z| z - base[k]);
+                    [cycle[k], above, com[k] - base[k]]
+                })
+                .collect()
+        }
+        Err(_) => Vec::new(),
+    };
+    Ok(Hub::new(meta, Source::Replay(Mutex::new(frames)), history))
+}

@@ -1,0 +1,325 @@
+//! `bnp render`: PNG frames (and an animated GIF) of a run's frame file for slides, drawn in
+//! Rust with tiny-skia, no browser or ParaView: spheres shaded by depth and lit from the top
+//! left, the container's outline, the strong force chains if asked, a caption with t and
+//! the cycle (DejaVu Sans Mono, vendored).
+
+use super::frame::{ViewFrame, ViewMeta};
+use super::frame_file::FrameFile;
+use std::path::{Path, PathBuf};
+use tiny_skia::{
+    Color, FillRule, GradientStop, Paint, PathBuilder, Pixmap, Point, RadialGradient,
+    SpreadMode, Stroke, Transform,
+};
+
+/// Where the camera looks from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Projection {
+    /// From the side (along +y): every sphere, the front ones over the back ones.
+    Side,
+    /// From the side with the front half (y < 0) of the small spheres cut away, so the
+    /// intruder and the bed's inside show.
+    Cutaway,
+    /// From above.
+    Top,
+}
+
+/// What `bnp render` draws.
+#[derive(Debug, Clone)]
+pub struct RenderOptions {
+    /// Every this many frames of the frame file.
+    pub every: usize,
+    /// The camera.
+    pub projection: Projection,
+    /// Width and height, pixels.
+    pub size: (u32, u32),
+    /// Draw the strong force chains.
+    pub chains: bool,
+    /// Also write `frames.gif` of the rendered frames.
+    pub gif: bool,
+}
+
+/// Caption height, pixels.
+const CAPTION: f32 = 28.0;
+const FONT: &[u8] = include_bytes!("assets/vendor/DejaVuSansMono.ttf");
+/// Species colours (the page's too), sRGB.
+const PALETTE: [[u8; 3]; 6] = [
+    [70, 130, 200],
+    [230, 120, 40],
+    [90, 170, 90],
+    [200, 70, 90],
+    [150, 110, 200],
+    [200, 180, 60],
+];
+
+/// Renders every `options.every`-th frame of the run in `dir` into `out` as
+/// `frame_NNNNN.png` (and `frames.gif`); returns the files written.
+pub fn render_run(dir: &Path, out: &Path, options: &RenderOptions) -> Result<Vec<PathBuf>, String> {
+    let (width, height) = options.size;
+    if width < 64 || height < 64 || width > 8192 || height > 8192 {
+        return Err(format!(
+            "--size {width}x{height}: give a width and a height of 64 to 8192 pixels, e.g. 800x600"
+        ));
+    }
+    let mut frames = FrameFile::open(dir)?;
+    if frames.is_empty() {
+        return Err(format!("{} has a frame file with no whole frame yet", dir.display()));
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let mut written = Vec::new();
+    let mut gif_frames = Vec::new();
+    for k in (0..frames.len()).step_by(options.every.max(1)) {
+        let frame = frames.frame(k)?;
+        let pixmap = render_frame(&frames.meta, &frame, options);
+        let path = out.join(format!("frame_{k:05}.png"));
+        let png = pixmap.encode_png().map_err(|e| e.to_string())?;
+        std::fs::write(&path, png).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        written.push(path);
+        if options.gif {
+            gif_frames.push(pixmap);
+        }
+    }
+    if options.gif {
+        let path = out.join("frames.gif");
+        write_gif(&path, &gif_frames).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// An animated GIF of `frames`, at 10 frames per second, looping.
+fn write_gif(path: &Path, frames: &[Pixmap]) -> Result<(), Box<dyn std::error::Error>> {
+    let Some(first) = frames.first() else {
+        return Ok(());
+    };
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let (w, h) = (first.width() as u16, first.height() as u16);
+    let mut encoder = gif::Encoder::new(file, w, h, &[])?;
+    encoder.set_repeat(gif::Repeat::Infinite)?;
+    for pixmap in frames {
+        // Opaque pixels: premultiplied RGBA is plain RGBA.
+        let mut rgba = pixmap.data().to_vec();
+        let mut frame = gif::Frame::from_rgba_speed(w, h, &mut rgba, 10);
+        frame.delay = 10;
+        encoder.write_frame(&frame)?;
+    }
+    Ok(())
+}
+
+/// World-to-pixel mapping of one projection: screen axes and the depth axis.
+struct Camera {
+    projection: Projection,
+    scale: f32,
+    /// World coordinates at the picture's left and top.
+    left: f32,
+    top: f32,
+}
+
+impl Camera {
+    fn new(meta: &ViewMeta, options: &RenderOptions) -> Camera {
+        let (w, h) = (options.size.0 as f32, options.size.1 as f32 - CAPTION);
+        let r = meta.container_radius as f32 + 1.0;
+        let (span_x, span_y, left, top) = match options.projection {
+            Projection::Top => (2.0 * r, 2.0 * r, -r, r),
+            _ => {
+                let z_top = meta.view_height as f32 + 1.0;
+                let z_bottom = -(meta.container_radius as f32 * 0.1).max(2.0);
+                (2.0 * r, z_top - z_bottom, -r, z_top)
+            }
+        };
+        let scale = (w / span_x).min(h / span_y);
+        // Centre the picture horizontally.
+        let left = left - (w / scale - span_x) / 2.0;
+        Camera {
+            projection: options.projection,
+            scale,
+            left,
+            top,
+        }
+    }
+
+    /// Pixel position of a world point, and its depth (larger: farther).
+    fn project(&self, p: [f32; 3]) -> (f32, f32, f32) {
+        let (u, v, depth) = match self.projection {
+            Projection::Top => (p[0], p[1], -p[2]),
+            _ => (p[0], p[2], p[1]),
+        };
+        (
+            (u - self.left) * self.scale,
+            CAPTION + (self.top - v) * self.scale,
+            depth,
+        )
+    }
+}
+
+/// One frame as a picture.
+pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions) -> Pixmap {
+    let (width, height) = options.size;
+    let mut pixmap = Pixmap::new(width, height).expect("a checked size");
+    pixmap.fill(Color::from_rgba8(250, 250, 248, 255));
+    let camera = Camera::new(meta, options);
+    let visible = |k: usize| {
+        options.projection != Projection::Cutaway
+            || frame.positions[k][1] >= 0.0
+            || Some(meta.species[k]) == meta.large_species
+    };
+    let mut order: Vec<(usize, f32)> = (0..frame.positions.len())
+        .filter(|&k| visible(k))
+        .map(|k| (k, camera.project(frame.positions[k]).2))
+        .collect();
+    order.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let (near, far) = order
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &(_, d)| (a.min(d), b.max(d)));
+    draw_container(&mut pixmap, meta, frame, &camera);
+    for &(k, depth) in &order {
+        let (x, y, _) = camera.project(frame.positions[k]);
+        let r = meta.radius[k] * camera.scale;
+        let light = 1.0 - 0.55 * (depth - near) / (far - near).max(1e-6);
+        let base = PALETTE[meta.species[k] as usize % PALETTE.len()];
+        draw_sphere(&mut pixmap, x, y, r, base, light);
+    }
+    if options.chains {
+        draw_chains(&mut pixmap, frame, &camera, &visible);
+    }
+    let caption = format!(
+        "{}   t = {:.2} t0   {} {:.3}",
+        meta.scene,
+        frame.t,
+        meta.unit_name,
+        frame.scene_time
+    );
+    draw_text(&mut pixmap, &caption, 8.0, CAPTION - 8.0, 18.0);
+    pixmap
+}
+
+fn shade(c: [u8; 3], factor: f32) -> Color {
+    let f = |v: u8| ((v as f32 * factor).clamp(0.0, 255.0)) as u8;
+    Color::from_rgba8(f(c[0]), f(c[1]), f(c[2]), 255)
+}
+
+/// A sphere: a disc lit from the top left, darker with depth.
+fn draw_sphere(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, base: [u8; 3], light: f32) {
+    let Some(circle) = PathBuilder::from_circle(x, y, r.max(0.5)) else {
+        return;
+    };
+    let highlight = Point::from_xy(x - 0.35 * r, y - 0.35 * r);
+    let stops = vec![
+        GradientStop::new(0.0, shade(base, 1.45 * light)),
+        GradientStop::new(0.6, shade(base, light)),
+        GradientStop::new(1.0, shade(base, 0.55 * light)),
+    ];
+    let mut paint = Paint::default();
+    paint.anti_alias = true;
+    match RadialGradient::new(
+        highlight,
+        Point::from_xy(x, y),
+        1.35 * r.max(0.5),
+        stops,
+        SpreadMode::Pad,
+        Transform::identity(),
+    ) {
+        Some(shader) => paint.shader = shader,
+        None => paint.set_color(shade(base, light)),
+    }
+    pixmap.fill_path(&circle, &paint, FillRule::Winding, Transform::identity(), None);
+}
+
+/// The container: base line and wall outline (side views) or the wall's circle (top).
+fn draw_container(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, camera: &Camera) {
+    let r = meta.container_radius as f32;
+    let base = frame.base_z as f32;
+    let wall_bottom = if meta.wall_moves { base } else { 0.0 };
+    let mut path = PathBuilder::new();
+    match camera.projection {
+        Projection::Top => {
+            let (x, y, _) = camera.project([0.0, 0.0, 0.0]);
+            path.push_circle(x, y, r * camera.scale);
+        }
+        _ => {
+            let point = |x: f32, z: f32| {
+                let (u, v, _) = camera.project([x, 0.0, z]);
+                (u, v)
+            };
+            let top = wall_bottom + meta.container_height as f32;
+            for (a, b) in [
+                (point(-r, top), point(-r, wall_bottom)),
+                (point(r, top), point(r, wall_bottom)),
+                (point(-r, base), point(r, base)),
+            ] {
+                path.move_to(a.0, a.1);
+                path.line_to(b.0, b.1);
+            }
+        }
+    }
+    if let Some(path) = path.finish() {
+        let mut paint = Paint::default();
+        paint.set_color_rgba8(60, 60, 60, 255);
+        paint.anti_alias = true;
+        let stroke = Stroke {
+            width: 2.0,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+    }
+}
+
+/// The strong force chains, width and colour by F_n over their mean.
+fn draw_chains(
+    pixmap: &mut Pixmap,
+    frame: &ViewFrame,
+    camera: &Camera,
+    visible: &dyn Fn(usize) -> bool,
+) {
+    let mean = frame.chains.iter().map(|c| c.2).sum::<f32>() / frame.chains.len().max(1) as f32;
+    for &(i, j, force) in &frame.chains {
+        let (i, j) = (i as usize, j as usize);
+        if i >= frame.positions.len() || j >= frame.positions.len() || !visible(i) || !visible(j)
+        {
+            continue;
+        }
+        let (a, b) = (camera.project(frame.positions[i]), camera.project(frame.positions[j]));
+        let mut path = PathBuilder::new();
+        path.move_to(a.0, a.1);
+        path.line_to(b.0, b.1);
+        let Some(path) = path.finish() else { continue };
+        let strength = (force / mean.max(f32::MIN_POSITIVE)).min(4.0);
+        let mut paint = Paint::default();
+        paint.anti_alias = true;
+        paint.set_color_rgba8(220, (200.0 - 45.0 * strength).max(0.0) as u8, 30, 230);
+        let stroke = Stroke {
+            width: (0.6 + 0.6 * strength) * camera.scale.min(8.0) / 4.0,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+    }
+}
+
+/// Dark text with its baseline at `y`.
+fn draw_text(pixmap: &mut Pixmap, text: &str, x: f32, y: f32, size: f32) {
+    use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
+    let font = FontRef::try_from_slice(FONT).expect("the vendored font parses");
+    let scale = PxScale::from(size);
+    let scaled = font.as_scaled(scale);
+    let (width, height) = (pixmap.width() as i32, pixmap.height() as i32);
+    let data = pixmap.data_mut();
+    let mut pen = x;
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        let glyph = id.with_scale_and_position(scale, ab_glyph::point(pen, y));
+        pen += scaled.h_advance(id);
+        let Some(outline) = font.outline_glyph(glyph) else {
+            continue;
+        };
+        let bounds = outline.px_bounds();
+        outline.draw(|gx, gy, coverage| {
+            let (px, py) = (bounds.min.x as i32 + gx as i32, bounds.min.y as i32 + gy as i32);
+            if px < 0 || py < 0 || px >= width || py >= height {
+                return;
+            }
+            let at = 4 * (py * width + px) as usize;
+            for channel in &mut data[at..at + 3] {
+                *channel = (*channel as f32 * (1.0 - coverage) + 20.0 * coverage) as u8;
+            }
+        });
+    }
+}
