@@ -345,6 +345,9 @@ pub struct RunArgs {
     /// and the page stays up after the run until Ctrl-C.
     #[arg(long)]
     pub view: bool,
+    /// With --view: start paused, until the page's Resume (open the page first).
+    #[arg(long, requires = "view")]
+    pub paused: bool,
     #[command(flatten)]
     pub serve: ServeArgs,
 }

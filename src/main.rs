@@ -128,6 +128,8 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         loaded.scene.vibration.is_some(),
         args.quiet,
     );
+    // The view's server outlives the run: the page shows the end until Ctrl-C.
+    let mut view_server = None;
     let summary = if args.view {
         let particles = bnp::world::ParticleSet::from_scene(&loaded);
         let (hub, controls) = bnp::view::live_hub(&loaded.scene, &particles);
@@ -135,20 +137,20 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             .map_err(anyhow::Error::msg)?;
         println!("{}", server.url);
         warn_if_not_loopback(args.serve.bind);
-        let scene = loaded.scene.clone();
+        view_server = Some(server);
+        let scene = bnp::run::recorded_scene(&loaded);
         let live = |dir: &bnp::output::RunDirectory| -> Vec<Box<dyn bnp::output::Sink>> {
-            let view = bnp::view::LiveView::new(hub, controls, stop.clone(), dir.clone(), scene);
+            let view = bnp::view::LiveView::new(
+                hub,
+                controls,
+                stop.clone(),
+                dir.clone(),
+                scene,
+                args.paused,
+            );
             vec![Box::new(view)]
         };
-        let summary = bnp::run::run_scene_with(&loaded, &options, live, &stop, &mut observer)?;
-        if !summary.stopped_early {
-            eprintln!(
-                "view: the run has ended; {} shows its last state until Ctrl-C",
-                server.url
-            );
-            wait_for(&stop);
-        }
-        summary
+        bnp::run::run_scene_with(&loaded, &options, live, &stop, &mut observer)?
     } else {
         run_scene(&loaded, &options, &stop, &mut observer)?
     };
@@ -176,6 +178,13 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 .events_csv()
                 .display()
         );
+    }
+    if let (Some(server), false) = (&view_server, summary.stopped_early) {
+        eprintln!(
+            "view: the run has ended; {} shows its last state until Ctrl-C",
+            server.url
+        );
+        wait_for(&stop);
     }
     Ok(if summary.stopped_early {
         ExitCode::from(130)

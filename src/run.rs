@@ -206,7 +206,6 @@ type OpenedRun = (RunDirectory, Box<dyn Engine>, Option<OutputPosition>);
 /// (checked and recorded first), or a fresh engine in a new directory (beside the old run for
 /// `--overwrite`) with the resolved scene written.
 fn open_run(loaded: &LoadedScene, options: &RunOptions) -> Result<OpenedRun, RunError> {
-    let scene = &loaded.scene;
     Ok(if options.resume {
         let dir = RunDirectory::open(&options.out);
         let checkpoint = read_checkpoint(&dir.checkpoint_path(), loaded.particles.len())?;
@@ -220,15 +219,20 @@ fn open_run(loaded: &LoadedScene, options: &RunOptions) -> Result<OpenedRun, Run
         } else {
             RunDirectory::create(&options.out)?
         };
-        // The run directory's scene names its packing by absolute path, so `--resume` finds it.
-        let mut resolved = scene.clone();
-        resolved.packing.file = resolved
-            .packing
-            .file
-            .map(|f| std::path::absolute(loaded.base_dir.join(f)).unwrap_or_default());
-        dir.write_scene(&resolved.to_resolved_toml())?;
+        dir.write_scene(&recorded_scene(loaded).to_resolved_toml())?;
         (dir, build_engine(loaded), None)
     })
+}
+
+/// The scene as the run directory records it: its packing named by absolute path, so
+/// `--resume` and a rerun of the run's `scene.toml` find it from anywhere.
+pub fn recorded_scene(loaded: &LoadedScene) -> crate::scene::Scene {
+    let mut scene = loaded.scene.clone();
+    scene.packing.file = scene
+        .packing
+        .file
+        .map(|f| std::path::absolute(loaded.base_dir.join(f)).unwrap_or_default());
+    scene
 }
 
 /// The run's outputs: `series.csv`, the CSV snapshots and their VTK twins, `events.csv`, and

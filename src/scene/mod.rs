@@ -844,6 +844,7 @@ impl Scene {
         validate::validate_parameters(&self)?;
         self.resolve_defaults();
         self.check_time_step()?;
+        self.check_drive()?;
         analysis_plan(&self, self.run.dt.expect("defaults are resolved"))?;
         self.frames_every()?;
         Ok(self)

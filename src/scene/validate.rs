@@ -137,6 +137,48 @@ impl Scene {
 }
 
 impl Scene {
+    /// In `dem` mode, refuses a drive so violent that an impact at the base's peak speed
+    /// A 2 pi f would press the lightest sphere into the base past `run.max_overlap` (the
+    /// guard would stop the run at the first such impact): undamped linear spring, overlap
+    /// v sqrt(m / wall.kn).
+    pub fn check_drive(&self) -> Result<(), SceneError> {
+        let Some(v) = &self.vibration else {
+            return Ok(());
+        };
+        if self.run.mode != Mode::Dem {
+            return Ok(());
+        }
+        let Some((mass, radius)) = self
+            .species
+            .iter()
+            .map(|s| {
+                let d = s.diameter * (1.0 - s.polydispersity);
+                (s.mass_of(d), d / 2.0)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+        else {
+            return Ok(());
+        };
+        let drives = std::iter::once(("vibration.amplitude".to_string(), v.amplitude, v.frequency))
+            .chain(v.changes.iter().enumerate().map(|(k, c)| {
+                (format!("vibration.changes[{k}].amplitude"), c.amplitude, c.frequency)
+            }));
+        for (key, amplitude, frequency) in drives {
+            let speed = amplitude * 2.0 * std::f64::consts::PI * frequency;
+            let overlap = speed * (mass / self.wall.kn).sqrt();
+            let limit = self.run.max_overlap * radius;
+            if overlap > limit {
+                return Err(invalid(
+                    key,
+                    format!(
+                        "A = {amplitude} d0 at f = {frequency} 1/t0 moves the base at up to {speed:.3} d0/t0, which presses a sphere of radius {radius} about {overlap:.3} d0 into it, past run.max_overlap ({limit:.3} d0); lower the amplitude (or Gamma) or the frequency, or raise wall.kn"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Checks every parameter's range (what a scene needs before it has a packing, e.g. in
     /// `bnp prepare`); errors name the key.
     pub fn validate(&self) -> Result<(), SceneError> {

@@ -61,7 +61,12 @@ impl Sink for FrameFileSink {
     fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
         let meta = ViewMeta::of_run(&self.scene, engine.particles());
         let text = serde_json::to_string(&meta).expect("the meta always serialises");
-        crate::output::write_atomically(&self.meta_path, text.as_bytes())
+        crate::output::write_atomically(&self.meta_path, text.as_bytes())?;
+        if engine.steps() == 0 {
+            // The start too (with no force chains: no step has recorded contacts yet).
+            self.append(engine)?;
+        }
+        Ok(())
     }
 
     fn recording_needed(&self, engine: &dyn Engine) -> Recording {
@@ -73,15 +78,21 @@ impl Sink for FrameFileSink {
         if !self.every.due(engine.steps(), engine.time(), engine.dt()) {
             return Ok(());
         }
-        self.buffer.clear();
-        encode_frame(engine, FrameClock::default(), &mut self.buffer);
-        self.files
-            .append(engine.steps(), engine.time(), &self.buffer)
+        self.append(engine)
     }
 
     fn save_position(&self, position: &mut OutputPosition) -> Result<(), OutputError> {
         (position.frames_bytes, position.frames_index_bytes) = self.files.lengths()?;
         Ok(())
+    }
+}
+
+impl FrameFileSink {
+    fn append(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
+        self.buffer.clear();
+        encode_frame(engine, FrameClock::default(), &mut self.buffer);
+        self.files
+            .append(engine.steps(), engine.time(), &self.buffer)
     }
 }
 

@@ -27,6 +27,8 @@ pub struct LiveView {
     dir: RunDirectory,
     /// The scene as it runs now (with the drive changes made so far).
     scene: Scene,
+    /// The run's last step.
+    last_step: u64,
     large: Vec<bool>,
     history_every: u64,
     paused: bool,
@@ -39,24 +41,27 @@ pub struct LiveView {
 impl LiveView {
     /// The view of the run of `scene` in `dir`, publishing into `hub`; `controls` is the
     /// receiving end of the hub's control channel, `stop` the run's stop flag (a paused run
-    /// still stops on Ctrl-C).
+    /// still stops on Ctrl-C). A run that starts `paused` waits for the page's Resume.
     pub fn new(
         hub: Arc<Hub>,
         controls: mpsc::Receiver<ControlRequest>,
         stop: Arc<AtomicBool>,
         dir: RunDirectory,
         scene: Scene,
+        paused: bool,
     ) -> LiveView {
-        let steps_per_unit = scene.time_unit() / scene.run.dt.expect("defaults are resolved");
+        let dt = scene.run.dt.expect("defaults are resolved");
+        let steps_per_unit = scene.time_unit() / dt;
         LiveView {
             hub,
             controls,
             stop,
             dir,
             large: Vec::new(),
+            last_step: (scene.duration_t0() / dt).round() as u64,
             history_every: (steps_per_unit / HISTORY_PER_UNIT).round().max(1.0) as u64,
             scene,
-            paused: false,
+            paused,
             last_frame: None,
             last_clock: None,
             clock: FrameClock::default(),
@@ -232,7 +237,8 @@ impl Sink for LiveView {
         if engine.steps().is_multiple_of(self.history_every) {
             self.add_history(engine);
         }
-        if self.frame_due() {
+        // The last step too, so the page shows where the run ended.
+        if self.frame_due() || engine.steps() == self.last_step {
             self.publish(engine);
         }
         Ok(())

@@ -188,6 +188,11 @@ pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions)
         meta.unit_name,
         frame.scene_time
     );
+    if let Some(band) = tiny_skia::Rect::from_xywh(0.0, 0.0, width as f32, CAPTION) {
+        let mut paint = Paint::default();
+        paint.set_color_rgba8(250, 250, 248, 235);
+        pixmap.fill_rect(band, &paint, Transform::identity(), None);
+    }
     draw_text(&mut pixmap, &caption, 8.0, CAPTION - 8.0, 18.0);
     pixmap
 }

@@ -318,6 +318,7 @@ if (meta.live) {
     socket.onmessage = (event) => {
       show(event.data, true);
       if (!formFilled && lastFrame) { fillForm(lastFrame); formFilled = true; }
+      if (lastFrame.paused !== paused) { paused = lastFrame.paused; $('pause').textContent = paused ? 'Resume' : 'Pause'; }
     };
     socket.onopen = () => { state.ready = true; status('connected'); };
     socket.onclose = () => { status('the run has ended or the connection dropped; retrying…'); setTimeout(connect, 2000); };

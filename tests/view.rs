@@ -1,0 +1,719 @@
+//! The teaching view: the live stream against the run's own state, the drive controls and
+//! their record, the page in a real headless Chromium, replays, `bnp render`, bad input.
+
+use bnp::view::{decode_frame, FrameFile, ViewFrame};
+use std::io::{BufRead, BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const SMALL_BED: &str = "scenes/small_bed.toml";
+
+fn bnp() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_bnp"))
+}
+
+/// A `bnp` that serves a view: the child and the URL it printed first.
+struct Served {
+    child: Child,
+    url: String,
+}
+
+impl Served {
+    fn start(args: &[&str]) -> Served {
+        let mut child = bnp()
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("bnp starts");
+        let mut line = String::new();
+        BufReader::new(child.stdout.as_mut().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let url = line.trim().to_string();
+        assert!(
+            url.starts_with("http://127.0.0.1:") && url.ends_with('/'),
+            "the first line is the URL, got {url:?}"
+        );
+        Served { child, url }
+    }
+
+    fn address(&self) -> String {
+        self.url
+            .trim_start_matches("http://")
+            .trim_end_matches('/')
+            .to_string()
+    }
+
+    /// One HTTP request: (status, body).
+    fn request(&self, method: &str, path: &str, body: &str) -> (u16, Vec<u8>) {
+        let mut stream = std::net::TcpStream::connect(self.address()).unwrap();
+        stream.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        write!(
+            stream,
+            "{method} {path} HTTP/1.1\r\nHost: {}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+            self.address(),
+            body.len()
+        )
+        .unwrap();
+        let mut reply = Vec::new();
+        stream.read_to_end(&mut reply).unwrap();
+        let split = reply
+            .windows(4)
+            .position(|w| w == b"\r\n\r\n")
+            .expect("an HTTP reply");
+        let head = String::from_utf8_lossy(&reply[..split]).to_string();
+        let status = head.split_whitespace().nth(1).unwrap().parse().unwrap();
+        (status, reply[split + 4..].to_vec())
+    }
+
+    fn control(&self, body: &str) -> (u16, serde_json::Value) {
+        let (status, reply) = self.request("POST", "/control", body);
+        (status, serde_json::from_slice(&reply).expect("a JSON answer"))
+    }
+
+    /// The live frame stream.
+    fn connect(&self) -> tungstenite::WebSocket<std::net::TcpStream> {
+        let stream = std::net::TcpStream::connect(self.address()).unwrap();
+        stream.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+        let (socket, _) = tungstenite::client(format!("ws://{}/ws", self.address()), stream)
+            .expect("the WebSocket handshake");
+        socket
+    }
+
+    /// Ctrl-C, then the exit status and what the program wrote to stderr.
+    fn interrupt(mut self) -> (std::process::ExitStatus, String) {
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGINT) };
+        let status = wait_with_timeout(&mut self.child, Duration::from_secs(60));
+        let mut stderr = String::new();
+        self.child
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut stderr)
+            .unwrap();
+        (status, stderr)
+    }
+}
+
+fn wait_with_timeout(child: &mut Child, within: Duration) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if start.elapsed() > within {
+            child.kill().unwrap();
+            panic!("bnp did not exit within {within:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn next_frame(socket: &mut tungstenite::WebSocket<std::net::TcpStream>) -> ViewFrame {
+    loop {
+        match socket.read().expect("a frame") {
+            tungstenite::Message::Binary(bytes) => return decode_frame(&bytes).unwrap(),
+            tungstenite::Message::Close(_) => panic!("the stream closed"),
+            _ => {}
+        }
+    }
+}
+
+/// Waits until the run in `dir` has finished (its end-of-run plots exist).
+fn wait_for_plots(dir: &Path, within: Duration) {
+    let start = Instant::now();
+    while !dir.join("plots").join("rise.svg").exists() {
+        assert!(start.elapsed() < within, "the run in {} did not finish", dir.display());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn path_arg(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Particle positions of a CSV snapshot, by row.
+fn snapshot_positions(path: &Path) -> Vec<[f64; 3]> {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    reader
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            [2, 3, 4].map(|k| r[k].parse::<f64>().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn the_live_stream_shows_the_runs_own_state_and_changes_no_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let (live, plain) = (dir.path().join("live"), dir.path().join("plain"));
+    let common = [
+        "run",
+        SMALL_BED,
+        "--cycles",
+        "0.04",
+        "--quiet",
+        "--set",
+        "run.snapshots=[0.02, 0.04]",
+    ];
+    let served = Served::start(
+        &[
+            &common[..],
+            &[
+                "--set",
+                "run.frames_every=\"1 step\"",
+                "--out",
+                path_arg(&live),
+                "--view",
+                "--paused",
+                "--port",
+                "0",
+            ],
+        ]
+        .concat(),
+    );
+    let mut socket = served.connect();
+    let first = next_frame(&mut socket);
+    assert_eq!(first.step, 0, "a paused run shows its start");
+    assert!(first.clock.paused);
+    assert_eq!(first.positions.len(), 1501);
+    let (status, answer) = served.control(r#"{"action": "resume"}"#);
+    assert_eq!(status, 200, "{answer}");
+    let mut frames = vec![first];
+    loop {
+        let frame = next_frame(&mut socket);
+        // The last step, 0.04 cycles, is always sent (within half a step: dt ~ 2e-4 t0).
+        let done = frame.scene_time > 0.04 - 1.1e-5;
+        frames.push(frame);
+        if done {
+            break;
+        }
+    }
+    wait_for_plots(&live, Duration::from_secs(120));
+    let (status, _) = served.interrupt();
+    assert!(status.success(), "{status}");
+    assert!(frames.len() >= 2, "frames arrived while the run went on");
+
+    // Every streamed frame whose step the frame file holds is that frame, byte for byte in
+    // its state; the frame file's frames are the snapshots' states to f32 precision.
+    let mut file = FrameFile::open(&live).unwrap();
+    let steps: Vec<u64> = (0..file.len()).map(|k| file.frame(k).unwrap().step).collect();
+    let mut matched = 0;
+    for frame in &frames {
+        if let Ok(k) = steps.binary_search(&frame.step) {
+            let stored = file.frame(k).unwrap();
+            assert_eq!(stored.positions, frame.positions, "step {}", frame.step);
+            assert_eq!(stored.speeds, frame.speeds);
+            assert_eq!(stored.base_z, frame.base_z);
+            matched += 1;
+        }
+    }
+    assert_eq!(matched, frames.len(), "the frame file holds every step");
+    for (stem, time) in [("0.020", 0.02), ("0.040", 0.04)] {
+        let snapshot = snapshot_positions(&live.join(format!("snapshots/particles_{stem}.csv")));
+        let k = (0..file.len())
+            .find(|&k| {
+                let f = file.frame(k).unwrap();
+                (f.scene_time - time).abs() < 1.1e-5
+            })
+            .expect("a frame at each snapshot time");
+        let frame = file.frame(k).unwrap();
+        for (a, b) in frame.positions.iter().zip(&snapshot) {
+            assert_eq!(*a, b.map(|x| x as f32), "snapshot {stem}");
+        }
+    }
+
+    // The same run without the view (and without its frame file) writes the same series.
+    let status = bnp()
+        .args(common)
+        .args(["--out", path_arg(&plain)])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let read = |d: &PathBuf| std::fs::read(d.join("series.csv")).unwrap();
+    assert_eq!(read(&live), read(&plain), "--view changed the series");
+}
+
+/// A small bed shaken fast (2 t0 a cycle), so a drive change shows within seconds.
+const FAST: [&str; 4] = [
+    "--set",
+    "vibration.frequency=0.5",
+    "--set",
+    "vibration.amplitude=1.0",
+];
+
+/// Largest |base_z| over the series rows with cycle in [from, to).
+fn base_amplitude(series: &Path, from: f64, to: f64) -> f64 {
+    let mut reader = csv::Reader::from_path(series).unwrap();
+    let headers = reader.headers().unwrap().clone();
+    let column = |name: &str| headers.iter().position(|h| h == name).unwrap();
+    let (cycle, base) = (column("cycle"), column("base_z"));
+    reader
+        .records()
+        .map(|r| r.unwrap())
+        .filter_map(|r| {
+            let c: f64 = r[cycle].parse().unwrap();
+            (c >= from && c < to).then(|| r[base].parse::<f64>().unwrap().abs())
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replays_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (live, rerun) = (dir.path().join("live"), dir.path().join("rerun"));
+    let served = Served::start(
+        &[
+            &["run", SMALL_BED, "--cycles", "2", "--quiet"][..],
+            &FAST[..],
+            &["--set", "run.series_every=0.01", "--out", path_arg(&live)],
+            &["--view", "--paused", "--port", "0"],
+        ]
+        .concat(),
+    );
+    // Malformed and refused controls change nothing; the run goes on.
+    let (status, answer) = served.control("{not json");
+    assert_eq!(status, 400, "{answer}");
+    let (status, answer) = served.control(r#"{"action": "drive", "frequency": -1}"#);
+    assert_eq!(status, 422, "{answer}");
+    let (status, answer) = served.control(r#"{"action": "drive", "gamma": 1e6}"#);
+    assert_eq!(status, 422, "a drive too violent for dt is refused: {answer}");
+    // Gamma = 0.5 at f = 0.5: A = 0.5 g / (2 pi 0.5)^2.
+    let (status, answer) = served.control(r#"{"action": "drive", "gamma": 0.5}"#);
+    assert_eq!(status, 200, "{answer}");
+    let message = answer["message"].as_str().unwrap();
+    assert!(message.contains("from cycle 1.000"), "{message}");
+    served.control(r#"{"action": "resume"}"#);
+    wait_for_plots(&live, Duration::from_secs(300));
+    let (status, stderr) = served.interrupt();
+    assert!(status.success(), "{stderr}");
+    assert!(stderr.contains("malformed control"), "{stderr}");
+
+    let new_amplitude = 0.5 / (2.0 * std::f64::consts::PI * 0.5f64).powi(2);
+    let series = live.join("series.csv");
+    let before = base_amplitude(&series, 0.0, 1.0);
+    let after = base_amplitude(&series, 1.0, 2.0);
+    assert!((before - 1.0).abs() < 1e-3, "cycle 0 moves with A = 1: {before}");
+    assert!(
+        (after - new_amplitude).abs() < 1e-3,
+        "cycle 1 moves with A = {new_amplitude}: {after}"
+    );
+    let log = std::fs::read_to_string(live.join("drive_changes.csv")).unwrap();
+    assert_eq!(log.lines().count(), 2, "{log}");
+    assert!(log.starts_with("step,t,at_cycle,amplitude,frequency,gamma"));
+    let scene = std::fs::read_to_string(live.join("scene.toml")).unwrap();
+    assert!(scene.contains("# drive changed at t = "), "{scene}");
+
+    // The run's own scene.toml replays the change: the same series, bit for bit.
+    let status = bnp()
+        .args(["run", path_arg(&live.join("scene.toml")), "--quiet"])
+        .args(["--out", path_arg(&rerun)])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert_eq!(
+        std::fs::read(&series).unwrap(),
+        std::fs::read(rerun.join("series.csv")).unwrap(),
+        "the rerun of the run's scene differs"
+    );
+}
+
+#[test]
+fn a_browser_that_goes_away_mid_stream_does_not_stop_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let served = Served::start(
+        &[
+            &["run", SMALL_BED, "--cycles", "0.5", "--quiet"][..],
+            &FAST[..],
+            &["--out", path_arg(&out), "--view", "--port", "0"],
+        ]
+        .concat(),
+    );
+    for _ in 0..3 {
+        let mut socket = served.connect();
+        next_frame(&mut socket);
+        drop(socket); // gone without a close handshake
+    }
+    wait_for_plots(&out, Duration::from_secs(120));
+    let (status, stderr) = served.interrupt();
+    assert!(status.success(), "{stderr}");
+    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    let last: f64 = series
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((last - 0.5).abs() < 1e-3, "the run reached its end: cycle {last}");
+}
+
+#[test]
+fn serving_on_a_taken_port_or_a_foreign_address_is_a_clear_error_that_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let out = dir.path().join("run");
+    let output = bnp()
+        .args(["run", SMALL_BED, "--cycles", "0.01", "--quiet", "--view"])
+        .args(["--port", &port, "--out", path_arg(&out)])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(stderr.contains("in use") && stderr.contains("--port 0"), "{stderr}");
+    assert!(!out.exists(), "nothing is written before the view serves");
+    // 192.0.2.1 is TEST-NET-1: never an address of this machine (no traffic is sent).
+    let output = bnp()
+        .args(["run", SMALL_BED, "--cycles", "0.01", "--quiet", "--view"])
+        .args(["--bind", "192.0.2.1", "--port", "0", "--out", path_arg(&out)])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(stderr.contains("--bind"), "{stderr}");
+    let output = bnp()
+        .args(["run", SMALL_BED, "--paused"])
+        .output()
+        .unwrap();
+    assert!(!output.status.success(), "--paused needs --view");
+}
+
+fn finished_run_with_frames(dir: &Path) -> PathBuf {
+    let out = dir.join("run");
+    let status = bnp()
+        .args(["run", SMALL_BED, "--cycles", "0.5", "--quiet"])
+        .args(FAST)
+        .args(["--set", "run.frames_every=0.05", "--out", path_arg(&out)])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    out
+}
+
+#[test]
+fn a_replay_serves_every_frame_of_the_file_and_a_run_without_frames_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = finished_run_with_frames(dir.path());
+    let mut file = FrameFile::open(&out).unwrap();
+    assert_eq!(file.len(), 11, "t = 0 and every 0.05 cycles to 0.5");
+    let served = Served::start(&["view", path_arg(&out), "--port", "0"]);
+    let (status, meta) = served.request("GET", "/meta", "");
+    assert_eq!(status, 200);
+    let meta: serde_json::Value = serde_json::from_slice(&meta).unwrap();
+    assert_eq!(meta["live"], false);
+    assert_eq!(meta["frame_times"].as_array().unwrap().len(), 11);
+    assert!(!meta["history"].as_array().unwrap().is_empty(), "the rise curve from series.csv");
+    for k in [0, 5, 10] {
+        let (status, bytes) = served.request("GET", &format!("/frame/{k}"), "");
+        assert_eq!(status, 200);
+        assert_eq!(decode_frame(&bytes).unwrap(), file.frame(k).unwrap());
+    }
+    let (status, _) = served.request("GET", "/frame/11", "");
+    assert_eq!(status, 404);
+    let (status, _) = served.control(r#"{"action": "pause"}"#);
+    assert_eq!(status, 409, "a replay has no controls");
+    served.interrupt();
+
+    let bare = dir.path().join("bare");
+    let status = bnp()
+        .args(["run", SMALL_BED, "--cycles", "0.01", "--quiet", "--out", path_arg(&bare)])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let pics = dir.path().join("pics");
+    for (command, extra) in [("view", ["--port", "0"]), ("render", ["--out", path_arg(&pics)])] {
+        let output = bnp()
+            .args([command, path_arg(&bare)])
+            .args(extra)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{command}");
+        assert!(stderr.contains("run.frames_every"), "{command}: {stderr}");
+    }
+}
+
+/// Pixel luminance variance of a PNG, and its size.
+fn picture_variance(png: &[u8]) -> (f64, (u32, u32)) {
+    let pixmap = tiny_skia::Pixmap::decode_png(png).unwrap();
+    let luminance: Vec<f64> = pixmap
+        .pixels()
+        .iter()
+        .map(|p| 0.3 * p.red() as f64 + 0.6 * p.green() as f64 + 0.1 * p.blue() as f64)
+        .collect();
+    let mean = luminance.iter().sum::<f64>() / luminance.len() as f64;
+    let variance =
+        luminance.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / luminance.len() as f64;
+    (variance, (pixmap.width(), pixmap.height()))
+}
+
+#[test]
+fn render_draws_pictures_of_the_requested_size_that_show_spheres() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = finished_run_with_frames(dir.path());
+    let pics = dir.path().join("pics");
+    for view in ["side", "cutaway", "top"] {
+        let status = bnp()
+            .args(["render", path_arg(&out), "--out", path_arg(&pics.join(view))])
+            .args(["--every", "5", "--view", view, "--size", "320x240", "--chains", "--gif"])
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let names: Vec<String> = std::fs::read_dir(pics.join(view))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names.len(), 4, "frames 0, 5, 10 and the GIF: {names:?}");
+        let png = std::fs::read(pics.join(view).join("frame_00005.png")).unwrap();
+        let (variance, size) = picture_variance(&png);
+        assert_eq!(size, (320, 240));
+        assert!(variance > 100.0, "{view}: the picture is nearly uniform ({variance})");
+        let gif = std::fs::read(pics.join(view).join("frames.gif")).unwrap();
+        assert!(gif.starts_with(b"GIF89a"));
+    }
+    let output = bnp()
+        .args(["render", path_arg(&out), "--out", path_arg(&pics), "--size", "20x20"])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--size"));
+}
+
+/// A headless Chromium driven over the DevTools protocol (its WebSocket, tungstenite).
+mod browser {
+    use serde_json::{json, Value};
+    use std::io::{BufRead, BufReader};
+    use std::process::{Child, Command, Stdio};
+    use std::time::{Duration, Instant};
+
+    pub struct Browser {
+        child: Child,
+        socket: tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>,
+        session: String,
+        next_id: u64,
+        /// Console errors and uncaught exceptions seen so far.
+        pub errors: Vec<String>,
+        _profile: tempfile::TempDir,
+    }
+
+    impl Browser {
+        /// Opens `url` in a new headless Chromium (software WebGL: SwiftShader).
+        pub fn open(url: &str) -> Browser {
+            let profile = tempfile::tempdir().unwrap();
+            let mut child = Command::new("chromium")
+                .args([
+                    "--headless",
+                    "--no-sandbox",
+                    "--disable-gpu-sandbox",
+                    "--use-angle=swiftshader",
+                    "--enable-unsafe-swiftshader",
+                    "--remote-debugging-port=0",
+                    "--window-size=1280,800",
+                    "--no-first-run",
+                    "about:blank",
+                ])
+                .arg(format!("--user-data-dir={}", profile.path().display()))
+                .stderr(Stdio::piped())
+                .stdout(Stdio::null())
+                .spawn()
+                .expect("chromium is installed (.ci/run installs Debian's chromium)");
+            let stderr = child.stderr.take().unwrap();
+            let mut lines = BufReader::new(stderr).lines();
+            let endpoint = loop {
+                let line = lines.next().expect("chromium prints its DevTools address").unwrap();
+                if let Some(at) = line.find("ws://") {
+                    break line[at..].trim().to_string();
+                }
+            };
+            // Keep draining stderr so chromium never blocks on it.
+            std::thread::spawn(move || for _ in lines {});
+            let (socket, _) = tungstenite::connect(endpoint).expect("the DevTools socket");
+            let mut browser = Browser {
+                child,
+                socket,
+                session: String::new(),
+                next_id: 0,
+                errors: Vec::new(),
+                _profile: profile,
+            };
+            let target = browser.call("Target.createTarget", json!({ "url": "about:blank" }));
+            let target_id = target["targetId"].as_str().unwrap().to_string();
+            let attached = browser.call(
+                "Target.attachToTarget",
+                json!({ "targetId": target_id, "flatten": true }),
+            );
+            browser.session = attached["sessionId"].as_str().unwrap().to_string();
+            browser.call("Runtime.enable", json!({}));
+            browser.call("Log.enable", json!({}));
+            browser.call("Page.enable", json!({}));
+            browser.call("Page.navigate", json!({ "url": url }));
+            browser
+        }
+
+        /// Sends a command (to the page's session once attached) and returns its result,
+        /// noting the error events that arrive meanwhile.
+        pub fn call(&mut self, method: &str, params: Value) -> Value {
+            self.next_id += 1;
+            let id = self.next_id;
+            let mut message = json!({ "id": id, "method": method, "params": params });
+            if !self.session.is_empty() {
+                message["sessionId"] = json!(self.session);
+            }
+            self.socket
+                .send(tungstenite::Message::Text(message.to_string().into()))
+                .unwrap();
+            loop {
+                let text = match self.socket.read().unwrap() {
+                    tungstenite::Message::Text(text) => text,
+                    _ => continue,
+                };
+                let reply: Value = serde_json::from_str(&text).unwrap();
+                self.note_errors(&reply);
+                if reply["id"] == json!(id) {
+                    assert!(reply.get("error").is_none(), "{method}: {reply}");
+                    return reply["result"].clone();
+                }
+            }
+        }
+
+        fn note_errors(&mut self, event: &Value) {
+            let params = &event["params"];
+            match event["method"].as_str() {
+                Some("Runtime.exceptionThrown") => {
+                    self.errors.push(params["exceptionDetails"].to_string())
+                }
+                Some("Runtime.consoleAPICalled") if params["type"] == "error" => {
+                    self.errors.push(params["args"].to_string())
+                }
+                Some("Log.entryAdded") if params["entry"]["level"] == "error" => {
+                    self.errors.push(params["entry"].to_string())
+                }
+                _ => {}
+            }
+        }
+
+        /// Evaluates `expression` in the page (awaiting a promise) and returns its value.
+        pub fn eval(&mut self, expression: &str) -> Value {
+            let result = self.call(
+                "Runtime.evaluate",
+                json!({ "expression": expression, "returnByValue": true, "awaitPromise": true }),
+            );
+            result["result"]["value"].clone()
+        }
+
+        /// Waits until `expression` is true in the page.
+        pub fn wait_for(&mut self, expression: &str, within: Duration) {
+            let start = Instant::now();
+            while self.eval(expression) != json!(true) {
+                assert!(
+                    start.elapsed() < within,
+                    "the page never had {expression}; errors: {:?}",
+                    self.errors
+                );
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        }
+
+        /// A PNG of the page.
+        pub fn screenshot(&mut self) -> Vec<u8> {
+            use base64::Engine;
+            let shot = self.call("Page.captureScreenshot", json!({ "format": "png" }));
+            base64::engine::general_purpose::STANDARD
+                .decode(shot["data"].as_str().unwrap())
+                .unwrap()
+        }
+    }
+
+    impl Drop for Browser {
+        fn drop(&mut self) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+#[test]
+fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_drive() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("live");
+    let served = Served::start(
+        &[
+            &["run", SMALL_BED, "--cycles", "2", "--quiet"][..],
+            &FAST[..],
+            &["--set", "run.series_every=0.01", "--out", path_arg(&out)],
+            &["--view", "--paused", "--port", "0"],
+        ]
+        .concat(),
+    );
+    let mut page = browser::Browser::open(&served.url);
+    page.wait_for(
+        "window.bnpView !== undefined && window.bnpView.framesReceived > 0",
+        Duration::from_secs(90),
+    );
+    assert_eq!(page.eval("window.bnpView.sphereCount"), serde_json::json!(1501));
+    // Resume and set Gamma = 0.5 through the page's own controls, as a teacher would.
+    page.eval("document.getElementById('pause').click()");
+    page.wait_for(
+        "document.getElementById('status').textContent === 'running'",
+        Duration::from_secs(30),
+    );
+    page.eval(
+        "(() => { const g = document.getElementById('gamma'); g.value = '0.5'; \
+         g.dispatchEvent(new Event('input')); document.getElementById('apply').click(); })()",
+    );
+    page.wait_for(
+        "document.getElementById('status').textContent.startsWith('from cycle 1.000')",
+        Duration::from_secs(30),
+    );
+    page.wait_for(
+        "window.bnpView.lastFrame.sceneTime > 0.3",
+        Duration::from_secs(120),
+    );
+    let png = page.screenshot();
+    std::fs::write(dir.path().join("live.png"), &png).unwrap();
+    let (variance, _) = picture_variance(&png);
+    assert!(variance > 100.0, "the page is nearly blank ({variance})");
+    assert!(page.errors.is_empty(), "console errors: {:?}", page.errors);
+    drop(page);
+    wait_for_plots(&out, Duration::from_secs(300));
+    served.interrupt();
+    let new_amplitude = 0.5 / (2.0 * std::f64::consts::PI * 0.5f64).powi(2);
+    let after = base_amplitude(&out.join("series.csv"), 1.0, 2.0);
+    assert!(
+        (after - new_amplitude).abs() < 1e-3,
+        "the page's Gamma moved the base from cycle 1: A = {after}, expected {new_amplitude}"
+    );
+
+    // A replay in the browser: the slider's frames load and draw.
+    let replayed = finished_run_with_frames(&dir.path().join("replay"));
+    let served = Served::start(&["view", path_arg(&replayed), "--port", "0"]);
+    let mut page = browser::Browser::open(&served.url);
+    page.wait_for(
+        "window.bnpView !== undefined && window.bnpView.ready === true",
+        Duration::from_secs(90),
+    );
+    page.eval(
+        "(() => { const s = document.getElementById('slider'); s.value = '10'; \
+         s.dispatchEvent(new Event('input')); })()",
+    );
+    page.wait_for(
+        "window.bnpView.lastFrame.sceneTime > 0.49",
+        Duration::from_secs(60),
+    );
+    let png = page.screenshot();
+    std::fs::write(dir.path().join("replay.png"), &png).unwrap();
+    assert!(picture_variance(&png).0 > 100.0);
+    assert!(page.errors.is_empty(), "console errors: {:?}", page.errors);
+    if let Ok(keep) = std::env::var("BNP_KEEP_SCREENSHOTS") {
+        for name in ["live.png", "replay.png"] {
+            std::fs::copy(dir.path().join(name), Path::new(&keep).join(name)).unwrap();
+        }
+    }
+}
