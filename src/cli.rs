@@ -394,6 +394,9 @@ pub enum BenchCommand {
     /// What the in-run analysis (networks and strong subnetwork every step) and the contact
     /// stream cost a run, as overheads over the same run without them.
     InRun(BenchInRunArgs),
+    /// What the live view costs a run: no browser, one browser, a stalled browser, as
+    /// overheads over the same run without the view; a frame's size and encoding time.
+    View(BenchViewArgs),
     /// bnp `dem` against LAMMPS (1 and 2 processes) on the same bed, and their force difference.
     VsLammps(BenchVsLammpsArgs),
     /// Cost per particle-step and peak memory against the bed's size (1.5k to 120k spheres),
@@ -417,6 +420,22 @@ pub struct BenchInRunArgs {
     /// Steps between the contact stream's frames.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
     pub stream_every: u64,
+    /// Runs of each configuration (alternating; the best is kept).
+    #[arg(long, default_value_t = 3, value_parser = at_least_one)]
+    pub repeats: usize,
+    /// Override a scene key (repeatable), e.g. --set run.threads=1.
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchViewArgs {
+    /// Scene whose bed is run.
+    #[arg(default_value = "scenes/bnp_7601.toml")]
+    pub scene: PathBuf,
+    /// Steps of each run.
+    #[arg(long, default_value_t = 3000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub steps: u64,
     /// Runs of each configuration (alternating; the best is kept).
     #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     pub repeats: usize,

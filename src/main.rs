@@ -13,7 +13,7 @@ use bnp_analysis::timeline::Part;
 use clap::Parser;
 use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchInRunArgs, BenchScalingArgs,
-    BenchStabilityArgs, BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs,
+    BenchStabilityArgs, BenchTradeoffArgs, BenchViewArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs,
     ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs, ImportCommand,
     MetricsArgs, PlotArgs, PrepareArgs, RenderArgs, RunArgs, SweepArgs, SweepCommand, ViewArgs,
 };
@@ -64,6 +64,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench {
             which: BenchCommand::InRun(args),
         } => bench_in_run(args),
+        Command::Bench {
+            which: BenchCommand::View(args),
+        } => bench_view(args),
         Command::Bench {
             which: BenchCommand::VsLammps(args),
         } => bench_vs_lammps(args),
@@ -307,6 +310,15 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
 fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&args.scene, &args.overrides)?;
     println!("{}", bnp::bench::dem::bench_dem(&loaded, args.steps));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_view(args: BenchViewArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_scene(&args.scene, &args.overrides)?;
+    println!(
+        "{}",
+        bnp::bench::view::bench_view(&loaded, args.steps, args.repeats)?
+    );
     Ok(ExitCode::SUCCESS)
 }
 

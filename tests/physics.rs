@@ -179,7 +179,7 @@ fn rising_wall_drags_a_sphere_pressed_against_it_with_mu_times_the_normal_force(
     scene.vibration = Some(bnp::scene::VibrationParams {
         amplitude: 7.5,
         frequency: 0.107,
-        gamma: None,
+        ..Default::default()
     });
     scene.container.wall_moves = true;
     let radius = scene.container.diameter / 2.0;

@@ -146,3 +146,53 @@ fn vibration_gamma_sets_the_amplitude_and_excludes_it() {
         "{negative}"
     );
 }
+
+#[test]
+fn drive_changes_start_at_cycle_starts_keep_the_base_continuous_and_are_checked() {
+    let load = |o: &[&str]| {
+        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+        load_scene(&small_bed_path(), &o)
+    };
+    // At cycle 2 to Gamma = 2 (same frequency); at cycle 3 to f = 0.214, whose third cycle
+    // start is 1.5 of the scene's cycles later (a change falls on a cycle start of the drive
+    // before it); there to Gamma = 1.
+    let loaded = load(&[
+        "vibration.changes=[{at_cycle = 2, gamma = 2.0}, {at_cycle = 3, amplitude = 1.0, frequency = 0.214}, {at_cycle = 4.5, gamma = 1.0}]",
+    ])
+    .unwrap();
+    let v = loaded.scene.vibration.clone().unwrap();
+    assert_eq!(v.changes[0].frequency, 0.107, "the frequency carries over");
+    assert!((v.changes[0].gamma_of(1.0) - 2.0).abs() < 1e-12);
+    assert_eq!(v.changes[2].frequency, 0.214);
+    assert!((v.changes[2].gamma_of(1.0) - 1.0).abs() < 1e-12);
+    let drive = bnp::world::Drive::of_scene(&loaded.scene);
+    let period = 1.0 / 0.107;
+    for (k, &at) in [2.0, 3.0, 4.5].iter().enumerate() {
+        let t = at * period;
+        let (before, after) = (drive.z(t - 1e-9), drive.z(t + 1e-9));
+        assert!(before.abs() < 1e-6 && after.abs() < 1e-6, "change {k}: z jumps");
+        assert_eq!(drive.at(t + 1e-9).amplitude, drive.segments()[k + 1].amplitude);
+    }
+    // Before the first change, the one-sine drive bit for bit.
+    let omega = 2.0 * std::f64::consts::PI * 0.107;
+    for t in [0.3, 5.0, 18.0] {
+        assert_eq!(drive.z(t), v.amplitude * (omega * t).sin());
+    }
+    assert!((drive.next_cycle_start(3.0 * period + 0.1) - 3.5 * period).abs() < 1e-9);
+
+    let refused = |o: &str| load(&[o]).map(|_| ()).unwrap_err().to_string();
+    let off = refused("vibration.changes=[{at_cycle = 2.3, gamma = 2.0}]");
+    assert!(
+        off.contains("vibration.changes[0].at_cycle") && off.contains("at_cycle = 3"),
+        "{off}"
+    );
+    let both = refused("vibration.changes=[{at_cycle = 2, gamma = 2.0, amplitude = 1.0}]");
+    assert!(both.contains("amplitude and gamma are both given"), "{both}");
+    let late = refused("vibration.changes=[{at_cycle = 3, gamma = 2.0}, {at_cycle = 2, gamma = 1.0}]");
+    assert!(late.contains("vibration.changes[1].at_cycle"), "{late}");
+    let violent = refused("vibration.changes=[{at_cycle = 1, gamma = 1e7}]");
+    assert!(
+        violent.contains("vibration.changes[0].amplitude") && violent.contains("run.max_overlap"),
+        "{violent}"
+    );
+}

@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// Hears nothing: the bench times the runs itself.
-struct Silent;
+pub(crate) struct Silent;
 
 impl RunObserver for Silent {
     fn warn(&mut self, _message: &str) {}
@@ -20,14 +20,14 @@ impl RunObserver for Silent {
 
 /// The three configurations.
 #[derive(Clone, Copy)]
-enum Extra {
+pub(crate) enum Extra {
     Nothing,
     NetworksEveryStep,
     Stream(u64),
 }
 
 /// `loaded` shortened to `steps` steps with `extra` as its only optional output.
-fn configured(loaded: &LoadedScene, steps: u64, extra: Extra) -> LoadedScene {
+pub(crate) fn configured(loaded: &LoadedScene, steps: u64, extra: Extra) -> LoadedScene {
     let mut l = loaded.clone();
     let length = steps as f64 * loaded.dt() / l.scene.time_unit();
     let run = &mut l.scene.run;

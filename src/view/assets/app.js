@@ -6,7 +6,7 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 const PALETTE = ['#4682c8', '#e67828', '#5aaa5a', '#c8465a', '#966ec8', '#c8b43c'];
 const $ = (id) => document.getElementById(id);
 // What the tests read.
-const state = { ready: false, sphereCount: 0, framesReceived: 0, lastFrame: null, errors: [] };
+const state = { ready: false, sphereCount: 0, framesReceived: 0, lastFrame: null, errors: [], drawMs: 0, renderMs: 0, measure: false };
 window.bnpView = state;
 window.addEventListener('error', (e) => state.errors.push(String(e.message)));
 
@@ -234,10 +234,14 @@ function plot(marker) {
   }
 }
 
+// Moving averages of the page's own cost, ms (`examples/view_page_timing.rs` reads them).
+const average = (old, sample) => (old === 0 ? sample : 0.9 * old + 0.1 * sample);
 function show(buffer, fromStream) {
   const frame = decodeFrame(buffer);
   turnCut();
+  const started = performance.now();
   draw(frame);
+  state.drawMs = average(state.drawMs, performance.now() - started);
   if (fromStream) {
     const point = risePoint(frame);
     if (!history.length || point[0] > history[history.length - 1][0]) history.push(point);
@@ -270,7 +274,10 @@ function loop() {
   turnCut();
   if (redrawDue && lastFrame && !meta.live) { draw(lastFrame); }
   redrawDue = false;
+  const started = performance.now();
   renderer.render(scene, camera);
+  if (state.measure) renderer.getContext().finish(); // time the drawing, not its queueing
+  state.renderMs = average(state.renderMs, performance.now() - started);
   if (plotDue) { plot(lastFrame && !meta.live ? lastFrame.sceneTime : undefined); plotDue = false; }
   requestAnimationFrame(loop);
 }
