@@ -196,6 +196,13 @@ fn the_live_stream_shows_the_runs_own_state_and_changes_no_result() {
     let (status, _) = served.interrupt();
     assert!(status.success(), "{status}");
     assert!(frames.len() >= 2, "frames arrived while the run went on");
+    assert!(
+        frames[..frames.len() - 1]
+            .iter()
+            .filter(|f| f.step > 0)
+            .all(|f| !f.chains.is_empty()),
+        "every frame sent while the bed rests on the base carries its force chains"
+    );
 
     // Every streamed frame whose step the frame file holds is that frame, byte for byte in
     // its state; the frame file's frames are the snapshots' states to f32 precision.

@@ -60,6 +60,7 @@ pub fn bench_view(loaded: &LoadedScene, steps: u64, repeats: usize) -> Result<St
     }
     let _ = std::fs::remove_dir_all(&root);
     let (bytes, encode_ms, chains) = frame_cost(loaded);
+    let record_ms = recording_cost(loaded, repeats);
     let mut report = String::new();
     let per_step = |s: f64| 1e3 * s / steps as f64;
     let _ = writeln!(
@@ -86,6 +87,13 @@ pub fn bench_view(loaded: &LoadedScene, steps: u64, repeats: usize) -> Result<St
     let _ = writeln!(
         report,
         "a frame of this bed after a step: {bytes} B ({chains} force chains), encoded in {encode_ms:.3} ms"
+    );
+    let per_frame = encode_ms + record_ms;
+    let _ = writeln!(
+        report,
+        "the run's own cost per frame: encoding {encode_ms:.3} ms + recording the step's pushing pairs {record_ms:.3} ms = {per_frame:.3} ms; at {} frames per wall second, {:.2}% of the run's time",
+        crate::view::FRAME_RATE,
+        100.0 * per_frame * crate::view::FRAME_RATE / 1e3
     );
     Ok(report)
 }
@@ -156,6 +164,29 @@ fn watch(url: &str, reads: bool, read: &AtomicU64, done: &AtomicBool) {
             Err(_) => break,
         }
     }
+}
+
+/// What recording the pushing pairs adds to a step, ms: steps with and without it,
+/// alternating in blocks, best of `repeats`.
+fn recording_cost(loaded: &LoadedScene, repeats: usize) -> f64 {
+    let mut engine = build_engine(loaded);
+    let block = 100;
+    let mut best = [f64::INFINITY; 2];
+    for _ in 0..repeats {
+        for (k, level) in [Recording::Off, Recording::PushingPairs].into_iter().enumerate() {
+            let clock = Instant::now();
+            for _ in 0..block {
+                engine.set_recording(level);
+                if engine.step().is_err() {
+                    return f64::NAN;
+                }
+                // As the run loop does between frames: recording off again after the frame.
+                engine.set_recording(Recording::Off);
+            }
+            best[k] = best[k].min(1e3 * clock.elapsed().as_secs_f64() / block as f64);
+        }
+    }
+    (best[1] - best[0]).max(0.0)
 }
 
 /// (bytes, encoding time in ms, force chains) of a frame of the bed after one step.

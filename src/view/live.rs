@@ -237,8 +237,11 @@ impl Sink for LiveView {
         if engine.steps().is_multiple_of(self.history_every) {
             self.add_history(engine);
         }
-        // The last step too, so the page shows where the run ended.
-        if self.frame_due() || engine.steps() == self.last_step {
+        // Due frames go out from the step that recorded the force chains for them (a frame
+        // that fell due during a step waits one more), and the last step's, so the page shows
+        // where the run ended.
+        let recorded = engine.recording() >= Recording::PushingPairs;
+        if (self.frame_due() && recorded) || engine.steps() == self.last_step {
             self.publish(engine);
         }
         Ok(())

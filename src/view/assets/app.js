@@ -99,8 +99,11 @@ state.sphereCount = meshes.reduce((sum, m) => sum + m.mesh.count, 0);
 // Force chains: instanced thin cylinders, width and colour by F_n over the mean.
 const CHAIN_CAPACITY = 4 * n + 16;
 const chainGeometry = new THREE.CylinderGeometry(1, 1, 1, 6, 1, true);
-const chainMaterial = new THREE.MeshLambertMaterial({ color: 0xffffff });
+// Unlit and drawn over the spheres: the chains run between the centres of touching spheres,
+// so a depth-tested rod would hide inside them.
+const chainMaterial = new THREE.MeshBasicMaterial({ color: 0xffffff, depthTest: false, transparent: true, opacity: 0.9 });
 const chains = new THREE.InstancedMesh(chainGeometry, chainMaterial, CHAIN_CAPACITY);
+chains.renderOrder = 10;
 chains.instanceColor = new THREE.InstancedBufferAttribute(new Float32Array(3 * CHAIN_CAPACITY), 3);
 chains.count = 0;
 chains.frustumCulled = false;
@@ -175,10 +178,10 @@ function draw(frame) {
       const length = direction.length();
       if (length === 0) continue;
       quaternion.setFromUnitVectors(up, direction.divideScalar(length));
-      const width = 0.05 + 0.06 * strength;
+      const width = 0.04 + 0.05 * strength;
       matrix.compose(position, quaternion, scale.set(width, length, width));
       chains.setMatrixAt(count, matrix);
-      chains.setColorAt(count, colour.setHSL(0.16 - 0.04 * strength, 1.0, 0.5));
+      chains.setColorAt(count, colour.setHSL(0.14 - 0.035 * strength, 1.0, 0.5));
       count++;
     }
     chains.instanceMatrix.needsUpdate = true;
