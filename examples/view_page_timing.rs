@@ -46,8 +46,14 @@ fn main() -> anyhow::Result<()> {
         };
         std::thread::spawn(move || {
             let sinks = |dir: &bnp::output::RunDirectory| -> Vec<Box<dyn bnp::output::Sink>> {
-                let view =
-                    bnp::view::LiveView::new(hub, controls, stop.clone(), dir.clone(), scene, false);
+                let view = bnp::view::LiveView::new(
+                    hub,
+                    controls,
+                    stop.clone(),
+                    dir.clone(),
+                    scene,
+                    false,
+                );
                 vec![Box::new(view)]
             };
             run_scene_with(&loaded, &options, sinks, &stop, &mut Silent).map(|s| s.steps)
@@ -63,7 +69,10 @@ fn main() -> anyhow::Result<()> {
     let mut most_chains = 0;
     while clock.elapsed().as_secs_f64() < seconds {
         std::thread::sleep(Duration::from_millis(250));
-        let chains = page.eval("window.bnpView.lastFrame.chains").as_u64().unwrap_or(0);
+        let chains = page
+            .eval("window.bnpView.lastFrame.chains")
+            .as_u64()
+            .unwrap_or(0);
         if let (Some(path), true) = (&screenshot, chains > most_chains) {
             most_chains = chains;
             std::fs::write(path, page.screenshot())?;

@@ -13,9 +13,10 @@ use bnp_analysis::timeline::Part;
 use clap::Parser;
 use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchInRunArgs, BenchScalingArgs,
-    BenchStabilityArgs, BenchTradeoffArgs, BenchViewArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs,
-    ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs, ImportCommand,
-    MetricsArgs, PlotArgs, PrepareArgs, RenderArgs, RunArgs, SweepArgs, SweepCommand, ViewArgs,
+    BenchStabilityArgs, BenchTradeoffArgs, BenchViewArgs, BenchVsLammpsArgs, Cli, Command,
+    CompareArgs, ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs,
+    ImportCommand, MetricsArgs, PlotArgs, PrepareArgs, RenderArgs, RunArgs, SweepArgs,
+    SweepCommand, ViewArgs,
 };
 use progress::ProgressBarObserver;
 use std::path::PathBuf;

@@ -168,7 +168,10 @@ impl Drive {
 
     /// The largest amplitude of any segment, d0 (a still wall reaches down that far).
     pub fn largest_amplitude(&self) -> f64 {
-        self.segments.iter().map(|s| s.amplitude).fold(0.0, f64::max)
+        self.segments
+            .iter()
+            .map(|s| s.amplitude)
+            .fold(0.0, f64::max)
     }
 
     /// The largest peak base speed A omega of any segment, d0/t0.

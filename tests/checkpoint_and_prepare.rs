@@ -26,6 +26,8 @@ fn run_args(out: &Path, cycles: &str) -> Vec<String> {
         r#"run.analyses=["networks","strong","pdf","correlation"]"#,
         "--set",
         "run.contacts_every=1000",
+        "--set",
+        "run.frames_every=0.01",
         "--out",
     ]
     .iter()
@@ -93,10 +95,22 @@ fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
             .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_string())
             .collect()
     };
+    let frames = bnp::view::FrameFile::open(&whole).unwrap();
+    assert_eq!(
+        frames.len(),
+        41,
+        "the view's frames at t = 0 and every 0.01 cycle"
+    );
     let rows = without_wall_time(whole.join("analysis.csv"));
     assert_eq!(rows.len(), 41, "a header and a row every 0.01 cycle");
     assert_eq!(rows, without_wall_time(killed.join("analysis.csv")));
-    for name in ["analysis_correlation.csv", "contacts.bin", "contacts.index"] {
+    for name in [
+        "analysis_correlation.csv",
+        "contacts.bin",
+        "contacts.index",
+        "frames.bin",
+        "frames.index",
+    ] {
         assert_eq!(
             file(whole.join(name)),
             file(killed.join(name)),

@@ -170,8 +170,14 @@ fn drive_changes_start_at_cycle_starts_keep_the_base_continuous_and_are_checked(
     for (k, &at) in [2.0, 3.0, 4.5].iter().enumerate() {
         let t = at * period;
         let (before, after) = (drive.z(t - 1e-9), drive.z(t + 1e-9));
-        assert!(before.abs() < 1e-6 && after.abs() < 1e-6, "change {k}: z jumps");
-        assert_eq!(drive.at(t + 1e-9).amplitude, drive.segments()[k + 1].amplitude);
+        assert!(
+            before.abs() < 1e-6 && after.abs() < 1e-6,
+            "change {k}: z jumps"
+        );
+        assert_eq!(
+            drive.at(t + 1e-9).amplitude,
+            drive.segments()[k + 1].amplitude
+        );
     }
     // Before the first change, the one-sine drive bit for bit.
     let omega = 2.0 * std::f64::consts::PI * 0.107;
@@ -187,8 +193,12 @@ fn drive_changes_start_at_cycle_starts_keep_the_base_continuous_and_are_checked(
         "{off}"
     );
     let both = refused("vibration.changes=[{at_cycle = 2, gamma = 2.0, amplitude = 1.0}]");
-    assert!(both.contains("amplitude and gamma are both given"), "{both}");
-    let late = refused("vibration.changes=[{at_cycle = 3, gamma = 2.0}, {at_cycle = 2, gamma = 1.0}]");
+    assert!(
+        both.contains("amplitude and gamma are both given"),
+        "{both}"
+    );
+    let late =
+        refused("vibration.changes=[{at_cycle = 3, gamma = 2.0}, {at_cycle = 2, gamma = 1.0}]");
     assert!(late.contains("vibration.changes[1].at_cycle"), "{late}");
     let violent = refused("vibration.changes=[{at_cycle = 1, gamma = 1e7}]");
     assert!(

@@ -49,7 +49,9 @@ impl Served {
     /// One HTTP request: (status, body).
     fn request(&self, method: &str, path: &str, body: &str) -> (u16, Vec<u8>) {
         let mut stream = std::net::TcpStream::connect(self.address()).unwrap();
-        stream.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(30)))
+            .unwrap();
         write!(
             stream,
             "{method} {path} HTTP/1.1\r\nHost: {}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
@@ -70,13 +72,18 @@ impl Served {
 
     fn control(&self, body: &str) -> (u16, serde_json::Value) {
         let (status, reply) = self.request("POST", "/control", body);
-        (status, serde_json::from_slice(&reply).expect("a JSON answer"))
+        (
+            status,
+            serde_json::from_slice(&reply).expect("a JSON answer"),
+        )
     }
 
     /// The live frame stream.
     fn connect(&self) -> tungstenite::WebSocket<std::net::TcpStream> {
         let stream = std::net::TcpStream::connect(self.address()).unwrap();
-        stream.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(60)))
+            .unwrap();
         let (socket, _) = tungstenite::client(format!("ws://{}/ws", self.address()), stream)
             .expect("the WebSocket handshake");
         socket
@@ -125,7 +132,11 @@ fn next_frame(socket: &mut tungstenite::WebSocket<std::net::TcpStream>) -> ViewF
 fn wait_for_plots(dir: &Path, within: Duration) {
     let start = Instant::now();
     while !dir.join("plots").join("rise.svg").exists() {
-        assert!(start.elapsed() < within, "the run in {} did not finish", dir.display());
+        assert!(
+            start.elapsed() < within,
+            "the run in {} did not finish",
+            dir.display()
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
 }
@@ -207,7 +218,9 @@ fn the_live_stream_shows_the_runs_own_state_and_changes_no_result() {
     // Every streamed frame whose step the frame file holds is that frame, byte for byte in
     // its state; the frame file's frames are the snapshots' states to f32 precision.
     let mut file = FrameFile::open(&live).unwrap();
-    let steps: Vec<u64> = (0..file.len()).map(|k| file.frame(k).unwrap().step).collect();
+    let steps: Vec<u64> = (0..file.len())
+        .map(|k| file.frame(k).unwrap().step)
+        .collect();
     let mut matched = 0;
     for frame in &frames {
         if let Ok(k) = steps.binary_search(&frame.step) {
@@ -287,7 +300,10 @@ fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replay
     let (status, answer) = served.control(r#"{"action": "drive", "frequency": -1}"#);
     assert_eq!(status, 422, "{answer}");
     let (status, answer) = served.control(r#"{"action": "drive", "gamma": 1e6}"#);
-    assert_eq!(status, 422, "a drive too violent for dt is refused: {answer}");
+    assert_eq!(
+        status, 422,
+        "a drive too violent for dt is refused: {answer}"
+    );
     // Gamma = 0.5 at f = 0.5: A = 0.5 g / (2 pi 0.5)^2.
     let (status, answer) = served.control(r#"{"action": "drive", "gamma": 0.5}"#);
     assert_eq!(status, 200, "{answer}");
@@ -303,7 +319,10 @@ fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replay
     let series = live.join("series.csv");
     let before = base_amplitude(&series, 0.0, 1.0);
     let after = base_amplitude(&series, 1.0, 2.0);
-    assert!((before - 1.0).abs() < 1e-3, "cycle 0 moves with A = 1: {before}");
+    assert!(
+        (before - 1.0).abs() < 1e-3,
+        "cycle 0 moves with A = 1: {before}"
+    );
     assert!(
         (after - new_amplitude).abs() < 1e-3,
         "cycle 1 moves with A = {new_amplitude}: {after}"
@@ -358,7 +377,10 @@ fn a_browser_that_goes_away_mid_stream_does_not_stop_the_run() {
         .unwrap()
         .parse()
         .unwrap();
-    assert!((last - 0.5).abs() < 1e-3, "the run reached its end: cycle {last}");
+    assert!(
+        (last - 0.5).abs() < 1e-3,
+        "the run reached its end: cycle {last}"
+    );
 }
 
 #[test]
@@ -374,21 +396,28 @@ fn serving_on_a_taken_port_or_a_foreign_address_is_a_clear_error_that_writes_not
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success());
-    assert!(stderr.contains("in use") && stderr.contains("--port 0"), "{stderr}");
+    assert!(
+        stderr.contains("in use") && stderr.contains("--port 0"),
+        "{stderr}"
+    );
     assert!(!out.exists(), "nothing is written before the view serves");
     // 192.0.2.1 is TEST-NET-1: never an address of this machine (no traffic is sent).
     let output = bnp()
         .args(["run", SMALL_BED, "--cycles", "0.01", "--quiet", "--view"])
-        .args(["--bind", "192.0.2.1", "--port", "0", "--out", path_arg(&out)])
+        .args([
+            "--bind",
+            "192.0.2.1",
+            "--port",
+            "0",
+            "--out",
+            path_arg(&out),
+        ])
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success());
     assert!(stderr.contains("--bind"), "{stderr}");
-    let output = bnp()
-        .args(["run", SMALL_BED, "--paused"])
-        .output()
-        .unwrap();
+    let output = bnp().args(["run", SMALL_BED, "--paused"]).output().unwrap();
     assert!(!output.status.success(), "--paused needs --view");
 }
 
@@ -416,7 +445,10 @@ fn a_replay_serves_every_frame_of_the_file_and_a_run_without_frames_is_named() {
     let meta: serde_json::Value = serde_json::from_slice(&meta).unwrap();
     assert_eq!(meta["live"], false);
     assert_eq!(meta["frame_times"].as_array().unwrap().len(), 11);
-    assert!(!meta["history"].as_array().unwrap().is_empty(), "the rise curve from series.csv");
+    assert!(
+        !meta["history"].as_array().unwrap().is_empty(),
+        "the rise curve from series.csv"
+    );
     for k in [0, 5, 10] {
         let (status, bytes) = served.request("GET", &format!("/frame/{k}"), "");
         assert_eq!(status, 200);
@@ -430,12 +462,23 @@ fn a_replay_serves_every_frame_of_the_file_and_a_run_without_frames_is_named() {
 
     let bare = dir.path().join("bare");
     let status = bnp()
-        .args(["run", SMALL_BED, "--cycles", "0.01", "--quiet", "--out", path_arg(&bare)])
+        .args([
+            "run",
+            SMALL_BED,
+            "--cycles",
+            "0.01",
+            "--quiet",
+            "--out",
+            path_arg(&bare),
+        ])
         .status()
         .unwrap();
     assert!(status.success());
     let pics = dir.path().join("pics");
-    for (command, extra) in [("view", ["--port", "0"]), ("render", ["--out", path_arg(&pics)])] {
+    for (command, extra) in [
+        ("view", ["--port", "0"]),
+        ("render", ["--out", path_arg(&pics)]),
+    ] {
         let output = bnp()
             .args([command, path_arg(&bare)])
             .args(extra)
@@ -468,8 +511,15 @@ fn render_draws_pictures_of_the_requested_size_that_show_spheres() {
     let pics = dir.path().join("pics");
     for view in ["side", "cutaway", "top"] {
         let status = bnp()
-            .args(["render", path_arg(&out), "--out", path_arg(&pics.join(view))])
-            .args(["--every", "5", "--view", view, "--size", "320x240", "--chains", "--gif"])
+            .args([
+                "render",
+                path_arg(&out),
+                "--out",
+                path_arg(&pics.join(view)),
+            ])
+            .args([
+                "--every", "5", "--view", view, "--size", "320x240", "--chains", "--gif",
+            ])
             .status()
             .unwrap();
         assert!(status.success());
@@ -481,12 +531,22 @@ fn render_draws_pictures_of_the_requested_size_that_show_spheres() {
         let png = std::fs::read(pics.join(view).join("frame_00005.png")).unwrap();
         let (variance, size) = picture_variance(&png);
         assert_eq!(size, (320, 240));
-        assert!(variance > 100.0, "{view}: the picture is nearly uniform ({variance})");
+        assert!(
+            variance > 100.0,
+            "{view}: the picture is nearly uniform ({variance})"
+        );
         let gif = std::fs::read(pics.join(view).join("frames.gif")).unwrap();
         assert!(gif.starts_with(b"GIF89a"));
     }
     let output = bnp()
-        .args(["render", path_arg(&out), "--out", path_arg(&pics), "--size", "20x20"])
+        .args([
+            "render",
+            path_arg(&out),
+            "--out",
+            path_arg(&pics),
+            "--size",
+            "20x20",
+        ])
         .output()
         .unwrap();
     assert!(!output.status.success());
@@ -514,7 +574,10 @@ fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_
         "window.bnpView !== undefined && window.bnpView.framesReceived > 0",
         Duration::from_secs(90),
     );
-    assert_eq!(page.eval("window.bnpView.sphereCount"), serde_json::json!(1501));
+    assert_eq!(
+        page.eval("window.bnpView.sphereCount"),
+        serde_json::json!(1501)
+    );
     // Resume and set Gamma = 0.5 through the page's own controls, as a teacher would.
     page.eval("document.getElementById('pause').click()");
     page.wait_for(

@@ -68,8 +68,17 @@ pub fn bench_view(loaded: &LoadedScene, steps: u64, repeats: usize) -> Result<St
         "{} particles, {steps} steps, best of {repeats} alternating runs",
         loaded.particles.len()
     );
-    let _ = writeln!(report, "no view                   {:.3} s ({:.3} ms/step)", best[0], per_step(best[0]));
-    for (k, name) in [(1, "view, no browser"), (2, "view, one browser"), (3, "view, stalled browser")] {
+    let _ = writeln!(
+        report,
+        "no view                   {:.3} s ({:.3} ms/step)",
+        best[0],
+        per_step(best[0])
+    );
+    for (k, name) in [
+        (1, "view, no browser"),
+        (2, "view, one browser"),
+        (3, "view, stalled browser"),
+    ] {
         let _ = writeln!(
             report,
             "{name:<25} {:.3} s ({:.3} ms/step): {:+.1}%",
@@ -112,8 +121,8 @@ fn timed_run(
     }
     let particles = crate::world::ParticleSet::from_scene(loaded);
     let (hub, controls) = live_hub(&loaded.scene, &particles);
-    let server = ViewServer::start([127, 0, 0, 1].into(), 0, hub.clone())
-        .map_err(RunError::Resume)?;
+    let server =
+        ViewServer::start([127, 0, 0, 1].into(), 0, hub.clone()).map_err(RunError::Resume)?;
     let read = Arc::new(AtomicU64::new(0));
     let done = Arc::new(AtomicBool::new(false));
     let client = match watcher {
@@ -173,7 +182,10 @@ fn recording_cost(loaded: &LoadedScene, repeats: usize) -> f64 {
     let block = 100;
     let mut best = [f64::INFINITY; 2];
     for _ in 0..repeats {
-        for (k, level) in [Recording::Off, Recording::PushingPairs].into_iter().enumerate() {
+        for (k, level) in [Recording::Off, Recording::PushingPairs]
+            .into_iter()
+            .enumerate()
+        {
             let clock = Instant::now();
             for _ in 0..block {
                 engine.set_recording(level);

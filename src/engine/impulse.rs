@@ -262,7 +262,9 @@ impl Engine for ImpulseEngine {
     fn change_drive(&mut self, segment: crate::world::DriveSegment) {
         self.core.container.drive.push(segment);
         let peak_speed = self.core.container.drive.peak_speed();
-        self.world.integration_parameters.normalized_prediction_distance =
+        self.world
+            .integration_parameters
+            .normalized_prediction_distance =
             prediction_distance(peak_speed, self.core.dt, self.skin);
     }
 

@@ -108,10 +108,15 @@ fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
             key: "container.wall_moves".into(),
         });
     }
-    if scene.vibration.as_ref().is_some_and(|v| !v.changes.is_empty()) {
+    if scene
+        .vibration
+        .as_ref()
+        .is_some_and(|v| !v.changes.is_empty())
+    {
         return Err(ExportError::Unsupported {
             feature: "drive changes during the run".into(),
-            why: "the deck's frame gravity is one sine A omega^2 sin(omega t) for the whole run".into(),
+            why: "the deck's frame gravity is one sine A omega^2 sin(omega t) for the whole run"
+                .into(),
             key: "vibration.changes".into(),
         });
     }

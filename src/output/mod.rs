@@ -12,10 +12,10 @@ mod snapshot_csv;
 pub mod vtk;
 
 pub use analysis_sink::{AnalysisSink, AnalysisTables};
+pub(crate) use appended::AppendedFrames;
 pub use contact_stream::ContactStreamSink;
 pub use events::EventsSink;
 pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
-pub(crate) use appended::AppendedFrames;
 pub use sink::Sink;
 pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
 pub use vtk::VtkSink;

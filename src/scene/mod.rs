@@ -277,8 +277,12 @@ impl TryFrom<DriveChangeInput> for DriveChange {
     fn try_from(input: DriveChangeInput) -> Result<Self, String> {
         let at = input.at_cycle;
         match (input.amplitude, input.gamma) {
-            (Some(_), Some(_)) => Err(format!("vibration.changes (at_cycle = {at}): amplitude and gamma are both given; give one")),
-            (None, None) => Err(format!("vibration.changes (at_cycle = {at}): give the new amplitude or gamma")),
+            (Some(_), Some(_)) => Err(format!(
+                "vibration.changes (at_cycle = {at}): amplitude and gamma are both given; give one"
+            )),
+            (None, None) => Err(format!(
+                "vibration.changes (at_cycle = {at}): give the new amplitude or gamma"
+            )),
             (amplitude, gamma) => Ok(DriveChange {
                 at_cycle: at,
                 amplitude: amplitude.unwrap_or(0.0),
@@ -344,7 +348,9 @@ impl VibrationParams {
 
     /// The shortest period 1/f of the scene's drives, t0.
     pub fn shortest_period(&self) -> f64 {
-        self.drives().map(|(_, f)| 1.0 / f).fold(f64::INFINITY, f64::min)
+        self.drives()
+            .map(|(_, f)| 1.0 / f)
+            .fold(f64::INFINITY, f64::min)
     }
 }
 

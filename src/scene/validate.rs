@@ -161,7 +161,11 @@ impl Scene {
         };
         let drives = std::iter::once(("vibration.amplitude".to_string(), v.amplitude, v.frequency))
             .chain(v.changes.iter().enumerate().map(|(k, c)| {
-                (format!("vibration.changes[{k}].amplitude"), c.amplitude, c.frequency)
+                (
+                    format!("vibration.changes[{k}].amplitude"),
+                    c.amplitude,
+                    c.frequency,
+                )
             }));
         for (key, amplitude, frequency) in drives {
             let speed = amplitude * 2.0 * std::f64::consts::PI * frequency;

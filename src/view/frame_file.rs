@@ -119,18 +119,22 @@ impl FrameFile {
                 path.display()
             ));
         }
-        let read = |p: &Path| std::fs::read(p).map_err(|e| format!("cannot read {}: {e}", p.display()));
+        let read =
+            |p: &Path| std::fs::read(p).map_err(|e| format!("cannot read {}: {e}", p.display()));
         let meta: ViewMeta = serde_json::from_slice(&read(&run.frames_meta())?)
             .map_err(|e| format!("{}: {e}", run.frames_meta().display()))?;
         let index = read(&run.frames_index())?;
-        let mut file =
-            std::fs::File::open(&path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+        let mut file = std::fs::File::open(&path)
+            .map_err(|e| format!("cannot open {}: {e}", path.display()))?;
         let length = file.metadata().map_err(|e| e.to_string())?.len();
         let mut head = [0u8; HEADER_BYTES as usize];
         file.read_exact(&mut head)
             .map_err(|e| format!("{}: {e}", path.display()))?;
         if head[..8] != FRAMES_MAGIC || index.get(..8) != Some(&FRAMES_INDEX_MAGIC[..]) {
-            return Err(format!("{} is not a bnp frame file (bad header)", path.display()));
+            return Err(format!(
+                "{} is not a bnp frame file (bad header)",
+                path.display()
+            ));
         }
         let mut entries = Vec::new();
         for chunk in index[HEADER_BYTES as usize..].chunks_exact(INDEX_ENTRY_BYTES as usize) {

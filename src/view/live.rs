@@ -141,7 +141,9 @@ impl LiveView {
         let at = drive.next_cycle_start(after);
         let frequency = frequency.unwrap_or(last.omega / (2.0 * std::f64::consts::PI));
         if !(frequency.is_finite() && frequency > 0.0) {
-            return Err(format!("frequency must be a positive number, got {frequency}"));
+            return Err(format!(
+                "frequency must be a positive number, got {frequency}"
+            ));
         }
         let amplitude = match (amplitude, gamma) {
             (Some(a), _) => a,
@@ -164,7 +166,8 @@ impl LiveView {
         self.dir
             .rewrite_scene(&self.scene.to_resolved_toml(), &note)
             .map_err(|e| e.to_string())?;
-        self.log_change(engine, &change).map_err(|e| e.to_string())?;
+        self.log_change(engine, &change)
+            .map_err(|e| e.to_string())?;
         Ok(format!(
             "from cycle {:.3}: A = {:.4} d0, f = {:.4} 1/t0, Gamma = {:.3}",
             change.at_cycle,

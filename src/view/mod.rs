@@ -30,7 +30,10 @@ pub fn live_hub(
 ) -> (Arc<Hub>, mpsc::Receiver<ControlRequest>) {
     let (send, receive) = mpsc::channel();
     let meta = ViewMeta::of_run(scene, particles);
-    (Hub::new(meta, Source::Live(Mutex::new(send)), Vec::new()), receive)
+    (
+        Hub::new(meta, Source::Live(Mutex::new(send)), Vec::new()),
+        receive,
+    )
 }
 
 /// The hub of a replay of the run in `dir`: its frame file, and its rise curve from
@@ -42,7 +45,10 @@ pub fn replay_hub(dir: &Path) -> Result<Arc<Hub>, String> {
         Ok(series) => {
             let column = |c| series.column(c);
             let (cycle, base) = (column(SeriesColumn::Cycle), column(SeriesColumn::BaseZ));
-            let (large, com) = (column(SeriesColumn::LargeZ), column(SeriesColumn::SmallComZ));
+            let (large, com) = (
+                column(SeriesColumn::LargeZ),
+                column(SeriesColumn::SmallComZ),
+            );
             (0..cycle.len().min(base.len()).min(com.len()))
                 .map(|k| {
                     let above = large.get(k).map_or(f64::NAN, |z| z - base[k]);
@@ -52,5 +58,9 @@ pub fn replay_hub(dir: &Path) -> Result<Arc<Hub>, String> {
         }
         Err(_) => Vec::new(),
     };
-    Ok(Hub::new(meta, Source::Replay(Mutex::new(frames)), history))
+    Ok(Hub::new(
+        meta,
+        Source::Replay(Box::new(Mutex::new(frames))),
+        history,
+    ))
 }

@@ -7,8 +7,8 @@ use super::frame::{ViewFrame, ViewMeta};
 use super::frame_file::FrameFile;
 use std::path::{Path, PathBuf};
 use tiny_skia::{
-    Color, FillRule, GradientStop, Paint, PathBuilder, Pixmap, Point, RadialGradient,
-    SpreadMode, Stroke, Transform,
+    Color, FillRule, GradientStop, Paint, PathBuilder, Pixmap, Point, RadialGradient, SpreadMode,
+    Stroke, Transform,
 };
 
 /// Where the camera looks from.
@@ -62,7 +62,10 @@ pub fn render_run(dir: &Path, out: &Path, options: &RenderOptions) -> Result<Vec
     }
     let mut frames = FrameFile::open(dir)?;
     if frames.is_empty() {
-        return Err(format!("{} has a frame file with no whole frame yet", dir.display()));
+        return Err(format!(
+            "{} has a frame file with no whole frame yet",
+            dir.display()
+        ));
     }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let mut written = Vec::new();
@@ -80,7 +83,8 @@ pub fn render_run(dir: &Path, out: &Path, options: &RenderOptions) -> Result<Vec
     }
     if options.gif {
         let path = out.join("frames.gif");
-        write_gif(&path, &gif_frames).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        write_gif(&path, &gif_frames)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         written.push(path);
     }
     Ok(written)
@@ -169,7 +173,9 @@ pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions)
     order.sort_by(|a, b| b.1.total_cmp(&a.1));
     let (near, far) = order
         .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &(_, d)| (a.min(d), b.max(d)));
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &(_, d)| {
+            (a.min(d), b.max(d))
+        });
     draw_container(&mut pixmap, meta, frame, &camera);
     for &(k, depth) in &order {
         let (x, y, _) = camera.project(frame.positions[k]);
@@ -183,18 +189,24 @@ pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions)
     }
     let caption = format!(
         "{}   t = {:.2} t0   {} {:.3}",
-        meta.scene,
-        frame.t,
-        meta.unit_name,
-        frame.scene_time
+        meta.scene, frame.t, meta.unit_name, frame.scene_time
     );
     if let Some(band) = tiny_skia::Rect::from_xywh(0.0, 0.0, width as f32, CAPTION) {
-        let mut paint = Paint::default();
-        paint.set_color_rgba8(250, 250, 248, 235);
+        let paint = solid(250, 250, 248, 235);
         pixmap.fill_rect(band, &paint, Transform::identity(), None);
     }
     draw_text(&mut pixmap, &caption, 8.0, CAPTION - 8.0, 18.0);
     pixmap
+}
+
+/// An anti-aliased paint of one colour.
+fn solid(r: u8, g: u8, b: u8, a: u8) -> Paint<'static> {
+    let mut paint = Paint {
+        anti_alias: true,
+        ..Paint::default()
+    };
+    paint.set_color_rgba8(r, g, b, a);
+    paint
 }
 
 fn shade(c: [u8; 3], factor: f32) -> Color {
@@ -213,8 +225,7 @@ fn draw_sphere(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, base: [u8; 3], light
         GradientStop::new(0.6, shade(base, light)),
         GradientStop::new(1.0, shade(base, 0.55 * light)),
     ];
-    let mut paint = Paint::default();
-    paint.anti_alias = true;
+    let mut paint = solid(0, 0, 0, 255);
     match RadialGradient::new(
         highlight,
         Point::from_xy(x, y),
@@ -226,7 +237,13 @@ fn draw_sphere(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, base: [u8; 3], light
         Some(shader) => paint.shader = shader,
         None => paint.set_color(shade(base, light)),
     }
-    pixmap.fill_path(&circle, &paint, FillRule::Winding, Transform::identity(), None);
+    pixmap.fill_path(
+        &circle,
+        &paint,
+        FillRule::Winding,
+        Transform::identity(),
+        None,
+    );
 }
 
 /// The container: base line and wall outline (side views) or the wall's circle (top).
@@ -257,9 +274,7 @@ fn draw_container(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, camer
         }
     }
     if let Some(path) = path.finish() {
-        let mut paint = Paint::default();
-        paint.set_color_rgba8(60, 60, 60, 255);
-        paint.anti_alias = true;
+        let paint = solid(60, 60, 60, 255);
         let stroke = Stroke {
             width: 2.0,
             ..Stroke::default()
@@ -278,19 +293,19 @@ fn draw_chains(
     let mean = frame.chains.iter().map(|c| c.2).sum::<f32>() / frame.chains.len().max(1) as f32;
     for &(i, j, force) in &frame.chains {
         let (i, j) = (i as usize, j as usize);
-        if i >= frame.positions.len() || j >= frame.positions.len() || !visible(i) || !visible(j)
-        {
+        if i >= frame.positions.len() || j >= frame.positions.len() || !visible(i) || !visible(j) {
             continue;
         }
-        let (a, b) = (camera.project(frame.positions[i]), camera.project(frame.positions[j]));
+        let (a, b) = (
+            camera.project(frame.positions[i]),
+            camera.project(frame.positions[j]),
+        );
         let mut path = PathBuilder::new();
         path.move_to(a.0, a.1);
         path.line_to(b.0, b.1);
         let Some(path) = path.finish() else { continue };
         let strength = (force / mean.max(f32::MIN_POSITIVE)).min(4.0);
-        let mut paint = Paint::default();
-        paint.anti_alias = true;
-        paint.set_color_rgba8(220, (200.0 - 45.0 * strength).max(0.0) as u8, 30, 230);
+        let paint = solid(220, (200.0 - 45.0 * strength).max(0.0) as u8, 30, 230);
         let stroke = Stroke {
             width: (0.6 + 0.6 * strength) * camera.scale.min(8.0) / 4.0,
             ..Stroke::default()
@@ -317,7 +332,10 @@ fn draw_text(pixmap: &mut Pixmap, text: &str, x: f32, y: f32, size: f32) {
         };
         let bounds = outline.px_bounds();
         outline.draw(|gx, gy, coverage| {
-            let (px, py) = (bounds.min.x as i32 + gx as i32, bounds.min.y as i32 + gy as i32);
+            let (px, py) = (
+                bounds.min.x as i32 + gx as i32,
+                bounds.min.y as i32 + gy as i32,
+            );
             if px < 0 || py < 0 || px >= width || py >= height {
                 return;
             }

@@ -14,8 +14,16 @@ use std::time::Duration;
 
 /// The page and its scripts, served from the binary (three.js vendored, with its licence).
 const ASSETS: [(&str, &str, &[u8]); 5] = [
-    ("/", "text/html; charset=utf-8", include_bytes!("assets/index.html")),
-    ("/app.js", "text/javascript", include_bytes!("assets/app.js")),
+    (
+        "/",
+        "text/html; charset=utf-8",
+        include_bytes!("assets/index.html"),
+    ),
+    (
+        "/app.js",
+        "text/javascript",
+        include_bytes!("assets/app.js"),
+    ),
     (
         "/vendor/three.module.min.js",
         "text/javascript",
@@ -69,7 +77,7 @@ pub enum Source {
     /// A running simulation: frames are published into the hub, controls go to the run.
     Live(Mutex<mpsc::Sender<ControlRequest>>),
     /// A finished run's frame file.
-    Replay(Mutex<FrameFile>),
+    Replay(Box<Mutex<FrameFile>>),
 }
 
 /// What the server shares with the run (or the replay) it shows.
@@ -212,8 +220,8 @@ fn serve(server: &tiny_http::Server, hub: &Arc<Hub>) {
 type Reply = tiny_http::Response<std::io::Cursor<Vec<u8>>>;
 
 fn reply(status: u16, content_type: &str, body: Vec<u8>) -> Reply {
-    let header = tiny_http::Header::from_bytes("Content-Type", content_type)
-        .expect("a valid header");
+    let header =
+        tiny_http::Header::from_bytes("Content-Type", content_type).expect("a valid header");
     tiny_http::Response::from_data(body)
         .with_status_code(status)
         .with_header(header)
@@ -250,7 +258,11 @@ fn answer(mut request: tiny_http::Request, hub: &Arc<Hub>) {
 /// `GET /frame/K` of a replay.
 fn frame_reply(hub: &Hub, path: &str) -> Reply {
     let Source::Replay(file) = &hub.source else {
-        return reply(404, "text/plain", b"a live run streams its frames on /ws".to_vec());
+        return reply(
+            404,
+            "text/plain",
+            b"a live run streams its frames on /ws".to_vec(),
+        );
     };
     let mut file = file.lock().expect("not poisoned");
     match path["/frame/".len()..].parse::<usize>() {
@@ -278,7 +290,9 @@ fn control_reply(hub: &Hub, body: std::io::Result<String>) -> Reply {
     {
         Ok(control) => control,
         Err(why) => {
-            eprintln!("warning: view: ignored a malformed control message ({why}); the run goes on");
+            eprintln!(
+                "warning: view: ignored a malformed control message ({why}); the run goes on"
+            );
             return json_reply(400, false, &format!("malformed control message: {why}; send {{\"action\": \"pause\" | \"resume\" | \"drive\", ...}}"));
         }
     };
@@ -316,10 +330,9 @@ fn upgrade(request: tiny_http::Request, hub: &Arc<Hub>) {
         return;
     };
     let accept = tungstenite::handshake::derive_accept_key(key.as_bytes());
-    let response = tiny_http::Response::new_empty(tiny_http::StatusCode(101))
-        .with_header(
-            tiny_http::Header::from_bytes("Sec-WebSocket-Accept", accept).expect("valid header"),
-        );
+    let response = tiny_http::Response::new_empty(tiny_http::StatusCode(101)).with_header(
+        tiny_http::Header::from_bytes("Sec-WebSocket-Accept", accept).expect("valid header"),
+    );
     let stream = request.upgrade("websocket", response);
     let hub = hub.clone();
     let _ = std::thread::Builder::new()

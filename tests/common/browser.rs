@@ -40,7 +40,10 @@ impl Browser {
         let stderr = child.stderr.take().unwrap();
         let mut lines = BufReader::new(stderr).lines();
         let endpoint = loop {
-            let line = lines.next().expect("chromium prints its DevTools address").unwrap();
+            let line = lines
+                .next()
+                .expect("chromium prints its DevTools address")
+                .unwrap();
             if let Some(at) = line.find("ws://") {
                 break line[at..].trim().to_string();
             }

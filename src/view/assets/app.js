@@ -356,7 +356,10 @@ if (meta.live) {
     slider.value = next;
     await load(next);
   }, 100);
-  if (meta.frame_times.length) await load(0);
+  // `?frame=K` opens the replay at frame K (a link for a lesson).
+  const first = Math.min(Math.max(0, Number(new URLSearchParams(location.search).get('frame')) || 0), Number(slider.max));
+  slider.value = first;
+  if (meta.frame_times.length) await load(first);
 }
 legend();
 requestAnimationFrame(loop);
