@@ -45,17 +45,7 @@ fn main() -> anyhow::Result<()> {
             resume: false,
         };
         std::thread::spawn(move || {
-            let sinks = |dir: &bnp::output::RunDirectory| -> Vec<Box<dyn bnp::output::Sink>> {
-                let view = bnp::view::LiveView::new(
-                    hub,
-                    controls,
-                    stop.clone(),
-                    dir.clone(),
-                    scene,
-                    false,
-                );
-                vec![Box::new(view)]
-            };
+            let sinks = bnp::view::live_sinks(hub, controls, stop.clone(), scene, false);
             run_scene_with(&loaded, &options, sinks, &stop, &mut Silent).map(|s| s.steps)
         })
     };

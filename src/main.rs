@@ -143,17 +143,7 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         warn_if_not_loopback(args.serve.bind);
         view_server = Some(server);
         let scene = bnp::run::recorded_scene(&loaded);
-        let live = |dir: &bnp::output::RunDirectory| -> Vec<Box<dyn bnp::output::Sink>> {
-            let view = bnp::view::LiveView::new(
-                hub,
-                controls,
-                stop.clone(),
-                dir.clone(),
-                scene,
-                args.paused,
-            );
-            vec![Box::new(view)]
-        };
+        let live = bnp::view::live_sinks(hub, controls, stop.clone(), scene, args.paused);
         bnp::run::run_scene_with(&loaded, &options, live, &stop, &mut observer)?
     } else {
         run_scene(&loaded, &options, &stop, &mut observer)?

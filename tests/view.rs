@@ -281,19 +281,34 @@ fn base_amplitude(series: &Path, from: f64, to: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Two cycles of the fast small bed into `out`, served and paused at the start.
+fn paused_fast_run(out: &Path) -> Served {
+    Served::start(
+        &[
+            &["run", SMALL_BED, "--cycles", "2", "--quiet"][..],
+            &FAST[..],
+            &["--set", "run.series_every=0.01", "--out", path_arg(out)],
+            &["--view", "--paused", "--port", "0"],
+        ]
+        .concat(),
+    )
+}
+
+/// The base of the fast run in `series` moved with the amplitude of Gamma = 0.5 in cycle 1.
+fn assert_gamma_half_from_cycle_1(series: &Path) {
+    let new_amplitude = 0.5 / (2.0 * std::f64::consts::PI * 0.5f64).powi(2);
+    let after = base_amplitude(series, 1.0, 2.0);
+    assert!(
+        (after - new_amplitude).abs() < 1e-3,
+        "cycle 1 moves with A = {new_amplitude} (Gamma = 0.5): {after}"
+    );
+}
+
 #[test]
 fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replays_it() {
     let dir = tempfile::tempdir().unwrap();
     let (live, rerun) = (dir.path().join("live"), dir.path().join("rerun"));
-    let served = Served::start(
-        &[
-            &["run", SMALL_BED, "--cycles", "2", "--quiet"][..],
-            &FAST[..],
-            &["--set", "run.series_every=0.01", "--out", path_arg(&live)],
-            &["--view", "--paused", "--port", "0"],
-        ]
-        .concat(),
-    );
+    let served = paused_fast_run(&live);
     // Malformed and refused controls change nothing; the run goes on.
     let (status, answer) = served.control("{not json");
     assert_eq!(status, 400, "{answer}");
@@ -560,15 +575,7 @@ mod browser;
 fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_drive() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("live");
-    let served = Served::start(
-        &[
-            &["run", SMALL_BED, "--cycles", "2", "--quiet"][..],
-            &FAST[..],
-            &["--set", "run.series_every=0.01", "--out", path_arg(&out)],
-            &["--view", "--paused", "--port", "0"],
-        ]
-        .concat(),
-    );
+    let served = paused_fast_run(&out);
     let mut page = browser::Browser::open(&served.url);
     page.wait_for(
         "window.bnpView !== undefined && window.bnpView.framesReceived > 0",
@@ -604,12 +611,8 @@ fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_
     drop(page);
     wait_for_plots(&out, Duration::from_secs(300));
     served.interrupt();
-    let new_amplitude = 0.5 / (2.0 * std::f64::consts::PI * 0.5f64).powi(2);
-    let after = base_amplitude(&out.join("series.csv"), 1.0, 2.0);
-    assert!(
-        (after - new_amplitude).abs() < 1e-3,
-        "the page's Gamma moved the base from cycle 1: A = {after}, expected {new_amplitude}"
-    );
+    // The page's Gamma moved the base from cycle 1.
+    assert_gamma_half_from_cycle_1(&out.join("series.csv"));
 
     // A replay in the browser: the slider's frames load and draw.
     let replayed = finished_run_with_frames(&dir.path().join("replay"));

@@ -8,7 +8,7 @@ use super::in_run::{configured, Extra, Silent};
 use crate::engine::{build_engine, Recording};
 use crate::run::{run_scene, run_scene_with, RunError, RunOptions};
 use crate::scene::LoadedScene;
-use crate::view::{encode_frame, live_hub, FrameClock, LiveView, ViewServer};
+use crate::view::{encode_frame, live_hub, FrameClock, ViewServer};
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -139,11 +139,7 @@ fn timed_run(
     while hub.clients() < wanted {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    let scene = loaded.scene.clone();
-    let sinks = |dir: &crate::output::RunDirectory| -> Vec<Box<dyn crate::output::Sink>> {
-        let view = LiveView::new(hub, controls, stop.clone(), dir.clone(), scene, false);
-        vec![Box::new(view)]
-    };
+    let sinks = crate::view::live_sinks(hub, controls, stop.clone(), loaded.scene.clone(), false);
     let clock = Instant::now();
     run_scene_with(loaded, options, sinks, stop, &mut Silent)?;
     let seconds = clock.elapsed().as_secs_f64();

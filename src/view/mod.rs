@@ -36,6 +36,21 @@ pub fn live_hub(
     )
 }
 
+/// The extra sinks of a live run, for [`crate::run::run_scene_with`]: its [`LiveView`] in the
+/// run's directory, publishing into `hub` (from [`live_hub`]) and obeying `controls`.
+pub fn live_sinks<'a>(
+    hub: Arc<Hub>,
+    controls: mpsc::Receiver<ControlRequest>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    scene: crate::scene::Scene,
+    paused: bool,
+) -> impl FnOnce(&RunDirectory) -> Vec<Box<dyn crate::output::Sink + 'a>> {
+    move |dir: &RunDirectory| -> Vec<Box<dyn crate::output::Sink + 'a>> {
+        let view = LiveView::new(hub, controls, stop, dir.clone(), scene, paused);
+        vec![Box::new(view)]
+    }
+}
+
 /// The hub of a replay of the run in `dir`: its frame file, and its rise curve from
 /// `series.csv` (empty when that is missing).
 pub fn replay_hub(dir: &Path) -> Result<Arc<Hub>, String> {
