@@ -363,7 +363,7 @@ fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replay
 }
 
 #[test]
-fn a_browser_that_goes_away_mid_stream_does_not_stop_the_run() {
+fn several_browsers_watch_at_once_and_one_going_away_mid_stream_does_not_stop_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let served = Served::start(
@@ -374,11 +374,14 @@ fn a_browser_that_goes_away_mid_stream_does_not_stop_the_run() {
         ]
         .concat(),
     );
-    for _ in 0..3 {
-        let mut socket = served.connect();
-        next_frame(&mut socket);
-        drop(socket); // gone without a close handshake
-    }
+    // Two browsers at once both get frames; then three go away without a close handshake.
+    let (mut one, mut two) = (served.connect(), served.connect());
+    let (a, b) = (next_frame(&mut one), next_frame(&mut two));
+    assert!(next_frame(&mut one).step > a.step && next_frame(&mut two).step > b.step);
+    drop((one, two));
+    let mut socket = served.connect();
+    next_frame(&mut socket);
+    drop(socket);
     wait_for_plots(&out, Duration::from_secs(120));
     let (status, stderr) = served.interrupt();
     assert!(status.success(), "{stderr}");
