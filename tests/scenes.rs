@@ -206,3 +206,27 @@ fn drive_changes_start_at_cycle_starts_keep_the_base_continuous_and_are_checked(
         "{violent}"
     );
 }
+
+#[test]
+fn a_frame_file_of_gigabytes_is_warned_of_with_its_size() {
+    let load = |o: &[&str]| {
+        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+        load_scene(&small_bed_path(), &o).unwrap()
+    };
+    // 1501 particles: about 64 + 24.4 x 1501 = 36.7 kB a frame.
+    let every_step = load(&["run.frames_every=\"1 step\"", "run.cycles=10"]).scene;
+    let steps = every_step.duration_t0() / every_step.run.dt.unwrap();
+    let estimate = every_step.frame_file_estimate().unwrap();
+    assert!((estimate / ((steps + 1.0) * (64.0 + 24.4 * 1501.0)) - 1.0).abs() < 1e-9);
+    let warnings = every_step.warnings();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("run.frames_every") && w.contains("GB")),
+        "{warnings:?}"
+    );
+    let sparse = load(&["run.frames_every=0.05", "run.cycles=10"]).scene;
+    assert!(sparse.frame_file_estimate().unwrap() < 1e8);
+    assert!(!sparse.warnings().iter().any(|w| w.contains("frames_every")));
+    assert_eq!(load(&[]).scene.frame_file_estimate(), None);
+}

@@ -212,6 +212,18 @@ fn a_failing_case_is_recorded_while_the_others_finish_and_collect_reports_it() {
     assert!(
         out.join("0000_seed1/series.csv").exists() && out.join("0002_seed3/series.csv").exists()
     );
+    // A case's directory is not a sweep's: the message says what to give instead.
+    let output = bnp()
+        .args(["sweep", "collect"])
+        .arg(out.join("0000_seed1"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(
+        stderr.contains("is not a sweep's output directory"),
+        "{stderr}"
+    );
 }
 
 #[test]

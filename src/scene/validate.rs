@@ -220,9 +220,36 @@ impl Scene {
                 ));
             }
         }
+        if let Some(bytes) = self
+            .frame_file_estimate()
+            .filter(|&b| b > FRAME_FILE_WARNING_BYTES)
+        {
+            warnings.push(format!(
+                "warning: run.frames_every writes about {:.1} GB of view frames over the run (frames.bin); a larger interval, e.g. 0.05 cycles, is plenty for a replay",
+                bytes / 1e9
+            ));
+        }
         warnings
     }
+
+    /// The view frame file's size over the whole run, bytes (about: a frame is 64 + 16 bytes a
+    /// particle + 12 a force chain, and a dense bed has about 0.7 chains a particle), if the
+    /// scene writes one.
+    pub fn frame_file_estimate(&self) -> Option<f64> {
+        let dt = self.run.dt?;
+        let every = self.frames_every().ok()??;
+        let frames = 1.0
+            + match every {
+                super::Every::Steps(n) => self.duration_t0() / dt / n as f64,
+                super::Every::Time(tau) => self.duration_t0() / tau,
+            };
+        let particles: usize = self.species.iter().map(|s| s.count).sum();
+        Some(frames * (64.0 + (16.0 + 0.7 * 12.0) * particles as f64))
+    }
 }
+
+/// A frame file larger than this over a run is worth a warning, bytes.
+const FRAME_FILE_WARNING_BYTES: f64 = 2e9;
 
 fn invalid(key: impl Into<String>, message: impl Into<String>) -> SceneError {
     SceneError::Invalid {

@@ -32,7 +32,17 @@ impl Summary {
 
 /// The summary of the sweep in `dir` (written as `dir/summary.csv`).
 pub fn collect_sweep(dir: &Path) -> Result<Summary, SweepError> {
-    let sweep = Sweep::read(&dir.join(SWEEP_COPY), true)?;
+    let copy = dir.join(SWEEP_COPY);
+    if !copy.exists() {
+        return Err(SweepError::Invalid {
+            path: copy,
+            message: format!(
+                "{} is not a sweep's output directory: `bnp sweep FILE --out DIR` keeps the sweep file there as {SWEEP_COPY}; give that DIR",
+                dir.display()
+            ),
+        });
+    }
+    let sweep = Sweep::read(&copy, true)?;
     let metric_names: Vec<String> = crate::metrics::RunMetrics::names()
         .iter()
         .map(|s| s.to_string())
