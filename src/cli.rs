@@ -99,6 +99,62 @@ pub enum Command {
     /// A run's metrics from its series: rise cycle and rate, final height, first arrival,
     /// coordination on the base and in flight, take-off and landing phases (README).
     Metrics(MetricsArgs),
+    /// Replay a finished run's frame file (run.frames_every) in the browser, with a time slider.
+    View(ViewArgs),
+    /// Draw a run's frames as PNG pictures (and an animated GIF) for slides, without a browser.
+    Render(RenderArgs),
+}
+
+/// Where the view's page is served.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Port of the page (0: a free one; the URL is the first line printed).
+    #[arg(long, default_value_t = 8000)]
+    pub port: u16,
+    /// Address to serve on: loopback unless given (another address lets anyone on that
+    /// network watch and control the run).
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind: std::net::IpAddr,
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// Run directory with a frame file (frames.bin).
+    pub run: PathBuf,
+    #[command(flatten)]
+    pub serve: ServeArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Run directory with a frame file (frames.bin).
+    pub run: PathBuf,
+    /// Directory for the pictures.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Every E-th frame.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub every: u64,
+    /// Camera: side, cutaway (front half of the small spheres removed) or top.
+    #[arg(long, value_enum, default_value = "cutaway")]
+    pub view: bnp::view::render::Projection,
+    /// Picture size in pixels, WxH.
+    #[arg(long, default_value = "800x600", value_parser = picture_size)]
+    pub size: (u32, u32),
+    /// Draw the strong force chains.
+    #[arg(long)]
+    pub chains: bool,
+    /// Also write frames.gif, an animation of the pictures.
+    #[arg(long)]
+    pub gif: bool,
+}
+
+/// "WxH" -> (W, H).
+fn picture_size(text: &str) -> Result<(u32, u32), String> {
+    let parse = |t: &str| t.trim().parse::<u32>().ok();
+    text.split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((parse(w)?, parse(h)?)))
+        .ok_or_else(|| format!("`{text}` is not a size: give WxH in pixels, e.g. 800x600"))
 }
 
 #[derive(Debug, Args)]
@@ -285,6 +341,15 @@ pub struct RunArgs {
     /// No progress bar (for logs).
     #[arg(long)]
     pub quiet: bool,
+    /// Serve a live view of the run (README, "Teaching"); the URL is the first line printed,
+    /// and the page stays up after the run until Ctrl-C.
+    #[arg(long)]
+    pub view: bool,
+    /// With --view: start paused, until the page's Resume (open the page first).
+    #[arg(long, requires = "view")]
+    pub paused: bool,
+    #[command(flatten)]
+    pub serve: ServeArgs,
 }
 
 #[derive(Debug, Args)]
@@ -329,6 +394,9 @@ pub enum BenchCommand {
     /// What the in-run analysis (networks and strong subnetwork every step) and the contact
     /// stream cost a run, as overheads over the same run without them.
     InRun(BenchInRunArgs),
+    /// What the live view costs a run: no browser, one browser, a stalled browser, as
+    /// overheads over the same run without the view; a frame's size and encoding time.
+    View(BenchViewArgs),
     /// bnp `dem` against LAMMPS (1 and 2 processes) on the same bed, and their force difference.
     VsLammps(BenchVsLammpsArgs),
     /// Cost per particle-step and peak memory against the bed's size (1.5k to 120k spheres),
@@ -352,6 +420,22 @@ pub struct BenchInRunArgs {
     /// Steps between the contact stream's frames.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
     pub stream_every: u64,
+    /// Runs of each configuration (alternating; the best is kept).
+    #[arg(long, default_value_t = 3, value_parser = at_least_one)]
+    pub repeats: usize,
+    /// Override a scene key (repeatable), e.g. --set run.threads=1.
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchViewArgs {
+    /// Scene whose bed is run.
+    #[arg(default_value = "scenes/bnp_7601.toml")]
+    pub scene: PathBuf,
+    /// Steps of each run.
+    #[arg(long, default_value_t = 3000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub steps: u64,
     /// Runs of each configuration (alternating; the best is kept).
     #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     pub repeats: usize,

@@ -22,4 +22,5 @@ pub mod run;
 pub mod scene;
 pub mod stream;
 pub mod sweep;
+pub mod view;
 pub mod world;

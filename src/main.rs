@@ -13,9 +13,10 @@ use bnp_analysis::timeline::Part;
 use clap::Parser;
 use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchInRunArgs, BenchScalingArgs,
-    BenchStabilityArgs, BenchTradeoffArgs, BenchVsLammpsArgs, Cli, Command, CompareArgs,
-    ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs, ImportCommand,
-    MetricsArgs, PlotArgs, PrepareArgs, RunArgs, SweepArgs, SweepCommand,
+    BenchStabilityArgs, BenchTradeoffArgs, BenchViewArgs, BenchVsLammpsArgs, Cli, Command,
+    CompareArgs, ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs,
+    ImportCommand, MetricsArgs, PlotArgs, PrepareArgs, RenderArgs, RunArgs, SweepArgs,
+    SweepCommand, ViewArgs,
 };
 use progress::ProgressBarObserver;
 use std::path::PathBuf;
@@ -65,6 +66,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             which: BenchCommand::InRun(args),
         } => bench_in_run(args),
         Command::Bench {
+            which: BenchCommand::View(args),
+        } => bench_view(args),
+        Command::Bench {
             which: BenchCommand::VsLammps(args),
         } => bench_vs_lammps(args),
         Command::Bench {
@@ -79,6 +83,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Analyze(args) => analyze_snapshot(args),
         Command::Plot(args) => plot(args),
         Command::Metrics(args) => metrics(args),
+        Command::View(args) => view(args),
+        Command::Render(args) => render(args),
         Command::Sweep(args) => sweep(args),
         Command::Import {
             from: ImportCommand::Lammps(args),
@@ -120,16 +126,28 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         overwrite: args.overwrite,
         resume: args.resume.is_some(),
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    let handler_flag = stop.clone();
-    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
-        .context("cannot install the Ctrl-C handler")?;
+    let stop = stop_flag()?;
     let mut observer = ProgressBarObserver::new(
         loaded.total_steps(),
         loaded.scene.vibration.is_some(),
         args.quiet,
     );
-    let summary = run_scene(&loaded, &options, &stop, &mut observer)?;
+    // The view's server outlives the run: the page shows the end until Ctrl-C.
+    let mut view_server = None;
+    let summary = if args.view {
+        let particles = bnp::world::ParticleSet::from_scene(&loaded);
+        let (hub, controls) = bnp::view::live_hub(&loaded.scene, &particles);
+        let server = bnp::view::ViewServer::start(args.serve.bind, args.serve.port, hub.clone())
+            .map_err(anyhow::Error::msg)?;
+        println!("{}", server.url);
+        warn_if_not_loopback(args.serve.bind);
+        view_server = Some(server);
+        let scene = bnp::run::recorded_scene(&loaded);
+        let live = bnp::view::live_sinks(hub, controls, stop.clone(), scene, args.paused);
+        bnp::run::run_scene_with(&loaded, &options, live, &stop, &mut observer)?
+    } else {
+        run_scene(&loaded, &options, &stop, &mut observer)?
+    };
     let dir = bnp::output::RunDirectory::open(&summary.out);
     let plots = bnp::plot::plot_run_directory(&dir, &dir.plots_dir(), None)?;
     let state = if summary.stopped_early {
@@ -155,11 +173,67 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 .display()
         );
     }
+    if let (Some(server), false) = (&view_server, summary.stopped_early) {
+        eprintln!(
+            "view: the run has ended; {} shows its last state until Ctrl-C",
+            server.url
+        );
+        wait_for(&stop);
+    }
     Ok(if summary.stopped_early {
         ExitCode::from(130)
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Says what serving beyond loopback means.
+fn warn_if_not_loopback(bind: std::net::IpAddr) {
+    if !bind.is_loopback() {
+        eprintln!("warning: view served on {bind}: anyone who reaches this address can watch the run and change its drive");
+    }
+}
+
+/// Blocks until Ctrl-C.
+fn wait_for(stop: &AtomicBool) {
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
+/// Installs the Ctrl-C handler: it sets the returned flag.
+fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let handler_flag = stop.clone();
+    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
+        .context("cannot install the Ctrl-C handler")?;
+    Ok(stop)
+}
+
+fn view(args: ViewArgs) -> anyhow::Result<ExitCode> {
+    let hub = bnp::view::replay_hub(&args.run).map_err(anyhow::Error::msg)?;
+    let stop = stop_flag()?;
+    let server = bnp::view::ViewServer::start(args.serve.bind, args.serve.port, hub)
+        .map_err(anyhow::Error::msg)?;
+    println!("{}", server.url);
+    warn_if_not_loopback(args.serve.bind);
+    eprintln!("view: replaying {} until Ctrl-C", args.run.display());
+    wait_for(&stop);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn render(args: RenderArgs) -> anyhow::Result<ExitCode> {
+    let options = bnp::view::render::RenderOptions {
+        every: args.every as usize,
+        projection: args.view,
+        size: args.size,
+        chains: args.chains,
+        gif: args.gif,
+    };
+    let written = bnp::view::render::render_run(&args.run, &args.out, &options)
+        .map_err(anyhow::Error::msg)?;
+    println!("{} pictures in {}", written.len(), args.out.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
@@ -227,6 +301,15 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
 fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_scene(&args.scene, &args.overrides)?;
     println!("{}", bnp::bench::dem::bench_dem(&loaded, args.steps));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_view(args: BenchViewArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_scene(&args.scene, &args.overrides)?;
+    println!(
+        "{}",
+        bnp::bench::view::bench_view(&loaded, args.steps, args.repeats)?
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -402,10 +485,7 @@ fn sweep(args: SweepArgs) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
-    let stop = Arc::new(AtomicBool::new(false));
-    let handler_flag = stop.clone();
-    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
-        .context("cannot install the Ctrl-C handler")?;
+    let stop = stop_flag()?;
     if let Some(k) = args.case {
         let case = sweep.cases.get(k).with_context(|| {
             format!(

@@ -21,6 +21,12 @@ pub enum Motion {
         /// rad.
         phase: f64,
     },
+    /// The scene's drive (`[vibration]` and its `changes`) along the unit `axis`: one sine,
+    /// then each later drive from the cycle start it takes over at.
+    Drive {
+        axis: Vector,
+        drive: crate::world::Drive,
+    },
     /// Rotation about the unit `axis` through `point` at `omega` (rad/t0), reached linearly
     /// over `ramp` t0 from rest.
     Rotate {
@@ -99,6 +105,10 @@ impl Motion {
                 translation: amplitude * (omega * t + phase).sin() * axis + Vector::ZERO,
                 ..still
             },
+            Motion::Drive { axis, ref drive } => Pose {
+                translation: drive.z(t) * axis + Vector::ZERO,
+                ..still
+            },
             Motion::Rotate {
                 axis,
                 point,
@@ -154,6 +164,7 @@ impl Motion {
                 omega,
                 phase,
             } => amplitude * omega * (omega * t + phase).cos() * axis + Vector::ZERO,
+            Motion::Drive { axis, ref drive } => drive.vz(t) * axis + Vector::ZERO,
             Motion::Rotate { axis, point, .. } => self.rotation_rate(t) * axis.cross(x - point),
             Motion::Taps { axis, .. } => self.tap(t).1 * axis + Vector::ZERO,
         }

@@ -51,11 +51,9 @@ impl BoundarySet {
     /// A sin(omega t), and the cylinder wall, moving with it (its rim `height` above the base)
     /// or still from the base's lowest position to its rim.
     pub fn of_container(c: &Container) -> BoundarySet {
-        let sine = Motion::Sine {
+        let sine = Motion::Drive {
             axis: Vector::Z,
-            amplitude: c.amplitude,
-            omega: c.omega,
-            phase: 0.0,
+            drive: c.drive.clone(),
         };
         let (bottom, top) = if c.wall_moves {
             (0.0, c.height)
@@ -183,8 +181,7 @@ mod tests {
             let c = Container {
                 radius: 6.125,
                 height: 300.0,
-                amplitude: 7.5,
-                omega: 2.0 * std::f64::consts::PI * 0.107,
+                drive: crate::world::Drive::sine(7.5, 2.0 * std::f64::consts::PI * 0.107),
                 wall_moves,
             };
             let set = BoundarySet::of_container(&c);

@@ -284,7 +284,7 @@ impl DemEngine {
 
     /// Stops the base (and wall) where they are: the vibration ends, the container stays.
     pub fn stop_vibration(&mut self) {
-        self.core.container.amplitude = 0.0;
+        self.core.container.drive = crate::world::Drive::still();
         // The boundaries' motions follow the container's (their histories stay).
         self.boundaries = BoundarySet::of_container(&self.core.container);
     }
@@ -829,6 +829,12 @@ impl DemEngine {
 impl Engine for DemEngine {
     fn step(&mut self) -> Result<(), EngineError> {
         self.on_pool(DemEngine::step_on_pool)
+    }
+
+    fn change_drive(&mut self, segment: crate::world::DriveSegment) {
+        self.core.container.drive.push(segment);
+        // The base and wall boundaries move with the container's drive.
+        self.boundaries = BoundarySet::of_container(&self.core.container);
     }
 
     /// The state to checkpoint.

@@ -97,10 +97,7 @@ impl Scene {
             .fold(f64::INFINITY, f64::min);
         let g_d = (self.gravity.g * 2.0 * a_min).sqrt();
         let (speed, period) = match &self.vibration {
-            Some(v) => (
-                (v.amplitude * 2.0 * std::f64::consts::PI * v.frequency).max(g_d),
-                1.0 / v.frequency,
-            ),
+            Some(v) => (v.peak_speed().max(g_d), v.shortest_period()),
             None => (g_d, f64::INFINITY),
         };
         let stroke_limit = a_min / speed.max(f64::MIN_POSITIVE);
@@ -140,6 +137,52 @@ impl Scene {
 }
 
 impl Scene {
+    /// In `dem` mode, refuses a drive so violent that an impact at the base's peak speed
+    /// A 2 pi f would press the lightest sphere into the base past `run.max_overlap` (the
+    /// guard would stop the run at the first such impact): undamped linear spring, overlap
+    /// v sqrt(m / wall.kn).
+    pub fn check_drive(&self) -> Result<(), SceneError> {
+        let Some(v) = &self.vibration else {
+            return Ok(());
+        };
+        if self.run.mode != Mode::Dem {
+            return Ok(());
+        }
+        let Some((mass, radius)) = self
+            .species
+            .iter()
+            .map(|s| {
+                let d = s.diameter * (1.0 - s.polydispersity);
+                (s.mass_of(d), d / 2.0)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+        else {
+            return Ok(());
+        };
+        let drives = std::iter::once(("vibration.amplitude".to_string(), v.amplitude, v.frequency))
+            .chain(v.changes.iter().enumerate().map(|(k, c)| {
+                (
+                    format!("vibration.changes[{k}].amplitude"),
+                    c.amplitude,
+                    c.frequency,
+                )
+            }));
+        for (key, amplitude, frequency) in drives {
+            let speed = amplitude * 2.0 * std::f64::consts::PI * frequency;
+            let overlap = speed * (mass / self.wall.kn).sqrt();
+            let limit = self.run.max_overlap * radius;
+            if overlap > limit {
+                return Err(invalid(
+                    key,
+                    format!(
+                        "A = {amplitude} d0 at f = {frequency} 1/t0 moves the base at up to {speed:.3} d0/t0, which presses a sphere of radius {radius} about {overlap:.3} d0 into it, past run.max_overlap ({limit:.3} d0); lower the amplitude (or Gamma) or the frequency, or raise wall.kn"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Checks every parameter's range (what a scene needs before it has a packing, e.g. in
     /// `bnp prepare`); errors name the key.
     pub fn validate(&self) -> Result<(), SceneError> {
@@ -177,15 +220,73 @@ impl Scene {
                 ));
             }
         }
+        if let Some(bytes) = self
+            .frame_file_estimate()
+            .filter(|&b| b > FRAME_FILE_WARNING_BYTES)
+        {
+            warnings.push(format!(
+                "warning: run.frames_every writes about {:.1} GB of view frames over the run (frames.bin); a larger interval, e.g. 0.05 cycles, is plenty for a replay",
+                bytes / 1e9
+            ));
+        }
         warnings
     }
+
+    /// The view frame file's size over the whole run, bytes (about: a frame is 64 + 16 bytes a
+    /// particle + 12 a force chain, and a dense bed has about 0.7 chains a particle), if the
+    /// scene writes one.
+    pub fn frame_file_estimate(&self) -> Option<f64> {
+        let dt = self.run.dt?;
+        let every = self.frames_every().ok()??;
+        let frames = 1.0
+            + match every {
+                super::Every::Steps(n) => self.duration_t0() / dt / n as f64,
+                super::Every::Time(tau) => self.duration_t0() / tau,
+            };
+        let particles: usize = self.species.iter().map(|s| s.count).sum();
+        Some(frames * (64.0 + (16.0 + 0.7 * 12.0) * particles as f64))
+    }
 }
+
+/// A frame file larger than this over a run is worth a warning, bytes.
+const FRAME_FILE_WARNING_BYTES: f64 = 2e9;
 
 fn invalid(key: impl Into<String>, message: impl Into<String>) -> SceneError {
     SceneError::Invalid {
         key: key.into(),
         message: message.into(),
     }
+}
+
+/// Each drive change has a valid drive and starts at a cycle start of the drive before it
+/// (so the base's height stays continuous), later than that drive's own start.
+fn check_drive_changes(v: &super::VibrationParams) -> Result<(), SceneError> {
+    let (mut start, mut frequency) = (0.0, v.frequency);
+    for (k, c) in v.changes.iter().enumerate() {
+        let key = |name: &str| format!("vibration.changes[{k}].{name}");
+        match c.gamma {
+            Some(gamma) => non_negative(&key("gamma"), gamma)?,
+            None => non_negative(&key("amplitude"), c.amplitude)?,
+        }
+        positive(&key("frequency"), c.frequency)?;
+        positive(&key("at_cycle"), c.at_cycle)?;
+        // Cycles of the drive before, from its start to this change.
+        let cycles = (c.at_cycle / v.frequency - start) * frequency;
+        if c.at_cycle / v.frequency <= start || (cycles - cycles.round()).abs() > 1e-6 {
+            let next = start + cycles.ceil().max(1.0) / frequency;
+            return Err(invalid(
+                key("at_cycle"),
+                format!(
+                    "{} is not a cycle start of the drive before it after it began (at cycle {}); the next one is at_cycle = {}",
+                    c.at_cycle,
+                    start * v.frequency,
+                    next * v.frequency
+                ),
+            ));
+        }
+        (start, frequency) = (c.at_cycle / v.frequency, c.frequency);
+    }
+    Ok(())
 }
 
 fn positive(key: &str, value: f64) -> Result<(), SceneError> {
@@ -251,6 +352,7 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
             None => non_negative("vibration.amplitude", v.amplitude)?,
         }
         positive("vibration.frequency", v.frequency)?;
+        check_drive_changes(v)?;
     }
     let c = &scene.contact;
     positive("contact.kn", c.kn)?;
