@@ -14,7 +14,9 @@ pub enum Motion {
     Still,
     /// d(t) = amplitude sin(omega t + phase) along the unit `axis`.
     Sine {
+        /// Unit direction of the displacement.
         axis: Vector,
+        /// Amplitude, d0.
         amplitude: f64,
         /// 2 pi f, 1/t0.
         omega: f64,
@@ -24,24 +26,34 @@ pub enum Motion {
     /// The scene's drive (`[vibration]` and its `changes`) along the unit `axis`: one sine,
     /// then each later drive from the cycle start it takes over at.
     Drive {
+        /// Unit direction of the displacement.
         axis: Vector,
+        /// The drive's segments in time.
         drive: crate::world::Drive,
     },
     /// Rotation about the unit `axis` through `point` at `omega` (rad/t0), reached linearly
     /// over `ramp` t0 from rest.
     Rotate {
+        /// Unit rotation axis.
         axis: Vector,
+        /// A point of the axis, d0.
         point: Vector,
+        /// Angular speed once ramped, rad/t0.
         omega: f64,
+        /// Time to reach it from rest, t0 (0: at once).
         ramp: f64,
     },
     /// Half-sine displacement pulses along the unit `axis`, one every `period` t0, each
     /// `duration` long with peak acceleration `peak_acceleration` (Gamma g): d = h sin(pi tau /
     /// duration) for tau = t mod period < duration, h = peak_acceleration (duration / pi)^2.
     Taps {
+        /// Unit direction of the taps.
         axis: Vector,
+        /// Peak acceleration of a tap, d0/t0^2 (in units of g when g = 1).
         peak_acceleration: f64,
+        /// Length of a tap, t0.
         duration: f64,
+        /// Time from one tap's start to the next's, t0.
         period: f64,
     },
 }
@@ -51,7 +63,9 @@ pub enum Motion {
 pub struct Pose {
     /// Rotation angle about the motion's axis through its point, rad (0 without rotation).
     pub angle: f64,
+    /// Unit rotation axis (z without rotation).
     pub axis: Vector,
+    /// A point of the rotation axis, d0.
     pub point: Vector,
     /// Translation, d0.
     pub translation: Vector,
@@ -184,6 +198,7 @@ impl Motion {
 /// once per step (the particles' contacts then need no trigonometry).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotionAt {
+    /// Where the frame is.
     pub pose: Pose,
     /// Velocity of the frame's translation, d0/t0.
     translation_velocity: Vector,

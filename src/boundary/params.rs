@@ -10,12 +10,19 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ShapeKind {
+    /// `shape = "plane"`.
     Plane,
+    /// `shape = "disk"`.
     Disk,
+    /// `shape = "cylinder"`.
     Cylinder,
+    /// `shape = "box"`.
     Box,
+    /// `shape = "cone"`.
     Cone,
+    /// `shape = "sphere"`.
     Sphere,
+    /// `shape = "mesh"` (refused until meshes are read).
     Mesh,
 }
 
@@ -24,9 +31,13 @@ pub enum ShapeKind {
 #[serde(rename_all = "lowercase")]
 pub enum MotionKind {
     #[default]
+    /// `kind = "still"` (the default).
     Still,
+    /// `kind = "sine"`.
     Sine,
+    /// `kind = "rotate"`.
     Rotate,
+    /// `kind = "taps"`.
     Taps,
 }
 
@@ -109,8 +120,11 @@ pub struct BoundaryParams {
 /// A boundary ready for the engines: its shape, its motion, and its name.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Boundary {
+    /// Its name (`boundary.<name>.<key>` in errors and key paths).
     pub name: String,
+    /// Its geometry, in its own frame.
     pub shape: Shape,
+    /// How its frame moves.
     pub motion: Motion,
 }
 

@@ -24,6 +24,7 @@ pub struct BoundaryTouch {
 /// The boundaries of a scene with their history slots.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoundarySet {
+    /// The boundaries, in the scene's order.
     pub boundaries: Vec<Boundary>,
     /// The first slot of each boundary.
     first_slot: Vec<usize>,

@@ -25,41 +25,66 @@ pub struct Touch {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
     /// The half-space behind a plane: the particles are on the side `normal` points to.
-    Plane { point: Vector, normal: Vector },
+    Plane {
+        /// A point of the plane, d0.
+        point: Vector,
+        /// Unit normal, towards the particles.
+        normal: Vector,
+    },
     /// A flat disk, touched from either side and on its rim.
     Disk {
+        /// Centre, d0.
         center: Vector,
+        /// Unit normal.
         normal: Vector,
+        /// Radius, d0.
         radius: f64,
     },
     /// A cylinder about `axis` through `center`: infinite, or an open tube of `length`
     /// (lateral surface and its two rim circles). `inside`: the particles are within it.
     Cylinder {
+        /// A point of the axis (the tube's middle), d0.
         center: Vector,
+        /// Unit axis.
         axis: Vector,
+        /// Radius, d0.
         radius: f64,
+        /// Length of the tube, d0 (None: infinite).
         length: Option<f64>,
+        /// Whether the particles are inside it.
         inside: bool,
     },
     /// An axis-aligned box of full edges `size`, closed on its six faces.
     Box {
+        /// Centre, d0.
         center: Vector,
+        /// Edge lengths along x, y, z, d0.
         size: Vector,
+        /// Whether the particles are inside it.
         inside: bool,
     },
     /// An open frustum tube about `axis` (from the bottom circle to the top one).
     Cone {
+        /// The middle of the axis between the two circles, d0.
         center: Vector,
+        /// Unit axis, from the bottom circle to the top one.
         axis: Vector,
+        /// Radius of the bottom circle, d0.
         radius_bottom: f64,
+        /// Radius of the top circle, d0.
         radius_top: f64,
+        /// Distance between the circles, d0.
         length: f64,
+        /// Whether the particles are inside it.
         inside: bool,
     },
     /// A sphere: an obstacle (`inside` false) or a spherical container.
     Sphere {
+        /// Centre, d0.
         center: Vector,
+        /// Radius, d0.
         radius: f64,
+        /// Whether the particles are inside it.
         inside: bool,
     },
 }
