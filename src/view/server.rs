@@ -85,7 +85,8 @@ pub struct Hub {
     meta: ViewMeta,
     source: Source,
     /// (generation, the newest frame's bytes).
-    latest: Mutex<(u64, Option<Arc<Vec<u8>>>)>,
+    /// Shared, not copied, by every browser's thread.
+    latest: Mutex<(u64, Option<tungstenite::Bytes>)>,
     fresh: Condvar,
     /// The rise curve so far: (scene time, large-sphere height above the base, small
     /// spheres' centre of mass above the base), d0.
@@ -123,7 +124,7 @@ impl Hub {
     pub fn publish(&self, frame: Vec<u8>) {
         let mut latest = self.latest.lock().expect("no thread panics holding it");
         latest.0 += 1;
-        latest.1 = Some(Arc::new(frame));
+        latest.1 = Some(tungstenite::Bytes::from(frame));
         self.fresh.notify_all();
     }
 
@@ -363,7 +364,7 @@ fn stream_frames(stream: Box<dyn tiny_http::ReadWrite + Send>, hub: &Hub) {
             latest.1.clone()
         };
         let Some(frame) = frame else { continue };
-        let message = tungstenite::Message::Binary(frame.as_slice().to_vec().into());
+        let message = tungstenite::Message::Binary(frame);
         if socket.send(message).is_err() {
             break;
         }
