@@ -137,11 +137,7 @@ pub fn analysis_plan(scene: &Scene, dt: f64) -> Result<Vec<(Part, Every)>, Scene
         });
     }
     let unit = scene.time_unit();
-    let unit_name = if scene.vibration.is_some() {
-        "cycles"
-    } else {
-        "t0"
-    };
+    let unit_name = scene.time_unit_name();
     let own = [
         (Part::Pdf, "run.pdf_every", run.pdf_every),
         (Part::Mst, "run.mst_every", run.mst_every),

@@ -623,6 +623,15 @@ impl Scene {
         })
     }
 
+    /// The name of [`Scene::time_unit`] in messages: "cycles", or "t0" without vibration.
+    pub fn time_unit_name(&self) -> &'static str {
+        if self.vibration.is_some() {
+            "cycles"
+        } else {
+            "t0"
+        }
+    }
+
     /// Time unit of run lengths, series and snapshots: one cycle (1/f) when vibrating, else t0.
     pub fn time_unit(&self) -> f64 {
         match &self.vibration {
@@ -859,11 +868,7 @@ impl Scene {
     /// When the view's frame file is written (`run.frames_every`), if at all; defaults must be
     /// resolved.
     pub fn frames_every(&self) -> Result<Option<Every>, SceneError> {
-        let unit_name = if self.vibration.is_some() {
-            "cycles"
-        } else {
-            "t0"
-        };
+        let unit_name = self.time_unit_name();
         let dt = self.run.dt.expect("defaults are resolved");
         self.run
             .frames_every
