@@ -10,5 +10,5 @@ pub mod shape;
 
 pub use motion::{Motion, MotionAt, Pose};
 pub use params::{Boundary, BoundaryParams, MotionParams};
-pub use set::{BoundarySet, BoundaryTouch, Each};
+pub use set::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 pub use shape::{Shape, Touch};

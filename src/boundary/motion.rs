@@ -5,7 +5,7 @@
 //! components made +0 (`+ Vector::ZERO`), so a drive along z is bitwise the scalar one the
 //! paper's container has always used.
 
-use rapier3d_f64::math::Vector;
+use rapier3d_f64::math::{Matrix, Vector};
 
 /// A boundary's motion.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,39 +63,41 @@ pub enum Motion {
 pub struct Pose {
     /// Rotation angle about the motion's axis through its point, rad (0 without rotation).
     pub angle: f64,
-    /// Unit rotation axis (z without rotation).
-    pub axis: Vector,
+    /// The rotation's matrix, computed with the pose (a contact then needs no trigonometry).
+    pub rotation: Matrix,
     /// A point of the rotation axis, d0.
     pub point: Vector,
     /// Translation, d0.
     pub translation: Vector,
 }
 
-/// `v` rotated by `angle` about the unit `axis` (Rodrigues).
-fn rotate(v: Vector, axis: Vector, angle: f64) -> Vector {
-    let (s, c) = angle.sin_cos();
-    v * c + axis.cross(v) * s + axis * axis.dot(v) * (1.0 - c)
-}
-
 impl Pose {
     /// The world position of the body-frame point `x0`.
+    #[inline]
     pub fn to_world(&self, x0: Vector) -> Vector {
-        rotate(x0 - self.point, self.axis, self.angle) + self.point + self.translation
+        self.rotation * (x0 - self.point) + self.point + self.translation
     }
 
     /// The body-frame position of the world point `x`.
+    #[inline]
     pub fn to_body(&self, x: Vector) -> Vector {
-        rotate(x - self.translation - self.point, self.axis, -self.angle) + self.point
+        self.rotation.transpose() * (x - self.translation - self.point) + self.point
     }
 
     /// A body-frame direction in the world.
+    #[inline]
     pub fn direction_to_world(&self, v: Vector) -> Vector {
-        rotate(v, self.axis, self.angle)
+        self.rotation * v
     }
 
     /// A world direction in the body frame.
     pub fn direction_to_body(&self, v: Vector) -> Vector {
-        rotate(v, self.axis, -self.angle)
+        self.rotation.transpose() * v
+    }
+
+    /// Whether the frame is rotated (otherwise only translated).
+    pub fn rotates(&self) -> bool {
+        self.angle != 0.0
     }
 }
 
@@ -104,7 +106,7 @@ impl Motion {
     pub fn pose(&self, t: f64) -> Pose {
         let still = Pose {
             angle: 0.0,
-            axis: Vector::Z,
+            rotation: Matrix::IDENTITY,
             point: Vector::ZERO,
             translation: Vector::ZERO,
         };
@@ -136,7 +138,7 @@ impl Motion {
                 };
                 Pose {
                     angle,
-                    axis,
+                    rotation: Matrix::from_axis_angle(axis, angle),
                     point,
                     translation: Vector::ZERO,
                 }

@@ -84,53 +84,99 @@ impl BoundarySet {
         ])
     }
 
-    /// The boundaries' motions at time `t`, computed once per step.
-    pub fn at(&self, t: f64) -> Vec<MotionAt> {
-        self.boundaries.iter().map(|b| b.motion.at(t)).collect()
+    /// The boundaries where they are at time `t`, computed once per step.
+    pub fn at(&self, t: f64) -> Vec<PlacedBoundary> {
+        self.boundaries
+            .iter()
+            .zip(&self.first_slot)
+            .enumerate()
+            .map(|(index, (b, &first_slot))| {
+                let motion = b.motion.at(t);
+                let rotates = motion.pose.rotates();
+                PlacedBoundary {
+                    shape: if rotates {
+                        b.shape.clone()
+                    } else {
+                        b.shape.moved_by(motion.pose.translation)
+                    },
+                    rotates,
+                    motion,
+                    index,
+                    first_slot,
+                }
+            })
+            .collect()
     }
 
-    /// Every contact of the sphere of centre `x` and radius `a` with the boundaries moved to
-    /// `at` (from [`BoundarySet::at`]), in boundary and facet order, handed to `out`.
-    #[inline]
+    /// Every contact of the sphere of centre `x` and radius `a` with the boundaries placed at
+    /// one time (from [`BoundarySet::at`]), in boundary and facet order, handed to `out`.
     pub fn touches(
-        &self,
-        at: &[MotionAt],
+        placed: &[PlacedBoundary],
         x: Vector,
         a: f64,
         out: &mut impl Extend<BoundaryTouch>,
     ) {
-        for (k, (b, motion)) in self.boundaries.iter().zip(at).enumerate() {
-            let pose = &motion.pose;
-            let rotates = pose.angle != 0.0;
-            let x_body = if rotates {
-                pose.to_body(x)
-            } else {
-                x - pose.translation
-            };
-            let first_slot = self.first_slot[k];
-            b.shape.touches(
-                x_body,
-                a,
-                &mut Each(|touch: Touch| {
-                    let (normal, point) = if rotates {
-                        (
-                            pose.direction_to_world(touch.normal),
-                            pose.to_world(touch.point),
-                        )
-                    } else {
-                        (touch.normal, touch.point + pose.translation)
-                    };
-                    out.extend(Some(BoundaryTouch {
-                        boundary: k,
-                        slot: first_slot + touch.facet,
-                        overlap: touch.overlap,
-                        normal,
-                        velocity: motion.velocity_at(point),
-                    }));
-                }),
-            );
+        for b in placed {
+            b.touches_of_chunk(&[x], &[a], |_, touch| out.extend(Some(touch)));
         }
     }
+}
+
+impl PlacedBoundary {
+    /// Every contact of the spheres of centres `x` and radii `a` (a chunk of the particles)
+    /// with this boundary, in sphere and facet order, handed to `emit(k, touch)` with the
+    /// sphere's index in the chunk.
+    #[inline(always)]
+    pub fn touches_of_chunk(
+        &self,
+        x: &[Vector],
+        a: &[f64],
+        mut emit: impl FnMut(usize, BoundaryTouch),
+    ) {
+        let in_world = |touch: Touch| BoundaryTouch {
+            boundary: self.index,
+            slot: self.first_slot + touch.facet,
+            overlap: touch.overlap,
+            normal: touch.normal,
+            velocity: self.motion.velocity_at(touch.point),
+        };
+        if !self.rotates {
+            self.shape
+                .touches_of_each(|k| x[k], a, |k, touch| emit(k, in_world(touch)));
+            return;
+        }
+        let pose = &self.motion.pose;
+        self.shape.touches_of_each(
+            |k| pose.to_body(x[k]),
+            a,
+            |k, touch| {
+                emit(
+                    k,
+                    in_world(Touch {
+                        normal: pose.direction_to_world(touch.normal),
+                        point: pose.to_world(touch.point),
+                        ..touch
+                    }),
+                )
+            },
+        );
+    }
+}
+
+/// A boundary at one time: its shape in the world frame when its frame only translates (in
+/// its own frame, with the pose to go between them, when it rotates) and its velocity field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlacedBoundary {
+    /// The shape, in the world frame unless `rotates`.
+    pub shape: Shape,
+    /// Whether the frame rotates (contacts then go through the pose).
+    pub rotates: bool,
+    /// The frame's pose and velocity field.
+    pub motion: MotionAt,
+    /// Its index in the scene's list.
+    pub index: usize,
+    /// The first history slot of its facets.
+    first_slot: usize,
 }
 
 /// Hands each item to a closure: lets a routine that extends a collection feed a loop body
@@ -138,7 +184,7 @@ impl BoundarySet {
 pub struct Each<F>(pub F);
 
 impl<T, F: FnMut(T)> Extend<T> for Each<F> {
-    #[inline]
+    #[inline(always)]
     fn extend<I: IntoIterator<Item = T>>(&mut self, items: I) {
         for item in items {
             (self.0)(item);
@@ -200,7 +246,7 @@ mod tests {
                     base + rng.random_range(0.0..4.0),
                 );
                 touches.clear();
-                set.touches(&set.at(t), x, a, &mut touches);
+                BoundarySet::touches(&set.at(t), x, a, &mut touches);
                 let expected = container_contacts(&c, t, x, a);
                 let got: Vec<(f64, Vector, Vector)> = touches
                     .iter()

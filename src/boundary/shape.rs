@@ -6,6 +6,7 @@
 //! a sphere may touch several facets of one shape at once (a box's corner), and each facet
 //! contact keeps its own tangential history.
 
+use super::Each;
 use rapier3d_f64::math::Vector;
 
 /// Where a sphere touches one facet of a shape.
@@ -131,6 +132,21 @@ fn any_perpendicular(axis: Vector) -> Vector {
 }
 
 impl Shape {
+    /// The shape translated by `d` (a boundary frame that only translates is placed into the
+    /// world once per step, so its contacts need no change of frame).
+    pub fn moved_by(&self, d: Vector) -> Shape {
+        let mut moved = self.clone();
+        match &mut moved {
+            Shape::Plane { point, .. } => *point += d,
+            Shape::Disk { center, .. }
+            | Shape::Cylinder { center, .. }
+            | Shape::Box { center, .. }
+            | Shape::Cone { center, .. }
+            | Shape::Sphere { center, .. } => *center += d,
+        }
+        moved
+    }
+
     /// Number of facets, each with its own contact history.
     pub fn facets(&self) -> usize {
         match self {
@@ -143,17 +159,39 @@ impl Shape {
     }
 
     /// Every facet the sphere of centre `x` and radius `a` touches, in facet order.
-    #[inline]
     pub fn touches(&self, x: Vector, a: f64, out: &mut impl Extend<Touch>) {
+        self.touches_of_each(|_| x, &[a], |_, touch| out.extend(Some(touch)));
+    }
+
+    /// Every facet each sphere `k` (centre `centre(k)`, radius `radii[k]`) touches, in sphere
+    /// and facet order, handed to `emit(k, touch)`. The particle pass asks this for a chunk
+    /// of particles at a time: the shape's kind is decided once per chunk, not per sphere.
+    #[inline(always)]
+    pub fn touches_of_each(
+        &self,
+        centre: impl Fn(usize) -> Vector,
+        radii: &[f64],
+        mut emit: impl FnMut(usize, Touch),
+    ) {
+        // The loop over the spheres, inside each kind's arm.
+        macro_rules! each_sphere {
+            (|$x:ident, $a:ident, $out:ident| $body:block) => {
+                for (k, &$a) in radii.iter().enumerate() {
+                    let $x = centre(k);
+                    let $out = &mut Each(|touch| emit(k, touch));
+                    $body
+                }
+            };
+        }
         match *self {
-            Shape::Plane { point, normal } => {
+            Shape::Plane { point, normal } => each_sphere!(|x, a, out| {
                 out.extend(touch_face(0, x, a, (x - point).dot(normal), normal))
-            }
+            }),
             Shape::Disk {
                 center,
                 normal,
                 radius,
-            } => {
+            } => each_sphere!(|x, a, out| {
                 let (s, radial) = split(x - center, normal);
                 let rho = radial.length();
                 if rho <= radius {
@@ -163,14 +201,14 @@ impl Shape {
                     let q = center + radius * (radial / rho);
                     out.extend(touch_point(0, x, a, q));
                 }
-            }
+            }),
             Shape::Cylinder {
                 center,
                 axis,
                 radius,
                 length,
                 inside,
-            } => {
+            } => each_sphere!(|x, a, out| {
                 let (s, radial) = split(x - center, axis);
                 let half = length.map_or(f64::INFINITY, |l| 0.5 * l);
                 if s.abs() <= half {
@@ -182,7 +220,7 @@ impl Shape {
                         && inner > 0.0
                         && radial.length_squared() < inner * inner * (1.0 - 1e-9)
                     {
-                        return;
+                        continue;
                     }
                     let rho = radial.x.hypot(radial.y).hypot(radial.z);
                     let outward = if rho > 0.0 {
@@ -216,12 +254,12 @@ impl Shape {
                     let q = center + end * axis + radius * outward;
                     out.extend(touch_point(facet, x, a, q));
                 }
-            }
+            }),
             Shape::Box {
                 center,
                 size,
                 inside: true,
-            } => {
+            } => each_sphere!(|x, a, out| {
                 let d = x - center;
                 let half = 0.5 * size;
                 for (k, axis) in [Vector::X, Vector::Y, Vector::Z].into_iter().enumerate() {
@@ -229,12 +267,12 @@ impl Shape {
                     out.extend(touch_face(2 * k, x, a, along + half_k, axis));
                     out.extend(touch_face(2 * k + 1, x, a, half_k - along, -axis));
                 }
-            }
+            }),
             Shape::Box {
                 center,
                 size,
                 inside: false,
-            } => {
+            } => each_sphere!(|x, a, out| {
                 let half = 0.5 * size;
                 let d = x - center;
                 let nearest = d.clamp(-half, half);
@@ -254,7 +292,7 @@ impl Shape {
                 } else {
                     out.extend(touch_point(0, x, a, center + nearest));
                 }
-            }
+            }),
             Shape::Cone {
                 center,
                 axis,
@@ -262,7 +300,7 @@ impl Shape {
                 radius_top,
                 length,
                 inside,
-            } => {
+            } => each_sphere!(|x, a, out| {
                 let (s, radial) = split(x - center, axis);
                 let rho = radial.length();
                 let outward = if rho > 0.0 {
@@ -295,12 +333,12 @@ impl Shape {
                     let distance = (x - q).dot(normal);
                     out.extend(touch_face(0, x, a, distance, normal));
                 }
-            }
+            }),
             Shape::Sphere {
                 center,
                 radius,
                 inside,
-            } => {
+            } => each_sphere!(|x, a, out| {
                 let d = x - center;
                 let r = d.length();
                 let outward = if r > 0.0 { d / r } else { Vector::Z };
@@ -310,7 +348,7 @@ impl Shape {
                     (r - radius, outward)
                 };
                 out.extend(touch_face(0, x, a, distance, normal));
-            }
+            }),
         }
     }
 

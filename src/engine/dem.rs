@@ -12,7 +12,7 @@ use super::guards::{check_after_step, Bounds, EngineError};
 use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{Engine, EngineCore, EngineState};
-use crate::boundary::{BoundarySet, BoundaryTouch, Each, MotionAt};
+use crate::boundary::{BoundarySet, BoundaryTouch, PlacedBoundary};
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
     LawParams,
@@ -542,14 +542,13 @@ impl DemEngine {
         let t = self.core.time;
         let walls = BoundariesAt {
             law: &self.wall_law,
-            set: &self.boundaries,
-            motions: self.boundaries.at(t),
+            placed: self.boundaries.at(t),
             rotations: self.rotations,
             recording: self.core.recording == Recording::Full,
         };
         let damped = self.background_damping > 0.0 || self.air_damping > 0.0;
         // Air moves with the base.
-        let air = walls.motions[BASE_SLOT].velocity_at(Vector::ZERO);
+        let air = walls.placed[BASE_BOUNDARY].motion.velocity_at(Vector::ZERO);
         let slots = self.boundaries.slots;
         let (background, air_damping, gravity) =
             (self.background_damping, self.air_damping, self.gravity);
@@ -609,21 +608,24 @@ impl DemEngine {
                         f += o.force;
                         tau += a * o.torque;
                     }
-                    base_force_z[k] = walls.act_on(
-                        &body,
-                        i,
-                        (velocity[k], spin[k]),
-                        history_dt,
-                        (&mut shear[k * slots..(k + 1) * slots], &mut live[k]),
-                        (&mut f, &mut tau),
-                        &mut out,
-                    );
                     force[k] = f;
                     torque[k] = tau;
-                    if let Some(half) = kick {
-                        velocity[k] += half * body.inv_mass[i] * f;
+                }
+                walls.act_on_chunk(
+                    &body,
+                    first,
+                    (velocity, spin),
+                    history_dt,
+                    (shear, live),
+                    (force, torque, base_force_z),
+                    &mut out,
+                );
+                if let Some(half) = kick {
+                    for k in 0..force.len() {
+                        let i = first + k;
+                        velocity[k] += half * body.inv_mass[i] * force[k];
                         if walls.rotations {
-                            spin[k] += half * body.inv_inertia[i] * tau;
+                            spin[k] += half * body.inv_inertia[i] * torque[k];
                         }
                     }
                 }
@@ -675,64 +677,86 @@ struct ChunkOutput {
 /// The boundaries at the current time, as the particle pass sees them.
 struct BoundariesAt<'a> {
     law: &'a LawParams,
-    set: &'a BoundarySet,
-    /// Each boundary's pose and velocity field at this time.
-    motions: Vec<MotionAt>,
+    /// The boundaries where they are at this time.
+    placed: Vec<PlacedBoundary>,
     rotations: bool,
     recording: bool,
 }
 
 impl BoundariesAt<'_> {
-    /// Eqs. 5-8 of particle i against every boundary it touches (m_eff = m_i, the boundary's
-    /// velocity at the contact), added to its force and torque in boundary order; `shears`
-    /// are its histories, one per facet, and a facet not touched forgets its own. Returns
-    /// the base contact's force along z (0 without one).
+    /// Eqs. 5-8 of the particles `first..` of one chunk against every boundary they touch
+    /// (m_eff = m_i, the boundary's velocity at the contact), added to their forces and
+    /// torques in boundary order; `shears` are their histories, one per facet, and a facet
+    /// not touched forgets its own. Each boundary sweeps the whole chunk (its shape's kind
+    /// is decided once per chunk); the records are then put back in particle order. Sets
+    /// each particle's base force along z (0 without a base contact).
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    fn act_on(
+    fn act_on_chunk(
         &self,
         p: &Bodies,
-        i: usize,
-        (velocity, spin): (Vector, Vector),
+        first: usize,
+        (velocity, spin): (&[Vector], &[Vector]),
         history_dt: f64,
-        (shears, live): (&mut [Vector], &mut u64),
-        (force, torque): (&mut Vector, &mut Vector),
+        (shears, live): (&mut [Vector], &mut [u64]),
+        (force, torque, base_force_z): (&mut [Vector], &mut [Vector], &mut [f64]),
         out: &mut ChunkOutput,
-    ) -> f64 {
-        let mut base_force_z = 0.0;
-        let mut touched = 0u64;
-        let mut each = Each(|touch: BoundaryTouch| {
-            touched |= 1 << touch.slot;
-            let kind = if touch.boundary == BASE_BOUNDARY {
+    ) {
+        let n = force.len();
+        let slots = shears.len() / n;
+        let chunk = first..first + n;
+        let mut touched = [0u64; PARTICLE_CHUNK];
+        let first_record = out.records.len();
+        let mut record_owners = Vec::new();
+        base_force_z.fill(0.0);
+        for boundary in &self.placed {
+            let kind = if boundary.index == BASE_BOUNDARY {
                 ContactKind::Base
             } else {
                 ContactKind::Wall
             };
-            let total = self.add_contact(
-                p,
-                i,
-                kind,
-                &touch,
-                (velocity, spin),
-                history_dt,
-                &mut shears[touch.slot],
-                (&mut *force, &mut *torque),
-                out,
-            );
-            if kind == ContactKind::Base {
-                base_force_z = total.z;
-            }
-        });
-        self.set
-            .touches(&self.motions, p.position[i], p.radius[i], &mut each);
-        let mut stale = *live & !touched;
-        while stale != 0 {
-            let slot = stale.trailing_zeros() as usize;
-            shears[slot] = Vector::ZERO;
-            stale &= stale - 1;
+            let (x, a) = (&p.position[chunk.clone()], &p.radius[chunk.clone()]);
+            boundary.touches_of_chunk(x, a, |k, touch| {
+                touched[k] |= 1 << touch.slot;
+                let total = self.add_contact(
+                    p,
+                    first + k,
+                    kind,
+                    &touch,
+                    (velocity[k], spin[k]),
+                    history_dt,
+                    &mut shears[k * slots + touch.slot],
+                    (&mut force[k], &mut torque[k]),
+                    out,
+                );
+                if kind == ContactKind::Base {
+                    base_force_z[k] = total.z;
+                }
+                if self.recording {
+                    record_owners.push(k);
+                }
+            });
         }
-        *live = touched;
-        base_force_z
+        for (k, (&touched, live)) in touched.iter().zip(live.iter_mut()).enumerate() {
+            if *live != touched {
+                let mut stale = *live & !touched;
+                while stale != 0 {
+                    let slot = stale.trailing_zeros() as usize;
+                    shears[k * slots + slot] = Vector::ZERO;
+                    stale &= stale - 1;
+                }
+                *live = touched;
+            }
+        }
+        if self.placed.len() > 1 && !record_owners.is_empty() {
+            let mut records: Vec<(usize, ContactRecord)> = record_owners
+                .into_iter()
+                .zip(out.records.drain(first_record..))
+                .collect();
+            // Stable: a particle's contacts stay in boundary order.
+            records.sort_by_key(|&(k, _)| k);
+            out.records.extend(records.into_iter().map(|(_, r)| r));
+        }
     }
 
     /// One boundary contact's force and torque added to particle i's, counted and recorded.
