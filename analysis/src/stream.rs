@@ -48,6 +48,8 @@ pub enum StreamKind {
     Base = 1,
     /// A particle and the cylinder wall.
     Wall = 2,
+    /// A particle and a boundary of the scene's `[[boundary]]` list (j = -(index + 1)).
+    Boundary = 3,
 }
 
 /// One contact of a frame.
@@ -335,12 +337,11 @@ impl StreamReader {
                 0 => StreamKind::Particle,
                 1 => StreamKind::Base,
                 2 => StreamKind::Wall,
+                3 => StreamKind::Boundary,
                 other => {
                     return Err(stream_error(
                         &self.path,
-                        format!(
-                            "frame at byte {offset}: contact kind {other} (0, 1 or 2 expected)"
-                        ),
+                        format!("frame at byte {offset}: contact kind {other} (0 to 3 expected)"),
                     ))
                 }
             };

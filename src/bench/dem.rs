@@ -67,6 +67,7 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
     write_contacts(
         &dir.join("contacts.csv"),
         engine.contact_records().unwrap_or(&[]),
+        &loaded.scene.boundary_names(),
     )
     .expect("temporary file is writable");
     let _ = std::fs::remove_dir_all(&dir);

@@ -12,6 +12,8 @@ use rapier3d_f64::math::{Matrix, Vector};
 pub enum Motion {
     /// Never moves.
     Still,
+    /// Stays at one pose (a drive stopped where it was).
+    Held(Pose),
     /// d(t) = amplitude sin(omega t + phase) along the unit `axis`.
     Sine {
         /// Unit direction of the displacement.
@@ -112,6 +114,7 @@ impl Motion {
         };
         match *self {
             Motion::Still => still,
+            Motion::Held(pose) => pose,
             Motion::Sine {
                 axis,
                 amplitude,
@@ -173,7 +176,7 @@ impl Motion {
     /// The velocity at time `t` of the boundary's material at the world point `x`, d0/t0.
     pub fn velocity_at(&self, t: f64, x: Vector) -> Vector {
         match *self {
-            Motion::Still => Vector::ZERO,
+            Motion::Still | Motion::Held(_) => Vector::ZERO,
             Motion::Sine {
                 axis,
                 amplitude,

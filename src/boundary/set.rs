@@ -84,6 +84,31 @@ impl BoundarySet {
         ])
     }
 
+    /// A scene's boundaries: its `[[boundary]]` list, or the paper's container without one.
+    pub fn of_scene(scene: &crate::scene::Scene, container: &Container) -> BoundarySet {
+        if scene.boundary.is_empty() {
+            return BoundarySet::of_container(container);
+        }
+        BoundarySet::new(
+            scene
+                .boundaries()
+                .expect("the boundaries were checked when the scene was loaded"),
+        )
+    }
+
+    /// The set with every boundary held where it is at time `t` (a stopped drive).
+    pub fn held_at(&self, t: f64) -> BoundarySet {
+        BoundarySet::new(
+            self.boundaries
+                .iter()
+                .map(|b| Boundary {
+                    motion: Motion::Held(b.motion.pose(t)),
+                    ..b.clone()
+                })
+                .collect(),
+        )
+    }
+
     /// The boundaries where they are at time `t`, computed once per step.
     pub fn at(&self, t: f64) -> Vec<PlacedBoundary> {
         self.boundaries
@@ -94,6 +119,7 @@ impl BoundarySet {
                 let motion = b.motion.at(t);
                 let rotates = motion.pose.rotates();
                 PlacedBoundary {
+                    name: b.name.clone(),
                     shape: if rotates {
                         b.shape.clone()
                     } else {
@@ -123,6 +149,15 @@ impl BoundarySet {
 }
 
 impl PlacedBoundary {
+    /// Whether the world point `x` is on the particles' side of the boundary.
+    pub fn holds(&self, x: Vector) -> bool {
+        if self.rotates {
+            self.shape.holds(self.motion.pose.to_body(x))
+        } else {
+            self.shape.holds(x)
+        }
+    }
+
     /// Every contact of the spheres of centres `x` and radii `a` (a chunk of the particles)
     /// with this boundary, in sphere and facet order, handed to `emit(k, touch)` with the
     /// sphere's index in the chunk.
@@ -167,6 +202,8 @@ impl PlacedBoundary {
 /// its own frame, with the pose to go between them, when it rotates) and its velocity field.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlacedBoundary {
+    /// Its name (for messages).
+    pub name: String,
     /// The shape, in the world frame unless `rotates`.
     pub shape: Shape,
     /// Whether the frame rotates (contacts then go through the pose).

@@ -12,7 +12,7 @@ use super::guards::{check_after_step, Bounds, EngineError};
 use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{Engine, EngineCore, EngineState};
-use crate::boundary::{BoundarySet, BoundaryTouch, PlacedBoundary};
+use crate::boundary::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
     LawParams,
@@ -56,7 +56,11 @@ pub struct PhaseTimes {
 pub struct DemEngine {
     core: EngineCore,
     particle_law: LawParams,
-    wall_law: LawParams,
+    /// The law of each boundary's contacts, in the boundaries' order.
+    boundary_laws: Vec<LawParams>,
+    /// Whether the boundaries are the paper's container (base, then wall), not a
+    /// `[[boundary]]` list.
+    paper_container: bool,
     /// Sorted by (i, j); forces are summed in this order.
     pairs: PairList,
     /// Each pair's force and torque at the last evaluation (zero when not touching).
@@ -187,19 +191,31 @@ impl DemEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);
         let container = Container::from_scene(scene);
-        let boundaries = BoundarySet::of_container(&container);
+        let boundaries = BoundarySet::of_scene(scene, &container);
+        let paper_container = scene.boundary.is_empty();
+        let boundary_laws: Vec<LawParams> = if paper_container {
+            vec![scene.wall_law(); boundaries.boundaries.len()]
+        } else {
+            scene
+                .boundary
+                .iter()
+                .map(|b| scene.boundary_law(b))
+                .collect()
+        };
         assert!(
             boundaries.slots <= 64,
             "a particle's touched facets are a 64-bit mask"
         );
-        let (particle_law, wall_law) = (scene.particle_law(), scene.wall_law());
+        let particle_law = scene.particle_law();
         let n = particles.len();
         DemEngine {
             reference_positions: particles.position.clone(),
             common_displacement: Vector::ZERO,
-            rotations: particle_law.has_friction() || wall_law.has_friction(),
+            rotations: particle_law.has_friction()
+                || boundary_laws.iter().any(LawParams::has_friction),
             particle_law,
-            wall_law,
+            boundary_laws,
+            paper_container,
             pairs: PairList::default(),
             pair_out: Vec::new(),
             spare_outputs: Vec::new(),
@@ -233,11 +249,23 @@ impl DemEngine {
         engine.force.clone_from(&state.force);
         engine.torque.clone_from(&state.torque);
         let slots = engine.boundaries.slots;
-        for (i, (base, wall)) in state.base_shear.iter().zip(&state.wall_shear).enumerate() {
-            engine.boundary_shear[i * slots + BASE_SLOT] = *base;
-            engine.boundary_shear[i * slots + WALL_SLOT] = *wall;
-            let live = |shear: &Vector, slot: usize| u64::from(*shear != Vector::ZERO) << slot;
-            engine.boundary_live[i] = live(base, BASE_SLOT) | live(wall, WALL_SLOT);
+        let saved = state.boundary_slots;
+        // The saved slots, or a checkpoint from before per-facet histories: the paper's
+        // container's base and wall only (its rims never touch a particle).
+        let into = |k: usize| {
+            if saved == slots {
+                k
+            } else {
+                [BASE_SLOT, WALL_SLOT][k]
+            }
+        };
+        assert!(saved == slots || (saved == 2 && engine.paper_container) || saved == 0);
+        for (i, saved_shears) in state.boundary_shear.chunks(saved.max(1)).enumerate() {
+            for (k, &shear) in saved_shears.iter().enumerate() {
+                let slot = into(k);
+                engine.boundary_shear[i * slots + slot] = shear;
+                engine.boundary_live[i] |= u64::from(shear != Vector::ZERO) << slot;
+            }
         }
         engine.pairs = PairList::from_histories(&state.pairs, p.len());
         engine.core.time = state.time;
@@ -285,8 +313,12 @@ impl DemEngine {
     /// Stops the base (and wall) where they are: the vibration ends, the container stays.
     pub fn stop_vibration(&mut self) {
         self.core.container.drive = crate::world::Drive::still();
-        // The boundaries' motions follow the container's (their histories stay).
-        self.boundaries = BoundarySet::of_container(&self.core.container);
+        // The boundaries' motions stop too (their histories stay).
+        self.boundaries = if self.paper_container {
+            BoundarySet::of_container(&self.core.container)
+        } else {
+            self.boundaries.held_at(self.core.time)
+        };
     }
 
     /// Frees every held particle (at rest relative to the base).
@@ -318,7 +350,11 @@ impl DemEngine {
         let (dt, half) = (self.core.dt, 0.5 * self.core.dt);
         let (force, torque, reference) = (&self.force, &self.torque, &self.reference_positions);
         let common = self.common_displacement;
-        let bounds = Bounds::at(&self.core.container, self.core.time);
+        let bounds = if self.paper_container {
+            Bounds::at(&self.core.container, self.core.time)
+        } else {
+            Bounds::of_boundaries(&self.boundaries, self.core.time)
+        };
         let holding = !self.held.is_empty();
         let inline = self.pool.is_none();
         let p = &mut self.core.particles;
@@ -541,14 +577,19 @@ impl DemEngine {
     fn particle_forces(&mut self, history_dt: f64, kick: Option<f64>) -> Vec<ChunkOutput> {
         let t = self.core.time;
         let walls = BoundariesAt {
-            law: &self.wall_law,
+            laws: &self.boundary_laws,
+            paper_container: self.paper_container,
             placed: self.boundaries.at(t),
             rotations: self.rotations,
             recording: self.core.recording == Recording::Full,
         };
         let damped = self.background_damping > 0.0 || self.air_damping > 0.0;
-        // Air moves with the base.
-        let air = walls.placed[BASE_BOUNDARY].motion.velocity_at(Vector::ZERO);
+        // Air moves with the paper's base; it is still in a `[[boundary]]` scene.
+        let air = if self.paper_container {
+            walls.placed[BASE_BOUNDARY].motion.velocity_at(Vector::ZERO)
+        } else {
+            Vector::ZERO
+        };
         let slots = self.boundaries.slots;
         let (background, air_damping, gravity) =
             (self.background_damping, self.air_damping, self.gravity);
@@ -635,14 +676,6 @@ impl DemEngine {
         parts
     }
 
-    /// Every particle's history in facet slot `slot` (a checkpoint's base and wall columns).
-    fn shear_column(&self, slot: usize) -> Vec<Vector> {
-        self.boundary_shear
-            .chunks(self.boundaries.slots)
-            .map(|s| s[slot])
-            .collect()
-    }
-
     /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
     pub fn candidate_pair_indices(&self) -> Vec<(u32, u32)> {
         self.pairs
@@ -676,7 +709,10 @@ struct ChunkOutput {
 
 /// The boundaries at the current time, as the particle pass sees them.
 struct BoundariesAt<'a> {
-    law: &'a LawParams,
+    /// Each boundary's law.
+    laws: &'a [LawParams],
+    /// The paper's container (base, then wall) rather than a `[[boundary]]` list.
+    paper_container: bool,
     /// The boundaries where they are at this time.
     placed: Vec<PlacedBoundary>,
     rotations: bool,
@@ -710,10 +746,10 @@ impl BoundariesAt<'_> {
         let mut record_owners = Vec::new();
         base_force_z.fill(0.0);
         for boundary in &self.placed {
-            let kind = if boundary.index == BASE_BOUNDARY {
-                ContactKind::Base
-            } else {
-                ContactKind::Wall
+            let kind = match (self.paper_container, boundary.index) {
+                (true, BASE_BOUNDARY) => ContactKind::Base,
+                (true, _) => ContactKind::Wall,
+                (false, _) => ContactKind::Boundary,
             };
             let (x, a) = (&p.position[chunk.clone()], &p.radius[chunk.clone()]);
             boundary.touches_of_chunk(x, a, |k, touch| {
@@ -790,7 +826,7 @@ impl BoundariesAt<'_> {
             relative_velocity: velocity - boundary_velocity,
             rolling: a * spin,
         };
-        let f = contact_force(self.law, &kinematics, history_dt, shear);
+        let f = contact_force(&self.laws[touch.boundary], &kinematics, history_dt, shear);
         let total = f.total();
         *force += total;
         if self.rotations {
@@ -798,12 +834,19 @@ impl BoundariesAt<'_> {
         }
         let summary = &mut out.summary;
         summary.max_overlap = summary.max_overlap.max(overlap);
-        let wall_id = if kind == ContactKind::Base {
-            summary.base_contacts += 1;
-            BASE_ID
-        } else {
-            summary.wall_contacts += 1;
-            WALL_ID
+        let wall_id = match kind {
+            ContactKind::Base => {
+                summary.base_contacts += 1;
+                BASE_ID
+            }
+            ContactKind::Wall => {
+                summary.wall_contacts += 1;
+                WALL_ID
+            }
+            _ => {
+                summary.wall_contacts += 1;
+                -(touch.boundary as i64 + 1)
+            }
         };
         summary.deepest.consider(p.ids[i], wall_id, overlap, a);
         if self.recording {
@@ -857,8 +900,11 @@ impl Engine for DemEngine {
 
     fn change_drive(&mut self, segment: crate::world::DriveSegment) {
         self.core.container.drive.push(segment);
-        // The base and wall boundaries move with the container's drive.
-        self.boundaries = BoundarySet::of_container(&self.core.container);
+        // The base and wall boundaries move with the container's drive (a `[[boundary]]`
+        // scene has no [vibration], so no drive to change).
+        if self.paper_container {
+            self.boundaries = BoundarySet::of_container(&self.core.container);
+        }
     }
 
     /// The state to checkpoint.
@@ -867,8 +913,8 @@ impl Engine for DemEngine {
             force: self.force.clone(),
             torque: self.torque.clone(),
             pairs: self.pairs.histories(),
-            base_shear: self.shear_column(BASE_SLOT),
-            wall_shear: self.shear_column(WALL_SLOT),
+            boundary_shear: self.boundary_shear.clone(),
+            boundary_slots: self.boundaries.slots,
             ..EngineState::of_core(&self.core)
         }
     }
@@ -876,7 +922,7 @@ impl Engine for DemEngine {
     /// Kinetic + gravitational + normal-spring energy (conserved with no damping, no
     /// friction and a still container).
     fn mechanical_energy(&self) -> f64 {
-        let (p, c) = (&self.core.particles, &self.core.container);
+        let p = &self.core.particles;
         let g = -self.gravity.z;
         let mut energy = p.kinetic_energy();
         for i in 0..p.len() {
@@ -891,12 +937,18 @@ impl Engine for DemEngine {
                 d,
             );
         }
-        let base_z = c.base_z(self.core.time);
+        let placed = self.boundaries.at(self.core.time);
         for i in 0..p.len() {
-            let x = p.position[i];
             let a = p.radius[i];
-            energy += normal_spring_energy(&self.wall_law, a - (x.z - base_z), 2.0 * a);
-            energy += normal_spring_energy(&self.wall_law, x.x.hypot(x.y) + a - c.radius, 2.0 * a);
+            BoundarySet::touches(
+                &placed,
+                p.position[i],
+                a,
+                &mut Each(|touch: BoundaryTouch| {
+                    let law = &self.boundary_laws[touch.boundary];
+                    energy += normal_spring_energy(law, touch.overlap, 2.0 * a);
+                }),
+            );
         }
         energy
     }

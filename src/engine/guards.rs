@@ -5,6 +5,7 @@
 //! "warn"` every guard but a non-finite state records a [`GuardEvent`] and the run goes on.
 
 use super::Engine;
+use crate::boundary::{BoundarySet, PlacedBoundary};
 use crate::scene::{GuardAction, LoadedScene};
 use crate::world::Container;
 use rapier3d_f64::math::Vector;
@@ -45,6 +46,18 @@ pub enum EngineError {
         time: f64,
         /// Its distance from the axis, d0.
         r: f64,
+    },
+    #[error("particle {id} went through boundary `{boundary}` at t = {time:.6} (its centre is on the wrong side, at {x:.4?}); lower run.dt or raise boundary.{boundary}.kn")]
+    /// A centre crossed a `[[boundary]]` of the scene.
+    WentThrough {
+        /// The particle.
+        id: i64,
+        /// When, t0.
+        time: f64,
+        /// The boundary's name.
+        boundary: String,
+        /// Its centre, d0.
+        x: [f64; 3],
     },
     #[error("particle {id} fell through the base at t = {time:.6} (z = {z:.4}, base at {base:.4}); lower run.dt or raise wall.kn")]
     /// A particle went through the base.
@@ -92,6 +105,8 @@ pub(super) struct Bounds {
     base: f64,
     wall_top: f64,
     radius_sq: f64,
+    /// A `[[boundary]]` scene's boundaries where they are (empty: the paper's container).
+    boundaries: Vec<PlacedBoundary>,
 }
 
 impl Bounds {
@@ -101,6 +116,18 @@ impl Bounds {
             base: container.base_z(time),
             wall_top: container.wall_span(time).1,
             radius_sq: container.radius * container.radius,
+            boundaries: Vec::new(),
+        }
+    }
+
+    /// The bounds of a `[[boundary]]` scene: each boundary's side, where it is at `time`.
+    pub(super) fn of_boundaries(set: &BoundarySet, time: f64) -> Bounds {
+        Bounds {
+            time,
+            base: f64::NEG_INFINITY,
+            wall_top: f64::NEG_INFINITY,
+            radius_sq: 0.0,
+            boundaries: set.at(time),
         }
     }
 
@@ -110,6 +137,14 @@ impl Bounds {
         let time = self.time;
         if !x.is_finite() {
             return Err(EngineError::NonFinite { id, time });
+        }
+        if let Some(b) = self.boundaries.iter().find(|b| !b.holds(x)) {
+            return Err(EngineError::WentThrough {
+                id,
+                time,
+                boundary: b.name.clone(),
+                x: x.to_array(),
+            });
         }
         if x.z < self.base {
             return Err(EngineError::FellThrough {
@@ -232,6 +267,8 @@ impl GuardPolicy {
             _ if self.action == GuardAction::Stop => return Err(error),
             EngineError::Escaped { id, r, .. } => ("escaped", *id, 0, *r, f64::NAN),
             EngineError::FellThrough { id, z, .. } => ("fell_through", *id, 0, *z, f64::NAN),
+            // The message names the boundary.
+            EngineError::WentThrough { id, .. } => ("went_through", *id, 0, f64::NAN, f64::NAN),
             EngineError::DeepOverlap {
                 i,
                 j,
@@ -246,6 +283,7 @@ impl GuardPolicy {
         let time = match &error {
             EngineError::Escaped { time, .. }
             | EngineError::FellThrough { time, .. }
+            | EngineError::WentThrough { time, .. }
             | EngineError::DeepOverlap { time, .. }
             | EngineError::EnergyGrowth { time, .. }
             | EngineError::NonFinite { time, .. } => *time,
@@ -324,7 +362,11 @@ impl EnergyWatch {
     /// A watch for scenes with nothing driving them, `None` otherwise.
     pub(super) fn for_scene(loaded: &LoadedScene, mass: &[f64], radius: &[f64]) -> Option<Self> {
         let scene = &loaded.scene;
-        let driven = scene.vibration.as_ref().is_some_and(|v| v.amplitude > 0.0);
+        let driven = scene.vibration.as_ref().is_some_and(|v| v.amplitude > 0.0)
+            || scene
+                .boundary
+                .iter()
+                .any(|b| b.motion.kind != crate::boundary::params::MotionKind::Still);
         (!driven).then(|| EnergyWatch {
             start: None,
             floor: mass

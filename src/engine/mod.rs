@@ -39,10 +39,12 @@ pub struct EngineState {
     pub torque: Vec<Vector>,
     /// (i, j, u_t) of every candidate pair.
     pub pairs: Vec<(u32, u32, Vector)>,
-    /// Each particle's tangential history against the base, d0.
-    pub base_shear: Vec<Vector>,
-    /// Each particle's tangential history against the cylinder wall, d0.
-    pub wall_shear: Vec<Vector>,
+    /// Each particle's tangential history with each boundary facet, d0: `boundary_slots`
+    /// per particle (the paper's container: the base's face, the wall, its two rims).
+    pub boundary_shear: Vec<Vector>,
+    /// Facet slots per particle in `boundary_shear` (0: none saved). A checkpoint from before
+    /// per-facet histories holds 2: the base's and the wall's.
+    pub boundary_slots: usize,
 }
 
 impl EngineState {
@@ -60,8 +62,8 @@ impl EngineState {
             force: zeros.clone(),
             torque: zeros.clone(),
             pairs: Vec::new(),
-            base_shear: zeros.clone(),
-            wall_shear: zeros,
+            boundary_shear: Vec::new(),
+            boundary_slots: 0,
         }
     }
 }

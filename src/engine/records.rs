@@ -12,15 +12,23 @@ pub enum ContactKind {
     Wall,
     /// The base.
     Base,
+    /// A boundary of the scene's `[[boundary]]` list: the record's `j` is -(index + 1).
+    Boundary,
 }
 
 impl ContactKind {
-    /// The kind's name in contact records (`particle`, `wall`, `base`).
-    pub fn as_str(self) -> &'static str {
+    /// The kind's name in contact records (`particle`, `wall`, `base`, or the boundary's
+    /// name from `boundary_names`, the scene's `[[boundary]]` names in order, for a record
+    /// with `j` = -(index + 1)).
+    pub fn name(self, j: i64, boundary_names: &[String]) -> &str {
         match self {
             ContactKind::Particle => "particle",
             ContactKind::Wall => "wall",
             ContactKind::Base => "base",
+            ContactKind::Boundary => usize::try_from(-j - 1)
+                .ok()
+                .and_then(|k| boundary_names.get(k))
+                .map_or("boundary", String::as_str),
         }
     }
 }

@@ -120,6 +120,13 @@ fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
             key: "vibration.changes".into(),
         });
     }
+    if let Some(b) = scene.boundary.first() {
+        return Err(ExportError::Unsupported {
+            feature: format!("the scene's [[boundary]] list (`{}` first)", b.name),
+            why: "the deck writes the paper's container only; fix wall/gran/region for planes, cylinders, cones and boxes is not written yet".into(),
+            key: format!("boundary.{}", b.name),
+        });
+    }
     if scene.vibration.is_some() {
         warnings.push("run in the container's frame (gravity g - A omega^2 sin(omega t), walls still); dumps hold container-frame z and vz, series.csv the lab frame".into());
     }

@@ -185,14 +185,27 @@ pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), Outp
     e.u64(s.position.len() as u64);
     e.f64(s.time);
     e.u64(s.steps);
+    // The base's and the wall's history columns of the first format (zeros without them);
+    // every facet's history follows at the end.
+    let n = s.position.len();
+    let column = |slot: usize| -> Vec<Vector> {
+        match s.boundary_slots {
+            0 => vec![Vector::ZERO; n],
+            slots => s
+                .boundary_shear
+                .chunks(slots)
+                .map(|h| h.get(slot).copied().unwrap_or_default())
+                .collect(),
+        }
+    };
     for vs in [
         &s.position,
         &s.velocity,
         &s.spin,
         &s.force,
         &s.torque,
-        &s.base_shear,
-        &s.wall_shear,
+        &column(0),
+        &column(1),
     ] {
         e.vectors(vs);
     }
@@ -216,6 +229,8 @@ pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), Outp
     ] {
         e.u64(bytes);
     }
+    e.u64(s.boundary_slots as u64);
+    e.vectors(&s.boundary_shear);
     let sum = fnv1a(&e.0);
     e.u64(sum);
     write_atomically(path, &e.0)
@@ -276,8 +291,26 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
             output.frames_bytes = d.u64()?;
             output.frames_index_bytes = d.u64()?;
         }
+        // And those written before every boundary facet's history here.
+        let mut boundary_slots = 0;
+        let mut boundary_shear = Vec::new();
+        if d.at < body.len() {
+            boundary_slots = d.u64()? as usize;
+            if boundary_slots > 64 {
+                return Err(format!(
+                    "{boundary_slots} boundary facets a particle (at most 64)"
+                ));
+            }
+            boundary_shear = d.vectors(n * boundary_slots)?;
+        }
         if d.at != body.len() {
             return Err("trailing bytes".into());
+        }
+        if boundary_slots == 0 {
+            // The first format: the base's and the wall's histories.
+            let (base, wall) = (&arrays[5], &arrays[6]);
+            boundary_shear = base.iter().zip(wall).flat_map(|(&b, &w)| [b, w]).collect();
+            boundary_slots = 2;
         }
         let mut a = arrays.into_iter();
         let mut next = || a.next().expect("seven arrays");
@@ -291,8 +324,8 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
                 force: next(),
                 torque: next(),
                 pairs,
-                base_shear: next(),
-                wall_shear: next(),
+                boundary_shear,
+                boundary_slots,
             },
             output,
         })

@@ -50,6 +50,7 @@ pub fn frame_of(
                     ContactKind::Particle => StreamKind::Particle,
                     ContactKind::Base => StreamKind::Base,
                     ContactKind::Wall => StreamKind::Wall,
+                    ContactKind::Boundary => StreamKind::Boundary,
                 },
                 normal: v(r.normal),
                 overlap: r.overlap,

@@ -49,10 +49,15 @@ pub fn write_particles(
     })
 }
 
-/// Contact snapshot: i, j (wall -1, base -2), kind, contact point px py pz (d0), unit normal
+/// Contact snapshot: i, j (wall -1, base -2; boundary k of the scene's `[[boundary]]` list
+/// -(k + 1)), kind (particle, wall, base or the boundary's name), contact point px py pz (d0), unit normal
 /// nx ny nz (from j to i), overlap (d0), fn (signed normal force), ft (|tangential force|) and
 /// the force on i fx fy fz, all forces in m0 g.
-pub fn write_contacts(path: &Path, records: &[ContactRecord]) -> Result<(), OutputError> {
+pub fn write_contacts(
+    path: &Path,
+    records: &[ContactRecord],
+    boundary_names: &[String],
+) -> Result<(), OutputError> {
     write_atomically_with(path, |text| {
         writeln!(text, "i,j,kind,px,py,pz,nx,ny,nz,overlap,fn,ft,fx,fy,fz")?;
         for r in records {
@@ -61,7 +66,7 @@ pub fn write_contacts(path: &Path, records: &[ContactRecord]) -> Result<(), Outp
                 "{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
                 r.i,
                 r.j,
-                r.kind.as_str(),
+                r.kind.name(r.j, boundary_names),
                 r.point.x,
                 r.point.y,
                 r.point.z,
@@ -127,6 +132,7 @@ impl Sink for SnapshotSink {
         write_contacts(
             &self.dir.contacts_csv(&stem),
             engine.contact_records().unwrap_or(&[]),
+            &self.scene.boundary_names(),
         )?;
         self.schedule.advance();
         Ok(())

@@ -77,7 +77,8 @@ pub fn write_particles_vtp(path: &Path, particles: &ParticleSet) -> Result<(), O
 }
 
 /// Contacts: a line per contact between the two centres (to the contact point for wall and
-/// base), with F_n and |F_t| (m0 g) and kind (0 particle, 1 wall, 2 base) as cell data.
+/// base), with F_n and |F_t| (m0 g) and kind (0 particle, 1 wall, 2 base, 3 a `[[boundary]]`)
+/// as cell data.
 pub fn write_contacts_vtp(
     path: &Path,
     particles: &ParticleSet,
@@ -95,7 +96,7 @@ pub fn write_contacts_vtp(
         let i = index.of(r.i) as u64;
         let j = match r.kind {
             ContactKind::Particle => index.of(r.j) as u64,
-            ContactKind::Wall | ContactKind::Base => {
+            ContactKind::Wall | ContactKind::Base | ContactKind::Boundary => {
                 points.extend([r.point.x, r.point.y, r.point.z]);
                 (points.len() / 3 - 1) as u64
             }
@@ -107,6 +108,7 @@ pub fn write_contacts_vtp(
             ContactKind::Particle => 0.0,
             ContactKind::Wall => 1.0,
             ContactKind::Base => 2.0,
+            ContactKind::Boundary => 3.0,
         });
     }
     let piece = PolyDataPiece {

@@ -116,6 +116,10 @@ pub struct Scene {
     pub species: Vec<SpeciesParams>,
     /// `[packing]`: the initial bed.
     pub packing: PackingParams,
+    /// `[[boundary]]` (design §10): the scene's walls. Absent: the paper's container
+    /// (`[container]`, moving with `[vibration]`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub boundary: Vec<crate::boundary::BoundaryParams>,
 }
 
 fn is_zero(n: &u64) -> bool {
@@ -480,6 +484,7 @@ impl Default for Scene {
                 },
             ],
             packing: PackingParams::default(),
+            boundary: Vec::new(),
         }
     }
 }
@@ -695,6 +700,32 @@ impl Scene {
             mu: self.wall.mu,
             ..self.particle_law()
         }
+    }
+
+    /// The law of contacts with boundary `b`: `[wall]` with the boundary's own overrides.
+    pub fn boundary_law(&self, b: &crate::boundary::BoundaryParams) -> LawParams {
+        let wall = self.wall_law();
+        LawParams {
+            kn: b.kn.unwrap_or(wall.kn),
+            kt: b.kt.unwrap_or(wall.kt),
+            gamma_n: b.gamma_n.unwrap_or(wall.gamma_n),
+            gamma_t: b.gamma_t.unwrap_or(wall.gamma_t),
+            mu: b.mu.unwrap_or(wall.mu),
+            ..wall
+        }
+    }
+
+    /// The names of the scene's `[[boundary]]` list, in order (contact records name them).
+    pub fn boundary_names(&self) -> Vec<String> {
+        self.boundary.iter().map(|b| b.name.clone()).collect()
+    }
+
+    /// The scene's `[[boundary]]` list, checked (errors name `boundary.<name>.<key>`).
+    pub fn boundaries(&self) -> Result<Vec<crate::boundary::Boundary>, SceneError> {
+        self.boundary
+            .iter()
+            .map(|b| b.checked(self.gravity.g))
+            .collect()
     }
 
     /// Fills every derived default (kt, dt) so the written scene is the one that ran.

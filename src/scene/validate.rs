@@ -44,9 +44,11 @@ impl Scene {
                     best = (tc, format!("{}-{}", sa.name, sb.name));
                 }
             }
-            let tc = contact_time(self.wall.kn, self.wall.gamma_n, ma);
-            if tc < best.0 {
-                best = (tc, format!("{}-wall", sa.name));
+            for (name, law) in self.wall_laws() {
+                let tc = contact_time(law.kn, law.gamma_n, ma);
+                if tc < best.0 {
+                    best = (tc, format!("{}-{name}", sa.name));
+                }
             }
         }
         let (tc_min, pair) = best;
@@ -60,9 +62,12 @@ impl Scene {
     /// update stable: a velocity-Verlet step scales a damped velocity by about
     /// (1 - gamma dt / 2)^2, which overshoots past gamma dt = 2, so dt <= 1/gamma keeps a margin.
     fn dem_limits(&self, tc_min: f64, pair: String) -> TimeStepLimits {
-        let (c, w) = (&self.contact, &self.wall);
-        let gamma_max = [c.gamma_n, c.gamma_t, w.gamma_n, w.gamma_t]
-            .into_iter()
+        let c = &self.contact;
+        let gamma_max = self
+            .wall_laws()
+            .iter()
+            .flat_map(|(_, w)| [w.gamma_n, w.gamma_t])
+            .chain([c.gamma_n, c.gamma_t])
             .fold(0.0, f64::max);
         let contact_limit = tc_min / 5.0;
         let damping_limit = 1.0 / gamma_max;
@@ -183,6 +188,18 @@ impl Scene {
         Ok(())
     }
 
+    /// The laws of the particles' contacts with the walls, each with a name for messages:
+    /// `[wall]` for the paper's container, each boundary's own otherwise.
+    fn wall_laws(&self) -> Vec<(String, crate::contact::law::LawParams)> {
+        if self.boundary.is_empty() {
+            return vec![("wall".into(), self.wall_law())];
+        }
+        self.boundary
+            .iter()
+            .map(|b| (b.name.clone(), self.boundary_law(b)))
+            .collect()
+    }
+
     /// Checks every parameter's range (what a scene needs before it has a packing, e.g. in
     /// `bnp prepare`); errors name the key.
     pub fn validate(&self) -> Result<(), SceneError> {
@@ -246,6 +263,105 @@ impl Scene {
         let particles: usize = self.species.iter().map(|s| s.count).sum();
         Some(frames * (64.0 + (16.0 + 0.7 * 12.0) * particles as f64))
     }
+}
+
+/// A packed particle against a `[[boundary]]` scene's boundaries at t = 0: its centre on each
+/// one's side and no overlap deeper than `tolerance`.
+fn check_in_boundaries(
+    boundaries: &[crate::boundary::PlacedBoundary],
+    p: &super::PackedParticle,
+    tolerance: f64,
+) -> Result<(), String> {
+    for b in boundaries {
+        if !b.holds(p.position) {
+            return Err(format!(
+                "particle {} at {:.4?} is outside boundary `{}`; move it inside, or fix boundary.{}",
+                p.id,
+                p.position.to_array(),
+                b.name,
+                b.name
+            ));
+        }
+        let mut deepest = 0.0f64;
+        b.touches_of_chunk(&[p.position], &[p.radius], |_, t| {
+            deepest = deepest.max(t.overlap)
+        });
+        if deepest > tolerance {
+            return Err(format!(
+                "particle {} overlaps boundary `{}` by {deepest:.4} d0 (more than packing.overlap_tolerance); the boundary cuts through the packing: move it (boundary.{}) or repack",
+                p.id, b.name, b.name
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `[[boundary]]`: names unique and usable in key paths, shapes and motions checked, laws in
+/// range, one motion per group, and a mode that takes them.
+fn validate_boundaries(scene: &Scene) -> Result<(), SceneError> {
+    if scene.boundary.is_empty() {
+        return Ok(());
+    }
+    if scene.run.mode != Mode::Dem {
+        return Err(invalid(
+            "run.mode",
+            "[[boundary]] scenes run in `dem` mode only so far (impulse mode has only the paper's container); set run.mode = \"dem\"",
+        ));
+    }
+    if scene.vibration.is_some() {
+        return Err(invalid(
+            "vibration",
+            "a scene with [[boundary]] drives each boundary with its own [boundary.motion] (kind = \"sine\", frequency, gamma); remove [vibration] and give the run's length as run.duration in t0",
+        ));
+    }
+    let checked = scene.boundaries()?;
+    let mut groups: std::collections::HashMap<&str, &crate::boundary::Boundary> =
+        Default::default();
+    for (k, (params, boundary)) in scene.boundary.iter().zip(&checked).enumerate() {
+        let name = &params.name;
+        if name.is_empty() || name.contains('.') || name.contains(char::is_whitespace) {
+            return Err(invalid(
+                format!("boundary[{k}].name"),
+                format!("`{name}` must be a non-empty word without dots or spaces (it is used in key paths, boundary.<name>.mu)"),
+            ));
+        }
+        if scene.boundary[..k].iter().any(|b| &b.name == name) {
+            return Err(invalid(
+                format!("boundary.{name}.name"),
+                "two boundaries have this name; give each its own",
+            ));
+        }
+        let key = |field: &str| format!("boundary.{name}.{field}");
+        for (field, value) in [
+            ("kn", params.kn),
+            ("kt", params.kt),
+            ("gamma_n", params.gamma_n),
+            ("gamma_t", params.gamma_t),
+            ("mu", params.mu),
+        ] {
+            if let Some(v) = value {
+                non_negative(&key(field), v)?;
+            }
+        }
+        if let Some(kn) = params.kn {
+            positive(&key("kn"), kn)?;
+        }
+        if let Some(group) = params.group.as_deref() {
+            match groups.get(group) {
+                Some(first) if first.motion != boundary.motion => {
+                    return Err(invalid(
+                        key("motion"),
+                        format!("boundary `{}` of group `{group}` moves otherwise; boundaries of one group move as one body, so give them the same [boundary.motion]", first.name),
+                    ))
+                }
+                Some(_) => {}
+                None => {
+                    groups.insert(group, boundary);
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A frame file larger than this over a run is worth a warning, bytes.
@@ -341,6 +457,7 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
         non_negative(&format!("run.snapshots[{k}]"), *t)?;
     }
     non_negative("gravity.g", scene.gravity.g)?;
+    validate_boundaries(scene)?;
     positive("container.diameter", scene.container.diameter)?;
     positive("container.height", scene.container.height)?;
     if let Some(v) = &scene.vibration {
@@ -412,6 +529,7 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
         message,
     };
     let wall_radius = scene.container.diameter / 2.0;
+    let boundaries = crate::boundary::BoundarySet::new(scene.boundaries()?).at(0.0);
     let mut counts: HashMap<&str, usize> = HashMap::new();
     let mut ids = HashMap::new();
     // Row k of the particle list is line k + 2 of the file (after the header).
@@ -454,20 +572,25 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
             )));
         }
         let tolerance = scene.packing.overlap_tolerance * d;
-        let r_xy = p.position.x.hypot(p.position.y);
-        if r_xy + p.radius > wall_radius + tolerance {
-            return Err(err(format!(
-                "line {line}: particle {} at r = {r_xy:.4} reaches r = {:.4}, outside the wall at r = {wall_radius} (container.diameter = {})",
-                p.id,
-                r_xy + p.radius,
-                scene.container.diameter
-            )));
-        }
-        if p.position.z - p.radius < -tolerance || p.position.z > scene.container.height {
-            return Err(err(format!(
-                "line {line}: particle {} at z = {} is outside the container (base at z = 0, top at container.height = {})",
-                p.id, p.position.z, scene.container.height
-            )));
+        if boundaries.is_empty() {
+            let r_xy = p.position.x.hypot(p.position.y);
+            if r_xy + p.radius > wall_radius + tolerance {
+                return Err(err(format!(
+                    "line {line}: particle {} at r = {r_xy:.4} reaches r = {:.4}, outside the wall at r = {wall_radius} (container.diameter = {})",
+                    p.id,
+                    r_xy + p.radius,
+                    scene.container.diameter
+                )));
+            }
+            if p.position.z - p.radius < -tolerance || p.position.z > scene.container.height {
+                return Err(err(format!(
+                    "line {line}: particle {} at z = {} is outside the container (base at z = 0, top at container.height = {})",
+                    p.id, p.position.z, scene.container.height
+                )));
+            }
+        } else {
+            check_in_boundaries(&boundaries, p, tolerance)
+                .map_err(|m| err(format!("line {line}: {m}")))?;
         }
     }
     for s in &scene.species {

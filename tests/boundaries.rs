@@ -1,0 +1,313 @@
+//! Scenes with a `[[boundary]]` list (design §10) in the dem engine: a sphere on an incline
+//! against the analytic rolling and sliding accelerations, contact records that name the
+//! boundary, per-facet histories carried through a checkpoint, key paths, the guards, and bad
+//! input refused naming the key.
+
+mod common;
+use bnp::engine::{ContactKind, DemEngine, Engine, EngineError, Recording};
+use bnp::scene::{set_key_path, LoadedScene, PackedParticle, Scene};
+use common::*;
+use rapier3d_f64::math::Vector;
+use std::path::Path;
+
+/// Table I's small sphere.
+const MASS: f64 = 1.91 * std::f64::consts::PI / 6.0;
+
+/// A still scene of one small sphere and the boundaries of `boundaries` (TOML).
+fn scene_with(boundaries: &str) -> Scene {
+    let text = format!(
+        "[run]\nduration = 20\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n{boundaries}"
+    );
+    Scene::from_toml_str(&text, Path::new("incline.toml")).expect("scene parses")
+}
+
+/// A plane through the origin tilted by `theta` about y: the slope descends towards +x.
+fn incline(theta: f64) -> String {
+    format!(
+        "[[boundary]]\nname = \"ramp\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [{}, 0, {}]\n",
+        theta.sin(),
+        theta.cos()
+    )
+}
+
+/// The sphere at rest on the incline, pressed in by its weight's normal component.
+fn resting_sphere(theta: f64, kn: f64) -> PackedParticle {
+    let normal = Vector::new(theta.sin(), 0.0, theta.cos());
+    let overlap = MASS * theta.cos() / kn;
+    particle(1, "small", 0.5, (0.5 - overlap) * normal, Vector::ZERO)
+}
+
+/// The sphere's acceleration down the slope: a least-squares fit of s = c0 + c1 t + a t^2 / 2
+/// to its distance along the slope over t in [2, 20] t0 (after the start's transients).
+fn slope_acceleration(engine: &mut DemEngine, theta: f64) -> f64 {
+    let down = Vector::new(theta.cos(), 0.0, -theta.sin());
+    let mut samples = Vec::new();
+    while engine.time() < 20.0 {
+        engine.step().expect("step");
+        if engine.time() >= 2.0 {
+            samples.push((engine.time(), engine.particles().position[0].dot(down)));
+        }
+    }
+    // Normal equations of the quadratic fit, in time from the window's middle (conditioning).
+    let t_mid = 11.0;
+    let mut m = [[0.0f64; 3]; 3];
+    let mut rhs = [0.0f64; 3];
+    for &(t, s) in &samples {
+        let basis = [1.0, t - t_mid, 0.5 * (t - t_mid) * (t - t_mid)];
+        for r in 0..3 {
+            rhs[r] += basis[r] * s;
+            for c in 0..3 {
+                m[r][c] += basis[r] * basis[c];
+            }
+        }
+    }
+    solve3(m, rhs)[2]
+}
+
+/// Gaussian elimination of a 3x3 system.
+#[allow(clippy::needless_range_loop)]
+fn solve3(mut m: [[f64; 3]; 3], mut b: [f64; 3]) -> [f64; 3] {
+    for k in 0..3 {
+        for r in k + 1..3 {
+            let f = m[r][k] / m[k][k];
+            for c in k..3 {
+                m[r][c] -= f * m[k][c];
+            }
+            b[r] -= f * b[k];
+        }
+    }
+    let mut x = [0.0; 3];
+    for k in (0..3).rev() {
+        let tail: f64 = (k + 1..3).map(|c| m[k][c] * x[c]).sum();
+        x[k] = (b[k] - tail) / m[k][k];
+    }
+    x
+}
+
+fn incline_engine(theta: f64, extra: &str) -> DemEngine {
+    let scene = scene_with(&format!("{}{extra}", incline(theta)));
+    let kn = scene.boundary_law(&scene.boundary[0]).kn;
+    engine(scene, vec![resting_sphere(theta, kn)])
+}
+
+#[test]
+fn a_sphere_rolls_down_a_gentle_incline_at_five_sevenths_g_sin_theta() {
+    // tan(20 deg) = 0.36 < (7/2) mu = 1.75: rolling without slipping.
+    let theta = 20f64.to_radians();
+    let mut e = incline_engine(theta, "");
+    let a = slope_acceleration(&mut e, theta);
+    let expected = 5.0 / 7.0 * theta.sin();
+    println!(
+        "rolling: a = {a:.9}, (5/7) g sin(theta) = {expected:.9}, relative error {:.1e}",
+        (a - expected) / expected
+    );
+    assert!(
+        ((a - expected) / expected).abs() < 1e-6,
+        "a = {a}, expected {expected}"
+    );
+    // Rolling: the contact point does not slip (w a = v).
+    let p = e.particles();
+    let v = p.velocity[0].length();
+    assert!((p.spin[0].y * 0.5 - v).abs() < 1e-6 * v, "w a vs v = {v}");
+}
+
+#[test]
+fn a_sphere_slides_down_a_steep_incline_at_g_sin_minus_mu_cos() {
+    // tan(70 deg) = 2.75 > 1.75: sliding, with kinetic friction mu_wall = 0.5 (Table I).
+    let theta = 70f64.to_radians();
+    let mut e = incline_engine(theta, "");
+    let a = slope_acceleration(&mut e, theta);
+    let expected = theta.sin() - 0.5 * theta.cos();
+    println!(
+        "sliding: a = {a:.9}, g (sin - mu cos) = {expected:.9}, relative error {:.1e}",
+        (a - expected) / expected
+    );
+    assert!(
+        ((a - expected) / expected).abs() < 1e-6,
+        "a = {a}, expected {expected}"
+    );
+}
+
+#[test]
+fn the_boundary_s_own_friction_overrides_the_wall_law_through_its_key_path() {
+    // mu = 0.1 on the ramp: tan(20 deg) = 0.36 > (7/2) 0.1 = 0.35, so the sphere now slides.
+    let theta = 20f64.to_radians();
+    let mut table: toml::Table = toml::from_str(&format!(
+        "[run]\nduration = 20\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n{}",
+        incline(theta)
+    ))
+    .unwrap();
+    set_key_path(&mut table, "boundary.ramp.mu", 0.1.into()).unwrap();
+    let scene: Scene = toml::Value::Table(table).try_into().unwrap();
+    assert_eq!(scene.boundary[0].mu, Some(0.1));
+    let kn = scene.boundary_law(&scene.boundary[0]).kn;
+    let mut e = engine(scene, vec![resting_sphere(theta, kn)]);
+    let a = slope_acceleration(&mut e, theta);
+    let expected = theta.sin() - 0.1 * theta.cos();
+    assert!(
+        ((a - expected) / expected).abs() < 1e-6,
+        "a = {a}, expected {expected}"
+    );
+    let err = set_key_path(&mut toml::Table::new(), "boundary", 1.into());
+    assert!(err.is_ok(), "a plain key is set as it is");
+}
+
+#[test]
+fn contact_records_name_the_boundary_by_its_index_and_name() {
+    let theta = 20f64.to_radians();
+    // Two boundaries: the record's j is -(index + 1) of the one touched.
+    let mut e = incline_engine(
+        theta,
+        "[[boundary]]\nname = \"roof\"\nshape = \"plane\"\npoint = [0, 0, 50]\nnormal = [0, 0, -1]\n",
+    );
+    e.set_recording(Recording::Full);
+    e.step().unwrap();
+    let records = e.contact_records().unwrap();
+    assert_eq!(records.len(), 1, "{records:?}");
+    let r = records[0];
+    assert_eq!((r.kind, r.j), (ContactKind::Boundary, -1));
+    let names = vec!["ramp".to_string(), "roof".to_string()];
+    assert_eq!(r.kind.name(r.j, &names), "ramp");
+    assert_eq!(ContactKind::Boundary.name(-2, &names), "roof");
+    // The weight's normal component is what presses the sphere in.
+    let expected = MASS * theta.cos();
+    assert!((r.normal_force - expected).abs() < 1e-3 * expected, "{r:?}");
+}
+
+#[test]
+fn a_checkpointed_state_carries_every_facet_history_bitwise() {
+    // A sphere rolling in a box's corner region: several facets hold histories at once.
+    let scene = scene_with(
+        "[[boundary]]\nname = \"tray\"\nshape = \"box\"\ncenter = [0, 0, 2]\nsize = [4, 4, 4]\n",
+    );
+    let kn = scene.wall.kn;
+    let overlap = MASS / kn;
+    let start = particle(
+        1,
+        "small",
+        0.5,
+        Vector::new(1.2, 1.2, 0.5 - overlap),
+        Vector::new(1.0, 0.7, 0.0),
+    );
+    let loaded = loaded(scene, vec![start]);
+    let mut a = DemEngine::new(&loaded);
+    let held = |e: &DemEngine| {
+        let state = e.state();
+        assert_eq!(state.boundary_slots, 6, "a closed box has six faces");
+        state
+            .boundary_shear
+            .iter()
+            .filter(|s| **s != Vector::ZERO)
+            .count()
+    };
+    // Until it touches the floor and a side wall at once.
+    for _ in 0..50_000 {
+        a.step().unwrap();
+        if held(&a) >= 2 {
+            break;
+        }
+    }
+    assert!(held(&a) >= 2, "the sphere rolls into a side wall");
+    let state = a.state();
+    let mut b = DemEngine::from_state(&loaded, &state);
+    for _ in 0..5_000 {
+        a.step().unwrap();
+        b.step().unwrap();
+    }
+    assert_eq!(a.particles().position, b.particles().position);
+    assert_eq!(a.particles().spin, b.particles().spin);
+}
+
+#[test]
+fn a_sphere_through_a_boundary_is_caught_naming_it() {
+    // Shot at a soft floor faster than one step's overlap can hold it.
+    let mut scene = scene_with(
+        "[[boundary]]\nname = \"floor\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\nkn = 10\n",
+    );
+    scene.run.dt = Some(9e-4);
+    scene.run.on_guard = bnp::scene::GuardAction::Stop;
+    let mut e = engine(
+        scene,
+        vec![particle(
+            1,
+            "small",
+            0.5,
+            Vector::new(0.0, 0.0, 0.6),
+            Vector::new(0.0, 0.0, -2000.0),
+        )],
+    );
+    let err = (0..100)
+        .find_map(|_| e.step().err())
+        .expect("the guard stops the run");
+    assert!(
+        matches!(&err, EngineError::WentThrough { boundary, .. } if boundary == "floor"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("boundary.floor.kn"), "{err}");
+}
+
+fn refused(scene: Scene, particles: Vec<PackedParticle>) -> String {
+    match LoadedScene::from_parts(scene, particles) {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn bad_boundary_scenes_are_refused_naming_the_key_and_the_fix() {
+    let theta = 20f64.to_radians();
+    let sphere = || vec![resting_sphere(theta, 2e5)];
+    let cases: Vec<(Scene, &str)> = vec![
+        (
+            {
+                let mut s = scene_with(&incline(theta));
+                s.vibration = Some(Default::default());
+                s
+            },
+            "remove [vibration]",
+        ),
+        (
+            scene_with(&format!("{}{}", incline(theta), incline(theta))),
+            "boundary.ramp.name",
+        ),
+        (
+            {
+                let mut s = scene_with(&incline(theta));
+                s.run.mode = bnp::scene::Mode::Impulse;
+                s
+            },
+            "run.mode",
+        ),
+        (
+            scene_with(&incline(theta).replace("ramp", "my ramp")),
+            "boundary[0].name",
+        ),
+        (
+            scene_with(&format!("{}mu = -1\n", incline(theta))),
+            "boundary.ramp.mu",
+        ),
+        (
+            scene_with(
+                "[[boundary]]\nname = \"a\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\ngroup = \"g\"\n[[boundary]]\nname = \"b\"\nshape = \"plane\"\npoint = [0, 0, 9]\nnormal = [0, 0, -1]\ngroup = \"g\"\n[boundary.motion]\nkind = \"sine\"\nfrequency = 1\namplitude = 0.1\n",
+            ),
+            "boundary.b.motion",
+        ),
+    ];
+    for (scene, expected) in cases {
+        let message = refused(scene, sphere());
+        assert!(message.contains(expected), "{expected}: {message}");
+    }
+    // A packing outside a boundary, and a boundary cutting through the packing.
+    let below = particle(1, "small", 0.5, Vector::new(0.0, 0.0, -1.0), Vector::ZERO);
+    let message = refused(scene_with(&incline(0.0)), vec![below]);
+    assert!(message.contains("outside boundary `ramp`"), "{message}");
+    let cut = particle(1, "small", 0.5, Vector::new(0.0, 0.0, 0.2), Vector::ZERO);
+    let message = refused(scene_with(&incline(0.0)), vec![cut]);
+    assert!(message.contains("cuts through the packing"), "{message}");
+    // The LAMMPS deck does not write boundaries yet: it says so, naming the boundary.
+    let loaded = loaded(scene_with(&incline(theta)), sphere());
+    let err = bnp::lammps::deck::export_lammps(&loaded, &std::env::temp_dir().join("bnp-no-deck"))
+        .map(|_| ())
+        .expect_err("refused");
+    assert!(err.to_string().contains("boundary.ramp"), "{err}");
+}
