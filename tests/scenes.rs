@@ -230,3 +230,46 @@ fn a_frame_file_of_gigabytes_is_warned_of_with_its_size() {
     assert!(!sparse.warnings().iter().any(|w| w.contains("frames_every")));
     assert_eq!(load(&[]).scene.frame_file_estimate(), None);
 }
+
+/// Discards the run's progress.
+struct Silent;
+
+impl bnp::run::RunObserver for Silent {
+    fn warn(&mut self, _message: &str) {}
+    fn progress(&mut self, _progress: &bnp::run::Progress) {}
+    fn finish(&mut self, _progress: &bnp::run::Progress) {}
+}
+
+#[test]
+fn the_paper_s_container_as_boundaries_gives_bitwise_the_series_of_before() {
+    // tests/fixtures/before_boundaries/: series.csv of these runs by the container code that
+    // preceded the boundary module (commit 484de20), moving wall and still wall.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (scene, cycles) in [("small_bed", "0.05"), ("bnp_7601_still_wall", "0.01")] {
+        let overrides: Vec<String> = [
+            format!("run.cycles={cycles}"),
+            "run.series_every=0.001".into(),
+            "run.snapshots=[]".into(),
+        ]
+        .into();
+        let loaded = load_scene(&root.join(format!("scenes/{scene}.toml")), &overrides).unwrap();
+        let out = tempfile::tempdir().unwrap();
+        let options = bnp::run::RunOptions {
+            out: out.path().join(scene),
+            overwrite: false,
+            resume: false,
+        };
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        bnp::run::run_scene(&loaded, &options, &stop, &mut Silent).unwrap();
+        let series = std::fs::read(options.out.join("series.csv")).unwrap();
+        let before = std::fs::read(root.join(format!(
+            "tests/fixtures/before_boundaries/{scene}.series.csv"
+        )))
+        .unwrap();
+        assert!(series.len() > 500, "{scene}: a series with rows");
+        assert!(
+            series == before,
+            "{scene}: series.csv differs from before the boundary module"
+        );
+    }
+}
