@@ -1,4 +1,4 @@
-//! Sweeps: expansion of the sweep file (product, zip, seeds, key paths into named species), bad
+//! Sweeps: expansion of the sweep file (product, zip, seeds, key paths into named species and boundaries), bad
 //! files refused naming the key, a failing case recorded while the others finish, `--case K`,
 //! the SLURM script, a killed sweep resumed to the uninterrupted one's results, and `collect`.
 
@@ -102,6 +102,51 @@ fn a_sweep_expands_as_a_product_or_a_zip_times_the_seeds_with_named_keys() {
     assert!(sweep.warnings.is_empty());
     let packing = sweep.scene_of(&sweep.cases[1], None).unwrap().packing.file;
     assert_eq!(packing, Some(dir.path().join("b.csv")));
+}
+
+#[test]
+fn a_sweep_addresses_a_boundary_by_its_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ramp.toml");
+    std::fs::write(
+        &path,
+        "[run]\nduration = 1\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n\
+         [[boundary]]\nname = \"floor\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n\
+         [[boundary]]\nname = \"ramp\"\nshape = \"plane\"\npoint = [9, 0, 0]\nnormal = [-1, 0, 0]\n\
+         [sweep]\n\"boundary.ramp.mu\" = [0.1, 0.3]\n\"boundary.floor.motion.omega\" = [0.5]\n",
+    )
+    .unwrap();
+    let sweep = Sweep::read(&path, false).unwrap();
+    assert_eq!(
+        sweep.keys,
+        ["boundary.floor.motion.omega", "boundary.ramp.mu"]
+    );
+    assert_eq!(sweep.cases.len(), 2);
+    let ramp_mu: Vec<Option<f64>> = sweep
+        .cases
+        .iter()
+        .map(|c| sweep.scene_of(c, None).unwrap().boundary[1].mu)
+        .collect();
+    assert_eq!(ramp_mu, [Some(0.1), Some(0.3)]);
+    let scene = sweep.scene_of(&sweep.cases[0], None).unwrap();
+    assert_eq!(
+        scene.boundary[0].mu, None,
+        "the other boundary keeps its law"
+    );
+    assert_eq!(scene.boundary[0].motion.omega, Some(0.5));
+    // A boundary that is not in the scene is refused with the names there are.
+    std::fs::write(
+        &path,
+        std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("boundary.ramp.mu", "boundary.lid.mu"),
+    )
+    .unwrap();
+    let err = Sweep::read(&path, false).unwrap_err().to_string();
+    assert!(
+        err.contains("no entry named `lid`") && err.contains("floor, ramp"),
+        "{err}"
+    );
 }
 
 #[test]
