@@ -1,6 +1,7 @@
-//! Sweeps: expansion of the sweep file (product, zip, seeds, key paths into named species and boundaries), bad
-//! files refused naming the key, a failing case recorded while the others finish, `--case K`,
-//! the SLURM script, a killed sweep resumed to the uninterrupted one's results, and `collect`.
+//! Sweeps: expansion of the sweep file (product, zip, seeds, key paths into named species and
+//! boundaries), bad files refused naming the key, a failing case recorded while the others
+//! finish, `--case K`, the SLURM script, a killed sweep resumed to the uninterrupted one's
+//! results, and `collect`.
 
 mod common;
 
