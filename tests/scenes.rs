@@ -273,3 +273,69 @@ fn the_paper_s_container_as_boundaries_gives_bitwise_the_series_of_before() {
         );
     }
 }
+
+#[test]
+fn series_has_each_species_centre_of_mass_with_three_species_and_the_tracked_heights() {
+    use bnp::scene::{LoadedScene, Scene, SpeciesParams};
+    let species = |name: &str, diameter: f64, count: usize| SpeciesParams {
+        name: name.into(),
+        diameter,
+        density: 1.91,
+        count,
+        polydispersity: 0.0,
+    };
+    let mut scene = Scene {
+        name: "three".into(),
+        ..Scene::default()
+    };
+    scene.species = vec![
+        species("small", 1.0, 60),
+        species("medium", 1.5, 20),
+        species("large", 3.16, 1),
+    ];
+    scene.run.cycles = 0.002;
+    scene.run.snapshots.clear();
+    let particles = bnp::prepare::lattice_bed(&scene, 3).unwrap();
+    let tracked = [particles[0].id, particles[70].id];
+    scene.run.track = tracked.to_vec();
+    let loaded = LoadedScene::from_parts(scene, particles).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let options = bnp::run::RunOptions {
+        out: out.path().join("three"),
+        overwrite: false,
+        resume: false,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    bnp::run::run_scene(&loaded, &options, &stop, &mut Silent).unwrap();
+    let series =
+        bnp::output::SeriesTable::read(&options.out.join("series.csv"), "three".into()).unwrap();
+    // The first row is the packing itself: each species' mass-weighted mean height by hand
+    // (one density, so mass goes as d^3).
+    for s in &loaded.scene.species {
+        let (mut m, mut mz) = (0.0, 0.0);
+        for p in loaded.particles.iter().filter(|p| p.species == s.name) {
+            let mass = p.radius.powi(3);
+            m += mass;
+            mz += mass * p.position.z;
+        }
+        let column = series.named(&format!("com_z_{}", s.name));
+        assert!(column.len() >= 2, "com_z_{}: {column:?}", s.name);
+        assert!(
+            (column[0] - mz / m).abs() < 1e-9,
+            "{}: {} vs {}",
+            s.name,
+            column[0],
+            mz / m
+        );
+    }
+    for id in tracked {
+        let z = loaded
+            .particles
+            .iter()
+            .find(|p| p.id == id)
+            .unwrap()
+            .position
+            .z;
+        assert_eq!(series.named(&format!("z_{id}"))[0], z);
+    }
+}

@@ -211,6 +211,58 @@ pub fn series_record(engine: &dyn Engine, large: &[bool], time_unit: f64) -> Ser
     }
 }
 
+/// The columns a scene adds after [`SeriesColumn::ALL`]: with three species or more, each
+/// species' centre-of-mass height `com_z_<species>` (d0; with two, `large_z` and
+/// `small_com_z` are those already), then the height `z_<id>` (d0) of each particle of
+/// `run.track`.
+#[derive(Debug, Clone, Default)]
+pub struct ExtraColumns {
+    /// Species names, when each gets its column.
+    species: Vec<String>,
+    /// Tracked particle ids.
+    tracked: Vec<i64>,
+}
+
+impl ExtraColumns {
+    /// The extra columns of `scene`.
+    pub fn of_scene(scene: &crate::scene::Scene) -> ExtraColumns {
+        ExtraColumns {
+            species: if scene.species.len() >= 3 {
+                scene.species.iter().map(|s| s.name.clone()).collect()
+            } else {
+                Vec::new()
+            },
+            tracked: scene.run.track.clone(),
+        }
+    }
+
+    /// Their header names.
+    pub fn names(&self) -> Vec<String> {
+        let species = self.species.iter().map(|s| format!("com_z_{s}"));
+        species
+            .chain(self.tracked.iter().map(|id| format!("z_{id}")))
+            .collect()
+    }
+
+    /// Their values for the particles `p`, d0 (NaN for a species with no mass).
+    fn values(&self, p: &ParticleSet, tracked_index: &[usize]) -> Vec<f64> {
+        let mut mass = vec![0.0; self.species.len()];
+        let mut moment = vec![0.0; self.species.len()];
+        if !self.species.is_empty() {
+            for i in 0..p.len() {
+                mass[p.species[i]] += p.mass[i];
+                moment[p.species[i]] += p.mass[i] * p.position[i].z;
+            }
+        }
+        let com = mass
+            .iter()
+            .zip(&moment)
+            .map(|(&m, &mz)| if m > 0.0 { mz / m } else { f64::NAN });
+        com.chain(tracked_index.iter().map(|&i| p.position[i].z))
+            .collect()
+    }
+}
+
 /// Writes `series.csv`: the start state, then a row every `run.series_every`, each flushed so
 /// an interrupted run keeps a valid file.
 pub struct SeriesSink {
@@ -218,6 +270,9 @@ pub struct SeriesSink {
     path: PathBuf,
     large_species: Option<usize>,
     large: Vec<bool>,
+    extra: ExtraColumns,
+    /// The particle index of each tracked id.
+    tracked_index: Vec<usize>,
     /// Scene time unit (cycle length, or 1), t0.
     unit: f64,
     /// Row interval, t0.
@@ -230,10 +285,19 @@ impl SeriesSink {
     /// A new `series.csv` in `dir`; the start state becomes its first row.
     pub fn create(dir: &RunDirectory, loaded: &LoadedScene) -> Result<SeriesSink, OutputError> {
         let path = dir.series_path();
-        let writer = csv::Writer::from_path(&path).map_err(|source| OutputError::Csv {
+        let csv_err = |source| OutputError::Csv {
             path: path.clone(),
             source,
-        })?;
+        };
+        let mut writer = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_path(&path)
+            .map_err(csv_err)?;
+        let extra = ExtraColumns::of_scene(&loaded.scene);
+        let header = SeriesColumn::ALL.iter().map(|c| c.name().to_string());
+        writer
+            .write_record(header.chain(extra.names()))
+            .map_err(csv_err)?;
         Ok(SeriesSink::with_writer(writer, path, loaded, 0))
     }
 
@@ -269,19 +333,23 @@ impl SeriesSink {
             path,
             large_species: loaded.scene.large_species(),
             large: Vec::new(),
+            extra: ExtraColumns::of_scene(&loaded.scene),
+            tracked_index: Vec::new(),
             unit,
             interval: loaded.scene.run.series_every * unit,
             next_row,
         }
     }
 
-    /// Appends one row and flushes it.
-    fn append(&mut self, record: &SeriesRecord) -> Result<(), OutputError> {
+    /// Appends the engine's row and flushes it.
+    fn append(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
         let csv_err = |source| OutputError::Csv {
             path: self.path.clone(),
             source,
         };
-        self.writer.serialize(record).map_err(csv_err)?;
+        let record = series_record(engine, &self.large, self.unit);
+        let extra = self.extra.values(engine.particles(), &self.tracked_index);
+        self.writer.serialize((record, extra)).map_err(csv_err)?;
         self.writer.flush().map_err(|source| OutputError::Io {
             path: self.path.clone(),
             source,
@@ -291,9 +359,14 @@ impl SeriesSink {
 
 impl Sink for SeriesSink {
     fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
-        self.large = large_mask(self.large_species, engine.particles());
+        let p = engine.particles();
+        self.large = large_mask(self.large_species, p);
+        // The scene's check found every tracked id in the packing.
+        self.tracked_index = (self.extra.tracked.iter())
+            .map(|id| p.ids.iter().position(|i| i == id).expect("a tracked id"))
+            .collect();
         if self.next_row == 0 {
-            self.append(&series_record(engine, &self.large, self.unit))?;
+            self.append(engine)?;
             self.next_row = 1;
         }
         Ok(())
@@ -302,7 +375,7 @@ impl Sink for SeriesSink {
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
         let (t, dt) = (engine.time(), engine.dt());
         if t + 0.5 * dt >= self.next_row as f64 * self.interval {
-            self.append(&series_record(engine, &self.large, self.unit))?;
+            self.append(engine)?;
             self.next_row = (t / self.interval + 0.5).floor() as u64 + 1;
         }
         Ok(())

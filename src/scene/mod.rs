@@ -192,6 +192,9 @@ pub struct RunParams {
     /// often (cycles, t0 without vibration, or "N steps"), for `bnp view` and `bnp render`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frames_every: Option<Interval>,
+    /// Particle ids whose height `series.csv` gets as `z_<id>` columns (d0).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub track: Vec<i64>,
     /// Run even when dt is above the mode's limit (a warning instead of a refusal); the
     /// resolved scene records it, so a run with a badly resolved contact says so.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
@@ -514,6 +517,7 @@ impl Default for RunParams {
             length_every: None,
             contacts_every: 0,
             frames_every: None,
+            track: Vec::new(),
         }
     }
 }

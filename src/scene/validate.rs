@@ -593,6 +593,17 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
                 .map_err(|m| err(format!("line {line}: {m}")))?;
         }
     }
+    for id in &scene.run.track {
+        if !ids.contains_key(id) {
+            return Err(invalid(
+                "run.track",
+                format!(
+                    "particle id {id} is not in the packing {}; track ids from its `id` column",
+                    path.display()
+                ),
+            ));
+        }
+    }
     for s in &scene.species {
         let found = counts.get(s.name.as_str()).copied().unwrap_or(0);
         if found != s.count {
