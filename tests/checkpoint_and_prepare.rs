@@ -326,6 +326,31 @@ fn runs_write_plots_and_vtk_files_that_parse() {
     assert_eq!(values.len(), csv_contacts);
     let pvd = std::fs::read_to_string(run.join("snapshots/contacts.pvd")).unwrap();
     assert!(pvd.contains("contacts_0.100.vtp") && pvd.contains("contacts_0.350.vtp"));
+
+    // The container where it was: the base's square and the wall's tube, as triangles, each
+    // vertex of the tube at the wall's radius and the base's at its height then.
+    let boundaries = vtkio::Vtk::import(run.join("snapshots/boundaries_0.100.vtp"))
+        .expect("boundaries VTK parses");
+    let DataSet::PolyData { pieces, .. } = boundaries.data else {
+        panic!("PolyData expected")
+    };
+    let Piece::Inline(piece) = &pieces[0] else {
+        panic!("inline piece")
+    };
+    let IOBuffer::F64(points) = &piece.points else {
+        panic!("f64 points")
+    };
+    let vertices: Vec<&[f64]> = points.chunks(3).collect();
+    let (base, wall) = vertices.split_at(4);
+    // At cycle 0.1 the base is at A sin(0.2 pi) (Table I's A = 7.5, to the snapshot's step).
+    let base_z = 7.5 * (0.2 * std::f64::consts::PI).sin();
+    assert!(
+        base.iter().all(|p| (p[2] - base_z).abs() < 0.01),
+        "{base:?} vs {base_z}"
+    );
+    assert!(wall.iter().all(|p| (p[0].hypot(p[1]) - 6.125).abs() < 1e-9));
+    let pvd = std::fs::read_to_string(run.join("snapshots/boundaries.pvd")).unwrap();
+    assert!(pvd.contains("boundaries_0.100.vtp") && pvd.contains("boundaries_0.350.vtp"));
 }
 
 #[test]

@@ -260,6 +260,8 @@ fn an_overwritten_run_directory_holds_only_the_new_runs_files() {
     assert_eq!(
         files,
         [
+            "boundaries.pvd",
+            "boundaries_0.050.vtp",
             "contacts.pvd",
             "contacts_0.050.csv",
             "contacts_0.050.vtp",

@@ -7,8 +7,10 @@ pub mod motion;
 pub mod params;
 pub mod set;
 pub mod shape;
+pub mod surface;
 
 pub use motion::{Motion, MotionAt, Pose};
 pub use params::{Boundary, BoundaryParams, MotionParams};
 pub use set::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 pub use shape::{Shape, Touch};
+pub use surface::Surface;

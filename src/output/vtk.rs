@@ -1,11 +1,13 @@
 //! ParaView output (vtkio): particles as a `.vtp` point cloud (radius, velocity, species, id)
 //! and contacts as a `.vtp` of lines carrying F_n, F_t and the kind (wall and base contacts
-//! end at their contact point), plus `.pvd` collections that list the snapshots by time.
+//! end at their contact point), the boundaries' surfaces where they were as triangles, plus
+//! `.pvd` collections that list the snapshots by time.
 //! Fig. 11 is these contacts filtered on F_n > mean F_n, coloured and sized by F_n.
 
 use super::sink::{Sink, SnapshotSchedule};
 use super::snapshot_csv::snapshot_schedule;
 use super::{write_atomically, OutputError, RunDirectory};
+use crate::boundary::{BoundarySet, PlacedBoundary};
 use crate::engine::{ContactKind, ContactRecord, Engine, Recording};
 use crate::scene::LoadedScene;
 use crate::world::ParticleSet;
@@ -132,6 +134,41 @@ pub fn write_contacts_vtp(
     export(path, "bnp contacts", piece)
 }
 
+/// The boundaries where they are, as triangles with each one's index in the scene's list as
+/// cell data (`boundary`); `extents` are the infinite shapes' drawn sizes, d0.
+pub fn write_boundaries_vtp(
+    path: &Path,
+    placed: &[PlacedBoundary],
+    extents: &[f64],
+) -> Result<(), OutputError> {
+    let (mut points, mut connectivity, mut index) = (Vec::new(), Vec::new(), Vec::new());
+    for (b, &extent) in placed.iter().zip(extents) {
+        let surface = b.surface(extent);
+        let first = (points.len() / 3) as u64;
+        points.extend(surface.vertices.iter().flat_map(|v| [v.x, v.y, v.z]));
+        for t in &surface.triangles {
+            connectivity.extend(t.map(|k| first + k as u64));
+            index.push(b.index as f64);
+        }
+    }
+    let triangles = index.len() as u64;
+    let piece = PolyDataPiece {
+        points: IOBuffer::F64(points),
+        verts: None,
+        lines: None,
+        polys: Some(VertexNumbers::XML {
+            connectivity,
+            offsets: (1..=triangles).map(|k| 3 * k).collect(),
+        }),
+        strips: None,
+        data: Attributes {
+            point: vec![],
+            cell: vec![scalars("boundary", index)],
+        },
+    };
+    export(path, "bnp boundaries", piece)
+}
+
 /// A ParaView collection listing `(time, file name)` entries, rewritten atomically.
 pub fn write_collection(path: &Path, entries: &[(f64, String)]) -> Result<(), OutputError> {
     let mut text = String::from(
@@ -151,14 +188,27 @@ pub fn write_collection(path: &Path, entries: &[(f64, String)]) -> Result<(), Ou
 pub struct VtkSink {
     dir: RunDirectory,
     schedule: SnapshotSchedule,
+    scene: crate::scene::Scene,
+    /// Each boundary's drawn size (infinite shapes), from the packing, d0.
+    extents: Vec<f64>,
 }
 
 impl VtkSink {
     /// The sink of `loaded`'s VTK snapshots into `dir`, the first `done` already written.
     pub fn new(dir: &RunDirectory, loaded: &LoadedScene, done: usize) -> VtkSink {
+        let scene = loaded.scene.clone();
+        let set = BoundarySet::of_scene(&scene, &crate::world::Container::from_scene(&scene));
+        let positions: Vec<_> = loaded.particles.iter().map(|p| p.position).collect();
+        let extents = set
+            .boundaries
+            .iter()
+            .map(|b| b.shape.extent_for(&positions))
+            .collect();
         VtkSink {
             dir: dir.clone(),
             schedule: snapshot_schedule(loaded, done),
+            scene,
+            extents,
         }
     }
 }
@@ -179,9 +229,16 @@ impl Sink for VtkSink {
             engine.particles(),
             records,
         )?;
+        // The container's boundaries follow its drive as it is now (a live change included).
+        let set = BoundarySet::of_scene(&self.scene, engine.container());
+        write_boundaries_vtp(
+            &self.dir.vtp("boundaries", &stem),
+            &set.at(engine.time()),
+            &self.extents,
+        )?;
         self.schedule.advance();
         let written = self.schedule.written();
-        for kind in ["particles", "contacts"] {
+        for kind in ["particles", "contacts", "boundaries"] {
             let entries: Vec<(f64, String)> = written
                 .iter()
                 .map(|(t, s)| (*t, format!("{kind}_{s}.vtp")))
