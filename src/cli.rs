@@ -362,6 +362,11 @@ pub struct PrepareArgs {
     /// Random seed of the lattice jitter and polydisperse sizes [default: run.seed].
     #[arg(long)]
     pub seed: Option<u64>,
+    /// How the species are arranged: large-bottom (the lone large sphere at the bottom on the
+    /// axis, the others stacked by species), layered (every species stacked in the scene's
+    /// order) or mixed (shuffled).
+    #[arg(long, default_value = "large-bottom")]
+    pub layout: bnp::prepare::Layout,
     /// Stop relaxing once the kinetic energy per particle is below this (m0 g d0).
     #[arg(long, default_value_t = 1e-6, value_parser = positive, allow_negative_numbers = true)]
     pub kinetic_energy: f64,

@@ -249,6 +249,9 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
     if !args.quiet {
         let scene = bnp::scene::read_scene(&args.scene.scene, &args.scene.overrides)?;
         let estimate = bnp::prepare::PrepareEstimate::of(&scene, compact.as_ref(), &settle);
+        if !scene.boundary.is_empty() && compact.is_some() {
+            eprintln!("note: compaction shakes the paper's container; this [[boundary]] scene's bed is relaxed only");
+        }
         eprintln!(
             "preparing {} particles: about {} of memory, at most {:.0} min on one core (to the time limits)",
             estimate.particles,
@@ -261,6 +264,7 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         seed: args.seed,
         compact,
         settle,
+        layout: args.layout,
     };
     let bed = bnp::prepare::prepare_file(
         &args.scene.scene,
@@ -273,15 +277,20 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
     spinner.finish_and_clear();
     let relaxed = bed.is_relaxed(&settle);
     println!(
-        "wrote {} particles to {}: vibrated {:.1} t0, relaxed {:.1} t0, kinetic energy per particle {:.2e}, bed height {:.2} d0, packing fraction {:.3}, coordination {:.2}",
+        "wrote {} particles to {}: vibrated {:.1} t0, relaxed {:.1} t0, kinetic energy per particle {:.2e}, bed height {:.2} d0, {}coordination {:.2}",
         bed.particles.len(),
         args.out.display(),
         bed.vibration_time,
         bed.time,
         bed.kinetic_energy_per_particle,
         bed.bed_height,
-        bed.packing_fraction,
+        bed.packing_fraction
+            .map_or(String::new(), |f| format!("packing fraction {f:.3}, ")),
         bed.coordination
+    );
+    println!(
+        "add to the scene:\n[packing]\nfile = \"{}\"",
+        bnp::prepare::packing_path_for(&args.scene.scene, &args.out).display()
     );
     if !relaxed {
         eprintln!(

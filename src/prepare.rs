@@ -13,73 +13,151 @@ use rapier3d_f64::math::Vector;
 /// Clearance kept between lattice sites and from the wall, d0.
 const GAP: f64 = 0.02;
 
-/// Places `scene.species` counts in the cylinder: species with count 1 and the largest
-/// diameter on the axis at the bottom, the rest on a staggered square lattice of spacing
-/// 1.05 d_max above the base, with small random velocities (|v| < 0.1) to break symmetry.
+/// How the species are arranged on the lattice (`bnp prepare --layout`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Layout {
+    /// The lone large sphere (the largest species, when it has one particle) at the bottom on
+    /// the container's axis, the other species stacked above in the scene's order (the
+    /// paper's start).
+    #[default]
+    LargeBottom,
+    /// Every species stacked in the scene's order, the first at the bottom.
+    Layered,
+    /// The species shuffled over the lattice (seeded).
+    Mixed,
+}
+
+impl std::str::FromStr for Layout {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Layout, String> {
+        match s {
+            "large-bottom" => Ok(Layout::LargeBottom),
+            "layered" => Ok(Layout::Layered),
+            "mixed" => Ok(Layout::Mixed),
+            other => Err(format!(
+                "`{other}` is not a layout: large-bottom, layered or mixed"
+            )),
+        }
+    }
+}
+
+/// The paper's start ([`Layout::LargeBottom`]) of `scene`; see [`lattice_bed_with`].
 pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, SceneError> {
+    lattice_bed_with(scene, seed, Layout::LargeBottom)
+}
+
+/// Places `scene.species` counts inside the scene's boundaries (the paper's container, or its
+/// `[[boundary]]` list, at t = 0): first the `[[place]]` bodies where the scene puts them,
+/// then (large-bottom) the lone large sphere on the axis at the bottom, then the rest on a
+/// staggered square lattice of spacing 1.05 d_max filled layer by layer from the bottom,
+/// each site clear of every boundary and placed body, with small random velocities
+/// (|v| < 0.1) to break symmetry.
+pub fn lattice_bed_with(
+    scene: &Scene,
+    seed: u64,
+    layout: Layout,
+) -> Result<Vec<PackedParticle>, SceneError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let wall = scene.container.diameter / 2.0;
+    let container = crate::world::Container::from_scene(scene);
+    let boundaries = crate::boundary::BoundarySet::of_scene(scene, &container).at(0.0);
+    let region = Region::of(&boundaries, scene.boundary.is_empty())?;
     let mut particles = Vec::new();
-    let mut centre_z = 0.0;
-    let big_name = lone_large_species(scene);
+    let mut id = 1;
+    let mut placed_count: std::collections::HashMap<&str, usize> = Default::default();
+    for (k, place) in scene.place.iter().enumerate() {
+        let species = scene.species.iter().find(|s| s.name == place.species).ok_or_else(|| {
+            SceneError::Invalid {
+                key: format!("place[{k}].species"),
+                message: format!("`{}` is not a species of the scene", place.species),
+            }
+        })?;
+        *placed_count.entry(species.name.as_str()).or_default() += 1;
+        particles.push(PackedParticle {
+            id,
+            species: species.name.clone(),
+            position: Vector::from(place.position),
+            radius: species.diameter / 2.0,
+            velocity: Vector::from(place.velocity),
+            spin: Vector::ZERO,
+        });
+        id += 1;
+    }
+    let big_name = (layout == Layout::LargeBottom)
+        .then(|| lone_large_species(scene))
+        .flatten()
+        .filter(|name| !placed_count.contains_key(name.as_str()));
     let big = scene
         .species
         .iter()
         .find(|s| Some(&s.name) == big_name.as_ref());
-    let mut id = 1;
     if let Some(s) = big {
         let a = s.diameter / 2.0;
-        // Touching the base, so it carries the bed once released.
+        // Touching the bottom, so it carries the bed once released.
         particles.push(PackedParticle {
             id,
             species: s.name.clone(),
-            position: Vector::new(0.0, 0.0, a),
+            position: Vector::new(region.centre.x, region.centre.y, region.bottom + a),
             radius: a,
             velocity: Vector::ZERO,
             spin: Vector::ZERO,
         });
-        centre_z = a;
         id += 1;
     }
-    let mut small: Vec<(String, f64)> = Vec::new();
+    let mut rest: Vec<(String, f64)> = Vec::new();
     for s in scene
         .species
         .iter()
         .filter(|s| Some(s.name.as_str()) != big.map(|b| b.name.as_str()))
     {
-        for _ in 0..s.count {
+        let placed = placed_count.get(s.name.as_str()).copied().unwrap_or(0);
+        for _ in 0..s.count.saturating_sub(placed) {
             let d = s.diameter * (1.0 + s.polydispersity * rng.random_range(-1.0..=1.0));
-            small.push((s.name.clone(), d / 2.0));
+            rest.push((s.name.clone(), d / 2.0));
         }
     }
-    let d_max = small.iter().map(|(_, a)| 2.0 * a).fold(0.0, f64::max);
+    if layout == Layout::Mixed {
+        use rand::seq::SliceRandom;
+        rest.shuffle(&mut rng);
+    }
+    let bodies: Vec<(Vector, f64)> = particles.iter().map(|p| (p.position, p.radius)).collect();
+    let d_max = rest.iter().map(|(_, a)| 2.0 * a).fold(0.0, f64::max);
     let spacing = 1.05 * d_max;
-    let big_radius = big.map_or(0.0, |s| s.diameter / 2.0);
+    let clearance = d_max / 2.0 + GAP;
+    let clear = |site: Vector| {
+        region.holds_across(site, clearance)
+            && boundaries.iter().all(|b| {
+            let mut touched = false;
+            b.touches_of_chunk(&[site], &[clearance], |_, _| touched = true);
+            b.holds(site) && !touched
+        }) && bodies
+            .iter()
+            .all(|&(c, r)| (site - c).length() >= r + clearance)
+    };
+    let n = (region.half_width / spacing).ceil() as i64 + 1;
     let mut layer = 0usize;
-    let mut next = small.into_iter();
+    let mut next = rest.into_iter();
     let mut pending = next.next();
     while pending.is_some() {
-        let z = d_max / 2.0 + GAP + layer as f64 * spacing;
+        let z = region.bottom + clearance + layer as f64 * spacing;
+        if z > region.top {
+            return Err(region.full_error(particles.len(), scene));
+        }
         let offset = if layer.is_multiple_of(2) {
             0.0
         } else {
             spacing / 2.0
         };
-        let n = (wall / spacing).ceil() as i64 + 1;
         for ix in -n..=n {
             for iy in -n..=n {
                 let Some((species, a)) = pending.clone() else {
                     break;
                 };
-                let (x, y) = (ix as f64 * spacing + offset, iy as f64 * spacing + offset);
-                if x.hypot(y) + d_max / 2.0 > wall - GAP {
-                    continue;
-                }
-                let position = Vector::new(x, y, z);
-                if big.is_some()
-                    && (position - Vector::new(0.0, 0.0, centre_z)).length()
-                        < big_radius + d_max / 2.0 + GAP
-                {
+                let site = Vector::new(
+                    region.centre.x + ix as f64 * spacing + offset,
+                    region.centre.y + iy as f64 * spacing + offset,
+                    z,
+                );
+                if !clear(site) {
                     continue;
                 }
                 let velocity = Vector::new(
@@ -90,7 +168,7 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
                 particles.push(PackedParticle {
                     id,
                     species,
-                    position,
+                    position: site,
                     radius: a,
                     velocity,
                     spin: Vector::ZERO,
@@ -100,17 +178,87 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
             }
         }
         layer += 1;
-        if z > scene.container.height {
+    }
+    Ok(particles)
+}
+
+/// Where the lattice goes: the bounding box of the space every boundary leaves to the
+/// particles, as far as the shapes bound it (`Shape::inside_bounds`).
+struct Region {
+    /// The box's corners, d0.
+    lo: Vector,
+    hi: Vector,
+    /// The box's middle across gravity (x, y), d0.
+    centre: Vector,
+    /// Half its larger side across gravity, d0.
+    half_width: f64,
+    /// Its floor and top, d0 (the top may be infinite: an open container).
+    bottom: f64,
+    top: f64,
+    /// The paper's container (its height is `container.height`).
+    paper_container: bool,
+}
+
+impl Region {
+    fn of(
+        boundaries: &[crate::boundary::PlacedBoundary],
+        paper_container: bool,
+    ) -> Result<Region, SceneError> {
+        let (mut lo, mut hi) = (Vector::splat(f64::NEG_INFINITY), Vector::splat(f64::INFINITY));
+        for b in boundaries {
+            // A rotating boundary's bounds are its own frame's: only those about its axis hold.
+            let (l, h) = if b.rotates {
+                (Vector::splat(f64::NEG_INFINITY), Vector::splat(f64::INFINITY))
+            } else {
+                b.shape.inside_bounds()
+            };
+            lo = lo.max(l);
+            hi = hi.min(h);
+        }
+        let sideways = [lo.x, lo.y, hi.x, hi.y].iter().all(|v| v.is_finite());
+        if !sideways || !lo.z.is_finite() {
             return Err(SceneError::Invalid {
+                key: "boundary".into(),
+                message: "the boundaries do not enclose a floor and sides for `bnp prepare` to fill (a box, a closed tube or a floor inside a container); add walls, or write the packing yourself".into(),
+            });
+        }
+        Ok(Region {
+            lo,
+            hi,
+            centre: 0.5 * (lo + hi),
+            half_width: (0.5 * (hi.x - lo.x)).max(0.5 * (hi.y - lo.y)),
+            bottom: lo.z,
+            top: hi.z,
+            paper_container,
+        })
+    }
+
+    /// Whether a sphere of radius `a` at `x` is within the box across gravity (the lattice
+    /// spans the larger side both ways; a tube's open ends bound nothing else).
+    fn holds_across(&self, x: Vector, a: f64) -> bool {
+        (self.lo.x + a..=self.hi.x - a).contains(&x.x)
+            && (self.lo.y + a..=self.hi.y - a).contains(&x.y)
+    }
+
+    fn full_error(&self, placed: usize, scene: &Scene) -> SceneError {
+        let total: usize = scene.species.iter().map(|s| s.count).sum();
+        if self.paper_container {
+            SceneError::Invalid {
                 key: "container.height".into(),
                 message: format!(
                     "the lattice needs more than {} d0 of height; raise it or lower the counts",
                     scene.container.height
                 ),
-            });
+            }
+        } else {
+            SceneError::Invalid {
+                key: "boundary".into(),
+                message: format!(
+                    "the boundaries hold {placed} of the {total} particles on a lattice of spacing 1.05 d_max; make the container larger or lower the counts"
+                ),
+            }
         }
     }
-    Ok(particles)
 }
 
 /// Relaxation settings.
@@ -175,8 +323,9 @@ pub struct SettledBed {
     pub kinetic_energy_per_particle: f64,
     /// Height of the highest particle top, d0.
     pub bed_height: f64,
-    /// Particle volume over the cylinder volume up to the bed height.
-    pub packing_fraction: f64,
+    /// Particle volume over the cylinder volume up to the bed height (the paper's container
+    /// only).
+    pub packing_fraction: Option<f64>,
     /// Mean particle-particle contacts per particle.
     pub coordination: f64,
 }
@@ -199,6 +348,12 @@ pub fn settle(
     still.vibration = None;
     let loaded = LoadedScene::from_parts(still, particles)?;
     let mut engine = DemEngine::new(&loaded);
+    // The boundaries stay where they start (a drum does not turn while its bed settles).
+    engine.stop_vibration();
+    // The `[[place]]` bodies (the first particles) stay where the scene puts them.
+    for i in 0..scene.place.len() {
+        engine.hold(i);
+    }
     relax(&mut engine, params, &mut |_| {})?;
     Ok(settled(&loaded, &engine, 0.0))
 }
@@ -223,8 +378,9 @@ pub fn compact_and_settle(
     let held_species: Vec<String> = lone_large_species(scene).into_iter().collect();
     let loaded = LoadedScene::from_parts(shaken, particles)?;
     let mut engine = DemEngine::new(&loaded);
+    // The lone large sphere, and the `[[place]]` bodies (the first particles).
     for (i, p) in loaded.particles.iter().enumerate() {
-        if held_species.contains(&p.species) {
+        if held_species.contains(&p.species) || i < scene.place.len() {
             engine.hold(i);
         }
     }
@@ -323,7 +479,12 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
         .enumerate()
         .map(|(i, original)| PackedParticle {
             position: p.position[i],
-            velocity: Vector::ZERO,
+            // A `[[place]]` body (the first particles) leaves with its own velocity.
+            velocity: loaded
+                .scene
+                .place
+                .get(i)
+                .map_or(Vector::ZERO, |place| Vector::from(place.velocity)),
             spin: Vector::ZERO,
             ..original.clone()
         })
@@ -343,7 +504,7 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
         time: engine.time() - vibration_time,
         kinetic_energy_per_particle: p.kinetic_energy() / p.len() as f64,
         bed_height,
-        packing_fraction: volume / cylinder,
+        packing_fraction: loaded.scene.boundary.is_empty().then_some(volume / cylinder),
         coordination: 2.0 * engine.summary().particle_contacts as f64 / p.len() as f64,
     }
 }
@@ -396,7 +557,9 @@ pub fn prepare_packing(
     )
     .map_err(PrepareError::Resources)?;
     let seed = how.seed.unwrap_or(scene.run.seed);
-    let lattice = lattice_bed(scene, seed)?;
+    let lattice = lattice_bed_with(scene, seed, how.layout)?;
+    // Compaction shakes the paper's container; a `[[boundary]]` bed is relaxed only.
+    let compact = compact.filter(|_| scene.boundary.is_empty());
     let bed = match compact {
         Some(c) => compact_and_settle(scene, lattice, c, params, progress)?,
         None => settle(scene, lattice, params)?,
@@ -424,6 +587,8 @@ pub struct PrepareParams {
     pub compact: Option<CompactParams>,
     /// When relaxation stops.
     pub settle: SettleParams,
+    /// How the species are arranged.
+    pub layout: Layout,
 }
 
 /// What preparing a scene's bed will take, from the measured cost of a `dem` engine.
@@ -455,6 +620,32 @@ impl PrepareEstimate {
     }
 }
 
+/// The packing `out` as a scene at `scene_path` names it: relative to the scene's folder
+/// (`../packings/bed.csv`), or absolute when the two share no root.
+pub fn packing_path_for(scene_path: &std::path::Path, out: &std::path::Path) -> std::path::PathBuf {
+    use std::path::{Component, PathBuf};
+    // Components as owned names, `.` dropped.
+    let absolute = |p: &std::path::Path| {
+        let p = std::path::absolute(p).unwrap_or_else(|_| p.to_owned());
+        p.components()
+            .filter(|c| *c != Component::CurDir)
+            .map(|c| c.as_os_str().to_owned())
+            .collect::<Vec<_>>()
+    };
+    let target = absolute(out);
+    let folder = match scene_path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => absolute(p),
+        _ => absolute(std::path::Path::new(".")),
+    };
+    let common = target.iter().zip(&folder).take_while(|(a, b)| a == b).count();
+    if common == 0 {
+        return target.iter().collect();
+    }
+    let mut relative: PathBuf = folder[common..].iter().map(|_| "..").collect();
+    relative.extend(&target[common..]);
+    relative
+}
+
 /// The file beside a packing that says how it was made and how relaxed it is.
 pub fn prepare_record_path(packing: &std::path::Path) -> std::path::PathBuf {
     packing.with_extension("prepare.toml")
@@ -467,7 +658,7 @@ fn prepare_record(
     params: &SettleParams,
 ) -> String {
     format!(
-        "# written by bnp prepare {} (reduced units)\nscene = {:?}\nseed = {seed}\nparticles = {}\nrelaxed = {}\nkinetic_energy_per_particle = {:e}  # m0 g d0\nkinetic_energy_target = {:e}  # m0 g d0\nvibration_time = {}  # t0\nrelaxation_time = {}  # t0\nbed_height = {}  # d0\npacking_fraction = {}\ncoordination = {}\n",
+        "# written by bnp prepare {} (reduced units)\nscene = {:?}\nseed = {seed}\nparticles = {}\nrelaxed = {}\nkinetic_energy_per_particle = {:e}  # m0 g d0\nkinetic_energy_target = {:e}  # m0 g d0\nvibration_time = {}  # t0\nrelaxation_time = {}  # t0\nbed_height = {}  # d0\n{}coordination = {}\n",
         env!("CARGO_PKG_VERSION"),
         scene_path.display().to_string(),
         bed.particles.len(),
@@ -477,7 +668,8 @@ fn prepare_record(
         bed.vibration_time,
         bed.time,
         bed.bed_height,
-        bed.packing_fraction,
+        bed.packing_fraction
+            .map_or(String::new(), |f| format!("packing_fraction = {f}\n")),
         bed.coordination
     )
 }
@@ -505,4 +697,21 @@ pub enum PrepareError {
     #[error("{0}")]
     /// The bed would not fit in memory.
     Resources(String),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn a_packing_is_named_relative_to_its_scene() {
+        let name = |scene: &str, out: &str| packing_path_for(Path::new(scene), Path::new(out));
+        assert_eq!(
+            name("scenes/boundaries/drum.toml", "scenes/packings/drum.csv"),
+            Path::new("../packings/drum.csv")
+        );
+        assert_eq!(name("scenes/a.toml", "scenes/packings/a.csv"), Path::new("packings/a.csv"));
+        assert_eq!(name("a.toml", "./b.csv"), Path::new("b.csv"));
+    }
 }

@@ -352,6 +352,69 @@ impl Shape {
         }
     }
 
+    /// A box holding the space the shape leaves to the particles (±infinity where it does not
+    /// bound it): what `bnp prepare` fills, intersected over a scene's boundaries. Only
+    /// containers bound it: a plane along its normal when that is a coordinate axis, a closed
+    /// box, an inside tube or cone across its axis (and along it when finite), an inside sphere.
+    pub fn inside_bounds(&self) -> (Vector, Vector) {
+        let unbounded = (Vector::splat(f64::NEG_INFINITY), Vector::splat(f64::INFINITY));
+        // Half-extents of a circle of radius r about the unit `axis`, per coordinate.
+        let circle = |axis: Vector, r: f64| {
+            r * (Vector::ONE - axis * axis).max(Vector::ZERO).map(f64::sqrt)
+        };
+        match *self {
+            Shape::Plane { point, normal } => {
+                let (mut lo, mut hi) = unbounded;
+                for k in 0..3 {
+                    if normal[k] == 1.0 {
+                        lo[k] = point[k];
+                    } else if normal[k] == -1.0 {
+                        hi[k] = point[k];
+                    }
+                }
+                (lo, hi)
+            }
+            Shape::Box {
+                center,
+                size,
+                inside: true,
+            } => (center - 0.5 * size, center + 0.5 * size),
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                length,
+                inside: true,
+            } => {
+                // An endless tube bounds only the coordinates it is not along.
+                let along = axis.abs().map(|c| match length {
+                    _ if c == 0.0 => 0.0,
+                    None => f64::INFINITY,
+                    Some(l) => 0.5 * l * c,
+                });
+                let reach = circle(axis, radius) + along;
+                (center - reach, center + reach)
+            }
+            Shape::Cone {
+                center,
+                axis,
+                radius_bottom,
+                radius_top,
+                length,
+                inside: true,
+            } => {
+                let reach = circle(axis, radius_bottom.max(radius_top)) + 0.5 * length * axis.abs();
+                (center - reach, center + reach)
+            }
+            Shape::Sphere {
+                center,
+                radius,
+                inside: true,
+            } => (center - Vector::splat(radius), center + Vector::splat(radius)),
+            _ => unbounded,
+        }
+    }
+
     /// Whether the point `x` is on the particles' side of the shape (inside a container,
     /// outside an obstacle, in front of a plane), for packing validation and the guards.
     pub fn holds(&self, x: Vector) -> bool {

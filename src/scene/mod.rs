@@ -120,6 +120,23 @@ pub struct Scene {
     /// (`[container]`, moving with `[vibration]`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub boundary: Vec<crate::boundary::BoundaryParams>,
+    /// `[[place]]`: single bodies `bnp prepare` puts where the scene says (an intruder at a
+    /// depth, an impactor above the bed), held there while the bed settles.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub place: Vec<PlaceParams>,
+}
+
+/// One `[[place]]`: a body of a species at a position, with a velocity (d0, d0/t0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaceParams {
+    /// Its species (its diameter and density).
+    pub species: String,
+    /// Centre, d0.
+    pub position: [f64; 3],
+    /// Velocity in the packing, d0/t0 (at rest while the bed settles).
+    #[serde(default)]
+    pub velocity: [f64; 3],
 }
 
 fn is_zero(n: &u64) -> bool {
@@ -488,6 +505,7 @@ impl Default for Scene {
             ],
             packing: PackingParams::default(),
             boundary: Vec::new(),
+            place: Vec::new(),
         }
     }
 }

@@ -192,6 +192,7 @@ fn prepared_packing(
         seed: None,
         compact: Some(Default::default()),
         settle: Default::default(),
+        layout: crate::prepare::Layout::default(),
     };
     prepare_packing(&scene, &sweep.path, &path, &how, &mut |_| {})?;
     Ok(path)
