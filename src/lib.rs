@@ -12,6 +12,7 @@ pub mod boundary;
 pub mod compare;
 pub mod contact;
 pub mod engine;
+pub mod free_surface;
 pub mod lammps;
 pub mod metrics;
 pub mod output;

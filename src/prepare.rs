@@ -65,12 +65,14 @@ pub fn lattice_bed_with(
     let mut id = 1;
     let mut placed_count: std::collections::HashMap<&str, usize> = Default::default();
     for (k, place) in scene.place.iter().enumerate() {
-        let species = scene.species.iter().find(|s| s.name == place.species).ok_or_else(|| {
-            SceneError::Invalid {
+        let species = scene
+            .species
+            .iter()
+            .find(|s| s.name == place.species)
+            .ok_or_else(|| SceneError::Invalid {
                 key: format!("place[{k}].species"),
                 message: format!("`{}` is not a species of the scene", place.species),
-            }
-        })?;
+            })?;
         *placed_count.entry(species.name.as_str()).or_default() += 1;
         particles.push(PackedParticle {
             id,
@@ -126,12 +128,13 @@ pub fn lattice_bed_with(
     let clear = |site: Vector| {
         region.holds_across(site, clearance)
             && boundaries.iter().all(|b| {
-            let mut touched = false;
-            b.touches_of_chunk(&[site], &[clearance], |_, _| touched = true);
-            b.holds(site) && !touched
-        }) && bodies
-            .iter()
-            .all(|&(c, r)| (site - c).length() >= r + clearance)
+                let mut touched = false;
+                b.touches_of_chunk(&[site], &[clearance], |_, _| touched = true);
+                b.holds(site) && !touched
+            })
+            && bodies
+                .iter()
+                .all(|&(c, r)| (site - c).length() >= r + clearance)
     };
     let n = (region.half_width / spacing).ceil() as i64 + 1;
     let mut layer = 0usize;
@@ -204,11 +207,17 @@ impl Region {
         boundaries: &[crate::boundary::PlacedBoundary],
         paper_container: bool,
     ) -> Result<Region, SceneError> {
-        let (mut lo, mut hi) = (Vector::splat(f64::NEG_INFINITY), Vector::splat(f64::INFINITY));
+        let (mut lo, mut hi) = (
+            Vector::splat(f64::NEG_INFINITY),
+            Vector::splat(f64::INFINITY),
+        );
         for b in boundaries {
             // A rotating boundary's bounds are its own frame's: only those about its axis hold.
             let (l, h) = if b.rotates {
-                (Vector::splat(f64::NEG_INFINITY), Vector::splat(f64::INFINITY))
+                (
+                    Vector::splat(f64::NEG_INFINITY),
+                    Vector::splat(f64::INFINITY),
+                )
             } else {
                 b.shape.inside_bounds()
             };
@@ -504,7 +513,11 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
         time: engine.time() - vibration_time,
         kinetic_energy_per_particle: p.kinetic_energy() / p.len() as f64,
         bed_height,
-        packing_fraction: loaded.scene.boundary.is_empty().then_some(volume / cylinder),
+        packing_fraction: loaded
+            .scene
+            .boundary
+            .is_empty()
+            .then_some(volume / cylinder),
         coordination: 2.0 * engine.summary().particle_contacts as f64 / p.len() as f64,
     }
 }
@@ -637,7 +650,11 @@ pub fn packing_path_for(scene_path: &std::path::Path, out: &std::path::Path) -> 
         Some(p) if !p.as_os_str().is_empty() => absolute(p),
         _ => absolute(std::path::Path::new(".")),
     };
-    let common = target.iter().zip(&folder).take_while(|(a, b)| a == b).count();
+    let common = target
+        .iter()
+        .zip(&folder)
+        .take_while(|(a, b)| a == b)
+        .count();
     if common == 0 {
         return target.iter().collect();
     }
@@ -711,7 +728,10 @@ mod tests {
             name("scenes/boundaries/drum.toml", "scenes/packings/drum.csv"),
             Path::new("../packings/drum.csv")
         );
-        assert_eq!(name("scenes/a.toml", "scenes/packings/a.csv"), Path::new("packings/a.csv"));
+        assert_eq!(
+            name("scenes/a.toml", "scenes/packings/a.csv"),
+            Path::new("packings/a.csv")
+        );
         assert_eq!(name("a.toml", "./b.csv"), Path::new("b.csv"));
     }
 }

@@ -83,6 +83,7 @@ fn a_sweep_expands_as_a_product_or_a_zip_times_the_seeds_with_named_keys() {
     );
     let sweep = Sweep::read(&zip, false).unwrap();
     assert_eq!(sweep.keys, ["contact.kn", "contact.mu"]);
+    assert_eq!(sweep.cases[0].name, "0000_kn=100000.0_mu=0.1_seed4");
     let pairs: Vec<(f64, f64)> = sweep
         .cases
         .iter()
@@ -92,6 +93,16 @@ fn a_sweep_expands_as_a_product_or_a_zip_times_the_seeds_with_named_keys() {
         })
         .collect();
     assert_eq!(pairs, [(1e5, 0.1), (2e5, 0.2), (4e5, 0.3)]);
+
+    // Keys that end alike are named by their whole paths.
+    let alike = sweep_file(
+        dir.path(),
+        "alike",
+        "0.01",
+        "\"contact.mu\" = [0.1]\n\"wall.mu\" = [0.2]",
+    );
+    let sweep = Sweep::read(&alike, false).unwrap();
+    assert_eq!(sweep.cases[0].name, "0000_contact.mu=0.1_wall.mu=0.2_seed1");
 
     let per_seed = sweep_file(
         dir.path(),

@@ -357,11 +357,13 @@ impl Shape {
     /// containers bound it: a plane along its normal when that is a coordinate axis, a closed
     /// box, an inside tube or cone across its axis (and along it when finite), an inside sphere.
     pub fn inside_bounds(&self) -> (Vector, Vector) {
-        let unbounded = (Vector::splat(f64::NEG_INFINITY), Vector::splat(f64::INFINITY));
+        let unbounded = (
+            Vector::splat(f64::NEG_INFINITY),
+            Vector::splat(f64::INFINITY),
+        );
         // Half-extents of a circle of radius r about the unit `axis`, per coordinate.
-        let circle = |axis: Vector, r: f64| {
-            r * (Vector::ONE - axis * axis).max(Vector::ZERO).map(f64::sqrt)
-        };
+        let circle =
+            |axis: Vector, r: f64| r * (Vector::ONE - axis * axis).max(Vector::ZERO).map(f64::sqrt);
         match *self {
             Shape::Plane { point, normal } => {
                 let (mut lo, mut hi) = unbounded;
@@ -410,7 +412,10 @@ impl Shape {
                 center,
                 radius,
                 inside: true,
-            } => (center - Vector::splat(radius), center + Vector::splat(radius)),
+            } => (
+                center - Vector::splat(radius),
+                center + Vector::splat(radius),
+            ),
             _ => unbounded,
         }
     }

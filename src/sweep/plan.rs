@@ -81,9 +81,25 @@ fn swept_keys(
     Ok(())
 }
 
-/// A case's values as directory-name text: letters, digits and `.-=` only.
-fn name_part(key: &str, value: &toml::Value) -> String {
-    let short = key.rsplit('.').next().unwrap_or(key);
+/// Each key's name in case names: its last part (`gamma`), or its whole path when another
+/// swept key ends the same way (`contact.mu`, `wall.mu`).
+fn short_names(keys: &[String]) -> Vec<String> {
+    let last = |k: &str| k.rsplit('.').next().unwrap_or(k).to_string();
+    keys.iter()
+        .map(|k| {
+            let clash = keys.iter().filter(|other| last(other) == last(k)).count() > 1;
+            if clash {
+                k.clone()
+            } else {
+                last(k)
+            }
+        })
+        .collect()
+}
+
+/// A case's value of the key called `short` as directory-name text: letters, digits and
+/// `.-=` only.
+fn name_part(short: &str, value: &toml::Value) -> String {
     let text = match value {
         toml::Value::String(s) => s.clone(),
         other => other.to_string(),
@@ -201,9 +217,9 @@ impl Sweep {
             for (s, &seed) in seeds.iter().enumerate() {
                 let index = cases.len();
                 let mut name = format!("{index:04}");
-                for (key, value) in keys.iter().zip(&values) {
+                for (short, value) in short_names(&keys).iter().zip(&values) {
                     name.push('_');
-                    name.push_str(&name_part(key, value));
+                    name.push_str(&name_part(short, value));
                 }
                 name.push_str(&format!("_seed{seed}"));
                 cases.push(Case {
@@ -305,12 +321,13 @@ impl Sweep {
     /// that differ only in the drive share it.
     pub fn packing_name(&self, case: &Case) -> String {
         let mut name = format!("seed{}", case.seed);
-        for (key, value) in self.keys.iter().zip(&case.values) {
+        let shorts = short_names(&self.keys);
+        for ((key, short), value) in self.keys.iter().zip(&shorts).zip(&case.values) {
             let drive_only = key.starts_with("vibration.")
                 || (key.starts_with("run.") && key != "run.dt" && key != "run.mode");
             if !drive_only {
                 name.push('_');
-                name.push_str(&name_part(key, value));
+                name.push_str(&name_part(short, value));
             }
         }
         name
