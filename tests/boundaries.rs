@@ -311,3 +311,130 @@ fn bad_boundary_scenes_are_refused_naming_the_key_and_the_fix() {
         .expect_err("refused");
     assert!(err.to_string().contains("boundary.ramp"), "{err}");
 }
+
+/// A box of `size` on the floor z = 0 holding `counts` of species a (d 1) and b (d 1.5).
+fn box_scene(size: [f64; 3], counts: [usize; 2], extra: &str) -> Scene {
+    let text = format!(
+        "[run]\nduration = 1\nsnapshots = []\n[[species]]\nname = \"a\"\ndiameter = 1.0\ndensity = 1.91\ncount = {}\n[[species]]\nname = \"b\"\ndiameter = 1.5\ndensity = 1.91\ncount = {}\n[[boundary]]\nname = \"tray\"\nshape = \"box\"\ncenter = [0, 0, {}]\nsize = [{}, {}, {}]\n{extra}",
+        counts[0],
+        counts[1],
+        0.5 * size[2],
+        size[0],
+        size[1],
+        size[2]
+    );
+    Scene::from_toml_str(&text, Path::new("box.toml")).expect("scene parses")
+}
+
+#[test]
+fn prepare_fills_any_container_in_each_layout_with_the_placed_bodies() {
+    use bnp::prepare::{lattice_bed_with, Layout};
+    let mean_z = |bed: &[PackedParticle], species: &str| {
+        let z: Vec<f64> = bed
+            .iter()
+            .filter(|p| p.species == species)
+            .map(|p| p.position.z)
+            .collect();
+        z.iter().sum::<f64>() / z.len() as f64
+    };
+    let scene = box_scene([6.0, 6.0, 80.0], [150, 50], "");
+    let layered = lattice_bed_with(&scene, 1, Layout::Layered).unwrap();
+    // Every site is inside the box and clear of it: the scene's own check accepts the bed.
+    let layered_bed = loaded(scene.clone(), layered.clone());
+    assert_eq!(layered_bed.particles.len(), 200);
+    let (a_top, b_bottom) = (
+        layered
+            .iter()
+            .filter(|p| p.species == "a")
+            .map(|p| p.position.z)
+            .fold(0.0, f64::max),
+        layered
+            .iter()
+            .filter(|p| p.species == "b")
+            .map(|p| p.position.z)
+            .fold(f64::INFINITY, f64::min),
+    );
+    assert!(
+        a_top <= b_bottom,
+        "layered: a below b ({a_top} vs {b_bottom})"
+    );
+    let mixed = lattice_bed_with(&scene, 1, Layout::Mixed).unwrap();
+    loaded(scene.clone(), mixed.clone());
+    let spread = (mean_z(&mixed, "a") - mean_z(&mixed, "b")).abs();
+    let layered_spread = mean_z(&layered, "b") - mean_z(&layered, "a");
+    assert!(
+        spread < 0.25 * layered_spread,
+        "mixed: {spread} vs layered {layered_spread}"
+    );
+
+    // A placed impactor keeps its position and gets its velocity in the settled packing.
+    let with_place = box_scene(
+        [6.0, 6.0, 80.0],
+        [150, 50],
+        "[[place]]\nspecies = \"b\"\nposition = [0, 0, 70]\nvelocity = [0, 0, -3]\n",
+    );
+    let bed = bnp::prepare::settle(
+        &with_place,
+        lattice_bed_with(&with_place, 2, Layout::Mixed).unwrap(),
+        bnp::prepare::SettleParams {
+            kinetic_energy_per_particle: 1e-3,
+            max_time: 5.0,
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        bed.particles.len(),
+        200,
+        "the placed body counts in its species"
+    );
+    let impactor = &bed.particles[0];
+    assert_eq!(impactor.position, Vector::new(0.0, 0.0, 70.0));
+    assert_eq!(impactor.velocity, Vector::new(0.0, 0.0, -3.0));
+    assert!(
+        bed.particles[1..].iter().all(|p| p.position.z < 40.0),
+        "the bed settled below it"
+    );
+
+    // More than the box holds, and a scene without sides, are refused naming the key.
+    let full = lattice_bed_with(&box_scene([3.0, 3.0, 5.0], [150, 50], ""), 1, Layout::Mixed);
+    assert!(full
+        .unwrap_err()
+        .to_string()
+        .contains("the boundaries hold"));
+    let open = lattice_bed_with(&scene_with(&incline(0.0)), 1, Layout::Mixed);
+    assert!(open.unwrap_err().to_string().contains("do not enclose"));
+}
+
+/// A drum of radius 6 along x, 4 long, closed by disks, turning at `omega`; its spheres
+/// dropped from the lattice (200 spheres); the free-surface angle after 20 t0.
+fn drum_angle_after(omega: f64) -> f64 {
+    let motion = format!(
+        "group = \"drum\"\n[boundary.motion]\nkind = \"rotate\"\naxis = [1, 0, 0]\nomega = {omega}\nramp = 2\n"
+    );
+    let mut scene = scene_with(&format!(
+        "[[boundary]]\nname = \"drum\"\nshape = \"cylinder\"\ncenter = [0, 0, 0]\naxis = [1, 0, 0]\nradius = 6\nlength = 4\n{motion}\
+         [[boundary]]\nname = \"front\"\nshape = \"disk\"\ncenter = [-2, 0, 0]\nnormal = [1, 0, 0]\nradius = 6\n{motion}\
+         [[boundary]]\nname = \"back\"\nshape = \"disk\"\ncenter = [2, 0, 0]\nnormal = [-1, 0, 0]\nradius = 6\n{motion}"
+    ));
+    scene.species[0].count = 200;
+    let bed = bnp::prepare::lattice_bed_with(&scene, 1, bnp::prepare::Layout::Mixed).unwrap();
+    let mut e = engine(scene, bed);
+    while e.time() < 20.0 {
+        e.step().unwrap();
+    }
+    let p = e.particles();
+    let angle = bnp::free_surface::free_surface_angle(&p.position, &p.radius, Vector::X, 1.0)
+        .expect("a surface");
+    angle.degrees * angle.up_direction.y.signum()
+}
+
+#[test]
+fn a_turning_drum_tilts_its_free_surface_and_a_still_one_does_not() {
+    // The turning drum carries its bed up one side until the surface slopes (a dynamic angle
+    // of repose); the still drum's surface stays about level.
+    let still = drum_angle_after(0.0);
+    let turning = drum_angle_after(0.4);
+    println!("free-surface angle: still {still:.1} deg, turning {turning:.1} deg");
+    assert!(still.abs() < 8.0, "still drum: {still}");
+    assert!(turning.abs() > 15.0, "turning drum: {turning}");
+}
