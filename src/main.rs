@@ -109,7 +109,7 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         bnp::run::check_resume_overrides(&args.overrides)?;
     }
     let loaded = load_scene(&scene_path, &args.all_overrides())?;
-    let vibrating = loaded.scene.vibration.is_some();
+    let vibrating = loaded.scene.counts_cycles();
     anyhow::ensure!(
         args.cycles.is_none() || vibrating,
         "--cycles does nothing here: scene {} has no [vibration], so its length is run.duration; give --duration (t0)",
@@ -129,7 +129,7 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let stop = stop_flag()?;
     let mut observer = ProgressBarObserver::new(
         loaded.total_steps(),
-        loaded.scene.vibration.is_some(),
+        loaded.scene.counts_cycles(),
         args.quiet,
     );
     // The view's server outlives the run: the page shows the end until Ctrl-C.

@@ -304,7 +304,7 @@ fn check_resume_target(loaded: &LoadedScene, checkpoint_time: f64) -> Result<(),
     let end = scene.duration_t0();
     if checkpoint_time > end + 0.5 * loaded.dt() {
         let unit = scene.time_unit();
-        let (key, flag) = if scene.vibration.is_some() {
+        let (key, flag) = if scene.counts_cycles() {
             ("run.cycles", "--cycles")
         } else {
             ("run.duration", "--duration")

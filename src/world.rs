@@ -114,7 +114,7 @@ impl Drive {
     /// The drive of `scene`: still without `[vibration]`.
     pub fn of_scene(scene: &Scene) -> Drive {
         let Some(v) = scene.vibration.as_ref() else {
-            return Drive::still();
+            return Drive::of_boundaries(scene);
         };
         let unit = scene.time_unit();
         let omega = |f: f64| 2.0 * std::f64::consts::PI * f;
@@ -127,6 +127,25 @@ impl Drive {
         Drive {
             segments: std::iter::once(first).chain(changes).collect(),
         }
+    }
+
+    /// A `[[boundary]]` scene's "base": its first boundary moving with a vertical sine of no
+    /// phase (a shaken box's), what `base_z` in the series and the heights above the base
+    /// then follow; still without one.
+    fn of_boundaries(scene: &Scene) -> Drive {
+        let boundaries = scene.boundaries().unwrap_or_default();
+        boundaries
+            .iter()
+            .find_map(|b| match b.motion {
+                crate::boundary::Motion::Sine {
+                    axis,
+                    amplitude,
+                    omega,
+                    phase,
+                } if axis == Vector::Z && phase == 0.0 => Some(Drive::sine(amplitude, omega)),
+                _ => None,
+            })
+            .unwrap_or_else(Drive::still)
     }
 
     /// One sine z = A sin(omega t) for all time.

@@ -438,3 +438,26 @@ fn a_turning_drum_tilts_its_free_surface_and_a_still_one_does_not() {
     assert!(still.abs() < 8.0, "still drum: {still}");
     assert!(turning.abs() > 15.0, "turning drum: {turning}");
 }
+
+#[test]
+fn a_shaken_boundary_scene_counts_cycles_of_its_sine_and_its_base_follows_it() {
+    let scene = box_scene(
+        [6.0, 6.0, 80.0],
+        [150, 50],
+        "group = \"c\"\n[boundary.motion]\nkind = \"sine\"\nfrequency = 0.107\ngamma = 3.39\n",
+    );
+    assert!(scene.counts_cycles());
+    assert!((scene.time_unit() - 1.0 / 0.107).abs() < 1e-12);
+    assert_eq!(scene.duration_t0(), scene.run.cycles / 0.107);
+    // The series' base is the box's floor: A sin(omega t) with A from Gamma.
+    let c = bnp::world::Container::from_scene(&scene);
+    let omega = 2.0 * std::f64::consts::PI * 0.107;
+    let amplitude = 3.39 / (omega * omega);
+    let t = 1.7;
+    assert!((c.base_z(t) - amplitude * (omega * t).sin()).abs() < 1e-12);
+    // A still or only rotating scene counts t0.
+    let still = box_scene([6.0, 6.0, 80.0], [150, 50], "");
+    assert!(!still.counts_cycles());
+    assert_eq!(still.duration_t0(), still.run.duration);
+    assert_eq!(bnp::world::Container::from_scene(&still).base_z(t), 0.0);
+}

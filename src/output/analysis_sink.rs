@@ -235,7 +235,7 @@ impl AnalysisSink {
         Ok(Some(AnalysisSink {
             plan,
             dt: loaded.dt(),
-            period: scene.vibration.is_some().then(|| scene.time_unit()),
+            period: scene.counts_cycles().then(|| scene.time_unit()),
             jobs: Some(jobs),
             worker: Some(worker),
             paths,

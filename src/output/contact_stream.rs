@@ -85,7 +85,7 @@ impl ContactStreamSink {
         Ok(Some(ContactStreamSink {
             every,
             files,
-            period: scene.vibration.is_some().then(|| scene.time_unit()),
+            period: scene.counts_cycles().then(|| scene.time_unit()),
             buffer: Vec::new(),
         }))
     }

@@ -652,7 +652,7 @@ impl Scene {
 
     /// The name of [`Scene::time_unit`] in messages: "cycles", or "t0" without vibration.
     pub fn time_unit_name(&self) -> &'static str {
-        if self.vibration.is_some() {
+        if self.counts_cycles() {
             "cycles"
         } else {
             "t0"
@@ -661,10 +661,28 @@ impl Scene {
 
     /// Time unit of run lengths, series and snapshots: one cycle (1/f) when vibrating, else t0.
     pub fn time_unit(&self) -> f64 {
-        match &self.vibration {
-            Some(v) => 1.0 / v.frequency,
-            None => 1.0,
+        self.cycle_frequency().map_or(1.0, |f| 1.0 / f)
+    }
+
+    /// The frequency the scene's cycles count, 1/t0: `[vibration]`'s, or in a `[[boundary]]`
+    /// scene the first sine's (or taps') among its boundaries' motions; None otherwise (a
+    /// still or only rotating scene counts t0).
+    pub fn cycle_frequency(&self) -> Option<f64> {
+        use crate::boundary::params::MotionKind;
+        if let Some(v) = &self.vibration {
+            return Some(v.frequency);
         }
+        self.boundary.iter().find_map(|b| match b.motion.kind {
+            MotionKind::Sine => b.motion.frequency,
+            MotionKind::Taps => b.motion.period.map(|p| 1.0 / p),
+            _ => None,
+        })
+    }
+
+    /// Whether run lengths, series and snapshots count cycles (`run.cycles`), not t0
+    /// (`run.duration`).
+    pub fn counts_cycles(&self) -> bool {
+        self.cycle_frequency().is_some()
     }
 
     /// The species the series and comparisons call "large": the one with the largest
@@ -682,9 +700,10 @@ impl Scene {
 
     /// Simulated length of the run in t0.
     pub fn duration_t0(&self) -> f64 {
-        match &self.vibration {
-            Some(_) => self.run.cycles * self.time_unit(),
-            None => self.run.duration,
+        if self.counts_cycles() {
+            self.run.cycles * self.time_unit()
+        } else {
+            self.run.duration
         }
     }
 

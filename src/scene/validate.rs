@@ -211,9 +211,10 @@ impl Scene {
         let mut warnings = Vec::new();
         let unit = self.time_unit();
         let end = self.duration_t0() / unit;
-        let (length_key, unit_name) = match &self.vibration {
-            Some(_) => ("run.cycles", "cycles"),
-            None => ("run.duration", "t0"),
+        let (length_key, unit_name) = if self.counts_cycles() {
+            ("run.cycles", "cycles")
+        } else {
+            ("run.duration", "t0")
         };
         let late: Vec<String> = self
             .run

@@ -77,12 +77,7 @@ impl ViewMeta {
             },
             wall_moves: scene.container.wall_moves,
             time_unit: scene.time_unit(),
-            unit_name: if scene.vibration.is_some() {
-                "cycle"
-            } else {
-                "t0"
-            }
-            .into(),
+            unit_name: if scene.counts_cycles() { "cycle" } else { "t0" }.into(),
             end: scene.duration_t0() / scene.time_unit(),
             g: scene.gravity.g,
             vibrating: scene.vibration.is_some(),
