@@ -138,11 +138,8 @@ impl Drive {
             .iter()
             .find_map(|b| match b.motion {
                 crate::boundary::Motion::Sine {
-                    axis,
-                    amplitude,
-                    omega,
-                    phase,
-                } if axis == Vector::Z && phase == 0.0 => Some(Drive::sine(amplitude, omega)),
+                    amplitude, omega, ..
+                } if b.motion.is_vertical_sine() => Some(Drive::sine(amplitude, omega)),
                 _ => None,
             })
             .unwrap_or_else(Drive::still)

@@ -104,6 +104,12 @@ impl Pose {
 }
 
 impl Motion {
+    /// Whether this is a vertical sine of no phase: the motion a `[[boundary]]` scene's base
+    /// (its series' `base_z`) follows.
+    pub fn is_vertical_sine(&self) -> bool {
+        matches!(*self, Motion::Sine { axis, phase, .. } if axis == Vector::Z && phase == 0.0)
+    }
+
     /// The pose at time `t`.
     pub fn pose(&self, t: f64) -> Pose {
         let still = Pose {

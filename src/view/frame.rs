@@ -55,32 +55,96 @@ pub struct ViewMeta {
     pub g: f64,
     /// Whether the base vibrates at all (no drive controls otherwise).
     pub vibrating: bool,
+    /// A `[[boundary]]` scene's boundaries as triangles at t = 0 (empty: the paper's
+    /// container, drawn from its radius and height).
+    #[serde(default)]
+    pub boundaries: Vec<BoundaryMesh>,
+    /// The lowest height the views frame, d0 (below the base's lowest point, or the
+    /// boundaries' bottom).
+    #[serde(default)]
+    pub view_bottom: f64,
+}
+
+/// One boundary's surface for the views.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct BoundaryMesh {
+    /// Its name.
+    pub name: String,
+    /// Vertices x, y, z, d0.
+    pub positions: Vec<f32>,
+    /// Three vertex indices per triangle.
+    pub triangles: Vec<u32>,
+    /// Whether it moves with the base (`base_z` of the frames); drawn where it starts otherwise.
+    pub moves_with_base: bool,
+}
+
+/// The boundaries of a `[[boundary]]` scene at t = 0, infinite shapes drawn over the bed.
+fn boundary_meshes(scene: &Scene, particles: &ParticleSet) -> Vec<BoundaryMesh> {
+    if scene.boundary.is_empty() {
+        return Vec::new();
+    }
+    let set =
+        crate::boundary::BoundarySet::of_scene(scene, &crate::world::Container::from_scene(scene));
+    set.at(0.0)
+        .iter()
+        .zip(&set.boundaries)
+        .map(|(placed, b)| {
+            let surface = placed.surface(b.shape.extent_for(&particles.position));
+            BoundaryMesh {
+                name: b.name.clone(),
+                positions: surface
+                    .vertices
+                    .iter()
+                    .flat_map(|v| [v.x as f32, v.y as f32, v.z as f32])
+                    .collect(),
+                triangles: surface.triangles.iter().flatten().copied().collect(),
+                moves_with_base: b.motion.is_vertical_sine(),
+            }
+        })
+        .collect()
 }
 
 impl ViewMeta {
     /// The view facts of a run of `scene` over `particles`.
     pub fn of_run(scene: &Scene, particles: &ParticleSet) -> ViewMeta {
+        let boundaries = boundary_meshes(scene, particles);
+        let vertices = || boundaries.iter().flat_map(|b| b.positions.chunks(3));
+        let amplitude = crate::world::Container::from_scene(scene)
+            .drive
+            .largest_amplitude();
+        let bed_top = (0..particles.len())
+            .map(|k| particles.position[k].z + particles.radius[k])
+            .fold(0.0, f64::max);
+        // The boundaries' reach across and up (their container's when the paper's).
+        let (across, top, bottom) = if boundaries.is_empty() {
+            let r = scene.container.diameter / 2.0;
+            (r, scene.container.height, -(0.1 * r).max(2.0))
+        } else {
+            vertices().fold(
+                (0.0f64, f64::NEG_INFINITY, f64::INFINITY),
+                |(a, t, b), v| {
+                    let (x, y, z) = (v[0] as f64, v[1] as f64, v[2] as f64);
+                    (a.max(x.hypot(y)), t.max(z), b.min(z))
+                },
+            )
+        };
         ViewMeta {
             scene: scene.name.clone(),
             radius: particles.radius.iter().map(|&r| r as f32).collect(),
             species: particles.species.iter().map(|&s| s as u16).collect(),
             species_names: scene.species.iter().map(|s| s.name.clone()).collect(),
             large_species: scene.large_species().map(|s| s as u16),
-            container_radius: scene.container.diameter / 2.0,
+            container_radius: across,
             container_height: scene.container.height,
-            view_height: {
-                let bed_top = (0..particles.len())
-                    .map(|k| particles.position[k].z + particles.radius[k])
-                    .fold(0.0, f64::max);
-                let amplitude = scene.vibration.as_ref().map_or(0.0, |v| v.amplitude);
-                scene.container.height.min(bed_top + 4.0 * amplitude + 5.0)
-            },
+            view_height: top.min(bed_top + 4.0 * amplitude + 5.0).max(bed_top + 1.0),
+            view_bottom: bottom - amplitude,
             wall_moves: scene.container.wall_moves,
             time_unit: scene.time_unit(),
             unit_name: if scene.counts_cycles() { "cycle" } else { "t0" }.into(),
             end: scene.duration_t0() / scene.time_unit(),
             g: scene.gravity.g,
             vibrating: scene.vibration.is_some(),
+            boundaries,
         }
     }
 }

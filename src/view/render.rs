@@ -126,7 +126,7 @@ impl Camera {
             Projection::Top => (2.0 * r, 2.0 * r, -r, r),
             _ => {
                 let z_top = meta.view_height as f32 + 1.0;
-                let z_bottom = -(meta.container_radius as f32 * 0.1).max(2.0);
+                let z_bottom = meta.view_bottom as f32;
                 (2.0 * r, z_top - z_bottom, -r, z_top)
             }
         };
@@ -246,8 +246,12 @@ fn draw_sphere(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, base: [u8; 3], light
     );
 }
 
-/// The container: base line and wall outline (side views) or the wall's circle (top).
+/// The container: base line and wall outline (side views) or the wall's circle (top); a
+/// `[[boundary]]` scene's boundaries as their triangles' edges.
 fn draw_container(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, camera: &Camera) {
+    if !meta.boundaries.is_empty() {
+        return draw_boundaries(pixmap, meta, frame, camera);
+    }
     let r = meta.container_radius as f32;
     let base = frame.base_z as f32;
     let wall_bottom = if meta.wall_moves { base } else { 0.0 };
@@ -280,6 +284,43 @@ fn draw_container(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, camer
             ..Stroke::default()
         };
         pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+    }
+}
+
+/// Each boundary's triangle edges, thin and light (those moving with the base where it is).
+fn draw_boundaries(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, camera: &Camera) {
+    let mut path = PathBuilder::new();
+    for b in &meta.boundaries {
+        let lift = if b.moves_with_base {
+            frame.base_z as f32
+        } else {
+            0.0
+        };
+        let point = |k: u32| {
+            let v = &b.positions[3 * k as usize..3 * k as usize + 3];
+            let (u, w, _) = camera.project([v[0], v[1], v[2] + lift]);
+            (u, w)
+        };
+        for t in b.triangles.chunks(3) {
+            let (a, c, d) = (point(t[0]), point(t[1]), point(t[2]));
+            path.move_to(a.0, a.1);
+            path.line_to(c.0, c.1);
+            path.line_to(d.0, d.1);
+            path.close();
+        }
+    }
+    if let Some(path) = path.finish() {
+        let stroke = Stroke {
+            width: 0.7,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(
+            &path,
+            &solid(120, 120, 120, 160),
+            &stroke,
+            Transform::identity(),
+            None,
+        );
     }
 }
 

@@ -79,6 +79,22 @@ const baseMaterial = new THREE.MeshLambertMaterial({ color: 0x707880, side: THRE
 const base = new THREE.Mesh(new THREE.CircleGeometry(R, 64), baseMaterial);
 container.add(wall);
 scene.add(container, base);
+// A `[[boundary]]` scene's own boundaries instead: each a mesh from its triangles, those that
+// move with the base in a group lifted to it every frame.
+const moving = new THREE.Group();
+if (meta.boundaries.length > 0) {
+  container.visible = false;
+  base.visible = false;
+  for (const b of meta.boundaries) {
+    const geometry = new THREE.BufferGeometry();
+    geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(b.positions), 3));
+    geometry.setIndex(b.triangles);
+    geometry.computeVertexNormals();
+    const mesh = new THREE.Mesh(geometry, wallMaterial);
+    (b.moves_with_base ? moving : scene).add(mesh);
+  }
+  scene.add(moving);
+}
 
 // Spheres: one instanced mesh per species; the large species is never cut away.
 const n = meta.radius.length;
@@ -189,6 +205,7 @@ function draw(frame) {
   }
   chains.count = count;
   container.position.z = meta.wall_moves ? frame.baseZ : 0;
+  moving.position.z = frame.baseZ;
   base.position.z = frame.baseZ;
   const gamma = frame.amplitude * (2 * Math.PI * frame.frequency) ** 2 / meta.g;
   $('clock').textContent =
