@@ -61,6 +61,9 @@ pub struct DemEngine {
     /// Whether the boundaries are the paper's container (base, then wall), not a
     /// `[[boundary]]` list.
     paper_container: bool,
+    /// Per boundary: whether it moves with the scene's base (a `[[boundary]]` on the vertical
+    /// sine), so its upward-facing contacts are the bed's base contacts.
+    floors: Vec<bool>,
     /// Sorted by (i, j); forces are summed in this order.
     pairs: PairList,
     /// Each pair's force and torque at the last evaluation (zero when not touching).
@@ -216,6 +219,11 @@ impl DemEngine {
             particle_law,
             boundary_laws,
             paper_container,
+            floors: if paper_container {
+                vec![false; boundaries.boundaries.len()]
+            } else {
+                boundaries.boundaries.iter().map(|b| b.motion.is_vertical_sine()).collect()
+            },
             pairs: PairList::default(),
             pair_out: Vec::new(),
             spare_outputs: Vec::new(),
@@ -579,6 +587,7 @@ impl DemEngine {
         let walls = BoundariesAt {
             laws: &self.boundary_laws,
             paper_container: self.paper_container,
+            floors: &self.floors,
             placed: self.boundaries.at(t),
             rotations: self.rotations,
             recording: self.core.recording == Recording::Full,
@@ -713,6 +722,8 @@ struct BoundariesAt<'a> {
     laws: &'a [LawParams],
     /// The paper's container (base, then wall) rather than a `[[boundary]]` list.
     paper_container: bool,
+    /// Per boundary: whether it moves with the base (its upward contacts are base contacts).
+    floors: &'a [bool],
     /// The boundaries where they are at this time.
     placed: Vec<PlacedBoundary>,
     rotations: bool,
@@ -767,6 +778,8 @@ impl BoundariesAt<'_> {
                 );
                 if kind == ContactKind::Base {
                     base_force_z[k] = total.z;
+                } else if self.is_floor(&touch) {
+                    base_force_z[k] += total.z;
                 }
                 if self.recording {
                     record_owners.push(k);
@@ -793,6 +806,13 @@ impl BoundariesAt<'_> {
             records.sort_by_key(|&(k, _)| k);
             out.records.extend(records.into_iter().map(|(_, r)| r));
         }
+    }
+
+    /// Whether a `[[boundary]]` contact is with the bed's floor: a boundary moving with the
+    /// base, touched from above (normal within 60 degrees of up).
+    #[inline]
+    fn is_floor(&self, touch: &BoundaryTouch) -> bool {
+        !self.paper_container && self.floors[touch.boundary] && touch.normal.z > 0.5
     }
 
     /// One boundary contact's force and torque added to particle i's, counted and recorded.
@@ -844,7 +864,11 @@ impl BoundariesAt<'_> {
                 WALL_ID
             }
             _ => {
-                summary.wall_contacts += 1;
+                if self.is_floor(touch) {
+                    summary.base_contacts += 1;
+                } else {
+                    summary.wall_contacts += 1;
+                }
                 -(touch.boundary as i64 + 1)
             }
         };
