@@ -461,3 +461,31 @@ fn a_shaken_boundary_scene_counts_cycles_of_its_sine_and_its_base_follows_it() {
     assert_eq!(still.duration_t0(), still.run.duration);
     assert_eq!(bnp::world::Container::from_scene(&still).base_z(t), 0.0);
 }
+
+#[test]
+fn the_floor_of_a_gently_shaken_box_carries_the_bed_s_weight_as_base_contacts() {
+    // Gamma = 0.1: the bed never leaves the floor; after it settles the floor carries its weight.
+    let scene = box_scene(
+        [6.0, 6.0, 80.0],
+        [150, 50],
+        "group = \"c\"\n[boundary.motion]\nkind = \"sine\"\nfrequency = 0.5\ngamma = 0.1\n",
+    );
+    let bed = bnp::prepare::lattice_bed_with(&scene, 1, bnp::prepare::Layout::Mixed).unwrap();
+    let mut e = engine(scene, bed);
+    while e.time() < 30.0 {
+        e.step().unwrap();
+    }
+    let weight: f64 = e.particles().mass.iter().sum();
+    let s = e.summary();
+    println!(
+        "base contacts {}, wall contacts {}, base force {:.2} against weight {weight:.2}",
+        s.base_contacts, s.wall_contacts, s.base_force_z
+    );
+    assert!(s.base_contacts > 10 && s.wall_contacts > 10, "{s:?}");
+    // The floor's acceleration is at most 0.1 g, and the walls' friction holds some weight.
+    assert!(
+        (s.base_force_z / weight - 1.0).abs() < 0.25,
+        "{} vs {weight}",
+        s.base_force_z
+    );
+}

@@ -222,7 +222,11 @@ impl DemEngine {
             floors: if paper_container {
                 vec![false; boundaries.boundaries.len()]
             } else {
-                boundaries.boundaries.iter().map(|b| b.motion.is_vertical_sine()).collect()
+                boundaries
+                    .boundaries
+                    .iter()
+                    .map(|b| b.motion.is_vertical_sine())
+                    .collect()
             },
             pairs: PairList::default(),
             pair_out: Vec::new(),
