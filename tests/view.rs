@@ -104,6 +104,14 @@ impl Served {
     }
 }
 
+/// A test that ends without `interrupt` (or fails) leaves no server behind.
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
 fn wait_with_timeout(child: &mut Child, within: Duration) -> std::process::ExitStatus {
     let start = Instant::now();
     loop {
