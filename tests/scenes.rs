@@ -231,6 +231,32 @@ fn a_frame_file_of_gigabytes_is_warned_of_with_its_size() {
     assert_eq!(load(&[]).scene.frame_file_estimate(), None);
 }
 
+#[test]
+fn every_scene_beyond_the_paper_loads_and_runs_100_steps() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/boundaries");
+    let mut scenes: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    scenes.sort();
+    assert!(
+        scenes.len() >= 3,
+        "the drum, the box shaker and its control"
+    );
+    for path in &scenes {
+        let loaded = load_scene(path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut engine = DemEngine::new(&loaded);
+        for _ in 0..100 {
+            engine
+                .step()
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        }
+        assert!(engine.summary().max_overlap < 0.25, "{}", path.display());
+    }
+}
+
 /// Discards the run's progress.
 struct Silent;
 
