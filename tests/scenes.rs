@@ -4,9 +4,11 @@ use bnp::engine::{build_engine, DemEngine, Engine};
 use bnp::scene::load_scene;
 use std::path::Path;
 
-#[test]
-fn every_committed_scene_loads_and_runs_100_steps() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+/// The scene files of `scenes/<folder>`, sorted.
+fn scene_files(folder: &str) -> Vec<std::path::PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(folder);
     let mut scenes: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .filter_map(|e| e.ok())
@@ -14,8 +16,12 @@ fn every_committed_scene_loads_and_runs_100_steps() {
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     scenes.sort();
-    assert!(scenes.len() >= 15, "the per-figure scenes are committed");
-    for path in &scenes {
+    scenes
+}
+
+/// Loads each scene and runs 100 dem steps, no contact deeper than 0.25 d0.
+fn each_runs_100_steps(scenes: &[std::path::PathBuf]) {
+    for path in scenes {
         let loaded = load_scene(path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut engine = DemEngine::new(&loaded);
         for _ in 0..100 {
@@ -41,13 +47,15 @@ fn every_committed_scene_loads_and_runs_100_steps() {
 }
 
 #[test]
+fn every_committed_scene_loads_and_runs_100_steps() {
+    let scenes = scene_files("");
+    assert!(scenes.len() >= 15, "the per-figure scenes are committed");
+    each_runs_100_steps(&scenes);
+}
+
+#[test]
 fn every_committed_scene_runs_in_impulse_mode() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    for entry in std::fs::read_dir(&dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_none_or(|x| x != "toml") {
-            continue;
-        }
+    for path in scene_files("") {
         let loaded = load_scene(&path, &["run.mode=\"impulse\"".into()])
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut engine = build_engine(&loaded);
@@ -233,28 +241,12 @@ fn a_frame_file_of_gigabytes_is_warned_of_with_its_size() {
 
 #[test]
 fn every_scene_beyond_the_paper_loads_and_runs_100_steps() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/boundaries");
-    let mut scenes: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    scenes.sort();
+    let scenes = scene_files("boundaries");
     assert!(
         scenes.len() >= 3,
         "the drum, the box shaker and its control"
     );
-    for path in &scenes {
-        let loaded = load_scene(path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let mut engine = DemEngine::new(&loaded);
-        for _ in 0..100 {
-            engine
-                .step()
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        }
-        assert!(engine.summary().max_overlap < 0.25, "{}", path.display());
-    }
+    each_runs_100_steps(&scenes);
 }
 
 /// Discards the run's progress.
