@@ -119,7 +119,6 @@ impl BoundarySet {
                 let motion = b.motion.at(t);
                 let rotates = motion.pose.rotates();
                 PlacedBoundary {
-                    name: b.name.clone(),
                     shape: if rotates {
                         b.shape.clone()
                     } else {
@@ -202,8 +201,6 @@ impl PlacedBoundary {
 /// its own frame, with the pose to go between them, when it rotates) and its velocity field.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlacedBoundary {
-    /// Its name (for messages).
-    pub name: String,
     /// The shape, in the world frame unless `rotates`.
     pub shape: Shape,
     /// Whether the frame rotates (contacts then go through the pose).

@@ -2,7 +2,7 @@
 //! tessellated in its own frame, then placed where the boundary is. An infinite shape (a plane,
 //! an endless tube) is drawn over `extent` d0 around its point, enough to frame the bed.
 
-use super::{PlacedBoundary, Shape};
+use super::{BoundarySet, PlacedBoundary, Shape};
 use rapier3d_f64::math::Vector;
 use std::f64::consts::PI;
 
@@ -176,6 +176,26 @@ impl Shape {
             }
         }
         s
+    }
+}
+
+impl BoundarySet {
+    /// How far each boundary is drawn to frame the particles at `positions` (see
+    /// [`Shape::extent_for`]), in the set's order.
+    pub fn extents_for(&self, positions: &[Vector]) -> Vec<f64> {
+        self.boundaries
+            .iter()
+            .map(|b| b.shape.extent_for(positions))
+            .collect()
+    }
+
+    /// Each boundary's surface where it is at time `t`, drawn over `extents`.
+    pub fn surfaces_at(&self, t: f64, extents: &[f64]) -> Vec<Surface> {
+        self.at(t)
+            .iter()
+            .zip(extents)
+            .map(|(placed, &extent)| placed.surface(extent))
+            .collect()
     }
 }
 

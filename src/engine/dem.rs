@@ -362,11 +362,7 @@ impl DemEngine {
         let (dt, half) = (self.core.dt, 0.5 * self.core.dt);
         let (force, torque, reference) = (&self.force, &self.torque, &self.reference_positions);
         let common = self.common_displacement;
-        let bounds = if self.paper_container {
-            Bounds::at(&self.core.container, self.core.time)
-        } else {
-            Bounds::of_boundaries(&self.boundaries, self.core.time)
-        };
+        let bounds = bounds_now(self.paper_container, &self.core, &self.boundaries);
         let holding = !self.held.is_empty();
         let inline = self.pool.is_none();
         let p = &mut self.core.particles;
@@ -414,6 +410,7 @@ impl DemEngine {
         }
         if holding {
             self.apply_holds(self.core.time);
+            let bounds = bounds_now(self.paper_container, &self.core, &self.boundaries);
             let p = &self.core.particles;
             errors.extend((0..p.len()).filter_map(|i| bounds.check(p.ids[i], p.position[i]).err()));
         }
@@ -711,6 +708,20 @@ struct Bodies<'a> {
     inv_inertia: &'a [f64],
 }
 
+/// Where a particle centre may be at the core's time: inside the paper's container, or on
+/// every boundary's side (a free function: it borrows only the fields it reads).
+fn bounds_now<'a>(
+    paper_container: bool,
+    core: &EngineCore,
+    boundaries: &'a BoundarySet,
+) -> Bounds<'a> {
+    if paper_container {
+        Bounds::at(&core.container, core.time)
+    } else {
+        Bounds::of_boundaries(boundaries, core.time)
+    }
+}
+
 /// What one task of the pair or the particle pass reports.
 #[derive(Default)]
 struct ChunkOutput {
@@ -816,7 +827,7 @@ impl BoundariesAt<'_> {
     /// base, touched from above (normal within 60 degrees of up).
     #[inline]
     fn is_floor(&self, touch: &BoundaryTouch) -> bool {
-        !self.paper_container && self.floors[touch.boundary] && touch.normal.z > 0.5
+        self.floors[touch.boundary] && touch.normal.z > 0.5
     }
 
     /// One boundary contact's force and torque added to particle i's, counted and recorded.

@@ -5,7 +5,7 @@
 //! "warn"` every guard but a non-finite state records a [`GuardEvent`] and the run goes on.
 
 use super::Engine;
-use crate::boundary::{BoundarySet, PlacedBoundary};
+use crate::boundary::{Boundary, BoundarySet, PlacedBoundary};
 use crate::scene::{GuardAction, LoadedScene};
 use crate::world::Container;
 use rapier3d_f64::math::Vector;
@@ -100,34 +100,40 @@ pub enum EngineError {
 }
 
 /// The container's extent at one instant, for the per-particle position guard.
-pub(super) struct Bounds {
+pub(super) struct Bounds<'a> {
     time: f64,
     base: f64,
     wall_top: f64,
     radius_sq: f64,
     /// A `[[boundary]]` scene's boundaries where they are (empty: the paper's container).
-    boundaries: Vec<PlacedBoundary>,
+    placed: Vec<PlacedBoundary>,
+    /// Their names, in the same order.
+    boundaries: &'a [Boundary],
 }
 
-impl Bounds {
-    pub(super) fn at(container: &Container, time: f64) -> Bounds {
+impl Bounds<'static> {
+    pub(super) fn at(container: &Container, time: f64) -> Bounds<'static> {
         Bounds {
             time,
             base: container.base_z(time),
             wall_top: container.wall_span(time).1,
             radius_sq: container.radius * container.radius,
-            boundaries: Vec::new(),
+            placed: Vec::new(),
+            boundaries: &[],
         }
     }
+}
 
+impl<'a> Bounds<'a> {
     /// The bounds of a `[[boundary]]` scene: each boundary's side, where it is at `time`.
-    pub(super) fn of_boundaries(set: &BoundarySet, time: f64) -> Bounds {
+    pub(super) fn of_boundaries(set: &'a BoundarySet, time: f64) -> Bounds<'a> {
         Bounds {
             time,
             base: f64::NEG_INFINITY,
             wall_top: f64::NEG_INFINITY,
             radius_sq: 0.0,
-            boundaries: set.at(time),
+            placed: set.at(time),
+            boundaries: &set.boundaries,
         }
     }
 
@@ -138,11 +144,11 @@ impl Bounds {
         if !x.is_finite() {
             return Err(EngineError::NonFinite { id, time });
         }
-        if let Some(b) = self.boundaries.iter().find(|b| !b.holds(x)) {
+        if let Some(b) = self.placed.iter().find(|b| !b.holds(x)) {
             return Err(EngineError::WentThrough {
                 id,
                 time,
-                boundary: b.name.clone(),
+                boundary: self.boundaries[b.index].name.clone(),
                 x: x.to_array(),
             });
         }

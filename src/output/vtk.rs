@@ -7,7 +7,7 @@
 use super::sink::{Sink, SnapshotSchedule};
 use super::snapshot_csv::snapshot_schedule;
 use super::{write_atomically, OutputError, RunDirectory};
-use crate::boundary::{BoundarySet, PlacedBoundary};
+use crate::boundary::{BoundarySet, Surface};
 use crate::engine::{ContactKind, ContactRecord, Engine, Recording};
 use crate::scene::LoadedScene;
 use crate::world::ParticleSet;
@@ -134,21 +134,16 @@ pub fn write_contacts_vtp(
     export(path, "bnp contacts", piece)
 }
 
-/// The boundaries where they are, as triangles with each one's index in the scene's list as
-/// cell data (`boundary`); `extents` are the infinite shapes' drawn sizes, d0.
-pub fn write_boundaries_vtp(
-    path: &Path,
-    placed: &[PlacedBoundary],
-    extents: &[f64],
-) -> Result<(), OutputError> {
+/// The boundaries' `surfaces` (in the scene's order) as triangles, each with its boundary's
+/// index as cell data (`boundary`).
+pub fn write_boundaries_vtp(path: &Path, surfaces: &[Surface]) -> Result<(), OutputError> {
     let (mut points, mut connectivity, mut index) = (Vec::new(), Vec::new(), Vec::new());
-    for (b, &extent) in placed.iter().zip(extents) {
-        let surface = b.surface(extent);
+    for (k, surface) in surfaces.iter().enumerate() {
         let first = (points.len() / 3) as u64;
         points.extend(surface.vertices.iter().flat_map(|v| [v.x, v.y, v.z]));
         for t in &surface.triangles {
-            connectivity.extend(t.map(|k| first + k as u64));
-            index.push(b.index as f64);
+            connectivity.extend(t.map(|v| first + v as u64));
+            index.push(k as f64);
         }
     }
     let triangles = index.len() as u64;
@@ -199,11 +194,7 @@ impl VtkSink {
         let scene = loaded.scene.clone();
         let set = BoundarySet::of_scene(&scene, &crate::world::Container::from_scene(&scene));
         let positions: Vec<_> = loaded.particles.iter().map(|p| p.position).collect();
-        let extents = set
-            .boundaries
-            .iter()
-            .map(|b| b.shape.extent_for(&positions))
-            .collect();
+        let extents = set.extents_for(&positions);
         VtkSink {
             dir: dir.clone(),
             schedule: snapshot_schedule(loaded, done),
@@ -233,8 +224,7 @@ impl Sink for VtkSink {
         let set = BoundarySet::of_scene(&self.scene, engine.container());
         write_boundaries_vtp(
             &self.dir.vtp("boundaries", &stem),
-            &set.at(engine.time()),
-            &self.extents,
+            &set.surfaces_at(engine.time(), &self.extents),
         )?;
         self.schedule.advance();
         let written = self.schedule.written();

@@ -270,17 +270,17 @@ impl Scene {
 /// one's side and no overlap deeper than `tolerance`.
 fn check_in_boundaries(
     boundaries: &[crate::boundary::PlacedBoundary],
+    scene: &Scene,
     p: &super::PackedParticle,
     tolerance: f64,
 ) -> Result<(), String> {
     for b in boundaries {
+        let name = &scene.boundary[b.index].name;
         if !b.holds(p.position) {
             return Err(format!(
-                "particle {} at {:.4?} is outside boundary `{}`; move it inside, or fix boundary.{}",
+                "particle {} at {:.4?} is outside boundary `{name}`; move it inside, or fix boundary.{name}",
                 p.id,
                 p.position.to_array(),
-                b.name,
-                b.name
             ));
         }
         let mut deepest = 0.0f64;
@@ -289,8 +289,8 @@ fn check_in_boundaries(
         });
         if deepest > tolerance {
             return Err(format!(
-                "particle {} overlaps boundary `{}` by {deepest:.4} d0 (more than packing.overlap_tolerance); the boundary cuts through the packing: move it (boundary.{}) or repack",
-                p.id, b.name, b.name
+                "particle {} overlaps boundary `{name}` by {deepest:.4} d0 (more than packing.overlap_tolerance); the boundary cuts through the packing: move it (boundary.{name}) or repack",
+                p.id
             ));
         }
     }
@@ -590,7 +590,7 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
                 )));
             }
         } else {
-            check_in_boundaries(&boundaries, p, tolerance)
+            check_in_boundaries(&boundaries, scene, p, tolerance)
                 .map_err(|m| err(format!("line {line}: {m}")))?;
         }
     }

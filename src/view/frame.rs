@@ -85,21 +85,19 @@ fn boundary_meshes(scene: &Scene, particles: &ParticleSet) -> Vec<BoundaryMesh> 
     }
     let set =
         crate::boundary::BoundarySet::of_scene(scene, &crate::world::Container::from_scene(scene));
-    set.at(0.0)
+    let surfaces = set.surfaces_at(0.0, &set.extents_for(&particles.position));
+    surfaces
         .iter()
         .zip(&set.boundaries)
-        .map(|(placed, b)| {
-            let surface = placed.surface(b.shape.extent_for(&particles.position));
-            BoundaryMesh {
-                name: b.name.clone(),
-                positions: surface
-                    .vertices
-                    .iter()
-                    .flat_map(|v| [v.x as f32, v.y as f32, v.z as f32])
-                    .collect(),
-                triangles: surface.triangles.iter().flatten().copied().collect(),
-                moves_with_base: b.motion.is_vertical_sine(),
-            }
+        .map(|(surface, b)| BoundaryMesh {
+            name: b.name.clone(),
+            positions: surface
+                .vertices
+                .iter()
+                .flat_map(|v| [v.x as f32, v.y as f32, v.z as f32])
+                .collect(),
+            triangles: surface.triangles.iter().flatten().copied().collect(),
+            moves_with_base: b.motion.is_vertical_sine(),
         })
         .collect()
 }
