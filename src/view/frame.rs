@@ -53,7 +53,8 @@ pub struct ViewMeta {
     pub end: f64,
     /// g, for the page's Gamma = A (2 pi f)^2 / g.
     pub g: f64,
-    /// Whether the base vibrates at all (no drive controls otherwise).
+    /// Whether the scene has a `[vibration]` the page's drive controls change (a
+    /// `[[boundary]]` scene's sine shows in the clock, but is its boundaries' own).
     pub vibrating: bool,
     /// A `[[boundary]]` scene's boundaries as triangles at t = 0 (empty: the paper's
     /// container, drawn from its radius and height).

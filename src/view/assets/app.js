@@ -211,7 +211,7 @@ function draw(frame) {
   $('clock').textContent =
     `t = ${frame.t.toFixed(3)} t0   ${meta.unit_name} ${frame.sceneTime.toFixed(3)}   step ${frame.step}\n` +
     (meta.live ? `${frame.stepsPerSecond.toFixed(0)} steps/s   real-time factor ${frame.realTimeFactor.toFixed(3)}${frame.paused ? '   PAUSED' : ''}\n` : '') +
-    (meta.vibrating ? `A = ${frame.amplitude.toFixed(3)} d0   f = ${frame.frequency.toFixed(4)} 1/t0   Γ = ${gamma.toFixed(2)}` : 'no vibration');
+    (frame.amplitude > 0 ? `A = ${frame.amplitude.toFixed(3)} d0   f = ${frame.frequency.toFixed(4)} 1/t0   Γ = ${gamma.toFixed(2)}` : 'no vibration');
   lastFrame = frame;
   state.lastFrame = { t: frame.t, step: frame.step, sceneTime: frame.sceneTime, chains: count };
 }
