@@ -15,6 +15,7 @@ pub mod engine;
 pub mod free_surface;
 pub mod lammps;
 pub mod metrics;
+pub mod outflow;
 pub mod output;
 pub mod plot;
 pub mod prepare;

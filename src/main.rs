@@ -134,6 +134,9 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     );
     // The view's server outlives the run: the page shows the end until Ctrl-C.
     let mut view_server = None;
+    if args.view && loaded.scene.sink.is_some() {
+        return Err(loaded.scene.refuse_view_of_sink("--view").into());
+    }
     let summary = if args.view {
         let particles = bnp::world::ParticleSet::from_scene(&loaded);
         let (hub, controls) = bnp::view::live_hub(&loaded.scene, &particles);

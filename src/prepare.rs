@@ -59,7 +59,10 @@ pub fn lattice_bed_with(
 ) -> Result<Vec<PackedParticle>, SceneError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let container = crate::world::Container::from_scene(scene);
-    let boundaries = crate::boundary::BoundarySet::of_scene(scene, &container).at(0.0);
+    // The shutters are closed while the bed is made.
+    let boundaries = crate::boundary::BoundarySet::of_scene(scene, &container)
+        .with_shutters_closed()
+        .at(0.0);
     let region = Region::of(&boundaries, scene.boundary.is_empty())?;
     let mut particles = Vec::new();
     let mut id = 1;
@@ -355,9 +358,13 @@ pub fn settle(
 ) -> Result<SettledBed, SettleError> {
     let mut still = scene.clone();
     still.vibration = None;
+    // Nothing leaves while the bed settles (its orifice is shut).
+    still.sink = None;
     let loaded = LoadedScene::from_parts(still, particles)?;
     let mut engine = DemEngine::new(&loaded);
-    // The boundaries stay where they start (a drum does not turn while its bed settles).
+    // The boundaries stay where they start (a drum does not turn while its bed settles), the
+    // shutters closed.
+    engine.close_shutters();
     engine.stop_vibration();
     // The `[[place]]` bodies (the first particles) stay where the scene puts them.
     for i in 0..scene.place.len() {
@@ -378,6 +385,7 @@ pub fn compact_and_settle(
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, SettleError> {
     let mut shaken = scene.clone();
+    shaken.sink = None;
     shaken.vibration = Some(crate::scene::VibrationParams {
         amplitude: compact.amplitude,
         frequency: compact.frequency,
@@ -387,6 +395,7 @@ pub fn compact_and_settle(
     let held_species: Vec<String> = lone_large_species(scene).into_iter().collect();
     let loaded = LoadedScene::from_parts(shaken, particles)?;
     let mut engine = DemEngine::new(&loaded);
+    engine.close_shutters();
     // The lone large sphere, and the `[[place]]` bodies (the first particles).
     for (i, p) in loaded.particles.iter().enumerate() {
         if held_species.contains(&p.species) || i < scene.place.len() {

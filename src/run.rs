@@ -5,8 +5,8 @@
 use crate::engine::{build_engine, engine_from_state, Engine, EngineError};
 use crate::output::checkpoint::{read_checkpoint, CheckpointError, Checkpointer, OutputPosition};
 use crate::output::{
-    write_particles, AnalysisSink, ContactStreamSink, EventsSink, OutputError, RunDirectory,
-    SeriesSink, Sink, SnapshotSink, VtkSink,
+    write_particles, AnalysisSink, ContactStreamSink, EventsSink, OutputError, RemovedSink,
+    RunDirectory, SeriesSink, Sink, SnapshotSink, VtkSink,
 };
 use crate::scene::{LoadedScene, SceneError};
 use std::path::PathBuf;
@@ -258,6 +258,12 @@ fn standard_sinks<'a>(
         Box::new(VtkSink::new(dir, loaded, done)),
         Box::new(events),
     ];
+    if loaded.scene.sink.is_some() {
+        sinks.push(Box::new(match resume_from {
+            Some((_, time)) => RemovedSink::resume(dir, time)?,
+            None => RemovedSink::create(dir)?,
+        }));
+    }
     if let Some(analysis) = AnalysisSink::new(dir, loaded, position)? {
         sinks.push(Box::new(analysis));
     }

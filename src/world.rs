@@ -340,6 +340,19 @@ impl ParticleSet {
         set
     }
 
+    /// Keeps the particles whose `keep` is true, in their order (the others left the scene).
+    pub fn keep_only(&mut self, keep: &[bool]) {
+        keep_where(&mut self.ids, keep);
+        keep_where(&mut self.species, keep);
+        keep_where(&mut self.radius, keep);
+        keep_where(&mut self.mass, keep);
+        keep_where(&mut self.inv_mass, keep);
+        keep_where(&mut self.inv_inertia, keep);
+        keep_where(&mut self.position, keep);
+        keep_where(&mut self.velocity, keep);
+        keep_where(&mut self.spin, keep);
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.ids.len()
@@ -371,6 +384,15 @@ impl ParticleSet {
             .map(|i| self.mass[i] * self.velocity[i])
             .sum()
     }
+}
+
+/// Keeps the items of `v` whose `keep` is true, in order.
+pub fn keep_where<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = 0;
+    v.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
 }
 
 /// rapier's bodies and colliders of a scene: one dynamic body per sphere (collider user data =

@@ -1,7 +1,9 @@
 //! Every committed scene loads, validates its packing, and runs in both modes.
 
+mod common;
 use bnp::engine::{build_engine, DemEngine, Engine};
 use bnp::scene::load_scene;
+use common::Silent;
 use std::path::Path;
 
 /// The scene files of `scenes/<folder>`, sorted.
@@ -250,14 +252,6 @@ fn every_scene_beyond_the_paper_loads_and_runs_100_steps() {
 }
 
 /// Discards the run's progress.
-struct Silent;
-
-impl bnp::run::RunObserver for Silent {
-    fn warn(&mut self, _message: &str) {}
-    fn progress(&mut self, _progress: &bnp::run::Progress) {}
-    fn finish(&mut self, _progress: &bnp::run::Progress) {}
-}
-
 #[test]
 fn the_paper_s_container_as_boundaries_gives_bitwise_the_series_of_before() {
     // tests/fixtures/before_boundaries/: series.csv of these runs by the container code that

@@ -88,6 +88,8 @@ pub struct BoundaryParams {
     pub axis: Option<[f64; 3]>,
     /// disk, cylinder, sphere: d0.
     pub radius: Option<f64>,
+    /// disk: the radius of a central hole (an orifice), d0 (absent: none).
+    pub hole_radius: Option<f64>,
     /// cylinder (absent: infinite), cone: d0.
     pub length: Option<f64>,
     /// box: full edges, d0.
@@ -115,6 +117,10 @@ pub struct BoundaryParams {
     pub motion: MotionParams,
     /// Boundaries of one group move as one body (they must have one motion).
     pub group: Option<String>,
+    /// A shutter: there while `bnp prepare` fills and settles the bed (a silo's orifice
+    /// closed), gone when the scene runs.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub shutter: bool,
 }
 
 /// A boundary ready for the engines: its shape, its motion, and its name.
@@ -126,6 +132,8 @@ pub struct Boundary {
     pub shape: Shape,
     /// How its frame moves.
     pub motion: Motion,
+    /// Whether it is there only while `bnp prepare` settles the bed.
+    pub shutter: bool,
 }
 
 impl BoundaryParams {
@@ -176,11 +184,24 @@ impl BoundaryParams {
                 point: vector("point", self.point)?,
                 normal: unit("normal", self.normal)?,
             },
-            ShapeKind::Disk => Shape::Disk {
-                center: vector("center", self.center)?,
-                normal: unit("normal", self.normal)?,
-                radius: positive("radius", self.radius)?,
-            },
+            ShapeKind::Disk => {
+                let radius = positive("radius", self.radius)?;
+                let hole = self.hole_radius.unwrap_or(0.0);
+                if !(0.0..radius).contains(&hole) {
+                    return Err(invalid(
+                        "hole_radius",
+                        format!(
+                            "must be at least 0 and below the disk's radius {radius}, got {hole}"
+                        ),
+                    ));
+                }
+                Shape::Disk {
+                    center: vector("center", self.center)?,
+                    normal: unit("normal", self.normal)?,
+                    radius,
+                    hole,
+                }
+            }
             ShapeKind::Cylinder => Shape::Cylinder {
                 center: vector("center", self.center)?,
                 axis: unit("axis", self.axis)?,
@@ -239,6 +260,7 @@ impl BoundaryParams {
             name: self.name.clone(),
             shape,
             motion: self.motion.checked(&self.name, g)?,
+            shutter: self.shutter,
         })
     }
 }

@@ -30,6 +30,8 @@ pub struct BoundarySet {
     first_slot: Vec<usize>,
     /// Slots per particle.
     pub slots: usize,
+    /// Whether the shutters are in place (while `bnp prepare` settles a bed; a run has none).
+    shutters_closed: bool,
 }
 
 impl BoundarySet {
@@ -45,6 +47,15 @@ impl BoundarySet {
             boundaries,
             first_slot,
             slots,
+            shutters_closed: false,
+        }
+    }
+
+    /// The set with its shutters in place (an orifice closed while the bed settles).
+    pub fn with_shutters_closed(self) -> BoundarySet {
+        BoundarySet {
+            shutters_closed: true,
+            ..self
         }
     }
 
@@ -69,6 +80,7 @@ impl BoundarySet {
                     normal: Vector::Z,
                 },
                 motion: sine.clone(),
+                shutter: false,
             },
             Boundary {
                 name: "wall".into(),
@@ -80,6 +92,7 @@ impl BoundarySet {
                     inside: true,
                 },
                 motion: if c.wall_moves { sine } else { Motion::Still },
+                shutter: false,
             },
         ])
     }
@@ -98,23 +111,28 @@ impl BoundarySet {
 
     /// The set with every boundary held where it is at time `t` (a stopped drive).
     pub fn held_at(&self, t: f64) -> BoundarySet {
-        BoundarySet::new(
-            self.boundaries
-                .iter()
-                .map(|b| Boundary {
-                    motion: Motion::Held(b.motion.pose(t)),
-                    ..b.clone()
-                })
-                .collect(),
-        )
+        BoundarySet {
+            shutters_closed: self.shutters_closed,
+            ..BoundarySet::new(
+                self.boundaries
+                    .iter()
+                    .map(|b| Boundary {
+                        motion: Motion::Held(b.motion.pose(t)),
+                        ..b.clone()
+                    })
+                    .collect(),
+            )
+        }
     }
 
-    /// The boundaries where they are at time `t`, computed once per step.
+    /// The boundaries where they are at time `t`, computed once per step (without the
+    /// shutters, unless they are closed).
     pub fn at(&self, t: f64) -> Vec<PlacedBoundary> {
         self.boundaries
             .iter()
             .zip(&self.first_slot)
             .enumerate()
+            .filter(|(_, (b, _))| !b.shutter || self.shutters_closed)
             .map(|(index, (b, &first_slot))| {
                 let motion = b.motion.at(t);
                 let rotates = motion.pose.rotates();

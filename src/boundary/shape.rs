@@ -32,7 +32,8 @@ pub enum Shape {
         /// Unit normal, towards the particles.
         normal: Vector,
     },
-    /// A flat disk, touched from either side and on its rim.
+    /// A flat disk, touched from either side and on its rims; an annulus with a hole (a
+    /// silo's floor and its orifice).
     Disk {
         /// Centre, d0.
         center: Vector,
@@ -40,6 +41,8 @@ pub enum Shape {
         normal: Vector,
         /// Radius, d0.
         radius: f64,
+        /// Radius of the central hole, d0 (0: none).
+        hole: f64,
     },
     /// A cylinder about `axis` through `center`: infinite, or an open tube of `length`
     /// (lateral surface and its two rim circles). `inside`: the particles are within it.
@@ -191,15 +194,24 @@ impl Shape {
                 center,
                 normal,
                 radius,
+                hole,
             } => each_sphere!(|x, a, out| {
                 let (s, radial) = split(x - center, normal);
                 let rho = radial.length();
-                if rho <= radius {
+                if rho > radius {
+                    let q = center + radius * (radial / rho);
+                    out.extend(touch_point(0, x, a, q));
+                } else if rho >= hole {
                     let side = if s < 0.0 { -normal } else { normal };
                     out.extend(touch_face(0, x, a, s.abs(), side));
                 } else {
-                    let q = center + radius * (radial / rho);
-                    out.extend(touch_point(0, x, a, q));
+                    // Over the hole: the nearest point is on its rim.
+                    let outward = if rho > 0.0 {
+                        radial / rho
+                    } else {
+                        any_perpendicular(normal)
+                    };
+                    out.extend(touch_point(0, x, a, center + hole * outward));
                 }
             }),
             Shape::Cylinder {
@@ -643,6 +655,7 @@ mod tests {
             center: Vector::ZERO,
             normal: Vector::Z,
             radius: 2.0,
+            hole: 0.0,
         };
         t.clear();
         disk.touches(Vector::new(1.0, 0.0, -0.3), 0.5, &mut t);
@@ -651,6 +664,27 @@ mod tests {
         t.clear();
         disk.touches(Vector::new(2.3, 0.0, 0.4), 0.6, &mut t);
         assert!((t[0].overlap - 0.1).abs() < 1e-12);
+
+        // An annulus (a silo's floor): its face, and over the hole its inner rim.
+        let floor = Shape::Disk {
+            center: Vector::ZERO,
+            normal: Vector::Z,
+            radius: 5.0,
+            hole: 2.0,
+        };
+        t.clear();
+        floor.touches(Vector::new(2.5, 0.0, 0.3), 0.5, &mut t);
+        assert_eq!(t[0].normal, Vector::Z);
+        assert!((t[0].overlap - 0.2).abs() < 1e-15);
+        t.clear();
+        floor.touches(Vector::new(0.0, 1.7, 0.4), 0.6, &mut t);
+        assert!((t[0].overlap - 0.1).abs() < 1e-12);
+        assert!((t[0].point - Vector::new(0.0, 2.0, 0.0)).length() < 1e-12);
+        assert!((t[0].normal - Vector::new(0.0, -0.6, 0.8)).length() < 1e-12);
+        t.clear();
+        // A sphere in the middle of the hole falls through untouched.
+        floor.touches(Vector::new(0.3, 0.2, 0.0), 0.5, &mut t);
+        assert!(t.is_empty());
 
         let container = Shape::Sphere {
             center: Vector::ZERO,

@@ -85,6 +85,13 @@ impl Shape {
                 center,
                 normal,
                 radius,
+                hole,
+            } if hole > 0.0 => s.band(normal, (center, hole), (center, radius)),
+            Shape::Disk {
+                center,
+                normal,
+                radius,
+                ..
             } => {
                 let (u, v) = normal.any_orthonormal_pair();
                 let middle = s.vertex(center);
@@ -234,6 +241,13 @@ mod tests {
                 center: c,
                 normal: axis,
                 radius: 2.0,
+                hole: 0.0,
+            },
+            Shape::Disk {
+                center: c,
+                normal: axis,
+                radius: 2.0,
+                hole: 0.7,
             },
             Shape::Cylinder {
                 center: c,
@@ -299,6 +313,7 @@ mod tests {
                 omega: 0.5 * PI,
                 ramp: 0.0,
             },
+            shutter: false,
         }]);
         // A quarter turn: the box about x = 1 is now about y = 1.
         let placed = &set.at(1.0)[0];

@@ -17,8 +17,9 @@ use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
     LawParams,
 };
+use crate::outflow::{Outflow, Removal};
 use crate::scene::LoadedScene;
-use crate::world::{Container, ParticleSet, BASE_ID, WALL_ID};
+use crate::world::{keep_where, Container, ParticleSet, BASE_ID, WALL_ID};
 use parry3d_f64::partitioning::BvhWorkspace;
 use rapier3d_f64::math::Vector;
 use rayon::prelude::*;
@@ -100,6 +101,11 @@ pub struct DemEngine {
     /// sphere during bed preparation.
     held: Vec<(usize, Vector)>,
     tree_workspace: BvhWorkspace,
+    /// The scene's `[sink]`, if it has one.
+    outflow: Option<Outflow>,
+    /// Each particle's index in the packing (particles leave through the sink; the others
+    /// keep their order).
+    packing_index: Vec<u32>,
     /// None with one thread: every pass then runs inline on the stepping thread (handing
     /// each pass to a one-thread pool would cost a thread wake-up each time).
     pool: Option<Arc<rayon::ThreadPool>>,
@@ -246,6 +252,8 @@ impl DemEngine {
             times: PhaseTimes::default(),
             held: Vec::new(),
             tree_workspace: BvhWorkspace::default(),
+            outflow: Outflow::of_scene(scene),
+            packing_index: (0..n as u32).collect(),
             pool: thread_pool(scene.run.threads),
         }
     }
@@ -254,6 +262,13 @@ impl DemEngine {
     /// carried over) and the saved forces are kept, so the run continues as if never stopped.
     pub fn from_state(loaded: &LoadedScene, state: &EngineState) -> DemEngine {
         let mut engine = DemEngine::build(loaded);
+        if let Some(present) = &state.present {
+            let mut keep = vec![false; engine.core.particles.len()];
+            for &k in present {
+                keep[k as usize] = true;
+            }
+            engine.keep_only(&keep);
+        }
         let p = &mut engine.core.particles;
         p.position.clone_from(&state.position);
         p.velocity.clone_from(&state.velocity);
@@ -333,6 +348,13 @@ impl DemEngine {
         };
     }
 
+    /// Puts the scene's shutters in place (`bnp prepare` settles a silo's bed on its closed
+    /// orifice).
+    pub fn close_shutters(&mut self) {
+        self.boundaries = std::mem::replace(&mut self.boundaries, BoundarySet::new(Vec::new()))
+            .with_shutters_closed();
+    }
+
     /// Frees every held particle (at rest relative to the base).
     pub fn release_all(&mut self) {
         self.held.clear();
@@ -364,6 +386,7 @@ impl DemEngine {
         let common = self.common_displacement;
         let bounds = bounds_now(self.paper_container, &self.core, &self.boundaries);
         let holding = !self.held.is_empty();
+        let outflow = self.outflow;
         let inline = self.pool.is_none();
         let p = &mut self.core.particles;
         let (inv_mass, inv_inertia, ids) = (&p.inv_mass, &p.inv_inertia, &p.ids);
@@ -391,8 +414,9 @@ impl DemEngine {
                     let moved = position[k] - reference[i];
                     total += moved;
                     max_sq = max_sq.max((moved - common).length_squared());
-                    // With held particles the guards wait until the base has placed them.
-                    if !holding {
+                    // With held particles the guards wait until the base has placed them; a
+                    // particle that leaves through the sink is gone, not an escape.
+                    if !holding && !outflow.is_some_and(|o| o.takes(position[k])) {
                         if let Err(e) = bounds.check(ids[i], position[k]) {
                             errors.push(e);
                         }
@@ -412,13 +436,76 @@ impl DemEngine {
             self.apply_holds(self.core.time);
             let bounds = bounds_now(self.paper_container, &self.core, &self.boundaries);
             let p = &self.core.particles;
-            errors.extend((0..p.len()).filter_map(|i| bounds.check(p.ids[i], p.position[i]).err()));
+            errors.extend(
+                (0..p.len())
+                    .filter(|&i| !outflow.is_some_and(|o| o.takes(p.position[i])))
+                    .filter_map(|i| bounds.check(p.ids[i], p.position[i]).err()),
+            );
         }
         self.common_displacement = total / self.core.particles.len().max(1) as f64;
         for e in errors {
             self.core.guards.handle(e)?;
         }
         Ok(max_sq)
+    }
+
+    /// Removes the particles the sink takes, recording each; whether any left.
+    fn remove_outflow(&mut self) -> bool {
+        let Some(outflow) = self.outflow else {
+            return false;
+        };
+        let p = &self.core.particles;
+        let keep: Vec<bool> = p.position.iter().map(|&x| !outflow.takes(x)).collect();
+        if keep.iter().all(|&k| k) {
+            return false;
+        }
+        let time = self.core.time;
+        let left = (0..p.len()).filter(|&i| !keep[i]).map(|i| Removal {
+            time,
+            id: p.ids[i],
+            mass: p.mass[i],
+        });
+        self.core.removed.extend(left);
+        self.keep_only(&keep);
+        true
+    }
+
+    /// Keeps the particles whose `keep` is true with everything the engine holds of them (the
+    /// pairs between them keep their histories; the pair list must be refreshed after).
+    fn keep_only(&mut self, keep: &[bool]) {
+        let mut new_index = Vec::with_capacity(keep.len());
+        let mut next = 0u32;
+        for &k in keep {
+            new_index.push(k.then_some(next));
+            next += u32::from(k);
+        }
+        let pairs: Vec<(u32, u32, Vector)> = (self.pairs.histories().into_iter())
+            .filter_map(|(i, j, u)| Some((new_index[i as usize]?, new_index[j as usize]?, u)))
+            .collect();
+        self.pairs = PairList::from_histories(&pairs, next as usize);
+        let slots = self.boundaries.slots;
+        if slots > 0 {
+            let mut k = 0;
+            self.boundary_shear = std::mem::take(&mut self.boundary_shear)
+                .chunks(slots)
+                .filter(|_| {
+                    k += 1;
+                    keep[k - 1]
+                })
+                .flatten()
+                .copied()
+                .collect();
+        }
+        keep_where(&mut self.boundary_live, keep);
+        keep_where(&mut self.base_force_z, keep);
+        keep_where(&mut self.force, keep);
+        keep_where(&mut self.torque, keep);
+        keep_where(&mut self.reference_positions, keep);
+        keep_where(&mut self.packing_index, keep);
+        self.held = (self.held.iter())
+            .filter_map(|&(i, offset)| Some((new_index[i]? as usize, offset)))
+            .collect();
+        self.core.particles.keep_only(keep);
     }
 
     /// Rebuilds the candidate pair list, keeping the tangential history of pairs that stay
@@ -916,7 +1003,8 @@ impl DemEngine {
         self.times.integration += drifted - start;
 
         let half_skin = 0.5 * self.skin;
-        if self.skin == 0.0 || max_displacement_sq > half_skin * half_skin {
+        let left = self.remove_outflow();
+        if left || self.skin == 0.0 || max_displacement_sq > half_skin * half_skin {
             self.refresh_pairs();
         }
         let refreshed = Instant::now();
@@ -954,6 +1042,7 @@ impl Engine for DemEngine {
             pairs: self.pairs.histories(),
             boundary_shear: self.boundary_shear.clone(),
             boundary_slots: self.boundaries.slots,
+            present: self.outflow.map(|_| self.packing_index.clone()),
             ..EngineState::of_core(&self.core)
         }
     }

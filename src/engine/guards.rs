@@ -372,7 +372,9 @@ impl EnergyWatch {
             || scene
                 .boundary
                 .iter()
-                .any(|b| b.motion.kind != crate::boundary::params::MotionKind::Still);
+                .any(|b| b.motion.kind != crate::boundary::params::MotionKind::Still)
+            // Energy leaves with the particles a sink removes.
+            || scene.sink.is_some();
         (!driven).then(|| EnergyWatch {
             start: None,
             floor: mass

@@ -15,6 +15,7 @@ use guards::{EnergyWatch, GuardPolicy};
 pub use impulse::ImpulseEngine;
 pub use records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 
+use crate::outflow::Removal;
 use crate::scene::{LoadedScene, Mode};
 use crate::world::{Container, DriveSegment, ParticleSet};
 use rapier3d_f64::math::Vector;
@@ -45,6 +46,9 @@ pub struct EngineState {
     /// Facet slots per particle in `boundary_shear` (0: none saved). A checkpoint from before
     /// per-facet histories holds 2: the base's and the wall's.
     pub boundary_slots: usize,
+    /// With a `[sink]`: the packing index of each particle still in the scene, increasing
+    /// (None: every particle of the packing, in order).
+    pub present: Option<Vec<u32>>,
 }
 
 impl EngineState {
@@ -64,6 +68,7 @@ impl EngineState {
             pairs: Vec::new(),
             boundary_shear: Vec::new(),
             boundary_slots: 0,
+            present: None,
         }
     }
 }
@@ -92,6 +97,8 @@ pub struct EngineCore {
     energy_watch: Option<EnergyWatch>,
     /// The scene's overlap limit and stop-or-warn choice, and the events recorded.
     guards: GuardPolicy,
+    /// The particles that left through the scene's `[sink]` since the engine started.
+    removed: Vec<Removal>,
 }
 
 impl EngineCore {
@@ -108,6 +115,7 @@ impl EngineCore {
             records: Vec::new(),
             pushing_pairs: Vec::new(),
             guards: GuardPolicy::of_scene(loaded),
+            removed: Vec::new(),
         }
     }
 }
@@ -180,6 +188,10 @@ pub trait Engine {
     /// the engine's time): what a live view's control does.
     fn change_drive(&mut self, segment: DriveSegment) {
         self.core_mut().container.drive.push(segment);
+    }
+    /// The particles that left through the `[sink]` since the engine started, in order.
+    fn removed(&self) -> &[Removal] {
+        &self.core().removed
     }
     /// Guard events (`run.on_guard = "warn"`) since the engine started, in order.
     fn guard_events(&self) -> &[GuardEvent] {

@@ -127,6 +127,13 @@ fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
             key: format!("boundary.{}", b.name),
         });
     }
+    if scene.sink.is_some() {
+        return Err(ExportError::Unsupported {
+            feature: "the scene's [sink]".into(),
+            why: "the deck does not delete particles yet (it would need a deleting region and thermo_modify lost ignore)".into(),
+            key: "sink".into(),
+        });
+    }
     if scene.vibration.is_some() {
         warnings.push("run in the container's frame (gravity g - A omega^2 sin(omega t), walls still); dumps hold container-frame z and vz, series.csv the lab frame".into());
     }

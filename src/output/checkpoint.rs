@@ -231,6 +231,11 @@ pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), Outp
     }
     e.u64(s.boundary_slots as u64);
     e.vectors(&s.boundary_shear);
+    // A scene with a sink: the packing index of each particle still in it.
+    if let Some(present) = &s.present {
+        e.u64(present.len() as u64);
+        present.iter().for_each(|&k| e.u64(k as u64));
+    }
     let sum = fnv1a(&e.0);
     e.u64(sum);
     write_atomically(path, &e.0)
@@ -259,7 +264,7 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
     };
     let decode = |d: &mut Decoder| -> Result<Checkpoint, String> {
         let n = d.u64()? as usize;
-        if n != particles {
+        if n > particles {
             return Err(format!("it holds {n} particles, the scene {particles}"));
         }
         let time = d.f64()?;
@@ -303,6 +308,28 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
             }
             boundary_shear = d.vectors(n * boundary_slots)?;
         }
+        // A scene with a sink: which of the packing's particles are still in it.
+        let mut present = None;
+        if d.at < body.len() {
+            let count = d.u64()? as usize;
+            if count != n {
+                return Err(format!("it lists {count} particles left of its {n}"));
+            }
+            let list = (0..n)
+                .map(|_| d.u64().map(|k| k as u32))
+                .collect::<Result<Vec<u32>, String>>()?;
+            if list.windows(2).any(|w| w[0] >= w[1])
+                || list.last().is_some_and(|&k| k as usize >= particles)
+            {
+                return Err(format!(
+                    "its particles left are not increasing packing indices below {particles}"
+                ));
+            }
+            present = Some(list);
+        }
+        if present.is_none() && n != particles {
+            return Err(format!("it holds {n} particles, the scene {particles}"));
+        }
         if d.at != body.len() {
             return Err("trailing bytes".into());
         }
@@ -326,6 +353,7 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
                 pairs,
                 boundary_shear,
                 boundary_slots,
+                present,
             },
             output,
         })

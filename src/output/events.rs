@@ -31,24 +31,34 @@ impl EventsSink {
     /// them again).
     pub fn resume(dir: &RunDirectory, checkpoint_time: f64) -> Result<EventsSink, OutputError> {
         let path = dir.events_csv();
-        if let Ok(text) = std::fs::read_to_string(&path) {
-            let kept: String = text
-                .lines()
-                .enumerate()
-                .filter(|(k, line)| {
-                    *k == 0
-                        || line
-                            .split(',')
-                            .next()
-                            .and_then(|t| t.parse::<f64>().ok())
-                            .is_some_and(|t| t <= checkpoint_time)
-                })
-                .map(|(_, line)| format!("{line}\n"))
-                .collect();
-            super::write_atomically(&path, kept.as_bytes())?;
-        }
+        drop_rows_after(&path, checkpoint_time)?;
         Ok(EventsSink { path, written: 0 })
     }
+}
+
+/// Drops the rows of the CSV file at `path` (if there is one) whose first column, a time, is
+/// past `checkpoint_time`: a resumed run writes them again.
+pub(super) fn drop_rows_after(
+    path: &std::path::Path,
+    checkpoint_time: f64,
+) -> Result<(), OutputError> {
+    if let Ok(text) = std::fs::read_to_string(path) {
+        let kept: String = text
+            .lines()
+            .enumerate()
+            .filter(|(k, line)| {
+                *k == 0
+                    || line
+                        .split(',')
+                        .next()
+                        .and_then(|t| t.parse::<f64>().ok())
+                        .is_some_and(|t| t <= checkpoint_time)
+            })
+            .map(|(_, line)| format!("{line}\n"))
+            .collect();
+        super::write_atomically(path, kept.as_bytes())?;
+    }
+    Ok(())
 }
 
 impl Sink for EventsSink {

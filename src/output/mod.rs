@@ -6,6 +6,7 @@ mod appended;
 pub mod checkpoint;
 mod contact_stream;
 mod events;
+mod removed;
 mod series;
 mod sink;
 mod snapshot_csv;
@@ -15,6 +16,7 @@ pub use analysis_sink::{AnalysisSink, AnalysisTables};
 pub(crate) use appended::AppendedFrames;
 pub use contact_stream::ContactStreamSink;
 pub use events::EventsSink;
+pub use removed::RemovedSink;
 pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
 pub use sink::Sink;
 pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
@@ -221,6 +223,11 @@ impl RunDirectory {
     /// Drive changes made during the run (a live view's controls).
     pub fn drive_changes_csv(&self) -> PathBuf {
         self.root.join("drive_changes.csv")
+    }
+
+    /// The particles that left through the scene's `[sink]`.
+    pub fn removed_csv(&self) -> PathBuf {
+        self.root.join("removed.csv")
     }
 
     /// Guard events of a `run.on_guard = "warn"` run.

@@ -221,6 +221,8 @@ pub struct ExtraColumns {
     species: Vec<String>,
     /// Tracked particle ids.
     tracked: Vec<i64>,
+    /// Whether particles leave (a `[sink]`): the count still in the scene gets a column.
+    counts_particles: bool,
 }
 
 impl ExtraColumns {
@@ -233,6 +235,7 @@ impl ExtraColumns {
                 Vec::new()
             },
             tracked: scene.run.track.clone(),
+            counts_particles: scene.sink.is_some(),
         }
     }
 
@@ -241,11 +244,13 @@ impl ExtraColumns {
         let species = self.species.iter().map(|s| format!("com_z_{s}"));
         species
             .chain(self.tracked.iter().map(|id| format!("z_{id}")))
+            .chain(self.counts_particles.then(|| "particles".to_string()))
             .collect()
     }
 
-    /// Their values for the particles `p`, d0 (NaN for a species with no mass).
-    fn values(&self, p: &ParticleSet, tracked_index: &[usize]) -> Vec<f64> {
+    /// Their values for the particles `p`, d0 (NaN for a species with no mass or a tracked
+    /// particle that left the scene), and the particle count.
+    fn values(&self, p: &ParticleSet, tracked_index: &[Option<usize>]) -> Vec<f64> {
         let mut mass = vec![0.0; self.species.len()];
         let mut moment = vec![0.0; self.species.len()];
         if !self.species.is_empty() {
@@ -258,7 +263,8 @@ impl ExtraColumns {
             .iter()
             .zip(&moment)
             .map(|(&m, &mz)| if m > 0.0 { mz / m } else { f64::NAN });
-        com.chain(tracked_index.iter().map(|&i| p.position[i].z))
+        com.chain((tracked_index.iter()).map(|&i| i.map_or(f64::NAN, |i| p.position[i].z)))
+            .chain(self.counts_particles.then_some(p.len() as f64))
             .collect()
     }
 }
@@ -271,8 +277,8 @@ pub struct SeriesSink {
     large_species: Option<usize>,
     large: Vec<bool>,
     extra: ExtraColumns,
-    /// The particle index of each tracked id.
-    tracked_index: Vec<usize>,
+    /// The particle index of each tracked id (None once it left the scene).
+    tracked_index: Vec<Option<usize>>,
     /// Scene time unit (cycle length, or 1), t0.
     unit: f64,
     /// Row interval, t0.
@@ -343,6 +349,10 @@ impl SeriesSink {
 
     /// Appends the engine's row and flushes it.
     fn append(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
+        if self.large.len() != engine.particles().len() {
+            // Particles left through the sink: the indices moved.
+            self.index_particles(engine.particles());
+        }
         let csv_err = |source| OutputError::Csv {
             path: self.path.clone(),
             source,
@@ -357,14 +367,19 @@ impl SeriesSink {
     }
 }
 
+impl SeriesSink {
+    /// Which particles are large, and where the tracked ones are.
+    fn index_particles(&mut self, p: &ParticleSet) {
+        self.large = large_mask(self.large_species, p);
+        self.tracked_index = (self.extra.tracked.iter())
+            .map(|id| p.ids.iter().position(|i| i == id))
+            .collect();
+    }
+}
+
 impl Sink for SeriesSink {
     fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
-        let p = engine.particles();
-        self.large = large_mask(self.large_species, p);
-        // The scene's check found every tracked id in the packing.
-        self.tracked_index = (self.extra.tracked.iter())
-            .map(|id| p.ids.iter().position(|i| i == id).expect("a tracked id"))
-            .collect();
+        self.index_particles(engine.particles());
         if self.next_row == 0 {
             self.append(engine)?;
             self.next_row = 1;

@@ -124,6 +124,25 @@ pub struct Scene {
     /// depth, an impactor above the bed), held there while the bed settles.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub place: Vec<PlaceParams>,
+    /// `[sink]` (design §10, outflow): where particles leave the scene (a silo's discharge).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sink: Option<SinkParams>,
+}
+
+/// `[sink]`: a particle whose centre falls below `z`, or leaves the box `min`..`max`, is
+/// removed from the scene (d0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SinkParams {
+    /// Height below which a centre leaves, d0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub z: Option<f64>,
+    /// The lower corner of the box a centre must stay in, d0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min: Option<[f64; 3]>,
+    /// Its upper corner, d0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max: Option<[f64; 3]>,
 }
 
 /// One `[[place]]`: a body of a species at a position, with a velocity (d0, d0/t0).
@@ -506,6 +525,7 @@ impl Default for Scene {
             packing: PackingParams::default(),
             boundary: Vec::new(),
             place: Vec::new(),
+            sink: None,
         }
     }
 }

@@ -365,6 +365,57 @@ fn validate_boundaries(scene: &Scene) -> Result<(), SceneError> {
     Ok(())
 }
 
+/// `[sink]`: a height or a box (or both), finite, in a mode and with outputs that handle a
+/// shrinking set of particles.
+fn validate_sink(scene: &Scene) -> Result<(), SceneError> {
+    let Some(sink) = &scene.sink else {
+        return Ok(());
+    };
+    if scene.run.mode != Mode::Dem {
+        return Err(invalid(
+            "sink",
+            "particles leave through a [sink] in `dem` mode only so far; set run.mode = \"dem\"",
+        ));
+    }
+    if let Some(z) = sink.z {
+        if !z.is_finite() {
+            return Err(invalid("sink.z", format!("must be finite, got {z}")));
+        }
+    }
+    match (sink.min, sink.max) {
+        (None, None) if sink.z.is_none() => return Err(invalid(
+            "sink",
+            "give z (particles below it leave) or min and max (particles outside that box leave)",
+        )),
+        (None, None) => {}
+        (Some(min), Some(max)) => {
+            if !(0..3).all(|k| min[k].is_finite() && max[k].is_finite() && min[k] < max[k]) {
+                return Err(invalid(
+                    "sink.min",
+                    format!("the box's corners must be finite with min < max on every axis, got min = {min:?}, max = {max:?}"),
+                ));
+            }
+        }
+        (Some(_), None) => return Err(invalid("sink.max", "a sink box needs max as well as min")),
+        (None, Some(_)) => return Err(invalid("sink.min", "a sink box needs min as well as max")),
+    }
+    if scene.run.frames_every.is_some() {
+        return Err(scene.refuse_view_of_sink("run.frames_every"));
+    }
+    Ok(())
+}
+
+impl Scene {
+    /// The view (its frames give every particle of the packing a fixed slot) does not yet
+    /// follow particles that leave through a sink.
+    pub fn refuse_view_of_sink(&self, key: &str) -> SceneError {
+        invalid(
+            key,
+            "the view does not yet show a scene whose particles leave through a [sink]; remove it (or [sink]), and watch the run with its snapshots (run.snapshots) or `bnp render`",
+        )
+    }
+}
+
 /// A frame file larger than this over a run is worth a warning, bytes.
 const FRAME_FILE_WARNING_BYTES: f64 = 2e9;
 
@@ -459,6 +510,7 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     }
     non_negative("gravity.g", scene.gravity.g)?;
     validate_boundaries(scene)?;
+    validate_sink(scene)?;
     positive("container.diameter", scene.container.diameter)?;
     positive("container.height", scene.container.height)?;
     if let Some(v) = &scene.vibration {
@@ -531,6 +583,7 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
     };
     let wall_radius = scene.container.diameter / 2.0;
     let boundaries = crate::boundary::BoundarySet::new(scene.boundaries()?).at(0.0);
+    let outflow = crate::outflow::Outflow::of_scene(scene);
     let mut counts: HashMap<&str, usize> = HashMap::new();
     let mut ids = HashMap::new();
     // Row k of the particle list is line k + 2 of the file (after the header).
@@ -592,6 +645,13 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
         } else {
             check_in_boundaries(&boundaries, scene, p, tolerance)
                 .map_err(|m| err(format!("line {line}: {m}")))?;
+        }
+        if outflow.is_some_and(|o| o.takes(p.position)) {
+            return Err(err(format!(
+                "line {line}: particle {} at {:.4?} starts in the sink, where it would leave at once; move it, or move [sink] (sink.z, sink.min, sink.max)",
+                p.id,
+                p.position.to_array()
+            )));
         }
     }
     for id in &scene.run.track {

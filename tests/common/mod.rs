@@ -116,3 +116,12 @@ pub fn wait_for_second_checkpoint(path: &std::path::Path, within: std::time::Dur
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
 }
+
+/// A run observer that shows nothing.
+pub struct Silent;
+
+impl bnp::run::RunObserver for Silent {
+    fn warn(&mut self, _message: &str) {}
+    fn progress(&mut self, _progress: &bnp::run::Progress) {}
+    fn finish(&mut self, _progress: &bnp::run::Progress) {}
+}

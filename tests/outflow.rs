@@ -1,0 +1,276 @@
+//! Outflow (`[sink]`, design §10): a small flat-bottomed silo discharging through its orifice.
+//! Every particle is accounted for (in the scene or in `removed.csv`, never both), the series
+//! counts the particles left, the rate is steady over the middle of the discharge, a resumed
+//! discharge writes what an uninterrupted one does, and bad sinks are refused naming the key.
+
+mod common;
+use bnp::prepare::{settle, SettleParams};
+use bnp::run::{run_scene, RunOptions};
+use bnp::scene::{LoadedScene, PackedParticle, Scene};
+use common::Silent;
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+/// A silo of radius `radius` on a floor with an orifice of diameter `orifice`, `count` spheres,
+/// the sink 3 d0 below the floor, soft springs (the shipped silo's law).
+fn silo(radius: f64, orifice: f64, count: usize, duration: f64) -> Scene {
+    let text = format!(
+        r#"
+[run]
+duration = {duration}
+series_every = 0.5
+snapshots = []
+[contact]
+kn = 2e4
+gamma_n = 13.0
+gamma_t = 6.5
+[wall]
+kn = 2e4
+gamma_n = 13.0
+gamma_t = 6.5
+[[species]]
+name = "small"
+diameter = 1.0
+density = 1.91
+count = {count}
+[[boundary]]
+name = "tube"
+shape = "cylinder"
+center = [0, 0, 20]
+axis = [0, 0, 1]
+radius = {radius}
+length = 40
+[[boundary]]
+name = "floor"
+shape = "disk"
+center = [0, 0, 0]
+normal = [0, 0, 1]
+radius = {radius}
+hole_radius = {hole}
+[[boundary]]
+name = "shutter"
+shape = "disk"
+center = [0, 0, 0]
+normal = [0, 0, 1]
+radius = {hole}
+shutter = true
+[sink]
+z = -3
+"#,
+        hole = 0.5 * orifice
+    );
+    Scene::from_toml_str(&text, Path::new("silo.toml")).expect("scene parses")
+}
+
+/// The silo's bed settled on its shut orifice.
+fn settled_bed(scene: &Scene) -> Vec<PackedParticle> {
+    let lattice = bnp::prepare::lattice_bed_with(scene, 1, bnp::prepare::Layout::Mixed).unwrap();
+    let params = SettleParams {
+        kinetic_energy_per_particle: 1e-4,
+        max_time: 30.0,
+    };
+    settle(scene, lattice, params).unwrap().particles
+}
+
+/// Runs `loaded` into `out` (or resumes the run there).
+fn run(loaded: &LoadedScene, out: &Path, resume: bool) {
+    let options = RunOptions {
+        out: out.to_owned(),
+        overwrite: false,
+        resume,
+    };
+    run_scene(loaded, &options, &AtomicBool::new(false), &mut Silent).unwrap();
+}
+
+/// `removed.csv`'s rows: (t, id, mass).
+fn removals(run: &Path) -> Vec<(f64, i64, f64)> {
+    let mut reader = csv::Reader::from_path(run.join("removed.csv")).unwrap();
+    assert_eq!(
+        reader.headers().unwrap().iter().collect::<Vec<_>>(),
+        ["t", "id", "mass"]
+    );
+    reader
+        .deserialize()
+        .map(|r| r.expect("a (t, id, mass) row"))
+        .collect()
+}
+
+/// `series.csv`'s (t, particles) column pairs.
+fn particles_column(run: &Path) -> Vec<(f64, f64)> {
+    let mut reader = csv::Reader::from_path(run.join("series.csv")).unwrap();
+    let headers = reader.headers().unwrap().clone();
+    let column = headers
+        .iter()
+        .position(|h| h == "particles")
+        .expect("a particles column");
+    reader
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            (r[0].parse().unwrap(), r[column].parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn a_silo_discharges_steadily_and_accounts_for_every_particle() {
+    // 1200 spheres in a silo of diameter 10 with an orifice of 5: about 16 leave per t0, so
+    // 40 t0 take half of them while the bed is still several orifices deep.
+    let mut scene = silo(5.0, 5.0, 1200, 40.0);
+    scene.run.snapshots = vec![40.0];
+    let bed = settled_bed(&scene);
+    let loaded = LoadedScene::from_parts(scene, bed.clone()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("silo");
+    run(&loaded, &out, false);
+
+    let removed = removals(&out);
+    let left: BTreeSet<i64> = bnp::scene::read_packing(&out.join("snapshots/particles_40.000.csv"))
+        .unwrap()
+        .iter()
+        .map(|p| p.id)
+        .collect();
+    let gone: BTreeSet<i64> = removed.iter().map(|r| r.1).collect();
+    assert_eq!(gone.len(), removed.len(), "each particle leaves once");
+    assert!(
+        left.is_disjoint(&gone),
+        "a removed particle is not in the scene"
+    );
+    let all: BTreeSet<i64> = bed.iter().map(|p| p.id).collect();
+    assert_eq!(
+        &left | &gone,
+        all,
+        "every particle is in the scene or in removed.csv"
+    );
+    assert!(removed
+        .iter()
+        .all(|r| r.2 > 0.0 && r.0 > 0.0 && r.0 <= 40.0));
+    assert!(
+        removed.windows(2).all(|w| w[0].0 <= w[1].0),
+        "rows in the order the particles left"
+    );
+
+    // The series counts the particles left at each row.
+    for (t, particles) in particles_column(&out) {
+        let before = removed.iter().filter(|r| r.0 <= t + 1e-9).count();
+        assert_eq!(particles as usize, 1200 - before, "t = {t}");
+    }
+
+    // The mass flow over the middle of the discharge is steady (a silo's rate does not
+    // depend on its fill height): its two halves agree within 10%.
+    let mass_between = |a: f64, b: f64| -> f64 {
+        removed
+            .iter()
+            .filter(|r| r.0 > a && r.0 <= b)
+            .map(|r| r.2)
+            .sum()
+    };
+    let (first, second) = (
+        mass_between(10.0, 25.0) / 15.0,
+        mass_between(25.0, 40.0) / 15.0,
+    );
+    println!(
+        "{} removed; mass flow {first:.2} and {second:.2} m0/t0 over 10-25 and 25-40 t0",
+        removed.len()
+    );
+    assert!(
+        removed.len() > 400 && left.len() > 300,
+        "{} removed",
+        removed.len()
+    );
+    assert!(
+        (first - second).abs() < 0.1 * 0.5 * (first + second),
+        "steady discharge: {first} against {second}"
+    );
+}
+
+#[test]
+fn a_resumed_discharge_writes_what_an_uninterrupted_one_does() {
+    let mut scene = silo(4.0, 4.0, 300, 12.0);
+    scene.run.checkpoint_every = Some(2.0);
+    let bed = settled_bed(&scene);
+    let whole = LoadedScene::from_parts(scene.clone(), bed.clone()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    run(&whole, &dir.path().join("whole"), false);
+
+    // The same run stopped at 7 t0 (after particles left), then extended to 12 t0.
+    let mut first = scene.clone();
+    first.run.duration = 7.0;
+    let parts = dir.path().join("parts");
+    run(
+        &LoadedScene::from_parts(first, bed.clone()).unwrap(),
+        &parts,
+        false,
+    );
+    assert!(
+        !removals(&parts).is_empty(),
+        "particles left before the stop"
+    );
+    run(&LoadedScene::from_parts(scene, bed).unwrap(), &parts, true);
+
+    for file in ["series.csv", "removed.csv"] {
+        let (a, b) = (
+            std::fs::read(dir.path().join("whole").join(file)).unwrap(),
+            std::fs::read(parts.join(file)).unwrap(),
+        );
+        assert!(a == b, "{file} differs after the resume");
+    }
+}
+
+#[test]
+fn bad_sinks_are_refused_naming_the_key_and_the_fix() {
+    let refused = |text: &str| -> String {
+        let mut scene = silo(4.0, 4.0, 10, 1.0);
+        let sink: bnp::scene::SinkParams = toml::from_str(text).unwrap();
+        scene.sink = Some(sink);
+        scene.validate().unwrap_err().to_string()
+    };
+    assert!(refused("").contains("sink") && refused("").contains("give z"));
+    let half_box = refused("min = [0, 0, 0]");
+    assert!(half_box.contains("sink.max"), "{half_box}");
+    let inverted = refused("min = [1, 0, 0]\nmax = [0, 1, 1]");
+    assert!(
+        inverted.contains("sink.min") && inverted.contains("min < max"),
+        "{inverted}"
+    );
+    let unknown = toml::from_str::<bnp::scene::SinkParams>("height = 3").unwrap_err();
+    assert!(unknown.to_string().contains("height"), "{unknown}");
+
+    let mut impulse = silo(4.0, 4.0, 10, 1.0);
+    impulse.boundary.clear();
+    impulse.run.mode = bnp::scene::Mode::Impulse;
+    let e = impulse.validate().unwrap_err().to_string();
+    assert!(e.contains("sink") && e.contains("dem"), "{e}");
+
+    let mut framed = silo(4.0, 4.0, 10, 1.0);
+    framed.run.frames_every = Some(bnp::scene::Interval::Time(0.5));
+    let e = framed.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("run.frames_every") && e.contains("[sink]"),
+        "{e}"
+    );
+
+    // A packed particle already below the sink would leave at once.
+    let scene = silo(4.0, 4.0, 1, 1.0);
+    let below = common::particle(
+        1,
+        "small",
+        0.5,
+        rapier3d_f64::math::Vector::new(0.0, 0.0, -5.0),
+        rapier3d_f64::math::Vector::ZERO,
+    );
+    let e = LoadedScene::from_parts(scene, vec![below])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("starts in the sink") && e.contains("sink.z"),
+        "{e}"
+    );
+
+    // A hole as wide as its disk is no floor.
+    let mut wide = silo(4.0, 4.0, 10, 1.0);
+    wide.boundary[1].hole_radius = Some(4.0);
+    let e = wide.validate().unwrap_err().to_string();
+    assert!(e.contains("boundary.floor.hole_radius"), "{e}");
+}
