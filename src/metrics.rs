@@ -138,17 +138,7 @@ fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
 
 /// Least-squares slope of y against x (None below two points).
 pub(crate) fn slope(points: &[(f64, f64)]) -> Option<f64> {
-    if points.len() < 2 {
-        return None;
-    }
-    let n = points.len() as f64;
-    let (mx, my) = points
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
-    let (sxy, sxx) = points.iter().fold((0.0, 0.0), |(a, b), (x, y)| {
-        (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
-    });
-    Some(sxy / sxx)
+    crate::line_fit::fit_line(points).map(|fit| fit.slope)
 }
 
 /// The bed's take-off and landing phases in cycle `k`, whose rows are `rows` (None without a

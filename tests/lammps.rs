@@ -216,7 +216,9 @@ fn every_committed_scene_exports_a_deck_lammps_accepts() {
     let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let dir = tempfile::tempdir().unwrap();
     let mut count = 0;
-    for entry in std::fs::read_dir(&scenes).unwrap() {
+    let paper_s_and_beyond = (std::fs::read_dir(&scenes).unwrap())
+        .chain(std::fs::read_dir(scenes.join("boundaries")).unwrap());
+    for entry in paper_s_and_beyond {
         let path = entry.unwrap().path();
         if path.extension().is_none_or(|x| x != "toml") {
             continue;
@@ -261,7 +263,91 @@ fn every_committed_scene_exports_a_deck_lammps_accepts() {
         );
         count += 1;
     }
-    assert!(count >= 14);
+    assert!(count >= 18, "{count} decks");
+}
+
+#[test]
+fn a_silo_discharges_in_lammps_as_in_bnp() {
+    // The region export's check on physics: a silo of diameter 10, 1200 spheres, its floor's
+    // orifice of 5 d0 a flat cone region in LAMMPS; the particles gone after 20 t0 agree.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root.join("scenes/boundaries/silo.toml"))
+        .unwrap()
+        .replace("../packings/silo.csv", "silo.csv");
+    let scene = write(dir.path(), "silo.toml", &text);
+    let small: Vec<String> = [
+        "species.small.count=1200",
+        "boundary.tube.radius=5",
+        "boundary.floor.radius=5",
+        "boundary.floor.hole_radius=2.5",
+        "boundary.shutter.radius=2.5",
+        "run.duration=20",
+        "run.snapshots=[]",
+    ]
+    .iter()
+    .flat_map(|o| ["--set".to_string(), o.to_string()])
+    .collect();
+    bnp()
+        .args([
+            "prepare",
+            "--quiet",
+            "--max-time",
+            "30",
+            "--kinetic-energy",
+            "1e-4",
+        ])
+        .args(["--allow-unrelaxed", "--out"])
+        .arg(dir.path().join("silo.csv"))
+        .arg(&scene)
+        .args(&small)
+        .assert()
+        .success();
+    bnp()
+        .args(["run", "--quiet", "--out"])
+        .arg(dir.path().join("bnp"))
+        .arg(&scene)
+        .args(&small)
+        .assert()
+        .success();
+    bnp()
+        .args(["export", "lammps", "--out"])
+        .arg(dir.path().join("lammps"))
+        .arg(&scene)
+        .args(&small)
+        .assert()
+        .success();
+    let output = std::process::Command::new(lmp())
+        .args(["-in", "in.bnp", "-log", "none"])
+        .current_dir(dir.path().join("lammps"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}");
+    let lammps_left: f64 = (stdout.lines())
+        .find_map(|l| {
+            l.strip_prefix("Loop time of ")?
+                .split(" with ")
+                .nth(1)?
+                .split(' ')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .expect("LAMMPS reports the atoms left");
+    let bnp_left = read_series(&dir.path().join("bnp/series.csv"))
+        .last()
+        .unwrap()["particles"];
+    let (bnp_out, lammps_out) = (1200.0 - bnp_left, 1200.0 - lammps_left);
+    println!("after 20 t0: {bnp_out} particles left the silo in bnp, {lammps_out} in LAMMPS");
+    assert!(bnp_out > 150.0, "the silo flows: {bnp_out}");
+    // Grains leave one at a time: two counts of a flow agree to about the square root of
+    // their sum (14 here), so three of those is the test; a clogged orifice or a wall where
+    // the hole is would be off by far more.
+    assert!(
+        (bnp_out - lammps_out).abs() < 3.0 * (bnp_out + lammps_out).sqrt(),
+        "bnp {bnp_out} against LAMMPS {lammps_out}"
+    );
 }
 
 #[test]

@@ -13,8 +13,10 @@
 //! empty) and writes a `dump custom` + `dump local` pair at each snapshot time for
 //! `bnp analyze --format lammps`.
 
+use crate::contact::law::LawParams;
 use crate::output::SeriesColumn;
 use crate::scene::{ForceModel, LoadedScene, Scene};
+use rapier3d_f64::math::Vector;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -120,19 +122,15 @@ fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
             key: "vibration.changes".into(),
         });
     }
-    if let Some(b) = scene.boundary.first() {
-        return Err(ExportError::Unsupported {
-            feature: format!("the scene's [[boundary]] list (`{}` first)", b.name),
-            why: "the deck writes the paper's container only; fix wall/gran/region for planes, cylinders, cones and boxes is not written yet".into(),
-            key: format!("boundary.{}", b.name),
-        });
-    }
     if scene.sink.is_some() {
-        return Err(ExportError::Unsupported {
-            feature: "the scene's [sink]".into(),
-            why: "the deck does not delete particles yet (it would need a deleting region and thermo_modify lost ignore)".into(),
-            key: "sink".into(),
-        });
+        if scene.boundary.is_empty() {
+            return Err(ExportError::Unsupported {
+                feature: "a [sink] under the paper's container".into(),
+                why: "the deck runs the paper's container in its own frame, where the box floor that removes particles would move".into(),
+                key: "sink".into(),
+            });
+        }
+        warnings.push("particles past the [sink] leave the box and are lost (thermo_modify lost ignore), at the next reneighbouring rather than the step they cross it; series.csv has no particles column".into());
     }
     if scene.vibration.is_some() {
         warnings.push("run in the container's frame (gravity g - A omega^2 sin(omega t), walls still); dumps hold container-frame z and vz, series.csv the lab frame".into());
@@ -146,10 +144,14 @@ fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
             ));
         }
     }
-    warnings.push(format!(
-        "the cylinder is infinite in LAMMPS (zcylinder); bnp's is {} d0 tall",
-        scene.container.height
-    ));
+    if scene.boundary.is_empty() {
+        warnings.push(format!(
+            "the cylinder is infinite in LAMMPS (zcylinder); bnp's is {} d0 tall",
+            scene.container.height
+        ));
+    } else {
+        warnings.push("the [[boundary]] walls are fix wall/gran/region, in the lab frame: dumps hold lab-frame positions".into());
+    }
     Ok(warnings)
 }
 
@@ -165,7 +167,7 @@ pub fn export_lammps(loaded: &LoadedScene, out: &Path) -> Result<ExportedDeck, E
     let data = out.join("data.bnp");
     std::fs::write(&data, data_file(loaded)).map_err(io(&data))?;
     let input = out.join("in.bnp");
-    std::fs::write(&input, input_deck(loaded, &warnings)).map_err(io(&input))?;
+    std::fs::write(&input, input_deck(loaded, &warnings)?).map_err(io(&input))?;
     // The resolved scene, so `bnp import lammps` can turn the outputs into a bnp run directory.
     let scene_path = out.join("scene.toml");
     std::fs::write(&scene_path, loaded.scene.to_resolved_toml()).map_err(io(&scene_path))?;
@@ -199,15 +201,19 @@ fn data_file(loaded: &LoadedScene) -> String {
         loaded.particles.len(),
         scene.species.len()
     );
+    let (lo, hi) = if scene.boundary.is_empty() {
+        (
+            Vector::new(-r - 1.0, -r - 1.0, -amplitude - 1.0),
+            Vector::new(r + 1.0, r + 1.0, top + amplitude + 10.0),
+        )
+    } else {
+        let positions: Vec<Vector> = loaded.particles.iter().map(|p| p.position).collect();
+        super::regions::deck_box(scene, &positions)
+    };
     let _ = writeln!(
         s,
         "{:e} {:e} xlo xhi\n{:e} {:e} ylo yhi\n{:e} {:e} zlo zhi\n",
-        -r - 1.0,
-        r + 1.0,
-        -r - 1.0,
-        r + 1.0,
-        -amplitude - 1.0,
-        top + amplitude + 10.0
+        lo.x, hi.x, lo.y, hi.y, lo.z, hi.z
     );
     let _ = writeln!(s, "Atoms # sphere\n");
     for p in &loaded.particles {
@@ -252,7 +258,7 @@ fn data_file(loaded: &LoadedScene) -> String {
 }
 
 /// The input deck. `lmp -in in.bnp -var dry 1` stops after setting up (run 0).
-fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
+fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> Result<String, ExportError> {
     let scene = &loaded.scene;
     let dt = loaded.dt();
     let c = &scene.contact;
@@ -313,31 +319,61 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
             pair_factor
         )
     );
-    let wall_args = coefficients(
-        w.kn,
-        scene.wall_kt(),
-        w.gamma_n,
-        w.gamma_t,
-        w.mu,
-        wall_factor,
-    );
     let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| {
         (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency)
     });
-    let _ = writeln!(s, "fix base all wall/gran {wall_args} zplane 0.0 NULL");
-    let _ = writeln!(
-        s,
-        "fix wall all wall/gran {wall_args} zcylinder {:e}",
-        scene.container.diameter / 2.0
-    );
-    let _ = writeln!(s, "variable base_z equal {amplitude:e}*sin({omega:e}*time)\nvariable base_vz equal {:e}*cos({omega:e}*time)", amplitude * omega);
-    let _ = writeln!(
-        s,
-        "variable gravity equal {:e}-{:e}*sin({omega:e}*time)",
-        scene.gravity.g,
-        amplitude * omega * omega
-    );
-    let _ = writeln!(s, "fix gravity all gravity v_gravity vector 0 0 -1");
+    if scene.boundary.is_empty() {
+        let wall_args = coefficients(
+            w.kn,
+            scene.wall_kt(),
+            w.gamma_n,
+            w.gamma_t,
+            w.mu,
+            wall_factor,
+        );
+        let _ = writeln!(s, "fix base all wall/gran {wall_args} zplane 0.0 NULL");
+        let _ = writeln!(
+            s,
+            "fix wall all wall/gran {wall_args} zcylinder {:e}",
+            scene.container.diameter / 2.0
+        );
+        let _ = writeln!(s, "variable base_z equal {amplitude:e}*sin({omega:e}*time)\nvariable base_vz equal {:e}*cos({omega:e}*time)", amplitude * omega);
+        // The deck runs in the container's frame, which moves with the base.
+        let _ = writeln!(
+            s,
+            "variable frame_z equal v_base_z\nvariable frame_vz equal v_base_vz"
+        );
+        let _ = writeln!(
+            s,
+            "variable gravity equal {:e}-{:e}*sin({omega:e}*time)",
+            scene.gravity.g,
+            amplitude * omega * omega
+        );
+        let _ = writeln!(s, "fix gravity all gravity v_gravity vector 0 0 -1");
+    } else {
+        let walls = super::regions::boundary_walls(scene, |law: &LawParams| {
+            coefficients(
+                law.kn,
+                law.kt,
+                law.gamma_n,
+                law.gamma_t,
+                law.mu,
+                wall_factor,
+            )
+        })?;
+        s.push_str(&walls);
+        // The lab frame; the series' base is the scene's vertical sine, if it has one.
+        let drive = crate::world::Drive::of_scene(scene);
+        let segment = drive.segments()[0];
+        let (a, w) = (segment.amplitude, segment.omega);
+        let _ = writeln!(s, "variable base_z equal {a:e}*sin({w:e}*time)\nvariable base_vz equal {:e}*cos({w:e}*time)", a * w);
+        let _ = writeln!(s, "variable frame_z equal 0\nvariable frame_vz equal 0");
+        let _ = writeln!(
+            s,
+            "fix gravity all gravity {:e} vector 0 0 -1",
+            scene.gravity.g
+        );
+    }
     if scene.damping.background > 0.0 {
         let _ = writeln!(
             s,
@@ -351,7 +387,7 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> String {
     write_snapshot_section(&mut s, loaded);
     let _ = writeln!(s, "if \"${{dry}} == 1\" then \"run 0\" \"quit\"");
     let _ = writeln!(s, "run {total_steps}");
-    s
+    Ok(s)
 }
 
 /// The deck's series: a variable per column of bnp's `series.csv` it can compute (lab frame),
@@ -360,7 +396,6 @@ fn write_series_section(s: &mut String, loaded: &LoadedScene) {
     let scene = &loaded.scene;
     let unit = scene.time_unit();
     let series_every = ((scene.run.series_every * unit / loaded.dt()).round() as u64).max(1);
-    let n = loaded.particles.len();
     let large_type = scene.large_species().map(|k| k + 1);
     let _ = writeln!(
         s,
@@ -377,7 +412,7 @@ fn write_series_section(s: &mut String, loaded: &LoadedScene) {
     let small_group = match large_type {
         Some(t) => {
             let _ = writeln!(s, "group large type {t}\ngroup small subtract all large");
-            let _ = writeln!(s, "variable large_z equal xcm(large,z)+v_base_z\nvariable large_vz equal vcm(large,z)+v_base_vz");
+            let _ = writeln!(s, "variable large_z equal xcm(large,z)+v_frame_z\nvariable large_vz equal vcm(large,z)+v_frame_vz");
             "small"
         }
         None => {
@@ -388,14 +423,20 @@ fn write_series_section(s: &mut String, loaded: &LoadedScene) {
             "all"
         }
     };
-    let _ = writeln!(s, "variable small_com_z equal xcm({small_group},z)+v_base_z\nvariable small_com_vz equal vcm({small_group},z)+v_base_vz");
-    let _ = writeln!(s, "variable coordination equal c_contact_sum/{n}\nvariable contacts equal round(c_contact_sum/2)");
+    let _ = writeln!(s, "variable small_com_z equal xcm({small_group},z)+v_frame_z\nvariable small_com_vz equal vcm({small_group},z)+v_frame_vz");
+    let _ = writeln!(s, "variable coordination equal c_contact_sum/count(all)\nvariable contacts equal round(c_contact_sum/2)");
     // Lab-frame kinetic energy from the container-frame one: + V P_z + M V^2 / 2.
-    let _ = writeln!(s, "variable kinetic_energy equal c_translational+c_rotational+v_base_vz*mass(all)*vcm(all,z)+0.5*mass(all)*v_base_vz^2");
-    let _ = writeln!(s, "thermo_modify norm no");
+    let _ = writeln!(s, "variable kinetic_energy equal c_translational+c_rotational+v_frame_vz*mass(all)*vcm(all,z)+0.5*mass(all)*v_frame_vz^2");
+    // (thermo_style resets thermo_modify's settings, so they follow it.) Particles past a
+    // sink leave the box and are lost, which is no error.
+    let lost = if scene.sink.is_some() {
+        " lost ignore"
+    } else {
+        ""
+    };
     let _ = writeln!(
         s,
-        "thermo {series_every}\nthermo_style custom step time c_contact_sum"
+        "thermo {series_every}\nthermo_style custom step time c_contact_sum\nthermo_modify norm no{lost}"
     );
     let row: Vec<String> = SeriesColumn::ALL
         .map(|c| {

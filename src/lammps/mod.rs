@@ -4,4 +4,5 @@
 
 pub mod deck;
 pub mod import;
+mod regions;
 pub mod vs_lammps;
