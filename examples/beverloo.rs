@@ -3,6 +3,8 @@
 //! bulk density from its packing, and C and k fitted with their errors.
 //!
 //!     cargo run --release --example beverloo SWEEP_DIR
+//!
+//! Also draws the flows against D with the fit and the literature's law: SWEEP_DIR/beverloo.svg.
 
 use bnp::discharge::{bulk_density, fit_beverloo, steady_discharge};
 use bnp::scene::{load_scene, read_packing};
@@ -16,8 +18,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     cases.sort();
     let mut flows = Vec::new();
+    // Half the difference of each flow's two halves: how steady it was.
+    let mut spreads = Vec::new();
     let mut rho_b = f64::NAN;
     let mut g = 1.0;
+    let mut silo_radius = f64::NAN;
     println!("case,D_d0,discharged_m0,window_start_t0,window_end_t0,W_m0_per_t0,W_first_half,W_second_half");
     for case in &cases {
         let loaded = load_scene(&case.join("scene.toml"), &[])?;
@@ -37,14 +42,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let packing = read_packing(&loaded.base_dir.join(scene.packing.file.as_ref().unwrap()))?;
         let masses: Vec<f64> = packing.iter().map(mass).collect();
         let heights: Vec<f64> = packing.iter().map(|p| p.position.z).collect();
-        // The bed's bulk density between 3 d0 above the floor and 3 d0 below its surface.
-        let top = heights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        rho_b = bulk_density(
-            &heights,
-            &masses,
-            tube.radius.unwrap_or(0.0),
-            (3.0, top - 3.0),
-        );
+        silo_radius = tube.radius.unwrap_or(f64::NAN);
+        rho_b = bulk_density(&heights, &masses, silo_radius);
         let mut reader = csv::Reader::from_path(case.join("removed.csv"))?;
         let removed: Vec<(f64, f64)> = reader
             .deserialize::<(f64, i64, f64)>()
@@ -58,6 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     d.discharged, d.window.0, d.window.1, d.rate, d.halves.0, d.halves.1
                 );
                 flows.push((orifice, d.rate));
+                spreads.push(0.5 * (d.halves.0 - d.halves.1).abs());
             }
             None => println!(
                 "{name},{orifice},{},,,,,(clogged or too few removals)",
@@ -66,14 +66,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!("bulk density rho_b = {rho_b:.4} m0/d0^3");
-    let fit = fit_beverloo(&flows, rho_b, g, 1.0).ok_or("fewer than two orifices flowed")?;
-    println!(
-        "Beverloo fit over {} orifices: C = {:.3} +- {:.3}, k = {:.2} +- {:.2}",
-        flows.len(),
-        fit.c,
-        fit.c_error,
-        fit.k,
-        fit.k_error
-    );
+    // All orifices, and those the silo is wide enough for by the usual rule (silo diameter
+    // at least 2.5 D: Nedderman, Statics and Kinematics of Granular Materials, 1992).
+    let narrow: Vec<(f64, f64)> = (flows.iter().copied())
+        .filter(|&(o, _)| 2.0 * silo_radius >= 2.5 * o)
+        .collect();
+    let mut fitted = None;
+    for (which, flows) in [("all", &flows), ("D <= silo diameter / 2.5", &narrow)] {
+        let fit = fit_beverloo(flows, rho_b, g, 1.0).ok_or("fewer than two orifices flowed")?;
+        fitted.get_or_insert(fit);
+        println!(
+            "Beverloo fit, {which} ({} orifices): C = {:.3} +- {:.3}, k = {:.2} +- {:.2}",
+            flows.len(),
+            fit.c,
+            fit.c_error,
+            fit.k,
+            fit.k_error
+        );
+    }
+    let fit = fitted.expect("fitted above");
+    let law = |c: f64, k: f64| -> Vec<(f64, f64, f64)> {
+        (0..=12)
+            .map(|n| 4.0 + 0.5 * n as f64)
+            .map(|o| (o, c * rho_b * g.sqrt() * (o - k).max(0.0).powf(2.5), 0.0))
+            .collect()
+    };
+    let measured = (flows.iter().zip(&spreads)).map(|(&(o, w), &s)| (o, w, s)).collect();
+    let path = bnp::plot::plot_spread(
+        &sweep.join("beverloo.svg"),
+        "silo discharge: mass flow against orifice diameter",
+        ("orifice diameter D (d0)", "mass flow W (m0/t0)"),
+        &[
+            ("bnp (bars: half the difference of the two halves)".into(), measured),
+            (format!("fit: C = {:.3}, k = {:.2}", fit.c, fit.k), law(fit.c, fit.k)),
+            ("Beverloo 1961: C = 0.58, k = 1.5".into(), law(0.58, 1.5)),
+        ],
+    )?;
+    println!("plot: {}", path.display());
     Ok(())
 }

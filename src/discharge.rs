@@ -91,15 +91,14 @@ pub fn fit_beverloo(flows: &[(f64, f64)], rho_b: f64, g: f64, d: f64) -> Option<
     })
 }
 
-/// The bulk density of the particles (centre heights `z`, masses `mass`) whose centres lie in
-/// the slab `from`..`to` of a cylinder of radius `radius`: their mass over the slab's volume,
-/// m0/d0^3.
-pub fn bulk_density(z: &[f64], mass: &[f64], radius: f64, (from, to): (f64, f64)) -> f64 {
-    let inside: f64 = (z.iter().zip(mass))
-        .filter(|(&z, _)| z >= from && z < to)
-        .map(|(_, &m)| m)
-        .sum();
-    inside / (std::f64::consts::PI * radius * radius * (to - from))
+/// The bulk density of a bed of particles (centre heights `z`, masses `mass`) resting on a
+/// floor at z = 0 in a cylinder of radius `radius`, m0/d0^3: its mass over the volume it fills,
+/// the bed taken as uniform up to twice its mass-weighted mean centre height. (A slab's count
+/// depends on where its edges cut the bed's layers, by several percent in a settled bed.)
+pub fn bulk_density(z: &[f64], mass: &[f64], radius: f64) -> f64 {
+    let total: f64 = mass.iter().sum();
+    let mean_height = z.iter().zip(mass).map(|(z, m)| z * m).sum::<f64>() / total;
+    total / (std::f64::consts::PI * radius * radius * 2.0 * mean_height)
 }
 
 #[cfg(test)]
@@ -149,11 +148,12 @@ mod tests {
     }
 
     #[test]
-    fn the_bulk_density_of_a_cubic_lattice_is_one_particle_per_cell() {
+    fn the_bulk_density_of_a_uniform_column_is_its_mass_over_its_volume() {
+        // One particle of mass pi per unit height, from 0.5 to 99.5, in a cylinder of radius 1:
+        // the column fills 0..100 with density 1.
         let z: Vec<f64> = (0..100).map(|k| k as f64 + 0.5).collect();
-        // One particle of mass pi per unit height in a cylinder of radius 1: density 1.
         let mass = vec![std::f64::consts::PI; 100];
-        let rho = bulk_density(&z, &mass, 1.0, (10.0, 60.0));
+        let rho = bulk_density(&z, &mass, 1.0);
         assert!((rho - 1.0).abs() < 1e-12, "{rho}");
     }
 }
