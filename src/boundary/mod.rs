@@ -3,6 +3,7 @@
 //! that frame moves, [`params`] the `[[boundary]]` table of a scene and its checks, [`set`]
 //! a scene's boundaries at run time.
 
+pub mod mesh;
 pub mod motion;
 pub mod params;
 pub mod set;

@@ -22,7 +22,7 @@ pub enum ShapeKind {
     Cone,
     /// `shape = "sphere"`.
     Sphere,
-    /// `shape = "mesh"` (refused until meshes are read).
+    /// `shape = "mesh"`: an OBJ or STL file.
     Mesh,
 }
 
@@ -102,6 +102,13 @@ pub struct BoundaryParams {
     pub inside: Option<bool>,
     /// mesh: OBJ or STL file, relative to the scene.
     pub file: Option<String>,
+    /// mesh: the factor its vertices are multiplied by (default 1).
+    pub scale: Option<f64>,
+    /// mesh: added to its scaled vertices, d0 (default none).
+    pub offset: Option<[f64; 3]>,
+    /// mesh: touched from both sides (default false: from the side its triangles' winding
+    /// faces, counter-clockwise seen from the particles).
+    pub two_sided: Option<bool>,
     /// Per-boundary law overrides (default `[wall]`): m0 g / d0.
     pub kn: Option<f64>,
     /// m0 g / d0.
@@ -137,8 +144,9 @@ pub struct Boundary {
 }
 
 impl BoundaryParams {
-    /// The checked boundary, with gravity `g` (Gamma's unit).
-    pub fn checked(&self, g: f64) -> Result<Boundary, SceneError> {
+    /// The checked boundary, with gravity `g` (Gamma's unit), for particles of radius up to
+    /// `max_radius` (a mesh's candidate grid reaches that far).
+    pub fn checked(&self, g: f64, max_radius: f64) -> Result<Boundary, SceneError> {
         let key = |k: &str| format!("boundary.{}.{k}", self.name);
         let invalid = |k: &str, message: String| SceneError::Invalid {
             key: key(k),
@@ -250,10 +258,29 @@ impl BoundaryParams {
                 inside: inside(false),
             },
             ShapeKind::Mesh => {
-                return Err(invalid(
-                    "shape",
-                    "mesh boundaries are not available yet; use an analytic shape".into(),
-                ))
+                let file = self.file.as_ref().ok_or_else(|| {
+                    invalid("file", "a mesh boundary needs `file` = \"NAME.obj\" or \"NAME.stl\" (relative to the scene)".into())
+                })?;
+                let scale = match self.scale {
+                    None => 1.0,
+                    s => positive("scale", s)?,
+                };
+                let offset = match self.offset {
+                    None => Vector::ZERO,
+                    o => vector("offset", o)?,
+                };
+                let mesh = super::mesh::TriangleMesh::read(
+                    std::path::Path::new(file),
+                    scale,
+                    offset,
+                    max_radius,
+                )
+                .map_err(|e| invalid("file", e))?;
+                Shape::Mesh {
+                    mesh: std::sync::Arc::new(mesh),
+                    offset: Vector::ZERO,
+                    two_sided: self.two_sided.unwrap_or(false),
+                }
             }
         };
         Ok(Boundary {
@@ -348,7 +375,7 @@ mod tests {
 
     fn boundary(text: &str) -> Result<Boundary, String> {
         let params: BoundaryParams = toml::from_str(text).map_err(|e| e.to_string())?;
-        params.checked(1.0).map_err(|e| e.to_string())
+        params.checked(1.0, 0.5).map_err(|e| e.to_string())
     }
 
     #[test]

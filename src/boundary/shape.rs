@@ -82,6 +82,15 @@ pub enum Shape {
         /// Whether the particles are inside it.
         inside: bool,
     },
+    /// A triangle mesh (`mesh::TriangleMesh`), moved by `offset`.
+    Mesh {
+        /// The triangles, in the mesh's own frame, shared by every placed copy.
+        mesh: std::sync::Arc<super::mesh::TriangleMesh>,
+        /// Where the mesh's frame is, d0 (a translating boundary's placement).
+        offset: Vector,
+        /// Touched from both sides, not only its front.
+        two_sided: bool,
+    },
     /// A sphere: an obstacle (`inside` false) or a spherical container.
     Sphere {
         /// Centre, d0.
@@ -146,6 +155,7 @@ impl Shape {
             | Shape::Box { center, .. }
             | Shape::Cone { center, .. }
             | Shape::Sphere { center, .. } => *center += d,
+            Shape::Mesh { offset, .. } => *offset += d,
         }
         moved
     }
@@ -158,6 +168,7 @@ impl Shape {
             Shape::Cylinder { .. } | Shape::Cone { .. } => 3,
             Shape::Box { inside: true, .. } => 6,
             Shape::Box { inside: false, .. } => 1,
+            Shape::Mesh { .. } => super::mesh::MESH_SLOTS,
         }
     }
 
@@ -361,6 +372,18 @@ impl Shape {
                 };
                 out.extend(touch_face(0, x, a, distance, normal));
             }),
+            Shape::Mesh {
+                ref mesh,
+                offset,
+                two_sided,
+            } => each_sphere!(|x, a, out| {
+                mesh.touches(x - offset, a, two_sided, |touch| {
+                    out.extend(Some(Touch {
+                        point: touch.point + offset,
+                        ..touch
+                    }))
+                });
+            }),
         }
     }
 
@@ -438,6 +461,11 @@ impl Shape {
         match *self {
             Shape::Plane { point, normal } => (x - point).dot(normal) >= 0.0,
             Shape::Disk { .. } => true,
+            Shape::Mesh {
+                ref mesh,
+                offset,
+                two_sided,
+            } => mesh.holds(x - offset, two_sided),
             Shape::Cylinder {
                 center,
                 axis,

@@ -129,6 +129,12 @@ impl Shape {
                 (center - 0.5 * length * axis, radius_bottom),
                 (center + 0.5 * length * axis, radius_top),
             ),
+            Shape::Mesh {
+                ref mesh, offset, ..
+            } => {
+                s.vertices = mesh.vertices.iter().map(|&v| v + offset).collect();
+                s.triangles = mesh.triangles.clone();
+            }
             Shape::Box { center, size, .. } => {
                 let half = 0.5 * size;
                 let corner = |k: usize| {

@@ -119,6 +119,12 @@ fn region_of(shape: &Shape) -> Result<String, String> {
             center.z,
             side(inside)
         ),
+        Shape::Mesh { ref mesh, .. } => {
+            return Err(format!(
+                "a triangle mesh ({}) has no LAMMPS region (fix wall/gran/region takes analytic regions only)",
+                mesh.file
+            ))
+        }
         Shape::Disk {
             center,
             normal,

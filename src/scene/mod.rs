@@ -664,10 +664,27 @@ pub struct LoadedScene {
 impl Scene {
     /// Parses TOML text; unknown keys and wrong types are errors with the line.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
-        toml::from_str(text).map_err(|e| SceneError::Parse {
+        let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse {
             path: path.to_owned(),
             message: e.to_string(),
-        })
+        })?;
+        Ok(scene.with_files_from(path))
+    }
+
+    /// The scene with its mesh files named from the directory of the scene file at `path`
+    /// (they are relative to it), so the run's recorded scene finds them from anywhere.
+    fn with_files_from(mut self, path: &Path) -> Scene {
+        let dir = path.parent().unwrap_or(Path::new(""));
+        for b in &mut self.boundary {
+            if let Some(file) = b.file.as_mut() {
+                let resolved = dir.join(&*file);
+                *file = std::path::absolute(&resolved)
+                    .unwrap_or(resolved)
+                    .display()
+                    .to_string();
+            }
+        }
+        self
     }
 
     /// The name of [`Scene::time_unit`] in messages: "cycles", or "t0" without vibration.
@@ -781,11 +798,18 @@ impl Scene {
         self.boundary.iter().map(|b| b.name.clone()).collect()
     }
 
+    /// The largest particle radius the species allow, d0.
+    pub fn largest_radius(&self) -> f64 {
+        (self.species.iter())
+            .map(|s| 0.5 * s.diameter * (1.0 + s.polydispersity))
+            .fold(0.0, f64::max)
+    }
+
     /// The scene's `[[boundary]]` list, checked (errors name `boundary.<name>.<key>`).
     pub fn boundaries(&self) -> Result<Vec<crate::boundary::Boundary>, SceneError> {
         self.boundary
             .iter()
-            .map(|b| b.checked(self.gravity.g))
+            .map(|b| b.checked(self.gravity.g, self.largest_radius()))
             .collect()
     }
 
@@ -929,12 +953,13 @@ pub fn read_scene(path: &Path, overrides: &[String]) -> Result<Scene, SceneError
         message: e.to_string(),
     })?;
     apply_overrides(&mut table, overrides)?;
-    toml::Value::Table(table)
+    let scene: Scene = toml::Value::Table(table)
         .try_into()
         .map_err(|e: toml::de::Error| SceneError::Override {
             assignment: overrides.join(" "),
             message: e.to_string(),
-        })
+        })?;
+    Ok(scene.with_files_from(path))
 }
 
 /// Reads a scene file, applies overrides, fills defaults, validates, and loads its packing.
