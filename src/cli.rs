@@ -412,6 +412,28 @@ pub enum BenchCommand {
     Tradeoff(BenchTradeoffArgs),
     /// The extremes matrix (kn, dt, gamma_n, mu, mass ratio, mode): what each cell does.
     Stability(BenchStabilityArgs),
+    /// A triangle-mesh tube against the analytic cylinder on the half-depth bed: alternating
+    /// timed pairs and their median ratio.
+    Mesh(BenchMeshArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchMeshArgs {
+    /// The half-depth bed's packing (3801 spheres in the paper's cylinder).
+    #[arg(long, default_value = "scenes/packings/cylinder_3801.csv")]
+    pub packing: PathBuf,
+    /// Quads around the tube (two triangles each).
+    #[arg(long, default_value_t = 100)]
+    pub around: usize,
+    /// Quads along the tube (80 d0 tall).
+    #[arg(long, default_value_t = 50)]
+    pub along: usize,
+    /// Steps per timed run.
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub steps: u64,
+    /// Alternating (analytic, mesh) pairs.
+    #[arg(long, default_value_t = 5)]
+    pub pairs: usize,
 }
 
 #[derive(Debug, Args)]

@@ -63,6 +63,20 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             which: BenchCommand::Analysis(args),
         } => bench_analysis(args),
         Command::Bench {
+            which: BenchCommand::Mesh(args),
+        } => {
+            let report = bnp::bench::mesh::bench_mesh(
+                &args.packing,
+                args.around,
+                args.along,
+                args.steps,
+                args.pairs.max(1),
+            )
+            .map_err(anyhow::Error::msg)?;
+            println!("{report}");
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench {
             which: BenchCommand::InRun(args),
         } => bench_in_run(args),
         Command::Bench {

@@ -6,6 +6,7 @@
 pub mod analysis;
 pub mod dem;
 pub mod in_run;
+pub mod mesh;
 pub mod scaling;
 pub mod stability;
 pub mod tradeoff;

@@ -1,10 +1,12 @@
 //! Triangle-mesh boundaries (design §10, `shape = "mesh"`): an OBJ or STL file read by `tobj`
 //! or `stl_io`, and where a sphere touches it.
 //!
-//! **Candidates.** A voxel grid over the mesh (cells of [`CELL`] d0) lists, for each cell,
-//! every triangle within reach of any sphere centred in it. A sphere's candidates are then one
-//! lookup: none for the many particles far from the surface, a few triangles near it. The grid
-//! lives in the mesh's own frame, so a moving or turning mesh needs no rebuild.
+//! **Candidates.** A voxel grid over the mesh (cells of [`CELL`] d0, coarser for a mesh so big
+//! that they would exceed [`MAX_CELLS`]) lists, for each cell, every triangle within reach of
+//! any sphere centred in it. A sphere's candidates are then one array lookup: none for the
+//! many particles far from the surface, a few triangles near it, each first checked against
+//! its plane. The grid lives in the mesh's own frame, so a moving or turning mesh needs no
+//! rebuild.
 //!
 //! **One contact per touching feature.** A sphere on a flat surface made of many triangles is
 //! within reach of several of them, but touches the surface once. The triangles are taken
@@ -21,8 +23,9 @@ use super::Touch;
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::Triangle;
 use rapier3d_f64::math::Vector;
-use std::collections::HashMap;
+use smallvec::SmallVec;
 use std::path::Path;
+use std::sync::Arc;
 
 /// History slots per particle on one mesh: the contacts one sphere can have with it at once.
 pub const MESH_SLOTS: usize = 4;
@@ -31,8 +34,11 @@ pub const MESH_SLOTS: usize = 4;
 /// with one surface are a fair part of its radius apart.
 const SAME_POINT: f64 = 1e-7;
 
-/// Edge of a candidate-grid cell, d0.
-const CELL: f64 = 1.0;
+/// Edge of a candidate-grid cell, d0 (at most; see [`MAX_CELLS`]).
+const CELL: f64 = 0.25;
+
+/// Cells of the candidate grid at most (4 bytes each): a larger mesh gets larger cells.
+const MAX_CELLS: f64 = 8e6;
 
 /// Contacts are ordered by their normals' component along this (irrational, so no face of a
 /// meshed box or cylinder is perpendicular to it).
@@ -48,13 +54,60 @@ pub struct TriangleMesh {
     pub vertices: Vec<Vector>,
     /// Each triangle's vertex indices, wound with its normal towards the particles.
     pub triangles: Vec<[u32; 3]>,
+    /// Each triangle's unit normal and the normal's dot with its first vertex (its plane).
+    planes: Vec<(Vector, f64)>,
     /// Each vertex's triangles.
     vertex_triangles: Vec<Vec<u32>>,
-    /// The candidate grid: the lowest cell corner, the cells per axis, and each non-empty
-    /// cell's triangles.
+    /// The candidate grid: the sphere radius it is built for, the lowest cell corner, the cell
+    /// edge, the cells per axis, and each cell's triangles: those of cell c are
+    /// `listed[starts[c]..starts[c + 1]]`.
+    grid_radius: f64,
     origin: Vector,
+    cell: f64,
+    inverse_cell: f64,
     cells: [i64; 3],
-    grid: HashMap<[i64; 3], Vec<u32>>,
+    starts: Vec<u32>,
+    listed: Vec<u32>,
+    /// Per cell: every point of it is in front of every plane of its triangles, so it holds
+    /// any centre there (the guards' check is then one lookup).
+    in_front: Vec<bool>,
+}
+
+/// The meshes read so far in this process, by file, size and time of change, scale, offset
+/// and grid radius: a scene's boundaries are checked and built several times (validation, the
+/// engine, the VTK surfaces), and a large mesh takes a while to read and grid.
+type MeshKey = (
+    std::path::PathBuf,
+    u64,
+    Option<std::time::SystemTime>,
+    [u64; 5],
+);
+static READ_MESHES: std::sync::Mutex<Vec<(MeshKey, Arc<TriangleMesh>)>> =
+    std::sync::Mutex::new(Vec::new());
+
+impl TriangleMesh {
+    /// [`TriangleMesh::read`], once per file and parameters in a process.
+    pub fn read_shared(
+        path: &Path,
+        scale: f64,
+        offset: Vector,
+        grid_radius: f64,
+    ) -> Result<Arc<TriangleMesh>, String> {
+        let meta = std::fs::metadata(path).ok();
+        let key: MeshKey = (
+            path.to_owned(),
+            meta.as_ref().map_or(0, |m| m.len()),
+            meta.and_then(|m| m.modified().ok()),
+            [scale, offset.x, offset.y, offset.z, grid_radius].map(f64::to_bits),
+        );
+        let mut read = READ_MESHES.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, mesh)) = read.iter().find(|(k, _)| *k == key) {
+            return Ok(mesh.clone());
+        }
+        let mesh = Arc::new(TriangleMesh::read(path, scale, offset, grid_radius)?);
+        read.push((key, mesh.clone()));
+        Ok(mesh)
+    }
 }
 
 impl PartialEq for TriangleMesh {
@@ -71,7 +124,7 @@ impl TriangleMesh {
         path: &Path,
         scale: f64,
         offset: Vector,
-        max_radius: f64,
+        grid_radius: f64,
     ) -> Result<TriangleMesh, String> {
         let file = path.display().to_string();
         let extension = path
@@ -84,17 +137,17 @@ impl TriangleMesh {
             _ => return Err(format!("{file}: a mesh file must end in .obj or .stl")),
         };
         let vertices: Vec<Vector> = vertices.into_iter().map(|v| scale * v + offset).collect();
-        TriangleMesh::new(file, vertices, triangles, max_radius)
+        TriangleMesh::new(file, vertices, triangles, grid_radius)
     }
 
     /// The mesh of `vertices` and `triangles`, checked (finite vertices, triangles of three
     /// distinct in-range vertices and a non-zero area), with its candidate grid for spheres of
-    /// radius up to `max_radius`.
+    /// radius `grid_radius`.
     pub fn new(
         file: String,
         vertices: Vec<Vector>,
         triangles: Vec<[u32; 3]>,
-        max_radius: f64,
+        grid_radius: f64,
     ) -> Result<TriangleMesh, String> {
         if let Some(k) = vertices.iter().position(|v| !v.is_finite()) {
             return Err(format!(
@@ -131,16 +184,29 @@ impl TriangleMesh {
                 vertex_triangles[v as usize].push(t as u32);
             }
         }
+        let planes = (triangles.iter())
+            .map(|tri| {
+                let [a, b, c] = tri.map(|v| vertices[v as usize]);
+                let n = (b - a).cross(c - a).normalize();
+                (n, n.dot(a))
+            })
+            .collect();
         let mut mesh = TriangleMesh {
             file,
             vertices,
             triangles,
+            planes,
             vertex_triangles,
             origin: Vector::ZERO,
+            grid_radius,
+            cell: CELL,
+            inverse_cell: 1.0 / CELL,
             cells: [0; 3],
-            grid: HashMap::new(),
+            starts: Vec::new(),
+            listed: Vec::new(),
+            in_front: Vec::new(),
         };
-        mesh.build_grid(max_radius);
+        mesh.build_grid();
         Ok(mesh)
     }
 
@@ -149,10 +215,10 @@ impl TriangleMesh {
         Triangle::new(a, b, c)
     }
 
-    /// Lists in each cell every triangle within reach of a sphere of radius up to
-    /// `max_radius` centred anywhere in the cell.
-    fn build_grid(&mut self, max_radius: f64) {
-        let reach = 0.5 * CELL * 3f64.sqrt() + max_radius + 1e-9;
+    /// Lists in each cell every triangle within reach of a sphere of radius `grid_radius`
+    /// centred anywhere in the cell.
+    fn build_grid(&mut self) {
+        let max_radius = self.grid_radius;
         let (lo, hi) = self.vertices.iter().fold(
             (
                 Vector::splat(f64::INFINITY),
@@ -160,9 +226,16 @@ impl TriangleMesh {
             ),
             |(lo, hi), &v| (lo.min(v), hi.max(v)),
         );
+        let reach_for = |cell: f64| 0.5 * cell * 3f64.sqrt() + max_radius + 1e-9;
+        let volume = |cell: f64| (hi - lo + Vector::splat(2.0 * reach_for(cell))).element_product();
+        self.cell = CELL.max((volume(CELL) / MAX_CELLS).cbrt());
+        self.inverse_cell = 1.0 / self.cell;
+        let reach = reach_for(self.cell);
         self.origin = lo - Vector::splat(reach);
         let span = hi - lo + Vector::splat(2.0 * reach);
-        self.cells = [0, 1, 2].map(|k| (span[k] / CELL).ceil() as i64 + 1);
+        self.cells = [0, 1, 2].map(|k| (span[k] / self.cell).ceil() as i64 + 1);
+        // (cell, triangle) for every triangle within reach of a cell's centre, then grouped.
+        let mut entries: Vec<(u32, u32)> = Vec::new();
         for t in 0..self.triangles.len() as u32 {
             let tri = self.triangle(t);
             let (tlo, thi) = (
@@ -170,53 +243,123 @@ impl TriangleMesh {
                 tri.a.max(tri.b).max(tri.c) + Vector::splat(reach),
             );
             let (c0, c1) = (self.cell_of(tlo), self.cell_of(thi));
-            for i in c0[0]..=c1[0] {
-                for j in c0[1]..=c1[1] {
-                    for k in c0[2]..=c1[2] {
+            for i in c0[0].max(0)..=c1[0].min(self.cells[0] - 1) {
+                for j in c0[1].max(0)..=c1[1].min(self.cells[1] - 1) {
+                    for k in c0[2].max(0)..=c1[2].min(self.cells[2] - 1) {
                         let centre = self.origin
-                            + CELL
+                            + self.cell
                                 * (Vector::new(i as f64, j as f64, k as f64) + Vector::splat(0.5));
                         if tri.distance_to_local_point(centre, true) <= reach {
-                            self.grid.entry([i, j, k]).or_default().push(t);
+                            entries.push((self.cell_index([i, j, k]) as u32, t));
                         }
                     }
                 }
             }
         }
+        entries.sort_unstable();
+        let total = (self.cells[0] * self.cells[1] * self.cells[2]) as usize;
+        self.starts = vec![0; total + 1];
+        for &(c, _) in &entries {
+            self.starts[c as usize + 1] += 1;
+        }
+        for c in 0..total {
+            self.starts[c + 1] += self.starts[c];
+        }
+        self.listed = entries.into_iter().map(|(_, t)| t).collect();
+        self.in_front = (0..total)
+            .map(|c| {
+                let (i, j, k) = (
+                    c as i64 / (self.cells[1] * self.cells[2]),
+                    c as i64 / self.cells[2] % self.cells[1],
+                    c as i64 % self.cells[2],
+                );
+                let corner = self.origin + self.cell * Vector::new(i as f64, j as f64, k as f64);
+                let list = &self.listed[self.starts[c] as usize..self.starts[c + 1] as usize];
+                list.iter().all(|&t| {
+                    let (n, offset) = self.planes[t as usize];
+                    (0..8).all(|bits| {
+                        let d = Vector::new(
+                            (bits & 1) as f64,
+                            (bits >> 1 & 1) as f64,
+                            (bits >> 2) as f64,
+                        );
+                        n.dot(corner + self.cell * d) >= offset
+                    })
+                })
+            })
+            .collect();
     }
 
-    fn cell_of(&self, x: Vector) -> [i64; 3] {
-        let c = (x - self.origin) / CELL;
-        [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
-    }
-
-    /// The triangles a sphere centred at `x` may touch.
+    /// The cell of `x` (-1 on an axis where it lies before the grid). Truncation, not
+    /// `floor`: without SSE4.1 `floor` is a library call, and this runs for every particle on
+    /// every step.
     #[inline]
-    fn candidates(&self, x: Vector) -> &[u32] {
-        let c = self.cell_of(x);
+    fn cell_of(&self, x: Vector) -> [i64; 3] {
+        let c = (x - self.origin) * self.inverse_cell;
+        let cell = |v: f64| if v < 0.0 { -1 } else { v as i64 };
+        [cell(c.x), cell(c.y), cell(c.z)]
+    }
+
+    fn cell_index(&self, c: [i64; 3]) -> usize {
+        ((c[0] * self.cells[1] + c[1]) * self.cells[2] + c[2]) as usize
+    }
+
+    /// The triangles of the cell of `x` (none outside the grid).
+    #[inline]
+    fn cell_list(&self, c: [i64; 3]) -> &[u32] {
         if (0..3).any(|k| c[k] < 0 || c[k] >= self.cells[k]) {
             return &[];
         }
-        self.grid.get(&c).map_or(&[], Vec::as_slice)
+        let index = self.cell_index(c);
+        &self.listed[self.starts[index] as usize..self.starts[index + 1] as usize]
+    }
+
+    /// The triangles a sphere of radius `a` centred at `x` may touch. Up to the grid's radius,
+    /// its cell's list; a larger sphere's nearest point to any triangle it touches is within
+    /// the grid's radius of a point within a - grid_radius of its centre, so it takes the
+    /// lists of every cell that near.
+    #[inline]
+    fn candidates(&self, x: Vector, a: f64) -> std::borrow::Cow<'_, [u32]> {
+        if a <= self.grid_radius {
+            return std::borrow::Cow::Borrowed(self.cell_list(self.cell_of(x)));
+        }
+        let spread = Vector::splat(a - self.grid_radius);
+        let (c0, c1) = (self.cell_of(x - spread), self.cell_of(x + spread));
+        let mut all = Vec::new();
+        for i in c0[0]..=c1[0] {
+            for j in c0[1]..=c1[1] {
+                for k in c0[2]..=c1[2] {
+                    all.extend_from_slice(self.cell_list([i, j, k]));
+                }
+            }
+        }
+        all.sort_unstable();
+        all.dedup();
+        std::borrow::Cow::Owned(all)
     }
 
     /// The unit normal of triangle `t` (its winding's, towards the particles).
     fn normal(&self, t: u32) -> Vector {
-        let tri = self.triangle(t);
-        (tri.b - tri.a).cross(tri.c - tri.a).normalize()
+        self.planes[t as usize].0
     }
 
     /// Every contact of the sphere of centre `x` and radius `a` with the mesh (from the front
     /// of each triangle, or either side when `two_sided`), numbered by normal direction, at
     /// most [`MESH_SLOTS`] (the deepest).
     pub fn touches(&self, x: Vector, a: f64, two_sided: bool, mut emit: impl FnMut(Touch)) {
-        let candidates = self.candidates(x);
+        let candidates = self.candidates(x, a);
         if candidates.is_empty() {
             return;
         }
         // Every triangle within reach: (distance, triangle, nearest point), nearest first.
-        let mut near: Vec<(f64, u32, Vector)> = Vec::new();
-        for &t in candidates {
+        let mut near: SmallVec<[(f64, u32, Vector); 8]> = SmallVec::new();
+        for &t in candidates.iter() {
+            // Its plane first: most candidates are further from it than the radius.
+            let (n, offset) = self.planes[t as usize];
+            let height = n.dot(x) - offset;
+            if height.abs() >= a || (!two_sided && height < 0.0) {
+                continue;
+            }
             let q = self.triangle(t).project_local_point(x, true).point;
             let distance = (x - q).length();
             if distance < a && distance > 0.0 && (two_sided || (x - q).dot(self.normal(t)) >= 0.0) {
@@ -224,7 +367,7 @@ impl TriangleMesh {
             }
         }
         near.sort_by(|p, q| p.0.total_cmp(&q.0).then(p.1.cmp(&q.1)));
-        let mut found: Vec<Touch> = Vec::new();
+        let mut found: SmallVec<[Touch; MESH_SLOTS]> = SmallVec::new();
         for &(distance, t, q) in &near {
             // The same point seen from another triangle (a shared edge or vertex, or within
             // round-off of it) is one contact, the nearest triangle's.
@@ -265,27 +408,32 @@ impl TriangleMesh {
         }
     }
 
-    /// The vertices of triangle `t` whose edge or corner the point `q` of the triangle lies
-    /// on (its barycentric weight above a round-off's), none when `q` is inside the face: the
-    /// same point is then seen on the same feature from every triangle that shares it.
-    fn feature_vertices(&self, t: u32, q: Vector) -> Vec<u32> {
+    /// The barycentric weights of the point `q` of triangle `t`'s plane (all positive inside
+    /// it).
+    fn weights(&self, t: u32, q: Vector) -> [f64; 3] {
         let tri = self.triangle(t);
         let n = (tri.b - tri.a).cross(tri.c - tri.a);
         let area = n.length_squared();
-        let weights = [
+        [
             (tri.c - tri.b).cross(q - tri.b).dot(n) / area,
             (tri.a - tri.c).cross(q - tri.c).dot(n) / area,
             (tri.b - tri.a).cross(q - tri.a).dot(n) / area,
-        ];
-        let on: Vec<u32> = (0..3)
+        ]
+    }
+
+    /// The vertices of triangle `t` whose edge or corner the point `q` of the triangle lies
+    /// on (its barycentric weight above a round-off's), none when `q` is inside the face: the
+    /// same point is then seen on the same feature from every triangle that shares it.
+    fn feature_vertices(&self, t: u32, q: Vector) -> SmallVec<[u32; 3]> {
+        let weights = self.weights(t, q);
+        let mut on: SmallVec<[u32; 3]> = (0..3)
             .filter(|&k| weights[k] > 1e-10)
             .map(|k| self.triangles[t as usize][k])
             .collect();
         if on.len() == 3 {
-            Vec::new()
-        } else {
-            on
+            on.clear();
         }
+        on
     }
 
     /// Whether no triangle sharing the vertices `shared` (an edge or a corner of triangle `t`,
@@ -304,21 +452,24 @@ impl TriangleMesh {
             .all(|&n| self.triangle(n).distance_to_local_point(x, true) >= distance)
     }
 
-    /// Whether `x` is on the particles' side: in front of the nearest triangle, or far from
-    /// the surface (no candidate), or anywhere for a two-sided mesh.
+    /// Whether `x` is on the particles' side (for the guards and packing checks): not right
+    /// behind any nearby triangle (its foot on the triangle's plane inside the triangle, less
+    /// than a grid cell's reach behind it), or anywhere for a two-sided mesh. In front of the
+    /// surface every nearby plane is ahead, so most calls compute one dot product per
+    /// candidate.
     pub fn holds(&self, x: Vector, two_sided: bool) -> bool {
         if two_sided {
             return true;
         }
-        let nearest = self.candidates(x).iter().map(|&t| {
-            let tri = self.triangle(t);
-            let q = tri.project_local_point(x, true).point;
-            ((x - q).length(), t, q)
-        });
-        match nearest.min_by(|p, q| p.0.total_cmp(&q.0)) {
-            None => true,
-            Some((_, t, q)) => (x - q).dot(self.normal(t)) >= 0.0,
+        let c = self.cell_of(x);
+        if (0..3).any(|k| c[k] < 0 || c[k] >= self.cells[k]) || self.in_front[self.cell_index(c)] {
+            return true;
         }
+        self.cell_list(c).iter().all(|&t| {
+            let (n, offset) = self.planes[t as usize];
+            let height = n.dot(x) - offset;
+            height >= 0.0 || self.weights(t, x - height * n).iter().any(|&w| w < 0.0)
+        })
     }
 }
 
@@ -336,11 +487,7 @@ fn read_obj(path: &Path) -> Result<(Vec<Vector>, Vec<[u32; 3]>), String> {
     for model in models {
         let m = model.mesh;
         let first = vertices.len() as u32;
-        vertices.extend(
-            m.positions
-                .chunks(3)
-                .map(|p| Vector::new(p[0], p[1], p[2])),
-        );
+        vertices.extend(m.positions.chunks(3).map(|p| Vector::new(p[0], p[1], p[2])));
         triangles.extend(
             m.indices
                 .chunks(3)

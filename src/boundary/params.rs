@@ -144,9 +144,9 @@ pub struct Boundary {
 }
 
 impl BoundaryParams {
-    /// The checked boundary, with gravity `g` (Gamma's unit), for particles of radius up to
-    /// `max_radius` (a mesh's candidate grid reaches that far).
-    pub fn checked(&self, g: f64, max_radius: f64) -> Result<Boundary, SceneError> {
+    /// The checked boundary, with gravity `g` (Gamma's unit); a mesh's candidate grid is built
+    /// for spheres of radius `grid_radius`.
+    pub fn checked(&self, g: f64, grid_radius: f64) -> Result<Boundary, SceneError> {
         let key = |k: &str| format!("boundary.{}.{k}", self.name);
         let invalid = |k: &str, message: String| SceneError::Invalid {
             key: key(k),
@@ -269,15 +269,15 @@ impl BoundaryParams {
                     None => Vector::ZERO,
                     o => vector("offset", o)?,
                 };
-                let mesh = super::mesh::TriangleMesh::read(
+                let mesh = super::mesh::TriangleMesh::read_shared(
                     std::path::Path::new(file),
                     scale,
                     offset,
-                    max_radius,
+                    grid_radius,
                 )
                 .map_err(|e| invalid("file", e))?;
                 Shape::Mesh {
-                    mesh: std::sync::Arc::new(mesh),
+                    mesh,
                     offset: Vector::ZERO,
                     two_sided: self.two_sided.unwrap_or(false),
                 }

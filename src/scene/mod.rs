@@ -798,18 +798,19 @@ impl Scene {
         self.boundary.iter().map(|b| b.name.clone()).collect()
     }
 
-    /// The largest particle radius the species allow, d0.
-    pub fn largest_radius(&self) -> f64 {
+    /// The radius a mesh's candidate grid is built for, d0: the largest the smallest species
+    /// allows (larger spheres look in several cells).
+    pub fn mesh_grid_radius(&self) -> f64 {
         (self.species.iter())
-            .map(|s| 0.5 * s.diameter * (1.0 + s.polydispersity))
-            .fold(0.0, f64::max)
+            .min_by(|a, b| a.diameter.total_cmp(&b.diameter))
+            .map_or(0.5, |s| 0.5 * s.diameter * (1.0 + s.polydispersity))
     }
 
     /// The scene's `[[boundary]]` list, checked (errors name `boundary.<name>.<key>`).
     pub fn boundaries(&self) -> Result<Vec<crate::boundary::Boundary>, SceneError> {
         self.boundary
             .iter()
-            .map(|b| b.checked(self.gravity.g, self.largest_radius()))
+            .map(|b| b.checked(self.gravity.g, self.mesh_grid_radius()))
             .collect()
     }
 
