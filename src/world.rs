@@ -19,6 +19,8 @@ pub const BASE_ID: i64 = -2;
 
 /// Collider user data of the cylinder wall's cuboids (particles carry their index).
 pub(crate) const WALL_TAG: u128 = u128::MAX;
+/// Collider user data of `[[boundary]]` k: this plus k (particles' indices are below it).
+pub(crate) const BOUNDARY_TAG: u128 = 1 << 64;
 /// Collider user data of the base slab.
 pub(crate) const BASE_TAG: u128 = u128::MAX - 1;
 
@@ -405,6 +407,9 @@ pub(crate) struct RapierBodies {
     /// The kinematic base (and the wall, when it moves with the base; a still wall gets a
     /// body of its own that nothing moves).
     pub container_body: RigidBodyHandle,
+    /// A `[[boundary]]` scene's kinematic body of each boundary, in the scene's order (then
+    /// the container's bodies hold no collider).
+    pub boundary_bodies: Vec<RigidBodyHandle>,
 }
 
 impl RapierBodies {
@@ -412,7 +417,11 @@ impl RapierBodies {
     /// hook. (Pairs of two common spheres were once left to their colliders' own material and
     /// rapier's contact recycling: 23% faster, but the resting bed's overlaps doubled, +115%
     /// against the law's instead of +3%: docs/performance.md.)
-    pub fn build(particles: &ParticleSet, container: &Container) -> Self {
+    pub fn build(
+        particles: &ParticleSet,
+        container: &Container,
+        boundaries: Option<&crate::boundary::BoundarySet>,
+    ) -> Self {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut particle_bodies = Vec::with_capacity(particles.len());
@@ -448,16 +457,83 @@ impl RapierBodies {
         } else {
             bodies.insert(RigidBodyBuilder::kinematic_position_based().build())
         };
-        let (base, walls) = container_colliders(container);
-        colliders.insert_with_parent(base, container_body, &mut bodies);
-        for wall in walls {
-            colliders.insert_with_parent(wall, wall_body, &mut bodies);
+        let mut boundary_bodies = Vec::new();
+        match boundaries {
+            None => {
+                let (base, walls) = container_colliders(container);
+                colliders.insert_with_parent(base, container_body, &mut bodies);
+                for wall in walls {
+                    colliders.insert_with_parent(wall, wall_body, &mut bodies);
+                }
+            }
+            Some(set) => {
+                let extents = set.extents_for(&particles.position);
+                for (k, b) in set.boundaries.iter().enumerate() {
+                    let body = bodies.insert(
+                        RigidBodyBuilder::kinematic_position_based()
+                            .pose(rapier_pose(&b.motion.pose(0.0)))
+                            .build(),
+                    );
+                    if !b.shutter {
+                        let collider = boundary_collider(&b.shape, extents[k])
+                            .user_data(BOUNDARY_TAG + k as u128)
+                            .collision_groups(InteractionGroups::new(
+                                CONTAINER_GROUP,
+                                PARTICLE_GROUP,
+                                InteractionTestMode::And,
+                            ))
+                            .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+                            .build();
+                        colliders.insert_with_parent(collider, body, &mut bodies);
+                    }
+                    boundary_bodies.push(body);
+                }
+            }
         }
         RapierBodies {
             bodies,
             colliders,
             particle_bodies,
             container_body,
+            boundary_bodies,
+        }
+    }
+}
+
+/// A boundary frame's pose as rapier's: x_world = R x + (point - R point + translation). The
+/// rotation is built from the axis and angle, continuous in time (a quaternion taken from the
+/// matrix flips sign along the way, and rapier would read the flip as a whole turn in a step).
+pub(crate) fn rapier_pose(pose: &crate::boundary::Pose) -> Pose {
+    let rotation = Rotation::from_axis_angle(pose.axis, pose.angle);
+    Pose::from_parts(
+        pose.point - pose.rotation * pose.point + pose.translation,
+        rotation,
+    )
+}
+
+/// A boundary's collider in its own frame: a half-space for a plane, a ball or a cuboid for a
+/// sphere or box obstacle, and its tessellated surface (`extent` d0 wide where infinite) as a
+/// triangle mesh for the others (containers, tubes, cones, disks, meshes).
+fn boundary_collider(shape: &crate::boundary::Shape, extent: f64) -> ColliderBuilder {
+    use crate::boundary::Shape;
+    match *shape {
+        Shape::Plane { point, normal } => {
+            ColliderBuilder::new(SharedShape::halfspace(normal)).translation(point)
+        }
+        Shape::Sphere {
+            center,
+            radius,
+            inside: false,
+        } => ColliderBuilder::ball(radius).translation(center),
+        Shape::Box {
+            center,
+            size,
+            inside: false,
+        } => ColliderBuilder::cuboid(0.5 * size.x, 0.5 * size.y, 0.5 * size.z).translation(center),
+        _ => {
+            let surface = shape.surface(extent);
+            ColliderBuilder::trimesh(surface.vertices, surface.triangles)
+                .expect("a boundary's surface is a valid triangle mesh")
         }
     }
 }

@@ -39,7 +39,7 @@ fn resting_sphere(theta: f64, kn: f64) -> PackedParticle {
 
 /// The sphere's acceleration down the slope: a least-squares fit of s = c0 + c1 t + a t^2 / 2
 /// to its distance along the slope over t in [2, 20] t0 (after the start's transients).
-fn slope_acceleration(engine: &mut DemEngine, theta: f64) -> f64 {
+fn slope_acceleration(engine: &mut dyn Engine, theta: f64) -> f64 {
     let down = Vector::new(theta.cos(), 0.0, -theta.sin());
     let mut samples = Vec::new();
     while engine.time() < 20.0 {
@@ -126,6 +126,40 @@ fn a_sphere_slides_down_a_steep_incline_at_g_sin_minus_mu_cos() {
         ((a - expected) / expected).abs() < 1e-6,
         "a = {a}, expected {expected}"
     );
+}
+
+#[test]
+fn in_impulse_mode_the_incline_is_a_rapier_half_space_with_the_boundary_s_law() {
+    // rapier's solver: Coulomb friction with no tangential spring, the law's stiffness through
+    // the hook. Rolling comes out within 1e-4 of (5/7) g sin(theta); sliding 1.1% fast, as
+    // if mu were 0.475 for 0.5 (rapier's friction impulse on a sliding contact), so its bound
+    // is 2%.
+    for (theta, expected, bound) in [
+        (
+            20f64.to_radians(),
+            5.0 / 7.0 * 20f64.to_radians().sin(),
+            1e-3,
+        ),
+        (
+            70f64.to_radians(),
+            70f64.to_radians().sin() - 0.5 * 70f64.to_radians().cos(),
+            2e-2,
+        ),
+    ] {
+        let scene = scene_with(&incline(theta));
+        let kn = scene.boundary_law(&scene.boundary[0]).kn;
+        let mut e = impulse_engine(scene, vec![resting_sphere(theta, kn)], 5e-3);
+        let a = slope_acceleration(&mut e, theta);
+        println!(
+            "impulse, {:.0} deg: a = {a:.6} against {expected:.6}, relative error {:.1e}",
+            theta.to_degrees(),
+            (a - expected) / expected
+        );
+        assert!(
+            ((a - expected) / expected).abs() < bound,
+            "a = {a}, expected {expected}"
+        );
+    }
 }
 
 #[test]
@@ -271,14 +305,6 @@ fn bad_boundary_scenes_are_refused_naming_the_key_and_the_fix() {
             "boundary.ramp.name",
         ),
         (
-            {
-                let mut s = scene_with(&incline(theta));
-                s.run.mode = bnp::scene::Mode::Impulse;
-                s
-            },
-            "run.mode",
-        ),
-        (
             scene_with(&incline(theta).replace("ramp", "my ramp")),
             "boundary[0].name",
         ),
@@ -304,12 +330,19 @@ fn bad_boundary_scenes_are_refused_naming_the_key_and_the_fix() {
     let cut = particle(1, "small", 0.5, Vector::new(0.0, 0.0, 0.2), Vector::ZERO);
     let message = refused(scene_with(&incline(0.0)), vec![cut]);
     assert!(message.contains("cuts through the packing"), "{message}");
-    // The LAMMPS deck does not write boundaries yet: it says so, naming the boundary.
-    let loaded = loaded(scene_with(&incline(theta)), sphere());
+    // LAMMPS regions lie along x, y or z: an oblique tube is refused, naming the boundary.
+    let tube = "[[boundary]]\nname = \"pipe\"\nshape = \"cylinder\"\ncenter = [0, 0, 0]\naxis = [0, 0.6, 0.8]\nradius = 3\n";
+    let loaded = loaded(
+        scene_with(tube),
+        vec![particle(1, "small", 0.5, Vector::ZERO, Vector::ZERO)],
+    );
     let err = bnp::lammps::deck::export_lammps(&loaded, &std::env::temp_dir().join("bnp-no-deck"))
         .map(|_| ())
         .expect_err("refused");
-    assert!(err.to_string().contains("boundary.ramp"), "{err}");
+    assert!(
+        err.to_string().contains("boundary.pipe") && err.to_string().contains("along x, y or z"),
+        "{err}"
+    );
 }
 
 /// A box of `size` on the floor z = 0 holding `counts` of species a (d 1) and b (d 1.5).
@@ -408,6 +441,11 @@ fn prepare_fills_any_container_in_each_layout_with_the_placed_bodies() {
 /// A drum of radius 6 along x, 4 long, closed by disks, turning at `omega`; its spheres
 /// dropped from the lattice (200 spheres); the free-surface angle after 20 t0.
 fn drum_angle_after(omega: f64) -> f64 {
+    drum_angle_in(omega, bnp::scene::Mode::Dem)
+}
+
+/// The same, in `mode`.
+fn drum_angle_in(omega: f64, mode: bnp::scene::Mode) -> f64 {
     let motion = format!(
         "group = \"drum\"\n[boundary.motion]\nkind = \"rotate\"\naxis = [1, 0, 0]\nomega = {omega}\nramp = 2\n"
     );
@@ -418,7 +456,10 @@ fn drum_angle_after(omega: f64) -> f64 {
     ));
     scene.species[0].count = 200;
     let bed = bnp::prepare::lattice_bed_with(&scene, 1, bnp::prepare::Layout::Mixed).unwrap();
-    let mut e = engine(scene, bed);
+    let mut e: Box<dyn Engine> = match mode {
+        bnp::scene::Mode::Dem => Box::new(engine(scene, bed)),
+        bnp::scene::Mode::Impulse => Box::new(impulse_engine(scene, bed, 2e-3)),
+    };
     while e.time() < 20.0 {
         e.step().unwrap();
     }
@@ -437,6 +478,15 @@ fn a_turning_drum_tilts_its_free_surface_and_a_still_one_does_not() {
     println!("free-surface angle: still {still:.1} deg, turning {turning:.1} deg");
     assert!(still.abs() < 8.0, "still drum: {still}");
     assert!(turning.abs() > 15.0, "turning drum: {turning}");
+    // In impulse mode the drum is a kinematic rapier body turning with the same motion. Its
+    // surface tilts less (10.5 degrees against 27.4): the rigid-tangent solver lets the bed
+    // slip on the tube (docs/scenes.md). It tilts beyond the still drum's bound all the same.
+    let impulse = drum_angle_in(0.4, bnp::scene::Mode::Impulse);
+    println!("impulse mode: turning {impulse:.1} deg");
+    assert!(
+        impulse.abs() > 8.0,
+        "turning drum in impulse mode: {impulse}"
+    );
 }
 
 #[test]

@@ -57,9 +57,18 @@ fn every_committed_scene_loads_and_runs_100_steps() {
 
 #[test]
 fn every_committed_scene_runs_in_impulse_mode() {
-    for path in scene_files("") {
-        let loaded = load_scene(&path, &["run.mode=\"impulse\"".into()])
-            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    for path in scene_files("").into_iter().chain(scene_files("boundaries")) {
+        let impulse = load_scene(&path, &["run.mode=\"impulse\"".into()]);
+        // Particles leave through a sink in dem mode only.
+        if path.ends_with("silo.toml") {
+            let e = impulse
+                .err()
+                .expect("a sink is refused in impulse mode")
+                .to_string();
+            assert!(e.contains("sink") && e.contains("dem"), "{e}");
+            continue;
+        }
+        let loaded = impulse.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut engine = build_engine(&loaded);
         for _ in 0..10 {
             engine

@@ -65,6 +65,8 @@ pub enum Motion {
 pub struct Pose {
     /// Rotation angle about the motion's axis through its point, rad (0 without rotation).
     pub angle: f64,
+    /// That axis (unit; any without rotation).
+    pub axis: Vector,
     /// The rotation's matrix, computed with the pose (a contact then needs no trigonometry).
     pub rotation: Matrix,
     /// A point of the rotation axis, d0.
@@ -114,6 +116,7 @@ impl Motion {
     pub fn pose(&self, t: f64) -> Pose {
         let still = Pose {
             angle: 0.0,
+            axis: Vector::Z,
             rotation: Matrix::IDENTITY,
             point: Vector::ZERO,
             translation: Vector::ZERO,
@@ -147,6 +150,7 @@ impl Motion {
                 };
                 Pose {
                     angle,
+                    axis,
                     rotation: Matrix::from_axis_angle(axis, angle),
                     point,
                     translation: Vector::ZERO,

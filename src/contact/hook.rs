@@ -3,7 +3,7 @@
 //! needs rapier only for its broad-phase tree: `engine/pairs.rs`.)
 
 use super::law::{elastic_normal_force, restitution, LawParams};
-use crate::world::BASE_TAG;
+use crate::world::BOUNDARY_TAG;
 use rapier3d_f64::prelude::*;
 
 /// One kind of contact (particle-particle, or particle-container) as rapier's solver sees it.
@@ -25,21 +25,31 @@ pub struct ContactLawHook {
     pub mass: Vec<f64>,
     pub radius: Vec<f64>,
     pub particle: SolverMaterial,
+    /// The paper container's walls and base.
     pub wall: SolverMaterial,
+    /// A `[[boundary]]` scene's boundaries, in its order.
+    pub boundaries: Vec<SolverMaterial>,
 }
 
 impl PhysicsHooks for ContactLawHook {
     fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
         let tag1 = context.colliders[context.collider1].user_data;
         let tag2 = context.colliders[context.collider2].user_data;
-        let particle = |tag: u128| (tag < BASE_TAG).then_some(tag as usize);
+        let particle = |tag: u128| (tag < BOUNDARY_TAG).then_some(tag as usize);
+        // A boundary's own law, or the container's.
+        let wall = |tag: u128| {
+            (tag.checked_sub(BOUNDARY_TAG))
+                .and_then(|k| self.boundaries.get(k as usize))
+                .unwrap_or(&self.wall)
+        };
         let (material, effective_mass, hertz_length) = match (particle(tag1), particle(tag2)) {
             (Some(i), Some(j)) => (
                 &self.particle,
                 self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]),
                 self.radius[i] + self.radius[j],
             ),
-            (Some(i), None) | (None, Some(i)) => (&self.wall, self.mass[i], 2.0 * self.radius[i]),
+            (Some(i), None) => (wall(tag2), self.mass[i], 2.0 * self.radius[i]),
+            (None, Some(i)) => (wall(tag1), self.mass[i], 2.0 * self.radius[i]),
             (None, None) => return,
         };
         let Some(manifold) = context.rigid_mut() else {

@@ -336,7 +336,12 @@ pub(super) fn check_after_step(engine: &mut dyn Engine) -> Result<(), EngineErro
     let verdict = match engine.core_mut().energy_watch.take() {
         Some(mut watch) => {
             let (steps, time) = (engine.steps(), engine.time());
-            let verdict = watch.check(steps, time, || engine.mechanical_energy());
+            let verdict = watch.check(steps, time, || {
+                (
+                    engine.mechanical_energy(),
+                    engine.particles().kinetic_energy(),
+                )
+            });
             engine.core_mut().energy_watch = Some(watch);
             verdict
         }
@@ -357,8 +362,12 @@ pub(super) fn check_after_step(engine: &mut dyn Engine) -> Result<(), EngineErro
 /// growth beyond round-off means the integration is pumping energy in.
 #[derive(Debug, Clone)]
 pub(super) struct EnergyWatch {
-    /// Energy at the first check and the growth tolerated above it.
+    /// Energy at the first check and the growth tolerated above it then.
     start: Option<(f64, f64)>,
+    /// The largest kinetic energy seen at a check, m0 g d0: energy that changed form (a
+    /// sphere rolling down a ramp) carries its round-off (rapier's solver's, in `impulse`
+    /// mode), so 1% of it is tolerated too; an instability's energy appears from nothing.
+    kinetic_max: f64,
     /// Energy with every particle resting on the base, m0 g d0.
     floor: f64,
     particles: usize,
@@ -377,6 +386,7 @@ impl EnergyWatch {
             || scene.sink.is_some();
         (!driven).then(|| EnergyWatch {
             start: None,
+            kinetic_max: 0.0,
             floor: mass
                 .iter()
                 .zip(radius)
@@ -386,23 +396,25 @@ impl EnergyWatch {
         })
     }
 
-    /// Called every step; sums the energy (through `energy`) only every few steps.
+    /// Called every step; sums the energy (through `energy`: the mechanical and the kinetic)
+    /// only every few steps.
     pub(super) fn check(
         &mut self,
         steps: u64,
         time: f64,
-        energy: impl FnOnce() -> f64,
+        energy: impl FnOnce() -> (f64, f64),
     ) -> Result<(), EngineError> {
         if self.start.is_some() && !steps.is_multiple_of(ENERGY_CHECK_EVERY) {
             return Ok(());
         }
-        let now = energy();
+        let (now, kinetic) = energy();
         let (start, tolerance) = *self.start.get_or_insert_with(|| {
             let tolerance = ENERGY_GROWTH_FRACTION * (now - self.floor).max(0.0)
                 + ENERGY_GROWTH_PER_PARTICLE * self.particles as f64;
             (now, tolerance)
         });
-        if now > start + tolerance {
+        self.kinetic_max = self.kinetic_max.max(kinetic);
+        if now > start + tolerance + ENERGY_GROWTH_FRACTION * self.kinetic_max {
             return Err(EngineError::EnergyGrowth { start, now, time });
         }
         Ok(())
@@ -411,5 +423,6 @@ impl EnergyWatch {
     /// Forgets the reference energy (after the scene changed, e.g. a held particle released).
     pub(super) fn reset(&mut self) {
         self.start = None;
+        self.kinetic_max = 0.0;
     }
 }

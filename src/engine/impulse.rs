@@ -11,10 +11,13 @@
 use super::guards::{check_after_step, Bounds, EngineError};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{Engine, EngineCore, EngineState};
+use crate::boundary::BoundarySet;
 use crate::contact::hook::{ContactLawHook, SolverMaterial};
 use crate::contact::law::{damping_force, LawParams};
 use crate::scene::LoadedScene;
-use crate::world::{Container, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, WALL_ID};
+use crate::world::{
+    rapier_pose, Container, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, BOUNDARY_TAG, WALL_ID,
+};
 use rapier3d_f64::prelude::*;
 use rapier3d_f64::utils::OrthonormalBasis;
 
@@ -27,6 +30,10 @@ pub struct ImpulseEngine {
     world: PhysicsWorld,
     particle_bodies: Vec<RigidBodyHandle>,
     container_body: RigidBodyHandle,
+    /// A `[[boundary]]` scene's boundaries (None: the paper's container) and the kinematic
+    /// body of each, moved along its motion.
+    boundaries: Option<BoundarySet>,
+    boundary_bodies: Vec<RigidBodyHandle>,
     hook: ContactLawHook,
     background_damping: f64,
     air_damping: f64,
@@ -66,7 +73,9 @@ impl ImpulseEngine {
             )
         };
         let (particle_softness, particle_omega_sq) = softness(&particle_law, 0.5 * m_common);
-        let sets = RapierBodies::build(&particles, &container);
+        let boundaries =
+            (!scene.boundary.is_empty()).then(|| BoundarySet::of_scene(scene, &container));
+        let sets = RapierBodies::build(&particles, &container, boundaries.as_ref());
 
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -scene.gravity.g);
@@ -95,12 +104,20 @@ impl ImpulseEngine {
                 law: wall_law,
                 omega_sq: particle_omega_sq,
             },
+            boundaries: (scene.boundary.iter())
+                .map(|b| SolverMaterial {
+                    law: scene.boundary_law(b),
+                    omega_sq: particle_omega_sq,
+                })
+                .collect(),
         };
         ImpulseEngine {
             core: EngineCore::new(loaded, particles, container),
             world,
             particle_bodies: sets.particle_bodies,
             container_body: sets.container_body,
+            boundaries,
+            boundary_bodies: sets.boundary_bodies,
             hook,
             background_damping: scene.damping.background,
             air_damping: scene.damping.air,
@@ -120,6 +137,12 @@ impl ImpulseEngine {
         }
         let base = Vector::new(0.0, 0.0, engine.core.container.base_z(state.time));
         engine.world.bodies[engine.container_body].set_translation(base, false);
+        if let Some(set) = &engine.boundaries {
+            for (b, &handle) in set.boundaries.iter().zip(&engine.boundary_bodies) {
+                engine.world.bodies[handle]
+                    .set_position(rapier_pose(&b.motion.pose(state.time)), false);
+            }
+        }
         engine.core.time = state.time;
         engine.core.steps = state.steps;
         engine.read_back();
@@ -158,6 +181,7 @@ impl ImpulseEngine {
         let p = &self.core.particles;
         let c = &self.core.container;
         let base_z = c.base_z(self.core.time);
+        let placed = self.boundaries.as_ref().map(|set| set.at(self.core.time));
         let mut summary = StepSummary::default();
         let recording = self.core.recording;
         self.core.records.clear();
@@ -191,7 +215,7 @@ impl ImpulseEngine {
                 let normal = sign * force_dir;
                 let force = normal_force * normal + sign * tangent_force;
                 let (x, a) = (p.position[i], p.radius[i]);
-                let (kind, j_id, overlap, point, smaller_radius) = if other < BASE_TAG {
+                let (kind, j_id, overlap, point, smaller_radius) = if other < BOUNDARY_TAG {
                     let j = other as usize;
                     let distance = (x - p.position[j]).length();
                     let overlap = p.radius[i] + p.radius[j] - distance;
@@ -212,6 +236,21 @@ impl ImpulseEngine {
                         overlap,
                         point,
                         a.min(p.radius[j]),
+                    )
+                } else if let (Some(placed), true) = (&placed, other < BASE_TAG) {
+                    // A boundary: the overlap of its exact shape, the deepest of its facets.
+                    let k = (other - BOUNDARY_TAG) as usize;
+                    let mut overlap: f64 = 0.0;
+                    if let Some(b) = placed.iter().find(|b| b.index == k) {
+                        b.touches_of_chunk(&[x], &[a], |_, t| overlap = overlap.max(t.overlap));
+                    }
+                    summary.wall_contacts += 1;
+                    (
+                        ContactKind::Boundary,
+                        -(k as i64 + 1),
+                        overlap,
+                        x - (a - 0.5 * overlap) * normal,
+                        a,
                     )
                 } else if other == BASE_TAG {
                     let overlap = a - (x.z - base_z);
@@ -276,11 +315,20 @@ impl Engine for ImpulseEngine {
             0.0,
             self.core.container.base_z(next),
         ));
+        if let Some(set) = &self.boundaries {
+            for (b, &handle) in set.boundaries.iter().zip(&self.boundary_bodies) {
+                self.world.bodies[handle]
+                    .set_next_kinematic_position(rapier_pose(&b.motion.pose(next)));
+            }
+        }
         self.world.step_with_events(&self.hook, &());
         self.core.time = next;
         self.core.steps += 1;
         self.read_back();
-        let bounds = Bounds::at(&self.core.container, self.core.time);
+        let bounds = match &self.boundaries {
+            Some(set) => Bounds::of_boundaries(set, self.core.time),
+            None => Bounds::at(&self.core.container, self.core.time),
+        };
         for i in 0..self.core.particles.len() {
             if let Err(e) =
                 bounds.check(self.core.particles.ids[i], self.core.particles.position[i])

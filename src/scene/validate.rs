@@ -298,16 +298,10 @@ fn check_in_boundaries(
 }
 
 /// `[[boundary]]`: names unique and usable in key paths, shapes and motions checked, laws in
-/// range, one motion per group, and a mode that takes them.
+/// range, one motion per group.
 fn validate_boundaries(scene: &Scene) -> Result<(), SceneError> {
     if scene.boundary.is_empty() {
         return Ok(());
-    }
-    if scene.run.mode != Mode::Dem {
-        return Err(invalid(
-            "run.mode",
-            "[[boundary]] scenes run in `dem` mode only so far (impulse mode has only the paper's container); set run.mode = \"dem\"",
-        ));
     }
     if scene.vibration.is_some() {
         return Err(invalid(
