@@ -380,3 +380,41 @@ fn features_lammps_cannot_express_are_refused_or_noted() {
             && deck.contains("gran/hertz/history")
     );
 }
+
+#[test]
+fn a_still_wall_around_a_shaken_base_throws_the_bed_in_lammps_as_in_bnp() {
+    // The half-depth bed with only its base shaken (Gamma = 3.39, f = 0.107, A = 7.5 d0): the
+    // base drives into a column that the still wall's friction holds (a Janssen jam), the
+    // soft contacts store the imposed squeeze and throw the bed up (docs/scenes.md, "Still
+    // wall"). LAMMPS, its walls moving regions, does the same: over the first 0.2 cycles both
+    // series agree within 2%.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let packing = root.join("scenes/packings/cylinder_3801.csv");
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write(
+        dir.path(),
+        "still.toml",
+        &format!(
+            "name = \"still\"\n[run]\ncycles = 0.2\nseries_every = 0.05\nsnapshots = []\non_guard = \"warn\"\ndt = 2e-4\n\
+             [[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 3800\n\
+             [[species]]\nname = \"large\"\ndiameter = 3.16\ndensity = 13.54\ncount = 1\n\
+             [[boundary]]\nname = \"base\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n\
+             [boundary.motion]\nkind = \"sine\"\naxis = [0, 0, 1]\nfrequency = 0.107\ngamma = 3.39\n\
+             [[boundary]]\nname = \"wall\"\nshape = \"cylinder\"\ncenter = [0, 0, 146.25]\naxis = [0, 0, 1]\nradius = 6.125\nlength = 307.5\n\
+             [packing]\nfile = \"{}\"\n",
+            packing.display()
+        ),
+    );
+    let (ours, theirs) = run_both(dir.path(), &scene, &[]);
+    assert_eq!(ours.len(), theirs.len());
+    for (a, b) in ours.iter().zip(&theirs).skip(1) {
+        for column in ["small_com_z", "kinetic_energy"] {
+            let (x, y) = (a[column], b[column]);
+            println!("t {:.3}: {column} bnp {x:.4} LAMMPS {y:.4}", a["t"]);
+            assert!((x - y).abs() < 0.02 * y.abs(), "t {}: {column} {x} against {y}", a["t"]);
+        }
+    }
+    // The bed is thrown: faster than the base ever moves (A omega = 5 d0/t0).
+    let last = ours.last().unwrap();
+    assert!(last["kinetic_energy"] > 0.5 * 3800.0 * 25.0, "{}", last["kinetic_energy"]);
+}
