@@ -36,6 +36,20 @@ impl EventsSink {
     }
 }
 
+/// Appends `text` to the file at `path` (creating it).
+pub(super) fn append_text(path: &std::path::Path, text: &str) -> Result<(), OutputError> {
+    let io = |source| OutputError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(io)?;
+    file.write_all(text.as_bytes()).map_err(io)
+}
+
 /// Drops the rows of the CSV file at `path` (if there is one) whose first column, a time, is
 /// past `checkpoint_time`: a resumed run writes them again.
 pub(super) fn drop_rows_after(
@@ -67,18 +81,8 @@ impl Sink for EventsSink {
         if events.len() == self.written {
             return Ok(());
         }
-        let io = |source| OutputError::Io {
-            path: self.path.clone(),
-            source,
-        };
-        let fresh = !self.path.exists();
-        let mut file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&self.path)
-            .map_err(io)?;
         let mut text = String::new();
-        if fresh {
+        if !self.path.exists() {
             text.push_str(HEADER);
         }
         for e in &events[self.written..] {
@@ -93,7 +97,7 @@ impl Sink for EventsSink {
                 e.message.replace('"', "\"\"")
             ));
         }
-        file.write_all(text.as_bytes()).map_err(io)?;
+        append_text(&self.path, &text)?;
         self.written = events.len();
         Ok(())
     }

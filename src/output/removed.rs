@@ -1,11 +1,10 @@
 //! `removed.csv`: every particle that left the scene through its `[sink]`, one row per
 //! particle in the order they left, flushed as written. Columns: t (t0), id, mass (m0).
 
-use super::events::drop_rows_after;
+use super::events::{append_text, drop_rows_after};
 use super::sink::Sink;
 use super::{OutputError, RunDirectory};
 use crate::engine::Engine;
-use std::io::Write;
 use std::path::PathBuf;
 
 const HEADER: &str = "t,id,mass\n";
@@ -39,18 +38,10 @@ impl Sink for RemovedSink {
         if removed.len() == self.written {
             return Ok(());
         }
-        let io = |source| OutputError::Io {
-            path: self.path.clone(),
-            source,
-        };
-        let mut file = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&self.path)
-            .map_err(io)?;
         let text: String = (removed[self.written..].iter())
             .map(|r| format!("{:e},{},{:e}\n", r.time, r.id, r.mass))
             .collect();
-        file.write_all(text.as_bytes()).map_err(io)?;
+        append_text(&self.path, &text)?;
         self.written = removed.len();
         Ok(())
     }
