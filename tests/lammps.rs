@@ -411,10 +411,18 @@ fn a_still_wall_around_a_shaken_base_throws_the_bed_in_lammps_as_in_bnp() {
         for column in ["small_com_z", "kinetic_energy"] {
             let (x, y) = (a[column], b[column]);
             println!("t {:.3}: {column} bnp {x:.4} LAMMPS {y:.4}", a["t"]);
-            assert!((x - y).abs() < 0.02 * y.abs(), "t {}: {column} {x} against {y}", a["t"]);
+            assert!(
+                (x - y).abs() < 0.02 * y.abs(),
+                "t {}: {column} {x} against {y}",
+                a["t"]
+            );
         }
     }
     // The bed is thrown: faster than the base ever moves (A omega = 5 d0/t0).
     let last = ours.last().unwrap();
-    assert!(last["kinetic_energy"] > 0.5 * 3800.0 * 25.0, "{}", last["kinetic_energy"]);
+    assert!(
+        last["kinetic_energy"] > 0.5 * 3800.0 * 25.0,
+        "{}",
+        last["kinetic_energy"]
+    );
 }

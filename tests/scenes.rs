@@ -61,10 +61,10 @@ fn every_committed_scene_runs_in_impulse_mode() {
         let impulse = load_scene(&path, &["run.mode=\"impulse\"".into()]);
         // Particles leave through a sink in dem mode only.
         if path.ends_with("silo.toml") {
-            let e = impulse
-                .err()
-                .expect("a sink is refused in impulse mode")
-                .to_string();
+            let e = match impulse {
+                Ok(_) => panic!("a sink is refused in impulse mode"),
+                Err(e) => e.to_string(),
+            };
             assert!(e.contains("sink") && e.contains("dem"), "{e}");
             continue;
         }
