@@ -422,7 +422,7 @@ mod tests {
                 "name = \"w\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n[motion]\nkind = \"taps\"\ngamma = 2\nduration = 3\nperiod = 1",
                 "boundary.w.motion.duration",
             ),
-            ("name = \"w\"\nshape = \"mesh\"\nfile = \"drum.obj\"", "not available yet"),
+            ("name = \"w\"\nshape = \"mesh\"\nfile = \"drum.obj\"", "boundary.w.file"),
         ];
         for (text, expected) in cases {
             let err = boundary(text).unwrap_err();
