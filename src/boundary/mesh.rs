@@ -1,8 +1,8 @@
 //! Triangle-mesh boundaries (design §10, `shape = "mesh"`): an OBJ or STL file read by `tobj`
 //! or `stl_io`, and where a sphere touches it.
 //!
-//! **Candidates.** A voxel grid over the mesh (cells of [`CELL`] d0, coarser for a mesh so big
-//! that they would exceed [`MAX_CELLS`]) lists, for each cell, every triangle within reach of
+//! **Candidates.** A voxel grid over the mesh (cells of `CELL` d0, coarser for a mesh so big
+//! that they would exceed `MAX_CELLS`) lists, for each cell, every triangle within reach of
 //! any sphere centred in it. A sphere's candidates are then one array lookup: none for the
 //! many particles far from the surface, a few triangles near it, each first checked against
 //! its plane. The grid lives in the mesh's own frame, so a moving or turning mesh needs no
