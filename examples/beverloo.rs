@@ -91,14 +91,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|o| (o, c * rho_b * g.sqrt() * (o - k).max(0.0).powf(2.5), 0.0))
             .collect()
     };
-    let measured = (flows.iter().zip(&spreads)).map(|(&(o, w), &s)| (o, w, s)).collect();
+    let measured = (flows.iter().zip(&spreads))
+        .map(|(&(o, w), &s)| (o, w, s))
+        .collect();
     let path = bnp::plot::plot_spread(
         &sweep.join("beverloo.svg"),
         "silo discharge: mass flow against orifice diameter",
         ("orifice diameter D (d0)", "mass flow W (m0/t0)"),
         &[
-            ("bnp (bars: half the difference of the two halves)".into(), measured),
-            (format!("fit: C = {:.3}, k = {:.2}", fit.c, fit.k), law(fit.c, fit.k)),
+            (
+                "bnp (bars: half the difference of the two halves)".into(),
+                measured,
+            ),
+            (
+                format!("fit: C = {:.3}, k = {:.2}", fit.c, fit.k),
+                law(fit.c, fit.k),
+            ),
             ("Beverloo 1961: C = 0.58, k = 1.5".into(), law(0.58, 1.5)),
         ],
     )?;
