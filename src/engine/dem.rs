@@ -455,10 +455,11 @@ impl DemEngine {
             return false;
         };
         let p = &self.core.particles;
-        let keep: Vec<bool> = p.position.iter().map(|&x| !outflow.takes(x)).collect();
-        if keep.iter().all(|&k| k) {
+        // Most steps nobody leaves: find that out without building the mask.
+        if !p.position.iter().any(|&x| outflow.takes(x)) {
             return false;
         }
+        let keep: Vec<bool> = p.position.iter().map(|&x| !outflow.takes(x)).collect();
         let time = self.core.time;
         let left = (0..p.len()).filter(|&i| !keep[i]).map(|i| Removal {
             time,
