@@ -598,6 +598,8 @@ pub fn plot_spread(
         }
         chart
             .configure_series_labels()
+            // Means against a swept value mostly rise: the upper left is free.
+            .position(SeriesLabelPosition::UpperLeft)
             .border_style(BLACK)
             .background_style(WHITE)
             .draw()
