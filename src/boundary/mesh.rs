@@ -127,6 +127,11 @@ impl TriangleMesh {
         grid_radius: f64,
     ) -> Result<TriangleMesh, String> {
         let file = path.display().to_string();
+        if !path.is_file() {
+            return Err(format!(
+                "{file}: no such file; `file` is relative to the scene file's directory"
+            ));
+        }
         let extension = path
             .extension()
             .and_then(|e| e.to_str())
