@@ -97,11 +97,25 @@ pub fn lattice_bed_with(
         .find(|s| Some(&s.name) == big_name.as_ref());
     if let Some(s) = big {
         let a = s.diameter / 2.0;
-        // Touching the bottom, so it carries the bed once released.
+        // As low on the axis as it fits (touching a flat bottom, so it carries the bed once
+        // released; higher up a hopper's narrowing cone).
+        let fits = |z: f64| {
+            let centre = Vector::new(region.centre.x, region.centre.y, z);
+            boundaries.iter().all(|b| {
+                let mut touched = false;
+                b.touches_of_chunk(&[centre], &[a * (1.0 - 1e-9)], |_, _| touched = true);
+                b.holds(centre) && !touched
+            })
+        };
+        let z = (0..)
+            .map(|k| region.bottom + a + k as f64 * GAP)
+            .take_while(|&z| z <= region.top)
+            .find(|&z| fits(z))
+            .ok_or_else(|| region.full_error(particles.len(), scene))?;
         particles.push(PackedParticle {
             id,
             species: s.name.clone(),
-            position: Vector::new(region.centre.x, region.centre.y, region.bottom + a),
+            position: Vector::new(region.centre.x, region.centre.y, z),
             radius: a,
             velocity: Vector::ZERO,
             spin: Vector::ZERO,
@@ -189,7 +203,9 @@ pub fn lattice_bed_with(
 }
 
 /// Where the lattice goes: the bounding box of the space every boundary leaves to the
-/// particles, as far as the shapes bound it (`Shape::inside_bounds`).
+/// particles, as far as the shapes bound it (`Shape::inside_bounds`). Open tubes join end to
+/// end (a hopper's cone under its cylinder), so their boxes are united before the others cut
+/// them; each site is then checked against every boundary itself.
 struct Region {
     /// The box's corners, d0.
     lo: Vector,
@@ -214,16 +230,18 @@ impl Region {
             Vector::splat(f64::NEG_INFINITY),
             Vector::splat(f64::INFINITY),
         );
-        for b in boundaries {
-            // A rotating boundary's bounds are its own frame's: only those about its axis hold.
-            let (l, h) = if b.rotates {
-                (
-                    Vector::splat(f64::NEG_INFINITY),
-                    Vector::splat(f64::INFINITY),
-                )
+        let mut tubes: Option<(Vector, Vector)> = None;
+        // A rotating boundary's bounds are its own frame's: only those about its axis hold.
+        for b in boundaries.iter().filter(|b| !b.rotates) {
+            let (l, h) = b.shape.inside_bounds();
+            if b.shape.is_open_tube() {
+                tubes = Some(tubes.map_or((l, h), |(tl, th)| (tl.min(l), th.max(h))));
             } else {
-                b.shape.inside_bounds()
-            };
+                lo = lo.max(l);
+                hi = hi.min(h);
+            }
+        }
+        if let Some((l, h)) = tubes {
             lo = lo.max(l);
             hi = hi.min(h);
         }

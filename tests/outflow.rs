@@ -12,9 +12,9 @@ use std::collections::BTreeSet;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
-/// A silo of radius `radius` on a floor with an orifice of diameter `orifice`, `count` spheres,
-/// the sink 3 d0 below the floor, soft springs (the shipped silo's law).
-fn silo(radius: f64, orifice: f64, count: usize, duration: f64) -> Scene {
+/// `count` spheres inside `boundaries`, the sink 3 d0 below z = 0, soft springs (the shipped
+/// silo's law).
+fn discharge_scene(count: usize, duration: f64, boundaries: &str) -> Scene {
     let text = format!(
         r#"
 [run]
@@ -34,6 +34,19 @@ name = "small"
 diameter = 1.0
 density = 1.91
 count = {count}
+{boundaries}
+[sink]
+z = -3
+"#
+    );
+    Scene::from_toml_str(&text, Path::new("silo.toml")).expect("scene parses")
+}
+
+/// A silo of radius `radius` on a floor with an orifice of diameter `orifice`.
+fn silo(radius: f64, orifice: f64, count: usize, duration: f64) -> Scene {
+    let hole = 0.5 * orifice;
+    let boundaries = format!(
+        r#"
 [[boundary]]
 name = "tube"
 shape = "cylinder"
@@ -55,15 +68,49 @@ center = [0, 0, 0]
 normal = [0, 0, 1]
 radius = {hole}
 shutter = true
-[sink]
-z = -3
-"#,
-        hole = 0.5 * orifice
+"#
     );
-    Scene::from_toml_str(&text, Path::new("silo.toml")).expect("scene parses")
+    discharge_scene(count, duration, &boundaries)
 }
 
-/// The silo's bed settled on its shut orifice.
+/// A conical hopper: a cone of half-angle 30 degrees from the vertical converging to an open
+/// rim of diameter `orifice` at z = 0, under a tube of radius `radius`; the shutter at the rim.
+fn hopper(radius: f64, orifice: f64, count: usize, duration: f64) -> Scene {
+    let rim = 0.5 * orifice;
+    let cone_length = (radius - rim) / 30f64.to_radians().tan();
+    let boundaries = format!(
+        r#"
+[[boundary]]
+name = "cone"
+shape = "cone"
+center = [0, 0, {half}]
+axis = [0, 0, 1]
+radius_bottom = {rim}
+radius_top = {radius}
+length = {cone_length}
+[[boundary]]
+name = "tube"
+shape = "cylinder"
+center = [0, 0, {tube_centre}]
+axis = [0, 0, 1]
+radius = {radius}
+length = 40
+[[boundary]]
+name = "shutter"
+shape = "disk"
+center = [0, 0, 0]
+normal = [0, 0, 1]
+radius = {shutter}
+shutter = true
+"#,
+        half = 0.5 * cone_length,
+        tube_centre = cone_length + 20.0,
+        shutter = rim + 0.5,
+    );
+    discharge_scene(count, duration, &boundaries)
+}
+
+/// The bed settled on the shut orifice.
 fn settled_bed(scene: &Scene) -> Vec<PackedParticle> {
     let lattice = bnp::prepare::lattice_bed_with(scene, 1, bnp::prepare::Layout::Mixed).unwrap();
     let params = SettleParams {
@@ -113,24 +160,28 @@ fn particles_column(run: &Path) -> Vec<(f64, f64)> {
         .collect()
 }
 
-#[test]
-fn a_silo_discharges_steadily_and_accounts_for_every_particle() {
-    // 1200 spheres in a silo of diameter 10 with an orifice of 5: about 16 leave per t0, so
-    // 40 t0 take half of them while the bed is still several orifices deep.
-    let mut scene = silo(5.0, 5.0, 1200, 40.0);
-    scene.run.snapshots = vec![40.0];
+/// Runs `scene` for `duration` t0 on its settled bed and checks that every particle is
+/// accounted for (in the last snapshot or in `removed.csv`, never both; the series counts
+/// those left), that more than `min_removed` left while at least a quarter stayed, and that
+/// the mass flow is steady over the middle of the discharge (a silo's or hopper's rate does
+/// not depend on its fill height): its mean over the second and the last third of the run
+/// agree within 10%.
+fn discharges_steadily(mut scene: Scene, duration: f64, min_removed: usize) {
+    scene.run.snapshots = vec![duration];
     let bed = settled_bed(&scene);
+    let count = bed.len();
     let loaded = LoadedScene::from_parts(scene, bed.clone()).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("silo");
+    let out = dir.path().join("discharge");
     run(&loaded, &out, false);
 
     let removed = removals(&out);
-    let left: BTreeSet<i64> = bnp::scene::read_packing(&out.join("snapshots/particles_40.000.csv"))
-        .unwrap()
-        .iter()
-        .map(|p| p.id)
-        .collect();
+    let left: BTreeSet<i64> =
+        bnp::scene::read_packing(&out.join(format!("snapshots/particles_{duration:.3}.csv")))
+            .unwrap()
+            .iter()
+            .map(|p| p.id)
+            .collect();
     let gone: BTreeSet<i64> = removed.iter().map(|r| r.1).collect();
     assert_eq!(gone.len(), removed.len(), "each particle leaves once");
     assert!(
@@ -145,7 +196,7 @@ fn a_silo_discharges_steadily_and_accounts_for_every_particle() {
     );
     assert!(removed
         .iter()
-        .all(|r| r.2 > 0.0 && r.0 > 0.0 && r.0 <= 40.0));
+        .all(|r| r.2 > 0.0 && r.0 > 0.0 && r.0 <= duration));
     assert!(
         removed.windows(2).all(|w| w[0].0 <= w[1].0),
         "rows in the order the particles left"
@@ -154,11 +205,9 @@ fn a_silo_discharges_steadily_and_accounts_for_every_particle() {
     // The series counts the particles left at each row.
     for (t, particles) in particles_column(&out) {
         let before = removed.iter().filter(|r| r.0 <= t + 1e-9).count();
-        assert_eq!(particles as usize, 1200 - before, "t = {t}");
+        assert_eq!(particles as usize, count - before, "t = {t}");
     }
 
-    // The mass flow over the middle of the discharge is steady (a silo's rate does not
-    // depend on its fill height): its two halves agree within 10%.
     let mass_between = |a: f64, b: f64| -> f64 {
         removed
             .iter()
@@ -166,16 +215,17 @@ fn a_silo_discharges_steadily_and_accounts_for_every_particle() {
             .map(|r| r.2)
             .sum()
     };
+    let third = duration / 3.0;
     let (first, second) = (
-        mass_between(10.0, 25.0) / 15.0,
-        mass_between(25.0, 40.0) / 15.0,
+        mass_between(third, 2.0 * third) / third,
+        mass_between(2.0 * third, duration) / third,
     );
     println!(
-        "{} removed; mass flow {first:.2} and {second:.2} m0/t0 over 10-25 and 25-40 t0",
+        "{} of {count} removed; mass flow {first:.2} and {second:.2} m0/t0 over the second and last thirds",
         removed.len()
     );
     assert!(
-        removed.len() > 400 && left.len() > 300,
+        removed.len() > min_removed && 4 * left.len() > count,
         "{} removed",
         removed.len()
     );
@@ -183,6 +233,20 @@ fn a_silo_discharges_steadily_and_accounts_for_every_particle() {
         (first - second).abs() < 0.1 * 0.5 * (first + second),
         "steady discharge: {first} against {second}"
     );
+}
+
+#[test]
+fn a_silo_discharges_steadily_and_accounts_for_every_particle() {
+    // 1200 spheres in a silo of diameter 10 with an orifice of 5: about 16 leave per t0, so
+    // 40 t0 take half of them while the bed is still several orifices deep.
+    discharges_steadily(silo(5.0, 5.0, 1200, 40.0), 40.0, 400);
+}
+
+#[test]
+fn a_conical_hopper_discharges_steadily_and_accounts_for_every_particle() {
+    // The same tube over a 30-degree cone converging to an orifice of 4: its bed fills the
+    // cone and rests on its wall, and flows out of the rim.
+    discharges_steadily(hopper(5.0, 4.0, 1200, 36.0), 36.0, 300);
 }
 
 #[test]

@@ -60,7 +60,12 @@ fn every_committed_scene_runs_in_impulse_mode() {
     for path in scene_files("").into_iter().chain(scene_files("boundaries")) {
         let impulse = load_scene(&path, &["run.mode=\"impulse\"".into()]);
         // Particles leave through a sink in dem mode only.
-        if path.ends_with("silo.toml") {
+        let has_sink = load_scene(&path, &[])
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+            .scene
+            .sink
+            .is_some();
+        if has_sink {
             let e = match impulse {
                 Ok(_) => panic!("a sink is refused in impulse mode"),
                 Err(e) => e.to_string(),

@@ -348,9 +348,9 @@ impl Shape {
                 if facet != 0 {
                     out.extend(touch_point(facet, x, a, q));
                 } else {
-                    // The generatrix's normal in the (s, rho) plane, towards the axis inside.
+                    // The generatrix's normal in the (s, rho) plane, away from the axis.
                     let length_e = (ex * ex + ey * ey).sqrt();
-                    let (ns, nr) = (ey / length_e, -ex / length_e);
+                    let (ns, nr) = (-ey / length_e, ex / length_e);
                     let outer = ns * axis + nr * outward;
                     let normal = if inside { -outer } else { outer };
                     let distance = (x - q).dot(normal);
@@ -453,6 +453,19 @@ impl Shape {
             ),
             _ => unbounded,
         }
+    }
+
+    /// Whether the shape is a finite tube the particles are inside (a cylinder with a length,
+    /// a cone): its ends bound nothing, so tubes placed end to end make one container.
+    pub fn is_open_tube(&self) -> bool {
+        matches!(
+            *self,
+            Shape::Cylinder {
+                length: Some(_),
+                inside: true,
+                ..
+            } | Shape::Cone { inside: true, .. }
+        )
     }
 
     /// Whether the point `x` is on the particles' side of the shape (inside a container,
@@ -621,14 +634,29 @@ mod tests {
                 shape.touches(x, a, &mut touches);
                 for t in &touches {
                     let brute = brute_distance(&points, t.facet, x);
-                    // a - overlap is the signed distance (negative for a centre past the
-                    // surface, which the contact pushes back). Rows of samples are 0.06 apart:
-                    // the brute force is above the exact distance by a little.
-                    let distance = (a - t.overlap).abs();
+                    // a - overlap is the signed distance: positive for a centre on the
+                    // particles' side, negative past the surface (which the contact pushes
+                    // back). Rows of samples are 0.06 apart: the brute force is above the
+                    // exact distance by a little.
+                    let signed = a - t.overlap;
+                    let distance = signed.abs();
                     assert!(
                         distance <= brute + 1e-9 && brute - distance < 4e-2,
                         "{shape:?} x {x:?} a {a}: {t:?} against brute force {brute}"
                     );
+                    let (Shape::Cylinder { center, .. } | Shape::Cone { center, .. }) = *shape
+                    else {
+                        unreachable!()
+                    };
+                    // Between the rims, where `holds` tells the inside from the outside.
+                    let between_rims = (x - center).dot(axis).abs() < 2.9;
+                    if distance > 1e-6 && t.facet == 0 && between_rims {
+                        assert_eq!(
+                            signed > 0.0,
+                            shape.holds(x),
+                            "{shape:?} x {x:?}: the side of {t:?}"
+                        );
+                    }
                     assert!((t.normal.length() - 1.0).abs() < 1e-12);
                     assert!(((x - t.point).length() - distance).abs() < 1e-9);
                     checked += 1;
