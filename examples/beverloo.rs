@@ -1,12 +1,13 @@
-//! Beverloo's law from a sweep of silo discharges (`scenes/sweeps/silo_orifice.toml`): each
-//! case's steady mass flow (`bnp::discharge::steady_discharge` on its removed.csv), the bed's
-//! bulk density from its packing, and C and k fitted with their errors.
+//! Beverloo's law from a sweep of silo or hopper discharges (`scenes/sweeps/silo_orifice.toml`,
+//! `scenes/sweeps/hopper_orifice.toml`): each case's steady mass flow
+//! (`bnp::discharge::steady_discharge` on its removed.csv), the bed's bulk density from its
+//! packing, and C and k fitted with their errors.
 //!
 //!     cargo run --release --example beverloo SWEEP_DIR
 //!
 //! Also draws the flows against D with the fit and the literature's law: SWEEP_DIR/beverloo.svg.
 
-use bnp::discharge::{bulk_density, fit_beverloo, steady_discharge};
+use bnp::discharge::{bulk_density, fit_beverloo, hopper_bulk_density, steady_discharge};
 use bnp::scene::{load_scene, read_packing};
 use std::path::PathBuf;
 
@@ -28,13 +29,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let loaded = load_scene(&case.join("scene.toml"), &[])?;
         let scene = &loaded.scene;
         g = scene.gravity.g;
-        let floor = (scene.boundary.iter())
-            .find(|b| b.name == "floor")
-            .ok_or("the silo has no boundary named `floor`")?;
-        let tube = (scene.boundary.iter())
-            .find(|b| b.name == "tube")
-            .ok_or("the silo has no boundary named `tube`")?;
-        let orifice = 2.0 * floor.hole_radius.unwrap_or(0.0);
+        let named = |name: &str| scene.boundary.iter().find(|b| b.name == name);
+        let tube = named("tube").ok_or("the silo has no boundary named `tube`")?;
+        silo_radius = tube.radius.unwrap_or(f64::NAN);
         let density = scene.species[0].density;
         let mass = |p: &bnp::scene::PackedParticle| {
             density * std::f64::consts::PI / 6.0 * (2.0 * p.radius).powi(3)
@@ -42,8 +39,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let packing = read_packing(&loaded.base_dir.join(scene.packing.file.as_ref().unwrap()))?;
         let masses: Vec<f64> = packing.iter().map(mass).collect();
         let heights: Vec<f64> = packing.iter().map(|p| p.position.z).collect();
-        silo_radius = tube.radius.unwrap_or(f64::NAN);
-        rho_b = bulk_density(&heights, &masses, silo_radius);
+        // A flat-bottomed silo's orifice is its floor's hole; a hopper's, its cone's open rim.
+        let orifice = match (named("floor"), named("cone")) {
+            (Some(floor), _) => {
+                rho_b = bulk_density(&heights, &masses, silo_radius);
+                2.0 * floor.hole_radius.unwrap_or(0.0)
+            }
+            (None, Some(cone)) => {
+                let (rim, top) = (cone.radius_bottom.unwrap_or(0.0), silo_radius);
+                let (length, centre) = (
+                    cone.length.unwrap_or(0.0),
+                    cone.center.unwrap_or([0.0; 3])[2],
+                );
+                let bottom = centre - 0.5 * length;
+                rho_b =
+                    hopper_bulk_density(&heights, &masses, (bottom, rim), (bottom + length, top));
+                2.0 * rim
+            }
+            (None, None) => return Err("the silo has neither a `floor` nor a `cone`".into()),
+        };
         let mut reader = csv::Reader::from_path(case.join("removed.csv"))?;
         let removed: Vec<(f64, f64)> = reader
             .deserialize::<(f64, i64, f64)>()
@@ -96,7 +110,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let path = bnp::plot::plot_spread(
         &sweep.join("beverloo.svg"),
-        "silo discharge: mass flow against orifice diameter",
+        &format!(
+            "{}: mass flow against orifice diameter",
+            sweep.file_name().unwrap_or_default().to_string_lossy()
+        ),
         ("orifice diameter D (d0)", "mass flow W (m0/t0)"),
         &[
             (

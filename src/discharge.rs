@@ -101,6 +101,27 @@ pub fn bulk_density(z: &[f64], mass: &[f64], radius: f64) -> f64 {
     total / (std::f64::consts::PI * radius * radius * 2.0 * mean_height)
 }
 
+/// The bulk density of a bed (centre heights `z`, masses `mass`) in a conical hopper under a
+/// tube, m0/d0^3: the mass of the centres between the cone's bottom rim and a cut 3 d0 below
+/// the bed's top, over the volume of the cone (from its bottom rim (z, radius) to its top
+/// rim, the tube's radius) and of the tube up to the cut. The cut through a bed poured on a
+/// cone is not at a layer, so counting centres is fair there.
+pub fn hopper_bulk_density(
+    z: &[f64],
+    mass: &[f64],
+    (bottom, rim): (f64, f64),
+    (top, radius): (f64, f64),
+) -> f64 {
+    let cut = z.iter().copied().fold(f64::NEG_INFINITY, f64::max) - 3.0;
+    let held: f64 = (z.iter().zip(mass))
+        .filter(|(&z, _)| (bottom..cut).contains(&z))
+        .map(|(_, m)| m)
+        .sum();
+    let pi = std::f64::consts::PI;
+    let cone = pi * (top - bottom) / 3.0 * (rim * rim + rim * radius + radius * radius);
+    held / (cone + pi * radius * radius * (cut - top))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -155,5 +176,34 @@ mod tests {
         let mass = vec![std::f64::consts::PI; 100];
         let rho = bulk_density(&z, &mass, 1.0);
         assert!((rho - 1.0).abs() < 1e-12, "{rho}");
+    }
+
+    #[test]
+    fn a_uniform_hopper_fill_gives_its_density_back() {
+        use rand::{Rng, SeedableRng};
+        // Points spread uniformly through a cone from radius 2 at z = 0 to 10 at z = 8 and the
+        // tube of radius 10 above it up to z = 30, each of mass 0.5.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut z, mut mass) = (Vec::new(), Vec::new());
+        while z.len() < 40_000 {
+            let p = [
+                rng.random_range(-10.0..10.0),
+                rng.random_range(-10.0..10.0),
+                rng.random_range(0.0..30.0),
+            ];
+            let wall = if p[2] < 8.0 { 2.0 + p[2] } else { 10.0 };
+            if p[0] * p[0] + p[1] * p[1] <= wall * wall {
+                z.push(p[2]);
+                mass.push(0.5);
+            }
+        }
+        let pi = std::f64::consts::PI;
+        let volume = pi * 8.0 / 3.0 * (4.0 + 20.0 + 100.0) + pi * 100.0 * 22.0;
+        let density = 0.5 * 40_000.0 / volume;
+        let measured = hopper_bulk_density(&z, &mass, (0.0, 2.0), (8.0, 10.0));
+        assert!(
+            (measured / density - 1.0).abs() < 0.02,
+            "{measured} against {density}"
+        );
     }
 }

@@ -166,6 +166,47 @@ fn a_meshed_box_touches_random_spheres_as_the_analytic_box() {
 }
 
 #[test]
+fn a_sphere_s_kept_triangle_list_gives_bitwise_the_grid_s_contacts() {
+    // Spheres of two sizes wander about the meshed box (steps of up to 0.03 d0, so each list
+    // is kept for a few steps and then made again); each step the contacts through the kept
+    // list are those through the grid, bit for bit.
+    use rand::{Rng, SeedableRng};
+    let dir = tempfile::tempdir().unwrap();
+    let (center, half) = (Vector::new(0.3, -0.2, 1.0), Vector::new(1.0, 1.5, 0.7));
+    let obj = box_obj(dir.path(), center, half);
+    let mesh = bnp::boundary::mesh::TriangleMesh::read(&obj, 1.0, Vector::ZERO, &[0.5, 1.5])
+        .expect("the box mesh");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut touching_steps = 0;
+    for a in [0.5, 1.5] {
+        let mut near = bnp::boundary::mesh::NearTriangles::default();
+        let mut x = center + Vector::new(half.x + 0.3, 0.0, 0.0);
+        for _ in 0..20_000 {
+            let step = Vector::new(
+                rng.random_range(-0.03..0.03),
+                rng.random_range(-0.03..0.03),
+                rng.random_range(-0.03..0.03),
+            );
+            // Kept outside the box and within reach of it.
+            let next = x + step;
+            let gap = ((next - center).abs() - half).max(Vector::ZERO).length();
+            if gap > 0.05 && gap < a + 0.3 {
+                x = next;
+            }
+            let (mut through_grid, mut through_list) = (Vec::new(), Vec::new());
+            mesh.touches(x, a, false, |t| through_grid.push(t));
+            mesh.touches_near(x, a, false, &mut near, |t| through_list.push(t));
+            assert_eq!(through_list, through_grid, "at {x:?}, a = {a}");
+            touching_steps += usize::from(!through_grid.is_empty());
+        }
+    }
+    assert!(
+        touching_steps > 10_000,
+        "{touching_steps} steps touched the box"
+    );
+}
+
+#[test]
 fn an_stl_file_gives_the_mesh_its_obj_gives() {
     let dir = tempfile::tempdir().unwrap();
     let obj = box_obj(dir.path(), Vector::ZERO, Vector::new(1.0, 2.0, 0.5));

@@ -156,7 +156,7 @@ mod tests {
             &obj,
             1.0,
             rapier3d_f64::math::Vector::ZERO,
-            0.5,
+            &[0.5],
         )
         .unwrap();
         assert_eq!(mesh.triangles.len(), 400);

@@ -30,6 +30,42 @@ use std::sync::Arc;
 /// History slots per particle on one mesh: the contacts one sphere can have with it at once.
 pub const MESH_SLOTS: usize = 4;
 
+/// How far a sphere may move relative to a mesh before its list of nearby triangles
+/// ([`NearTriangles`]) is made again, d0: the list holds every triangle within its radius
+/// plus this, so it holds every one the sphere can touch until then.
+const MESH_SKIN: f64 = 0.1;
+
+/// Triangles a sphere's list holds at most; a sphere near more (a large one, a fine mesh)
+/// searches the grid each step instead.
+const NEAR_CAPACITY: usize = 16;
+
+/// One sphere's nearby triangles on one mesh, kept from step to step: most spheres are far
+/// from every triangle and then check only how far they have moved, and a sphere at the
+/// wall tests the few triangles within its skin instead of its grid cell's list. What a
+/// sphere touches does not depend on the list (its triangles are taken nearest first), so
+/// results are the same with or without it.
+#[derive(Debug, Clone, Copy)]
+pub struct NearTriangles {
+    /// Where the list was made (the mesh's frame), d0; NaN before the first.
+    centre: Vector,
+    /// The radius it was made for, d0.
+    radius: f64,
+    /// How many of `triangles` are listed, or `NEAR_CAPACITY + 1` for more than fit.
+    len: u8,
+    triangles: [u32; NEAR_CAPACITY],
+}
+
+impl Default for NearTriangles {
+    fn default() -> Self {
+        NearTriangles {
+            centre: Vector::splat(f64::NAN),
+            radius: f64::NAN,
+            len: 0,
+            triangles: [0; NEAR_CAPACITY],
+        }
+    }
+}
+
 /// Nearest points closer than this are one contact point, d0: a sphere's distinct contacts
 /// with one surface are a fair part of its radius apart.
 const SAME_POINT: f64 = 1e-7;
@@ -56,18 +92,31 @@ pub struct TriangleMesh {
     pub triangles: Vec<[u32; 3]>,
     /// Each triangle's unit normal and the normal's dot with its first vertex (its plane).
     planes: Vec<(Vector, f64)>,
+    /// Each triangle's three edge lines in its plane: the unit normal pointing out of the
+    /// triangle and its dot with the edge (a point of the plane is inside when it is behind
+    /// all three), so most near misses and every face contact need no closest-point search.
+    edges: Vec<[(Vector, f64); 3]>,
     /// Each vertex's triangles.
     vertex_triangles: Vec<Vec<u32>>,
-    /// The candidate grid: the sphere radius it is built for, the lowest cell corner, the cell
-    /// edge, the cells per axis, and each cell's triangles: those of cell c are
-    /// `listed[starts[c]..starts[c + 1]]`.
-    grid_radius: f64,
+    /// The candidate grids, one per size of sphere the scene has (ascending radius).
+    grids: Vec<CandidateGrid>,
+}
+
+/// A voxel grid listing, per cell, every triangle within reach of a sphere of radius up to
+/// `radius` centred anywhere in the cell: the lowest cell corner, the cell edge, the cells per
+/// axis, and each cell's triangles (those of cell c are `listed[starts[c]..starts[c + 1]]`).
+#[derive(Debug)]
+struct CandidateGrid {
+    radius: f64,
     origin: Vector,
     cell: f64,
     inverse_cell: f64,
     cells: [i64; 3],
     starts: Vec<u32>,
     listed: Vec<u32>,
+    /// One bit per cell: whether it lists any triangle. Most particles are far from the
+    /// surface, and this bitmap is small enough to stay in cache where `starts` is not.
+    occupied: Vec<u64>,
     /// Per cell: every point of it is in front of every plane of its triangles, so it holds
     /// any centre there (the guards' check is then one lookup).
     in_front: Vec<bool>,
@@ -80,7 +129,8 @@ type MeshKey = (
     std::path::PathBuf,
     u64,
     Option<std::time::SystemTime>,
-    [u64; 5],
+    [u64; 4],
+    Vec<u64>,
 );
 static READ_MESHES: std::sync::Mutex<Vec<(MeshKey, Arc<TriangleMesh>)>> =
     std::sync::Mutex::new(Vec::new());
@@ -91,20 +141,21 @@ impl TriangleMesh {
         path: &Path,
         scale: f64,
         offset: Vector,
-        grid_radius: f64,
+        grid_radii: &[f64],
     ) -> Result<Arc<TriangleMesh>, String> {
         let meta = std::fs::metadata(path).ok();
         let key: MeshKey = (
             path.to_owned(),
             meta.as_ref().map_or(0, |m| m.len()),
             meta.and_then(|m| m.modified().ok()),
-            [scale, offset.x, offset.y, offset.z, grid_radius].map(f64::to_bits),
+            [scale, offset.x, offset.y, offset.z].map(f64::to_bits),
+            grid_radii.iter().map(|r| r.to_bits()).collect(),
         );
         let mut read = READ_MESHES.lock().unwrap_or_else(|e| e.into_inner());
         if let Some((_, mesh)) = read.iter().find(|(k, _)| *k == key) {
             return Ok(mesh.clone());
         }
-        let mesh = Arc::new(TriangleMesh::read(path, scale, offset, grid_radius)?);
+        let mesh = Arc::new(TriangleMesh::read(path, scale, offset, grid_radii)?);
         read.push((key, mesh.clone()));
         Ok(mesh)
     }
@@ -118,13 +169,13 @@ impl PartialEq for TriangleMesh {
 
 impl TriangleMesh {
     /// Reads `path` (OBJ or STL, by extension), scales it by `scale` and moves it by `offset`,
-    /// and builds the candidate grid for spheres of radius up to `max_radius`. Errors name
-    /// the file and what is wrong with it.
+    /// and builds a candidate grid for each radius of `grid_radii`. Errors name the file and
+    /// what is wrong with it.
     pub fn read(
         path: &Path,
         scale: f64,
         offset: Vector,
-        grid_radius: f64,
+        grid_radii: &[f64],
     ) -> Result<TriangleMesh, String> {
         let file = path.display().to_string();
         if !path.is_file() {
@@ -142,17 +193,17 @@ impl TriangleMesh {
             _ => return Err(format!("{file}: a mesh file must end in .obj or .stl")),
         };
         let vertices: Vec<Vector> = vertices.into_iter().map(|v| scale * v + offset).collect();
-        TriangleMesh::new(file, vertices, triangles, grid_radius)
+        TriangleMesh::new(file, vertices, triangles, grid_radii)
     }
 
     /// The mesh of `vertices` and `triangles`, checked (finite vertices, triangles of three
-    /// distinct in-range vertices and a non-zero area), with its candidate grid for spheres of
-    /// radius `grid_radius`.
+    /// distinct in-range vertices and a non-zero area), with a candidate grid for spheres of
+    /// each radius of `grid_radii` (of d0 / 2 when it is empty).
     pub fn new(
         file: String,
         vertices: Vec<Vector>,
         triangles: Vec<[u32; 3]>,
-        grid_radius: f64,
+        grid_radii: &[f64],
     ) -> Result<TriangleMesh, String> {
         if let Some(k) = vertices.iter().position(|v| !v.is_finite()) {
             return Err(format!(
@@ -196,22 +247,37 @@ impl TriangleMesh {
                 (n, n.dot(a))
             })
             .collect();
+        let edges = (triangles.iter().zip(&planes))
+            .map(|(tri, &(n, _)): (&[u32; 3], &(Vector, f64))| {
+                let corners = tri.map(|v| vertices[v as usize]);
+                [0, 1, 2].map(|k| {
+                    let (from, to) = (corners[k], corners[(k + 1) % 3]);
+                    // Wound counter-clockwise about n: (to - from) x n points out.
+                    let out = (to - from).cross(n).normalize();
+                    (out, out.dot(from))
+                })
+            })
+            .collect();
         let mut mesh = TriangleMesh {
             file,
             vertices,
             triangles,
             planes,
+            edges,
             vertex_triangles,
-            origin: Vector::ZERO,
-            grid_radius,
-            cell: CELL,
-            inverse_cell: 1.0 / CELL,
-            cells: [0; 3],
-            starts: Vec::new(),
-            listed: Vec::new(),
-            in_front: Vec::new(),
+            grids: Vec::new(),
         };
-        mesh.build_grid();
+        let mut radii = grid_radii.to_vec();
+        if radii.is_empty() {
+            radii.push(0.5);
+        }
+        radii.sort_by(f64::total_cmp);
+        radii.dedup();
+        // Wide enough for a sphere's list of nearby triangles to come from one cell.
+        mesh.grids = radii
+            .into_iter()
+            .map(|r| CandidateGrid::build(&mesh, r + MESH_SKIN))
+            .collect();
         Ok(mesh)
     }
 
@@ -220,121 +286,23 @@ impl TriangleMesh {
         Triangle::new(a, b, c)
     }
 
-    /// Lists in each cell every triangle within reach of a sphere of radius `grid_radius`
-    /// centred anywhere in the cell.
-    fn build_grid(&mut self) {
-        let max_radius = self.grid_radius;
-        let (lo, hi) = self.vertices.iter().fold(
-            (
-                Vector::splat(f64::INFINITY),
-                Vector::splat(f64::NEG_INFINITY),
-            ),
-            |(lo, hi), &v| (lo.min(v), hi.max(v)),
-        );
-        let reach_for = |cell: f64| 0.5 * cell * 3f64.sqrt() + max_radius + 1e-9;
-        let volume = |cell: f64| (hi - lo + Vector::splat(2.0 * reach_for(cell))).element_product();
-        self.cell = CELL.max((volume(CELL) / MAX_CELLS).cbrt());
-        self.inverse_cell = 1.0 / self.cell;
-        let reach = reach_for(self.cell);
-        self.origin = lo - Vector::splat(reach);
-        let span = hi - lo + Vector::splat(2.0 * reach);
-        self.cells = [0, 1, 2].map(|k| (span[k] / self.cell).ceil() as i64 + 1);
-        // (cell, triangle) for every triangle within reach of a cell's centre, then grouped.
-        let mut entries: Vec<(u32, u32)> = Vec::new();
-        for t in 0..self.triangles.len() as u32 {
-            let tri = self.triangle(t);
-            let (tlo, thi) = (
-                tri.a.min(tri.b).min(tri.c) - Vector::splat(reach),
-                tri.a.max(tri.b).max(tri.c) + Vector::splat(reach),
-            );
-            let (c0, c1) = (self.cell_of(tlo), self.cell_of(thi));
-            for i in c0[0].max(0)..=c1[0].min(self.cells[0] - 1) {
-                for j in c0[1].max(0)..=c1[1].min(self.cells[1] - 1) {
-                    for k in c0[2].max(0)..=c1[2].min(self.cells[2] - 1) {
-                        let centre = self.origin
-                            + self.cell
-                                * (Vector::new(i as f64, j as f64, k as f64) + Vector::splat(0.5));
-                        if tri.distance_to_local_point(centre, true) <= reach {
-                            entries.push((self.cell_index([i, j, k]) as u32, t));
-                        }
-                    }
-                }
-            }
-        }
-        entries.sort_unstable();
-        let total = (self.cells[0] * self.cells[1] * self.cells[2]) as usize;
-        self.starts = vec![0; total + 1];
-        for &(c, _) in &entries {
-            self.starts[c as usize + 1] += 1;
-        }
-        for c in 0..total {
-            self.starts[c + 1] += self.starts[c];
-        }
-        self.listed = entries.into_iter().map(|(_, t)| t).collect();
-        self.in_front = (0..total)
-            .map(|c| {
-                let (i, j, k) = (
-                    c as i64 / (self.cells[1] * self.cells[2]),
-                    c as i64 / self.cells[2] % self.cells[1],
-                    c as i64 % self.cells[2],
-                );
-                let corner = self.origin + self.cell * Vector::new(i as f64, j as f64, k as f64);
-                let list = &self.listed[self.starts[c] as usize..self.starts[c + 1] as usize];
-                list.iter().all(|&t| {
-                    let (n, offset) = self.planes[t as usize];
-                    (0..8).all(|bits| {
-                        let d = Vector::new(
-                            (bits & 1) as f64,
-                            (bits >> 1 & 1) as f64,
-                            (bits >> 2) as f64,
-                        );
-                        n.dot(corner + self.cell * d) >= offset
-                    })
-                })
-            })
-            .collect();
-    }
-
-    /// The cell of `x` (-1 on an axis where it lies before the grid). Truncation, not
-    /// `floor`: without SSE4.1 `floor` is a library call, and this runs for every particle on
-    /// every step.
-    #[inline]
-    fn cell_of(&self, x: Vector) -> [i64; 3] {
-        let c = (x - self.origin) * self.inverse_cell;
-        let cell = |v: f64| if v < 0.0 { -1 } else { v as i64 };
-        [cell(c.x), cell(c.y), cell(c.z)]
-    }
-
-    fn cell_index(&self, c: [i64; 3]) -> usize {
-        ((c[0] * self.cells[1] + c[1]) * self.cells[2] + c[2]) as usize
-    }
-
-    /// The triangles of the cell of `x` (none outside the grid).
-    #[inline]
-    fn cell_list(&self, c: [i64; 3]) -> &[u32] {
-        if (0..3).any(|k| c[k] < 0 || c[k] >= self.cells[k]) {
-            return &[];
-        }
-        let index = self.cell_index(c);
-        &self.listed[self.starts[index] as usize..self.starts[index + 1] as usize]
-    }
-
-    /// The triangles a sphere of radius `a` centred at `x` may touch. Up to the grid's radius,
-    /// its cell's list; a larger sphere's nearest point to any triangle it touches is within
-    /// the grid's radius of a point within a - grid_radius of its centre, so it takes the
-    /// lists of every cell that near.
+    /// The triangles a sphere of radius `a` centred at `x` may touch: the list of its cell in
+    /// the finest grid built for spheres that large. A sphere larger than every grid's radius
+    /// r has its nearest point to any triangle it touches within r of a point within a - r of
+    /// its centre, so it takes the lists of every cell of the largest grid that near.
     #[inline]
     fn candidates(&self, x: Vector, a: f64) -> std::borrow::Cow<'_, [u32]> {
-        if a <= self.grid_radius {
-            return std::borrow::Cow::Borrowed(self.cell_list(self.cell_of(x)));
+        if let Some(grid) = self.grids.iter().find(|g| a <= g.radius) {
+            return std::borrow::Cow::Borrowed(grid.cell_list(grid.cell_of(x)));
         }
-        let spread = Vector::splat(a - self.grid_radius);
-        let (c0, c1) = (self.cell_of(x - spread), self.cell_of(x + spread));
+        let grid = self.grids.last().expect("a mesh has a grid");
+        let spread = Vector::splat(a - grid.radius);
+        let (c0, c1) = (grid.cell_of(x - spread), grid.cell_of(x + spread));
         let mut all = Vec::new();
         for i in c0[0]..=c1[0] {
             for j in c0[1]..=c1[1] {
                 for k in c0[2]..=c1[2] {
-                    all.extend_from_slice(self.cell_list([i, j, k]));
+                    all.extend_from_slice(grid.cell_list([i, j, k]));
                 }
             }
         }
@@ -343,31 +311,71 @@ impl TriangleMesh {
         std::borrow::Cow::Owned(all)
     }
 
-    /// The unit normal of triangle `t` (its winding's, towards the particles).
-    fn normal(&self, t: u32) -> Vector {
-        self.planes[t as usize].0
-    }
-
     /// Every contact of the sphere of centre `x` and radius `a` with the mesh (from the front
     /// of each triangle, or either side when `two_sided`), numbered by normal direction, at
     /// most [`MESH_SLOTS`] (the deepest).
-    pub fn touches(&self, x: Vector, a: f64, two_sided: bool, mut emit: impl FnMut(Touch)) {
-        let candidates = self.candidates(x, a);
+    pub fn touches(&self, x: Vector, a: f64, two_sided: bool, emit: impl FnMut(Touch)) {
+        self.touches_among(&self.candidates(x, a), x, a, two_sided, emit)
+    }
+
+    /// [`TriangleMesh::touches`], taking the candidates from the sphere's list `near`, made
+    /// again when the sphere has moved more than [`MESH_SKIN`] since it was made.
+    #[inline]
+    pub fn touches_near(
+        &self,
+        x: Vector,
+        a: f64,
+        two_sided: bool,
+        near: &mut NearTriangles,
+        emit: impl FnMut(Touch),
+    ) {
+        // Written so that the NaN of a list never made fails it.
+        let current =
+            near.radius == a && (x - near.centre).length_squared() <= MESH_SKIN * MESH_SKIN;
+        if !current {
+            let reach = a + MESH_SKIN;
+            let mut listed = 0;
+            for &t in self.candidates(x, reach).iter() {
+                if self.distance(t, x) < reach {
+                    if listed < NEAR_CAPACITY {
+                        near.triangles[listed] = t;
+                    }
+                    listed += 1;
+                }
+            }
+            *near = NearTriangles {
+                centre: x,
+                radius: a,
+                len: listed.min(NEAR_CAPACITY + 1) as u8,
+                ..*near
+            };
+        }
+        if near.len as usize > NEAR_CAPACITY {
+            self.touches(x, a, two_sided, emit);
+        } else if near.len > 0 {
+            let listed = near.triangles;
+            self.touches_among(&listed[..near.len as usize], x, a, two_sided, emit);
+        }
+    }
+
+    /// The contacts of [`TriangleMesh::touches`] among the triangles `candidates` (a superset
+    /// of those the sphere touches).
+    #[inline]
+    fn touches_among(
+        &self,
+        candidates: &[u32],
+        x: Vector,
+        a: f64,
+        two_sided: bool,
+        mut emit: impl FnMut(Touch),
+    ) {
         if candidates.is_empty() {
             return;
         }
         // Every triangle within reach: (distance, triangle, nearest point), nearest first.
         let mut near: SmallVec<[(f64, u32, Vector); 8]> = SmallVec::new();
-        for &t in candidates.iter() {
-            // Its plane first: most candidates are further from it than the radius.
-            let (n, offset) = self.planes[t as usize];
-            let height = n.dot(x) - offset;
-            if height.abs() >= a || (!two_sided && height < 0.0) {
-                continue;
-            }
-            let q = self.triangle(t).project_local_point(x, true).point;
-            let distance = (x - q).length();
-            if distance < a && distance > 0.0 && (two_sided || (x - q).dot(self.normal(t)) >= 0.0) {
+        for &t in candidates {
+            if let Some((distance, q)) = self.nearest_within(t, x, a, two_sided) {
                 near.push((distance, t, q));
             }
         }
@@ -413,6 +421,66 @@ impl TriangleMesh {
         }
     }
 
+    /// The nearest point of triangle `t` to `x` and its distance, when that is below `a` and
+    /// `x` is on a touching side. The plane first (most candidates are further from it than
+    /// the radius), then the edge lines: the triangle is convex, so its distance from the foot
+    /// on the plane is at least the foot's distance beyond any edge line.
+    #[inline]
+    fn nearest_within(&self, t: u32, x: Vector, a: f64, two_sided: bool) -> Option<(f64, Vector)> {
+        let (n, offset) = self.planes[t as usize];
+        let height = n.dot(x) - offset;
+        if height.abs() >= a || (!two_sided && height < 0.0) {
+            return None;
+        }
+        let reach_sq = a * a - height * height;
+        let (q, off_plane_sq) = self.nearest_in_plane(t, x - height * n, reach_sq)?;
+        let distance = (height * height + off_plane_sq).sqrt();
+        (distance < a && distance > 0.0).then_some((distance, q))
+    }
+
+    /// The distance from `x` to triangle `t`.
+    fn distance(&self, t: u32, x: Vector) -> f64 {
+        let (n, offset) = self.planes[t as usize];
+        let height = n.dot(x) - offset;
+        let (_, off_plane_sq) = self
+            .nearest_in_plane(t, x - height * n, f64::INFINITY)
+            .expect("any distance is within an infinite reach");
+        (height * height + off_plane_sq).sqrt()
+    }
+
+    /// The point of triangle `t` nearest to `foot` (a point of its plane) and their squared
+    /// distance, unless that is at least `reach_sq`. Inside all three edge lines the foot is
+    /// its own nearest point; outside, the nearest point is on an edge the foot is beyond
+    /// (the triangle is convex), the nearest of their clamped projections.
+    #[inline]
+    fn nearest_in_plane(&self, t: u32, foot: Vector, reach_sq: f64) -> Option<(Vector, f64)> {
+        let edges = &self.edges[t as usize];
+        let mut beyond = [0.0; 3];
+        for k in 0..3 {
+            let (out, edge) = edges[k];
+            beyond[k] = out.dot(foot) - edge;
+            if beyond[k] > 0.0 && beyond[k] * beyond[k] >= reach_sq {
+                return None;
+            }
+        }
+        if beyond.iter().all(|&b| b <= 0.0) {
+            return Some((foot, 0.0));
+        }
+        let corners = self.triangles[t as usize].map(|v| self.vertices[v as usize]);
+        let mut nearest = (foot, f64::INFINITY);
+        for k in (0..3).filter(|&k| beyond[k] > 0.0) {
+            let (from, to) = (corners[k], corners[(k + 1) % 3]);
+            let along = to - from;
+            let s = ((foot - from).dot(along) / along.length_squared()).clamp(0.0, 1.0);
+            let q = from + s * along;
+            let gap_sq = (foot - q).length_squared();
+            if gap_sq < nearest.1 {
+                nearest = (q, gap_sq);
+            }
+        }
+        (nearest.1 < reach_sq).then_some(nearest)
+    }
+
     /// The barycentric weights of the point `q` of triangle `t`'s plane (all positive inside
     /// it).
     fn weights(&self, t: u32, q: Vector) -> [f64; 3] {
@@ -454,7 +522,7 @@ impl TriangleMesh {
                         .iter()
                         .all(|v| self.triangles[n as usize].contains(v))
             })
-            .all(|&n| self.triangle(n).distance_to_local_point(x, true) >= distance)
+            .all(|&n| self.distance(n, x) >= distance)
     }
 
     /// Whether `x` is on the particles' side (for the guards and packing checks): not right
@@ -466,15 +534,149 @@ impl TriangleMesh {
         if two_sided {
             return true;
         }
-        let c = self.cell_of(x);
-        if (0..3).any(|k| c[k] < 0 || c[k] >= self.cells[k]) || self.in_front[self.cell_index(c)] {
+        let grid = &self.grids[0];
+        let c = grid.cell_of(x);
+        if grid
+            .occupied_cell(c)
+            .is_none_or(|index| grid.in_front[index])
+        {
             return true;
         }
-        self.cell_list(c).iter().all(|&t| {
+        grid.cell_list(c).iter().all(|&t| {
             let (n, offset) = self.planes[t as usize];
             let height = n.dot(x) - offset;
             height >= 0.0 || self.weights(t, x - height * n).iter().any(|&w| w < 0.0)
         })
+    }
+}
+
+impl CandidateGrid {
+    /// Lists in each cell every triangle of `mesh` within reach of a sphere of radius
+    /// `radius` centred anywhere in the cell. Cells are `CELL` d0, or half the radius for
+    /// large spheres (their lists grow with the radius anyway), or larger for a mesh that
+    /// would need more than `MAX_CELLS`.
+    fn build(mesh: &TriangleMesh, radius: f64) -> CandidateGrid {
+        let mut grid = CandidateGrid {
+            radius,
+            origin: Vector::ZERO,
+            cell: CELL,
+            inverse_cell: 1.0 / CELL,
+            cells: [0; 3],
+            starts: Vec::new(),
+            listed: Vec::new(),
+            occupied: Vec::new(),
+            in_front: Vec::new(),
+        };
+        let (lo, hi) = mesh.vertices.iter().fold(
+            (
+                Vector::splat(f64::INFINITY),
+                Vector::splat(f64::NEG_INFINITY),
+            ),
+            |(lo, hi), &v| (lo.min(v), hi.max(v)),
+        );
+        let reach_for = |cell: f64| 0.5 * cell * 3f64.sqrt() + radius + 1e-9;
+        let volume = |cell: f64| (hi - lo + Vector::splat(2.0 * reach_for(cell))).element_product();
+        let cell = CELL.max(0.5 * radius);
+        grid.cell = cell.max((volume(cell) / MAX_CELLS).cbrt());
+        grid.inverse_cell = 1.0 / grid.cell;
+        let reach = reach_for(grid.cell);
+        grid.origin = lo - Vector::splat(reach);
+        let span = hi - lo + Vector::splat(2.0 * reach);
+        grid.cells = [0, 1, 2].map(|k| (span[k] / grid.cell).ceil() as i64 + 1);
+        // (cell, triangle) for every triangle within reach of a cell's centre, then grouped.
+        let mut entries: Vec<(u32, u32)> = Vec::new();
+        for t in 0..mesh.triangles.len() as u32 {
+            let tri = mesh.triangle(t);
+            let (tlo, thi) = (
+                tri.a.min(tri.b).min(tri.c) - Vector::splat(reach),
+                tri.a.max(tri.b).max(tri.c) + Vector::splat(reach),
+            );
+            let (c0, c1) = (grid.cell_of(tlo), grid.cell_of(thi));
+            for i in c0[0].max(0)..=c1[0].min(grid.cells[0] - 1) {
+                for j in c0[1].max(0)..=c1[1].min(grid.cells[1] - 1) {
+                    for k in c0[2].max(0)..=c1[2].min(grid.cells[2] - 1) {
+                        let centre = grid.origin
+                            + grid.cell
+                                * (Vector::new(i as f64, j as f64, k as f64) + Vector::splat(0.5));
+                        if tri.distance_to_local_point(centre, true) <= reach {
+                            entries.push((grid.cell_index([i, j, k]) as u32, t));
+                        }
+                    }
+                }
+            }
+        }
+        entries.sort_unstable();
+        let total = (grid.cells[0] * grid.cells[1] * grid.cells[2]) as usize;
+        grid.starts = vec![0; total + 1];
+        for &(c, _) in &entries {
+            grid.starts[c as usize + 1] += 1;
+        }
+        for c in 0..total {
+            grid.starts[c + 1] += grid.starts[c];
+        }
+        grid.listed = entries.into_iter().map(|(_, t)| t).collect();
+        grid.occupied = vec![0; total.div_ceil(64)];
+        for c in (0..total).filter(|&c| grid.starts[c + 1] > grid.starts[c]) {
+            grid.occupied[c / 64] |= 1 << (c % 64);
+        }
+        grid.in_front = (0..total)
+            .map(|c| {
+                let (i, j, k) = (
+                    c as i64 / (grid.cells[1] * grid.cells[2]),
+                    c as i64 / grid.cells[2] % grid.cells[1],
+                    c as i64 % grid.cells[2],
+                );
+                let corner = grid.origin + grid.cell * Vector::new(i as f64, j as f64, k as f64);
+                let list = &grid.listed[grid.starts[c] as usize..grid.starts[c + 1] as usize];
+                list.iter().all(|&t| {
+                    let (n, offset) = mesh.planes[t as usize];
+                    (0..8).all(|bits| {
+                        let d = Vector::new(
+                            (bits & 1) as f64,
+                            (bits >> 1 & 1) as f64,
+                            (bits >> 2) as f64,
+                        );
+                        n.dot(corner + grid.cell * d) >= offset
+                    })
+                })
+            })
+            .collect();
+        grid
+    }
+
+    /// The cell of `x` (-1 on an axis where it lies before the grid). Truncation, not
+    /// `floor`: without SSE4.1 `floor` is a library call, and this runs for every particle on
+    /// every step.
+    #[inline]
+    fn cell_of(&self, x: Vector) -> [i64; 3] {
+        let c = (x - self.origin) * self.inverse_cell;
+        let cell = |v: f64| if v < 0.0 { -1 } else { v as i64 };
+        [cell(c.x), cell(c.y), cell(c.z)]
+    }
+
+    fn cell_index(&self, c: [i64; 3]) -> usize {
+        ((c[0] * self.cells[1] + c[1]) * self.cells[2] + c[2]) as usize
+    }
+
+    /// The index of cell `c` when it lists any triangle.
+    #[inline]
+    fn occupied_cell(&self, c: [i64; 3]) -> Option<usize> {
+        if (0..3).any(|k| c[k] < 0 || c[k] >= self.cells[k]) {
+            return None;
+        }
+        let index = self.cell_index(c);
+        (self.occupied[index / 64] & (1 << (index % 64)) != 0).then_some(index)
+    }
+
+    /// The triangles of cell `c` (none outside the grid).
+    #[inline]
+    fn cell_list(&self, c: [i64; 3]) -> &[u32] {
+        match self.occupied_cell(c) {
+            Some(index) => {
+                &self.listed[self.starts[index] as usize..self.starts[index + 1] as usize]
+            }
+            None => &[],
+        }
     }
 }
 

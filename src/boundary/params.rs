@@ -145,8 +145,8 @@ pub struct Boundary {
 
 impl BoundaryParams {
     /// The checked boundary, with gravity `g` (Gamma's unit); a mesh's candidate grid is built
-    /// for spheres of radius `grid_radius`.
-    pub fn checked(&self, g: f64, grid_radius: f64) -> Result<Boundary, SceneError> {
+    /// for spheres of the radii `grid_radii`.
+    pub fn checked(&self, g: f64, grid_radii: &[f64]) -> Result<Boundary, SceneError> {
         let key = |k: &str| format!("boundary.{}.{k}", self.name);
         let invalid = |k: &str, message: String| SceneError::Invalid {
             key: key(k),
@@ -273,7 +273,7 @@ impl BoundaryParams {
                     std::path::Path::new(file),
                     scale,
                     offset,
-                    grid_radius,
+                    grid_radii,
                 )
                 .map_err(|e| invalid("file", e))?;
                 Shape::Mesh {
@@ -375,7 +375,7 @@ mod tests {
 
     fn boundary(text: &str) -> Result<Boundary, String> {
         let params: BoundaryParams = toml::from_str(text).map_err(|e| e.to_string())?;
-        params.checked(1.0, 0.5).map_err(|e| e.to_string())
+        params.checked(1.0, &[0.5]).map_err(|e| e.to_string())
     }
 
     #[test]

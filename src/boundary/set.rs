@@ -183,6 +183,19 @@ impl PlacedBoundary {
         &self,
         x: &[Vector],
         a: &[f64],
+        emit: impl FnMut(usize, BoundaryTouch),
+    ) {
+        self.touches_of_chunk_near(x, a, &mut [], emit)
+    }
+
+    /// [`PlacedBoundary::touches_of_chunk`], with a mesh's per-sphere lists of nearby
+    /// triangles kept in `near` (see [`Shape::touches_of_each_near`]).
+    #[inline(always)]
+    pub fn touches_of_chunk_near(
+        &self,
+        x: &[Vector],
+        a: &[f64],
+        near: &mut [super::mesh::NearTriangles],
         mut emit: impl FnMut(usize, BoundaryTouch),
     ) {
         let in_world = |touch: Touch| BoundaryTouch {
@@ -194,13 +207,14 @@ impl PlacedBoundary {
         };
         if !self.rotates {
             self.shape
-                .touches_of_each(|k| x[k], a, |k, touch| emit(k, in_world(touch)));
+                .touches_of_each_near(|k| x[k], a, near, |k, touch| emit(k, in_world(touch)));
             return;
         }
         let pose = &self.motion.pose;
-        self.shape.touches_of_each(
+        self.shape.touches_of_each_near(
             |k| pose.to_body(x[k]),
             a,
+            near,
             |k, touch| {
                 emit(
                     k,

@@ -185,14 +185,31 @@ impl Shape {
         &self,
         centre: impl Fn(usize) -> Vector,
         radii: &[f64],
+        emit: impl FnMut(usize, Touch),
+    ) {
+        self.touches_of_each_near(centre, radii, &mut [], emit)
+    }
+
+    /// [`Shape::touches_of_each`], with each sphere's list of nearby mesh triangles kept in
+    /// `near` from step to step (one per sphere; unused by the analytic shapes, and a mesh
+    /// searches its grid when `near` is empty).
+    #[inline(always)]
+    pub fn touches_of_each_near(
+        &self,
+        centre: impl Fn(usize) -> Vector,
+        radii: &[f64],
+        near: &mut [super::mesh::NearTriangles],
         mut emit: impl FnMut(usize, Touch),
     ) {
         // The loop over the spheres, inside each kind's arm.
         macro_rules! each_sphere {
             (|$x:ident, $a:ident, $out:ident| $body:block) => {
-                for (k, &$a) in radii.iter().enumerate() {
-                    let $x = centre(k);
-                    let $out = &mut Each(|touch| emit(k, touch));
+                each_sphere!(|_k, $x, $a, $out| $body)
+            };
+            (|$k:ident, $x:ident, $a:ident, $out:ident| $body:block) => {
+                for ($k, &$a) in radii.iter().enumerate() {
+                    let $x = centre($k);
+                    let $out = &mut Each(|touch| emit($k, touch));
                     $body
                 }
             };
@@ -376,14 +393,22 @@ impl Shape {
                 ref mesh,
                 offset,
                 two_sided,
-            } => each_sphere!(|x, a, out| {
-                mesh.touches(x - offset, a, two_sided, |touch| {
-                    out.extend(Some(Touch {
-                        point: touch.point + offset,
-                        ..touch
-                    }))
-                });
-            }),
+            } => {
+                let cached = near.len() == radii.len();
+                each_sphere!(|k, x, a, out| {
+                    let moved = |touch: Touch| {
+                        out.extend(Some(Touch {
+                            point: touch.point + offset,
+                            ..touch
+                        }))
+                    };
+                    if cached {
+                        mesh.touches_near(x - offset, a, two_sided, &mut near[k], moved);
+                    } else {
+                        mesh.touches(x - offset, a, two_sided, moved);
+                    }
+                })
+            }
         }
     }
 

@@ -12,6 +12,7 @@ use super::guards::{check_after_step, Bounds, EngineError};
 use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{Engine, EngineCore, EngineState};
+use crate::boundary::mesh::NearTriangles;
 use crate::boundary::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
@@ -81,6 +82,8 @@ pub struct DemEngine {
     /// Each particle's facets that touched it at the last evaluation, one bit per slot: only
     /// they can hold a history to forget (no other slot is read).
     boundary_live: Vec<u64>,
+    /// Each particle's nearby triangles on each mesh boundary.
+    mesh_near: MeshNearLists,
     /// Each particle's base force along z at the last evaluation (summed in particle order).
     base_force_z: Vec<f64>,
     /// Positions at the last pair refresh.
@@ -239,6 +242,7 @@ impl DemEngine {
             spare_outputs: Vec::new(),
             boundary_shear: vec![Vector::ZERO; n * boundaries.slots],
             boundary_live: vec![0; n],
+            mesh_near: MeshNearLists::new(&boundaries, n),
             boundaries,
             base_force_z: vec![0.0; n],
             force: vec![Vector::ZERO; n],
@@ -498,6 +502,7 @@ impl DemEngine {
                 .collect();
         }
         keep_where(&mut self.boundary_live, keep);
+        self.mesh_near = MeshNearLists::new(&self.boundaries, next as usize);
         keep_where(&mut self.base_force_z, keep);
         keep_where(&mut self.force, keep);
         keep_where(&mut self.torque, keep);
@@ -702,6 +707,7 @@ impl DemEngine {
             inv_mass: &p.inv_mass,
             inv_inertia: &p.inv_inertia,
         };
+        let (mesh_of, near_chunks) = self.mesh_near.split();
         let tasks: Vec<_> = self
             .force
             .chunks_mut(PARTICLE_CHUNK)
@@ -714,17 +720,21 @@ impl DemEngine {
             .zip(self.base_force_z.chunks_mut(PARTICLE_CHUNK))
             .zip(p.velocity.chunks_mut(PARTICLE_CHUNK))
             .zip(p.spin.chunks_mut(PARTICLE_CHUNK))
+            .zip(near_chunks)
             .enumerate()
             .map(
-                |(chunk, (((((force, torque), shear), base_force_z), velocity), spin))| {
-                    (chunk, (force, torque, shear, base_force_z, velocity, spin))
+                |(chunk, ((((((force, torque), shear), base_force_z), velocity), spin), near))| {
+                    (
+                        chunk,
+                        (force, torque, shear, base_force_z, velocity, spin, near),
+                    )
                 },
             )
             .collect();
         let parts: Vec<ChunkOutput> = run_chunks(
             inline,
             tasks,
-            |(chunk, (force, torque, (shear, live), base_force_z, velocity, spin))| {
+            |(chunk, (force, torque, (shear, live), base_force_z, velocity, spin, near))| {
                 let first = chunk * PARTICLE_CHUNK;
                 let mut out = ChunkOutput::default();
                 for k in 0..force.len() {
@@ -756,6 +766,7 @@ impl DemEngine {
                     (velocity, spin),
                     history_dt,
                     (shear, live),
+                    (near, mesh_of),
                     (force, torque, base_force_z),
                     &mut out,
                 );
@@ -819,6 +830,44 @@ struct ChunkOutput {
     pushing_pairs: Vec<PushingPair>,
 }
 
+/// Each particle's list of nearby triangles on each mesh boundary, laid out so that the
+/// particle pass's chunks own consecutive blocks: chunk c's lists for mesh m are
+/// `lists[(c * meshes + m) * PARTICLE_CHUNK..][..PARTICLE_CHUNK]`.
+struct MeshNearLists {
+    /// Each boundary's place among the meshes (None: an analytic shape).
+    mesh_of: Vec<Option<usize>>,
+    meshes: usize,
+    lists: Vec<NearTriangles>,
+}
+
+impl MeshNearLists {
+    /// Empty lists for `n` particles (a scene without meshes keeps one unused entry per
+    /// chunk, so that every chunk has its block).
+    fn new(set: &BoundarySet, n: usize) -> MeshNearLists {
+        let mut meshes = 0;
+        let mesh_of = (set.boundaries.iter())
+            .map(|b| {
+                matches!(b.shape, crate::boundary::Shape::Mesh { .. }).then(|| {
+                    meshes += 1;
+                    meshes - 1
+                })
+            })
+            .collect();
+        let chunks = n.div_ceil(PARTICLE_CHUNK);
+        MeshNearLists {
+            mesh_of,
+            meshes,
+            lists: vec![NearTriangles::default(); chunks * (meshes * PARTICLE_CHUNK).max(1)],
+        }
+    }
+
+    /// Each boundary's place among the meshes, and each chunk's block of lists.
+    fn split(&mut self) -> (&[Option<usize>], std::slice::ChunksMut<'_, NearTriangles>) {
+        let block = (self.meshes * PARTICLE_CHUNK).max(1);
+        (&self.mesh_of, self.lists.chunks_mut(block))
+    }
+}
+
 /// The boundaries at the current time, as the particle pass sees them.
 struct BoundariesAt<'a> {
     /// Each boundary's law.
@@ -849,6 +898,7 @@ impl BoundariesAt<'_> {
         (velocity, spin): (&[Vector], &[Vector]),
         history_dt: f64,
         (shears, live): (&mut [Vector], &mut [u64]),
+        (near, mesh_of): (&mut [NearTriangles], &[Option<usize>]),
         (force, torque, base_force_z): (&mut [Vector], &mut [Vector], &mut [f64]),
         out: &mut ChunkOutput,
     ) {
@@ -866,7 +916,11 @@ impl BoundariesAt<'_> {
                 (false, _) => ContactKind::Boundary,
             };
             let (x, a) = (&p.position[chunk.clone()], &p.radius[chunk.clone()]);
-            boundary.touches_of_chunk(x, a, |k, touch| {
+            let near = match mesh_of[boundary.index] {
+                Some(m) => &mut near[m * PARTICLE_CHUNK..m * PARTICLE_CHUNK + n],
+                None => &mut [],
+            };
+            boundary.touches_of_chunk_near(x, a, near, |k, touch| {
                 touched[k] |= 1 << touch.slot;
                 let total = self.add_contact(
                     p,

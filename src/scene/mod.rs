@@ -798,19 +798,19 @@ impl Scene {
         self.boundary.iter().map(|b| b.name.clone()).collect()
     }
 
-    /// The radius a mesh's candidate grid is built for, d0: the largest the smallest species
-    /// allows (larger spheres look in several cells).
-    pub fn mesh_grid_radius(&self) -> f64 {
+    /// The radii a mesh's candidate grids are built for, d0: each species' largest (a grid
+    /// fine enough for the small spheres would make a large one look in hundreds of cells).
+    pub fn mesh_grid_radii(&self) -> Vec<f64> {
         (self.species.iter())
-            .min_by(|a, b| a.diameter.total_cmp(&b.diameter))
-            .map_or(0.5, |s| 0.5 * s.diameter * (1.0 + s.polydispersity))
+            .map(|s| 0.5 * s.diameter * (1.0 + s.polydispersity))
+            .collect()
     }
 
     /// The scene's `[[boundary]]` list, checked (errors name `boundary.<name>.<key>`).
     pub fn boundaries(&self) -> Result<Vec<crate::boundary::Boundary>, SceneError> {
         self.boundary
             .iter()
-            .map(|b| b.checked(self.gravity.g, self.mesh_grid_radius()))
+            .map(|b| b.checked(self.gravity.g, &self.mesh_grid_radii()))
             .collect()
     }
 
