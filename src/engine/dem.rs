@@ -6,7 +6,9 @@
 //! Every pass runs on the engine's own thread pool (`run.threads`) over chunks of a fixed
 //! size, and whatever is summed is summed in a fixed order: each pair's force is computed on
 //! its own, then each particle adds its pairs' forces in pair-list order, as a serial loop
-//! over the list would. A run is therefore bitwise the same on any number of threads.
+//! over the list would. One thread is that serial loop: it adds each pair's force to both
+//! particles as it is found, and stores none. A run is therefore bitwise the same on any
+//! number of threads.
 
 use super::guards::{check_after_step, Bounds, EngineError};
 use super::pairs::{find_pairs, PairList};
@@ -126,6 +128,80 @@ struct PairOutput {
     live: bool,
 }
 
+/// What acts on a particle besides its contacts.
+struct Drag {
+    gravity: Vector,
+    /// Background and air damping coefficients (design §2), and the air's velocity.
+    background: f64,
+    air: f64,
+    air_velocity: Vector,
+}
+
+impl Drag {
+    /// Weight plus damping of a particle of `mass` moving at `velocity`, m0 g.
+    #[inline(always)]
+    fn own_force(&self, mass: f64, velocity: Vector) -> Vector {
+        let weight = mass * self.gravity;
+        if self.background > 0.0 || self.air > 0.0 {
+            weight + damping_force(self.background, self.air, velocity, self.air_velocity)
+        } else {
+            weight
+        }
+    }
+}
+
+/// Where the pair pass puts each pair's force and torque.
+trait PairSink {
+    /// Pair `k` (of the task's pairs), between `i` and `j`, pushes i with `force` and turns
+    /// either with `torque` per unit radius.
+    fn touching(&mut self, k: usize, pair: (usize, usize), force: Vector, torque: Vector);
+    /// Pair `k` does not touch.
+    fn apart(&mut self, k: usize);
+}
+
+/// The pair's slot of `pair_out`, for the particles' gather (any thread count).
+struct ToGather<'a>(&'a mut [PairOutput]);
+
+impl PairSink for ToGather<'_> {
+    #[inline(always)]
+    fn touching(&mut self, k: usize, _: (usize, usize), force: Vector, torque: Vector) {
+        self.0[k] = PairOutput {
+            force,
+            torque,
+            live: true,
+        };
+    }
+
+    #[inline(always)]
+    fn apart(&mut self, k: usize) {
+        if self.0[k].live {
+            self.0[k] = PairOutput::default();
+        }
+    }
+}
+
+/// Straight into both particles' force and torque (one thread). Running over the list in
+/// order, this adds to each particle exactly what the gather adds, in the gather's order
+/// (`PairList`), so the sums are bitwise the gather's; no pair output is stored or read back.
+struct Scatter<'a> {
+    force: &'a mut [Vector],
+    torque: &'a mut [Vector],
+    radius: &'a [f64],
+}
+
+impl PairSink for Scatter<'_> {
+    #[inline(always)]
+    fn touching(&mut self, _: usize, (i, j): (usize, usize), force: Vector, torque: Vector) {
+        self.force[i] += force;
+        self.force[j] -= force;
+        self.torque[i] += self.radius[i] * torque;
+        self.torque[j] += self.radius[j] * torque;
+    }
+
+    #[inline(always)]
+    fn apart(&mut self, _: usize) {}
+}
+
 /// The kinematics of pair (i, j) when the spheres overlap.
 #[inline]
 fn pair_kinematics(p: &ParticleSet, i: usize, j: usize) -> Option<ContactKinematics> {
@@ -144,6 +220,89 @@ fn pair_kinematics(p: &ParticleSet, i: usize, j: usize) -> Option<ContactKinemat
         relative_velocity: p.velocity[i] - p.velocity[j],
         rolling: p.radius[i] * p.spin[i] + p.radius[j] * p.spin[j],
     })
+}
+
+/// Eqs. 5-8 over the pairs `first..first + shear.len()` of the list (`pair_i`, `pair_j`), each
+/// on its own, handed to `sink`; a pair that stopped touching forgets its history. Returns
+/// their counts and extremes, and their records or pushing pairs (in list order) when
+/// recording, in `output`'s emptied buffers.
+#[inline(always)]
+fn pair_chunk(
+    p: &ParticleSet,
+    (pair_i, pair_j, first): (&[u32], &[u32], usize),
+    (law, rotations, recording, history_dt): (&LawParams, bool, Recording, f64),
+    shear: &mut [Vector],
+    sink: &mut impl PairSink,
+    output: ChunkOutput,
+) -> ChunkOutput {
+    let mut out_chunk = ChunkOutput {
+        summary: StepSummary::default(),
+        ..output
+    };
+    // At most one record or pair per candidate (the buffers come back emptied): no
+    // regrowth, and no copying, as they fill.
+    match recording {
+        Recording::Off => {}
+        Recording::PushingPairs => out_chunk.pushing_pairs.reserve_exact(shear.len()),
+        Recording::Full => {
+            out_chunk.records.reserve_exact(shear.len());
+            out_chunk.pushing_pairs.reserve_exact(shear.len());
+        }
+    }
+    let ChunkOutput {
+        summary,
+        records,
+        pushing_pairs,
+    } = &mut out_chunk;
+    for k in 0..shear.len() {
+        let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
+        let Some(kinematics) = pair_kinematics(p, i, j) else {
+            if shear[k] != Vector::ZERO {
+                shear[k] = Vector::ZERO;
+            }
+            sink.apart(k);
+            continue;
+        };
+        let f = contact_force(law, &kinematics, history_dt, &mut shear[k]);
+        let total = f.total();
+        let torque = if rotations {
+            contact_torque(1.0, kinematics.normal, f.tangential)
+        } else {
+            Vector::ZERO
+        };
+        sink.touching(k, (i, j), total, torque);
+        summary.particle_contacts += 1;
+        let pushing = f.normal_magnitude > 0.0;
+        summary.repulsive_contacts += usize::from(pushing);
+        summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
+        summary.deepest.consider(
+            p.ids[i],
+            p.ids[j],
+            kinematics.overlap,
+            p.radius[i].min(p.radius[j]),
+        );
+        if recording > Recording::Off && pushing {
+            pushing_pairs.push(PushingPair {
+                i: i as u32,
+                j: j as u32,
+                normal_force: f.normal_magnitude,
+            });
+        }
+        if recording == Recording::Full {
+            records.push(ContactRecord {
+                i: p.ids[i],
+                j: p.ids[j],
+                kind: ContactKind::Particle,
+                point: p.position[j] + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
+                normal: kinematics.normal,
+                overlap: kinematics.overlap,
+                normal_force: f.normal_magnitude,
+                tangential_force: f.tangential.length(),
+                force: total,
+            });
+        }
+    }
+    out_chunk
 }
 
 /// Merges the counts and extremes of a later chunk into `total` (its base force is summed
@@ -527,12 +686,15 @@ impl DemEngine {
         self.pairs.replace(&found, p.len());
         // A pair kept with a history is live; the forces are all evaluated before use. (The
         // buffer is refilled in place: a refresh of a large bed allocates no second copy.)
+        // One thread scatters the forces and keeps none.
         self.pair_out.clear();
-        self.pair_out
-            .extend(self.pairs.shear.iter().map(|&u| PairOutput {
-                live: u != Vector::ZERO,
-                ..PairOutput::default()
-            }));
+        if self.pool.is_some() {
+            self.pair_out
+                .extend(self.pairs.shear.iter().map(|&u| PairOutput {
+                    live: u != Vector::ZERO,
+                    ..PairOutput::default()
+                }));
+        }
         self.reference_positions.clone_from(&p.position);
         self.common_displacement = Vector::ZERO;
         self.refreshes += 1;
@@ -542,8 +704,16 @@ impl DemEngine {
     /// advancing the shear histories by `history_dt`; with `kick` = dt/2, then the second
     /// half kick.
     fn compute_forces(&mut self, history_dt: f64, kick: Option<f64>) {
-        let pairs = self.pair_forces(history_dt);
-        let particles = self.particle_forces(history_dt, kick);
+        // One thread scatters each pair's force as it is found; threads store them for each
+        // particle to gather its own. The sums are the same bit for bit.
+        let scatter = self.pool.is_none();
+        let pairs = if scatter {
+            self.start_forces();
+            self.pair_forces_scattered(history_dt)
+        } else {
+            self.pair_forces(history_dt)
+        };
+        let particles = self.particle_forces(history_dt, kick, scatter);
         let mut summary = StepSummary::default();
         let core = &mut self.core;
         core.records.clear();
@@ -564,6 +734,63 @@ impl DemEngine {
         }
         summary.base_force_z = self.base_force_z.iter().fold(0.0, |sum, &f| sum + f);
         self.core.summary = summary;
+    }
+
+    /// Gravity and damping as they act now (the paper's air moves with its base, and is
+    /// still in a `[[boundary]]` scene).
+    fn drag(&self, placed: &[PlacedBoundary]) -> Drag {
+        Drag {
+            gravity: self.gravity,
+            background: self.background_damping,
+            air: self.air_damping,
+            air_velocity: if self.paper_container {
+                placed[BASE_BOUNDARY].motion.velocity_at(Vector::ZERO)
+            } else {
+                Vector::ZERO
+            },
+        }
+    }
+
+    /// Each particle's force set to its weight and drag, its torque to zero: what the pairs
+    /// are then scattered onto.
+    fn start_forces(&mut self) {
+        let drag = self.drag(&self.boundaries.at(self.core.time));
+        let p = &self.core.particles;
+        for ((f, tau), (&m, &v)) in
+            (self.force.iter_mut().zip(&mut self.torque)).zip(p.mass.iter().zip(&p.velocity))
+        {
+            *f = drag.own_force(m, v);
+            *tau = Vector::ZERO;
+        }
+    }
+
+    /// [`DemEngine::pair_forces`] on one thread, each pair's force and torque added to both
+    /// particles at once (see [`Scatter`]).
+    fn pair_forces_scattered(&mut self, history_dt: f64) -> Vec<ChunkOutput> {
+        let output = if self.core.recording > Recording::Off {
+            self.spare_outputs.pop().unwrap_or_default()
+        } else {
+            ChunkOutput::default()
+        };
+        let p = &self.core.particles;
+        let pairs = &mut self.pairs;
+        vec![pair_chunk(
+            p,
+            (&pairs.i, &pairs.j, 0),
+            (
+                &self.particle_law,
+                self.rotations,
+                self.core.recording,
+                history_dt,
+            ),
+            &mut pairs.shear,
+            &mut Scatter {
+                force: &mut self.force,
+                torque: &mut self.torque,
+                radius: &p.radius,
+            },
+            output,
+        )]
     }
 
     /// Eqs. 5-8 over the candidate pairs, each on its own (the tasks take the blocks of
@@ -595,78 +822,14 @@ impl DemEngine {
             (shear, out) = (rest_shear, rest_out);
         }
         let parts: Vec<ChunkOutput> = run_chunks(inline, tasks, |(first, shear, out, output)| {
-            let mut out_chunk = ChunkOutput {
-                summary: StepSummary::default(),
-                ..output
-            };
-            // At most one record or pair per candidate (the buffers come back emptied): no
-            // regrowth, and no copying, as they fill.
-            match recording {
-                Recording::Off => {}
-                Recording::PushingPairs => out_chunk.pushing_pairs.reserve_exact(shear.len()),
-                Recording::Full => {
-                    out_chunk.records.reserve_exact(shear.len());
-                    out_chunk.pushing_pairs.reserve_exact(shear.len());
-                }
-            }
-            let ChunkOutput {
-                summary,
-                records,
-                pushing_pairs,
-            } = &mut out_chunk;
-            for k in 0..shear.len() {
-                let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
-                let Some(kinematics) = pair_kinematics(p, i, j) else {
-                    if out[k].live {
-                        shear[k] = Vector::ZERO;
-                        out[k] = PairOutput::default();
-                    }
-                    continue;
-                };
-                let f = contact_force(law, &kinematics, history_dt, &mut shear[k]);
-                let total = f.total();
-                out[k] = PairOutput {
-                    force: total,
-                    torque: if rotations {
-                        contact_torque(1.0, kinematics.normal, f.tangential)
-                    } else {
-                        Vector::ZERO
-                    },
-                    live: true,
-                };
-                summary.particle_contacts += 1;
-                let pushing = f.normal_magnitude > 0.0;
-                summary.repulsive_contacts += usize::from(pushing);
-                summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
-                summary.deepest.consider(
-                    p.ids[i],
-                    p.ids[j],
-                    kinematics.overlap,
-                    p.radius[i].min(p.radius[j]),
-                );
-                if recording > Recording::Off && pushing {
-                    pushing_pairs.push(PushingPair {
-                        i: i as u32,
-                        j: j as u32,
-                        normal_force: f.normal_magnitude,
-                    });
-                }
-                if recording == Recording::Full {
-                    records.push(ContactRecord {
-                        i: p.ids[i],
-                        j: p.ids[j],
-                        kind: ContactKind::Particle,
-                        point: p.position[j]
-                            + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
-                        normal: kinematics.normal,
-                        overlap: kinematics.overlap,
-                        normal_force: f.normal_magnitude,
-                        tangential_force: f.tangential.length(),
-                        force: total,
-                    });
-                }
-            }
-            out_chunk
+            pair_chunk(
+                p,
+                (pair_i, pair_j, first),
+                (law, rotations, recording, history_dt),
+                shear,
+                &mut ToGather(out),
+                output,
+            )
         });
         parts
     }
@@ -676,7 +839,12 @@ impl DemEngine {
     /// boundary's velocity); then, given `kick` = dt/2, the step's second half kick with them
     /// (a particle's kick needs only its own force). Returns the container contacts' counts
     /// and extremes, and their records (in particle order, base before wall) when recording.
-    fn particle_forces(&mut self, history_dt: f64, kick: Option<f64>) -> Vec<ChunkOutput> {
+    fn particle_forces(
+        &mut self,
+        history_dt: f64,
+        kick: Option<f64>,
+        scattered: bool,
+    ) -> Vec<ChunkOutput> {
         let t = self.core.time;
         let walls = BoundariesAt {
             laws: &self.boundary_laws,
@@ -686,16 +854,8 @@ impl DemEngine {
             rotations: self.rotations,
             recording: self.core.recording == Recording::Full,
         };
-        let damped = self.background_damping > 0.0 || self.air_damping > 0.0;
-        // Air moves with the paper's base; it is still in a `[[boundary]]` scene.
-        let air = if self.paper_container {
-            walls.placed[BASE_BOUNDARY].motion.velocity_at(Vector::ZERO)
-        } else {
-            Vector::ZERO
-        };
+        let drag = self.drag(&walls.placed);
         let slots = self.boundaries.slots;
-        let (background, air_damping, gravity) =
-            (self.background_damping, self.air_damping, self.gravity);
         let (pairs, pair_out) = (&self.pairs, &self.pair_out);
         let inline = self.pool.is_none();
         let p = &mut self.core.particles;
@@ -737,13 +897,11 @@ impl DemEngine {
             |(chunk, (force, torque, (shear, live), base_force_z, velocity, spin, near))| {
                 let first = chunk * PARTICLE_CHUNK;
                 let mut out = ChunkOutput::default();
-                for k in 0..force.len() {
+                // The pair pass has added every pair already.
+                for k in (0..force.len()).filter(|_| !scattered) {
                     let i = first + k;
-                    let mut f = body.mass[i] * gravity;
+                    let mut f = drag.own_force(body.mass[i], velocity[k]);
                     let mut tau = Vector::ZERO;
-                    if damped {
-                        f += damping_force(background, air_damping, velocity[k], air);
-                    }
                     // The serial loop's order: pairs as j, then the block as i. A pair not
                     // touching holds zero force and torque: adding it changes nothing (a
                     // sum that starts at +0 is never -0).
