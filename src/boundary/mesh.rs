@@ -33,7 +33,7 @@ pub const MESH_SLOTS: usize = 4;
 /// How far a sphere may move relative to a mesh before its list of nearby triangles
 /// ([`NearTriangles`]) is made again, d0: the list holds every triangle within its radius
 /// plus this, so it holds every one the sphere can touch until then.
-const MESH_SKIN: f64 = 0.1;
+pub const MESH_SKIN: f64 = 0.1;
 
 /// Triangles a sphere's list holds at most; a sphere near more (a large one, a fine mesh)
 /// searches the grid each step instead.
