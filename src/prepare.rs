@@ -4,6 +4,7 @@
 //! vibration stopped and the bed relaxed until the kinetic energy per particle is below a
 //! threshold.
 
+use crate::boundary::PlacedBoundary;
 use crate::engine::{DemEngine, Engine, EngineError};
 use crate::scene::{LoadedScene, PackedParticle, Scene, SceneError};
 use rand::{Rng, SeedableRng};
@@ -101,11 +102,7 @@ pub fn lattice_bed_with(
         // released; higher up a hopper's narrowing cone).
         let fits = |z: f64| {
             let centre = Vector::new(region.centre.x, region.centre.y, z);
-            boundaries.iter().all(|b| {
-                let mut touched = false;
-                b.touches_of_chunk(&[centre], &[a * (1.0 - 1e-9)], |_, _| touched = true);
-                b.holds(centre) && !touched
-            })
+            clear_of_boundaries(&boundaries, centre, a * (1.0 - 1e-9))
         };
         let z = (0..)
             .map(|k| region.bottom + a + k as f64 * GAP)
@@ -144,11 +141,7 @@ pub fn lattice_bed_with(
     let clearance = d_max / 2.0 + GAP;
     let clear = |site: Vector| {
         region.holds_across(site, clearance)
-            && boundaries.iter().all(|b| {
-                let mut touched = false;
-                b.touches_of_chunk(&[site], &[clearance], |_, _| touched = true);
-                b.holds(site) && !touched
-            })
+            && clear_of_boundaries(&boundaries, site, clearance)
             && bodies
                 .iter()
                 .all(|&(c, r)| (site - c).length() >= r + clearance)
@@ -200,6 +193,17 @@ pub fn lattice_bed_with(
         layer += 1;
     }
     Ok(particles)
+}
+
+/// Whether a sphere of radius `a` centred at `x` lies in the space every boundary leaves to
+/// the particles (decided for the whole boundary, so a site far from a mesh's surface is
+/// placed by its side, not taken for inside) and touches none of them.
+fn clear_of_boundaries(boundaries: &[PlacedBoundary], x: Vector, a: f64) -> bool {
+    boundaries.iter().all(|b| {
+        let mut touched = false;
+        b.touches_of_chunk(&[x], &[a], |_, _| touched = true);
+        b.encloses(x) && !touched
+    })
 }
 
 /// Where the lattice goes: the bounding box of the space every boundary leaves to the

@@ -207,6 +207,109 @@ fn a_sphere_s_kept_triangle_list_gives_bitwise_the_grid_s_contacts() {
 }
 
 #[test]
+fn a_meshed_box_encloses_what_the_analytic_box_leaves_to_the_particles_everywhere() {
+    // Points anywhere around and inside a meshed box, far from it (where the grid's regions
+    // of free cells decide) and close to it (where the nearest face does): the box as an
+    // obstacle leaves its outside to the particles, the same triangles wound the other way
+    // (a closed container) its inside. The winding numbers are +1 / -1 inside, 0 outside.
+    use rand::{Rng, SeedableRng};
+    let dir = tempfile::tempdir().unwrap();
+    let (center, half) = (Vector::new(0.3, -0.2, 1.0), Vector::new(2.0, 1.5, 3.0));
+    let obj = box_obj(dir.path(), center, half);
+    let text = std::fs::read_to_string(&obj).unwrap();
+    let reversed: String = (text.lines())
+        .map(|line| match line.strip_prefix("f ") {
+            Some(ids) => format!("f {}\n", ids.split(' ').rev().collect::<Vec<_>>().join(" ")),
+            None => format!("{line}\n"),
+        })
+        .collect();
+    let inward = dir.path().join("inward.obj");
+    std::fs::write(&inward, reversed).unwrap();
+    let shape_of = |file: &Path| {
+        let scene = scene_with(&format!(
+            "shape = \"mesh\"\nfile = \"{}\"\n",
+            file.display()
+        ));
+        scene.boundaries().unwrap()[0].shape.clone()
+    };
+    let (obstacle, container) = (shape_of(&obj), shape_of(&inward));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut near = 0;
+    for _ in 0..4000 {
+        let x = center
+            + (2.0 * half + Vector::splat(2.0))
+                * Vector::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                )
+                / 2.0;
+        let depth = (half - (x - center).abs()).min_element();
+        if depth.abs() < 1e-6 {
+            continue;
+        }
+        near += (depth.abs() < 0.5) as usize;
+        let inside = depth > 0.0;
+        assert_eq!(obstacle.encloses(x), !inside, "obstacle at {x:?}");
+        assert_eq!(container.encloses(x), inside, "container at {x:?}");
+        let bnp::boundary::Shape::Mesh { mesh, .. } = &container else {
+            unreachable!()
+        };
+        let w = mesh.winding_number(x);
+        assert!(
+            (w - if inside { -1.0 } else { 0.0 }).abs() < 1e-9,
+            "w {w} at {x:?}"
+        );
+    }
+    assert!(near > 300, "only {near} points near the faces");
+    let (lo, hi) = container.inside_bounds();
+    assert!((lo - (center - half)).length() < 1e-12 && (hi - (center + half)).length() < 1e-12);
+    assert!(!obstacle.inside_bounds().0.is_finite());
+}
+
+#[test]
+fn prepare_fills_a_mesh_tube_on_a_floor_and_leaves_a_mesh_obstacle_out() {
+    // A tube of radius 4 d0 meshed as 40 x 10 quads facing its axis, on a floor: `bnp
+    // prepare`'s lattice fills it (the mesh faces inwards, so its box bounds the lattice),
+    // and the scene's own packing check accepts every site: inside the tube, clear of it.
+    let dir = tempfile::tempdir().unwrap();
+    let tube = dir.path().join("tube.obj");
+    std::fs::write(&tube, bnp::bench::mesh::tube_obj(4.0, 20.0, 40, 10)).unwrap();
+    let text = format!(
+        "[run]\nduration = 1\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 300\n\
+         [[boundary]]\nname = \"floor\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n\
+         [[boundary]]\nname = \"tube\"\nshape = \"mesh\"\nfile = \"{}\"\n",
+        tube.display()
+    );
+    let scene = Scene::from_toml_str(&text, Path::new("tube.toml")).unwrap();
+    let bed = bnp::prepare::lattice_bed_with(&scene, 1, bnp::prepare::Layout::Mixed).unwrap();
+    assert_eq!(bed.len(), 300);
+    assert!(bed
+        .iter()
+        .all(|p| p.position.x.hypot(p.position.y) < 4.0 - 0.5));
+    LoadedScene::from_parts(scene.clone(), bed.clone())
+        .expect("every site inside the tube and clear of it");
+
+    // A particle far outside the tube, where no triangle is near, is still outside it.
+    let mut astray = bed;
+    astray[0].position = Vector::new(9.0, 0.0, 10.0);
+    let refused = LoadedScene::from_parts(scene, astray)
+        .unwrap_err()
+        .to_string();
+    assert!(refused.contains("outside boundary `tube`"), "{refused}");
+
+    // The meshed box faces outwards: an obstacle bounds nothing, so a scene of it alone has
+    // no container to fill.
+    let obstacle = box_obj(dir.path(), Vector::ZERO, Vector::splat(1.0));
+    let scene = scene_with(&format!(
+        "shape = \"mesh\"\nfile = \"{}\"\n",
+        obstacle.display()
+    ));
+    let refused = bnp::prepare::lattice_bed_with(&scene, 1, bnp::prepare::Layout::Mixed);
+    assert!(refused.unwrap_err().to_string().contains("do not enclose"));
+}
+
+#[test]
 fn an_stl_file_gives_the_mesh_its_obj_gives() {
     let dir = tempfile::tempdir().unwrap();
     let obj = box_obj(dir.path(), Vector::ZERO, Vector::new(1.0, 2.0, 0.5));

@@ -100,6 +100,33 @@ pub struct TriangleMesh {
     vertex_triangles: Vec<Vec<u32>>,
     /// The candidate grids, one per size of sphere the scene has (ascending radius).
     grids: Vec<CandidateGrid>,
+    /// Whether the triangles face inwards: a container (closed or open like a tube), not an
+    /// obstacle. Taken from the sign of the volume they wind about the vertices' centroid
+    /// (for an open mesh, the volume of the cone each triangle makes with that point).
+    faces_inwards: bool,
+    /// Whether every edge is shared by exactly two triangles (a watertight surface, with no
+    /// opening through which its inside reaches its outside).
+    closed: bool,
+    /// The side of the cells of the first grid that list no triangle, where one region
+    /// decides it ([`TriangleMesh::encloses`]); made on the first call.
+    free_cell_sides: std::sync::OnceLock<FreeCellSides>,
+}
+
+/// [`TriangleMesh::encloses`] read once for whole regions of the first grid's free cells
+/// (those listing no triangle), one bit per cell.
+#[derive(Debug)]
+struct FreeCellSides {
+    /// Whether the cell's region has one side: a region enclosed by listed cells, or any region
+    /// of a closed mesh. An open mesh's region reaching the grid's edge may run through an
+    /// opening (a tube's ends), so its cells are read point by point.
+    decided: Vec<u64>,
+    /// Whether the cell's region is on the particles' side.
+    enclosed: Vec<u64>,
+}
+
+/// Whether bit `index` of `bits` is set.
+fn bit(bits: &[u64], index: usize) -> bool {
+    bits[index / 64] & (1 << (index % 64)) != 0
 }
 
 /// A voxel grid listing, per cell, every triangle within reach of a sphere of radius up to
@@ -266,7 +293,29 @@ impl TriangleMesh {
             edges,
             vertex_triangles,
             grids: Vec::new(),
+            faces_inwards: false,
+            closed: false,
+            free_cell_sides: std::sync::OnceLock::new(),
         };
+        let centroid =
+            mesh.vertices.iter().fold(Vector::ZERO, |sum, &v| sum + v) / mesh.vertices.len() as f64;
+        let wound_volume: f64 = (mesh.triangles.iter())
+            .map(|tri| {
+                let [a, b, c] = tri.map(|v| mesh.vertices[v as usize] - centroid);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum();
+        // A flat or nearly flat mesh (a ramp) winds no volume: it bounds no space of its own.
+        let (lo, hi) = vertex_box(&mesh.vertices);
+        mesh.faces_inwards = wound_volume < -1e-9 * (hi - lo).length().powi(3);
+        let mut edge_uses = std::collections::HashMap::<(u32, u32), u32>::new();
+        for tri in &mesh.triangles {
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                *edge_uses.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        mesh.closed = edge_uses.values().all(|&uses| uses == 2);
         let mut radii = grid_radii.to_vec();
         if radii.is_empty() {
             radii.push(0.5);
@@ -525,6 +574,152 @@ impl TriangleMesh {
             .all(|&n| self.distance(n, x) >= distance)
     }
 
+    /// The box of the vertices when the triangles face inwards (a container), None when they
+    /// face outwards (an obstacle bounds no space of its own).
+    pub fn container_bounds(&self) -> Option<(Vector, Vector)> {
+        self.faces_inwards.then(|| vertex_box(&self.vertices))
+    }
+
+    /// The generalized winding number of the wound triangles about `x` (Jacobson, Kavan and
+    /// Sorkine-Hornung, "Robust inside-outside segmentation using generalized winding
+    /// numbers", SIGGRAPH 2013): the solid angle they subtend over 4 pi, signed by their
+    /// normals (Van Oosterom and Strackee's formula per triangle, positive seen from behind).
+    /// It is -1 inside a closed container (its normals face in), +1 inside a closed obstacle,
+    /// 0 outside either, and in between for an open mesh, where a magnitude of one half marks
+    /// the opening.
+    pub fn winding_number(&self, x: Vector) -> f64 {
+        let solid_angle: f64 = (self.triangles.iter())
+            .map(|tri| {
+                let [a, b, c] = tri.map(|v| self.vertices[v as usize] - x);
+                let (la, lb, lc) = (a.length(), b.length(), c.length());
+                let volume = a.dot(b.cross(c));
+                let den = la * lb * lc + a.dot(b) * lc + a.dot(c) * lb + b.dot(c) * la;
+                2.0 * volume.atan2(den)
+            })
+            .sum();
+        solid_angle / (4.0 * std::f64::consts::PI)
+    }
+
+    /// Whether `x` is in the space the mesh leaves to the particles, decided for the whole
+    /// mesh (for `bnp prepare` and packing validation; the guards' [`TriangleMesh::holds`]
+    /// looks only nearby): inside a container, outside an obstacle, anywhere for a two-sided
+    /// mesh. Near the surface, the side of the nearest triangle when `x` is nearest to its
+    /// face; otherwise the winding number against one half. Away from the surface that is
+    /// read once per connected region of cells listing no triangle (no surface runs through
+    /// one, so its side is the same throughout, up to an open mesh's opening).
+    pub fn encloses(&self, x: Vector, two_sided: bool) -> bool {
+        if two_sided {
+            return true;
+        }
+        let grid = &self.grids[0];
+        let c = grid.cell_of(x);
+        let within = (0..3).all(|k| (0..grid.cells[k]).contains(&c[k]));
+        if within && grid.occupied_cell(c).is_none() {
+            let index = grid.cell_index(c);
+            let sides = self.free_cell_sides.get_or_init(|| self.free_cell_sides());
+            if bit(&sides.decided, index) {
+                return bit(&sides.enclosed, index);
+            }
+            return self.winding_side(self.winding_number(x));
+        }
+        // The nearest triangle, when it is near enough to be in the cell's list for sure.
+        let nearest = (grid.cell_list(c).iter())
+            .map(|&t| (self.distance(t, x), t))
+            .min_by(|p, q| p.0.total_cmp(&q.0))
+            .filter(|&(distance, _)| distance <= grid.radius);
+        if let Some((_, t)) = nearest {
+            let (n, offset) = self.planes[t as usize];
+            let height = n.dot(x) - offset;
+            let foot = x - height * n;
+            // On the closed face: at an edge, the side of either triangle sharing it.
+            let on_face =
+                (self.edges[t as usize].iter()).all(|&(out, e)| out.dot(foot) <= e + SAME_POINT);
+            if height != 0.0 && on_face {
+                return height > 0.0;
+            }
+        }
+        self.winding_side(self.winding_number(x))
+    }
+
+    /// Whether a point of winding number `w` is on the particles' side.
+    fn winding_side(&self, w: f64) -> bool {
+        if self.faces_inwards {
+            w < -0.5
+        } else {
+            w < 0.5
+        }
+    }
+
+    /// The sides of the first grid's free cells: they split into regions connected through
+    /// faces; a region decided by one side (see [`FreeCellSides::decided`]) takes the side of
+    /// its mean winding number over a few of its cells' centres.
+    fn free_cell_sides(&self) -> FreeCellSides {
+        const SAMPLES: usize = 9;
+        let grid = &self.grids[0];
+        let total = grid.starts.len() - 1;
+        let free = |index: usize| !bit(&grid.occupied, index);
+        let mut seen = vec![false; total];
+        let mut decided = vec![0u64; total.div_ceil(64)];
+        let mut enclosed = vec![0u64; total.div_ceil(64)];
+        let [ni, nj, nk] = grid.cells;
+        let cell_of_index = |index: usize| {
+            let index = index as i64;
+            [index / (nj * nk), index / nk % nj, index % nk]
+        };
+        for start in 0..total {
+            if seen[start] || !free(start) {
+                continue;
+            }
+            seen[start] = true;
+            let mut region = vec![start];
+            let mut reaches_edge = false;
+            let mut next = 0;
+            while next < region.len() {
+                let [i, j, k] = cell_of_index(region[next]);
+                next += 1;
+                for [di, dj, dk] in [
+                    [1, 0, 0],
+                    [-1, 0, 0],
+                    [0, 1, 0],
+                    [0, -1, 0],
+                    [0, 0, 1],
+                    [0, 0, -1],
+                ] {
+                    let (a, b, c) = (i + di, j + dj, k + dk);
+                    if !((0..ni).contains(&a) && (0..nj).contains(&b) && (0..nk).contains(&c)) {
+                        reaches_edge = true;
+                        continue;
+                    }
+                    let neighbour = grid.cell_index([a, b, c]);
+                    if !seen[neighbour] && free(neighbour) {
+                        seen[neighbour] = true;
+                        region.push(neighbour);
+                    }
+                }
+            }
+            if reaches_edge && !self.closed {
+                continue;
+            }
+            let samples = SAMPLES.min(region.len());
+            let mean = (0..samples)
+                .map(|s| {
+                    let cell = cell_of_index(region[s * region.len() / samples]).map(|c| c as f64);
+                    let centre = Vector::from(cell) + Vector::splat(0.5);
+                    self.winding_number(grid.origin + grid.cell * centre)
+                })
+                .sum::<f64>()
+                / samples as f64;
+            let side = self.winding_side(mean);
+            for &index in &region {
+                decided[index / 64] |= 1 << (index % 64);
+                if side {
+                    enclosed[index / 64] |= 1 << (index % 64);
+                }
+            }
+        }
+        FreeCellSides { decided, enclosed }
+    }
+
     /// Whether `x` is on the particles' side (for the guards and packing checks): not right
     /// behind any nearby triangle (its foot on the triangle's plane inside the triangle, less
     /// than a grid cell's reach behind it), or anywhere for a two-sided mesh. In front of the
@@ -567,13 +762,7 @@ impl CandidateGrid {
             occupied: Vec::new(),
             in_front: Vec::new(),
         };
-        let (lo, hi) = mesh.vertices.iter().fold(
-            (
-                Vector::splat(f64::INFINITY),
-                Vector::splat(f64::NEG_INFINITY),
-            ),
-            |(lo, hi), &v| (lo.min(v), hi.max(v)),
-        );
+        let (lo, hi) = vertex_box(&mesh.vertices);
         let reach_for = |cell: f64| 0.5 * cell * 3f64.sqrt() + radius + 1e-9;
         let volume = |cell: f64| (hi - lo + Vector::splat(2.0 * reach_for(cell))).element_product();
         let cell = CELL.max(0.5 * radius);
@@ -678,6 +867,17 @@ impl CandidateGrid {
             None => &[],
         }
     }
+}
+
+/// The smallest box holding `vertices`.
+fn vertex_box(vertices: &[Vector]) -> (Vector, Vector) {
+    vertices.iter().fold(
+        (
+            Vector::splat(f64::INFINITY),
+            Vector::splat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), &v| (lo.min(v), hi.max(v)),
+    )
 }
 
 fn read_obj(path: &Path) -> Result<(Vec<Vector>, Vec<[u32; 3]>), String> {

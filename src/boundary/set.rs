@@ -168,11 +168,22 @@ impl BoundarySet {
 impl PlacedBoundary {
     /// Whether the world point `x` is on the particles' side of the boundary.
     pub fn holds(&self, x: Vector) -> bool {
+        self.shape.holds(self.body_point(x))
+    }
+
+    /// The world point `x` in the boundary's own frame (the same point unless it rotates).
+    fn body_point(&self, x: Vector) -> Vector {
         if self.rotates {
-            self.shape.holds(self.motion.pose.to_body(x))
+            self.motion.pose.to_body(x)
         } else {
-            self.shape.holds(x)
+            x
         }
+    }
+
+    /// Whether the world point `x` is in the space the boundary leaves to the particles, for
+    /// the whole boundary (see [`Shape::encloses`]).
+    pub fn encloses(&self, x: Vector) -> bool {
+        self.shape.encloses(self.body_point(x))
     }
 
     /// Every contact of the spheres of centres `x` and radii `a` (a chunk of the particles)

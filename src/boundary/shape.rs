@@ -415,7 +415,8 @@ impl Shape {
     /// A box holding the space the shape leaves to the particles (±infinity where it does not
     /// bound it): what `bnp prepare` fills, intersected over a scene's boundaries. Only
     /// containers bound it: a plane along its normal when that is a coordinate axis, a closed
-    /// box, an inside tube or cone across its axis (and along it when finite), an inside sphere.
+    /// box, an inside tube or cone across its axis (and along it when finite), an inside
+    /// sphere, a one-sided mesh that faces inwards.
     pub fn inside_bounds(&self) -> (Vector, Vector) {
         let unbounded = (
             Vector::splat(f64::NEG_INFINITY),
@@ -476,6 +477,13 @@ impl Shape {
                 center - Vector::splat(radius),
                 center + Vector::splat(radius),
             ),
+            Shape::Mesh {
+                ref mesh,
+                offset,
+                two_sided: false,
+            } => mesh
+                .container_bounds()
+                .map_or(unbounded, |(lo, hi)| (lo + offset, hi + offset)),
             _ => unbounded,
         }
     }
@@ -491,6 +499,22 @@ impl Shape {
                 ..
             } | Shape::Cone { inside: true, .. }
         )
+    }
+
+    /// Whether `x` is in the space the shape leaves to the particles, decided for the whole
+    /// shape: [`Shape::holds`] except for a mesh, whose `holds` looks only at its nearby
+    /// triangles (enough for the guards, which see particles that were inside a step ago) and
+    /// which here is read by [`TriangleMesh::encloses`] (for `bnp prepare` and the packing
+    /// check, which see points anywhere).
+    pub fn encloses(&self, x: Vector) -> bool {
+        match *self {
+            Shape::Mesh {
+                ref mesh,
+                offset,
+                two_sided,
+            } => mesh.encloses(x - offset, two_sided),
+            _ => self.holds(x),
+        }
     }
 
     /// Whether the point `x` is on the particles' side of the shape (inside a container,

@@ -276,7 +276,7 @@ fn check_in_boundaries(
 ) -> Result<(), String> {
     for b in boundaries {
         let name = &scene.boundary[b.index].name;
-        if !b.holds(p.position) {
+        if !b.encloses(p.position) {
             return Err(format!(
                 "particle {} at {:.4?} is outside boundary `{name}`; move it inside, or fix boundary.{name}",
                 p.id,
