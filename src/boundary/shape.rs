@@ -504,7 +504,7 @@ impl Shape {
     /// Whether `x` is in the space the shape leaves to the particles, decided for the whole
     /// shape: [`Shape::holds`] except for a mesh, whose `holds` looks only at its nearby
     /// triangles (enough for the guards, which see particles that were inside a step ago) and
-    /// which here is read by [`TriangleMesh::encloses`] (for `bnp prepare` and the packing
+    /// which here is read by [`super::mesh::TriangleMesh::encloses`] (for `bnp prepare` and the packing
     /// check, which see points anywhere).
     pub fn encloses(&self, x: Vector) -> bool {
         match *self {
