@@ -17,8 +17,8 @@ use super::{Engine, EngineCore, EngineState};
 use crate::boundary::mesh::NearTriangles;
 use crate::boundary::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 use crate::contact::law::{
-    contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
-    LawParams,
+    contact_force, contact_torque, damping_force, normal_spring_energy, ContactForce,
+    ContactKinematics, LawParams,
 };
 use crate::outflow::{Outflow, Removal};
 use crate::scene::LoadedScene;
@@ -70,8 +70,9 @@ pub struct DemEngine {
     floors: Vec<bool>,
     /// Sorted by (i, j); forces are summed in this order.
     pairs: PairList,
-    /// Each pair's force and torque at the last evaluation (zero when not touching).
-    pair_out: Vec<PairOutput>,
+    /// Each domain's touching pairs into a later domain, at the last evaluation (see
+    /// [`DemEngine::pair_forces`]).
+    crossing: Vec<Vec<CrossPair>>,
     /// The pair pass's outputs, kept from step to step while recording: a chunk's records fill
     /// a few hundred kB, which the allocator maps fresh each time, and the page faults of
     /// touching them cost more than an every-step network analysis itself.
@@ -116,18 +117,6 @@ pub struct DemEngine {
     pool: Option<Arc<rayon::ThreadPool>>,
 }
 
-/// What the pair pass leaves for the particles' gather.
-#[derive(Debug, Clone, Copy, Default)]
-struct PairOutput {
-    /// The pair's force on its i, m0 g.
-    force: Vector,
-    /// Its torque per unit radius, -n x F_t, on either particle, m0 g.
-    torque: Vector,
-    /// Whether the force, torque or shear history may be nonzero: a pair that stays apart
-    /// is then left untouched (no memory written for it).
-    live: bool,
-}
-
 /// What acts on a particle besides its contacts.
 struct Drag {
     gravity: Vector,
@@ -150,56 +139,61 @@ impl Drag {
     }
 }
 
-/// Where the pair pass puts each pair's force and torque.
-trait PairSink {
-    /// Pair `k` (of the task's pairs), between `i` and `j`, pushes i with `force` and turns
-    /// either with `torque` per unit radius.
-    fn touching(&mut self, k: usize, pair: (usize, usize), force: Vector, torque: Vector);
-    /// Pair `k` does not touch.
-    fn apart(&mut self, k: usize);
+/// A pair of a domain's list range whose j is owned by a later domain: found before the
+/// domains sum their forces, so that j's domain can add it first, where a serial loop over the
+/// list does (it comes before every pair whose i is one of that domain's particles).
+#[derive(Debug, Clone, Copy)]
+struct CrossPair {
+    j: u32,
+    force: ContactForce,
+    /// Its torque per unit radius on either particle, -n x F_t, m0 g.
+    torque: Vector,
 }
 
-/// The pair's slot of `pair_out`, for the particles' gather (any thread count).
-struct ToGather<'a>(&'a mut [PairOutput]);
-
-impl PairSink for ToGather<'_> {
-    #[inline(always)]
-    fn touching(&mut self, k: usize, _: (usize, usize), force: Vector, torque: Vector) {
-        self.0[k] = PairOutput {
-            force,
-            torque,
-            live: true,
-        };
-    }
-
-    #[inline(always)]
-    fn apart(&mut self, k: usize) {
-        if self.0[k].live {
-            self.0[k] = PairOutput::default();
-        }
-    }
-}
-
-/// Straight into both particles' force and torque (one thread). Running over the list in
-/// order, this adds to each particle exactly what the gather adds, in the gather's order
-/// (`PairList`), so the sums are bitwise the gather's; no pair output is stored or read back.
-struct Scatter<'a> {
+/// The particles whose forces and torques one task of the pair pass sums (their slice of
+/// `force` and `torque`), and the pairs whose i is one of them.
+struct Domain<'a> {
+    first: usize,
+    end: usize,
     force: &'a mut [Vector],
     torque: &'a mut [Vector],
-    radius: &'a [f64],
 }
 
-impl PairSink for Scatter<'_> {
-    #[inline(always)]
-    fn touching(&mut self, _: usize, (i, j): (usize, usize), force: Vector, torque: Vector) {
-        self.force[i] += force;
-        self.force[j] -= force;
-        self.torque[i] += self.radius[i] * torque;
-        self.torque[j] += self.radius[j] * torque;
+impl Domain<'_> {
+    /// Each particle's weight and drag, then the j side of the pairs into it from earlier
+    /// domains (`earlier`, in list order): what a serial loop has added before its first pair
+    /// in this domain.
+    fn start<'c>(
+        &mut self,
+        p: &ParticleSet,
+        drag: &Drag,
+        earlier: impl Iterator<Item = &'c CrossPair>,
+    ) {
+        for (k, (f, tau)) in self.force.iter_mut().zip(&mut *self.torque).enumerate() {
+            let i = self.first + k;
+            *f = drag.own_force(p.mass[i], p.velocity[i]);
+            *tau = Vector::ZERO;
+        }
+        for pair in earlier {
+            let j = pair.j as usize;
+            if (self.first..self.end).contains(&j) {
+                self.force[j - self.first] -= pair.force.total();
+                self.torque[j - self.first] += p.radius[j] * pair.torque;
+            }
+        }
     }
 
+    /// Pair (i, j) pushes i with `force` and turns both with `torque` per unit radius; a j
+    /// of a later domain gets its share from that domain.
     #[inline(always)]
-    fn apart(&mut self, _: usize) {}
+    fn add(&mut self, (i, j): (usize, usize), radius: &[f64], force: Vector, torque: Vector) {
+        self.force[i - self.first] += force;
+        self.torque[i - self.first] += radius[i] * torque;
+        if j < self.end {
+            self.force[j - self.first] -= force;
+            self.torque[j - self.first] += radius[j] * torque;
+        }
+    }
 }
 
 /// The kinematics of pair (i, j) when the spheres overlap.
@@ -222,17 +216,64 @@ fn pair_kinematics(p: &ParticleSet, i: usize, j: usize) -> Option<ContactKinemat
     })
 }
 
-/// Eqs. 5-8 over the pairs `first..first + shear.len()` of the list (`pair_i`, `pair_j`), each
-/// on its own, handed to `sink`; a pair that stopped touching forgets its history. Returns
-/// their counts and extremes, and their records or pushing pairs (in list order) when
-/// recording, in `output`'s emptied buffers.
+/// A touching pair's force (Eqs. 5-8), advancing its history `shear` by `history_dt`, and
+/// its torque per unit radius.
+#[inline(always)]
+fn pair_force(
+    law: &LawParams,
+    kinematics: &ContactKinematics,
+    (rotations, history_dt): (bool, f64),
+    shear: &mut Vector,
+) -> (ContactForce, Vector) {
+    let f = contact_force(law, kinematics, history_dt, shear);
+    let torque = if rotations {
+        contact_torque(1.0, kinematics.normal, f.tangential)
+    } else {
+        Vector::ZERO
+    };
+    (f, torque)
+}
+
+/// The touching pairs among `first..first + shear.len()` of the list whose j is `end` or
+/// above (a later domain's particle), with their forces, into `out` in list order.
+fn cross_pair_forces(
+    p: &ParticleSet,
+    (pair_i, pair_j, first): (&[u32], &[u32], usize),
+    end: usize,
+    (law, rotations, history_dt): (&LawParams, bool, f64),
+    shear: &mut [Vector],
+    out: &mut Vec<CrossPair>,
+) {
+    out.clear();
+    for (k, shear) in shear.iter_mut().enumerate() {
+        let j = pair_j[first + k] as usize;
+        if j < end {
+            continue;
+        }
+        if let Some(kinematics) = pair_kinematics(p, pair_i[first + k] as usize, j) {
+            let (force, torque) = pair_force(law, &kinematics, (rotations, history_dt), shear);
+            out.push(CrossPair {
+                j: j as u32,
+                force,
+                torque,
+            });
+        }
+    }
+}
+
+/// Eqs. 5-8 over the pairs `first..first + shear.len()` of the list (`pair_i`, `pair_j`), the
+/// pairs of `domain`'s particles as i, in list order: each force is added to its particles
+/// in the domain as it is found, a pair whose j is a later domain's taking its force from
+/// `crossing` (that pair's entry of [`cross_pair_forces`]). A pair that stopped touching
+/// forgets its history. Returns their counts and extremes, and their records or pushing
+/// pairs (in list order) when recording, in `output`'s emptied buffers.
 #[inline(always)]
 fn pair_chunk(
     p: &ParticleSet,
     (pair_i, pair_j, first): (&[u32], &[u32], usize),
     (law, rotations, recording, history_dt): (&LawParams, bool, Recording, f64),
     shear: &mut [Vector],
-    sink: &mut impl PairSink,
+    (domain, crossing): (&mut Domain, &[CrossPair]),
     output: ChunkOutput,
 ) -> ChunkOutput {
     let mut out_chunk = ChunkOutput {
@@ -254,23 +295,23 @@ fn pair_chunk(
         records,
         pushing_pairs,
     } = &mut out_chunk;
+    let mut crossing = crossing.iter();
     for k in 0..shear.len() {
         let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
         let Some(kinematics) = pair_kinematics(p, i, j) else {
             if shear[k] != Vector::ZERO {
                 shear[k] = Vector::ZERO;
             }
-            sink.apart(k);
             continue;
         };
-        let f = contact_force(law, &kinematics, history_dt, &mut shear[k]);
-        let total = f.total();
-        let torque = if rotations {
-            contact_torque(1.0, kinematics.normal, f.tangential)
+        let (f, torque) = if j < domain.end {
+            pair_force(law, &kinematics, (rotations, history_dt), &mut shear[k])
         } else {
-            Vector::ZERO
+            let pair = crossing.next().expect("the cross pass found every touching pair");
+            (pair.force, pair.torque)
         };
-        sink.touching(k, (i, j), total, torque);
+        let total = f.total();
+        domain.add((i, j), &p.radius, total, torque);
         summary.particle_contacts += 1;
         let pushing = f.normal_magnitude > 0.0;
         summary.repulsive_contacts += usize::from(pushing);
@@ -314,6 +355,21 @@ fn absorb(total: &mut StepSummary, part: &StepSummary) {
     total.base_contacts += part.base_contacts;
     total.max_overlap = total.max_overlap.max(part.max_overlap);
     total.deepest.absorb(&part.deepest);
+}
+
+/// `items` cut into consecutive mutable slices, one per range of `ranges` (which tile it).
+fn split_at_lengths<'a, T>(
+    mut items: &'a mut [T],
+    ranges: &[std::ops::Range<usize>],
+) -> Vec<&'a mut [T]> {
+    ranges
+        .iter()
+        .map(|range| {
+            let (head, rest) = std::mem::take(&mut items).split_at_mut(range.len());
+            items = rest;
+            head
+        })
+        .collect()
 }
 
 /// Runs `work` on every task, in order: inline on this thread, or on the current pool's
@@ -397,7 +453,7 @@ impl DemEngine {
                     .collect()
             },
             pairs: PairList::default(),
-            pair_out: Vec::new(),
+            crossing: Vec::new(),
             spare_outputs: Vec::new(),
             boundary_shear: vec![Vector::ZERO; n * boundaries.slots],
             boundary_live: vec![0; n],
@@ -684,17 +740,6 @@ impl DemEngine {
             &mut self.tree_workspace,
         );
         self.pairs.replace(&found, p.len());
-        // A pair kept with a history is live; the forces are all evaluated before use. (The
-        // buffer is refilled in place: a refresh of a large bed allocates no second copy.)
-        // One thread scatters the forces and keeps none.
-        self.pair_out.clear();
-        if self.pool.is_some() {
-            self.pair_out
-                .extend(self.pairs.shear.iter().map(|&u| PairOutput {
-                    live: u != Vector::ZERO,
-                    ..PairOutput::default()
-                }));
-        }
         self.reference_positions.clone_from(&p.position);
         self.common_displacement = Vector::ZERO;
         self.refreshes += 1;
@@ -704,16 +749,8 @@ impl DemEngine {
     /// advancing the shear histories by `history_dt`; with `kick` = dt/2, then the second
     /// half kick.
     fn compute_forces(&mut self, history_dt: f64, kick: Option<f64>) {
-        // One thread scatters each pair's force as it is found; threads store them for each
-        // particle to gather its own. The sums are the same bit for bit.
-        let scatter = self.pool.is_none();
-        let pairs = if scatter {
-            self.start_forces();
-            self.pair_forces_scattered(history_dt)
-        } else {
-            self.pair_forces(history_dt)
-        };
-        let particles = self.particle_forces(history_dt, kick, scatter);
+        let pairs = self.pair_forces(history_dt);
+        let particles = self.particle_forces(history_dt, kick);
         let mut summary = StepSummary::default();
         let core = &mut self.core;
         core.records.clear();
@@ -751,100 +788,83 @@ impl DemEngine {
         }
     }
 
-    /// Each particle's force set to its weight and drag, its torque to zero: what the pairs
-    /// are then scattered onto.
-    fn start_forces(&mut self) {
+    /// Each particle's weight, drag and pair forces and torques (Eqs. 5-8), in pair-list order,
+    /// advancing the pairs' histories; a pair that stopped touching forgets its history.
+    /// Returns the pairs' counts and extremes, and their records or pushing pairs (in list
+    /// order) when recording.
+    ///
+    /// The particles are cut into one domain per thread (consecutive indices, about as many
+    /// pairs each). The pairs that join a domain to a later one are found first, all domains
+    /// at once; then each domain adds to its own particles, in this order, what a serial loop
+    /// over the list adds to them: weight and drag, the pairs from earlier domains, then its
+    /// own pairs as it finds them. The sums are therefore bitwise the serial loop's on any
+    /// number of threads (one thread is that loop). Particles numbered in space, as a packing
+    /// stacked layer by layer is, keep the joining pairs few.
+    fn pair_forces(&mut self, history_dt: f64) -> Vec<ChunkOutput> {
         let drag = self.drag(&self.boundaries.at(self.core.time));
         let p = &self.core.particles;
-        for ((f, tau), (&m, &v)) in
-            (self.force.iter_mut().zip(&mut self.torque)).zip(p.mass.iter().zip(&p.velocity))
-        {
-            *f = drag.own_force(m, v);
-            *tau = Vector::ZERO;
-        }
-    }
-
-    /// [`DemEngine::pair_forces`] on one thread, each pair's force and torque added to both
-    /// particles at once (see [`Scatter`]).
-    fn pair_forces_scattered(&mut self, history_dt: f64) -> Vec<ChunkOutput> {
-        let output = if self.core.recording > Recording::Off {
-            self.spare_outputs.pop().unwrap_or_default()
-        } else {
-            ChunkOutput::default()
-        };
-        let p = &self.core.particles;
-        let pairs = &mut self.pairs;
-        vec![pair_chunk(
-            p,
-            (&pairs.i, &pairs.j, 0),
-            (
-                &self.particle_law,
-                self.rotations,
-                self.core.recording,
-                history_dt,
-            ),
-            &mut pairs.shear,
-            &mut Scatter {
-                force: &mut self.force,
-                torque: &mut self.torque,
-                radius: &p.radius,
-            },
-            output,
-        )]
-    }
-
-    /// Eqs. 5-8 over the candidate pairs, each on its own (the tasks take the blocks of
-    /// consecutive particles): its force on i and its torque per unit radius; a pair that
-    /// stopped touching forgets its history. Returns the pairs' counts and extremes, and their
-    /// records or pushing pairs (in pair-list order) when recording.
-    fn pair_forces(&mut self, history_dt: f64) -> Vec<ChunkOutput> {
-        let p = &self.core.particles;
-        let n = p.len();
-        let (law, rotations) = (&self.particle_law, self.rotations);
-        let recording = self.core.recording;
+        let (law, rotations, recording) = (&self.particle_law, self.rotations, self.core.recording);
         let inline = self.pool.is_none();
-        let ranges: Vec<std::ops::Range<usize>> = (0..n)
-            .step_by(PARTICLE_CHUNK)
-            .map(|first| self.pairs.blocks_of(first, (first + PARTICLE_CHUNK).min(n)))
-            .collect();
+        let domains = self.pairs.split(p.len(), self.threads());
         let (pair_i, pair_j) = (&self.pairs.i, &self.pairs.j);
-        let mut tasks = Vec::with_capacity(ranges.len());
-        let (mut shear, mut out) = (&mut self.pairs.shear[..], &mut self.pair_out[..]);
-        for range in ranges {
-            let (task_shear, rest_shear) = shear.split_at_mut(range.len());
-            let (task_out, rest_out) = out.split_at_mut(range.len());
-            let output = if recording > Recording::Off {
-                self.spare_outputs.pop().unwrap_or_default()
-            } else {
-                ChunkOutput::default()
-            };
-            tasks.push((range.start, task_shear, task_out, output));
-            (shear, out) = (rest_shear, rest_out);
+        let pair_ranges: Vec<_> = (domains.iter())
+            .map(|d| self.pairs.blocks_of(d.start, d.end))
+            .collect();
+        self.crossing.resize_with(domains.len(), Vec::new);
+        if domains.len() > 1 {
+            let shears = split_at_lengths(&mut self.pairs.shear, &pair_ranges);
+            let tasks: Vec<_> = (domains.iter().zip(&pair_ranges))
+                .zip(shears.into_iter().zip(self.crossing.iter_mut()))
+                .collect();
+            run_chunks(inline, tasks, |((particles, pairs), (shear, out))| {
+                let list = (&pair_i[..], &pair_j[..], pairs.start);
+                cross_pair_forces(p, list, particles.end, (law, rotations, history_dt), shear, out);
+            });
         }
-        let parts: Vec<ChunkOutput> = run_chunks(inline, tasks, |(first, shear, out, output)| {
-            pair_chunk(
-                p,
-                (pair_i, pair_j, first),
-                (law, rotations, recording, history_dt),
-                shear,
-                &mut ToGather(out),
-                output,
-            )
-        });
-        parts
+        let crossing = &self.crossing;
+        let shears = split_at_lengths(&mut self.pairs.shear, &pair_ranges);
+        let forces = split_at_lengths(&mut self.force, &domains);
+        let torques = split_at_lengths(&mut self.torque, &domains);
+        let tasks: Vec<_> = (domains.iter().zip(&pair_ranges).enumerate())
+            .zip(shears.into_iter().zip(forces.into_iter().zip(torques)))
+            .map(|(domain, slices)| {
+                let output = if recording > Recording::Off {
+                    self.spare_outputs.pop().unwrap_or_default()
+                } else {
+                    ChunkOutput::default()
+                };
+                (domain, slices, output)
+            })
+            .collect();
+        run_chunks(
+            inline,
+            tasks,
+            |((d, (particles, pairs)), (shear, (force, torque)), output)| {
+                let mut domain = Domain {
+                    first: particles.start,
+                    end: particles.end,
+                    force,
+                    torque,
+                };
+                domain.start(p, &drag, crossing[..d].iter().flatten());
+                pair_chunk(
+                    p,
+                    (pair_i, pair_j, pairs.start),
+                    (law, rotations, recording, history_dt),
+                    shear,
+                    (&mut domain, &crossing[d]),
+                    output,
+                )
+            },
+        )
     }
 
-    /// Each particle's force and torque: gravity, damping, its pairs' forces in pair-list
-    /// order, then the base and the cylinder wall (Eqs. 5-8 with m_eff = m_i and the
+    /// Each particle's force and torque: to the pair pass's sums, the base and the cylinder
+    /// wall (Eqs. 5-8 with m_eff = m_i and the
     /// boundary's velocity); then, given `kick` = dt/2, the step's second half kick with them
     /// (a particle's kick needs only its own force). Returns the container contacts' counts
     /// and extremes, and their records (in particle order, base before wall) when recording.
-    fn particle_forces(
-        &mut self,
-        history_dt: f64,
-        kick: Option<f64>,
-        scattered: bool,
-    ) -> Vec<ChunkOutput> {
+    fn particle_forces(&mut self, history_dt: f64, kick: Option<f64>) -> Vec<ChunkOutput> {
         let t = self.core.time;
         let walls = BoundariesAt {
             laws: &self.boundary_laws,
@@ -854,9 +874,7 @@ impl DemEngine {
             rotations: self.rotations,
             recording: self.core.recording == Recording::Full,
         };
-        let drag = self.drag(&walls.placed);
         let slots = self.boundaries.slots;
-        let (pairs, pair_out) = (&self.pairs, &self.pair_out);
         let inline = self.pool.is_none();
         let p = &mut self.core.particles;
         let body = Bodies {
@@ -897,27 +915,6 @@ impl DemEngine {
             |(chunk, (force, torque, (shear, live), base_force_z, velocity, spin, near))| {
                 let first = chunk * PARTICLE_CHUNK;
                 let mut out = ChunkOutput::default();
-                // The pair pass has added every pair already.
-                for k in (0..force.len()).filter(|_| !scattered) {
-                    let i = first + k;
-                    let mut f = drag.own_force(body.mass[i], velocity[k]);
-                    let mut tau = Vector::ZERO;
-                    // The serial loop's order: pairs as j, then the block as i. A pair not
-                    // touching holds zero force and torque: adding it changes nothing (a
-                    // sum that starts at +0 is never -0).
-                    let a = body.radius[i];
-                    for &pair in pairs.as_j_of(i) {
-                        let o = &pair_out[pair as usize];
-                        f -= o.force;
-                        tau += a * o.torque;
-                    }
-                    for o in &pair_out[pairs.block_of(i)] {
-                        f += o.force;
-                        tau += a * o.torque;
-                    }
-                    force[k] = f;
-                    torque[k] = tau;
-                }
                 walls.act_on_chunk(
                     &body,
                     first,

@@ -3,10 +3,10 @@
 //! rapier's `BroadPhaseBvh` is built on, over each sphere's box loosened by half the skin,
 //! traversed against itself), then tested exactly.
 //!
-//! The list lives in flat arrays in (i, j) order, beside each particle's own pairs in the same
-//! order, so the force pass can run over the particles' blocks of pairs in parallel and each
-//! particle can then sum its pairs' forces in parallel too, in exactly the order a serial loop
-//! over the list would: the result does not depend on the thread count.
+//! The list lives in flat arrays in (i, j) order, each particle's pairs as i one block, so the
+//! force pass can cut it into domains of consecutive particles with their blocks and sum each
+//! particle's forces in exactly the order a serial loop over the list would: the result does
+//! not depend on the thread count.
 //!
 //! rapier's own `CollisionPipeline` did this job before: its narrow phase builds a contact
 //! manifold and graph edge per pair, which cost 150-230 ms per refresh of the 7601 bed and
@@ -16,12 +16,12 @@ use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
 use rapier3d_f64::math::Vector;
 
-/// The candidate pair list with its tangential histories, and each particle's pairs.
+/// The candidate pair list with its tangential histories, and each particle's block of pairs.
 ///
 /// In a list sorted by (i, j), particle k's pairs where it is the higher index j all come
 /// before those where it is i (their i is below k), and those where it is i are one block.
 /// A serial loop over the list therefore adds to particle k first its pairs as j, in list
-/// order, then its block: the force gather adds them in that order too.
+/// order, then its block: the force pass's domains add them in that order too.
 #[derive(Debug, Clone, Default)]
 pub(super) struct PairList {
     /// Lower particle index of each pair; sorted with `j` as (i, j).
@@ -32,9 +32,6 @@ pub(super) struct PairList {
     pub shear: Vec<Vector>,
     /// Particle k's pairs as i are `block[k]..block[k + 1]`.
     block: Vec<u32>,
-    /// Particle k's pairs as j are `as_j[as_j_start[k]..as_j_start[k + 1]]`, in list order.
-    as_j_start: Vec<u32>,
-    as_j: Vec<u32>,
 }
 
 impl PairList {
@@ -74,35 +71,16 @@ impl PairList {
         self.index_particles(particles);
     }
 
-    /// Builds each particle's block and its pairs as j (a counting sort, so they keep the
-    /// list order).
+    /// Builds each particle's block (counts, then their running sum).
     fn index_particles(&mut self, particles: usize) {
         let mut block = vec![0u32; particles + 1];
-        let mut as_j_start = vec![0u32; particles + 1];
-        for (&i, &j) in self.i.iter().zip(&self.j) {
+        for &i in &self.i {
             block[i as usize + 1] += 1;
-            as_j_start[j as usize + 1] += 1;
         }
         for k in 0..particles {
             block[k + 1] += block[k];
-            as_j_start[k + 1] += as_j_start[k];
-        }
-        let mut next = as_j_start.clone();
-        let mut as_j = vec![0u32; self.len()];
-        for (pair, &j) in self.j.iter().enumerate() {
-            let slot = &mut next[j as usize];
-            as_j[*slot as usize] = pair as u32;
-            *slot += 1;
         }
         self.block = block;
-        self.as_j_start = as_j_start;
-        self.as_j = as_j;
-    }
-
-    /// The pairs whose i is particle k (a range of the list).
-    #[inline]
-    pub fn block_of(&self, k: usize) -> std::ops::Range<usize> {
-        self.block[k] as usize..self.block[k + 1] as usize
     }
 
     /// The pairs whose i is one of the particles `first..end` (a range of the list).
@@ -110,10 +88,24 @@ impl PairList {
         self.block[first] as usize..self.block[end] as usize
     }
 
-    /// The pairs whose j is particle k, in list order.
-    #[inline]
-    pub fn as_j_of(&self, k: usize) -> &[u32] {
-        &self.as_j[self.as_j_start[k] as usize..self.as_j_start[k + 1] as usize]
+    /// The particles `0..particles` cut into `parts` consecutive ranges with about the same
+    /// number of pairs as i each.
+    pub fn split(&self, particles: usize, parts: usize) -> Vec<std::ops::Range<usize>> {
+        let mut ends: Vec<usize> = (1..parts)
+            .map(|d| {
+                let target = self.len() * d / parts;
+                self.block[..=particles].partition_point(|&b| (b as usize) < target)
+            })
+            .collect();
+        ends.push(particles);
+        let mut start = 0;
+        ends.into_iter()
+            .map(|end| {
+                let range = start..end.max(start);
+                start = range.end;
+                range
+            })
+            .collect()
     }
 
     /// (i, j, u_t) of every pair, in list order (the checkpoint's form).
