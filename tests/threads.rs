@@ -1,22 +1,20 @@
-//! `dem` mode gives the same run, bit for bit, on any number of threads: each pair's force is
-//! computed on its own and each particle sums its pairs in pair-list order.
+//! A run is the same, bit for bit, on any number of threads: in `dem` mode each particle sums
+//! its pairs in pair-list order whatever domain computes them; in `impulse` mode rapier's
+//! parallel solver is deterministic.
 
 use assert_cmd::Command;
 use std::path::{Path, PathBuf};
 
-/// A 0.08-cycle run of the shaken small bed (through the base's first impact on the bed) on
-/// `threads` threads, with a snapshot (particles and every contact) at the end.
-fn run_on(threads: usize, out: &Path) {
+/// A run of the shaken small bed in `mode` for `cycles` on `threads` threads, a series row
+/// every 0.002 cycle and a snapshot (particles and every contact) at the end.
+fn run_on(mode: &str, cycles: f64, threads: usize, out: &Path) {
     Command::cargo_bin("bnp")
         .unwrap()
-        .args(["run", "--quiet", "--cycles", "0.08"])
+        .args(["run", "--quiet", "--cycles", &cycles.to_string()])
+        .args(["--set", &format!("run.mode=\"{mode}\"")])
         .args(["--set", &format!("run.threads={threads}")])
-        .args([
-            "--set",
-            "run.snapshots=[0.08]",
-            "--set",
-            "run.series_every=0.002",
-        ])
+        .args(["--set", &format!("run.snapshots=[{cycles}]")])
+        .args(["--set", "run.series_every=0.002"])
         .arg("--out")
         .arg(out)
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml"))
@@ -42,14 +40,14 @@ fn outputs(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
         .collect()
 }
 
-#[test]
-fn one_two_and_four_threads_write_identical_series_and_snapshots() {
+/// Runs of `mode` for `cycles` on 1, 2 and 4 threads write the same bytes in every file.
+fn assert_same_on_any_thread_count(mode: &str, cycles: f64) {
     let root = tempfile::tempdir().unwrap();
     let runs: Vec<_> = [1, 2, 4]
         .iter()
         .map(|&threads| {
             let out = root.path().join(format!("threads{threads}"));
-            run_on(threads, &out);
+            run_on(mode, cycles, threads, &out);
             (threads, outputs(&out))
         })
         .collect();
@@ -60,7 +58,7 @@ fn one_two_and_four_threads_write_identical_series_and_snapshots() {
     );
     let series = String::from_utf8(reference[0].1.clone()).unwrap();
     assert!(
-        series.lines().count() > 40,
+        series.lines().count() as f64 > cycles / 0.002,
         "a series row every 0.002 cycle"
     );
     for (threads, files) in &runs[1..] {
@@ -68,9 +66,20 @@ fn one_two_and_four_threads_write_identical_series_and_snapshots() {
         for ((name, bytes), (_, expected)) in files.iter().zip(reference) {
             assert!(
                 bytes == expected,
-                "{} differs between 1 and {threads} threads",
+                "{mode}: {} differs between 1 and {threads} threads",
                 name.display()
             );
         }
     }
+}
+
+/// Through the base's first impact on the bed.
+#[test]
+fn dem_on_one_two_and_four_threads_writes_identical_series_and_snapshots() {
+    assert_same_on_any_thread_count("dem", 0.08);
+}
+
+#[test]
+fn impulse_on_one_two_and_four_threads_writes_identical_series_and_snapshots() {
+    assert_same_on_any_thread_count("impulse", 0.3);
 }

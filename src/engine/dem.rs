@@ -3,17 +3,19 @@
 //! half-step velocities). Forces always come from the current state; the candidate pairs
 //! (`pairs.rs`) are refreshed when some particle has moved more than half the skin.
 //!
-//! Every pass runs on the engine's own thread pool (`run.threads`) over chunks of a fixed
-//! size, and whatever is summed is summed in a fixed order: each pair's force is computed on
-//! its own, then each particle adds its pairs' forces in pair-list order, as a serial loop
-//! over the list would. One thread is that serial loop: it adds each pair's force to both
-//! particles as it is found, and stores none. A run is therefore bitwise the same on any
-//! number of threads.
+//! Every pass runs on the engine's own thread pool (`run.threads`), and whatever is summed is
+//! summed in a fixed order: each particle's force adds its pairs' forces in pair-list order,
+//! as a serial loop over the list would. The pair pass cuts the particles into one domain of
+//! consecutive indices per thread, each adding its pairs' forces to its own particles as it
+//! finds them (the few pairs into a later domain are found first, so their later end gets
+//! them in the serial order too); the other passes run over chunks of a fixed size. One
+//! thread is the serial loop itself. A run is therefore bitwise the same on any number of
+//! threads.
 
 use super::guards::{check_after_step, Bounds, EngineError};
 use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
-use super::{Engine, EngineCore, EngineState};
+use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::mesh::NearTriangles;
 use crate::boundary::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 use crate::contact::law::{
@@ -307,7 +309,9 @@ fn pair_chunk(
         let (f, torque) = if j < domain.end {
             pair_force(law, &kinematics, (rotations, history_dt), &mut shear[k])
         } else {
-            let pair = crossing.next().expect("the cross pass found every touching pair");
+            let pair = crossing
+                .next()
+                .expect("the cross pass found every touching pair");
             (pair.force, pair.torque)
         };
         let total = f.total();
@@ -386,19 +390,6 @@ fn run_chunks<T: Send, R: Send>(
     }
 }
 
-/// The thread pool of `run.threads` (0: one thread per core); None for one thread.
-fn thread_pool(threads: usize) -> Option<Arc<rayon::ThreadPool>> {
-    if threads == 1 {
-        return None;
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|k| format!("bnp-dem-{k}"))
-        .build()
-        .expect("the dem thread pool starts");
-    Some(Arc::new(pool))
-}
-
 impl DemEngine {
     /// Builds the particle state, finds the first pairs and evaluates the forces at t = 0.
     pub fn new(loaded: &LoadedScene) -> DemEngine {
@@ -473,7 +464,7 @@ impl DemEngine {
             tree_workspace: BvhWorkspace::default(),
             outflow: Outflow::of_scene(scene),
             packing_index: (0..n as u32).collect(),
-            pool: thread_pool(scene.run.threads),
+            pool: (scene.run.threads != 1).then(|| thread_pool(scene.run.threads, "bnp-dem")),
         }
     }
 
@@ -818,7 +809,14 @@ impl DemEngine {
                 .collect();
             run_chunks(inline, tasks, |((particles, pairs), (shear, out))| {
                 let list = (&pair_i[..], &pair_j[..], pairs.start);
-                cross_pair_forces(p, list, particles.end, (law, rotations, history_dt), shear, out);
+                cross_pair_forces(
+                    p,
+                    list,
+                    particles.end,
+                    (law, rotations, history_dt),
+                    shear,
+                    out,
+                );
             });
         }
         let crossing = &self.crossing;

@@ -10,7 +10,7 @@
 
 use super::guards::{check_after_step, Bounds, EngineError};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
-use super::{Engine, EngineCore, EngineState};
+use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::BoundarySet;
 use crate::contact::hook::{ContactLawHook, SolverMaterial};
 use crate::contact::law::{damping_force, LawParams};
@@ -20,6 +20,7 @@ use crate::world::{
 };
 use rapier3d_f64::prelude::*;
 use rapier3d_f64::utils::OrthonormalBasis;
+use std::sync::Arc;
 
 /// rapier's default speculative-contact distance, d0; the prediction distance never goes below it.
 const MIN_PREDICTION: f64 = 0.02;
@@ -39,6 +40,9 @@ pub struct ImpulseEngine {
     air_damping: f64,
     /// `run.skin`: the cap on the speculative distance.
     skin: f64,
+    /// The threads of rapier's parallel solver (`run.threads`; its results are the same on
+    /// any number).
+    pool: Arc<rayon::ThreadPool>,
 }
 
 /// Speculative contacts must catch what two steps at the base's peak speed can close.
@@ -122,6 +126,7 @@ impl ImpulseEngine {
             background_damping: scene.damping.background,
             air_damping: scene.damping.air,
             skin: scene.run.skin,
+            pool: thread_pool(scene.run.threads, "bnp-impulse"),
         }
     }
 
@@ -321,7 +326,8 @@ impl Engine for ImpulseEngine {
                     .set_next_kinematic_position(rapier_pose(&b.motion.pose(next)));
             }
         }
-        self.world.step_with_events(&self.hook, &());
+        let (world, hook) = (&mut self.world, &self.hook);
+        self.pool.install(|| world.step_with_events(hook, &()));
         self.core.time = next;
         self.core.steps += 1;
         self.read_back();

@@ -19,6 +19,7 @@ use crate::outflow::Removal;
 use crate::scene::{LoadedScene, Mode};
 use crate::world::{Container, DriveSegment, ParticleSet};
 use rapier3d_f64::math::Vector;
+use std::sync::Arc;
 
 /// Everything a run needs to continue where it was: the particles' state and, in `dem`
 /// mode, the last forces (the next half kick uses them) and every tangential history.
@@ -213,4 +214,14 @@ pub fn engine_from_state(loaded: &LoadedScene, state: &EngineState) -> Box<dyn E
         Mode::Dem => Box::new(DemEngine::from_state(loaded, state)),
         Mode::Impulse => Box::new(ImpulseEngine::from_state(loaded, state)),
     }
+}
+
+/// The thread pool of `run.threads` (0: one thread per core), its threads named `name-k`.
+fn thread_pool(threads: usize, name: &'static str) -> Arc<rayon::ThreadPool> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(move |k| format!("{name}-{k}"))
+        .build()
+        .expect("the engine's thread pool starts");
+    Arc::new(pool)
 }

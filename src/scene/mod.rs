@@ -189,8 +189,8 @@ pub struct RunParams {
     /// particle has moved more than half of it; 0 rebuilds every step. In `impulse` mode it
     /// caps rapier's speculative-contact distance.
     pub skin: f64,
-    /// `dem` mode: threads of the force and integration passes (0: one per core). The
-    /// result is bitwise the same for any count.
+    /// Threads of `dem` mode's force and integration passes, or of rapier's parallel solver
+    /// in `impulse` mode (0: one per core). The result is bitwise the same for any count.
     pub threads: usize,
     /// `impulse` mode: rapier's solver substeps per step (`num_solver_iterations`). One is
     /// cheaper and closer to `dem` than rapier's default 4 at 5e-3 and below (docs/tradeoff.md).
