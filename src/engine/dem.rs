@@ -152,8 +152,8 @@ struct CrossPair {
     torque: Vector,
 }
 
-/// The particles whose forces and torques one task of the pair pass sums (their slice of
-/// `force` and `torque`), and the pairs whose i is one of them.
+/// The particles `first..end` whose forces and torques one task of the pair pass sums, with
+/// their slices of `force` and `torque`.
 struct Domain<'a> {
     first: usize,
     end: usize,
