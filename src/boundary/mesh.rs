@@ -125,8 +125,14 @@ struct FreeCellSides {
 }
 
 /// Whether bit `index` of `bits` is set.
+#[inline]
 fn bit(bits: &[u64], index: usize) -> bool {
     bits[index / 64] & (1 << (index % 64)) != 0
+}
+
+/// Sets bit `index` of `bits`.
+fn set_bit(bits: &mut [u64], index: usize) {
+    bits[index / 64] |= 1 << (index % 64);
 }
 
 /// A voxel grid listing, per cell, every triangle within reach of a sphere of radius up to
@@ -711,9 +717,9 @@ impl TriangleMesh {
                 / samples as f64;
             let side = self.winding_side(mean);
             for &index in &region {
-                decided[index / 64] |= 1 << (index % 64);
+                set_bit(&mut decided, index);
                 if side {
-                    enclosed[index / 64] |= 1 << (index % 64);
+                    set_bit(&mut enclosed, index);
                 }
             }
         }
@@ -806,7 +812,7 @@ impl CandidateGrid {
         grid.listed = entries.into_iter().map(|(_, t)| t).collect();
         grid.occupied = vec![0; total.div_ceil(64)];
         for c in (0..total).filter(|&c| grid.starts[c + 1] > grid.starts[c]) {
-            grid.occupied[c / 64] |= 1 << (c % 64);
+            set_bit(&mut grid.occupied, c);
         }
         grid.in_front = (0..total)
             .map(|c| {
@@ -854,7 +860,7 @@ impl CandidateGrid {
             return None;
         }
         let index = self.cell_index(c);
-        (self.occupied[index / 64] & (1 << (index % 64)) != 0).then_some(index)
+        bit(&self.occupied, index).then_some(index)
     }
 
     /// The triangles of cell `c` (none outside the grid).

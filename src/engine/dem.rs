@@ -740,8 +740,11 @@ impl DemEngine {
     /// advancing the shear histories by `history_dt`; with `kick` = dt/2, then the second
     /// half kick.
     fn compute_forces(&mut self, history_dt: f64, kick: Option<f64>) {
-        let pairs = self.pair_forces(history_dt);
-        let particles = self.particle_forces(history_dt, kick);
+        // The boundaries where they are now: their drag for the pair pass, their contacts for
+        // the particle pass.
+        let placed = self.boundaries.at(self.core.time);
+        let pairs = self.pair_forces(history_dt, &self.drag(&placed));
+        let particles = self.particle_forces(history_dt, kick, placed);
         let mut summary = StepSummary::default();
         let core = &mut self.core;
         core.records.clear();
@@ -791,8 +794,7 @@ impl DemEngine {
     /// own pairs as it finds them. The sums are therefore bitwise the serial loop's on any
     /// number of threads (one thread is that loop). Particles numbered in space, as a packing
     /// stacked layer by layer is, keep the joining pairs few.
-    fn pair_forces(&mut self, history_dt: f64) -> Vec<ChunkOutput> {
-        let drag = self.drag(&self.boundaries.at(self.core.time));
+    fn pair_forces(&mut self, history_dt: f64, drag: &Drag) -> Vec<ChunkOutput> {
         let p = &self.core.particles;
         let (law, rotations, recording) = (&self.particle_law, self.rotations, self.core.recording);
         let inline = self.pool.is_none();
@@ -844,7 +846,7 @@ impl DemEngine {
                     force,
                     torque,
                 };
-                domain.start(p, &drag, crossing[..d].iter().flatten());
+                domain.start(p, drag, crossing[..d].iter().flatten());
                 pair_chunk(
                     p,
                     (pair_i, pair_j, pairs.start),
@@ -857,18 +859,22 @@ impl DemEngine {
         )
     }
 
-    /// Each particle's force and torque: to the pair pass's sums, the base and the cylinder
-    /// wall (Eqs. 5-8 with m_eff = m_i and the
-    /// boundary's velocity); then, given `kick` = dt/2, the step's second half kick with them
-    /// (a particle's kick needs only its own force). Returns the container contacts' counts
-    /// and extremes, and their records (in particle order, base before wall) when recording.
-    fn particle_forces(&mut self, history_dt: f64, kick: Option<f64>) -> Vec<ChunkOutput> {
-        let t = self.core.time;
+    /// Each particle's force and torque: to the pair pass's sums, the contacts with the
+    /// boundaries as `placed` now (Eqs. 5-8 with m_eff = m_i and the boundary's velocity);
+    /// then, given `kick` = dt/2, the step's second half kick with them (a particle's kick
+    /// needs only its own force). Returns the container contacts' counts and extremes, and
+    /// their records (in particle order, base before wall) when recording.
+    fn particle_forces(
+        &mut self,
+        history_dt: f64,
+        kick: Option<f64>,
+        placed: Vec<PlacedBoundary>,
+    ) -> Vec<ChunkOutput> {
         let walls = BoundariesAt {
             laws: &self.boundary_laws,
             paper_container: self.paper_container,
             floors: &self.floors,
-            placed: self.boundaries.at(t),
+            placed,
             rotations: self.rotations,
             recording: self.core.recording == Recording::Full,
         };

@@ -91,21 +91,17 @@ impl PairList {
     /// The particles `0..particles` cut into `parts` consecutive ranges with about the same
     /// number of pairs as i each.
     pub fn split(&self, particles: usize, parts: usize) -> Vec<std::ops::Range<usize>> {
-        let mut ends: Vec<usize> = (1..parts)
-            .map(|d| {
+        // The first particle of each domain after the first: where the running pair count
+        // reaches its share (rising with d, so the ranges tile 0..particles in order).
+        let blocks = &self.block[..=particles];
+        let cuts: Vec<usize> = std::iter::once(0)
+            .chain((1..parts).map(|d| {
                 let target = self.len() * d / parts;
-                self.block[..=particles].partition_point(|&b| (b as usize) < target)
-            })
+                blocks.partition_point(|&b| (b as usize) < target)
+            }))
+            .chain(std::iter::once(particles))
             .collect();
-        ends.push(particles);
-        let mut start = 0;
-        ends.into_iter()
-            .map(|end| {
-                let range = start..end.max(start);
-                start = range.end;
-                range
-            })
-            .collect()
+        cuts.windows(2).map(|w| w[0]..w[1]).collect()
     }
 
     /// (i, j, u_t) of every pair, in list order (the checkpoint's form).
