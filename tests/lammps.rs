@@ -235,6 +235,7 @@ fn every_committed_scene_exports_a_deck_lammps_accepts() {
         let refused = [
             ("_air", "air (slip-velocity) damping"),
             ("_still_wall", "a still wall around a vibrating base"),
+            ("mesh_", "a triangle mesh"),
         ];
         if let Some((_, why)) = refused.iter().find(|(part, _)| stem.contains(part)) {
             assert!(!export.status.success(), "{stem} must be refused");
