@@ -596,18 +596,19 @@ fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_
         page.eval("window.bnpView.sphereCount"),
         serde_json::json!(1501)
     );
-    // Resume and set Gamma = 0.5 through the page's own controls, as a teacher would.
-    page.eval("document.getElementById('pause').click()");
-    page.wait_for(
-        "document.getElementById('status').textContent === 'running'",
-        Duration::from_secs(30),
-    );
+    // Set Gamma = 0.5 and resume through the page's own controls, as a teacher would (in
+    // that order: a run resumed first may finish its first cycle before the change arrives).
     page.eval(
         "(() => { const g = document.getElementById('gamma'); g.value = '0.5'; \
          g.dispatchEvent(new Event('input')); document.getElementById('apply').click(); })()",
     );
     page.wait_for(
         "document.getElementById('status').textContent.startsWith('from cycle 1.000')",
+        Duration::from_secs(30),
+    );
+    page.eval("document.getElementById('pause').click()");
+    page.wait_for(
+        "document.getElementById('status').textContent === 'running'",
         Duration::from_secs(30),
     );
     page.wait_for(

@@ -56,7 +56,7 @@ pub struct ContactKinematics {
 }
 
 /// Force of one contact on particle i (the force on j is its opposite).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ContactForce {
     /// Signed normal force magnitude along the normal (positive pushes i away from j).
     pub normal_magnitude: f64,

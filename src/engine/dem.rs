@@ -13,14 +13,15 @@
 //! threads.
 
 use super::guards::{check_after_step, Bounds, EngineError};
+use super::pair_kernel::{candidate, Batch, Candidate, PairLaw, PairOutcome, LANES, SCAN};
 use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::mesh::NearTriangles;
 use crate::boundary::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 use crate::contact::law::{
-    contact_force, contact_torque, damping_force, normal_spring_energy, ContactForce,
-    ContactKinematics, LawParams,
+    contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
+    LawParams,
 };
 use crate::outflow::{Outflow, Removal};
 use crate::scene::LoadedScene;
@@ -141,15 +142,14 @@ impl Drag {
     }
 }
 
-/// A pair of a domain's list range whose j is owned by a later domain: found before the
-/// domains sum their forces, so that j's domain can add it first, where a serial loop over the
-/// list does (it comes before every pair whose i is one of that domain's particles).
+/// A touching pair of a domain's list range whose j is owned by a later domain: evaluated
+/// before the domains sum their forces, so that j's domain can add it first, where a serial
+/// loop over the list does (it comes before every pair whose i is one of that domain's
+/// particles).
 #[derive(Debug, Clone, Copy)]
 struct CrossPair {
     j: u32,
-    force: ContactForce,
-    /// Its torque per unit radius on either particle, -n x F_t, m0 g.
-    torque: Vector,
+    outcome: PairOutcome,
 }
 
 /// The particles `first..end` whose forces and torques one task of the pair pass sums, with
@@ -179,8 +179,8 @@ impl Domain<'_> {
         for pair in earlier {
             let j = pair.j as usize;
             if (self.first..self.end).contains(&j) {
-                self.force[j - self.first] -= pair.force.total();
-                self.torque[j - self.first] += p.radius[j] * pair.torque;
+                self.force[j - self.first] -= pair.outcome.force.total();
+                self.torque[j - self.first] += p.radius[j] * pair.outcome.torque;
             }
         }
     }
@@ -198,156 +198,172 @@ impl Domain<'_> {
     }
 }
 
-/// The kinematics of pair (i, j) when the spheres overlap.
-#[inline]
-fn pair_kinematics(p: &ParticleSet, i: usize, j: usize) -> Option<ContactKinematics> {
-    let r_ij = p.position[i] - p.position[j];
-    let contact_distance = p.radius[i] + p.radius[j];
-    let distance_sq = r_ij.length_squared();
-    if distance_sq >= contact_distance * contact_distance {
-        return None;
-    }
-    let distance = distance_sq.sqrt();
-    Some(ContactKinematics {
-        normal: r_ij / distance,
-        overlap: contact_distance - distance,
-        hertz_length: contact_distance,
-        effective_mass: p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]),
-        relative_velocity: p.velocity[i] - p.velocity[j],
-        rolling: p.radius[i] * p.spin[i] + p.radius[j] * p.spin[j],
-    })
-}
-
-/// A touching pair's force (Eqs. 5-8), advancing its history `shear` by `history_dt`, and
-/// its torque per unit radius.
-#[inline(always)]
-fn pair_force(
-    law: &LawParams,
-    kinematics: &ContactKinematics,
-    (rotations, history_dt): (bool, f64),
-    shear: &mut Vector,
-) -> (ContactForce, Vector) {
-    let f = contact_force(law, kinematics, history_dt, shear);
-    let torque = if rotations {
-        contact_torque(1.0, kinematics.normal, f.tangential)
-    } else {
-        Vector::ZERO
-    };
-    (f, torque)
-}
-
 /// The touching pairs among `first..first + shear.len()` of the list whose j is `end` or
 /// above (a later domain's particle), with their forces, into `out` in list order.
 fn cross_pair_forces(
     p: &ParticleSet,
     (pair_i, pair_j, first): (&[u32], &[u32], usize),
     end: usize,
-    (law, rotations, history_dt): (&LawParams, bool, f64),
+    law: PairLaw,
     shear: &mut [Vector],
     out: &mut Vec<CrossPair>,
 ) {
     out.clear();
-    for (k, shear) in shear.iter_mut().enumerate() {
+    let mut batch = Batch::default();
+    let evaluate = |batch: &mut Batch, shear: &mut [Vector], out: &mut Vec<CrossPair>| {
+        let evaluated = batch.evaluate(p, law, shear);
+        out.extend(
+            evaluated
+                .iter()
+                .map(|(pair, &outcome)| CrossPair { j: pair.j, outcome }),
+        );
+    };
+    for k in 0..shear.len() {
         let j = pair_j[first + k] as usize;
         if j < end {
             continue;
         }
-        if let Some(kinematics) = pair_kinematics(p, pair_i[first + k] as usize, j) {
-            let (force, torque) = pair_force(law, &kinematics, (rotations, history_dt), shear);
-            out.push(CrossPair {
-                j: j as u32,
-                force,
-                torque,
-            });
+        let pair = candidate(p, k, pair_i[first + k] as usize, j);
+        if pair.touches && batch.push(pair) {
+            evaluate(&mut batch, shear, out);
         }
     }
+    evaluate(&mut batch, shear, out);
 }
 
-/// Eqs. 5-8 over the pairs `first..first + shear.len()` of the list (`pair_i`, `pair_j`), the
-/// pairs of `domain`'s particles as i, in list order: each force is added to its particles
-/// in the domain as it is found, a pair whose j is a later domain's taking its force from
-/// `crossing` (that pair's entry of [`cross_pair_forces`]). A pair that stopped touching
-/// forgets its history. Returns their counts and extremes, and their records or pushing
-/// pairs (in list order) when recording, in `output`'s emptied buffers.
-#[inline(always)]
-fn pair_chunk(
-    p: &ParticleSet,
-    (pair_i, pair_j, first): (&[u32], &[u32], usize),
-    (law, rotations, recording, history_dt): (&LawParams, bool, Recording, f64),
-    shear: &mut [Vector],
-    (domain, crossing): (&mut Domain, &[CrossPair]),
+/// What a domain's pair pass adds up: forces and torques into the domain, counts and
+/// extremes, and the records or pushing pairs when recording.
+struct PairSums<'a, 'd> {
+    p: &'a ParticleSet,
+    recording: Recording,
+    domain: &'a mut Domain<'d>,
     output: ChunkOutput,
-) -> ChunkOutput {
-    let mut out_chunk = ChunkOutput {
-        summary: StepSummary::default(),
-        ..output
-    };
-    // At most one record or pair per candidate (the buffers come back emptied): no
-    // regrowth, and no copying, as they fill.
-    match recording {
-        Recording::Off => {}
-        Recording::PushingPairs => out_chunk.pushing_pairs.reserve_exact(shear.len()),
-        Recording::Full => {
-            out_chunk.records.reserve_exact(shear.len());
-            out_chunk.pushing_pairs.reserve_exact(shear.len());
-        }
-    }
-    let ChunkOutput {
-        summary,
-        records,
-        pushing_pairs,
-    } = &mut out_chunk;
-    let mut crossing = crossing.iter();
-    for k in 0..shear.len() {
-        let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
-        let Some(kinematics) = pair_kinematics(p, i, j) else {
-            if shear[k] != Vector::ZERO {
-                shear[k] = Vector::ZERO;
-            }
-            continue;
-        };
-        let (f, torque) = if j < domain.end {
-            pair_force(law, &kinematics, (rotations, history_dt), &mut shear[k])
-        } else {
-            let pair = crossing
-                .next()
-                .expect("the cross pass found every touching pair");
-            (pair.force, pair.torque)
-        };
+}
+
+impl PairSums<'_, '_> {
+    /// Adds touching pair (i, j)'s outcome.
+    #[inline(always)]
+    fn add(&mut self, (i, j): (usize, usize), outcome: &PairOutcome) {
+        let p = self.p;
+        let f = &outcome.force;
         let total = f.total();
-        domain.add((i, j), &p.radius, total, torque);
+        self.domain.add((i, j), &p.radius, total, outcome.torque);
+        let ChunkOutput {
+            summary,
+            records,
+            pushing_pairs,
+        } = &mut self.output;
         summary.particle_contacts += 1;
         let pushing = f.normal_magnitude > 0.0;
         summary.repulsive_contacts += usize::from(pushing);
-        summary.max_overlap = summary.max_overlap.max(kinematics.overlap);
+        summary.max_overlap = summary.max_overlap.max(outcome.overlap);
         summary.deepest.consider(
             p.ids[i],
             p.ids[j],
-            kinematics.overlap,
+            outcome.overlap,
             p.radius[i].min(p.radius[j]),
         );
-        if recording > Recording::Off && pushing {
+        if self.recording > Recording::Off && pushing {
             pushing_pairs.push(PushingPair {
                 i: i as u32,
                 j: j as u32,
                 normal_force: f.normal_magnitude,
             });
         }
-        if recording == Recording::Full {
+        if self.recording == Recording::Full {
             records.push(ContactRecord {
                 i: p.ids[i],
                 j: p.ids[j],
                 kind: ContactKind::Particle,
-                point: p.position[j] + (p.radius[j] - 0.5 * kinematics.overlap) * kinematics.normal,
-                normal: kinematics.normal,
-                overlap: kinematics.overlap,
+                point: p.position[j] + (p.radius[j] - 0.5 * outcome.overlap) * outcome.normal,
+                normal: outcome.normal,
+                overlap: outcome.overlap,
                 normal_force: f.normal_magnitude,
                 tangential_force: f.tangential.length(),
                 force: total,
             });
         }
     }
-    out_chunk
+}
+
+/// Eqs. 5-8 over the pairs `first..first + shear.len()` of the list (`pair_i`, `pair_j`), the
+/// pairs of `domain`'s particles as i, in list order: the touching ones are evaluated
+/// [`LANES`] at a time, and each force is added to its particles in the domain in list
+/// order, a pair whose j is a later domain's taking its outcome from `crossing` (that pair's
+/// entry of [`cross_pair_forces`]). A pair that stopped touching forgets its history. Returns
+/// their counts and extremes, and their records or pushing pairs (in list order) when
+/// recording, in `output`'s emptied buffers.
+fn pair_chunk(
+    p: &ParticleSet,
+    (pair_i, pair_j, first): (&[u32], &[u32], usize),
+    (law, recording): (PairLaw, Recording),
+    (shear, live): (&mut [Vector], &mut [bool]),
+    (domain, crossing): (&mut Domain, &[CrossPair]),
+    mut output: ChunkOutput,
+) -> ChunkOutput {
+    output.summary = StepSummary::default();
+    // At most one record or pair per candidate (the buffers come back emptied): no
+    // regrowth, and no copying, as they fill.
+    match recording {
+        Recording::Off => {}
+        Recording::PushingPairs => output.pushing_pairs.reserve_exact(shear.len()),
+        Recording::Full => {
+            output.records.reserve_exact(shear.len());
+            output.pushing_pairs.reserve_exact(shear.len());
+        }
+    }
+    let end = domain.end;
+    let mut sums = PairSums {
+        p,
+        recording,
+        domain,
+        output,
+    };
+    let mut crossing = crossing.iter();
+    let mut batch = Batch::default();
+    // The touching pairs met since the last evaluation, in list order: the batch's, and
+    // those into a later domain between them.
+    let mut waiting: Vec<(usize, usize)> = Vec::with_capacity(2 * LANES);
+    let mut add_waiting = |batch: &mut Batch, shear: &mut [Vector], waiting: &mut Vec<_>| {
+        let evaluated = batch.evaluate(p, law, shear);
+        let mut own = evaluated.iter().map(|(_, outcome)| outcome);
+        for &(i, j) in waiting.iter() {
+            let outcome = if j < end {
+                own.next()
+            } else {
+                crossing.next().map(|pair| &pair.outcome)
+            };
+            sums.add((i, j), outcome.expect("every touching pair was evaluated"));
+        }
+        waiting.clear();
+    };
+    // The distance test runs over a stretch of candidates without a branch on its outcome
+    // (a third touch, in no pattern a predictor could learn), collecting the touching ones.
+    let mut found = [Candidate::default(); SCAN];
+    for stretch in (0..shear.len()).step_by(SCAN) {
+        let mut touching = 0;
+        for k in stretch..(stretch + SCAN).min(shear.len()) {
+            let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
+            let pair = candidate(p, k, i, j);
+            let touches = pair.touches;
+            found[touching] = pair;
+            touching += usize::from(touches);
+            if !touches && live[k] {
+                shear[k] = Vector::ZERO;
+                live[k] = false;
+            }
+        }
+        for pair in &found[..touching] {
+            live[pair.k as usize] = true;
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            waiting.push((i, j));
+            if j < end && batch.push(*pair) {
+                add_waiting(&mut batch, shear, &mut waiting);
+            }
+        }
+    }
+    add_waiting(&mut batch, shear, &mut waiting);
+    sums.output
 }
 
 /// Merges the counts and extremes of a later chunk into `total` (its base force is summed
@@ -796,7 +812,12 @@ impl DemEngine {
     /// stacked layer by layer is, keep the joining pairs few.
     fn pair_forces(&mut self, history_dt: f64, drag: &Drag) -> Vec<ChunkOutput> {
         let p = &self.core.particles;
-        let (law, rotations, recording) = (&self.particle_law, self.rotations, self.core.recording);
+        let law = PairLaw {
+            law: &self.particle_law,
+            rotations: self.rotations,
+            history_dt,
+        };
+        let recording = self.core.recording;
         let inline = self.pool.is_none();
         let domains = self.pairs.split(p.len(), self.threads());
         let (pair_i, pair_j) = (&self.pairs.i, &self.pairs.j);
@@ -811,22 +832,17 @@ impl DemEngine {
                 .collect();
             run_chunks(inline, tasks, |((particles, pairs), (shear, out))| {
                 let list = (&pair_i[..], &pair_j[..], pairs.start);
-                cross_pair_forces(
-                    p,
-                    list,
-                    particles.end,
-                    (law, rotations, history_dt),
-                    shear,
-                    out,
-                );
+                cross_pair_forces(p, list, particles.end, law, shear, out);
             });
         }
         let crossing = &self.crossing;
         let shears = split_at_lengths(&mut self.pairs.shear, &pair_ranges);
+        let lives = split_at_lengths(&mut self.pairs.live, &pair_ranges);
+        let histories = shears.into_iter().zip(lives);
         let forces = split_at_lengths(&mut self.force, &domains);
         let torques = split_at_lengths(&mut self.torque, &domains);
         let tasks: Vec<_> = (domains.iter().zip(&pair_ranges).enumerate())
-            .zip(shears.into_iter().zip(forces.into_iter().zip(torques)))
+            .zip(histories.zip(forces.into_iter().zip(torques)))
             .map(|(domain, slices)| {
                 let output = if recording > Recording::Off {
                     self.spare_outputs.pop().unwrap_or_default()
@@ -839,7 +855,7 @@ impl DemEngine {
         run_chunks(
             inline,
             tasks,
-            |((d, (particles, pairs)), (shear, (force, torque)), output)| {
+            |((d, (particles, pairs)), (histories, (force, torque)), output)| {
                 let mut domain = Domain {
                     first: particles.start,
                     end: particles.end,
@@ -850,8 +866,8 @@ impl DemEngine {
                 pair_chunk(
                     p,
                     (pair_i, pair_j, pairs.start),
-                    (law, rotations, recording, history_dt),
-                    shear,
+                    (law, recording),
+                    histories,
                     (&mut domain, &crossing[d]),
                     output,
                 )

@@ -5,6 +5,7 @@
 mod dem;
 mod guards;
 mod impulse;
+mod pair_kernel;
 mod pairs;
 mod records;
 

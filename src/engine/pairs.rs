@@ -30,6 +30,10 @@ pub(super) struct PairList {
     pub j: Vec<u32>,
     /// Tangential history u_t of each pair (zero while not touching), d0.
     pub shear: Vec<Vector>,
+    /// Whether each pair may hold a history: it touched at its last evaluation, or came with a
+    /// nonzero one. Only such a pair has one to forget when it is found apart, so the pair
+    /// pass reads this byte, not the history, for the two-thirds of candidates that are apart.
+    pub live: Vec<bool>,
     /// Particle k's pairs as i are `block[k]..block[k + 1]`.
     block: Vec<u32>,
 }
@@ -43,6 +47,7 @@ impl PairList {
             shear: pairs.iter().map(|p| p.2).collect(),
             ..PairList::default()
         };
+        list.mark_live();
         list.index_particles(particles);
         list
     }
@@ -68,7 +73,14 @@ impl PairList {
         self.j.clear();
         self.j.extend(found.iter().map(|p| p.1));
         self.shear = shear;
+        self.mark_live();
         self.index_particles(particles);
+    }
+
+    fn mark_live(&mut self) {
+        self.live.clear();
+        self.live
+            .extend(self.shear.iter().map(|&u| u != Vector::ZERO));
     }
 
     /// Builds each particle's block (counts, then their running sum).
