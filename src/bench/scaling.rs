@@ -40,6 +40,10 @@ pub struct ScalingRow {
     pub steps: u64,
     /// bnp on 1 thread, bnp on every core, LAMMPS on 1 and on 2 processes.
     pub timings: [Timing; 4],
+    /// Mean touching particle pairs per step in bnp's run: a deeper bed is more compressed,
+    /// with more contacts per sphere, so its cost per particle-step is higher for that reason
+    /// alone (the cost per contact-step separates it from any cost of size).
+    pub contacts: f64,
 }
 
 /// Labels of [`ScalingRow::timings`], in order.
@@ -139,8 +143,8 @@ fn run_measured(command: &mut Command) -> Result<(f64, String), String> {
     Ok((usage.ru_maxrss as f64 * 1024.0, out))
 }
 
-/// bnp's `bench dem` on the scene in a process of its own.
-fn time_bnp(scene: &Path, steps: u64, threads: usize) -> Result<Timing, String> {
+/// bnp's `bench dem` on the scene in a process of its own, and its mean contacts per step.
+fn time_bnp(scene: &Path, steps: u64, threads: usize) -> Result<(Timing, f64), String> {
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let (peak_bytes, out) = run_measured(
         Command::new(exe)
@@ -152,10 +156,23 @@ fn time_bnp(scene: &Path, steps: u64, threads: usize) -> Result<Timing, String> 
         .lines()
         .find_map(|l| l.strip_prefix("steps/s")?.trim().parse().ok())
         .ok_or_else(|| format!("no steps/s in bnp's output: {out}"))?;
-    Ok(Timing {
-        steps_per_second,
-        peak_bytes,
-    })
+    let contacts = out
+        .lines()
+        .find_map(|l| {
+            l.split_once("(contacts ")?
+                .1
+                .strip_suffix(')')?
+                .parse()
+                .ok()
+        })
+        .ok_or_else(|| format!("no contacts in bnp's output: {out}"))?;
+    Ok((
+        Timing {
+            steps_per_second,
+            peak_bytes,
+        },
+        contacts,
+    ))
 }
 
 /// LAMMPS on the scene's exported deck (`steps` steps), on `ranks` processes.
@@ -191,10 +208,13 @@ pub fn bench_scaling(
             steps_per_second: 0.0,
             peak_bytes: 0.0,
         }; 4];
+        let mut contacts = 0.0;
         for _ in 0..repeats.max(1) {
+            let (one_thread, touching) = time_bnp(scene, steps, 1)?;
+            contacts = touching;
             let runs = [
-                time_bnp(scene, steps, 1)?,
-                time_bnp(scene, steps, 0)?,
+                one_thread,
+                time_bnp(scene, steps, 0)?.0,
                 time_lammps(&deck, steps, 1)?,
                 time_lammps(&deck, steps, 2)?,
             ];
@@ -212,27 +232,31 @@ pub fn bench_scaling(
             particles,
             steps,
             timings,
+            contacts,
         });
     }
     Ok(rows)
 }
 
-/// The table of `docs/performance.md`: steps/s, particle-steps/s and peak memory per particle.
+/// The table of `docs/performance.md`: steps/s, particle-steps/s, the cost per particle-step
+/// and per contact-step, and peak memory per particle.
 pub fn to_markdown(rows: &[ScalingRow]) -> String {
     let mut text = String::from(
-        "| spheres | steps | configuration | steps/s | particle-steps/s | µs per particle-step | peak memory | per particle |\n\
-         |---|---|---|---|---|---|---|---|\n",
+        "| spheres | steps | contacts per sphere | configuration | steps/s | particle-steps/s | µs per particle-step | ns per contact-step | peak memory | per particle |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
     );
     for row in rows {
         for (label, t) in CONFIGURATIONS.iter().zip(&row.timings) {
             let rate = t.steps_per_second * row.particles as f64;
             text.push_str(&format!(
-                "| {} | {} | {label} | {:.1} | {:.3e} | {:.3} | {:.0} MB | {:.2} kB |\n",
+                "| {} | {} | {:.2} | {label} | {:.1} | {:.3e} | {:.3} | {:.1} | {:.0} MB | {:.2} kB |\n",
                 row.particles,
                 row.steps,
+                row.contacts / row.particles as f64,
                 t.steps_per_second,
                 rate,
                 1e6 / rate,
+                1e9 / (t.steps_per_second * row.contacts),
                 t.peak_bytes / 1e6,
                 t.peak_bytes / row.particles as f64 / 1e3,
             ));

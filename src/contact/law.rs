@@ -224,10 +224,11 @@ pub fn normal_spring_energy(params: &LawParams, overlap: f64, hertz_length: f64)
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn params() -> LawParams {
+    /// The paper's particle-particle law (Table I), linear.
+    pub(crate) fn params() -> LawParams {
         LawParams {
             kn: 2e5,
             kt: 2e5 * 2.0 / 7.0,

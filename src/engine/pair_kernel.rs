@@ -324,6 +324,7 @@ impl std::ops::Sub for Lanes3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contact::law::tests::params as paper_law;
     use crate::contact::law::{contact_force, contact_torque, ContactKinematics};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -392,15 +393,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let n = 41;
         let p = chain(&mut rng, n);
-        let base = LawParams {
-            kn: 2e5,
-            kt: 2e5 * 2.0 / 7.0,
-            gamma_n: 40.0,
-            gamma_t: 20.0,
-            mu: 0.5,
-            hertz: false,
-            clip_attractive: false,
-        };
+        let base = paper_law();
         let laws = [
             base,
             LawParams {
