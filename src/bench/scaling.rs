@@ -291,9 +291,19 @@ pub fn plot(rows: &[ScalingRow], path: &Path) -> Result<(), String> {
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(65)
+        // Labelled within each decade: a log axis in plotters labels only the decades, which
+        // left the costs (all within one decade) unreadable.
         .build_cartesian_2d(
-            (n_min / 1.5..n_max * 1.5).log_scale(),
-            (c_min / 1.5..c_max * 1.5).log_scale(),
+            (n_min / 1.5..n_max * 1.5)
+                .log_scale()
+                .with_key_points(log_labels(n_min / 1.5, n_max * 1.5, &[1.0, 2.0, 5.0])),
+            (c_min / 1.3..c_max * 1.3)
+                .log_scale()
+                .with_key_points(log_labels(
+                    c_min / 1.3,
+                    c_max * 1.3,
+                    &[1.0, 1.5, 2.0, 3.0, 5.0, 7.0],
+                )),
         )
         .map_err(draw)?;
     chart
@@ -337,9 +347,31 @@ pub fn plot(rows: &[ScalingRow], path: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// The `steps` (multiples of a power of ten) within `low..high`: a log axis's labels.
+fn log_labels(low: f64, high: f64, steps: &[f64]) -> Vec<f64> {
+    let first = low.log10().floor() as i32;
+    let last = high.log10().ceil() as i32;
+    (first..=last)
+        .flat_map(|e| steps.iter().map(move |m| m * 10f64.powi(e)))
+        .filter(|v| (low..=high).contains(v))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_axis_labels_are_the_steps_of_each_decade_within_the_range() {
+        let labels = log_labels(700.0, 180_000.0, &[1.0, 2.0, 5.0]);
+        assert_eq!(labels, vec![1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5]);
+        let costs = log_labels(0.03, 0.23, &[1.0, 1.5, 2.0, 3.0, 5.0, 7.0]);
+        let expected = [0.03, 0.05, 0.07, 0.1, 0.15, 0.2];
+        assert_eq!(costs.len(), expected.len(), "{costs:?}");
+        for (got, want) in costs.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-12, "{costs:?}");
+        }
+    }
 
     #[test]
     fn the_deepest_bed_is_the_wide_bed_four_times_over_without_overlaps() {
