@@ -13,7 +13,9 @@
 //! threads.
 
 use super::guards::{check_after_step, Bounds, EngineError};
-use super::pair_kernel::{candidate, Batch, Candidate, PairLaw, PairOutcome, LANES, SCAN};
+use super::pair_kernel::{
+    candidate, Batch, Bodies, Candidate, Motion, PairLaw, PairOutcome, LANES, SCAN,
+};
 use super::pairs::{find_pairs, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{thread_pool, Engine, EngineCore, EngineState};
@@ -152,28 +154,56 @@ struct CrossPair {
     outcome: PairOutcome,
 }
 
-/// The particles `first..end` whose forces and torques one task of the pair pass sums, with
-/// their slices of `force` and `torque`.
+/// The particles `first..end` one task of the force pass owns, with their slices of the
+/// state. The task sums their pair forces in list order; as each chunk of them completes
+/// (every pair into it added, which the list's order tells), it adds the chunk's boundary
+/// contacts and gives it the second half kick while its state is still in cache, rather
+/// than in a pass of its own over the whole bed. `first` is a chunk's first particle, so the
+/// chunks, and with them the boundary contacts' counts and records, are those of a pass over
+/// fixed chunks.
 struct Domain<'a> {
     first: usize,
     end: usize,
     force: &'a mut [Vector],
     torque: &'a mut [Vector],
+    velocity: &'a mut [Vector],
+    spin: &'a mut [Vector],
+    /// The boundary histories (`slots` per particle), touched facets, base forces and mesh
+    /// near lists (a block per chunk) of these particles.
+    wall_shear: &'a mut [Vector],
+    wall_live: &'a mut [u64],
+    base_force_z: &'a mut [f64],
+    near: &'a mut [NearTriangles],
+    /// The particles before this one are complete.
+    completed: usize,
+    /// Each completed chunk's boundary contacts, in chunk order.
+    wall_outputs: Vec<ChunkOutput>,
+}
+
+/// What every domain's boundary contacts and kick need beside its own state.
+struct ParticlePass<'a> {
+    walls: BoundariesAt<'a>,
+    mesh_of: &'a [Option<usize>],
+    /// Near lists per chunk.
+    near_block: usize,
+    slots: usize,
+    history_dt: f64,
+    /// dt/2 for the second half kick (None: forces only).
+    kick: Option<f64>,
 }
 
 impl Domain<'_> {
     /// Each particle's weight and drag, then the j side of the pairs into it from earlier
     /// domains (`earlier`, in list order): what a serial loop has added before its first pair
     /// in this domain.
-    fn start<'c>(
-        &mut self,
-        p: &ParticleSet,
-        drag: &Drag,
-        earlier: impl Iterator<Item = &'c CrossPair>,
-    ) {
-        for (k, (f, tau)) in self.force.iter_mut().zip(&mut *self.torque).enumerate() {
-            let i = self.first + k;
-            *f = drag.own_force(p.mass[i], p.velocity[i]);
+    fn start<'c>(&mut self, p: &Bodies, drag: &Drag, earlier: impl Iterator<Item = &'c CrossPair>) {
+        let own = self
+            .force
+            .iter_mut()
+            .zip(&mut *self.torque)
+            .zip(&*self.velocity);
+        for (k, ((f, tau), &velocity)) in own.enumerate() {
+            *f = drag.own_force(p.mass[self.first + k], velocity);
             *tau = Vector::ZERO;
         }
         for pair in earlier {
@@ -182,6 +212,16 @@ impl Domain<'_> {
                 self.force[j - self.first] -= pair.outcome.force.total();
                 self.torque[j - self.first] += p.radius[j] * pair.outcome.torque;
             }
+        }
+    }
+
+    /// The velocities and spins the pair law reads (both particles of a domain's own pairs
+    /// are the domain's).
+    fn motion(&self) -> Motion<'_> {
+        Motion {
+            velocity: self.velocity,
+            spin: self.spin,
+            first: self.first,
         }
     }
 
@@ -194,6 +234,52 @@ impl Domain<'_> {
         if j < self.end {
             self.force[j - self.first] -= force;
             self.torque[j - self.first] += radius[j] * torque;
+        }
+    }
+
+    /// The boundary contacts and the kick of every chunk whose particles are all below
+    /// `before` (every pair with a lower i than theirs has been added). Not inlined: the pair
+    /// loop it is called from is faster for not holding the boundary code.
+    #[inline(never)]
+    fn complete_before(&mut self, before: usize, p: &Bodies, pass: &ParticlePass) {
+        while self.completed < self.end {
+            let start = self.completed;
+            let stop = (start + PARTICLE_CHUNK).min(self.end);
+            if stop > before {
+                return;
+            }
+            let own = start - self.first..stop - self.first;
+            let slots = pass.slots;
+            let near = own.start / PARTICLE_CHUNK * pass.near_block;
+            let mut out = ChunkOutput::default();
+            pass.walls.act_on_chunk(
+                p,
+                start,
+                (&self.velocity[own.clone()], &self.spin[own.clone()]),
+                pass.history_dt,
+                (
+                    &mut self.wall_shear[own.start * slots..own.end * slots],
+                    &mut self.wall_live[own.clone()],
+                ),
+                (&mut self.near[near..near + pass.near_block], pass.mesh_of),
+                (
+                    &mut self.force[own.clone()],
+                    &mut self.torque[own.clone()],
+                    &mut self.base_force_z[own.clone()],
+                ),
+                &mut out,
+            );
+            if let Some(half) = pass.kick {
+                for k in own {
+                    let i = self.first + k;
+                    self.velocity[k] += half * p.inv_mass[i] * self.force[k];
+                    if pass.walls.rotations {
+                        self.spin[k] += half * p.inv_inertia[i] * self.torque[k];
+                    }
+                }
+            }
+            self.wall_outputs.push(out);
+            self.completed = stop;
         }
     }
 }
@@ -209,9 +295,10 @@ fn cross_pair_forces(
     out: &mut Vec<CrossPair>,
 ) {
     out.clear();
+    let bodies = (&Bodies::of(p), Motion::of(p));
     let mut batch = Batch::default();
     let evaluate = |batch: &mut Batch, shear: &mut [Vector], out: &mut Vec<CrossPair>| {
-        let evaluated = batch.evaluate(p, law, shear);
+        let evaluated = batch.evaluate(bodies, law, shear);
         out.extend(
             evaluated
                 .iter()
@@ -223,7 +310,7 @@ fn cross_pair_forces(
         if j < end {
             continue;
         }
-        let pair = candidate(p, k, pair_i[first + k] as usize, j);
+        let pair = candidate(bodies.0, k, pair_i[first + k] as usize, j);
         if pair.touches && batch.push(pair) {
             evaluate(&mut batch, shear, out);
         }
@@ -234,20 +321,43 @@ fn cross_pair_forces(
 /// What a domain's pair pass adds up: forces and torques into the domain, counts and
 /// extremes, and the records or pushing pairs when recording.
 struct PairSums<'a, 'd> {
-    p: &'a ParticleSet,
+    p: Bodies<'a>,
     recording: Recording,
-    domain: &'a mut Domain<'d>,
+    domain: Domain<'d>,
     output: ChunkOutput,
 }
 
 impl PairSums<'_, '_> {
+    /// Evaluates the batch and adds the touching pairs met since the last evaluation
+    /// (`waiting`, in list order): the batch's, and those into a later domain between them,
+    /// whose outcomes come next in `crossing`.
+    fn flush<'c>(
+        &mut self,
+        (batch, waiting): (&mut Batch, &mut Vec<(usize, usize)>),
+        crossing: &mut impl Iterator<Item = &'c CrossPair>,
+        law: PairLaw,
+        shear: &mut [Vector],
+    ) {
+        let evaluated = batch.evaluate((&self.p, self.domain.motion()), law, shear);
+        let mut own = evaluated.iter().map(|(_, outcome)| outcome);
+        for &(i, j) in waiting.iter() {
+            let outcome = if j < self.domain.end {
+                own.next()
+            } else {
+                crossing.next().map(|pair| &pair.outcome)
+            };
+            self.add((i, j), outcome.expect("every touching pair was evaluated"));
+        }
+        waiting.clear();
+    }
+
     /// Adds touching pair (i, j)'s outcome.
     #[inline(always)]
     fn add(&mut self, (i, j): (usize, usize), outcome: &PairOutcome) {
-        let p = self.p;
+        let p = &self.p;
         let f = &outcome.force;
         let total = f.total();
-        self.domain.add((i, j), &p.radius, total, outcome.torque);
+        self.domain.add((i, j), p.radius, total, outcome.torque);
         let ChunkOutput {
             summary,
             records,
@@ -290,17 +400,19 @@ impl PairSums<'_, '_> {
 /// pairs of `domain`'s particles as i, in list order: the touching ones are evaluated
 /// [`LANES`] at a time, and each force is added to its particles in the domain in list
 /// order, a pair whose j is a later domain's taking its outcome from `crossing` (that pair's
-/// entry of [`cross_pair_forces`]). A pair that stopped touching forgets its history. Returns
-/// their counts and extremes, and their records or pushing pairs (in list order) when
-/// recording, in `output`'s emptied buffers.
+/// entry of [`cross_pair_forces`]). A pair that stopped touching forgets its history. Each
+/// chunk of the domain's particles gets its boundary contacts and kick (`pass`) once
+/// complete. Returns the pairs' counts and extremes, and their records or pushing pairs (in
+/// list order) when recording, in `output`'s emptied buffers; and each chunk's boundary
+/// contacts.
 fn pair_chunk(
-    p: &ParticleSet,
+    p: Bodies,
     (pair_i, pair_j, first): (&[u32], &[u32], usize),
-    (law, recording): (PairLaw, Recording),
+    (law, recording, pass): (PairLaw, Recording, &ParticlePass),
     (shear, live): (&mut [Vector], &mut [bool]),
-    (domain, crossing): (&mut Domain, &[CrossPair]),
+    (domain, crossing): (Domain, &[CrossPair]),
     mut output: ChunkOutput,
-) -> ChunkOutput {
+) -> (ChunkOutput, Vec<ChunkOutput>) {
     output.summary = StepSummary::default();
     // At most one record or pair per candidate (the buffers come back emptied): no
     // regrowth, and no copying, as they fill.
@@ -324,27 +436,15 @@ fn pair_chunk(
     // The touching pairs met since the last evaluation, in list order: the batch's, and
     // those into a later domain between them.
     let mut waiting: Vec<(usize, usize)> = Vec::with_capacity(2 * LANES);
-    let mut add_waiting = |batch: &mut Batch, shear: &mut [Vector], waiting: &mut Vec<_>| {
-        let evaluated = batch.evaluate(p, law, shear);
-        let mut own = evaluated.iter().map(|(_, outcome)| outcome);
-        for &(i, j) in waiting.iter() {
-            let outcome = if j < end {
-                own.next()
-            } else {
-                crossing.next().map(|pair| &pair.outcome)
-            };
-            sums.add((i, j), outcome.expect("every touching pair was evaluated"));
-        }
-        waiting.clear();
-    };
     // The distance test runs over a stretch of candidates without a branch on its outcome
     // (a third touch, in no pattern a predictor could learn), collecting the touching ones.
     let mut found = [Candidate::default(); SCAN];
     for stretch in (0..shear.len()).step_by(SCAN) {
         let mut touching = 0;
-        for k in stretch..(stretch + SCAN).min(shear.len()) {
+        let stretch_end = (stretch + SCAN).min(shear.len());
+        for k in stretch..stretch_end {
             let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
-            let pair = candidate(p, k, i, j);
+            let pair = candidate(&p, k, i, j);
             let touches = pair.touches;
             found[touching] = pair;
             touching += usize::from(touches);
@@ -358,12 +458,21 @@ fn pair_chunk(
             let (i, j) = (pair.i as usize, pair.j as usize);
             waiting.push((i, j));
             if j < end && batch.push(*pair) {
-                add_waiting(&mut batch, shear, &mut waiting);
+                sums.flush((&mut batch, &mut waiting), &mut crossing, law, shear);
             }
         }
+        // Every pair before the first one waiting, or before the next stretch, is added: the
+        // particles below its i have all their pair forces.
+        let before = match waiting.first() {
+            Some(&(i, _)) => i,
+            None if stretch_end < shear.len() => pair_i[first + stretch_end] as usize,
+            None => end,
+        };
+        sums.domain.complete_before(before, &p, pass);
     }
-    add_waiting(&mut batch, shear, &mut waiting);
-    sums.output
+    sums.flush((&mut batch, &mut waiting), &mut crossing, law, shear);
+    sums.domain.complete_before(end, &p, pass);
+    (sums.output, sums.domain.wall_outputs)
 }
 
 /// Merges the counts and extremes of a later chunk into `total` (its base force is summed
@@ -756,11 +865,10 @@ impl DemEngine {
     /// advancing the shear histories by `history_dt`; with `kick` = dt/2, then the second
     /// half kick.
     fn compute_forces(&mut self, history_dt: f64, kick: Option<f64>) {
-        // The boundaries where they are now: their drag for the pair pass, their contacts for
-        // the particle pass.
+        // The boundaries where they are now: their drag and their contacts.
         let placed = self.boundaries.at(self.core.time);
-        let pairs = self.pair_forces(history_dt, &self.drag(&placed));
-        let particles = self.particle_forces(history_dt, kick, placed);
+        let drag = self.drag(&placed);
+        let (pairs, walls) = self.force_pass(history_dt, kick, &drag, placed);
         let mut summary = StepSummary::default();
         let core = &mut self.core;
         core.records.clear();
@@ -768,7 +876,7 @@ impl DemEngine {
         // Pairs' records first (in list order), then the container's (in particle order); the
         // pair pass's emptied outputs are kept for the next step.
         let pair_chunks = pairs.len();
-        for (k, mut part) in pairs.into_iter().chain(particles).enumerate() {
+        for (k, mut part) in pairs.into_iter().chain(walls).enumerate() {
             absorb(&mut summary, &part.summary);
             core.records.append(&mut part.records);
             core.pushing_pairs.append(&mut part.pushing_pairs);
@@ -799,19 +907,29 @@ impl DemEngine {
     }
 
     /// Each particle's weight, drag and pair forces and torques (Eqs. 5-8), in pair-list order,
-    /// advancing the pairs' histories; a pair that stopped touching forgets its history.
-    /// Returns the pairs' counts and extremes, and their records or pushing pairs (in list
-    /// order) when recording.
+    /// advancing the pairs' histories (a pair that stopped touching forgets its history);
+    /// then, to these sums, its contacts with the boundaries as `placed` now (Eqs. 5-8 with
+    /// m_eff = m_i and the boundary's velocity), and given `kick` = dt/2 the step's second
+    /// half kick (a particle's kick needs only its own force). Returns the pairs' counts and
+    /// extremes, and their records or pushing pairs (in list order) when recording, per
+    /// domain; and the boundary contacts' counts, extremes and records (in particle order,
+    /// base before wall), per chunk.
     ///
-    /// The particles are cut into one domain per thread (consecutive indices, about as many
-    /// pairs each). The pairs that join a domain to a later one are found first, all domains
-    /// at once; then each domain adds to its own particles, in this order, what a serial loop
-    /// over the list adds to them: weight and drag, the pairs from earlier domains, then its
-    /// own pairs as it finds them. The sums are therefore bitwise the serial loop's on any
-    /// number of threads (one thread is that loop). Particles numbered in space, as a packing
-    /// stacked layer by layer is, keep the joining pairs few.
-    fn pair_forces(&mut self, history_dt: f64, drag: &Drag) -> Vec<ChunkOutput> {
-        let p = &self.core.particles;
+    /// The particles are cut into one domain per thread (consecutive chunks of indices, about
+    /// as many pairs each). The pairs that join a domain to a later one are found first, all
+    /// domains at once; then each domain adds to its own particles, in this order, what a
+    /// serial loop over the list adds to them: weight and drag, the pairs from earlier
+    /// domains, then its own pairs as it finds them; and what a pass over the particles would
+    /// add to them next, chunk by chunk as they complete. The sums are therefore bitwise the
+    /// serial loop's on any number of threads (one thread is that loop). Particles numbered
+    /// in space, as a packing stacked layer by layer is, keep the joining pairs few.
+    fn force_pass(
+        &mut self,
+        history_dt: f64,
+        kick: Option<f64>,
+        drag: &Drag,
+        placed: Vec<PlacedBoundary>,
+    ) -> (Vec<ChunkOutput>, Vec<ChunkOutput>) {
         let law = PairLaw {
             law: &self.particle_law,
             rotations: self.rotations,
@@ -819,13 +937,15 @@ impl DemEngine {
         };
         let recording = self.core.recording;
         let inline = self.pool.is_none();
-        let domains = self.pairs.split(p.len(), self.threads());
+        let n = self.core.particles.len();
+        let domains = self.pairs.split(n, self.threads(), PARTICLE_CHUNK);
         let (pair_i, pair_j) = (&self.pairs.i, &self.pairs.j);
         let pair_ranges: Vec<_> = (domains.iter())
             .map(|d| self.pairs.blocks_of(d.start, d.end))
             .collect();
         self.crossing.resize_with(domains.len(), Vec::new);
         if domains.len() > 1 {
+            let p = &self.core.particles;
             let shears = split_at_lengths(&mut self.pairs.shear, &pair_ranges);
             let tasks: Vec<_> = (domains.iter().zip(&pair_ranges))
                 .zip(shears.into_iter().zip(self.crossing.iter_mut()))
@@ -835,69 +955,34 @@ impl DemEngine {
                 cross_pair_forces(p, list, particles.end, law, shear, out);
             });
         }
-        let crossing = &self.crossing;
-        let shears = split_at_lengths(&mut self.pairs.shear, &pair_ranges);
-        let lives = split_at_lengths(&mut self.pairs.live, &pair_ranges);
-        let histories = shears.into_iter().zip(lives);
-        let forces = split_at_lengths(&mut self.force, &domains);
-        let torques = split_at_lengths(&mut self.torque, &domains);
-        let tasks: Vec<_> = (domains.iter().zip(&pair_ranges).enumerate())
-            .zip(histories.zip(forces.into_iter().zip(torques)))
-            .map(|(domain, slices)| {
-                let output = if recording > Recording::Off {
-                    self.spare_outputs.pop().unwrap_or_default()
-                } else {
-                    ChunkOutput::default()
-                };
-                (domain, slices, output)
+        let pass = ParticlePass {
+            walls: BoundariesAt {
+                laws: &self.boundary_laws,
+                paper_container: self.paper_container,
+                floors: &self.floors,
+                placed,
+                rotations: self.rotations,
+                recording: recording == Recording::Full,
+            },
+            mesh_of: &self.mesh_near.mesh_of,
+            near_block: self.mesh_near.block(),
+            slots: self.boundaries.slots,
+            history_dt,
+            kick,
+        };
+        let slots = pass.slots;
+        let near_ranges: Vec<_> = (domains.iter())
+            .map(|d| {
+                let chunks = d.start / PARTICLE_CHUNK..d.end.div_ceil(PARTICLE_CHUNK);
+                chunks.start * pass.near_block..chunks.end * pass.near_block
             })
             .collect();
-        run_chunks(
-            inline,
-            tasks,
-            |((d, (particles, pairs)), (histories, (force, torque)), output)| {
-                let mut domain = Domain {
-                    first: particles.start,
-                    end: particles.end,
-                    force,
-                    torque,
-                };
-                domain.start(p, drag, crossing[..d].iter().flatten());
-                pair_chunk(
-                    p,
-                    (pair_i, pair_j, pairs.start),
-                    (law, recording),
-                    histories,
-                    (&mut domain, &crossing[d]),
-                    output,
-                )
-            },
-        )
-    }
-
-    /// Each particle's force and torque: to the pair pass's sums, the contacts with the
-    /// boundaries as `placed` now (Eqs. 5-8 with m_eff = m_i and the boundary's velocity);
-    /// then, given `kick` = dt/2, the step's second half kick with them (a particle's kick
-    /// needs only its own force). Returns the container contacts' counts and extremes, and
-    /// their records (in particle order, base before wall) when recording.
-    fn particle_forces(
-        &mut self,
-        history_dt: f64,
-        kick: Option<f64>,
-        placed: Vec<PlacedBoundary>,
-    ) -> Vec<ChunkOutput> {
-        let walls = BoundariesAt {
-            laws: &self.boundary_laws,
-            paper_container: self.paper_container,
-            floors: &self.floors,
-            placed,
-            rotations: self.rotations,
-            recording: self.core.recording == Recording::Full,
-        };
-        let slots = self.boundaries.slots;
-        let inline = self.pool.is_none();
+        let slot_ranges: Vec<_> = (domains.iter())
+            .map(|d| d.start * slots..d.end * slots)
+            .collect();
+        let crossing = &self.crossing;
         let p = &mut self.core.particles;
-        let body = Bodies {
+        let bodies = Bodies {
             ids: &p.ids,
             position: &p.position,
             radius: &p.radius,
@@ -905,59 +990,58 @@ impl DemEngine {
             inv_mass: &p.inv_mass,
             inv_inertia: &p.inv_inertia,
         };
-        let (mesh_of, near_chunks) = self.mesh_near.split();
-        let tasks: Vec<_> = self
-            .force
-            .chunks_mut(PARTICLE_CHUNK)
-            .zip(self.torque.chunks_mut(PARTICLE_CHUNK))
-            .zip(
-                self.boundary_shear
-                    .chunks_mut(PARTICLE_CHUNK * slots)
-                    .zip(self.boundary_live.chunks_mut(PARTICLE_CHUNK)),
-            )
-            .zip(self.base_force_z.chunks_mut(PARTICLE_CHUNK))
-            .zip(p.velocity.chunks_mut(PARTICLE_CHUNK))
-            .zip(p.spin.chunks_mut(PARTICLE_CHUNK))
-            .zip(near_chunks)
-            .enumerate()
-            .map(
-                |(chunk, ((((((force, torque), shear), base_force_z), velocity), spin), near))| {
-                    (
-                        chunk,
-                        (force, torque, shear, base_force_z, velocity, spin, near),
-                    )
-                },
-            )
+        let mut velocities = split_at_lengths(&mut p.velocity, &domains).into_iter();
+        let mut spins = split_at_lengths(&mut p.spin, &domains).into_iter();
+        let mut forces = split_at_lengths(&mut self.force, &domains).into_iter();
+        let mut torques = split_at_lengths(&mut self.torque, &domains).into_iter();
+        let mut wall_shears = split_at_lengths(&mut self.boundary_shear, &slot_ranges).into_iter();
+        let mut wall_lives = split_at_lengths(&mut self.boundary_live, &domains).into_iter();
+        let mut base_forces = split_at_lengths(&mut self.base_force_z, &domains).into_iter();
+        let mut nears = split_at_lengths(&mut self.mesh_near.lists, &near_ranges).into_iter();
+        let shears = split_at_lengths(&mut self.pairs.shear, &pair_ranges);
+        let lives = split_at_lengths(&mut self.pairs.live, &pair_ranges);
+        let tasks: Vec<_> = (domains.iter().zip(&pair_ranges).enumerate())
+            .zip(shears.into_iter().zip(lives))
+            .map(|((d, (particles, pairs)), histories)| {
+                let domain = Domain {
+                    first: particles.start,
+                    end: particles.end,
+                    force: forces.next().expect("a slice per domain"),
+                    torque: torques.next().expect("a slice per domain"),
+                    velocity: velocities.next().expect("a slice per domain"),
+                    spin: spins.next().expect("a slice per domain"),
+                    wall_shear: wall_shears.next().expect("a slice per domain"),
+                    wall_live: wall_lives.next().expect("a slice per domain"),
+                    base_force_z: base_forces.next().expect("a slice per domain"),
+                    near: nears.next().expect("a slice per domain"),
+                    completed: particles.start,
+                    wall_outputs: Vec::new(),
+                };
+                let output = if recording > Recording::Off {
+                    self.spare_outputs.pop().unwrap_or_default()
+                } else {
+                    ChunkOutput::default()
+                };
+                (d, pairs.start, domain, histories, output)
+            })
             .collect();
-        let parts: Vec<ChunkOutput> = run_chunks(
+        let done = run_chunks(
             inline,
             tasks,
-            |(chunk, (force, torque, (shear, live), base_force_z, velocity, spin, near))| {
-                let first = chunk * PARTICLE_CHUNK;
-                let mut out = ChunkOutput::default();
-                walls.act_on_chunk(
-                    &body,
-                    first,
-                    (velocity, spin),
-                    history_dt,
-                    (shear, live),
-                    (near, mesh_of),
-                    (force, torque, base_force_z),
-                    &mut out,
-                );
-                if let Some(half) = kick {
-                    for k in 0..force.len() {
-                        let i = first + k;
-                        velocity[k] += half * body.inv_mass[i] * force[k];
-                        if walls.rotations {
-                            spin[k] += half * body.inv_inertia[i] * torque[k];
-                        }
-                    }
-                }
-                out
+            |(d, pairs_start, mut domain, histories, output)| {
+                domain.start(&bodies, drag, crossing[..d].iter().flatten());
+                pair_chunk(
+                    bodies,
+                    (pair_i, pair_j, pairs_start),
+                    (law, recording, &pass),
+                    histories,
+                    (domain, &crossing[d]),
+                    output,
+                )
             },
         );
-        parts
+        let (pairs, walls): (Vec<_>, Vec<_>) = done.into_iter().unzip();
+        (pairs, walls.into_iter().flatten().collect())
     }
 
     /// The candidate pairs (i, j) as particle indices, for tests of the pair finder.
@@ -969,17 +1053,6 @@ impl DemEngine {
             .zip(self.pairs.j.iter().copied())
             .collect()
     }
-}
-
-/// The particles' fixed properties and positions, as the particle pass reads them (their
-/// velocities and spins are the pass's to update).
-struct Bodies<'a> {
-    ids: &'a [i64],
-    position: &'a [Vector],
-    radius: &'a [f64],
-    mass: &'a [f64],
-    inv_mass: &'a [f64],
-    inv_inertia: &'a [f64],
 }
 
 /// Where a particle centre may be at the core's time: inside the paper's container, or on
@@ -1036,10 +1109,9 @@ impl MeshNearLists {
         }
     }
 
-    /// Each boundary's place among the meshes, and each chunk's block of lists.
-    fn split(&mut self) -> (&[Option<usize>], std::slice::ChunksMut<'_, NearTriangles>) {
-        let block = (self.meshes * PARTICLE_CHUNK).max(1);
-        (&self.mesh_of, self.lists.chunks_mut(block))
+    /// Near lists per chunk.
+    fn block(&self) -> usize {
+        (self.meshes * PARTICLE_CHUNK).max(1)
     }
 }
 

@@ -35,9 +35,53 @@ pub(super) struct Candidate {
     pub touches: bool,
 }
 
+/// The particles' fixed properties and positions, as the force passes read them: every
+/// particle's, while each pass task updates the velocities and spins of its own ([`Motion`]).
+#[derive(Clone, Copy)]
+pub(super) struct Bodies<'a> {
+    pub ids: &'a [i64],
+    pub position: &'a [Vector],
+    pub radius: &'a [f64],
+    pub mass: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+}
+
+impl<'a> Bodies<'a> {
+    pub fn of(p: &'a ParticleSet) -> Bodies<'a> {
+        Bodies {
+            ids: &p.ids,
+            position: &p.position,
+            radius: &p.radius,
+            mass: &p.mass,
+            inv_mass: &p.inv_mass,
+            inv_inertia: &p.inv_inertia,
+        }
+    }
+}
+
+/// The velocities and spins of the particles `first..first + velocity.len()`: all of them,
+/// or one domain's (which its task kicks as they complete).
+#[derive(Clone, Copy)]
+pub(super) struct Motion<'a> {
+    pub velocity: &'a [Vector],
+    pub spin: &'a [Vector],
+    pub first: usize,
+}
+
+impl<'a> Motion<'a> {
+    pub fn of(p: &'a ParticleSet) -> Motion<'a> {
+        Motion {
+            velocity: &p.velocity,
+            spin: &p.spin,
+            first: 0,
+        }
+    }
+}
+
 /// The distance test of pair `k` of the pass, (i, j).
 #[inline(always)]
-pub(super) fn candidate(p: &ParticleSet, k: usize, i: usize, j: usize) -> Candidate {
+pub(super) fn candidate(p: &Bodies, k: usize, i: usize, j: usize) -> Candidate {
     let r = p.position[i] - p.position[j];
     let contact_distance = p.radius[i] + p.radius[j];
     let distance_sq = r.length_squared();
@@ -90,8 +134,13 @@ impl Batch {
     }
 
     /// Eqs. 5-8 for the batch's pairs, advancing their histories in `shear` (indexed by each
-    /// pair's `k`); empties the batch.
-    pub fn evaluate(&mut self, p: &ParticleSet, law: PairLaw, shear: &mut [Vector]) -> Evaluated {
+    /// pair's `k`); empties the batch. Both particles of every pair are in `motion`.
+    pub fn evaluate(
+        &mut self,
+        (p, motion): (&Bodies, Motion),
+        law: PairLaw,
+        shear: &mut [Vector],
+    ) -> Evaluated {
         let len = std::mem::take(&mut self.len);
         if len == 0 {
             return Evaluated {
@@ -105,17 +154,30 @@ impl Batch {
             self.pairs[l] = self.pairs[0];
         }
         let pairs = &self.pairs;
-        let of_i = |v: &[f64]| f64x4::new(pairs.map(|pair| v[pair.i as usize]));
-        let of_j = |v: &[f64]| f64x4::new(pairs.map(|pair| v[pair.j as usize]));
-        let of_i3 = |v: &[Vector]| Lanes3::new(pairs.map(|pair| v[pair.i as usize]));
-        let of_j3 = |v: &[Vector]| Lanes3::new(pairs.map(|pair| v[pair.j as usize]));
+        // The gathers index the lanes one by one: as `array::map` closures they were left
+        // out of line once the pass grew (a call per lane).
+        let (i, j) = (
+            pairs.map(|pair| pair.i as usize),
+            pairs.map(|pair| pair.j as usize),
+        );
+        let of =
+            |v: &[f64], at: [usize; LANES]| f64x4::new([v[at[0]], v[at[1]], v[at[2]], v[at[3]]]);
+        let of_i = |v: &[f64]| of(v, i);
+        let of_j = |v: &[f64]| of(v, j);
+        let moving = |at: [usize; LANES]| at.map(|k| k - motion.first);
+        let (i_moving, j_moving) = (moving(i), moving(j));
+        let of3 = |v: &[Vector], at: [usize; LANES]| {
+            Lanes3::new([v[at[0]], v[at[1]], v[at[2]], v[at[3]]])
+        };
+        let of_i3 = |v: &[Vector]| of3(v, i_moving);
+        let of_j3 = |v: &[Vector]| of3(v, j_moving);
         let lanes = PairLanes {
             r: Lanes3::new(pairs.map(|pair| pair.r)),
             distance_sq: f64x4::new(pairs.map(|pair| pair.distance_sq)),
             radius: (of_i(&p.radius), of_j(&p.radius)),
             mass: (of_i(&p.mass), of_j(&p.mass)),
-            velocity: (of_i3(&p.velocity), of_j3(&p.velocity)),
-            spin: (of_i3(&p.spin), of_j3(&p.spin)),
+            velocity: (of_i3(motion.velocity), of_j3(motion.velocity)),
+            spin: (of_i3(motion.spin), of_j3(motion.spin)),
         };
         let mut history = Lanes3::new(pairs.map(|pair| shear[pair.k as usize]));
         let outcomes = lanes.forces(law, &mut history);
@@ -432,11 +494,12 @@ mod tests {
                         let mut batch = Batch::default();
                         let pairs: Vec<usize> = (start..(start + batch_len).min(n - 1)).collect();
                         for &k in &pairs {
-                            let pair = candidate(&p, k, k, k + 1);
+                            let pair = candidate(&Bodies::of(&p), k, k, k + 1);
                             assert!(pair.touches);
                             batch.push(pair);
                         }
-                        let evaluated = batch.evaluate(&p, how, &mut lanes);
+                        let bodies = (&Bodies::of(&p), Motion::of(&p));
+                        let evaluated = batch.evaluate(bodies, how, &mut lanes);
                         assert_eq!(evaluated.iter().count(), pairs.len());
                         for (&k, (pair, outcome)) in pairs.iter().zip(evaluated.iter()) {
                             assert_eq!((pair.i, pair.j), (k as u32, k as u32 + 1));

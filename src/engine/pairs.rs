@@ -101,15 +101,23 @@ impl PairList {
     }
 
     /// The particles `0..particles` cut into `parts` consecutive ranges with about the same
-    /// number of pairs as i each.
-    pub fn split(&self, particles: usize, parts: usize) -> Vec<std::ops::Range<usize>> {
+    /// number of pairs as i each, every range but the last a whole number of `align`s long
+    /// (some may be empty).
+    pub fn split(
+        &self,
+        particles: usize,
+        parts: usize,
+        align: usize,
+    ) -> Vec<std::ops::Range<usize>> {
         // The first particle of each domain after the first: where the running pair count
-        // reaches its share (rising with d, so the ranges tile 0..particles in order).
+        // reaches its share, to the nearest multiple of `align` (rising with d, so the ranges
+        // tile 0..particles in order).
         let blocks = &self.block[..=particles];
         let cuts: Vec<usize> = std::iter::once(0)
             .chain((1..parts).map(|d| {
                 let target = self.len() * d / parts;
-                blocks.partition_point(|&b| (b as usize) < target)
+                let cut = blocks.partition_point(|&b| (b as usize) < target);
+                ((cut + align / 2) / align * align).min(particles)
             }))
             .chain(std::iter::once(particles))
             .collect();
@@ -137,14 +145,49 @@ pub(super) fn find_pairs(
         Aabb::new(x - half, x + half)
     });
     let tree = Bvh::from_iter(BvhBuildStrategy::Binned, boxes.enumerate());
-    let mut pairs = Vec::new();
+    // Each pair as one key, i above j: a u64 sorts faster than a tuple.
+    let mut keys = Vec::new();
     tree.traverse_bvtt_single_tree::<false>(workspace, &mut |a, b| {
         let (i, j) = (a.min(b), a.max(b));
         let reach = radius[i as usize] + radius[j as usize] + skin;
         if (position[i as usize] - position[j as usize]).length_squared() < reach * reach {
-            pairs.push((i, j));
+            keys.push(u64::from(i) << 32 | u64::from(j));
         }
     });
-    pairs.sort_unstable();
-    pairs
+    keys.sort_unstable();
+    keys.into_iter()
+        .map(|key| ((key >> 32) as u32, key as u32))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The domains tile the particles in order, each cut on a chunk boundary, and hold about
+    /// equal shares of the pairs (within a chunk's pairs of the share).
+    #[test]
+    fn domains_tile_the_particles_on_chunk_boundaries_with_equal_shares() {
+        let particles = 5000;
+        // Particle k has k % 7 pairs as i (to the next ones), so the pairs are unevenly spread.
+        let pairs: Vec<(u32, u32, Vector)> = (0..particles as u32 - 7)
+            .flat_map(|i| (1..=i % 7).map(move |d| (i, i + d, Vector::ZERO)))
+            .collect();
+        let list = PairList::from_histories(&pairs, particles);
+        for parts in [1, 2, 3, 4, 7] {
+            let domains = list.split(particles, parts, 256);
+            assert_eq!(domains.len(), parts);
+            assert_eq!(domains[0].start, 0);
+            assert_eq!(domains[parts - 1].end, particles);
+            for w in domains.windows(2) {
+                assert_eq!(w[0].end, w[1].start);
+                assert_eq!(w[0].end % 256, 0, "{domains:?}");
+            }
+            for d in &domains {
+                let share = list.blocks_of(d.start, d.end).len() as f64;
+                let fair = list.len() as f64 / parts as f64;
+                assert!((share - fair).abs() <= 256.0 * 6.0, "{domains:?}");
+            }
+        }
+    }
 }
