@@ -5,18 +5,18 @@
 //!
 //! Every pass runs on the engine's own thread pool (`run.threads`), and whatever is summed is
 //! summed in a fixed order: each particle's force adds its pairs' forces in pair-list order,
-//! as a serial loop over the list would. The pair pass cuts the particles into one domain of
-//! consecutive indices per thread, each adding its pairs' forces to its own particles as it
+//! as a serial loop over the list would. The force pass cuts the particles into one domain of
+//! consecutive chunks per thread, each adding its pairs' forces to its own particles as it
 //! finds them (the few pairs into a later domain are found first, so their later end gets
-//! them in the serial order too); the other passes run over chunks of a fixed size. One
-//! thread is the serial loop itself. A run is therefore bitwise the same on any number of
-//! threads.
+//! them in the serial order too), then each completed chunk's boundary contacts and second
+//! half kick; the first kick and drift run over chunks of a fixed size. One thread is the
+//! serial loop itself. A run is therefore bitwise the same on any number of threads.
 
 use super::guards::{check_after_step, Bounds, EngineError};
 use super::pair_kernel::{
     candidate, Batch, Bodies, Candidate, Motion, PairLaw, PairOutcome, LANES, SCAN,
 };
-use super::pairs::{find_pairs, PairList};
+use super::pairs::{PairFinder, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::mesh::NearTriangles;
@@ -28,7 +28,6 @@ use crate::contact::law::{
 use crate::outflow::{Outflow, Removal};
 use crate::scene::LoadedScene;
 use crate::world::{keep_where, Container, ParticleSet, BASE_ID, WALL_ID};
-use parry3d_f64::partitioning::BvhWorkspace;
 use rapier3d_f64::math::Vector;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -38,9 +37,9 @@ use std::time::{Duration, Instant};
 /// step its overlap starts, so pairs closer than this are candidates.
 const MIN_PREDICTION: f64 = 1e-9;
 
-/// Particles per task of every pass (the pair pass takes these particles' blocks of pairs).
-/// Fixed, so the partial results (counts, extremes, records) are merged in the same order on
-/// any pool.
+/// Particles per task of the kick and drift, and per boundary sweep of the force pass (whose
+/// domains are whole numbers of these). Fixed, so the partial results (counts, extremes,
+/// records) are merged in the same order on any pool.
 const PARTICLE_CHUNK: usize = 256;
 
 /// The paper's container as boundaries: the base (its history slot first), then the wall.
@@ -111,7 +110,8 @@ pub struct DemEngine {
     /// Particles that ride with the base (index, position relative to the base), as the large
     /// sphere during bed preparation.
     held: Vec<(usize, Vector)>,
-    tree_workspace: BvhWorkspace,
+    /// The candidate-pair search, with its tree kept between refreshes.
+    pair_finder: PairFinder,
     /// The scene's `[sink]`, if it has one.
     outflow: Option<Outflow>,
     /// Each particle's index in the packing (particles leave through the sink; the others
@@ -586,7 +586,7 @@ impl DemEngine {
             core: EngineCore::new(loaded, particles, container),
             times: PhaseTimes::default(),
             held: Vec::new(),
-            tree_workspace: BvhWorkspace::default(),
+            pair_finder: PairFinder::default(),
             outflow: Outflow::of_scene(scene),
             packing_index: (0..n as u32).collect(),
             pool: (scene.run.threads != 1).then(|| thread_pool(scene.run.threads, "bnp-dem")),
@@ -834,6 +834,7 @@ impl DemEngine {
         }
         keep_where(&mut self.boundary_live, keep);
         self.mesh_near = MeshNearLists::new(&self.boundaries, next as usize);
+        self.pair_finder.forget();
         keep_where(&mut self.base_force_z, keep);
         keep_where(&mut self.force, keep);
         keep_where(&mut self.torque, keep);
@@ -849,11 +850,11 @@ impl DemEngine {
     /// candidates.
     fn refresh_pairs(&mut self) {
         let p = &self.core.particles;
-        let found = find_pairs(
+        let found = self.pair_finder.find(
             &p.position,
             &p.radius,
             self.skin.max(MIN_PREDICTION),
-            &mut self.tree_workspace,
+            self.pool.is_some(),
         );
         self.pairs.replace(&found, p.len());
         self.reference_positions.clone_from(&p.position);

@@ -1,7 +1,8 @@
 //! `dem` mode's candidate pairs: every pair of spheres closer than the skin, found at each
 //! refresh by rapier's broad-phase algorithm (parry's bounding-volume tree, the structure
 //! rapier's `BroadPhaseBvh` is built on, over each sphere's box loosened by half the skin,
-//! traversed against itself), then tested exactly.
+//! traversed against itself), then tested exactly. The tree is refitted from one refresh to
+//! the next, as rapier's broad phase refits it from one step to the next.
 //!
 //! The list lives in flat arrays in (i, j) order, each particle's pairs as i one block, so the
 //! force pass can cut it into domains of consecutive particles with their blocks and sum each
@@ -15,6 +16,7 @@
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
 use rapier3d_f64::math::Vector;
+use rayon::prelude::*;
 
 /// The candidate pair list with its tangential histories, and each particle's block of pairs.
 ///
@@ -132,29 +134,86 @@ impl PairList {
     }
 }
 
-/// Every pair (i < j) whose gap a_i + a_j - |x_i - x_j| is above -`skin`, sorted.
-pub(super) fn find_pairs(
+/// The tree over the spheres' loosened boxes, kept from one refresh to the next.
+#[derive(Default)]
+pub(super) struct PairFinder {
+    tree: Option<Bvh>,
+    workspace: BvhWorkspace,
+}
+
+impl PairFinder {
+    /// Forgets the tree (its leaves are particle indices, which a removal renumbers).
+    pub fn forget(&mut self) {
+        self.tree = None;
+    }
+
+    /// Every pair (i < j) whose gap a_i + a_j - |x_i - x_j| is above -`skin`, sorted.
+    ///
+    /// The tree of the last refresh is refitted to the new boxes and incrementally optimised,
+    /// as rapier's `BroadPhaseBvh` does each step (a tenth of a fresh build's cost; the
+    /// spheres move less than the skin between refreshes, so its quality holds). With
+    /// `parallel`, it is refitted and traversed, and its pairs tested and sorted, on the
+    /// current rayon pool (parry's parallel traversal reaches the same pairs). Any tree gives
+    /// the same sorted list.
+    pub fn find(
+        &mut self,
+        position: &[Vector],
+        radius: &[f64],
+        skin: f64,
+        parallel: bool,
+    ) -> Vec<(u32, u32)> {
+        let loosen = Vector::splat(skin / 2.0);
+        let boxes = position.iter().zip(radius).map(|(&x, &a)| {
+            let half = Vector::splat(a) + loosen;
+            Aabb::new(x - half, x + half)
+        });
+        let workspace = &mut self.workspace;
+        let tree = match &mut self.tree {
+            Some(tree) if tree.leaf_count() as usize == position.len() => {
+                for (i, aabb) in boxes.enumerate() {
+                    tree.insert_or_update_partially(aabb, i as u32, 0.0);
+                }
+                if parallel {
+                    tree.refit_parallel(workspace);
+                } else {
+                    tree.refit(workspace);
+                }
+                tree.optimize_incremental(workspace);
+                tree
+            }
+            kept => kept.insert(Bvh::from_iter(BvhBuildStrategy::Binned, boxes.enumerate())),
+        };
+        close_pairs(tree, position, radius, skin, (parallel, workspace))
+    }
+}
+
+/// The pairs of `tree`'s leaves closer than `skin`, sorted.
+fn close_pairs(
+    tree: &Bvh,
     position: &[Vector],
     radius: &[f64],
     skin: f64,
-    workspace: &mut BvhWorkspace,
+    (parallel, workspace): (bool, &mut BvhWorkspace),
 ) -> Vec<(u32, u32)> {
-    let loosen = Vector::splat(skin / 2.0);
-    let boxes = position.iter().zip(radius).map(|(&x, &a)| {
-        let half = Vector::splat(a) + loosen;
-        Aabb::new(x - half, x + half)
-    });
-    let tree = Bvh::from_iter(BvhBuildStrategy::Binned, boxes.enumerate());
     // Each pair as one key, i above j: a u64 sorts faster than a tuple.
-    let mut keys = Vec::new();
-    tree.traverse_bvtt_single_tree::<false>(workspace, &mut |a, b| {
+    let close = |a: u32, b: u32| {
         let (i, j) = (a.min(b), a.max(b));
         let reach = radius[i as usize] + radius[j as usize] + skin;
-        if (position[i as usize] - position[j as usize]).length_squared() < reach * reach {
-            keys.push(u64::from(i) << 32 | u64::from(j));
-        }
-    });
-    keys.sort_unstable();
+        let near = (position[i as usize] - position[j as usize]).length_squared() < reach * reach;
+        near.then_some(u64::from(i) << 32 | u64::from(j))
+    };
+    let mut keys: Vec<u64> = Vec::new();
+    if parallel {
+        let reached = tree.traverse_bvtt_single_tree_parallel::<false>();
+        keys = reached
+            .into_par_iter()
+            .filter_map(|(a, b)| close(a, b))
+            .collect();
+        keys.par_sort_unstable();
+    } else {
+        tree.traverse_bvtt_single_tree::<false>(workspace, &mut |a, b| keys.extend(close(a, b)));
+        keys.sort_unstable();
+    }
     keys.into_iter()
         .map(|key| ((key >> 32) as u32, key as u32))
         .collect()
