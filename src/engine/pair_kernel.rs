@@ -174,8 +174,8 @@ impl Batch {
         let lanes = PairLanes {
             r: Lanes3::new(pairs.map(|pair| pair.r)),
             distance_sq: f64x4::new(pairs.map(|pair| pair.distance_sq)),
-            radius: (of_i(&p.radius), of_j(&p.radius)),
-            mass: (of_i(&p.mass), of_j(&p.mass)),
+            radius: (of_i(p.radius), of_j(p.radius)),
+            mass: (of_i(p.mass), of_j(p.mass)),
             velocity: (of_i3(motion.velocity), of_j3(motion.velocity)),
             spin: (of_i3(motion.spin), of_j3(motion.spin)),
         };
