@@ -134,10 +134,16 @@ impl PairList {
     }
 }
 
+/// Refreshes a kept tree is refitted for before it is built afresh: a vibrated bed convects
+/// over a run, and a refitted tree's boxes loosen as its leaves drift apart.
+const REFITS_PER_BUILD: u32 = 25;
+
 /// The tree over the spheres' loosened boxes, kept from one refresh to the next.
 #[derive(Default)]
 pub(super) struct PairFinder {
     tree: Option<Bvh>,
+    /// Refits since the tree was built.
+    refits: u32,
     workspace: BvhWorkspace,
 }
 
@@ -149,12 +155,12 @@ impl PairFinder {
 
     /// Every pair (i < j) whose gap a_i + a_j - |x_i - x_j| is above -`skin`, sorted.
     ///
-    /// The tree of the last refresh is refitted to the new boxes and incrementally optimised,
-    /// as rapier's `BroadPhaseBvh` does each step (a tenth of a fresh build's cost; the
-    /// spheres move less than the skin between refreshes, so its quality holds). With
-    /// `parallel`, it is refitted and traversed, and its pairs tested and sorted, on the
-    /// current rayon pool (parry's parallel traversal reaches the same pairs). Any tree gives
-    /// the same sorted list.
+    /// The tree of the last refresh is refitted in place to the new boxes, as rapier's
+    /// `BroadPhaseBvh` refits its tree each step (a tenth of a fresh build's cost; the spheres
+    /// move less than the skin between refreshes), and built afresh every
+    /// [`REFITS_PER_BUILD`] refreshes. With `parallel`, it is traversed, and its pairs tested
+    /// and sorted, on the current rayon pool (parry's parallel traversal reaches the same
+    /// pairs). Any tree gives the same sorted list.
     pub fn find(
         &mut self,
         position: &[Vector],
@@ -167,23 +173,30 @@ impl PairFinder {
             let half = Vector::splat(a) + loosen;
             Aabb::new(x - half, x + half)
         });
-        let workspace = &mut self.workspace;
         let tree = match &mut self.tree {
-            Some(tree) if tree.leaf_count() as usize == position.len() => {
+            Some(tree)
+                if tree.leaf_count() as usize == position.len()
+                    && self.refits < REFITS_PER_BUILD =>
+            {
                 for (i, aabb) in boxes.enumerate() {
                     tree.insert_or_update_partially(aabb, i as u32, 0.0);
                 }
-                if parallel {
-                    tree.refit_parallel(workspace);
-                } else {
-                    tree.refit(workspace);
-                }
-                tree.optimize_incremental(workspace);
+                tree.refit_without_opt();
+                self.refits += 1;
                 tree
             }
-            kept => kept.insert(Bvh::from_iter(BvhBuildStrategy::Binned, boxes.enumerate())),
+            kept => {
+                self.refits = 0;
+                kept.insert(Bvh::from_iter(BvhBuildStrategy::Binned, boxes.enumerate()))
+            }
         };
-        close_pairs(tree, position, radius, skin, (parallel, workspace))
+        close_pairs(
+            tree,
+            position,
+            radius,
+            skin,
+            (parallel, &mut self.workspace),
+        )
     }
 }
 
