@@ -310,24 +310,28 @@ fn the_pair_finder_returns_exactly_the_pairs_within_the_skin() {
         );
     };
     compare(&e, "t = 0");
+    // The tree of the first refresh is refitted at the next ones and built afresh after 25
+    // refits: the list is checked on both sides of that rebuild.
+    let checked_refreshes = [2, 3, 4, 27, 28];
     let mut checked = 0;
-    for _ in 0..20_000 {
+    for _ in 0..200_000 {
         let before = e.refreshes();
         e.step().unwrap();
-        if e.refreshes() > before {
+        if e.refreshes() > before && checked_refreshes.contains(&e.refreshes()) {
             compare(
                 &e,
                 &format!("refresh {} at t = {:.4}", e.refreshes(), e.time()),
             );
             checked += 1;
-            if checked == 3 {
+            if checked == checked_refreshes.len() {
                 break;
             }
         }
     }
     assert_eq!(
-        checked, 3,
-        "the shaken bed moved enough to refresh the list three times"
+        checked,
+        checked_refreshes.len(),
+        "the shaken bed moved enough to refresh the list 28 times"
     );
 }
 
