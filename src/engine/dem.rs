@@ -850,12 +850,9 @@ impl DemEngine {
     /// candidates.
     fn refresh_pairs(&mut self) {
         let p = &self.core.particles;
-        let found = self.pair_finder.find(
-            &p.position,
-            &p.radius,
-            self.skin.max(MIN_PREDICTION),
-            self.pool.is_some(),
-        );
+        let found = self
+            .pair_finder
+            .find(&p.position, &p.radius, self.skin.max(MIN_PREDICTION));
         self.pairs.replace(&found, p.len());
         self.reference_positions.clone_from(&p.position);
         self.common_displacement = Vector::ZERO;

@@ -16,7 +16,6 @@
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
 use rapier3d_f64::math::Vector;
-use rayon::prelude::*;
 
 /// The candidate pair list with its tangential histories, and each particle's block of pairs.
 ///
@@ -158,16 +157,10 @@ impl PairFinder {
     /// The tree of the last refresh is refitted in place to the new boxes, as rapier's
     /// `BroadPhaseBvh` refits its tree each step (a tenth of a fresh build's cost; the spheres
     /// move less than the skin between refreshes), and built afresh every
-    /// [`REFITS_PER_BUILD`] refreshes. With `parallel`, it is traversed, and its pairs tested
-    /// and sorted, on the current rayon pool (parry's parallel traversal reaches the same
-    /// pairs). Any tree gives the same sorted list.
-    pub fn find(
-        &mut self,
-        position: &[Vector],
-        radius: &[f64],
-        skin: f64,
-        parallel: bool,
-    ) -> Vec<(u32, u32)> {
+    /// [`REFITS_PER_BUILD`] refreshes. Any tree gives the same sorted list. (parry's parallel
+    /// traversal saved 20-25 ms of a 120k refresh on two threads, and held its 1.2 million
+    /// box pairs at once; not kept.)
+    pub fn find(&mut self, position: &[Vector], radius: &[f64], skin: f64) -> Vec<(u32, u32)> {
         let loosen = Vector::splat(skin / 2.0);
         let boxes = position.iter().zip(radius).map(|(&x, &a)| {
             let half = Vector::splat(a) + loosen;
@@ -190,13 +183,7 @@ impl PairFinder {
                 kept.insert(Bvh::from_iter(BvhBuildStrategy::Binned, boxes.enumerate()))
             }
         };
-        close_pairs(
-            tree,
-            position,
-            radius,
-            skin,
-            (parallel, &mut self.workspace),
-        )
+        close_pairs(tree, position, radius, skin, &mut self.workspace)
     }
 }
 
@@ -206,27 +193,18 @@ fn close_pairs(
     position: &[Vector],
     radius: &[f64],
     skin: f64,
-    (parallel, workspace): (bool, &mut BvhWorkspace),
+    workspace: &mut BvhWorkspace,
 ) -> Vec<(u32, u32)> {
     // Each pair as one key, i above j: a u64 sorts faster than a tuple.
-    let close = |a: u32, b: u32| {
+    let mut keys: Vec<u64> = Vec::new();
+    tree.traverse_bvtt_single_tree::<false>(workspace, &mut |a, b| {
         let (i, j) = (a.min(b), a.max(b));
         let reach = radius[i as usize] + radius[j as usize] + skin;
-        let near = (position[i as usize] - position[j as usize]).length_squared() < reach * reach;
-        near.then_some(u64::from(i) << 32 | u64::from(j))
-    };
-    let mut keys: Vec<u64> = Vec::new();
-    if parallel {
-        let reached = tree.traverse_bvtt_single_tree_parallel::<false>();
-        keys = reached
-            .into_par_iter()
-            .filter_map(|(a, b)| close(a, b))
-            .collect();
-        keys.par_sort_unstable();
-    } else {
-        tree.traverse_bvtt_single_tree::<false>(workspace, &mut |a, b| keys.extend(close(a, b)));
-        keys.sort_unstable();
-    }
+        if (position[i as usize] - position[j as usize]).length_squared() < reach * reach {
+            keys.push(u64::from(i) << 32 | u64::from(j));
+        }
+    });
+    keys.sort_unstable();
     keys.into_iter()
         .map(|key| ((key >> 32) as u32, key as u32))
         .collect()
