@@ -979,17 +979,13 @@ impl DemEngine {
             .map(|d| d.start * slots..d.end * slots)
             .collect();
         let crossing = &self.crossing;
-        let p = &mut self.core.particles;
-        let bodies = Bodies {
-            ids: &p.ids,
-            position: &p.position,
-            radius: &p.radius,
-            mass: &p.mass,
-            inv_mass: &p.inv_mass,
-            inv_inertia: &p.inv_inertia,
-        };
-        let mut velocities = split_at_lengths(&mut p.velocity, &domains).into_iter();
-        let mut spins = split_at_lengths(&mut p.spin, &domains).into_iter();
+        // The velocities and spins are the domains' to update: out of the particle set
+        // while the pass reads the rest of it.
+        let mut velocity = std::mem::take(&mut self.core.particles.velocity);
+        let mut spin = std::mem::take(&mut self.core.particles.spin);
+        let bodies = Bodies::of(&self.core.particles);
+        let mut velocities = split_at_lengths(&mut velocity, &domains).into_iter();
+        let mut spins = split_at_lengths(&mut spin, &domains).into_iter();
         let mut forces = split_at_lengths(&mut self.force, &domains).into_iter();
         let mut torques = split_at_lengths(&mut self.torque, &domains).into_iter();
         let mut wall_shears = split_at_lengths(&mut self.boundary_shear, &slot_ranges).into_iter();
@@ -1039,6 +1035,8 @@ impl DemEngine {
             },
         );
         let (pairs, walls): (Vec<_>, Vec<_>) = done.into_iter().unzip();
+        self.core.particles.velocity = velocity;
+        self.core.particles.spin = spin;
         (pairs, walls.into_iter().flatten().collect())
     }
 
