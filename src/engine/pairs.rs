@@ -37,7 +37,20 @@ pub(super) struct PairList {
     pub live: Vec<bool>,
     /// Particle k's pairs as i are `block[k]..block[k + 1]`.
     block: Vec<u32>,
+    /// The force pass's work on the particles before k, in units of a candidate's distance
+    /// test ([`WORK_OF_TOUCHING`], [`WORK_OF_PARTICLE`]), by the histories at the refresh.
+    work: Vec<u64>,
 }
+
+/// What the force pass costs for a touching pair beyond its distance test, and for a particle
+/// (weight, boundaries, kick), in distance tests. A profile of the 7601 bed on one thread puts
+/// 34% of the step in 44.8k distance tests, 38% in the law of 16.4k touching pairs and 17% in
+/// the particles' own work (3 and 3); but the vibrated bed's compacted bottom holds more
+/// touching pairs per candidate than its dilated top, and with 3 the bottom domain of two
+/// took 11-23% longer than the top one (each domain's task timed over 3000 steps, three
+/// runs), with 8 within -3% to +6%.
+const WORK_OF_TOUCHING: u64 = 8;
+const WORK_OF_PARTICLE: u64 = 3;
 
 impl PairList {
     /// A list of these pairs (sorted, each once) with their histories, for `particles` spheres.
@@ -84,16 +97,20 @@ impl PairList {
             .extend(self.shear.iter().map(|&u| u != Vector::ZERO));
     }
 
-    /// Builds each particle's block (counts, then their running sum).
+    /// Builds each particle's block (counts, then their running sum), and the running work.
     fn index_particles(&mut self, particles: usize) {
         let mut block = vec![0u32; particles + 1];
-        for &i in &self.i {
+        let mut work = vec![0u64; particles + 1];
+        for (&i, &live) in self.i.iter().zip(&self.live) {
             block[i as usize + 1] += 1;
+            work[i as usize + 1] += 1 + WORK_OF_TOUCHING * u64::from(live);
         }
         for k in 0..particles {
             block[k + 1] += block[k];
+            work[k + 1] += work[k] + WORK_OF_PARTICLE;
         }
         self.block = block;
+        self.work = work;
     }
 
     /// The pairs whose i is one of the particles `first..end` (a range of the list).
@@ -102,22 +119,22 @@ impl PairList {
     }
 
     /// The particles `0..particles` cut into `parts` consecutive ranges with about the same
-    /// number of pairs as i each, every range but the last a whole number of `align`s long
-    /// (some may be empty).
+    /// work each (pairs, touching pairs and particles), every range but the last a whole
+    /// number of `align`s long (some may be empty).
     pub fn split(
         &self,
         particles: usize,
         parts: usize,
         align: usize,
     ) -> Vec<std::ops::Range<usize>> {
-        // The first particle of each domain after the first: where the running pair count
-        // reaches its share, to the nearest multiple of `align` (rising with d, so the ranges
-        // tile 0..particles in order).
-        let blocks = &self.block[..=particles];
+        // The first particle of each domain after the first: where the running work reaches
+        // its share, to the nearest multiple of `align` (rising with d, so the ranges tile
+        // 0..particles in order).
+        let work = &self.work[..=particles];
         let cuts: Vec<usize> = std::iter::once(0)
             .chain((1..parts).map(|d| {
-                let target = self.len() * d / parts;
-                let cut = blocks.partition_point(|&b| (b as usize) < target);
+                let target = work[particles] * d as u64 / parts as u64;
+                let cut = work.partition_point(|&w| w < target);
                 ((cut + align / 2) / align * align).min(particles)
             }))
             .chain(std::iter::once(particles))
@@ -215,13 +232,15 @@ mod tests {
     use super::*;
 
     /// The domains tile the particles in order, each cut on a chunk boundary, and hold about
-    /// equal shares of the pairs (within a chunk's pairs of the share).
+    /// equal shares of the work (within a chunk's work of the share): pairs, touching pairs
+    /// (those with a history) and particles.
     #[test]
     fn domains_tile_the_particles_on_chunk_boundaries_with_equal_shares() {
         let particles = 5000;
-        // Particle k has k % 7 pairs as i (to the next ones), so the pairs are unevenly spread.
+        // Particle k has k % 7 pairs as i (to the next ones), so the pairs are unevenly spread;
+        // those to the next particle touch (they carry a history).
         let pairs: Vec<(u32, u32, Vector)> = (0..particles as u32 - 7)
-            .flat_map(|i| (1..=i % 7).map(move |d| (i, i + d, Vector::ZERO)))
+            .flat_map(|i| (1..=i % 7).map(move |d| (i, i + d, Vector::splat(f64::from(d == 1)))))
             .collect();
         let list = PairList::from_histories(&pairs, particles);
         for parts in [1, 2, 3, 4, 7] {
@@ -233,10 +252,18 @@ mod tests {
                 assert_eq!(w[0].end, w[1].start);
                 assert_eq!(w[0].end % 256, 0, "{domains:?}");
             }
+            let work = |d: &std::ops::Range<usize>| {
+                let own = list.blocks_of(d.start, d.end);
+                let touching = list.live[own.clone()].iter().filter(|&&l| l).count();
+                (own.len() as u64 + WORK_OF_TOUCHING * touching as u64) as f64
+                    + (WORK_OF_PARTICLE * d.len() as u64) as f64
+            };
+            let fair = work(&(0..particles)) / parts as f64;
+            // The most a particle's work is (6 pairs, one touching), over half a chunk at
+            // either cut.
+            let chunk_work = 256.0 * (6 + WORK_OF_TOUCHING + WORK_OF_PARTICLE) as f64;
             for d in &domains {
-                let share = list.blocks_of(d.start, d.end).len() as f64;
-                let fair = list.len() as f64 / parts as f64;
-                assert!((share - fair).abs() <= 256.0 * 6.0, "{domains:?}");
+                assert!((work(d) - fair).abs() <= chunk_work, "{domains:?}");
             }
         }
     }
