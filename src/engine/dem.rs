@@ -914,7 +914,7 @@ impl DemEngine {
     /// base before wall), per chunk.
     ///
     /// The particles are cut into one domain per thread (consecutive chunks of indices, about
-    /// as many pairs each). The pairs that join a domain to a later one are found first, all
+    /// as much work each: `PairList::split`). The pairs that join a domain to a later one are found first, all
     /// domains at once; then each domain adds to its own particles, in this order, what a
     /// serial loop over the list adds to them: weight and drag, the pairs from earlier
     /// domains, then its own pairs as it finds them; and what a pass over the particles would

@@ -45,10 +45,10 @@ pub(super) struct PairList {
 /// What the force pass costs for a touching pair beyond its distance test, and for a particle
 /// (weight, boundaries, kick), in distance tests. A profile of the 7601 bed on one thread puts
 /// 34% of the step in 44.8k distance tests, 38% in the law of 16.4k touching pairs and 17% in
-/// the particles' own work (3 and 3); but the vibrated bed's compacted bottom holds more
-/// touching pairs per candidate than its dilated top, and with 3 the bottom domain of two
-/// took 11-23% longer than the top one (each domain's task timed over 3000 steps, three
-/// runs), with 8 within -3% to +6%.
+/// the particles' own work, which gives about 3 for each. But the vibrated bed's compacted
+/// bottom holds more touching pairs per candidate than its dilated top: with 3 for a touching
+/// pair, the bottom domain of two took 11-23% longer than the top one (each domain's task
+/// timed over 3000 steps, three runs); with 8, -3% to +6%.
 const WORK_OF_TOUCHING: u64 = 8;
 const WORK_OF_PARTICLE: u64 = 3;
 
