@@ -1,13 +1,13 @@
 //! Beverloo's law from a sweep of silo or hopper discharges (`scenes/sweeps/silo_orifice.toml`,
 //! `scenes/sweeps/hopper_orifice.toml`): each case's steady mass flow
-//! (`bnp::discharge::steady_discharge` on its removed.csv), the bed's bulk density from its
+//! (`bnp::post::discharge::steady_discharge` on its removed.csv), the bed's bulk density from its
 //! packing, and C and k fitted with their errors.
 //!
 //!     cargo run --release --example beverloo SWEEP_DIR
 //!
 //! Also draws the flows against D with the fit and the literature's law: SWEEP_DIR/beverloo.svg.
 
-use bnp::discharge::{bulk_density, fit_beverloo, hopper_bulk_density, steady_discharge};
+use bnp::post::discharge::{bulk_density, fit_beverloo, hopper_bulk_density, steady_discharge};
 use bnp::scene::{load_scene, read_packing};
 use std::path::PathBuf;
 
@@ -108,7 +108,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let measured = (flows.iter().zip(&spreads))
         .map(|(&(o, w), &s)| (o, w, s))
         .collect();
-    let path = bnp::plot::plot_spread(
+    let path = bnp::post::plot::plot_spread(
         &sweep.join("beverloo.svg"),
         &format!(
             "{}: mass flow against orifice diameter",

@@ -1,9 +1,9 @@
 //! The free surface's angle in each particle snapshot of a run (a rotating drum's dynamic
-//! angle of repose; method in `bnp::free_surface`), seen along the drum's axis.
+//! angle of repose; method in `bnp::post::free_surface`), seen along the drum's axis.
 //!
 //!     cargo run --release --example drum_angle RUN [x|y]
 
-use bnp::free_surface::free_surface_angle;
+use bnp::post::free_surface::free_surface_angle;
 use rapier3d_f64::math::Vector;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -74,7 +74,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let summary = run_scene(&loaded, &options, &AtomicBool::new(false), &mut Tenths)?;
     let dir = bnp::output::RunDirectory::open(&summary.out);
-    let metrics = bnp::metrics::metrics_of_run(&dir, bnp::metrics::DEFAULT_RISE_FRACTION)?;
+    let metrics =
+        bnp::post::metrics::metrics_of_run(&dir, bnp::post::metrics::DEFAULT_RISE_FRACTION)?;
     println!(
         "{} steps in {:.1} s; outputs in {}",
         summary.steps,

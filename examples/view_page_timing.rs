@@ -31,7 +31,7 @@ fn main() -> anyhow::Result<()> {
     let seconds: f64 = args.next().map_or(Ok(20.0), |s| s.parse())?;
     let screenshot = args.next();
     let loaded = bnp::scene::load_scene(scene.as_ref(), &["run.snapshots=[]".to_string()])?;
-    let particles = bnp::world::ParticleSet::from_scene(&loaded);
+    let particles = bnp::engine::ParticleSet::from_scene(&loaded);
     let (hub, controls) = bnp::view::live_hub(&loaded.scene, &particles);
     let server = bnp::view::ViewServer::start([127, 0, 0, 1].into(), 0, hub.clone())
         .map_err(anyhow::Error::msg)?;

@@ -216,7 +216,7 @@ pub struct MetricsArgs {
     pub json: bool,
     /// Fraction of the bed height the large sphere must reach for the rise cycle and the
     /// first arrival.
-    #[arg(long, default_value_t = bnp::metrics::DEFAULT_RISE_FRACTION, value_parser = positive)]
+    #[arg(long, default_value_t = bnp::post::metrics::DEFAULT_RISE_FRACTION, value_parser = positive)]
     pub fraction: f64,
 }
 

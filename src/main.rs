@@ -152,7 +152,7 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         return Err(loaded.scene.refuse_view_of_sink("--view").into());
     }
     let summary = if args.view {
-        let particles = bnp::world::ParticleSet::from_scene(&loaded);
+        let particles = bnp::engine::ParticleSet::from_scene(&loaded);
         let (hub, controls) = bnp::view::live_hub(&loaded.scene, &particles);
         let server = bnp::view::ViewServer::start(args.serve.bind, args.serve.port, hub.clone())
             .map_err(anyhow::Error::msg)?;
@@ -166,7 +166,7 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         run_scene(&loaded, &options, &stop, &mut observer)?
     };
     let dir = bnp::output::RunDirectory::open(&summary.out);
-    let plots = bnp::plot::plot_run_directory(&dir, &dir.plots_dir(), None)?;
+    let plots = bnp::post::plot::plot_run_directory(&dir, &dir.plots_dir(), None)?;
     let state = if summary.stopped_early {
         "stopped early (Ctrl-C)"
     } else {
@@ -272,7 +272,7 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         eprintln!(
             "preparing {} particles: about {} of memory, at most {:.0} min on one core (to the time limits)",
             estimate.particles,
-            bnp::resources::human_bytes(estimate.bytes),
+            bnp::run::resources::human_bytes(estimate.bytes),
             estimate.max_seconds / 60.0
         );
     }
@@ -371,7 +371,7 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
             .out
             .clone()
             .unwrap_or_else(|| run.join("stream_analysis"));
-        let done = bnp::stream::analyze_stream(run, every, &parts, &params, &out)?;
+        let done = bnp::post::stream::analyze_stream(run, every, &parts, &params, &out)?;
         println!(
             "{} rows from {} frames of the contact stream: {}",
             done.rows,
@@ -394,7 +394,7 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
                     run.display()
                 );
             };
-            (bnp::stream::stream_snapshot(run, at)?.0, None)
+            (bnp::post::stream::stream_snapshot(run, at)?.0, None)
         }
         None => {
             if args.at.is_some() || args.every.is_some() {
@@ -409,7 +409,7 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
             (snapshot, Some(format))
         }
     };
-    bnp::resources::check_memory(
+    bnp::run::resources::check_memory(
         "this analysis's PDF and correlation bins",
         params.binned_memory(&snapshot),
         "use a wider --pdf-bin or --correlation-bin, or a shorter --correlation-range",
@@ -566,7 +566,7 @@ fn sweep(args: SweepArgs) -> anyhow::Result<ExitCode> {
 
 fn metrics(args: MetricsArgs) -> anyhow::Result<ExitCode> {
     let dir = bnp::output::RunDirectory::open(&args.run);
-    let metrics = bnp::metrics::metrics_of_run(&dir, args.fraction)?;
+    let metrics = bnp::post::metrics::metrics_of_run(&dir, args.fraction)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&metrics)?);
     } else {
@@ -586,14 +586,18 @@ fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
         }
     });
     let written = if let [run] = &args.runs[..] {
-        bnp::plot::plot_run_directory(&bnp::output::RunDirectory::open(run), &out, args.cycle)?
+        bnp::post::plot::plot_run_directory(
+            &bnp::output::RunDirectory::open(run),
+            &out,
+            args.cycle,
+        )?
     } else {
         let runs = args
             .runs
             .iter()
             .map(|r| bnp::output::RunDirectory::open(r).read_series())
             .collect::<Result<Vec<_>, _>>()?;
-        bnp::plot::plot_runs(&runs, &out, args.cycle)?
+        bnp::post::plot::plot_runs(&runs, &out, args.cycle)?
     };
     for path in written {
         println!("wrote {}", path.display());
@@ -603,7 +607,7 @@ fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
 
 fn export_contacts(args: ExportContactsArgs) -> anyhow::Result<ExitCode> {
     let out = args.out.unwrap_or_else(|| args.run.join("lammps_contacts"));
-    let frames = bnp::stream::export_stream_lammps(&args.run, args.every, &out)?;
+    let frames = bnp::post::stream::export_stream_lammps(&args.run, args.every, &out)?;
     println!(
         "wrote {frames} frames to {} and {}",
         out.join("particles.dump").display(),
@@ -643,7 +647,7 @@ fn import_lammps(args: ImportArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn compare(args: CompareArgs) -> anyhow::Result<ExitCode> {
-    let report = bnp::compare::compare_runs(&args.runs, &args.columns, args.out.as_deref())?;
+    let report = bnp::post::compare::compare_runs(&args.runs, &args.columns, args.out.as_deref())?;
     if let Some(out) = &args.out {
         std::fs::write(out.join("compare.md"), &report)?;
     }
@@ -728,7 +732,7 @@ fn bench_tradeoff(args: BenchTradeoffArgs) -> anyhow::Result<ExitCode> {
     write("tradeoff.csv", to_csv(&rows))?;
     let markdown = to_markdown(&rows);
     write("tradeoff.md", markdown.clone())?;
-    bnp::plot::plot_pareto(&rows, &args.out.join("pareto.svg"))?;
+    bnp::bench::tradeoff::plot_pareto(&rows, &args.out.join("pareto.svg"))?;
     println!("{markdown}");
     println!(
         "wrote {}/tradeoff.csv, tradeoff.md, pareto.svg",

@@ -2,8 +2,8 @@
 
 mod common;
 use assert_cmd::Command;
-use bnp::analysis_input::analysis_snapshot;
 use bnp::engine::{DemEngine, Engine, Recording};
+use bnp::output::analysis_snapshot;
 use bnp::scene::LoadedScene;
 use bnp_analysis::mst::multipass;
 use bnp_analysis::network::components;

@@ -464,7 +464,7 @@ fn drum_angle_in(omega: f64, mode: bnp::scene::Mode) -> f64 {
         e.step().unwrap();
     }
     let p = e.particles();
-    let angle = bnp::free_surface::free_surface_angle(&p.position, &p.radius, Vector::X, 1.0)
+    let angle = bnp::post::free_surface::free_surface_angle(&p.position, &p.radius, Vector::X, 1.0)
         .expect("a surface");
     angle.degrees * angle.up_direction.y.signum()
 }
@@ -500,7 +500,7 @@ fn a_shaken_boundary_scene_counts_cycles_of_its_sine_and_its_base_follows_it() {
     assert!((scene.time_unit() - 1.0 / 0.107).abs() < 1e-12);
     assert_eq!(scene.duration_t0(), scene.run.cycles / 0.107);
     // The series' base is the box's floor: A sin(omega t) with A from Gamma.
-    let c = bnp::world::Container::from_scene(&scene);
+    let c = scene.container();
     let omega = 2.0 * std::f64::consts::PI * 0.107;
     let amplitude = 3.39 / (omega * omega);
     let t = 1.7;
@@ -509,7 +509,7 @@ fn a_shaken_boundary_scene_counts_cycles_of_its_sine_and_its_base_follows_it() {
     let still = box_scene([6.0, 6.0, 80.0], [150, 50], "");
     assert!(!still.counts_cycles());
     assert_eq!(still.duration_t0(), still.run.duration);
-    assert_eq!(bnp::world::Container::from_scene(&still).base_z(t), 0.0);
+    assert_eq!(still.container().base_z(t), 0.0);
 }
 
 #[test]

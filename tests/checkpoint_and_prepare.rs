@@ -95,7 +95,7 @@ fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
             .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_string())
             .collect()
     };
-    let frames = bnp::view::FrameFile::open(&whole).unwrap();
+    let frames = bnp::output::FrameFile::open(&whole).unwrap();
     assert_eq!(
         frames.len(),
         41,

@@ -189,7 +189,7 @@ fn drive_changes_start_at_cycle_starts_keep_the_base_continuous_and_are_checked(
     assert!((v.changes[0].gamma_of(1.0) - 2.0).abs() < 1e-12);
     assert_eq!(v.changes[2].frequency, 0.214);
     assert!((v.changes[2].gamma_of(1.0) - 1.0).abs() < 1e-12);
-    let drive = bnp::world::Drive::of_scene(&loaded.scene);
+    let drive = loaded.scene.drive();
     let period = 1.0 / 0.107;
     for (k, &at) in [2.0, 3.0, 4.5].iter().enumerate() {
         let t = at * period;

@@ -1,7 +1,7 @@
 //! The teaching view: the live stream against the run's own state, the drive controls and
 //! their record, the page in a real headless Chromium, replays, `bnp render`, bad input.
 
-use bnp::view::{decode_frame, FrameFile, ViewFrame};
+use bnp::output::{decode_frame, FrameFile, ViewFrame};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

@@ -85,7 +85,7 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
         steps_per_second: done as f64 / stepping,
         particle_steps_per_second: done as f64 * engine.particles().len() as f64 / stepping,
         threads: engine.threads(),
-        peak_bytes: crate::resources::peak_resident_bytes(),
+        peak_bytes: crate::run::resources::peak_resident_bytes(),
         pair_refreshes: engine.refreshes() - refreshes_before,
         shares: [
             phase(t.pair_finding, before.pair_finding),

@@ -598,6 +598,23 @@ pub fn to_markdown(rows: &[TradeoffRow]) -> String {
     out
 }
 
+/// `pareto.svg`: every setting's centre-of-mass error against its cost, the Pareto front joined.
+pub fn plot_pareto(
+    rows: &[TradeoffRow],
+    path: &std::path::Path,
+) -> Result<std::path::PathBuf, crate::post::plot::PlotError> {
+    let points: Vec<(f64, f64, &str)> = rows
+        .iter()
+        .filter(|r| r.seconds_per_cycle > 0.0 && r.com_error.is_finite())
+        .map(|r| (r.seconds_per_cycle, r.com_error, r.label.as_str()))
+        .collect();
+    let front: Vec<(f64, f64)> = pareto_front(rows)
+        .iter()
+        .map(|&i| (rows[i].seconds_per_cycle, rows[i].com_error))
+        .collect();
+    crate::post::plot::plot_pareto(&points, &front, path)
+}
+
 /// Settings no other setting beats on both cost and the centre-of-mass curve's error.
 pub fn pareto_front(rows: &[TradeoffRow]) -> Vec<usize> {
     let finite = |r: &TradeoffRow| r.seconds_per_cycle.is_finite() && r.com_error.is_finite();

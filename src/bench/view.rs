@@ -6,9 +6,10 @@
 
 use super::in_run::{configured, Extra, Silent};
 use crate::engine::{build_engine, Recording};
+use crate::output::{encode_frame, FrameClock};
 use crate::run::{run_scene, run_scene_with, RunError, RunOptions};
 use crate::scene::LoadedScene;
-use crate::view::{encode_frame, live_hub, FrameClock, ViewServer};
+use crate::view::{live_hub, ViewServer};
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -119,7 +120,7 @@ fn timed_run(
         run_scene(loaded, options, stop, &mut Silent)?;
         return Ok((clock.elapsed().as_secs_f64(), 0));
     }
-    let particles = crate::world::ParticleSet::from_scene(loaded);
+    let particles = crate::engine::ParticleSet::from_scene(loaded);
     let (hub, controls) = live_hub(&loaded.scene, &particles);
     let server =
         ViewServer::start([127, 0, 0, 1].into(), 0, hub.clone()).map_err(RunError::Resume)?;
@@ -212,6 +213,6 @@ fn frame_cost(loaded: &LoadedScene) -> (usize, f64, usize) {
         encode_frame(engine.as_ref(), FrameClock::default(), &mut bytes);
     }
     let ms = 1e3 * clock.elapsed().as_secs_f64() / repeats as f64;
-    let chains = crate::view::decode_frame(&bytes).map_or(0, |f| f.chains.len());
+    let chains = crate::output::decode_frame(&bytes).map_or(0, |f| f.chains.len());
     (bytes.len(), ms, chains)
 }

@@ -31,7 +31,7 @@ pub enum Motion {
         /// Unit direction of the displacement.
         axis: Vector,
         /// The drive's segments in time.
-        drive: crate::world::Drive,
+        drive: super::Drive,
     },
     /// Rotation about the unit `axis` through `point` at `omega` (rad/t0), reached linearly
     /// over `ramp` t0 from rest.

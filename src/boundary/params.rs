@@ -2,7 +2,17 @@
 //! form: every error names the key path (`boundary.<name>.<key>`) and the fix.
 
 use super::{Motion, Shape};
-use crate::scene::SceneError;
+
+/// A boundary's key out of range or missing: its key path and what is allowed (the scene
+/// turns it into its own error of the same text).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("scene key `{key}`: {message}")]
+pub struct ParamError {
+    /// Its key path, `boundary.NAME.KEY`.
+    pub key: String,
+    /// What is allowed, and the fix.
+    pub message: String,
+}
 use rapier3d_f64::math::Vector;
 use serde::{Deserialize, Serialize};
 
@@ -146,9 +156,9 @@ pub struct Boundary {
 impl BoundaryParams {
     /// The checked boundary, with gravity `g` (Gamma's unit); a mesh's candidate grid is built
     /// for spheres of the radii `grid_radii`.
-    pub fn checked(&self, g: f64, grid_radii: &[f64]) -> Result<Boundary, SceneError> {
+    pub fn checked(&self, g: f64, grid_radii: &[f64]) -> Result<Boundary, ParamError> {
         let key = |k: &str| format!("boundary.{}.{k}", self.name);
-        let invalid = |k: &str, message: String| SceneError::Invalid {
+        let invalid = |k: &str, message: String| ParamError {
             key: key(k),
             message,
         };
@@ -294,9 +304,9 @@ impl BoundaryParams {
 
 impl MotionParams {
     /// The checked motion of boundary `name`, with gravity `g`.
-    pub fn checked(&self, name: &str, g: f64) -> Result<Motion, SceneError> {
+    pub fn checked(&self, name: &str, g: f64) -> Result<Motion, ParamError> {
         let key = |k: &str| format!("boundary.{name}.motion.{k}");
-        let invalid = |k: &str, message: String| SceneError::Invalid {
+        let invalid = |k: &str, message: String| ParamError {
             key: key(k),
             message,
         };

@@ -2,8 +2,7 @@
 //! slots per particle, and every contact of a sphere with them in the world frame, with the
 //! boundary's velocity at the contact.
 
-use super::{Boundary, Motion, MotionAt, Shape, Touch};
-use crate::world::Container;
+use super::{Boundary, Container, Motion, MotionAt, Shape, Touch};
 use rapier3d_f64::math::Vector;
 
 /// One contact of a sphere with a boundary, in the world frame.
@@ -95,18 +94,6 @@ impl BoundarySet {
                 shutter: false,
             },
         ])
-    }
-
-    /// A scene's boundaries: its `[[boundary]]` list, or the paper's container without one.
-    pub fn of_scene(scene: &crate::scene::Scene, container: &Container) -> BoundarySet {
-        if scene.boundary.is_empty() {
-            return BoundarySet::of_container(container);
-        }
-        BoundarySet::new(
-            scene
-                .boundaries()
-                .expect("the boundaries were checked when the scene was loaded"),
-        )
     }
 
     /// The set with every boundary held where it is at time `t` (a stopped drive).
@@ -305,7 +292,7 @@ mod tests {
             let c = Container {
                 radius: 6.125,
                 height: 300.0,
-                drive: crate::world::Drive::sine(7.5, 2.0 * std::f64::consts::PI * 0.107),
+                drive: crate::boundary::Drive::sine(7.5, 2.0 * std::f64::consts::PI * 0.107),
                 wall_moves,
             };
             let set = BoundarySet::of_container(&c);

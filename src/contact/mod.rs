@@ -1,4 +1,4 @@
-//! The spring-dashpot contact law (Eqs. 1-10 of the paper; docs/architecture.md lists where each lives) and where it meets rapier.
+//! The spring-dashpot contact law (Eqs. 1-10 of the paper; docs/architecture.md lists where
+//! each lives): pure functions of a contact's kinematics, below everything that uses them.
 
-pub(crate) mod hook;
 pub mod law;

@@ -18,16 +18,16 @@ use super::pair_kernel::{
 };
 use super::pairs::{PairFinder, PairList};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
+use super::world::{keep_where, ParticleSet, BASE_ID, WALL_ID};
 use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::mesh::NearTriangles;
 use crate::boundary::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
+use crate::boundary::{Outflow, Removal};
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
     LawParams,
 };
-use crate::outflow::{Outflow, Removal};
 use crate::scene::LoadedScene;
-use crate::world::{keep_where, Container, ParticleSet, BASE_ID, WALL_ID};
 use rapier3d_f64::math::Vector;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -533,8 +533,8 @@ impl DemEngine {
     fn build(loaded: &LoadedScene) -> DemEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);
-        let container = Container::from_scene(scene);
-        let boundaries = BoundarySet::of_scene(scene, &container);
+        let container = scene.container();
+        let boundaries = scene.boundary_set(&container);
         let paper_container = scene.boundary.is_empty();
         let boundary_laws: Vec<LawParams> = if paper_container {
             vec![scene.wall_law(); boundaries.boundaries.len()]
@@ -587,7 +587,7 @@ impl DemEngine {
             times: PhaseTimes::default(),
             held: Vec::new(),
             pair_finder: PairFinder::default(),
-            outflow: Outflow::of_scene(scene),
+            outflow: scene.outflow(),
             packing_index: (0..n as u32).collect(),
             pool: (scene.run.threads != 1).then(|| thread_pool(scene.run.threads, "bnp-dem")),
         }
@@ -674,7 +674,7 @@ impl DemEngine {
 
     /// Stops the base (and wall) where they are: the vibration ends, the container stays.
     pub fn stop_vibration(&mut self) {
-        self.core.container.drive = crate::world::Drive::still();
+        self.core.container.drive = crate::boundary::Drive::still();
         // The boundaries' motions stop too (their histories stay).
         self.boundaries = if self.paper_container {
             BoundarySet::of_container(&self.core.container)
@@ -1323,7 +1323,7 @@ impl Engine for DemEngine {
         self.on_pool(DemEngine::step_on_pool)
     }
 
-    fn change_drive(&mut self, segment: crate::world::DriveSegment) {
+    fn change_drive(&mut self, segment: crate::boundary::DriveSegment) {
         self.core.container.drive.push(segment);
         // The base and wall boundaries move with the container's drive (a `[[boundary]]`
         // scene has no [vibration], so no drive to change).

@@ -1,21 +1,15 @@
 //! Runtime guards shared by both modes: a run that turns unphysical stops with the cause and
 //! a fix instead of writing garbage. Checked every step: finite positions, particles inside
-//! the container, overlaps below `run.max_overlap` (default [`OVERLAP_LIMIT`]); and, when
+//! the container, overlaps below `run.max_overlap` (default [`crate::scene::OVERLAP_LIMIT`]); and, when
 //! nothing drives the bed, that the mechanical energy does not grow. With `run.on_guard =
 //! "warn"` every guard but a non-finite state records a [`GuardEvent`] and the run goes on.
 
 use super::Engine;
+use crate::boundary::Container;
 use crate::boundary::{Boundary, BoundarySet, PlacedBoundary};
 use crate::scene::{GuardAction, LoadedScene};
-use crate::world::Container;
 use rapier3d_f64::math::Vector;
 use std::collections::HashSet;
-
-/// Default largest overlap allowed (`run.max_overlap`), as a fraction of the smaller radius of
-/// the pair. A healthy
-/// Table I bed peaks near 0.2 (0.1 d0 on a small sphere); beyond one half the contact law is
-/// outside the small-overlap regime it models and the particle is about to pass through.
-pub const OVERLAP_LIMIT: f64 = 0.5;
 
 /// Energy growth tolerated with nothing driving the bed, as a fraction of the energy above
 /// the floor (every particle resting on the base), plus this much per particle, m0 g d0.

@@ -9,15 +9,15 @@
 //! penetration rescaling. Forces reported are the step's impulses divided by dt.
 
 use super::guards::{check_after_step, Bounds, EngineError};
+use super::hook::{ContactLawHook, SolverMaterial};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
+use super::world::{
+    rapier_pose, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, BOUNDARY_TAG, WALL_ID,
+};
 use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::BoundarySet;
-use crate::contact::hook::{ContactLawHook, SolverMaterial};
 use crate::contact::law::{damping_force, LawParams};
 use crate::scene::LoadedScene;
-use crate::world::{
-    rapier_pose, Container, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, BOUNDARY_TAG, WALL_ID,
-};
 use rapier3d_f64::prelude::*;
 use rapier3d_f64::utils::OrthonormalBasis;
 use std::sync::Arc;
@@ -55,7 +55,7 @@ impl ImpulseEngine {
     pub fn new(loaded: &LoadedScene) -> ImpulseEngine {
         let scene = &loaded.scene;
         let particles = ParticleSet::from_scene(loaded);
-        let container = Container::from_scene(scene);
+        let container = scene.container();
         let (particle_law, wall_law) = (scene.particle_law(), scene.wall_law());
         let dt = loaded.dt();
 
@@ -77,8 +77,7 @@ impl ImpulseEngine {
             )
         };
         let (particle_softness, particle_omega_sq) = softness(&particle_law, 0.5 * m_common);
-        let boundaries =
-            (!scene.boundary.is_empty()).then(|| BoundarySet::of_scene(scene, &container));
+        let boundaries = (!scene.boundary.is_empty()).then(|| scene.boundary_set(&container));
         let sets = RapierBodies::build(&particles, &container, boundaries.as_ref());
 
         let mut world = PhysicsWorld::new();
@@ -303,7 +302,7 @@ impl ImpulseEngine {
 }
 
 impl Engine for ImpulseEngine {
-    fn change_drive(&mut self, segment: crate::world::DriveSegment) {
+    fn change_drive(&mut self, segment: crate::boundary::DriveSegment) {
         self.core.container.drive.push(segment);
         let peak_speed = self.core.container.drive.peak_speed();
         self.world

@@ -4,23 +4,25 @@
 
 mod dem;
 mod guards;
+mod hook;
 mod impulse;
 mod pair_kernel;
 mod pairs;
 mod records;
+mod world;
 
 pub use dem::{DemEngine, PhaseTimes};
-pub use guards::{DeepestContact, EngineError, GuardEvent, OVERLAP_LIMIT};
+pub use guards::{DeepestContact, EngineError, GuardEvent};
 
 use guards::{EnergyWatch, GuardPolicy};
 pub use impulse::ImpulseEngine;
 pub use records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
 
-use crate::outflow::Removal;
+use crate::boundary::{Container, DriveSegment, Removal};
 use crate::scene::{LoadedScene, Mode};
-use crate::world::{Container, DriveSegment, ParticleSet};
 use rapier3d_f64::math::Vector;
 use std::sync::Arc;
+pub use world::{keep_where, IdIndex, ParticleSet, BASE_ID, WALL_ID};
 
 /// Everything a run needs to continue where it was: the particles' state and, in `dem`
 /// mode, the last forces (the next half kick uses them) and every tangential history.

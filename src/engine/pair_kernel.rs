@@ -9,7 +9,7 @@
 //! every switch).
 
 use crate::contact::law::{ContactForce, LawParams};
-use crate::world::ParticleSet;
+use crate::engine::ParticleSet;
 use rapier3d_f64::math::Vector;
 use wide::{f64x4, CmpGt, CmpLt};
 

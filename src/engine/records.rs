@@ -38,7 +38,7 @@ impl ContactKind {
 pub struct ContactRecord {
     /// Id of particle i.
     pub i: i64,
-    /// Id of particle j, or [`crate::world::WALL_ID`] / [`crate::world::BASE_ID`].
+    /// Id of particle j, or [`crate::engine::WALL_ID`] / [`crate::engine::BASE_ID`].
     pub j: i64,
     /// What particle i touches.
     pub kind: ContactKind,
@@ -83,7 +83,7 @@ pub struct StepSummary {
 /// the strong subnetwork or the PDF are due, so an every-step analysis stays cheap).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushingPair {
-    /// Indices into the engine's particles (the order of [`crate::world::ParticleSet`]).
+    /// Indices into the engine's particles (the order of [`crate::engine::ParticleSet`]).
     pub i: u32,
     /// The other particle's index.
     pub j: u32,

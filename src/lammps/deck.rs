@@ -13,35 +13,13 @@
 //! empty) and writes a `dump custom` + `dump local` pair at each snapshot time for
 //! `bnp analyze --format lammps`.
 
+use super::error::ExportError;
 use crate::contact::law::LawParams;
 use crate::output::SeriesColumn;
 use crate::scene::{ForceModel, LoadedScene, Scene};
 use rapier3d_f64::math::Vector;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-#[derive(Debug, thiserror::Error)]
-/// Why a scene could not be written as a LAMMPS deck.
-pub enum ExportError {
-    #[error("LAMMPS cannot express {feature}: {why}; change the scene (e.g. --set {key}=...) to export it")]
-    /// The scene uses something LAMMPS cannot express.
-    Unsupported {
-        /// The feature.
-        feature: String,
-        /// Why LAMMPS cannot have it.
-        why: String,
-        /// The scene key that asks for it.
-        key: String,
-    },
-    #[error("cannot write {path}: {source}")]
-    /// A deck file could not be written.
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What the system said.
-        source: std::io::Error,
-    },
-}
 
 /// The files of an exported scene.
 #[derive(Debug, Clone)]
@@ -363,7 +341,7 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> Result<String, Expor
         })?;
         s.push_str(&walls);
         // The lab frame; the series' base is the scene's vertical sine, if it has one.
-        let drive = crate::world::Drive::of_scene(scene);
+        let drive = scene.drive();
         let segment = drive.segments()[0];
         let (a, w) = (segment.amplitude, segment.omega);
         let _ = writeln!(s, "variable base_z equal {a:e}*sin({w:e}*time)\nvariable base_vz equal {:e}*cos({w:e}*time)", a * w);

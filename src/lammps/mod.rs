@@ -3,6 +3,9 @@
 //! speed and agreement benchmark (`bnp bench vs-lammps`).
 
 pub mod deck;
+mod error;
 pub mod import;
 mod regions;
 pub mod vs_lammps;
+
+pub use error::ExportError;

@@ -3,7 +3,7 @@
 //! `fix wall/gran/region` with its law. What LAMMPS has no region for (a disk) or cannot move
 //! as bnp does is refused naming the boundary and why.
 
-use super::deck::ExportError;
+use super::error::ExportError;
 use crate::boundary::{Boundary, Motion, Shape};
 use crate::scene::Scene;
 use rapier3d_f64::math::Vector;

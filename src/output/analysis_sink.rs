@@ -4,10 +4,10 @@
 //! needs positions, the engine reports only its pushing pairs (no full records), which keeps
 //! an every-step network analysis cheap.
 
-use super::checkpoint::OutputPosition;
+use super::sink::OutputPosition;
 use super::{file_length, reopen_at, OutputError, RunDirectory, Sink};
-use crate::analysis_input::analysis_snapshot;
 use crate::engine::{Engine, PushingPair, Recording};
+use crate::output::analysis_snapshot;
 use crate::scene::{analysis_plan, Every, LoadedScene};
 use bnp_analysis::report::AnalysisParams;
 use bnp_analysis::timeline::{

@@ -2,11 +2,11 @@
 //! steps, in the layout of `bnp_analysis::stream` (one definition for writer and reader).
 
 use super::appended::AppendedFrames;
-use super::checkpoint::OutputPosition;
+use super::sink::OutputPosition;
 use super::{OutputError, RunDirectory, Sink};
+use crate::engine::ParticleSet;
 use crate::engine::{ContactKind, ContactRecord, Engine, Recording};
 use crate::scene::LoadedScene;
-use crate::world::ParticleSet;
 use bnp_analysis::stream::{
     encode_frame, Frame, StreamContact, StreamKind, INDEX_MAGIC, STREAM_MAGIC,
 };

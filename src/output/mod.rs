@@ -1,24 +1,30 @@
 //! Run outputs (README, "Outputs"): the resolved scene, `series.csv`, and particle/contact
 //! snapshots. Units: lengths d0, times t0, velocities d0/t0, forces m0 g, energies m0 g d0.
 
+mod analysis_input;
 mod analysis_sink;
 mod appended;
 pub mod checkpoint;
 mod contact_stream;
 mod events;
+pub mod frame;
+mod frame_file;
 mod removed;
 mod series;
 mod sink;
 mod snapshot_csv;
 pub mod vtk;
 
+pub use analysis_input::analysis_snapshot;
 pub use analysis_sink::{AnalysisSink, AnalysisTables};
 pub(crate) use appended::AppendedFrames;
 pub use contact_stream::ContactStreamSink;
 pub use events::EventsSink;
+pub use frame::{decode_frame, encode_frame, FrameClock, ViewFrame, ViewMeta};
+pub use frame_file::{FrameFile, FrameFileSink};
 pub use removed::RemovedSink;
 pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
-pub use sink::Sink;
+pub use sink::{OutputPosition, Sink};
 pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
 pub use vtk::VtkSink;
 

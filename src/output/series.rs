@@ -2,12 +2,12 @@
 //! valid file. [`SeriesColumn`] is the one list of its columns: the writer's header, the
 //! LAMMPS deck's `fix print`, `bnp import` and `bnp compare` all take the names from it.
 
-use super::checkpoint::OutputPosition;
+use super::sink::OutputPosition;
 use super::sink::Sink;
 use super::{OutputError, RunDirectory};
 use crate::engine::Engine;
+use crate::engine::ParticleSet;
 use crate::scene::LoadedScene;
-use crate::world::ParticleSet;
 use std::collections::HashMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};

@@ -3,9 +3,32 @@
 //! decides by itself when it writes, asks for contact records before a step that needs them,
 //! and says where it stands so a checkpoint can resume it.
 
-use super::checkpoint::OutputPosition;
 use super::OutputError;
 use crate::engine::{Engine, Recording};
+
+/// Where the run's outputs stood at the checkpoint (each sink fills its part).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct OutputPosition {
+    /// Index of the next series row.
+    pub next_row: u64,
+    /// Snapshots already written.
+    pub snapshots_written: u64,
+    /// Length of series.csv in bytes (rows after it are dropped on resume).
+    pub series_bytes: u64,
+    /// Lengths in bytes of the in-run analysis files and the contact stream and its index
+    /// (0 for a file the run does not write); what lies past them is dropped on resume.
+    pub analysis_bytes: u64,
+    /// Length of `analysis_correlation.csv`.
+    pub correlation_bytes: u64,
+    /// Length of `contacts.bin`.
+    pub stream_bytes: u64,
+    /// Length of `contacts.index`.
+    pub stream_index_bytes: u64,
+    /// Length of the view's `frames.bin`.
+    pub frames_bytes: u64,
+    /// Length of `frames.index`.
+    pub frames_index_bytes: u64,
+}
 
 /// One output of a run.
 pub trait Sink {

@@ -1,12 +1,12 @@
 //! Snapshots: `particles_<time>.csv` and `contacts_<time>.csv`, written atomically at the
 //! scene's snapshot times by [`SnapshotSink`].
 
-use super::checkpoint::OutputPosition;
+use super::sink::OutputPosition;
 use super::sink::{Sink, SnapshotSchedule};
 use super::{write_atomically_with, OutputError, RunDirectory};
+use crate::engine::ParticleSet;
 use crate::engine::{ContactRecord, Engine, Recording};
 use crate::scene::{LoadedScene, Scene};
-use crate::world::ParticleSet;
 use std::path::Path;
 
 /// File-name stem of a snapshot at `time` (in cycles, or t0 without vibration).

@@ -7,10 +7,10 @@
 use super::sink::{Sink, SnapshotSchedule};
 use super::snapshot_csv::snapshot_schedule;
 use super::{write_atomically, OutputError, RunDirectory};
-use crate::boundary::{BoundarySet, Surface};
+use crate::boundary::Surface;
+use crate::engine::ParticleSet;
 use crate::engine::{ContactKind, ContactRecord, Engine, Recording};
 use crate::scene::LoadedScene;
-use crate::world::ParticleSet;
 use std::path::Path;
 use vtkio::model::*;
 
@@ -192,7 +192,7 @@ impl VtkSink {
     /// The sink of `loaded`'s VTK snapshots into `dir`, the first `done` already written.
     pub fn new(dir: &RunDirectory, loaded: &LoadedScene, done: usize) -> VtkSink {
         let scene = loaded.scene.clone();
-        let set = BoundarySet::of_scene(&scene, &crate::world::Container::from_scene(&scene));
+        let set = scene.boundary_set(&scene.container());
         let positions: Vec<_> = loaded.particles.iter().map(|p| p.position).collect();
         let extents = set.extents_for(&positions);
         VtkSink {
@@ -221,7 +221,7 @@ impl Sink for VtkSink {
             records,
         )?;
         // The container's boundaries follow its drive as it is now (a live change included).
-        let set = BoundarySet::of_scene(&self.scene, engine.container());
+        let set = self.scene.boundary_set(engine.container());
         write_boundaries_vtp(
             &self.dir.vtp("boundaries", &stem),
             &set.surfaces_at(engine.time(), &self.extents),

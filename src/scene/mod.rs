@@ -3,11 +3,13 @@
 
 mod intervals;
 mod packing;
+mod parts;
 mod validate;
 
 pub use packing::{read_packing, write_packing, PackedParticle};
 pub use validate::TimeStepLimits;
 
+pub use crate::boundary::SinkParams;
 use crate::contact::law::LawParams;
 pub use intervals::{analysis_plan, Every, Interval};
 use serde::{Deserialize, Serialize};
@@ -58,6 +60,21 @@ pub enum SceneError {
         message: String,
     },
 }
+
+impl From<crate::boundary::ParamError> for SceneError {
+    fn from(e: crate::boundary::ParamError) -> SceneError {
+        SceneError::Invalid {
+            key: e.key,
+            message: e.message,
+        }
+    }
+}
+
+/// Default largest overlap allowed (`run.max_overlap`), as a fraction of the smaller radius of
+/// the pair. A healthy Table I bed peaks near 0.2 (0.1 d0 on a small sphere); beyond one half
+/// the contact law is outside the small-overlap regime it models and the particle is about to
+/// pass through (the engines' guard stops the run there).
+pub const OVERLAP_LIMIT: f64 = 0.5;
 
 /// How contacts are resolved (README, "How `dem` mode works" and "How `impulse` mode works").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -127,22 +144,6 @@ pub struct Scene {
     /// `[sink]` (design §10, outflow): where particles leave the scene (a silo's discharge).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sink: Option<SinkParams>,
-}
-
-/// `[sink]`: a particle whose centre falls below `z`, or leaves the box `min`..`max`, is
-/// removed from the scene (d0).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SinkParams {
-    /// Height below which a centre leaves, d0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub z: Option<f64>,
-    /// The lower corner of the box a centre must stay in, d0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub min: Option<[f64; 3]>,
-    /// Its upper corner, d0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max: Option<[f64; 3]>,
 }
 
 /// One `[[place]]`: a body of a species at a position, with a velocity (d0, d0/t0).
@@ -545,7 +546,7 @@ impl Default for RunParams {
             threads: 0,
             substeps: 1,
             unsafe_dt: false,
-            max_overlap: crate::engine::OVERLAP_LIMIT,
+            max_overlap: OVERLAP_LIMIT,
             on_guard: GuardAction::Stop,
             analyze_every: None,
             analyses: Vec::new(),
@@ -810,7 +811,7 @@ impl Scene {
     pub fn boundaries(&self) -> Result<Vec<crate::boundary::Boundary>, SceneError> {
         self.boundary
             .iter()
-            .map(|b| b.checked(self.gravity.g, &self.mesh_grid_radii()))
+            .map(|b| Ok(b.checked(self.gravity.g, &self.mesh_grid_radii())?))
             .collect()
     }
 

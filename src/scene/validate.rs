@@ -577,7 +577,7 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
     };
     let wall_radius = scene.container.diameter / 2.0;
     let boundaries = crate::boundary::BoundarySet::new(scene.boundaries()?).at(0.0);
-    let outflow = crate::outflow::Outflow::of_scene(scene);
+    let outflow = scene.outflow();
     let mut counts: HashMap<&str, usize> = HashMap::new();
     let mut ids = HashMap::new();
     // Row k of the particle list is line k + 2 of the file (after the header).

@@ -1,17 +1,14 @@
 //! `bnp sweep collect DIR`: one row per case (its swept values, seed, the metrics of
-//! [`crate::metrics`] for a finished case, wall time, status, error) into `DIR/summary.csv`,
+//! [`crate::post::metrics`] for a finished case, wall time, status, error) into `DIR/summary.csv`,
 //! and a metric against a swept key with the seeds pooled (mean, and their standard deviation
 //! as error bars).
 
-use super::plan::Sweep;
+use super::plan::{Sweep, SWEEP_COPY};
 use super::runner::{read_status, CaseState};
 use super::SweepError;
-use crate::metrics::{metrics_of_run, DEFAULT_RISE_FRACTION};
 use crate::output::RunDirectory;
+use crate::post::metrics::{metrics_of_run, DEFAULT_RISE_FRACTION};
 use std::path::{Path, PathBuf};
-
-/// The copy of the sweep file a sweep keeps in its directory (collect reads the cases from it).
-pub const SWEEP_COPY: &str = "sweep.toml";
 
 /// `summary.csv` as text cells.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,7 +40,7 @@ pub fn collect_sweep(dir: &Path) -> Result<Summary, SweepError> {
         });
     }
     let sweep = Sweep::read(&copy, true)?;
-    let metric_names: Vec<String> = crate::metrics::RunMetrics::names()
+    let metric_names: Vec<String> = crate::post::metrics::RunMetrics::names()
         .iter()
         .map(|s| s.to_string())
         .collect();
@@ -144,7 +141,7 @@ pub fn pooled(
         .ok_or_else(|| {
             format!(
                 "--y {y} is not a metric; the metrics are {}",
-                crate::metrics::RunMetrics::names().join(", ")
+                crate::post::metrics::RunMetrics::names().join(", ")
             )
         })?;
     let others: Vec<usize> = keys
@@ -205,19 +202,19 @@ pub fn plot_sweep(dir: &Path, summary: &Summary, x: &str, y: &str) -> Result<Pat
         message,
     };
     let groups = pooled(summary, x, y).map_err(invalid)?;
-    let groups: Vec<crate::plot::SpreadGroup> = groups
+    let groups: Vec<crate::post::plot::SpreadGroup> = groups
         .into_iter()
         .map(|(label, p)| (label, p.into_iter().map(|(a, b, c, _)| (a, b, c)).collect()))
         .collect();
     let path = dir.join(format!("{y}_vs_{x}.svg"));
     let title = format!("{y} against {x} (mean over seeds, error bars: their standard deviation)");
-    let unit = crate::metrics::RunMetrics::unit(y);
+    let unit = crate::post::metrics::RunMetrics::unit(y);
     let y_label = if unit.is_empty() {
         y.to_string()
     } else {
         format!("{y} ({unit})")
     };
-    Ok(crate::plot::plot_spread(
+    Ok(crate::post::plot::plot_spread(
         &path,
         &title,
         (x, &y_label),

@@ -64,5 +64,5 @@ pub enum SweepError {
     Output(#[from] crate::output::OutputError),
     #[error(transparent)]
     /// A plot could not be drawn.
-    Plot(#[from] crate::plot::PlotError),
+    Plot(#[from] crate::post::plot::PlotError),
 }

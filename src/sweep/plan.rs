@@ -7,6 +7,9 @@ use super::SweepError;
 use crate::scene::{set_key_path, Scene};
 use std::path::{Path, PathBuf};
 
+/// The copy of the sweep file a sweep keeps in its directory (collect reads the cases from it).
+pub const SWEEP_COPY: &str = "sweep.toml";
+
 /// More cases than this need `--yes` (a typo in a list can make a sweep of years).
 pub const MAX_CASES_WITHOUT_YES: usize = 10_000;
 

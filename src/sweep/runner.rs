@@ -323,7 +323,7 @@ pub fn keep_sweep_file(sweep: &Sweep, out: &Path) -> Result<(), SweepError> {
     };
     let text = std::fs::read_to_string(&sweep.path).map_err(io(&sweep.path))?;
     std::fs::create_dir_all(out).map_err(io(out))?;
-    let copy = out.join(super::collect::SWEEP_COPY);
+    let copy = out.join(super::plan::SWEEP_COPY);
     let source = std::path::absolute(&sweep.path).unwrap_or_else(|_| sweep.path.clone());
     std::fs::write(&copy, format!("# copy of {}\n{text}", source.display())).map_err(io(&copy))
 }

@@ -3,12 +3,11 @@
 //! page's controls before each step: pause, resume, and a drive change that takes effect at
 //! the next cycle start and is written to the run's `scene.toml` and `drive_changes.csv`.
 
-use super::frame::{encode_frame, FrameClock};
 use super::server::{Control, ControlRequest, Hub};
 use crate::engine::{Engine, Recording};
+use crate::output::{encode_frame, FrameClock};
 use crate::output::{large_mask, series_record, OutputError, RunDirectory, Sink};
 use crate::scene::{DriveChange, Scene};
-use crate::world::DriveSegment;
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
@@ -157,7 +156,7 @@ impl LiveView {
             v.changes.push(change.clone());
         }
         let candidate = candidate.checked().map_err(|e| e.to_string())?;
-        engine.change_drive(DriveSegment::of_change(&change, unit));
+        engine.change_drive(change.segment(unit));
         let note = format!(
             "# drive changed at t = {t} t0 (live view): from cycle {} A = {} d0, f = {} 1/t0",
             change.at_cycle, change.amplitude, change.frequency

@@ -7,18 +7,14 @@
 //! frame to each browser on its own thread, and passes the page's controls back to the sink,
 //! which acts on the engine before the next step.
 
-pub mod frame;
-mod frame_file;
 mod live;
 pub mod render;
 mod server;
 
-pub use frame::{decode_frame, encode_frame, FrameClock, ViewFrame, ViewMeta};
-pub use frame_file::{FrameFile, FrameFileSink};
 pub use live::{LiveView, FRAME_RATE};
 pub use server::{Control, ControlRequest, Hub, Source, ViewServer};
 
-use crate::output::{RunDirectory, SeriesColumn, SeriesTable};
+use crate::output::{FrameFile, RunDirectory, SeriesColumn, SeriesTable, ViewMeta};
 use std::path::Path;
 use std::sync::{mpsc, Arc, Mutex};
 
@@ -26,7 +22,7 @@ use std::sync::{mpsc, Arc, Mutex};
 /// `particles`.
 pub fn live_hub(
     scene: &crate::scene::Scene,
-    particles: &crate::world::ParticleSet,
+    particles: &crate::engine::ParticleSet,
 ) -> (Arc<Hub>, mpsc::Receiver<ControlRequest>) {
     let (send, receive) = mpsc::channel();
     let meta = ViewMeta::of_run(scene, particles);

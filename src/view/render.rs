@@ -3,8 +3,8 @@
 //! left, the container's outline, the strong force chains if asked, a caption with t and
 //! the cycle (DejaVu Sans Mono, vendored).
 
-use super::frame::{ViewFrame, ViewMeta};
-use super::frame_file::FrameFile;
+use crate::output::FrameFile;
+use crate::output::{ViewFrame, ViewMeta};
 use std::path::{Path, PathBuf};
 use tiny_skia::{
     Color, FillRule, GradientStop, Paint, PathBuilder, Pixmap, Point, RadialGradient, SpreadMode,

@@ -4,8 +4,8 @@
 //! controls. Each browser gets its own thread, which sends only the newest frame: a slow or
 //! absent browser skips frames, it never holds up the run.
 
-use super::frame::ViewMeta;
-use super::frame_file::FrameFile;
+use crate::output::FrameFile;
+use crate::output::ViewMeta;
 use serde::{Deserialize, Serialize};
 use std::net::{IpAddr, SocketAddr};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

@@ -463,18 +463,13 @@ pub fn plot_run_directory(
     Ok(written)
 }
 
-/// Centre-of-mass error against cost of every trade-off setting (log cost axis), the Pareto
-/// front joined.
+/// Centre-of-mass error against cost of every trade-off setting (log cost axis): `points`
+/// are (wall s per cycle, error, label), `front` the Pareto front's points, joined.
 pub fn plot_pareto(
-    rows: &[crate::bench::tradeoff::TradeoffRow],
+    points: &[(f64, f64, &str)],
+    front: &[(f64, f64)],
     path: &Path,
 ) -> Result<PathBuf, PlotError> {
-    let front = crate::bench::tradeoff::pareto_front(rows);
-    let points: Vec<(f64, f64, &str)> = rows
-        .iter()
-        .filter(|r| r.seconds_per_cycle > 0.0 && r.com_error.is_finite())
-        .map(|r| (r.seconds_per_cycle, r.com_error, r.label.as_str()))
-        .collect();
     render(path, (900, 600), |root| {
         let (x0, x1) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
             (a.min(p.0), b.max(p.0))
@@ -501,18 +496,12 @@ pub fn plot_pareto(
             .y_desc("RMS small-sphere COM error vs dem t_c/50 / d0")
             .draw()
             .map_err(|e| e.to_string())?;
-        let front_points: Vec<(f64, f64)> = {
-            let mut f: Vec<(f64, f64)> = front
-                .iter()
-                .map(|&i| (rows[i].seconds_per_cycle, rows[i].com_error))
-                .collect();
-            f.sort_by(|a, b| a.0.total_cmp(&b.0));
-            f
-        };
+        let mut front_points = front.to_vec();
+        front_points.sort_by(|a, b| a.0.total_cmp(&b.0));
         chart
             .draw_series(LineSeries::new(front_points, COLOURS[2].stroke_width(2)))
             .map_err(|e| e.to_string())?;
-        for &(x, y, label) in &points {
+        for &(x, y, label) in points {
             let colour = if label.starts_with("dem") {
                 COLOURS[0]
             } else {

@@ -59,9 +59,10 @@ pub fn lattice_bed_with(
     layout: Layout,
 ) -> Result<Vec<PackedParticle>, SceneError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let container = crate::world::Container::from_scene(scene);
+    let container = scene.container();
     // The shutters are closed while the bed is made.
-    let boundaries = crate::boundary::BoundarySet::of_scene(scene, &container)
+    let boundaries = scene
+        .boundary_set(&container)
         .with_shutters_closed()
         .at(0.0);
     let region = Region::of(&boundaries, scene.boundary.is_empty())?;
@@ -594,7 +595,7 @@ pub fn prepare_packing(
     let (compact, params) = (how.compact, how.settle);
     scene.validate()?;
     let estimate = PrepareEstimate::of(scene, compact.as_ref(), &params);
-    crate::resources::check_memory(
+    crate::run::resources::check_memory(
         &format!("preparing {} particles", estimate.particles),
         estimate.bytes,
         "lower the species counts",
@@ -656,10 +657,10 @@ impl PrepareEstimate {
         let simulated = compact.map_or(0.0, |c| c.max_time) + params.max_time;
         PrepareEstimate {
             particles,
-            bytes: particles as f64 * crate::resources::DEM_BYTES_PER_PARTICLE,
+            bytes: particles as f64 * crate::run::resources::DEM_BYTES_PER_PARTICLE,
             max_seconds: particles as f64
                 * (simulated / dt)
-                * crate::resources::DEM_SECONDS_PER_PARTICLE_STEP,
+                * crate::run::resources::DEM_SECONDS_PER_PARTICLE_STEP,
         }
     }
 }

@@ -6,7 +6,7 @@
 //! W = C rho_b sqrt(g) (D - k d)^(5/2), with rho_b the bed's bulk density, D the orifice's
 //! diameter and d the grains'.
 
-use crate::line_fit::fit_line;
+use crate::post::line_fit::fit_line;
 
 /// The steady part of one discharge.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,8 +2,11 @@
 //! snapshots, VTK, and any extra ones), checkpointing where asked, with a progress observer and
 //! a stop flag (Ctrl-C) that leaves every file valid.
 
+pub mod resources;
+
 use crate::engine::{build_engine, engine_from_state, Engine, EngineError};
-use crate::output::checkpoint::{read_checkpoint, CheckpointError, Checkpointer, OutputPosition};
+use crate::output::checkpoint::{read_checkpoint, CheckpointError, Checkpointer};
+use crate::output::OutputPosition;
 use crate::output::{
     write_particles, AnalysisSink, ContactStreamSink, EventsSink, OutputError, RemovedSink,
     RunDirectory, SeriesSink, Sink, SnapshotSink, VtkSink,
@@ -270,7 +273,7 @@ fn standard_sinks<'a>(
     if let Some(stream) = ContactStreamSink::new(dir, loaded, position)? {
         sinks.push(Box::new(stream));
     }
-    if let Some(frames) = crate::view::FrameFileSink::new(dir, loaded, position)? {
+    if let Some(frames) = crate::output::FrameFileSink::new(dir, loaded, position)? {
         sinks.push(Box::new(frames));
     }
     Ok(sinks)

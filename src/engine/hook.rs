@@ -2,8 +2,8 @@
 //! gives each contact manifold the law's material. (`dem` mode applies the law itself and
 //! needs rapier only for its broad-phase tree: `engine/pairs.rs`.)
 
-use super::law::{elastic_normal_force, restitution, LawParams};
-use crate::world::BOUNDARY_TAG;
+use super::world::BOUNDARY_TAG;
+use crate::contact::law::{elastic_normal_force, restitution, LawParams};
 use rapier3d_f64::prelude::*;
 
 /// One kind of contact (particle-particle, or particle-container) as rapier's solver sees it.

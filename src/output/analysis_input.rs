@@ -1,8 +1,8 @@
 //! Hands the engine's state to the analysis crate in memory (the same data the snapshot CSV
 //! files carry).
 
+use crate::engine::ParticleSet;
 use crate::engine::{ContactKind, ContactRecord};
-use crate::world::ParticleSet;
 use bnp_analysis::{Contact, Particle, Snapshot};
 
 /// Particles and the particle-particle contacts with F_n > 0 of `records`.

@@ -3,9 +3,9 @@
 //! every `run.frames_every` by [`FrameFileSink`] and read by [`FrameFile`].
 
 use super::frame::{decode_frame, encode_frame, frame_length, FrameClock, ViewFrame, ViewMeta};
+use super::sink::OutputPosition;
+use super::{AppendedFrames, OutputError, RunDirectory, Sink};
 use crate::engine::{Engine, Recording};
-use crate::output::checkpoint::OutputPosition;
-use crate::output::{AppendedFrames, OutputError, RunDirectory, Sink};
 use crate::scene::{Every, LoadedScene};
 use bnp_analysis::stream::{HEADER_BYTES, INDEX_ENTRY_BYTES};
 use std::io::{Read, Seek, SeekFrom};
@@ -61,7 +61,7 @@ impl Sink for FrameFileSink {
     fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
         let meta = ViewMeta::of_run(&self.scene, engine.particles());
         let text = serde_json::to_string(&meta).expect("the meta always serialises");
-        crate::output::write_atomically(&self.meta_path, text.as_bytes())?;
+        super::write_atomically(&self.meta_path, text.as_bytes())?;
         if engine.steps() == 0 {
             // The start too (with no force chains: no step has recorded contacts yet).
             self.append(engine)?;

@@ -11,8 +11,8 @@
 //! mean F_n of the step. 64 bytes of header, so the arrays start 4-byte aligned.
 
 use crate::engine::Engine;
+use crate::engine::ParticleSet;
 use crate::scene::Scene;
-use crate::world::ParticleSet;
 use serde::{Deserialize, Serialize};
 
 /// First bytes of every frame.
@@ -84,8 +84,7 @@ fn boundary_meshes(scene: &Scene, particles: &ParticleSet) -> Vec<BoundaryMesh> 
     if scene.boundary.is_empty() {
         return Vec::new();
     }
-    let set =
-        crate::boundary::BoundarySet::of_scene(scene, &crate::world::Container::from_scene(scene));
+    let set = scene.boundary_set(&scene.container());
     let surfaces = set.surfaces_at(0.0, &set.extents_for(&particles.position));
     surfaces
         .iter()
@@ -108,9 +107,7 @@ impl ViewMeta {
     pub fn of_run(scene: &Scene, particles: &ParticleSet) -> ViewMeta {
         let boundaries = boundary_meshes(scene, particles);
         let vertices = || boundaries.iter().flat_map(|b| b.positions.chunks(3));
-        let amplitude = crate::world::Container::from_scene(scene)
-            .drive
-            .largest_amplitude();
+        let amplitude = scene.container().drive.largest_amplitude();
         let bed_top = (0..particles.len())
             .map(|k| particles.position[k].z + particles.radius[k])
             .fold(0.0, f64::max);

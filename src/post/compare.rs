@@ -1,10 +1,10 @@
 //! `bnp compare RUN_A RUN_B ...`: each run against the first, aligned on time (the first run
 //! interpolated linearly at the other's times): RMS and largest differences of the series
-//! columns, the rise cycle (of [`crate::metrics`]), and the analysis of the snapshots both runs
+//! columns, the rise cycle (of [`crate::post::metrics`]), and the analysis of the snapshots both runs
 //! hold, side by side.
 
 use crate::output::{RunDirectory, SeriesColumn, SeriesTable};
-use crate::plot::PlotError;
+use crate::post::plot::PlotError;
 
 #[derive(Debug, thiserror::Error)]
 /// Why runs could not be compared.
@@ -156,16 +156,17 @@ pub fn compare_runs(
             );
         }
     }
-    let _ = writeln!(md, "\n## Rise cycle (first whole cycle whose mean large-sphere height reaches {} of the bed height; `bnp metrics`)\n", crate::metrics::DEFAULT_RISE_FRACTION);
+    let _ = writeln!(md, "\n## Rise cycle (first whole cycle whose mean large-sphere height reaches {} of the bed height; `bnp metrics`)\n", crate::post::metrics::DEFAULT_RISE_FRACTION);
     let _ = writeln!(md, "| run | rise cycle | cycles run |\n|---|---|---|");
     for run in &series {
-        let rise = match crate::metrics::SeriesColumns::of(run) {
+        let rise = match crate::post::metrics::SeriesColumns::of(run) {
             Err(column) => format!("unknown: {} missing", column.name()),
-            Ok(columns) => {
-                crate::metrics::run_metrics(&columns, crate::metrics::DEFAULT_RISE_FRACTION)
-                    .rise_cycle
-                    .map_or("not reached".to_string(), |c| format!("{c}"))
-            }
+            Ok(columns) => crate::post::metrics::run_metrics(
+                &columns,
+                crate::post::metrics::DEFAULT_RISE_FRACTION,
+            )
+            .rise_cycle
+            .map_or("not reached".to_string(), |c| format!("{c}")),
         };
         let _ = writeln!(
             md,
@@ -179,7 +180,7 @@ pub fn compare_runs(
     }
     write_snapshot_table(&mut md, &runs, &series);
     if let Some(out) = plots {
-        crate::plot::plot_runs(&series, out, None)?;
+        crate::post::plot::plot_runs(&series, out, None)?;
         let _ = writeln!(md, "\nOverlay plots: {}", out.display());
     }
     Ok(md)

@@ -138,7 +138,7 @@ fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
 
 /// Least-squares slope of y against x (None below two points).
 pub(crate) fn slope(points: &[(f64, f64)]) -> Option<f64> {
-    crate::line_fit::fit_line(points).map(|fit| fit.slope)
+    crate::post::line_fit::fit_line(points).map(|fit| fit.slope)
 }
 
 /// The bed's take-off and landing phases in cycle `k`, whose rows are `rows` (None without a
@@ -159,7 +159,7 @@ fn takeoff_and_landing(
 /// The metrics of a series, with the rise criteria at `fraction` of the bed height.
 ///
 /// ```
-/// use bnp::metrics::{run_metrics, SeriesColumns};
+/// use bnp::post::metrics::{run_metrics, SeriesColumns};
 /// // Three cycles of four rows; the large sphere climbs 2 d0 per cycle in a bed of H = 8.
 /// let cycle: Vec<f64> = (0..13).map(|r| r as f64 / 4.0).collect();
 /// let t: Vec<f64> = cycle.iter().map(|c| c * 9.3).collect();

@@ -2,8 +2,24 @@
 //! particle whose centre falls below the sink's height, or leaves its box, is removed; the
 //! engine records each removal and goes on with the particles left.
 
-use crate::scene::Scene;
 use rapier3d_f64::math::Vector;
+use serde::{Deserialize, Serialize};
+
+/// `[sink]`: a particle whose centre falls below `z`, or leaves the box `min`..`max`, is
+/// removed from the scene (d0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SinkParams {
+    /// Height below which a centre leaves, d0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub z: Option<f64>,
+    /// The lower corner of the box a centre must stay in, d0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min: Option<[f64; 3]>,
+    /// Its upper corner, d0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max: Option<[f64; 3]>,
+}
 
 /// Where particles leave the scene, checked.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,14 +43,13 @@ pub struct Removal {
 }
 
 impl Outflow {
-    /// The scene's `[sink]` (None without one; its keys were checked with the scene).
-    pub fn of_scene(scene: &Scene) -> Option<Outflow> {
-        let sink = scene.sink.as_ref()?;
-        Some(Outflow {
+    /// The outflow of a `[sink]` (its keys checked with the scene).
+    pub fn of_params(sink: &SinkParams) -> Outflow {
+        Outflow {
             below: sink.z.unwrap_or(f64::NEG_INFINITY),
             min: sink.min.map_or(Vector::NEG_INFINITY, Vector::from),
             max: sink.max.map_or(Vector::INFINITY, Vector::from),
-        })
+        }
     }
 
     /// Whether a particle centred at `x` leaves the scene.

@@ -1,0 +1,11 @@
+//! Post-processing of finished runs, from their directories: the metrics of a series, runs
+//! compared, plots, the contact stream's uses, a silo's discharge, a drum's free surface, and
+//! the least-squares line several of them fit.
+
+pub mod compare;
+pub mod discharge;
+pub mod free_surface;
+pub mod line_fit;
+pub mod metrics;
+pub mod plot;
+pub mod stream;
