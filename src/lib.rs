@@ -23,3 +23,14 @@ pub mod run;
 pub mod scene;
 pub mod sweep;
 pub mod view;
+
+// The API a script needs, at the crate's root; the modules above hold the rest.
+pub use bnp_analysis as analysis;
+pub use boundary::{BoundaryParams, MotionKind, MotionParams, ShapeKind, SinkParams};
+pub use engine::{ContactKind, ContactRecord, EngineError};
+pub use output::SeriesRow;
+pub use run::{Simulation, SimulationError};
+pub use scene::{
+    ContactParams, DampingParams, ForceModel, LoadedScene, Mode, PackedParticle, RunParams, Scene,
+    SceneError, SpeciesParams, VibrationParams, WallParams,
+};

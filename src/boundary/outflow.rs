@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// `[sink]`: a particle whose centre falls below `z`, or leaves the box `min`..`max`, is
 /// removed from the scene (d0).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SinkParams {
     /// Height below which a centre leaves, d0.

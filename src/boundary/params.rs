@@ -17,9 +17,10 @@ use rapier3d_f64::math::Vector;
 use serde::{Deserialize, Serialize};
 
 /// The shapes a boundary may have.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ShapeKind {
+    #[default]
     /// `shape = "plane"`.
     Plane,
     /// `shape = "disk"`.
@@ -80,8 +81,16 @@ pub struct MotionParams {
     pub period: Option<f64>,
 }
 
-/// One `[[boundary]]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// One `[[boundary]]`. In code, a constructor gives the shape and `..Default::default()` the
+/// rest (the `[wall]` law, still):
+///
+/// ```
+/// use bnp::boundary::BoundaryParams;
+/// let floor = BoundaryParams::plane("floor", [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+/// let bin = BoundaryParams { mu: Some(0.3), ..BoundaryParams::cuboid("bin", [0.0, 0.0, 10.0], [12.0, 12.0, 20.0]) };
+/// assert_eq!((floor.name.as_str(), bin.inside), ("floor", Some(true)));
+/// ```
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoundaryParams {
     /// Used in contact records and key paths (`boundary.<name>.mu`).
@@ -154,6 +163,43 @@ pub struct Boundary {
 }
 
 impl BoundaryParams {
+    /// A plane through `point` (d0) with the unit `normal` towards the particles.
+    pub fn plane(name: &str, point: [f64; 3], normal: [f64; 3]) -> BoundaryParams {
+        BoundaryParams {
+            name: name.into(),
+            shape: ShapeKind::Plane,
+            point: Some(point),
+            normal: Some(normal),
+            ..Default::default()
+        }
+    }
+
+    /// A closed box of full edges `size` (d0) about `center`, the particles inside.
+    pub fn cuboid(name: &str, center: [f64; 3], size: [f64; 3]) -> BoundaryParams {
+        BoundaryParams {
+            name: name.into(),
+            shape: ShapeKind::Box,
+            center: Some(center),
+            size: Some(size),
+            inside: Some(true),
+            ..Default::default()
+        }
+    }
+
+    /// An infinite cylinder of `radius` (d0) about the `axis` through `center`, the particles
+    /// inside (set `length` for an open tube).
+    pub fn cylinder(name: &str, center: [f64; 3], axis: [f64; 3], radius: f64) -> BoundaryParams {
+        BoundaryParams {
+            name: name.into(),
+            shape: ShapeKind::Cylinder,
+            center: Some(center),
+            axis: Some(axis),
+            radius: Some(radius),
+            inside: Some(true),
+            ..Default::default()
+        }
+    }
+
     /// The checked boundary, with gravity `g` (Gamma's unit); a mesh's candidate grid is built
     /// for spheres of the radii `grid_radii`.
     pub fn checked(&self, g: f64, grid_radii: &[f64]) -> Result<Boundary, ParamError> {

@@ -1323,6 +1323,13 @@ impl Engine for DemEngine {
         self.on_pool(DemEngine::step_on_pool)
     }
 
+    fn reevaluate(&mut self) {
+        self.on_pool(|engine| {
+            engine.refresh_pairs();
+            engine.compute_forces(0.0, None);
+        });
+    }
+
     fn change_drive(&mut self, segment: crate::boundary::DriveSegment) {
         self.core.container.drive.push(segment);
         // The base and wall boundaries move with the container's drive (a `[[boundary]]`

@@ -125,7 +125,7 @@ impl EngineCore {
 }
 
 /// What the run loop, the benches and the tests need of either mode.
-pub trait Engine {
+pub trait Engine: Send {
     /// Advances one time step; an unphysical state stops the run with the cause.
     fn step(&mut self) -> Result<(), EngineError>;
     /// The state to checkpoint.
@@ -197,6 +197,10 @@ pub trait Engine {
     fn removed(&self) -> &[Removal] {
         &self.core().removed
     }
+    /// Evaluates the forces afresh at the current state, histories not advanced (after a
+    /// script moved or kicked particles: the next half kick must use the new state's forces).
+    /// An engine whose step computes its forces from the state alone needs nothing.
+    fn reevaluate(&mut self) {}
     /// Guard events (`run.on_guard = "warn"`) since the engine started, in order.
     fn guard_events(&self) -> &[GuardEvent] {
         self.core().guards.events()

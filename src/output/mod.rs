@@ -23,7 +23,10 @@ pub use events::EventsSink;
 pub use frame::{decode_frame, encode_frame, FrameClock, ViewFrame, ViewMeta};
 pub use frame_file::{FrameFile, FrameFileSink};
 pub use removed::RemovedSink;
-pub use series::{large_mask, series_record, SeriesColumn, SeriesRecord, SeriesSink, SeriesTable};
+pub use series::{
+    large_mask, series_record, SeriesColumn, SeriesFormat, SeriesRecord, SeriesRow, SeriesSink,
+    SeriesTable,
+};
 pub use sink::{OutputPosition, Sink};
 pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
 pub use vtk::VtkSink;
@@ -323,6 +326,8 @@ pub(crate) fn write_atomically_with(
 
 /// Opens `path` to append after its first `length` bytes (what a checkpoint saw; anything
 /// later is dropped), or, for a file not yet written (`length` 0), creates it with `header`.
+/// A file that does not start with `header` (written by another version, or for other
+/// columns) is refused before anything is cut, so no row is appended under the wrong columns.
 pub(crate) fn reopen_at(
     path: &Path,
     length: u64,
@@ -335,6 +340,7 @@ pub(crate) fn reopen_at(
     if length == 0 {
         std::fs::write(path, header).map_err(io)?;
     } else {
+        check_header(path, header)?;
         let file = std::fs::OpenOptions::new()
             .write(true)
             .open(path)
@@ -345,6 +351,33 @@ pub(crate) fn reopen_at(
         .append(true)
         .open(path)
         .map_err(io)
+}
+
+/// Refuses a file that does not start with `header`, naming both.
+fn check_header(path: &Path, header: &[u8]) -> Result<(), OutputError> {
+    use std::io::Read;
+    let mut found = Vec::with_capacity(header.len());
+    std::fs::File::open(path)
+        .and_then(|f| f.take(header.len() as u64).read_to_end(&mut found))
+        .map_err(|source| OutputError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+    if found == header {
+        return Ok(());
+    }
+    let show = |bytes: &[u8]| {
+        let text = String::from_utf8_lossy(bytes);
+        text.lines().next().unwrap_or("").to_string()
+    };
+    Err(OutputError::Read {
+        path: path.to_owned(),
+        message: format!(
+            "it starts with `{}` where this run writes `{}`: it was written by another version of bnp or for other columns, so rows appended now would not line up; resume it with the version that made it, or start a new run",
+            show(&found),
+            show(header)
+        ),
+    })
 }
 
 /// The length of `path` in bytes, for a checkpoint.

@@ -154,6 +154,29 @@ pub struct SeriesRecord {
     pub max_overlap: f64,
 }
 
+impl SeriesRecord {
+    /// The fields in [`SeriesColumn::ALL`]'s order (None: an empty cell).
+    pub fn values(&self) -> Vec<Option<f64>> {
+        vec![
+            Some(self.t),
+            Some(self.cycle),
+            Some(self.base_z),
+            self.large_z,
+            self.large_vz,
+            Some(self.small_com_z),
+            Some(self.small_com_vz),
+            Some(self.coordination),
+            Some(self.coordination_repulsive),
+            Some(self.contacts as f64),
+            Some(self.wall_contacts as f64),
+            Some(self.base_contacts as f64),
+            Some(self.base_force_z),
+            Some(self.kinetic_energy),
+            Some(self.max_overlap),
+        ]
+    }
+}
+
 /// Which particles the series calls "large": those of the scene's largest species, when
 /// there is more than one species.
 pub fn large_mask(large_species: Option<usize>, particles: &ParticleSet) -> Vec<bool> {
@@ -269,11 +292,16 @@ impl ExtraColumns {
     }
 }
 
-/// Writes `series.csv`: the start state, then a row every `run.series_every`, each flushed so
-/// an interrupted run keeps a valid file.
-pub struct SeriesSink {
-    writer: csv::Writer<File>,
-    path: PathBuf,
+/// The column names of a scene's `series.csv`: [`SeriesColumn::ALL`], then its extra ones.
+fn series_header(extra: &ExtraColumns) -> Vec<String> {
+    let fixed = SeriesColumn::ALL.iter().map(|c| c.name().to_string());
+    fixed.chain(extra.names()).collect()
+}
+
+/// The row of `series.csv` a scene's state makes: [`SeriesColumn::ALL`], then the scene's
+/// extra columns; what `series.csv` writes and a script's `series_row` returns.
+#[derive(Debug, Clone)]
+pub struct SeriesFormat {
     large_species: Option<usize>,
     large: Vec<bool>,
     extra: ExtraColumns,
@@ -281,6 +309,82 @@ pub struct SeriesSink {
     tracked_index: Vec<Option<usize>>,
     /// Scene time unit (cycle length, or 1), t0.
     unit: f64,
+}
+
+/// One state's series row, by column name (None: an empty cell, e.g. `large_z` with one
+/// species). Units are those of `docs/outputs.md`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeriesRow {
+    /// The column names, in the file's order.
+    pub names: Vec<String>,
+    /// Their values.
+    pub values: Vec<Option<f64>>,
+}
+
+impl SeriesRow {
+    /// The value of column `name` (None for an empty cell or a column the row lacks).
+    pub fn get(&self, name: &str) -> Option<f64> {
+        let k = self.names.iter().position(|n| n == name)?;
+        self.values[k]
+    }
+}
+
+impl SeriesFormat {
+    /// The series of `scene`.
+    pub fn new(scene: &crate::scene::Scene) -> SeriesFormat {
+        SeriesFormat {
+            large_species: scene.large_species(),
+            large: Vec::new(),
+            extra: ExtraColumns::of_scene(scene),
+            tracked_index: Vec::new(),
+            unit: scene.time_unit(),
+        }
+    }
+
+    /// The column names.
+    pub fn names(&self) -> Vec<String> {
+        series_header(&self.extra)
+    }
+
+    /// The row of the engine's state, as the CSV writes it.
+    fn record(&mut self, engine: &dyn Engine) -> (SeriesRecord, Vec<f64>) {
+        if self.large.len() != engine.particles().len() {
+            // Particles left through the sink: the indices moved.
+            self.index_particles(engine.particles());
+        }
+        let record = series_record(engine, &self.large, self.unit);
+        let extra = self.extra.values(engine.particles(), &self.tracked_index);
+        (record, extra)
+    }
+
+    /// The row of the engine's state, by column name.
+    pub fn row(&mut self, engine: &dyn Engine) -> SeriesRow {
+        let (record, extra) = self.record(engine);
+        SeriesRow {
+            names: self.names(),
+            values: record
+                .values()
+                .into_iter()
+                .chain(extra.into_iter().map(Some))
+                .collect(),
+        }
+    }
+
+    /// Which particles are large, and where the tracked ones are.
+    fn index_particles(&mut self, p: &ParticleSet) {
+        self.large = large_mask(self.large_species, p);
+        self.tracked_index = (self.extra.tracked.iter())
+            .map(|id| p.ids.iter().position(|i| i == id))
+            .collect();
+    }
+}
+
+/// Writes `series.csv`: the start state, then a row every `run.series_every`, each flushed so
+/// an interrupted run keeps a valid file.
+pub struct SeriesSink {
+    writer: csv::Writer<File>,
+    path: PathBuf,
+    format: SeriesFormat,
     /// Row interval, t0.
     interval: f64,
     /// Index of the next row due.
@@ -299,10 +403,8 @@ impl SeriesSink {
             .has_headers(false)
             .from_path(&path)
             .map_err(csv_err)?;
-        let extra = ExtraColumns::of_scene(&loaded.scene);
-        let header = SeriesColumn::ALL.iter().map(|c| c.name().to_string());
         writer
-            .write_record(header.chain(extra.names()))
+            .write_record(series_header(&ExtraColumns::of_scene(&loaded.scene)))
             .map_err(csv_err)?;
         Ok(SeriesSink::with_writer(writer, path, loaded, 0))
     }
@@ -315,7 +417,9 @@ impl SeriesSink {
         position: &OutputPosition,
     ) -> Result<SeriesSink, OutputError> {
         let path = dir.series_path();
-        let file = super::reopen_at(&path, position.series_bytes, b"")?;
+        let mut header = series_header(&ExtraColumns::of_scene(&loaded.scene)).join(",");
+        header.push('\n');
+        let file = super::reopen_at(&path, position.series_bytes, header.as_bytes())?;
         let writer = csv::WriterBuilder::new()
             .has_headers(false)
             .from_writer(file);
@@ -333,33 +437,23 @@ impl SeriesSink {
         loaded: &LoadedScene,
         next_row: u64,
     ) -> SeriesSink {
-        let unit = loaded.scene.time_unit();
         SeriesSink {
             writer,
             path,
-            large_species: loaded.scene.large_species(),
-            large: Vec::new(),
-            extra: ExtraColumns::of_scene(&loaded.scene),
-            tracked_index: Vec::new(),
-            unit,
-            interval: loaded.scene.run.series_every * unit,
+            format: SeriesFormat::new(&loaded.scene),
+            interval: loaded.scene.run.series_every * loaded.scene.time_unit(),
             next_row,
         }
     }
 
     /// Appends the engine's row and flushes it.
     fn append(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
-        if self.large.len() != engine.particles().len() {
-            // Particles left through the sink: the indices moved.
-            self.index_particles(engine.particles());
-        }
         let csv_err = |source| OutputError::Csv {
             path: self.path.clone(),
             source,
         };
-        let record = series_record(engine, &self.large, self.unit);
-        let extra = self.extra.values(engine.particles(), &self.tracked_index);
-        self.writer.serialize((record, extra)).map_err(csv_err)?;
+        let row = self.format.record(engine);
+        self.writer.serialize(row).map_err(csv_err)?;
         self.writer.flush().map_err(|source| OutputError::Io {
             path: self.path.clone(),
             source,
@@ -367,19 +461,9 @@ impl SeriesSink {
     }
 }
 
-impl SeriesSink {
-    /// Which particles are large, and where the tracked ones are.
-    fn index_particles(&mut self, p: &ParticleSet) {
-        self.large = large_mask(self.large_species, p);
-        self.tracked_index = (self.extra.tracked.iter())
-            .map(|id| p.ids.iter().position(|i| i == id))
-            .collect();
-    }
-}
-
 impl Sink for SeriesSink {
     fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
-        self.index_particles(engine.particles());
+        self.format.index_particles(engine.particles());
         if self.next_row == 0 {
             self.append(engine)?;
             self.next_row = 1;

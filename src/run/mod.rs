@@ -3,8 +3,11 @@
 //! a stop flag (Ctrl-C) that leaves every file valid.
 
 pub mod resources;
+mod simulation;
 
-use crate::engine::{build_engine, engine_from_state, Engine, EngineError};
+pub use simulation::{Simulation, SimulationError};
+
+use crate::engine::EngineError;
 use crate::output::checkpoint::{read_checkpoint, CheckpointError, Checkpointer};
 use crate::output::OutputPosition;
 use crate::output::{
@@ -123,42 +126,47 @@ pub fn run_scene_with<'a>(
         observer.warn(&warning);
     }
     let started = Instant::now();
-    let (dir, mut engine, position) = open_run(loaded, options)?;
-    let resume_from = position.as_ref().map(|p| (p, engine.time()));
+    let (dir, mut sim, resumed) = open_run(loaded, options)?;
+    let resume_from = resumed.as_ref().map(|(p, _)| (p, sim.time()));
     let mut sinks = standard_sinks(&dir, loaded, resume_from)?;
     sinks.extend(extra(&dir));
+    if let Some((_, checkpoint_time)) = resumed {
+        // Recorded once every output has accepted the resume, so a refused one changes nothing.
+        record_resumed_scene(&dir, loaded, checkpoint_time)?;
+    }
     for sink in sinks.iter_mut() {
-        sink.start(engine.as_ref())?;
+        sink.start(sim.engine())?;
     }
     let checkpointer = scene.run.checkpoint_every.map(|every| {
-        let steps = (every * scene.time_unit() / engine.dt()).round() as u64;
+        let steps = (every * scene.time_unit() / sim.dt()).round() as u64;
         Checkpointer::new(&dir, steps)
     });
     let total_steps = loaded.total_steps();
-    let progress = |engine: &dyn Engine| Progress {
-        steps: engine.steps(),
+    let progress = |sim: &Simulation| Progress {
+        steps: sim.steps(),
         total_steps,
-        time: engine.time(),
-        scene_time: engine.time() / scene.time_unit(),
+        time: sim.time(),
+        scene_time: sim.cycle(),
     };
 
-    observer.progress(&progress(engine.as_ref()));
+    observer.progress(&progress(&sim));
     let mut stopped_early = false;
-    while engine.steps() < total_steps {
+    while sim.steps() < total_steps {
         if stop.load(Ordering::Relaxed) {
             stopped_early = true;
             break;
         }
         for sink in sinks.iter_mut() {
-            sink.steer(engine.as_mut())?;
+            sink.steer(sim.engine_mut())?;
         }
         if stop.load(Ordering::Relaxed) {
             stopped_early = true;
             break;
         }
+        let engine = sim.engine_mut();
         let needed = sinks
             .iter()
-            .map(|s| s.recording_needed(engine.as_ref()))
+            .map(|s| s.recording_needed(engine))
             .max()
             .unwrap_or_default();
         if engine.recording() != needed {
@@ -170,13 +178,13 @@ pub fn run_scene_with<'a>(
             return Err(RunError::Engine { cause, saved });
         }
         for sink in sinks.iter_mut() {
-            sink.write(engine.as_ref())?;
+            sink.write(sim.engine())?;
         }
         if let Some(checkpointer) = &checkpointer {
-            checkpointer.write_if_due(engine.as_ref(), &sinks)?;
+            checkpointer.write_if_due(sim.engine(), &sinks)?;
         }
-        if engine.steps() % PROGRESS_EVERY == 0 {
-            observer.progress(&progress(engine.as_ref()));
+        if sim.steps() % PROGRESS_EVERY == 0 {
+            observer.progress(&progress(&sim));
         }
     }
     for sink in sinks.iter_mut() {
@@ -184,38 +192,39 @@ pub fn run_scene_with<'a>(
     }
     if let Some(checkpointer) = &checkpointer {
         // The end (or the stop) too, so the run can be extended or continued from here.
-        checkpointer.write_final(engine.as_ref(), &sinks)?;
+        checkpointer.write_final(sim.engine(), &sinks)?;
     }
-    observer.finish(&progress(engine.as_ref()));
+    observer.finish(&progress(&sim));
     let dir = if dir.root != options.out {
         dir.replace(&options.out)?
     } else {
         dir
     };
     Ok(RunSummary {
-        steps: engine.steps(),
-        time: engine.time(),
+        steps: sim.steps(),
+        time: sim.time(),
         stopped_early,
         wall_seconds: started.elapsed().as_secs_f64(),
-        guard_events: engine.guard_events().len(),
+        guard_events: sim.engine().guard_events().len(),
         out: dir.root,
     })
 }
 
-/// Where a run writes, the engine it steps, and (for a resume) where its outputs stood.
-type OpenedRun = (RunDirectory, Box<dyn Engine>, Option<OutputPosition>);
+/// Where a run writes, the simulation it steps, and (for a resume) where its outputs stood and
+/// the checkpoint's time.
+type OpenedRun = (RunDirectory, Simulation, Option<(OutputPosition, f64)>);
 
-/// The run directory and the engine a run starts from: a checkpoint's state for a resume
-/// (checked and recorded first), or a fresh engine in a new directory (beside the old run for
+/// The run directory and the simulation a run starts from: a checkpoint's state for a resume
+/// (checked first), or a fresh simulation in a new directory (beside the old run for
 /// `--overwrite`) with the resolved scene written.
 fn open_run(loaded: &LoadedScene, options: &RunOptions) -> Result<OpenedRun, RunError> {
     Ok(if options.resume {
         let dir = RunDirectory::open(&options.out);
         let checkpoint = read_checkpoint(&dir.checkpoint_path(), loaded.particles.len())?;
         check_resume_target(loaded, checkpoint.state.time)?;
-        record_resumed_scene(&dir, loaded, checkpoint.state.time)?;
-        let engine = engine_from_state(loaded, &checkpoint.state);
-        (dir, engine, Some(checkpoint.output))
+        let time = checkpoint.state.time;
+        let sim = Simulation::resumed(loaded.clone(), &checkpoint.state);
+        (dir, sim, Some((checkpoint.output, time)))
     } else {
         let dir = if options.overwrite && RunDirectory::holds_run(&options.out) {
             RunDirectory::create_replacement(&options.out)?
@@ -223,7 +232,7 @@ fn open_run(loaded: &LoadedScene, options: &RunOptions) -> Result<OpenedRun, Run
             RunDirectory::create(&options.out)?
         };
         dir.write_scene(&recorded_scene(loaded).to_resolved_toml())?;
-        (dir, build_engine(loaded), None)
+        (dir, Simulation::of_loaded(loaded.clone()), None)
     })
 }
 

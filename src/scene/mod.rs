@@ -4,6 +4,7 @@
 mod intervals;
 mod packing;
 mod parts;
+mod script;
 mod validate;
 
 pub use packing::{read_packing, write_packing, PackedParticle};
@@ -144,6 +145,10 @@ pub struct Scene {
     /// `[sink]` (design §10, outflow): where particles leave the scene (a silo's discharge).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sink: Option<SinkParams>,
+    /// The directory relative paths of the scene (its packing) are read from: the scene
+    /// file's, or the working directory for a scene built in code.
+    #[serde(skip)]
+    pub dir: PathBuf,
 }
 
 /// One `[[place]]`: a body of a species at a position, with a velocity (d0, d0/t0).
@@ -260,7 +265,7 @@ pub struct ContainerParams {
 
 /// Base motion z(t) = A sin(2 pi f t), given by its amplitude or by Gamma = A (2 pi f)^2 / g.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(try_from = "VibrationInput")]
+#[serde(try_from = "VibrationInput", into = "VibrationInput")]
 pub struct VibrationParams {
     /// A, d0 (from `gamma` once the scene's defaults are resolved, when that is given).
     pub amplitude: f64,
@@ -279,7 +284,7 @@ pub struct VibrationParams {
 /// `vibration.changes[k]`: from `at_cycle` on, the base moves with this amplitude (or Gamma)
 /// and frequency.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "DriveChangeInput")]
+#[serde(try_from = "DriveChangeInput", into = "DriveChangeInput")]
 pub struct DriveChange {
     /// When it takes effect, in cycles of `vibration.frequency` (the scene's time unit); a
     /// cycle start of the drive before it.
@@ -293,26 +298,53 @@ pub struct DriveChange {
     pub gamma: Option<f64>,
 }
 
-/// `[vibration]` as written: the amplitude or Gamma, not both.
-#[derive(Deserialize)]
+/// `[vibration]` as written: the amplitude or Gamma, not both (so a scene written out reads
+/// back as the same scene).
+#[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct VibrationInput {
+    #[serde(skip_serializing_if = "Option::is_none")]
     amplitude: Option<f64>,
     frequency: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     gamma: Option<f64>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     changes: Vec<DriveChangeInput>,
+}
+
+impl From<VibrationParams> for VibrationInput {
+    fn from(v: VibrationParams) -> VibrationInput {
+        VibrationInput {
+            amplitude: v.gamma.is_none().then_some(v.amplitude),
+            frequency: Some(v.frequency),
+            gamma: v.gamma,
+            changes: v.changes.into_iter().map(DriveChangeInput::from).collect(),
+        }
+    }
 }
 
 /// A drive change as written: the amplitude or Gamma (one of them), the frequency if it
 /// changes.
-#[derive(Deserialize)]
+#[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct DriveChangeInput {
     at_cycle: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
     amplitude: Option<f64>,
     frequency: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     gamma: Option<f64>,
+}
+
+impl From<DriveChange> for DriveChangeInput {
+    fn from(c: DriveChange) -> DriveChangeInput {
+        DriveChangeInput {
+            at_cycle: c.at_cycle,
+            amplitude: c.gamma.is_none().then_some(c.amplitude),
+            frequency: Some(c.frequency),
+            gamma: c.gamma,
+        }
+    }
 }
 
 impl TryFrom<DriveChangeInput> for DriveChange {
@@ -527,6 +559,7 @@ impl Default for Scene {
             boundary: Vec::new(),
             place: Vec::new(),
             sink: None,
+            dir: PathBuf::new(),
         }
     }
 }
@@ -672,10 +705,11 @@ impl Scene {
         Ok(scene.with_files_from(path))
     }
 
-    /// The scene with its mesh files named from the directory of the scene file at `path`
+    /// The scene with its directory and mesh files named from the directory of the scene file at `path`
     /// (they are relative to it), so the run's recorded scene finds them from anywhere.
     fn with_files_from(mut self, path: &Path) -> Scene {
         let dir = path.parent().unwrap_or(Path::new(""));
+        self.dir = dir.to_path_buf();
         for b in &mut self.boundary {
             if let Some(file) = b.file.as_mut() {
                 let resolved = dir.join(&*file);
@@ -967,7 +1001,7 @@ pub fn read_scene(path: &Path, overrides: &[String]) -> Result<Scene, SceneError
 /// Reads a scene file, applies overrides, fills defaults, validates, and loads its packing.
 pub fn load_scene(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
     let scene = read_scene(path, overrides)?;
-    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let base_dir = scene.dir.clone();
     prepare_scene(scene, base_dir)
 }
 
@@ -1017,12 +1051,10 @@ pub fn prepare_scene(scene: Scene, base_dir: PathBuf) -> Result<LoadedScene, Sce
 impl LoadedScene {
     /// A scene with its particles given directly (tests, generated beds), validated.
     pub fn from_parts(
-        mut scene: Scene,
+        scene: Scene,
         particles: Vec<PackedParticle>,
     ) -> Result<LoadedScene, SceneError> {
-        validate::validate_parameters(&scene)?;
-        scene.resolve_defaults();
-        scene.check_time_step()?;
+        let scene = scene.checked()?;
         let loaded = LoadedScene {
             scene,
             base_dir: PathBuf::new(),

@@ -1,7 +1,7 @@
 //! Scene validation: parameter ranges, the time-step limit from the contact time (Eq. 10),
 //! and packing checks (known species, inside the container, no large overlaps).
 
-use super::{LoadedScene, Mode, Scene, SceneError};
+use super::{LoadedScene, Mode, PackedParticle, Scene, SceneError};
 use crate::contact::law::contact_time;
 use std::collections::HashMap;
 use std::path::Path;
@@ -567,22 +567,30 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     Ok(())
 }
 
-/// Checks the particles against the scene: known species, positive radii within the
-/// species' size range, inside the container, no overlap above the tolerance.
-pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
-    let scene = &loaded.scene;
+/// Checks particles against the scene with its boundaries where they are at time `t` (0 for
+/// a packing; a script's state later): known species, unique ids, positive radii within the
+/// species' size range, inside the container, not in the sink, no overlap above the
+/// tolerance. Returns how many particles each species has; `row` names particle k in the
+/// messages (a packing's line).
+pub(super) fn validate_particles_at<'a>(
+    scene: &'a Scene,
+    particles: &[PackedParticle],
+    t: f64,
+    (path, row): (&Path, &dyn Fn(usize) -> String),
+) -> Result<HashMap<&'a str, usize>, SceneError> {
     let err = |message: String| SceneError::Packing {
         path: path.to_owned(),
         message,
     };
     let wall_radius = scene.container.diameter / 2.0;
-    let boundaries = crate::boundary::BoundarySet::new(scene.boundaries()?).at(0.0);
+    let boundaries = crate::boundary::BoundarySet::new(scene.boundaries()?).at(t);
+    let base_z = scene.drive().z(t);
     let outflow = scene.outflow();
     let mut counts: HashMap<&str, usize> = HashMap::new();
     let mut ids = HashMap::new();
     // Row k of the particle list is line k + 2 of the file (after the header).
-    for (k, p) in loaded.particles.iter().enumerate() {
-        let line = k + 2;
+    for (k, p) in particles.iter().enumerate() {
+        let line = row(k);
         let species = scene
             .species
             .iter()
@@ -590,21 +598,21 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
             .ok_or_else(|| {
                 let known: Vec<&str> = scene.species.iter().map(|s| s.name.as_str()).collect();
                 err(format!(
-                    "line {line}: species `{}` is not in the scene; known species: {}",
+                    "{line}: species `{}` is not in the scene; known species: {}",
                     p.species,
                     known.join(", ")
                 ))
             })?;
         *counts.entry(species.name.as_str()).or_default() += 1;
-        if ids.insert(p.id, line).is_some() {
+        if ids.insert(p.id, k).is_some() {
             return Err(err(format!(
-                "line {line}: id {} appears twice; ids must be unique",
+                "{line}: id {} appears twice; ids must be unique",
                 p.id
             )));
         }
         if p.radius <= 0.0 {
             return Err(err(format!(
-                "line {line}, column `radius`: must be positive, got {}",
+                "{line}, column `radius`: must be positive, got {}",
                 p.radius
             )));
         }
@@ -615,7 +623,7 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
         let d = 2.0 * p.radius;
         if d < lo * (1.0 - 1e-9) || d > hi * (1.0 + 1e-9) {
             return Err(err(format!(
-                "line {line}, column `radius`: diameter {d} is outside species `{}`'s range [{lo}, {hi}]; fix the radius or species.polydispersity",
+                "{line}, column `radius`: diameter {d} is outside species `{}`'s range [{lo}, {hi}]; fix the radius or species.polydispersity",
                 species.name
             )));
         }
@@ -624,32 +632,56 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
             let r_xy = p.position.x.hypot(p.position.y);
             if r_xy + p.radius > wall_radius + tolerance {
                 return Err(err(format!(
-                    "line {line}: particle {} at r = {r_xy:.4} reaches r = {:.4}, outside the wall at r = {wall_radius} (container.diameter = {})",
+                    "{line}: particle {} at r = {r_xy:.4} reaches r = {:.4}, outside the wall at r = {wall_radius} (container.diameter = {})",
                     p.id,
                     r_xy + p.radius,
                     scene.container.diameter
                 )));
             }
-            if p.position.z - p.radius < -tolerance || p.position.z > scene.container.height {
+            if p.position.z - p.radius < base_z - tolerance
+                || p.position.z > base_z + scene.container.height
+            {
                 return Err(err(format!(
-                    "line {line}: particle {} at z = {} is outside the container (base at z = 0, top at container.height = {})",
+                    "{line}: particle {} at z = {} is outside the container (base at z = {base_z}, top at container.height = {} above it)",
                     p.id, p.position.z, scene.container.height
                 )));
             }
         } else {
             check_in_boundaries(&boundaries, scene, p, tolerance)
-                .map_err(|m| err(format!("line {line}: {m}")))?;
+                .map_err(|m| err(format!("{line}: {m}")))?;
         }
         if outflow.is_some_and(|o| o.takes(p.position)) {
             return Err(err(format!(
-                "line {line}: particle {} at {:.4?} starts in the sink, where it would leave at once; move it, or move [sink] (sink.z, sink.min, sink.max)",
+                "{line}: particle {} at {:.4?} starts in the sink, where it would leave at once; move it, or move [sink] (sink.z, sink.min, sink.max)",
                 p.id,
                 p.position.to_array()
             )));
         }
     }
+    check_overlaps(scene, particles, (path, row))?;
+    Ok(counts)
+}
+
+impl Scene {
+    /// Checks a state a script sets at time `t` as a packing is checked, with the boundaries
+    /// where they are at `t` (the messages name each particle's index).
+    pub fn check_state(&self, particles: &[PackedParticle], t: f64) -> Result<(), SceneError> {
+        let index = |k: usize| format!("particle index {k}");
+        validate_particles_at(self, particles, t, (Path::new("<the set state>"), &index))
+            .map(|_| ())
+    }
+}
+
+/// Checks the particles against the scene: known species, positive radii within the
+/// species' size range, inside the container, no overlap above the tolerance, and the
+/// species' counts and tracked ids.
+pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
+    let scene = &loaded.scene;
+    let line = |k: usize| format!("line {}", k + 2);
+    let counts = validate_particles_at(scene, &loaded.particles, 0.0, (path, &line))?;
+    let ids: std::collections::HashSet<i64> = loaded.particles.iter().map(|p| p.id).collect();
     for id in &scene.run.track {
-        if !ids.contains_key(id) {
+        if !ids.contains(id) {
             return Err(invalid(
                 "run.track",
                 format!(
@@ -672,19 +704,22 @@ pub(super) fn validate_packing(loaded: &LoadedScene, path: &Path) -> Result<(), 
             ));
         }
     }
-    check_overlaps(loaded, path)
+    Ok(())
 }
 
 /// Cell-list overlap check, O(N).
-fn check_overlaps(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
-    let particles = &loaded.particles;
+fn check_overlaps(
+    scene: &Scene,
+    particles: &[PackedParticle],
+    (path, row): (&Path, &dyn Fn(usize) -> String),
+) -> Result<(), SceneError> {
     let centres: Vec<[f64; 3]> = particles
         .iter()
         .map(|p| [p.position.x, p.position.y, p.position.z])
         .collect();
     let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
     let cells = bnp_analysis::cells::CellList::new(&centres, 2.0 * max_radius);
-    let tolerance = loaded.scene.packing.overlap_tolerance;
+    let tolerance = scene.packing.overlap_tolerance;
     // The overlapping pair that comes first in the file.
     let mut first_overlap: Option<(usize, usize, f64)> = None;
     let members = cells.members();
@@ -704,8 +739,8 @@ fn check_overlaps(loaded: &LoadedScene, path: &Path) -> Result<(), SceneError> {
         return Err(SceneError::Packing {
             path: path.to_owned(),
             message: format!(
-                "particles {} (line {}) and {} (line {}) overlap by {overlap:.4} d0, more than packing.overlap_tolerance allows ({allowed:.4}); move them apart or raise the tolerance",
-                p.id, a + 2, q.id, b + 2
+                "particles {} ({}) and {} ({}) overlap by {overlap:.4} d0, more than packing.overlap_tolerance allows ({allowed:.4}); move them apart or raise the tolerance",
+                p.id, row(a), q.id, row(b)
             ),
         });
     }
