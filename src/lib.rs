@@ -29,6 +29,8 @@ pub use bnp_analysis as analysis;
 pub use boundary::{BoundaryParams, MotionKind, MotionParams, ShapeKind, SinkParams};
 pub use engine::{ContactKind, ContactRecord, EngineError};
 pub use output::SeriesRow;
+/// The vector of positions, velocities and spins (rapier's, f64).
+pub use rapier3d_f64::math::Vector;
 pub use run::{Simulation, SimulationError};
 pub use scene::{
     ContactParams, DampingParams, ForceModel, LoadedScene, Mode, PackedParticle, RunParams, Scene,

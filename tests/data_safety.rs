@@ -105,6 +105,39 @@ fn a_resume_never_cuts_a_run_short_and_an_extension_is_recorded() {
     );
 }
 
+#[test]
+fn a_resume_refuses_a_series_whose_columns_differ_and_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("old");
+    run(&run_dir, "0.2");
+    // As a run made by a version whose columns differed would have it.
+    let series_path = run_dir.join("series.csv");
+    let text = String::from_utf8(read(&series_path)).unwrap();
+    let old = text.replacen("coordination_repulsive", "coordination_old", 1);
+    std::fs::write(&series_path, &old).unwrap();
+    let scene = read(&run_dir.join("scene.toml"));
+    bnp()
+        .args(["run", "--quiet", "--cycles", "0.3", "--resume"])
+        .arg(&run_dir)
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("coordination_old")
+                .and(predicate::str::contains("coordination_repulsive"))
+                .and(predicate::str::contains("another version")),
+        );
+    assert_eq!(
+        read(&series_path),
+        old.as_bytes(),
+        "the series is untouched"
+    );
+    assert_eq!(
+        read(&run_dir.join("scene.toml")),
+        scene,
+        "no resume is recorded"
+    );
+}
+
 fn tiny_scene(dir: &Path) -> PathBuf {
     let scene = dir.join("tiny.toml");
     std::fs::write(

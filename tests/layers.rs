@@ -78,14 +78,15 @@ fn paths_named(module: &str, is_mod_file: bool, code: &str) -> Vec<String> {
                 continue;
             }
             let rest = &code[from..];
-            let (head, group) = match rest.find(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':')) {
-                Some(end) if rest[end..].starts_with('{') => {
-                    let close = rest[end..].find('}').map_or(rest.len(), |c| end + c);
-                    (&rest[..end], Some(&rest[end + 1..close]))
-                }
-                Some(end) => (&rest[..end], None),
-                None => (rest, None),
-            };
+            let (head, group) =
+                match rest.find(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':')) {
+                    Some(end) if rest[end..].starts_with('{') => {
+                        let close = rest[end..].find('}').map_or(rest.len(), |c| end + c);
+                        (&rest[..end], Some(&rest[end + 1..close]))
+                    }
+                    Some(end) => (&rest[..end], None),
+                    None => (rest, None),
+                };
             let join = |tail: &str| {
                 let mut p: Vec<String> = base.iter().map(|s| s.to_string()).collect();
                 p.extend(head.split("::").filter(|s| !s.is_empty()).map(String::from));
@@ -158,12 +159,18 @@ fn check(files: &BTreeMap<String, String>) -> Vec<String> {
             // dependency of the parent on them, so only edges between distinct files count.
             let parent_of_target = target.starts_with(&format!("{module}::")) && is_mod_file;
             if !parent_of_target {
-                edges.entry(module.clone()).or_default().insert(target.clone());
+                edges
+                    .entry(module.clone())
+                    .or_default()
+                    .insert(target.clone());
             }
         }
     }
     for circle in circles(&edges) {
-        problems.push(format!("files import each other in a circle: {}", circle.join(" -> ")));
+        problems.push(format!(
+            "files import each other in a circle: {}",
+            circle.join(" -> ")
+        ));
     }
     problems
 }
@@ -303,6 +310,8 @@ fn an_upward_import_and_a_circle_of_files_are_caught() {
     files
         .get_mut("contact/law.rs")
         .expect("contact/law.rs")
-        .push_str("\n/// See [`crate::engine::DemEngine`].\nconst NOTE: &str = \"crate::bench\";\n");
+        .push_str(
+            "\n/// See [`crate::engine::DemEngine`].\nconst NOTE: &str = \"crate::bench\";\n",
+        );
     assert!(check(&files).is_empty());
 }

@@ -61,6 +61,18 @@ impl Simulation {
         Ok(Simulation::of_loaded(loaded))
     }
 
+    /// The simulation of `scene` with its particles given in code instead of a packing file
+    /// (a generated bed), checked as `bnp run` checks a scene and its packing.
+    pub fn with_particles(
+        scene: &Scene,
+        particles: Vec<PackedParticle>,
+    ) -> Result<Simulation, SceneError> {
+        Ok(Simulation::of_loaded(LoadedScene::from_parts(
+            scene.clone(),
+            particles,
+        )?))
+    }
+
     /// The simulation of the scene file at `path` (as [`Scene::load`], then [`Simulation::new`]).
     pub fn load(path: impl AsRef<Path>) -> Result<Simulation, SceneError> {
         Simulation::new(&Scene::load(path)?)
