@@ -3,7 +3,7 @@
 //! `[vibration]` and its `changes`, or a live view's controls).
 
 /// The moving container: base plane and cylinder, analytic.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Container {
     /// Inner radius of the cylinder, d0.
     pub radius: f64,

@@ -15,7 +15,9 @@ pub mod surface;
 pub use drive::{Container, Drive, DriveSegment};
 pub use motion::{Motion, MotionAt, Pose};
 pub use outflow::{Outflow, Removal, SinkParams};
-pub use params::{Boundary, BoundaryParams, MotionKind, MotionParams, ParamError, ShapeKind};
+pub use params::{
+    Boundary, BoundaryParams, BoundaryRole, MotionKind, MotionParams, ParamError, ShapeKind,
+};
 pub use set::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 pub use shape::{Shape, Touch};
 pub use surface::Surface;

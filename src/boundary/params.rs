@@ -149,6 +149,21 @@ pub struct BoundaryParams {
     pub shutter: bool,
 }
 
+/// What a boundary is in contact records, the series' contact counts and the guards' messages:
+/// the paper's container's base (records `j` = -2, kind `base`, every contact a base contact,
+/// the air moving with it) or wall (`j` = -1, kind `wall`), or one of the scene's
+/// `[[boundary]]` list (`j` = -(index + 1), kind its name; the contacts from above of one
+/// moving with a vertical sine count as base contacts).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoundaryRole {
+    /// The paper's base plane.
+    Base,
+    /// The paper's cylinder wall.
+    Wall,
+    /// A `[[boundary]]` of the scene.
+    Listed,
+}
+
 /// A boundary ready for the engines: its shape, its motion, and its name.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Boundary {
@@ -160,6 +175,8 @@ pub struct Boundary {
     pub motion: Motion,
     /// Whether it is there only while `bnp prepare` settles the bed.
     pub shutter: bool,
+    /// The paper's base or wall, or a listed boundary.
+    pub role: BoundaryRole,
 }
 
 impl BoundaryParams {
@@ -344,6 +361,7 @@ impl BoundaryParams {
             shape,
             motion: self.motion.checked(&self.name, g)?,
             shutter: self.shutter,
+            role: BoundaryRole::Listed,
         })
     }
 }

@@ -2,7 +2,7 @@
 //! slots per particle, and every contact of a sphere with them in the world frame, with the
 //! boundary's velocity at the contact.
 
-use super::{Boundary, Container, Motion, MotionAt, Shape, Touch};
+use super::{Boundary, BoundaryRole, Container, Drive, Motion, MotionAt, Shape, Touch};
 use rapier3d_f64::math::Vector;
 
 /// One contact of a sphere with a boundary, in the world frame.
@@ -31,6 +31,9 @@ pub struct BoundarySet {
     pub slots: usize,
     /// Whether the shutters are in place (while `bnp prepare` settles a bed; a run has none).
     shutters_closed: bool,
+    /// The paper's container the set was made of (None: a `[[boundary]]` list), so a new
+    /// drive moves it as a whole (its still wall reaching down to the new lowest base).
+    container: Option<Container>,
 }
 
 impl BoundarySet {
@@ -47,6 +50,41 @@ impl BoundarySet {
             first_slot,
             slots,
             shutters_closed: false,
+            container: None,
+        }
+    }
+
+    /// The first history slot of boundary `index`.
+    pub fn first_slot(&self, index: usize) -> usize {
+        self.first_slot[index]
+    }
+
+    /// The boundary playing `role` (the paper's base or wall), if the set has one.
+    pub fn with_role(&self, role: BoundaryRole) -> Option<usize> {
+        self.boundaries.iter().position(|b| b.role == role)
+    }
+
+    /// The set moved by a new drive of the base: the paper's container made anew with it; a
+    /// `[[boundary]]` list has no drive to follow, so it stays.
+    pub fn with_drive(&self, drive: &Drive) -> BoundarySet {
+        match &self.container {
+            Some(c) => BoundarySet {
+                shutters_closed: self.shutters_closed,
+                ..BoundarySet::of_container(&Container {
+                    drive: drive.clone(),
+                    ..c.clone()
+                })
+            },
+            None => self.clone(),
+        }
+    }
+
+    /// The set stopped at time `t`: the paper's container back at rest (a drive stopped at a
+    /// whole period), every other boundary held where it is.
+    pub fn stopped(&self, t: f64) -> BoundarySet {
+        match self.container {
+            Some(_) => self.with_drive(&Drive::still()),
+            None => self.held_at(t),
         }
     }
 
@@ -71,7 +109,7 @@ impl BoundarySet {
         } else {
             c.wall_span(0.0)
         };
-        BoundarySet::new(vec![
+        let set = BoundarySet::new(vec![
             Boundary {
                 name: "base".into(),
                 shape: Shape::Plane {
@@ -80,6 +118,7 @@ impl BoundarySet {
                 },
                 motion: sine.clone(),
                 shutter: false,
+                role: BoundaryRole::Base,
             },
             Boundary {
                 name: "wall".into(),
@@ -92,8 +131,13 @@ impl BoundarySet {
                 },
                 motion: if c.wall_moves { sine } else { Motion::Still },
                 shutter: false,
+                role: BoundaryRole::Wall,
             },
-        ])
+        ]);
+        BoundarySet {
+            container: Some(c.clone()),
+            ..set
+        }
     }
 
     /// The set with every boundary held where it is at time `t` (a stopped drive).
@@ -132,6 +176,7 @@ impl BoundarySet {
                     rotates,
                     motion,
                     index,
+                    role: b.role,
                     first_slot,
                 }
             })
@@ -239,6 +284,8 @@ pub struct PlacedBoundary {
     pub motion: MotionAt,
     /// Its index in the scene's list.
     pub index: usize,
+    /// The paper's base or wall, or a listed boundary.
+    pub role: BoundaryRole,
     /// The first history slot of its facets.
     first_slot: usize,
 }

@@ -320,6 +320,7 @@ mod tests {
                 ramp: 0.0,
             },
             shutter: false,
+            role: crate::boundary::BoundaryRole::Listed,
         }]);
         // A quarter turn: the box about x = 1 is now about y = 1.
         let placed = &set.at(1.0)[0];

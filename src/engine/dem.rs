@@ -21,7 +21,7 @@ use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSum
 use super::world::{keep_where, ParticleSet, BASE_ID, WALL_ID};
 use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::mesh::NearTriangles;
-use crate::boundary::{BoundarySet, BoundaryTouch, Each, PlacedBoundary};
+use crate::boundary::{BoundaryRole, BoundarySet, BoundaryTouch, Each, PlacedBoundary};
 use crate::boundary::{Outflow, Removal};
 use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
@@ -42,12 +42,6 @@ const MIN_PREDICTION: f64 = 1e-9;
 /// records) are merged in the same order on any pool.
 const PARTICLE_CHUNK: usize = 256;
 
-/// The paper's container as boundaries: the base (its history slot first), then the wall.
-const BASE_BOUNDARY: usize = 0;
-/// The history slots of the base's face and the wall's lateral surface.
-const BASE_SLOT: usize = 0;
-const WALL_SLOT: usize = 1;
-
 /// Wall-clock time spent in each phase of the step since the engine was built.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PhaseTimes {
@@ -66,9 +60,6 @@ pub struct DemEngine {
     particle_law: LawParams,
     /// The law of each boundary's contacts, in the boundaries' order.
     boundary_laws: Vec<LawParams>,
-    /// Whether the boundaries are the paper's container (base, then wall), not a
-    /// `[[boundary]]` list.
-    paper_container: bool,
     /// Per boundary: whether it moves with the scene's base (a `[[boundary]]` on the vertical
     /// sine), so its upward-facing contacts are the bed's base contacts.
     floors: Vec<bool>,
@@ -535,16 +526,7 @@ impl DemEngine {
         let particles = ParticleSet::from_scene(loaded);
         let container = scene.container();
         let boundaries = scene.boundary_set(&container);
-        let paper_container = scene.boundary.is_empty();
-        let boundary_laws: Vec<LawParams> = if paper_container {
-            vec![scene.wall_law(); boundaries.boundaries.len()]
-        } else {
-            scene
-                .boundary
-                .iter()
-                .map(|b| scene.boundary_law(b))
-                .collect()
-        };
+        let boundary_laws = scene.boundary_laws();
         assert!(
             boundaries.slots <= 64,
             "a particle's touched facets are a 64-bit mask"
@@ -558,16 +540,9 @@ impl DemEngine {
                 || boundary_laws.iter().any(LawParams::has_friction),
             particle_law,
             boundary_laws,
-            paper_container,
-            floors: if paper_container {
-                vec![false; boundaries.boundaries.len()]
-            } else {
-                boundaries
-                    .boundaries
-                    .iter()
-                    .map(|b| b.motion.is_vertical_sine())
-                    .collect()
-            },
+            floors: (boundaries.boundaries.iter())
+                .map(|b| b.role == BoundaryRole::Listed && b.motion.is_vertical_sine())
+                .collect(),
             pairs: PairList::default(),
             crossing: Vec::new(),
             spare_outputs: Vec::new(),
@@ -613,15 +588,13 @@ impl DemEngine {
         let slots = engine.boundaries.slots;
         let saved = state.boundary_slots;
         // The saved slots, or a checkpoint from before per-facet histories: the paper's
-        // container's base and wall only (its rims never touch a particle).
-        let into = |k: usize| {
-            if saved == slots {
-                k
-            } else {
-                [BASE_SLOT, WALL_SLOT][k]
-            }
-        };
-        assert!(saved == slots || (saved == 2 && engine.paper_container) || saved == 0);
+        // container's base and wall, a slot each (its rims never touch a particle).
+        let before_facets = saved == 2 && engine.boundaries.with_role(BoundaryRole::Wall).is_some();
+        assert!(saved == slots || before_facets || saved == 0);
+        let first_slots: Vec<usize> = (0..engine.boundaries.boundaries.len())
+            .map(|k| engine.boundaries.first_slot(k))
+            .collect();
+        let into = |k: usize| if saved == slots { k } else { first_slots[k] };
         for (i, saved_shears) in state.boundary_shear.chunks(saved.max(1)).enumerate() {
             for (k, &shear) in saved_shears.iter().enumerate() {
                 let slot = into(k);
@@ -676,11 +649,7 @@ impl DemEngine {
     pub fn stop_vibration(&mut self) {
         self.core.container.drive = crate::boundary::Drive::still();
         // The boundaries' motions stop too (their histories stay).
-        self.boundaries = if self.paper_container {
-            BoundarySet::of_container(&self.core.container)
-        } else {
-            self.boundaries.held_at(self.core.time)
-        };
+        self.boundaries = self.boundaries.stopped(self.core.time);
     }
 
     /// Puts the scene's shutters in place (`bnp prepare` settles a silo's bed on its closed
@@ -719,7 +688,7 @@ impl DemEngine {
         let (dt, half) = (self.core.dt, 0.5 * self.core.dt);
         let (force, torque, reference) = (&self.force, &self.torque, &self.reference_positions);
         let common = self.common_displacement;
-        let bounds = bounds_now(self.paper_container, &self.core, &self.boundaries);
+        let bounds = Bounds::of_boundaries(&self.boundaries, self.core.time);
         let holding = !self.held.is_empty();
         let outflow = self.outflow;
         let inline = self.pool.is_none();
@@ -769,7 +738,7 @@ impl DemEngine {
         }
         if holding {
             self.apply_holds(self.core.time);
-            let bounds = bounds_now(self.paper_container, &self.core, &self.boundaries);
+            let bounds = Bounds::of_boundaries(&self.boundaries, self.core.time);
             let p = &self.core.particles;
             errors.extend(
                 (0..p.len())
@@ -890,17 +859,14 @@ impl DemEngine {
     }
 
     /// Gravity and damping as they act now (the paper's air moves with its base, and is
-    /// still in a `[[boundary]]` scene).
+    /// still in a `[[boundary]]` scene, which has none).
     fn drag(&self, placed: &[PlacedBoundary]) -> Drag {
         Drag {
             gravity: self.gravity,
             background: self.background_damping,
             air: self.air_damping,
-            air_velocity: if self.paper_container {
-                placed[BASE_BOUNDARY].motion.velocity_at(Vector::ZERO)
-            } else {
-                Vector::ZERO
-            },
+            air_velocity: (placed.iter().find(|b| b.role == BoundaryRole::Base))
+                .map_or(Vector::ZERO, |base| base.motion.velocity_at(Vector::ZERO)),
         }
     }
 
@@ -956,7 +922,6 @@ impl DemEngine {
         let pass = ParticlePass {
             walls: BoundariesAt {
                 laws: &self.boundary_laws,
-                paper_container: self.paper_container,
                 floors: &self.floors,
                 placed,
                 rotations: self.rotations,
@@ -1051,20 +1016,6 @@ impl DemEngine {
     }
 }
 
-/// Where a particle centre may be at the core's time: inside the paper's container, or on
-/// every boundary's side (a free function: it borrows only the fields it reads).
-fn bounds_now<'a>(
-    paper_container: bool,
-    core: &EngineCore,
-    boundaries: &'a BoundarySet,
-) -> Bounds<'a> {
-    if paper_container {
-        Bounds::at(&core.container, core.time)
-    } else {
-        Bounds::of_boundaries(boundaries, core.time)
-    }
-}
-
 /// What one task of the pair or the particle pass reports.
 #[derive(Default)]
 struct ChunkOutput {
@@ -1115,8 +1066,6 @@ impl MeshNearLists {
 struct BoundariesAt<'a> {
     /// Each boundary's law.
     laws: &'a [LawParams],
-    /// The paper's container (base, then wall) rather than a `[[boundary]]` list.
-    paper_container: bool,
     /// Per boundary: whether it moves with the base (its upward contacts are base contacts).
     floors: &'a [bool],
     /// The boundaries where they are at this time.
@@ -1153,10 +1102,10 @@ impl BoundariesAt<'_> {
         let mut record_owners = Vec::new();
         base_force_z.fill(0.0);
         for boundary in &self.placed {
-            let kind = match (self.paper_container, boundary.index) {
-                (true, BASE_BOUNDARY) => ContactKind::Base,
-                (true, _) => ContactKind::Wall,
-                (false, _) => ContactKind::Boundary,
+            let kind = match boundary.role {
+                BoundaryRole::Base => ContactKind::Base,
+                BoundaryRole::Wall => ContactKind::Wall,
+                BoundaryRole::Listed => ContactKind::Boundary,
             };
             let (x, a) = (&p.position[chunk.clone()], &p.radius[chunk.clone()]);
             let near = match mesh_of[boundary.index] {
@@ -1332,11 +1281,9 @@ impl Engine for DemEngine {
 
     fn change_drive(&mut self, segment: crate::boundary::DriveSegment) {
         self.core.container.drive.push(segment);
-        // The base and wall boundaries move with the container's drive (a `[[boundary]]`
-        // scene has no [vibration], so no drive to change).
-        if self.paper_container {
-            self.boundaries = BoundarySet::of_container(&self.core.container);
-        }
+        // The paper's base and wall move with the container's drive (a `[[boundary]]` scene
+        // has no [vibration], so no drive to change).
+        self.boundaries = self.boundaries.with_drive(&self.core.container.drive);
     }
 
     /// The state to checkpoint.

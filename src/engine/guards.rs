@@ -6,7 +6,7 @@
 
 use super::Engine;
 use crate::boundary::Container;
-use crate::boundary::{Boundary, BoundarySet, PlacedBoundary};
+use crate::boundary::{Boundary, BoundaryRole, BoundarySet, PlacedBoundary};
 use crate::scene::{GuardAction, LoadedScene};
 use rapier3d_f64::math::Vector;
 use std::collections::HashSet;
@@ -99,7 +99,7 @@ pub(super) struct Bounds<'a> {
     base: f64,
     wall_top: f64,
     radius_sq: f64,
-    /// A `[[boundary]]` scene's boundaries where they are (empty: the paper's container).
+    /// The boundaries where they are (empty: the paper's container as `at` gives it).
     placed: Vec<PlacedBoundary>,
     /// Their names, in the same order.
     boundaries: &'a [Boundary],
@@ -119,7 +119,8 @@ impl Bounds<'static> {
 }
 
 impl<'a> Bounds<'a> {
-    /// The bounds of a `[[boundary]]` scene: each boundary's side, where it is at `time`.
+    /// The bounds of a set of boundaries: each boundary's side, where it is at `time` (the
+    /// paper's base and wall report a particle fallen through or escaped, as `at` does).
     pub(super) fn of_boundaries(set: &'a BoundarySet, time: f64) -> Bounds<'a> {
         Bounds {
             time,
@@ -139,11 +140,24 @@ impl<'a> Bounds<'a> {
             return Err(EngineError::NonFinite { id, time });
         }
         if let Some(b) = self.placed.iter().find(|b| !b.holds(x)) {
-            return Err(EngineError::WentThrough {
-                id,
-                time,
-                boundary: self.boundaries[b.index].name.clone(),
-                x: x.to_array(),
+            return Err(match b.role {
+                BoundaryRole::Base => EngineError::FellThrough {
+                    id,
+                    time,
+                    z: x.z,
+                    base: b.motion.pose.translation.z,
+                },
+                BoundaryRole::Wall => EngineError::Escaped {
+                    id,
+                    time,
+                    r: x.x.hypot(x.y),
+                },
+                BoundaryRole::Listed => EngineError::WentThrough {
+                    id,
+                    time,
+                    boundary: self.boundaries[b.index].name.clone(),
+                    x: x.to_array(),
+                },
             });
         }
         if x.z < self.base {

@@ -4,6 +4,7 @@
 
 use super::{DriveChange, Scene};
 use crate::boundary::{BoundarySet, Container, Drive, DriveSegment, Motion, Outflow};
+use crate::contact::law::LawParams;
 
 impl Scene {
     /// The paper's container of this scene (base plane and cylinder), moving with its drive.
@@ -56,6 +57,15 @@ impl Scene {
             self.boundaries()
                 .expect("the boundaries were checked when the scene was loaded"),
         )
+    }
+
+    /// The law of each boundary of [`Scene::boundary_set`], in its order: `[wall]` for the
+    /// paper's base and wall, each `[[boundary]]`'s overrides of it.
+    pub fn boundary_laws(&self) -> Vec<LawParams> {
+        if self.boundary.is_empty() {
+            return vec![self.wall_law(); 2];
+        }
+        self.boundary.iter().map(|b| self.boundary_law(b)).collect()
     }
 
     /// The scene's `[sink]` as an outflow (None without one).
