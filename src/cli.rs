@@ -97,7 +97,7 @@ pub enum Command {
     /// on every core, resumable; `--slurm` writes a job array instead; `collect` sums it up.
     Sweep(SweepArgs),
     /// A run's metrics from its series: rise cycle and rate, final height, first arrival,
-    /// coordination on the base and in flight, take-off and landing phases (README).
+    /// coordination on the base and in flight, take-off and landing phases (docs/sweeps.md).
     Metrics(MetricsArgs),
     /// Replay a finished run's frame file (run.frames_every) in the browser, with a time slider.
     View(ViewArgs),
@@ -162,7 +162,7 @@ fn picture_size(text: &str) -> Result<(u32, u32), String> {
 pub struct SweepArgs {
     #[command(subcommand)]
     pub command: Option<SweepCommand>,
-    /// Sweep file: a scene plus a [sweep] table (README, "Sweeps and scripting").
+    /// Sweep file: a scene plus a [sweep] table (docs/sweeps.md).
     #[arg(required = true)]
     pub file: Option<PathBuf>,
     /// Where the case directories go [default: sweeps/<scene name>].
@@ -294,7 +294,7 @@ pub struct AnalyzeArgs {
 /// Options shared by commands that load a scene.
 #[derive(Debug, Args)]
 pub struct SceneArgs {
-    /// Scene file (TOML; README, "Scenes").
+    /// Scene file (TOML; docs/scene-format.md).
     pub scene: PathBuf,
     /// Override a scene key, e.g. --set contact.mu=0.1 (repeatable).
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
@@ -303,7 +303,7 @@ pub struct SceneArgs {
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Scene file (TOML; README, "Scenes"); omit with --resume.
+    /// Scene file (TOML; docs/scene-format.md); omit with --resume.
     #[arg(required_unless_present = "resume")]
     pub scene: Option<PathBuf>,
     /// Override a scene key, e.g. --set contact.mu=0.1 (repeatable).
@@ -341,7 +341,7 @@ pub struct RunArgs {
     /// No progress bar (for logs).
     #[arg(long)]
     pub quiet: bool,
-    /// Serve a live view of the run (README, "Teaching"); the URL is the first line printed,
+    /// Serve a live view of the run (docs/teaching.md); the URL is the first line printed,
     /// and the page stays up after the run until Ctrl-C.
     #[arg(long)]
     pub view: bool,

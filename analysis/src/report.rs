@@ -1,4 +1,4 @@
-//! The whole analysis of one snapshot, as the JSON object of README "Analysing a snapshot", a Table II-style
+//! The whole analysis of one snapshot, as the JSON object of docs/analysis.md, a Table II-style
 //! summary, and CSV tables.
 
 use crate::correlation::{force_correlations_by_level, Correlation, CorrelationParams};

@@ -1,6 +1,6 @@
 //! The contact-force stream: every contact (ids, normal, overlap, F_n, F_t, force vector,
 //! point) and every particle (id, radius, position) of chosen steps, in one binary file with
-//! an index by time beside it, for other tools and for `bnp analyze RUN`. The layout (README,
+//! an index by time beside it, for other tools and for `bnp analyze RUN`. The layout (docs/analysis.md,
 //! "The contact stream") is defined here once, for the writer and the reader.
 //!
 //! `contacts.bin`: the header (`STREAM_MAGIC`, version u64), then frames. A frame: its header

@@ -211,7 +211,7 @@ fn analyze(
     row
 }
 
-/// The header of `analysis.csv` for `passes` MST passes (units: README, "Outputs").
+/// The header of `analysis.csv` for `passes` MST passes (units: docs/analysis.md).
 pub fn header(passes: usize) -> Vec<String> {
     let mut names: Vec<String> = [
         "t",

@@ -69,7 +69,7 @@ impl ImpulseEngine {
             let omega = (law.kn / m_eff).sqrt();
             // The law's damping ratio. rapier's damping gives no bounce (restitution does);
             // zeta = 1 or rapier's 10 moved the quick trade-off's errors both ways, none
-            // better throughout (README, "How impulse mode works").
+            // better throughout (docs/modes.md).
             let damping_ratio = law.gamma_n / (2.0 * omega);
             (
                 SpringCoefficients::new(omega / (2.0 * std::f64::consts::PI), damping_ratio),

@@ -1,5 +1,5 @@
 //! The view's frames: what the page draws of one step, in one compact binary layout for the
-//! live stream and the frame file alike (README, "Teaching"), and the run's fixed facts
+//! live stream and the frame file alike (docs/teaching.md), and the run's fixed facts
 //! (radii, species, container) that the page needs once.
 //!
 //! A frame, little-endian: `BNPV` (4 bytes), particle count n u32, chain count m u32, flags

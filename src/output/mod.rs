@@ -1,4 +1,4 @@
-//! Run outputs (README, "Outputs"): the resolved scene, `series.csv`, and particle/contact
+//! Run outputs (docs/outputs.md): the resolved scene, `series.csv`, and particle/contact
 //! snapshots. Units: lengths d0, times t0, velocities d0/t0, forces m0 g, energies m0 g d0.
 
 mod analysis_input;

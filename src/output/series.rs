@@ -90,7 +90,7 @@ impl SeriesColumn {
         }
     }
 
-    /// The unit, in reduced units (README, "Outputs").
+    /// The unit, in reduced units (docs/outputs.md).
     pub fn unit(self) -> &'static str {
         match self {
             SeriesColumn::T => "t0",
@@ -118,7 +118,7 @@ impl SeriesColumn {
 }
 
 /// One row of `series.csv`, its fields in [`SeriesColumn::ALL`]'s order. Units in the field
-/// docs (and in the README).
+/// docs (and in docs/outputs.md).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SeriesRecord {
     /// Time, t0.

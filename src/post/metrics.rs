@@ -1,5 +1,5 @@
 //! `bnp metrics RUN`: the numbers that sum up a shaken run, from its `series.csv` (definitions
-//! in README, "Sweeps and scripting"). The bed height H is twice the small spheres' initial
+//! in docs/sweeps.md). The bed height H is twice the small spheres' initial
 //! centre-of-mass height above the base (the surface of a uniform bed); "height" is above the
 //! base unless said otherwise; cycle k is the rows with k <= cycle < k + 1, and only whole
 //! cycles count.
@@ -7,7 +7,7 @@
 use crate::output::{OutputError, RunDirectory, SeriesColumn, SeriesTable};
 use serde::Serialize;
 
-/// The fraction of the bed height the large sphere must reach (README).
+/// The fraction of the bed height the large sphere must reach (docs/sweeps.md).
 pub const DEFAULT_RISE_FRACTION: f64 = 0.8;
 
 /// The series columns the metrics read, one value per row.
@@ -238,7 +238,7 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
 }
 
 impl RunMetrics {
-    /// The unit of the metric `name` (README, "Sweeps and scripting"); empty for a count.
+    /// The unit of the metric `name` (docs/sweeps.md); empty for a count.
     pub fn unit(name: &str) -> &'static str {
         match name {
             "bed_height" | "final_height_above_com" => "d0",

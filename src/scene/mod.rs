@@ -1,4 +1,4 @@
-//! Scenes: the TOML format of README "Scenes" with Table I defaults, `--set` overrides,
+//! Scenes: the TOML format of docs/scene-format.md with Table I defaults, `--set` overrides,
 //! resolution of derived defaults (kt, dt) and validation that names the key path.
 
 mod intervals;
@@ -77,7 +77,7 @@ impl From<crate::boundary::ParamError> for SceneError {
 /// pass through (the engines' guard stops the run there).
 pub const OVERLAP_LIMIT: f64 = 0.5;
 
-/// How contacts are resolved (README, "How `dem` mode works" and "How `impulse` mode works").
+/// How contacts are resolved (docs/modes.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
@@ -211,7 +211,7 @@ pub struct RunParams {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub analyze_every: Option<Interval>,
     /// Parts of the in-run analysis: `networks`, `strong`, `pdf`, `mst`, `correlation`,
-    /// `length` (README, "Analysis through time").
+    /// `length` (docs/analysis.md).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub analyses: Vec<String>,
     /// Own interval of the PDF fit (default `analyze_every`).

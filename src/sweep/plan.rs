@@ -137,7 +137,7 @@ impl Sweep {
             Some(_) => return Err(invalid("`sweep` must be a table: [sweep]".into())),
             None => {
                 return Err(invalid(
-                    "no [sweep] table: a sweep file is a scene plus [sweep] with key paths and lists of values (README, \"Sweeps and scripting\")".into(),
+                    "no [sweep] table: a sweep file is a scene plus [sweep] with key paths and lists of values (docs/sweeps.md)".into(),
                 ))
             }
         };

@@ -1,4 +1,4 @@
-//! The teaching view (design §11, README "Teaching"): a page served from the binary that shows
+//! The teaching view (design §11, docs/teaching.md): a page served from the binary that shows
 //! a run live (`bnp run --view`) or replays its frame file (`bnp view`), and pictures for
 //! slides drawn without a browser (`bnp render`).
 //!
