@@ -69,10 +69,13 @@ fn options(command: &[String]) -> BTreeSet<String> {
         .lines()
         .filter_map(|l| {
             let l = l.trim_start();
-            let l = l
-                .strip_prefix("-")
-                .and_then(|l| l.split_once(", "))
-                .map_or(l, |(_, r)| r);
+            // "-h, --help": the long form after the short one.
+            let short = l.len() > 1 && l.starts_with('-') && !l.starts_with("--");
+            let l = if short {
+                l.split_once(", ").map_or(l, |(_, r)| r)
+            } else {
+                l
+            };
             l.starts_with("--").then(|| {
                 l.split(|c: char| c.is_whitespace() || c == '=' || c == '[' || c == '<')
                     .next()
@@ -96,7 +99,7 @@ fn every_command_and_option_is_in_the_commands_page() {
         let body = &text[start + heading.len()..];
         let section = &body[..body.find("\n## ").unwrap_or(body.len())];
         let listed = options(&command);
-        assert!(!listed.is_empty(), "{command:?}");
+        assert!(listed.contains("--help"), "{command:?}: {listed:?}");
         for option in listed {
             assert!(
                 section.contains(&format!("`{option}`"))
