@@ -7,10 +7,11 @@
 //! params) → [`engine`] (particles, pairs, `dem` and `impulse` steps, guards, records) →
 //! [`output`] (sinks and files) → [`run`] (the [`Simulation`] and `bnp run`) → [`post`]
 //! (metrics, comparisons, plots, the contact stream) → the tools ([`prepare`], [`lammps`],
-//! [`sweep`], [`view`], [`bench`]) → the binary.
+//! [`sweep`], [`view`], [`mod@bench`]) → the binary.
 
 #![warn(missing_docs)]
 
+#[cfg(feature = "bench")]
 pub mod bench;
 pub mod boundary;
 pub mod contact;
@@ -22,6 +23,7 @@ pub mod prepare;
 pub mod run;
 pub mod scene;
 pub mod sweep;
+#[cfg(feature = "view")]
 pub mod view;
 
 // The API a script needs, at the crate's root; the modules above hold the rest.

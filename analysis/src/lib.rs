@@ -14,6 +14,7 @@ pub mod fit;
 pub mod mst;
 pub mod network;
 pub mod pdf;
+#[cfg(feature = "plots")]
 pub mod plot;
 pub mod read;
 pub mod report;

@@ -36,6 +36,7 @@ impl Analysis {
             let path = staging.join(name);
             std::fs::write(&path, text).map_err(|e| write_err(&path, &e))?;
         }
+        #[cfg(feature = "plots")]
         crate::plot::write_plots(self, &staging)?;
         std::fs::rename(&staging, out).map_err(|e| write_err(out, &e))
     }

@@ -54,6 +54,11 @@ impl BoundarySet {
         }
     }
 
+    /// The paper's container the set was made of (None: a `[[boundary]]` list).
+    pub fn container(&self) -> Option<&Container> {
+        self.container.as_ref()
+    }
+
     /// The first history slot of boundary `index`.
     pub fn first_slot(&self, index: usize) -> usize {
         self.first_slot[index]

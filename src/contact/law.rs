@@ -38,22 +38,134 @@ impl LawParams {
     }
 }
 
-/// Kinematics of one contact at the current state.
-#[derive(Debug, Clone, Copy)]
-pub struct ContactKinematics {
-    /// Unit normal from j to i.
-    pub normal: Vector,
-    /// Overlap delta = a_i + a_j - |r_ij| (> 0 in contact), d0.
-    pub overlap: f64,
-    /// Length that scales the Hertzian factor: d = a_i + a_j, or 2 a_i for a wall.
-    pub hertz_length: f64,
-    /// m_eff = m_i m_j / (m_i + m_j), or m_i for a wall.
-    pub effective_mass: f64,
-    /// v_i - v_j (for a wall, v_i minus the wall's velocity).
-    pub relative_velocity: Vector,
-    /// a_i w_i + a_j w_j (for a wall, a_i w_i).
-    pub rolling: Vector,
+/// The arithmetic the law is written in, once: one contact in `f64` and rapier's vector
+/// ([`OneContact`]), or several contacts side by side (the dem pair pass's SIMD lanes). Every
+/// operation of an implementation must be the same correctly rounded IEEE operation as
+/// [`OneContact`]'s (no fusing, no reordering), so that every implementation gives the scalar
+/// law's bits lane by lane.
+pub trait LawNumbers {
+    /// A number (or one per lane).
+    type Real: Copy
+        + std::ops::Add<Output = Self::Real>
+        + std::ops::Sub<Output = Self::Real>
+        + std::ops::Mul<Output = Self::Real>
+        + std::ops::Div<Output = Self::Real>
+        + std::ops::Neg<Output = Self::Real>;
+    /// A vector (or one per lane).
+    type Vec3: Copy + std::ops::Add<Output = Self::Vec3> + std::ops::Sub<Output = Self::Vec3>;
+    /// A comparison's outcome (per lane).
+    type Mask: Copy;
+    /// `x` (in every lane).
+    fn splat(x: f64) -> Self::Real;
+    /// The zero vector.
+    fn zero() -> Self::Vec3;
+    /// a . b, summed x, y, z in that order.
+    fn dot(a: Self::Vec3, b: Self::Vec3) -> Self::Real;
+    /// a x b, each component as glam computes it.
+    fn cross(a: Self::Vec3, b: Self::Vec3) -> Self::Vec3;
+    /// Each component times `s`.
+    fn scale(v: Self::Vec3, s: Self::Real) -> Self::Vec3;
+    /// Each component over `s`.
+    fn div(v: Self::Vec3, s: Self::Real) -> Self::Vec3;
+    /// The square root.
+    fn sqrt(x: Self::Real) -> Self::Real;
+    /// |x|.
+    fn abs(x: Self::Real) -> Self::Real;
+    /// a > b.
+    fn greater(a: Self::Real, b: Self::Real) -> Self::Mask;
+    /// Whether any lane is set.
+    fn any(mask: Self::Mask) -> bool;
+    /// `t` where `mask` is set, else `f`.
+    fn select(mask: Self::Mask, t: Self::Real, f: Self::Real) -> Self::Real;
+    /// The same for vectors.
+    fn select3(mask: Self::Mask, t: Self::Vec3, f: Self::Vec3) -> Self::Vec3;
 }
+
+/// One contact: `f64` and rapier's (glam's) vector.
+#[derive(Debug, Clone, Copy)]
+pub struct OneContact;
+
+impl LawNumbers for OneContact {
+    type Real = f64;
+    type Vec3 = Vector;
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(x: f64) -> f64 {
+        x
+    }
+    #[inline(always)]
+    fn zero() -> Vector {
+        Vector::ZERO
+    }
+    #[inline(always)]
+    fn dot(a: Vector, b: Vector) -> f64 {
+        a.dot(b)
+    }
+    #[inline(always)]
+    fn cross(a: Vector, b: Vector) -> Vector {
+        a.cross(b)
+    }
+    #[inline(always)]
+    fn scale(v: Vector, s: f64) -> Vector {
+        v * s
+    }
+    #[inline(always)]
+    fn div(v: Vector, s: f64) -> Vector {
+        v / s
+    }
+    #[inline(always)]
+    fn sqrt(x: f64) -> f64 {
+        x.sqrt()
+    }
+    #[inline(always)]
+    fn abs(x: f64) -> f64 {
+        x.abs()
+    }
+    #[inline(always)]
+    fn greater(a: f64, b: f64) -> bool {
+        a > b
+    }
+    #[inline(always)]
+    fn any(mask: bool) -> bool {
+        mask
+    }
+    #[inline(always)]
+    fn select(mask: bool, t: f64, f: f64) -> f64 {
+        if mask {
+            t
+        } else {
+            f
+        }
+    }
+    #[inline(always)]
+    fn select3(mask: bool, t: Vector, f: Vector) -> Vector {
+        if mask {
+            t
+        } else {
+            f
+        }
+    }
+}
+
+/// Kinematics of a contact (or of one per lane) at the current state.
+#[derive(Debug, Clone, Copy)]
+pub struct Kinematics<N: LawNumbers> {
+    /// Unit normal from j to i.
+    pub normal: N::Vec3,
+    /// Overlap delta = a_i + a_j - |r_ij| (> 0 in contact), d0.
+    pub overlap: N::Real,
+    /// Length that scales the Hertzian factor: d = a_i + a_j, or 2 a_i for a wall.
+    pub hertz_length: N::Real,
+    /// m_eff = m_i m_j / (m_i + m_j), or m_i for a wall.
+    pub effective_mass: N::Real,
+    /// v_i - v_j (for a wall, v_i minus the wall's velocity).
+    pub relative_velocity: N::Vec3,
+    /// a_i w_i + a_j w_j (for a wall, a_i w_i).
+    pub rolling: N::Vec3,
+}
+
+/// Kinematics of one contact.
+pub type ContactKinematics = Kinematics<OneContact>;
 
 /// Force of one contact on particle i (the force on j is its opposite).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -73,50 +185,101 @@ impl ContactForce {
     }
 }
 
+/// The force of a contact (or of one per lane), in the law's numbers.
+#[derive(Debug, Clone, Copy)]
+pub struct ForceOf<N: LawNumbers> {
+    /// Signed normal force magnitude along the normal.
+    pub normal_magnitude: N::Real,
+    /// F_n, Eq. 5.
+    pub normal: N::Vec3,
+    /// F_t, Eq. 6 after Coulomb truncation.
+    pub tangential: N::Vec3,
+}
+
 /// Relative tangential velocity at the contact point, Eq. 3:
 /// v_t = v_ij - (v_ij . n) n - (a_i w_i + a_j w_j) x n.
-#[inline]
-pub fn tangential_velocity(k: &ContactKinematics) -> Vector {
-    let v_n = k.relative_velocity.dot(k.normal) * k.normal;
-    k.relative_velocity - v_n - k.rolling.cross(k.normal)
+#[inline(always)]
+pub fn tangential_velocity<N: LawNumbers>(k: &Kinematics<N>) -> N::Vec3 {
+    let v_n = N::scale(k.normal, N::dot(k.relative_velocity, k.normal));
+    k.relative_velocity - v_n - N::cross(k.rolling, k.normal)
 }
 
 /// The Hertzian factor f(delta/d) of Eqs. 5-6.
-#[inline]
-fn hertz_factor(params: &LawParams, k: &ContactKinematics) -> f64 {
+#[inline(always)]
+fn hertz_factor<N: LawNumbers>(params: &LawParams, k: &Kinematics<N>) -> N::Real {
     if params.hertz {
-        (k.overlap / k.hertz_length).sqrt()
+        N::sqrt(k.overlap / k.hertz_length)
     } else {
-        1.0
+        N::splat(1.0)
     }
 }
 
 /// Eq. 4: advances the tangential history u_t by v_t dt and keeps it in the current tangent
 /// plane (the rigid-rotation term), as LAMMPS does before the Coulomb check.
-#[inline]
-pub fn advance_history(shear: &mut Vector, v_t: Vector, normal: Vector, dt: f64) {
-    *shear += v_t * dt;
-    *shear -= shear.dot(normal) * normal;
+#[inline(always)]
+pub fn advance_history<N: LawNumbers>(shear: &mut N::Vec3, v_t: N::Vec3, normal: N::Vec3, dt: f64) {
+    *shear = *shear + N::scale(v_t, N::splat(dt));
+    *shear = *shear - N::scale(normal, N::dot(*shear, normal));
 }
 
 /// Eq. 5: signed magnitude of the normal force along the normal (positive pushes i away from
 /// j), f(delta/d) (kn delta - gamma_n m_eff v_n); clipped at zero when the law says so.
-#[inline]
-pub fn normal_force(params: &LawParams, k: &ContactKinematics) -> f64 {
-    let v_normal = k.relative_velocity.dot(k.normal);
-    let magnitude = hertz_factor(params, k)
-        * (params.kn * k.overlap - params.gamma_n * k.effective_mass * v_normal);
-    if params.clip_attractive && magnitude < 0.0 {
-        0.0
+#[inline(always)]
+fn normal_magnitude<N: LawNumbers>(
+    params: &LawParams,
+    k: &Kinematics<N>,
+    hertz: N::Real,
+) -> N::Real {
+    let v_normal = N::dot(k.relative_velocity, k.normal);
+    let magnitude = hertz
+        * (N::splat(params.kn) * k.overlap
+            - N::splat(params.gamma_n) * k.effective_mass * v_normal);
+    if params.clip_attractive {
+        let zero = N::splat(0.0);
+        N::select(N::greater(zero, magnitude), zero, magnitude)
     } else {
         magnitude
     }
 }
 
+/// Eq. 5 of one contact: the signed magnitude of the normal force along the normal (positive
+/// pushes i away from j), f(delta/d) (kn delta - gamma_n m_eff v_n), clipped at zero when the
+/// law says so.
+pub fn normal_force(params: &LawParams, k: &ContactKinematics) -> f64 {
+    normal_magnitude(params, k, hertz_factor(params, k))
+}
+
 /// Eq. 6 with the Coulomb limit: F_t = -f(delta/d) (kt u_t + gamma_t m_eff v_t), truncated at
 /// mu |F_n|. When truncated, the history `shear` is rescaled so that the spring alone gives
 /// |F_t| = mu |F_n| (sliding), as LAMMPS does.
-#[inline]
+#[inline(always)]
+fn coulomb_tangential<N: LawNumbers>(
+    params: &LawParams,
+    k: &Kinematics<N>,
+    (hertz, normal_magnitude): (N::Real, N::Real),
+    v_t: N::Vec3,
+    shear: &mut N::Vec3,
+) -> N::Vec3 {
+    let damping = N::scale(v_t, N::splat(params.gamma_t) * k.effective_mass);
+    let tangential = N::scale(N::scale(*shear, N::splat(params.kt)) + damping, -hertz);
+    let limit = N::splat(params.mu) * N::abs(normal_magnitude);
+    let magnitude = N::sqrt(N::dot(tangential, tangential));
+    let sliding = N::greater(magnitude, limit);
+    if !N::any(sliding) {
+        return tangential;
+    }
+    let ratio = limit / magnitude;
+    // Only a sliding contact rescales its history.
+    if params.kt > 0.0 {
+        let per_kt = N::div(damping, N::splat(params.kt));
+        let slid = N::scale(*shear + per_kt, ratio) - per_kt;
+        *shear = N::select3(sliding, slid, *shear);
+    }
+    N::select3(sliding, N::scale(tangential, ratio), tangential)
+}
+
+/// Eq. 6 with the Coulomb limit for one contact: F_t = -f(delta/d) (kt u_t + gamma_t m_eff v_t),
+/// truncated at mu |F_n|, the history rescaled when it is.
 pub fn tangential_force(
     params: &LawParams,
     k: &ContactKinematics,
@@ -124,23 +287,46 @@ pub fn tangential_force(
     v_t: Vector,
     shear: &mut Vector,
 ) -> Vector {
-    let damping = params.gamma_t * k.effective_mass * v_t;
-    let mut tangential = -hertz_factor(params, k) * (params.kt * *shear + damping);
-    let limit = params.mu * normal_magnitude.abs();
-    let magnitude = tangential.length();
-    if magnitude > limit {
-        let ratio = limit / magnitude;
-        if params.kt > 0.0 {
-            *shear = ratio * (*shear + damping / params.kt) - damping / params.kt;
-        }
-        tangential *= ratio;
-    }
-    tangential
+    coulomb_tangential(
+        params,
+        k,
+        (hertz_factor(params, k), normal_magnitude),
+        v_t,
+        shear,
+    )
 }
 
-/// Contact force of one step: Eq. 5, then Eqs. 3, 4 and 6, advancing the tangential history
-/// `shear` by `dt`. `shear` must be zero at the first step of a contact; the caller forgets it
-/// when the contact ends.
+/// The law of a step, Eq. 5, then Eqs. 3, 4 and 6, advancing the tangential history `shear` by
+/// `dt`, on one contact or on several side by side: the one statement of Eqs. 3-6, which
+/// [`contact_force`] runs on one contact and the dem pair pass on four at once. `shear` must
+/// be zero at the first step of a contact; the caller forgets it when the contact ends.
+#[inline(always)]
+pub fn spring_dashpot<N: LawNumbers>(
+    params: &LawParams,
+    k: &Kinematics<N>,
+    dt: f64,
+    shear: &mut N::Vec3,
+) -> ForceOf<N> {
+    let hertz = hertz_factor(params, k);
+    let normal_magnitude = normal_magnitude(params, k, hertz);
+    let normal = N::scale(k.normal, normal_magnitude);
+    if !params.has_friction() {
+        return ForceOf {
+            normal_magnitude,
+            normal,
+            tangential: N::zero(),
+        };
+    }
+    let v_t = tangential_velocity(k);
+    advance_history::<N>(shear, v_t, k.normal, dt);
+    ForceOf {
+        normal_magnitude,
+        normal,
+        tangential: coulomb_tangential(params, k, (hertz, normal_magnitude), v_t, shear),
+    }
+}
+
+/// Contact force of one step on one contact ([`spring_dashpot`]).
 /// Always inlined: both the pair pass and the boundary pass call it per contact, and an outlined
 /// copy costs the pair loop its call overhead.
 #[inline(always)]
@@ -150,21 +336,11 @@ pub fn contact_force(
     dt: f64,
     shear: &mut Vector,
 ) -> ContactForce {
-    let normal_magnitude = normal_force(params, k);
-    let normal = normal_magnitude * k.normal;
-    if !params.has_friction() {
-        return ContactForce {
-            normal_magnitude,
-            normal,
-            tangential: Vector::ZERO,
-        };
-    }
-    let v_t = tangential_velocity(k);
-    advance_history(shear, v_t, k.normal, dt);
+    let f = spring_dashpot(params, k, dt, shear);
     ContactForce {
-        normal_magnitude,
-        normal,
-        tangential: tangential_force(params, k, normal_magnitude, v_t, shear),
+        normal_magnitude: f.normal_magnitude,
+        normal: f.normal,
+        tangential: f.tangential,
     }
 }
 

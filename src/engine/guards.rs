@@ -122,6 +122,10 @@ impl<'a> Bounds<'a> {
     /// The bounds of a set of boundaries: each boundary's side, where it is at `time` (the
     /// paper's base and wall report a particle fallen through or escaped, as `at` does).
     pub(super) fn of_boundaries(set: &'a BoundarySet, time: f64) -> Bounds<'a> {
+        if let Some(container) = set.container() {
+            // The paper's container: its analytic check, a few multiplications a particle.
+            return Bounds::at(container, time);
+        }
         Bounds {
             time,
             base: f64::NEG_INFINITY,

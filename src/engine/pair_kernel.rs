@@ -2,16 +2,18 @@
 //!
 //! Evaluated one pair at a time, the law is a chain of dependent square roots and divisions
 //! (distance, normal, tangential magnitude, Coulomb ratio): the pair loop spent most of its
-//! time waiting on it. Here the scalar law's operations (`contact::law`), in the same order,
-//! run on four independent pairs in SIMD lanes (`wide`). IEEE operations are correctly rounded
-//! lane by lane and nothing is fused or reassociated, so every force, torque and history is
-//! bitwise the scalar law's (the tests below compare them on random pairs, both laws and
-//! every switch).
+//! time waiting on it. Here the law's one statement (`contact::law::spring_dashpot`, generic
+//! over its numbers) runs on four independent pairs in SIMD lanes (`wide`): [`FourPairs`]
+//! gives it the lane-wise IEEE operations of the scalar law's, correctly rounded and never
+//! fused or reassociated, so every force, torque and history is bitwise the scalar law's (the
+//! tests below compare them on random pairs, both laws and every switch).
 
-use crate::contact::law::{ContactForce, LawParams};
+use crate::contact::law::{
+    spring_dashpot, ContactForce, ForceOf, Kinematics, LawNumbers, LawParams,
+};
 use crate::engine::ParticleSet;
 use rapier3d_f64::math::Vector;
-use wide::{f64x4, CmpGt, CmpLt};
+use wide::{f64x4, CmpGt};
 
 /// Pairs evaluated together.
 pub(super) const LANES: usize = 4;
@@ -217,59 +219,30 @@ struct PairLanes {
 }
 
 impl PairLanes {
-    /// `contact::law::contact_force` and `contact_torque` (with the kinematics of the pair
-    /// pass), operation for operation.
+    /// The kinematics of the pair pass, then the law's one statement
+    /// (`contact::law::spring_dashpot`) in four lanes, and Eq. 8 per unit radius.
     #[inline(always)]
     fn forces(&self, how: PairLaw, shear: &mut Lanes3) -> [PairOutcome; LANES] {
-        let law = how.law;
-        let splat = f64x4::splat;
-        // The kinematics.
         let contact_distance = self.radius.0 + self.radius.1;
         let distance = self.distance_sq.sqrt();
         let normal = self.r.div(distance);
         let overlap = contact_distance - distance;
-        let effective_mass = self.mass.0 * self.mass.1 / (self.mass.0 + self.mass.1);
-        let relative_velocity = self.velocity.0 - self.velocity.1;
-        let rolling = self.spin.0.scale(self.radius.0) + self.spin.1.scale(self.radius.1);
-        // Eq. 5.
-        let hertz = if law.hertz {
-            (overlap / contact_distance).sqrt()
-        } else {
-            splat(1.0)
+        let kinematics = Kinematics::<FourPairs> {
+            normal,
+            overlap,
+            hertz_length: contact_distance,
+            effective_mass: self.mass.0 * self.mass.1 / (self.mass.0 + self.mass.1),
+            relative_velocity: self.velocity.0 - self.velocity.1,
+            rolling: self.spin.0.scale(self.radius.0) + self.spin.1.scale(self.radius.1),
         };
-        let v_normal = relative_velocity.dot(normal);
-        let mut normal_magnitude =
-            hertz * (splat(law.kn) * overlap - splat(law.gamma_n) * effective_mass * v_normal);
-        if law.clip_attractive {
-            normal_magnitude = normal_magnitude
-                .cmp_lt(splat(0.0))
-                .blend(splat(0.0), normal_magnitude);
-        }
-        let normal_force = normal.scale(normal_magnitude);
-        // Eqs. 3, 4 and 6 with the Coulomb limit.
-        let mut tangential = Lanes3::splat(0.0);
-        if law.has_friction() {
-            let v_n = normal.scale(relative_velocity.dot(normal));
-            let v_t = relative_velocity - v_n - rolling.cross(normal);
-            *shear = *shear + v_t.scale(splat(how.history_dt));
-            *shear = *shear - normal.scale(shear.dot(normal));
-            let damping = v_t.scale(splat(law.gamma_t) * effective_mass);
-            tangential = (shear.scale(splat(law.kt)) + damping).scale(-hertz);
-            let limit = splat(law.mu) * normal_magnitude.abs();
-            let magnitude = tangential.dot(tangential).sqrt();
-            let sliding = magnitude.cmp_gt(limit);
-            let ratio = limit / magnitude;
-            // Only a sliding pair rescales its history (three divisions a lane).
-            if law.kt > 0.0 && sliding.any() {
-                let per_kt = damping.div(splat(law.kt));
-                let slid = (*shear + per_kt).scale(ratio) - per_kt;
-                *shear = Lanes3::blend(sliding, slid, *shear);
-            }
-            tangential = Lanes3::blend(sliding, tangential.scale(ratio), tangential);
-        }
+        let ForceOf {
+            normal_magnitude,
+            normal: normal_force,
+            tangential,
+        } = spring_dashpot(&how.law, &kinematics, how.history_dt, shear);
         // Eq. 8 per unit radius: -(1.0 n x F_t).
         let torque = if how.rotations {
-            normal.cross(tangential).scale(splat(-1.0))
+            normal.cross(tangential).scale(f64x4::splat(-1.0))
         } else {
             Lanes3::splat(0.0)
         };
@@ -286,6 +259,64 @@ impl PairLanes {
             },
             torque: torque[l],
         })
+    }
+}
+
+/// Four pairs side by side, for the law's one statement: each operation is the IEEE operation
+/// of `OneContact`'s, lane by lane.
+struct FourPairs;
+
+impl LawNumbers for FourPairs {
+    type Real = f64x4;
+    type Vec3 = Lanes3;
+    type Mask = f64x4;
+    #[inline(always)]
+    fn splat(x: f64) -> f64x4 {
+        f64x4::splat(x)
+    }
+    #[inline(always)]
+    fn zero() -> Lanes3 {
+        Lanes3::splat(0.0)
+    }
+    #[inline(always)]
+    fn dot(a: Lanes3, b: Lanes3) -> f64x4 {
+        a.dot(b)
+    }
+    #[inline(always)]
+    fn cross(a: Lanes3, b: Lanes3) -> Lanes3 {
+        a.cross(b)
+    }
+    #[inline(always)]
+    fn scale(v: Lanes3, s: f64x4) -> Lanes3 {
+        v.scale(s)
+    }
+    #[inline(always)]
+    fn div(v: Lanes3, s: f64x4) -> Lanes3 {
+        v.div(s)
+    }
+    #[inline(always)]
+    fn sqrt(x: f64x4) -> f64x4 {
+        x.sqrt()
+    }
+    #[inline(always)]
+    fn abs(x: f64x4) -> f64x4 {
+        x.abs()
+    }
+    #[inline(always)]
+    fn greater(a: f64x4, b: f64x4) -> f64x4 {
+        a.cmp_gt(b)
+    }
+    #[inline(always)]
+    fn any(mask: f64x4) -> bool {
+        mask.any()
+    }
+    #[inline(always)]
+    fn select(mask: f64x4, t: f64x4, f: f64x4) -> f64x4 {
+        mask.blend(t, f)
+    }
+    #[inline(always)]
+    fn select3(mask: f64x4, t: Lanes3, f: Lanes3) -> Lanes3 {
+        Lanes3::blend(mask, t, f)
     }
 }
 

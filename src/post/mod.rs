@@ -2,10 +2,12 @@
 //! compared, plots, the contact stream's uses, a silo's discharge, a drum's free surface, and
 //! the least-squares line several of them fit.
 
+#[cfg(feature = "plots")]
 pub mod compare;
 pub mod discharge;
 pub mod free_surface;
 pub mod line_fit;
 pub mod metrics;
+#[cfg(feature = "plots")]
 pub mod plot;
 pub mod stream;

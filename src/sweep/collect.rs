@@ -8,7 +8,7 @@ use super::runner::{read_status, CaseState};
 use super::SweepError;
 use crate::output::RunDirectory;
 use crate::post::metrics::{metrics_of_run, DEFAULT_RISE_FRACTION};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// `summary.csv` as text cells.
 #[derive(Debug, Clone, PartialEq)]
@@ -196,7 +196,13 @@ pub fn pooled(
 }
 
 /// Plots `y` against `x` of the sweep in `dir` (its `summary`) as `dir/<y>_vs_<x>.svg`.
-pub fn plot_sweep(dir: &Path, summary: &Summary, x: &str, y: &str) -> Result<PathBuf, SweepError> {
+#[cfg(feature = "plots")]
+pub fn plot_sweep(
+    dir: &Path,
+    summary: &Summary,
+    x: &str,
+    y: &str,
+) -> Result<std::path::PathBuf, SweepError> {
     let invalid = |message: String| SweepError::Invalid {
         path: dir.join(SWEEP_COPY),
         message,

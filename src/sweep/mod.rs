@@ -6,7 +6,9 @@ pub mod collect;
 pub mod plan;
 pub mod runner;
 
-pub use collect::{collect_sweep, plot_sweep, pooled, Summary};
+#[cfg(feature = "plots")]
+pub use collect::plot_sweep;
+pub use collect::{collect_sweep, pooled, Summary};
 pub use plan::{Case, Sweep, MAX_CASES_WITHOUT_YES};
 pub use runner::{
     keep_sweep_file, read_status, run_case, run_sweep, slurm_script, write_slurm_script, CaseState,
@@ -64,5 +66,6 @@ pub enum SweepError {
     Output(#[from] crate::output::OutputError),
     #[error(transparent)]
     /// A plot could not be drawn.
+    #[cfg(feature = "plots")]
     Plot(#[from] crate::post::plot::PlotError),
 }

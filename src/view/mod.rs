@@ -3,7 +3,7 @@
 //! slides drawn without a browser (`bnp render`).
 //!
 //! The run loop hands each step to a [`LiveView`] sink, which publishes a compact frame
-//! ([`frame`]) into a [`Hub`] at the display's rate; the [`ViewServer`] pushes the newest
+//! ([`crate::output::frame`]) into a [`Hub`] at the display's rate; the [`ViewServer`] pushes the newest
 //! frame to each browser on its own thread, and passes the page's controls back to the sink,
 //! which acts on the engine before the next step.
 
