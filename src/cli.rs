@@ -556,9 +556,9 @@ pub struct BenchArgs {
 }
 
 impl RunArgs {
-    /// The `--set` list with the shorthand flags appended (they win).
-    pub fn all_overrides(&self) -> Vec<String> {
-        let mut all = self.overrides.clone();
+    /// The scene keys the shorthand flags set (applied after `--set`, so they win).
+    pub fn option_keys(&self) -> Vec<String> {
+        let mut all = Vec::new();
         if let Some(c) = self.cycles {
             all.push(format!("run.cycles={c:e}"));
         }

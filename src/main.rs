@@ -4,11 +4,10 @@ mod cli;
 mod progress;
 
 use anyhow::Context;
-use bnp::run::{run_scene, RunOptions};
+use bnp::run::run_scene;
 use bnp::scene::load_scene;
-use bnp_analysis::correlation::CorrelationParams;
 use bnp_analysis::read::{read_snapshot, Format};
-use bnp_analysis::report::{analyze, AnalysisParams};
+
 use bnp_analysis::timeline::Part;
 use clap::Parser;
 use cli::{
@@ -114,32 +113,17 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
-    let (scene_path, out) = match (&args.resume, &args.scene) {
-        (Some(dir), _) => (dir.join("scene.toml"), Some(dir.clone())),
-        (None, Some(scene)) => (scene.clone(), args.out.clone()),
-        (None, None) => unreachable!("clap requires a scene unless --resume is given"),
-    };
-    if args.resume.is_some() {
-        bnp::run::check_resume_overrides(&args.overrides)?;
-    }
-    let loaded = load_scene(&scene_path, &args.all_overrides())?;
-    let vibrating = loaded.scene.counts_cycles();
-    anyhow::ensure!(
-        args.cycles.is_none() || vibrating,
-        "--cycles does nothing here: scene {} has no [vibration], so its length is run.duration; give --duration (t0)",
-        scene_path.display()
-    );
-    anyhow::ensure!(
-        args.duration.is_none() || !vibrating,
-        "--duration does nothing here: scene {} vibrates, so its length is run.cycles; give --cycles",
-        scene_path.display()
-    );
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&loaded.scene.name));
-    let options = RunOptions {
-        out,
+    let request = bnp::run::RunRequest {
+        scene: args.scene.clone(),
+        resume: args.resume.clone(),
+        overrides: args.overrides.clone(),
+        option_keys: args.option_keys(),
+        cycles_given: args.cycles.is_some(),
+        duration_given: args.duration.is_some(),
+        out: args.out.clone(),
         overwrite: args.overwrite,
-        resume: args.resume.is_some(),
     };
+    let (loaded, options) = request.resolve()?;
     let stop = stop_flag()?;
     let mut observer = ProgressBarObserver::new(
         loaded.total_steps(),
@@ -147,23 +131,24 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         args.quiet,
     );
     // The view's server outlives the run: the page shows the end until Ctrl-C.
-    let mut view_server = None;
-    if args.view && loaded.scene.sink.is_some() {
-        return Err(loaded.scene.refuse_view_of_sink("--view").into());
-    }
-    let summary = if args.view {
-        let particles = bnp::engine::ParticleSet::from_scene(&loaded);
-        let (hub, controls) = bnp::view::live_hub(&loaded.scene, &particles);
-        let server = bnp::view::ViewServer::start(args.serve.bind, args.serve.port, hub.clone())
-            .map_err(anyhow::Error::msg)?;
-        println!("{}", server.url);
-        warn_if_not_loopback(args.serve.bind);
-        view_server = Some(server);
-        let scene = bnp::run::recorded_scene(&loaded);
-        let live = bnp::view::live_sinks(hub, controls, stop.clone(), scene, args.paused);
-        bnp::run::run_scene_with(&loaded, &options, live, &stop, &mut observer)?
+    let (summary, view_server) = if args.view {
+        let serve = (args.serve.bind, args.serve.port);
+        let on_url = |url: &str| {
+            println!("{url}");
+            warn_if_not_loopback(args.serve.bind);
+        };
+        let (summary, server) = bnp::view::run_with_live_view(
+            &loaded,
+            &options,
+            serve,
+            args.paused,
+            stop.clone(),
+            &mut observer,
+            on_url,
+        )?;
+        (summary, Some(server))
     } else {
-        run_scene(&loaded, &options, &stop, &mut observer)?
+        (run_scene(&loaded, &options, &stop, &mut observer)?, None)
     };
     let dir = bnp::output::RunDirectory::open(&summary.out);
     let plots = bnp::post::plot::plot_run_directory(&dir, &dir.plots_dir(), None)?;
@@ -348,17 +333,22 @@ fn bench_in_run(args: BenchInRunArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    let params = AnalysisParams {
+    use bnp::post::analyze::{analysis_json, analyze_state, is_run_directory, AnalyzeOptions};
+    let options = AnalyzeOptions {
+        format: args.format.map(|f| match f {
+            FormatArg::Bnp => Format::Bnp,
+            FormatArg::Lammps => Format::Lammps,
+        }),
+        at: args.at,
+        lammps_columns: args.lammps_columns.clone(),
+        step: args.step,
         passes: args.passes,
         elongation: args.elongation,
-        pdf_bin_width: args.pdf_bin,
-        correlation: CorrelationParams {
-            bin_width: args.correlation_bin,
-            r_max: args.correlation_range,
-        },
+        pdf_bin: args.pdf_bin,
+        correlation_bin: args.correlation_bin,
+        correlation_range: args.correlation_range,
     };
-    let run_dir = (args.files.len() == 1 && args.files[0].is_dir()).then(|| args.files[0].clone());
-    if let (Some(run), Some(every)) = (&run_dir, args.every) {
+    if let (Some(run), Some(every)) = (is_run_directory(&args.files), args.every) {
         let parts = if args.analyses.is_empty() {
             Part::ALL.to_vec()
         } else {
@@ -371,7 +361,7 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
             .out
             .clone()
             .unwrap_or_else(|| run.join("stream_analysis"));
-        let done = bnp::post::stream::analyze_stream(run, every, &parts, &params, &out)?;
+        let done = bnp::post::stream::analyze_stream(run, every, &parts, &options.params(), &out)?;
         println!(
             "{} rows from {} frames of the contact stream: {}",
             done.rows,
@@ -386,71 +376,20 @@ fn analyze_snapshot(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let (snapshot, format) = match &run_dir {
-        Some(run) => {
-            let Some(at) = args.at else {
-                anyhow::bail!(
-                    "{} is a directory: give --at T (one frame of its contact stream) or --every K (analysis.csv of its frames)",
-                    run.display()
-                );
-            };
-            (bnp::post::stream::stream_snapshot(run, at)?.0, None)
-        }
-        None => {
-            if args.at.is_some() || args.every.is_some() {
-                anyhow::bail!("--at and --every read a run directory's contact stream; give the run directory");
-            }
-            let format = match args.format {
-                Some(FormatArg::Bnp) => Format::Bnp,
-                Some(FormatArg::Lammps) => Format::Lammps,
-                None => Format::detect(&args.files[0])?,
-            };
-            let snapshot = read_snapshot(&args.files, format, &args.lammps_columns, args.step)?;
-            (snapshot, Some(format))
-        }
-    };
-    bnp::run::resources::check_memory(
-        "this analysis's PDF and correlation bins",
-        params.binned_memory(&snapshot),
-        "use a wider --pdf-bin or --correlation-bin, or a shorter --correlation-range",
-    )
-    .map_err(anyhow::Error::msg)?;
-    let analysis = analyze(&snapshot, &params);
+    if args.every.is_some() && is_run_directory(&args.files).is_none() {
+        anyhow::bail!(
+            "--at and --every read a run directory's contact stream; give the run directory"
+        );
+    }
+    let state = analyze_state(&args.files, &options).map_err(anyhow::Error::msg)?;
     if let Some(out) = &args.out {
-        analysis.write_tables(out)?;
+        state.analysis.write_tables(out)?;
     }
     if args.json {
-        // The analysis, with what it was made from: inputs, the bnp version and every option.
-        let mut json = serde_json::to_value(&analysis)?;
-        let object = json
-            .as_object_mut()
-            .expect("an analysis serialises to an object");
-        object.insert("bnp_version".into(), env!("CARGO_PKG_VERSION").into());
-        object.insert(
-            "inputs".into(),
-            args.files
-                .iter()
-                .map(|f| f.display().to_string())
-                .collect::<Vec<_>>()
-                .into(),
-        );
-        object.insert(
-            "options".into(),
-            serde_json::json!({
-                "format": format.map_or("stream".into(), |f| format!("{f:?}").to_lowercase()),
-                "at": args.at,
-                "lammps_columns": args.lammps_columns,
-                "step": args.step,
-                "passes": args.passes,
-                "elongation": args.elongation,
-                "pdf_bin": args.pdf_bin,
-                "correlation_bin": args.correlation_bin,
-                "correlation_range": args.correlation_range,
-            }),
-        );
+        let json = analysis_json(&state, &args.files, &options);
         println!("{}", serde_json::to_string_pretty(&json)?);
     } else {
-        println!("{}", analysis.summary());
+        println!("{}", state.analysis.summary());
     }
     Ok(ExitCode::SUCCESS)
 }

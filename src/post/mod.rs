@@ -2,6 +2,7 @@
 //! compared, plots, the contact stream's uses, a silo's discharge, a drum's free surface, and
 //! the least-squares line several of them fit.
 
+pub mod analyze;
 #[cfg(feature = "plots")]
 pub mod compare;
 pub mod discharge;

@@ -45,6 +45,74 @@ pub enum RunError {
     #[error("{0}")]
     /// A resume was asked for something it cannot do.
     Resume(String),
+    #[error("{0}")]
+    /// The request does not fit the scene (a length in a unit it does not count in, a view
+    /// that cannot be served).
+    Request(String),
+}
+
+/// What `bnp run` is asked: a scene file with its overrides, or a run directory to resume,
+/// and where to write.
+#[derive(Debug, Clone, Default)]
+pub struct RunRequest {
+    /// The scene file (None with `resume`).
+    pub scene: Option<PathBuf>,
+    /// A run directory to continue from its checkpoint.
+    pub resume: Option<PathBuf>,
+    /// `key.path=value` overrides of `--set` (on a resume, only [`RESUMABLE_KEYS`]).
+    pub overrides: Vec<String>,
+    /// The keys the run's options set (`--cycles` sets `run.cycles`, `--dt` `run.dt`, ...).
+    pub option_keys: Vec<String>,
+    /// Whether the length was given in cycles (`--cycles`) or in t0 (`--duration`).
+    pub cycles_given: bool,
+    /// See `cycles_given`.
+    pub duration_given: bool,
+    /// The run directory (default `runs/<scene name>`).
+    pub out: Option<PathBuf>,
+    /// Replace an existing run in `out`.
+    pub overwrite: bool,
+}
+
+impl RunRequest {
+    /// The scene the request runs, loaded and checked, and where its run goes: a resume takes
+    /// only the overrides that change no result ([`RESUMABLE_KEYS`]), and a length in the unit
+    /// the scene does not count in is refused (it would do nothing).
+    pub fn resolve(&self) -> Result<(LoadedScene, RunOptions), RunError> {
+        let (scene_path, out) = match (&self.resume, &self.scene) {
+            (Some(dir), _) => (dir.join("scene.toml"), Some(dir.clone())),
+            (None, Some(scene)) => (scene.clone(), self.out.clone()),
+            (None, None) => {
+                return Err(RunError::Request(
+                    "give a scene file, or --resume DIR to continue a run".into(),
+                ))
+            }
+        };
+        if self.resume.is_some() {
+            check_resume_overrides(&self.overrides)?;
+        }
+        let all: Vec<String> = self
+            .overrides
+            .iter()
+            .chain(&self.option_keys)
+            .cloned()
+            .collect();
+        let loaded = crate::scene::load_scene(&scene_path, &all)?;
+        let vibrating = loaded.scene.counts_cycles();
+        let shown = scene_path.display();
+        if self.cycles_given && !vibrating {
+            return Err(RunError::Request(format!("--cycles does nothing here: scene {shown} has no [vibration], so its length is run.duration; give --duration (t0)")));
+        }
+        if self.duration_given && vibrating {
+            return Err(RunError::Request(format!("--duration does nothing here: scene {shown} vibrates, so its length is run.cycles; give --cycles")));
+        }
+        let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&loaded.scene.name));
+        let options = RunOptions {
+            out,
+            overwrite: self.overwrite,
+            resume: self.resume.is_some(),
+        };
+        Ok((loaded, options))
+    }
 }
 
 /// Options of one run beyond the scene itself.

@@ -47,6 +47,34 @@ pub fn live_sinks<'a>(
     }
 }
 
+/// `bnp run --view`: the run of `loaded` into `options.out` with a live view served on
+/// `bind:port` (`on_url` hears its URL before the first step), waiting for the page's Resume
+/// when `paused`. The server comes back with the run's summary, so the page can go on showing
+/// the end. A scene whose particles leave through a `[sink]` is refused (its frames would
+/// shrink).
+pub fn run_with_live_view(
+    loaded: &crate::scene::LoadedScene,
+    options: &crate::run::RunOptions,
+    (bind, port): (std::net::IpAddr, u16),
+    paused: bool,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    observer: &mut dyn crate::run::RunObserver,
+    on_url: impl FnOnce(&str),
+) -> Result<(crate::run::RunSummary, ViewServer), crate::run::RunError> {
+    if loaded.scene.sink.is_some() {
+        return Err(loaded.scene.refuse_view_of_sink("--view").into());
+    }
+    let particles = crate::engine::ParticleSet::from_scene(loaded);
+    let (hub, controls) = live_hub(&loaded.scene, &particles);
+    let server =
+        ViewServer::start(bind, port, hub.clone()).map_err(crate::run::RunError::Request)?;
+    on_url(&server.url);
+    let scene = crate::run::recorded_scene(loaded);
+    let live = live_sinks(hub, controls, stop.clone(), scene, paused);
+    let summary = crate::run::run_scene_with(loaded, options, live, &stop, observer)?;
+    Ok((summary, server))
+}
+
 /// The hub of a replay of the run in `dir`: its frame file, and its rise curve from
 /// `series.csv` (empty when that is missing).
 pub fn replay_hub(dir: &Path) -> Result<Arc<Hub>, String> {
