@@ -221,6 +221,27 @@ fn every_series_column_has_its_row_in_the_outputs_page() {
 }
 
 #[test]
+fn every_file_the_architecture_page_names_exists() {
+    let text = page("architecture.md");
+    let mut named = 0;
+    for piece in text.split('`').skip(1).step_by(2) {
+        let is_path = ["src/", "analysis/", "tests/", "docs/"]
+            .iter()
+            .any(|p| piece.starts_with(p))
+            && !piece.contains(' ');
+        if is_path {
+            let path = piece.trim_end_matches('/');
+            assert!(
+                root().join(path).exists(),
+                "docs/architecture.md names {piece}, which is not there"
+            );
+            named += 1;
+        }
+    }
+    assert!(named > 20, "{named} paths");
+}
+
+#[test]
 fn every_relative_link_of_the_readme_and_the_docs_reaches_a_file() {
     let mut pages = vec![root().join("README.md")];
     for entry in std::fs::read_dir(root().join("docs")).unwrap() {

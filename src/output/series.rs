@@ -548,26 +548,33 @@ mod tests {
 
     #[test]
     fn the_record_serialises_in_the_column_list_order() {
+        // Each field a different value, so a field out of place in `values` shows.
         let record = SeriesRecord {
-            t: 0.0,
-            cycle: 0.0,
-            base_z: 0.0,
+            t: 1.0,
+            cycle: 2.0,
+            base_z: 3.0,
             large_z: None,
-            large_vz: None,
-            small_com_z: 0.0,
-            small_com_vz: 0.0,
-            coordination: 0.0,
-            coordination_repulsive: 0.0,
-            contacts: 0,
-            wall_contacts: 0,
-            base_contacts: 0,
-            base_force_z: 0.0,
-            kinetic_energy: 0.0,
-            max_overlap: 0.0,
+            large_vz: Some(5.0),
+            small_com_z: 6.0,
+            small_com_vz: 7.0,
+            coordination: 8.0,
+            coordination_repulsive: 9.0,
+            contacts: 10,
+            wall_contacts: 11,
+            base_contacts: 12,
+            base_force_z: 13.0,
+            kinetic_energy: 14.0,
+            max_overlap: 15.0,
         };
         let mut writer = csv::Writer::from_writer(Vec::new());
         writer.serialize(record).unwrap();
         let text = String::from_utf8(writer.into_inner().unwrap()).unwrap();
-        assert_eq!(text.lines().next().unwrap(), SeriesColumn::header());
+        let mut lines = text.lines();
+        assert_eq!(lines.next().unwrap(), SeriesColumn::header());
+        // `values` (a script's series row) is the written row, cell for cell.
+        let written: Vec<Option<f64>> = (lines.next().unwrap().split(','))
+            .map(|c| c.parse().ok())
+            .collect();
+        assert_eq!(record.values(), written);
     }
 }
