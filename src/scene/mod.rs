@@ -52,6 +52,12 @@ pub enum SceneError {
         /// What is allowed, and the fix.
         message: String,
     },
+    #[error("the state set: {message}")]
+    /// A state a script sets is wrong (the particle's index, what is wrong).
+    State {
+        /// What is wrong, naming the particle.
+        message: String,
+    },
     #[error("packing file {path}: {message}")]
     /// The packing file is wrong.
     Packing {
@@ -700,7 +706,7 @@ impl Scene {
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
         let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse {
             path: path.to_owned(),
-            message: e.to_string(),
+            message: e.to_string().trim_end().to_string(),
         })?;
         Ok(scene.with_files_from(path))
     }
@@ -986,14 +992,14 @@ pub fn read_scene(path: &Path, overrides: &[String]) -> Result<Scene, SceneError
     }
     let mut table: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Parse {
         path: path.to_owned(),
-        message: e.to_string(),
+        message: e.to_string().trim_end().to_string(),
     })?;
     apply_overrides(&mut table, overrides)?;
     let scene: Scene = toml::Value::Table(table)
         .try_into()
         .map_err(|e: toml::de::Error| SceneError::Override {
             assignment: overrides.join(" "),
-            message: e.to_string(),
+            message: e.to_string().trim_end().to_string(),
         })?;
     Ok(scene.with_files_from(path))
 }

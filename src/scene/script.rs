@@ -42,7 +42,7 @@ impl Scene {
         apply_overrides(&mut table, std::slice::from_ref(&assignment))?;
         let edited: Scene = toml::Value::Table(table)
             .try_into()
-            .map_err(|e: toml::de::Error| override_error(e.to_string()))?;
+            .map_err(|e: toml::de::Error| override_error(e.to_string().trim_end().to_string()))?;
         *self = Scene {
             dir: std::mem::take(&mut self.dir),
             ..edited

@@ -667,8 +667,12 @@ impl Scene {
     /// where they are at `t` (the messages name each particle's index).
     pub fn check_state(&self, particles: &[PackedParticle], t: f64) -> Result<(), SceneError> {
         let index = |k: usize| format!("particle index {k}");
-        validate_particles_at(self, particles, t, (Path::new("<the set state>"), &index))
+        validate_particles_at(self, particles, t, (Path::new(""), &index))
             .map(|_| ())
+            .map_err(|e| match e {
+                SceneError::Packing { message, .. } => SceneError::State { message },
+                other => other,
+            })
     }
 }
 

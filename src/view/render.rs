@@ -90,6 +90,24 @@ pub fn render_run(dir: &Path, out: &Path, options: &RenderOptions) -> Result<Vec
     Ok(written)
 }
 
+/// Frame `k` of the run in `dir` as a PNG (negative `k` counts from the last frame, -1 the
+/// last): one picture for a notebook or a slide.
+pub fn render_png(dir: &Path, k: i64, options: &RenderOptions) -> Result<Vec<u8>, String> {
+    let mut frames = FrameFile::open(dir)?;
+    let n = frames.len() as i64;
+    let index = if k < 0 { n + k } else { k };
+    if !(0..n).contains(&index) {
+        return Err(format!(
+            "frame {k}: {} holds {n} frames (0 to {}, or -1 for the last)",
+            dir.display(),
+            n - 1
+        ));
+    }
+    let frame = frames.frame(index as usize)?;
+    let pixmap = render_frame(&frames.meta, &frame, options);
+    pixmap.encode_png().map_err(|e| e.to_string())
+}
+
 /// An animated GIF of `frames`, at 10 frames per second, looping.
 fn write_gif(path: &Path, frames: &[Pixmap]) -> Result<(), Box<dyn std::error::Error>> {
     let Some(first) = frames.first() else {
