@@ -98,8 +98,12 @@ class Run:
             for name in sorted(os.listdir(folder)):
                 if name.startswith("particles_") and name.endswith(".csv"):
                     stem = name[len("particles_"):-len(".csv")]
-                    found[float(stem)] = (os.path.join(folder, name),
-                                          os.path.join(folder, f"contacts_{stem}.csv"))
+                    try:
+                        time = float(stem)
+                    except ValueError:
+                        continue  # particles_failed.csv: the state a guard stopped the run at
+                    found[time] = (os.path.join(folder, name),
+                                   os.path.join(folder, f"contacts_{stem}.csv"))
         return found
 
     def __repr__(self):
@@ -107,15 +111,17 @@ class Run:
 
 
 def run(scene=None, out=None, cycles=None, duration=None, overwrite=False, resume=None,
-        progress=True):
+        checkpoint_every=None, progress=True):
     """What `bnp run` writes (scene.toml, series.csv, snapshots, plots) into `out` (default
-    runs/<name>), for `cycles` (a vibrating scene) or `duration` (t0, a still one); `resume`
-    continues the run in that directory from its checkpoint. Ctrl-C stops it with every file
-    valid (raising KeyboardInterrupt), and it can be resumed. Returns the `Run`."""
+    runs/<name>), for `cycles` (a vibrating scene) or `duration` (t0, a still one). With
+    `checkpoint_every` (cycles, or t0), as `--checkpoint-every`, a checkpoint is written that
+    often and at the end or a stop, and `resume` (the run directory) continues from it. Ctrl-C
+    stops it with every file valid, raising KeyboardInterrupt. Returns the `Run`."""
     show = _progress_bar("bnp run") if progress else None
     path = _bnp.run(scene=scene, out=None if out is None else os.fspath(out), cycles=cycles,
                     duration=duration, overwrite=overwrite,
-                    resume=None if resume is None else os.fspath(resume), show=show)
+                    resume=None if resume is None else os.fspath(resume),
+                    checkpoint_every=checkpoint_every, show=show)
     return Run(path)
 
 
@@ -144,8 +150,20 @@ def analyze_arrays(ids, radii, positions, i, j, fn, points, passes=5, elongation
     import numpy as np
     as_f = lambda a: np.ascontiguousarray(a, dtype=np.float64)
     as_i = lambda a: np.ascontiguousarray(a, dtype=np.int64)
-    return _bnp.analyze_arrays(as_i(ids), as_f(radii), as_f(positions).reshape(-1, 3), as_i(i),
-                               as_i(j), as_f(fn), as_f(points).reshape(-1, 3), passes, elongation)
+    return _bnp.analyze_arrays(as_i(ids), as_f(radii), _rows_of_three(as_f(positions), "positions"),
+                               as_i(i), as_i(j), as_f(fn), _rows_of_three(as_f(points), "points"),
+                               passes, elongation)
+
+
+def _rows_of_three(array, what):
+    """`array` as (N, 3) rows: an empty list is (0, 3); anything else must be (N, 3) already
+    (a (3, N) array reshaped would mix the coordinates of different rows)."""
+    if array.size == 0:
+        return array.reshape(0, 3)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise BnpError(f"{what}: an (N, 3) array is needed, got shape {array.shape}; "
+                       "stack the coordinates as columns (numpy.column_stack([x, y, z]))")
+    return array
 
 
 class Picture:

@@ -74,7 +74,7 @@ class Simulation:
         """The series.csv columns of this state."""
     def analyze(self) -> Dict[str, Any]:
         """The keys of `bnp analyze --json` for the last step's contacts."""
-    def set_state(self, positions: npt.ArrayLike, velocities: npt.ArrayLike) -> None:
+    def set_state(self, positions: npt.ArrayLike, velocities: npt.ArrayLike) -> None:  # (N, 3) each
         """(N, 3) positions (d0) and velocities (d0/t0), checked as a packing is."""
 
 class Run:
@@ -96,7 +96,7 @@ class Picture:
 def run(scene: Optional[Scene] = None, out: Optional[PathLike] = None,
         cycles: Optional[float] = None, duration: Optional[float] = None,
         overwrite: bool = False, resume: Optional[PathLike] = None,
-        progress: bool = True) -> Run: ...
+        checkpoint_every: Optional[float] = None, progress: bool = True) -> Run: ...
 def sweep(file: PathLike, out: Optional[PathLike] = None, jobs: int = 0,
           progress: bool = True) -> Dict[str, Any]: ...
 def analyze(*files: PathLike, format: Optional[str] = None, at: Optional[float] = None,

@@ -20,15 +20,18 @@ def main():
     scene = bnp.Scene.load(ROOT / "scenes" / "bnp_7601.toml")
     sim = bnp.Simulation(scene)
     sim.step(200)
-    ratios = []
+    ratios, pythons, rusts = [], [], []
     for _ in range(repeats):
         start = time.perf_counter()
         sim.step(1000)
         python = time.perf_counter() - start
         rust = sim._time_steps_in_rust(1000)
         ratios.append(python / rust)
+        pythons.append(python)
+        rusts.append(rust)
         print(f"step(1000): Python {python:.3f} s, Rust {rust:.3f} s, ratio {python / rust:.4f}")
-    print(f"median ratio {statistics.median(ratios):.4f} (Python over Rust, same steps)")
+    print(f"median ratio {statistics.median(ratios):.4f}, best over best {min(pythons) / min(rusts):.4f} "
+          "(Python over Rust, same steps; the machine's noise is the spread)")
     # The bed at rest: the state of a still container after its first steps.
     still = bnp.Scene.load(ROOT / "scenes" / "bnp_7601.toml")
     still.set("vibration.amplitude", 0.0)

@@ -51,7 +51,8 @@ fn toml_to_py(py: Python<'_>, value: &toml::Value) -> PyResult<Py<PyAny>> {
     })
 }
 
-/// A Python value written as TOML, as `--set` reads it (`0.3`, `"hertz"`, `[1, 2]`, `true`).
+/// A Python value written as TOML for `--set`'s parser: a number, a bool, a list, and a str
+/// always as a TOML string (so `"2024"` stays a name).
 fn py_to_toml_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
     if let Ok(b) = value.extract::<bool>() {
         return Ok(b.to_string());
@@ -63,20 +64,10 @@ fn py_to_toml_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
         return Ok(toml::Value::Float(f).to_string());
     }
     if let Ok(s) = value.extract::<String>() {
-        return Ok(s);
+        return Ok(toml::Value::String(s).to_string());
     }
     if let Ok(items) = value.extract::<Vec<Bound<'_, PyAny>>>() {
-        let cells: PyResult<Vec<String>> = items
-            .iter()
-            .map(|item| {
-                let text = py_to_toml_text(item)?;
-                Ok(if item.extract::<String>().is_ok() {
-                    toml::Value::String(text).to_string()
-                } else {
-                    text
-                })
-            })
-            .collect();
+        let cells: PyResult<Vec<String>> = items.iter().map(py_to_toml_text).collect();
         return Ok(format!("[{}]", cells?.join(", ")));
     }
     Err(BnpError::new_err(format!(
@@ -189,10 +180,15 @@ impl PyScene {
 struct PySimulation {
     /// None while a call steps it with the GIL released.
     sim: Mutex<Option<bnp::Simulation>>,
+    /// The scene as it was given (its derived defaults not filled in).
+    given: bnp::Scene,
 }
 
 fn busy() -> PyErr {
-    BnpError::new_err("the simulation is stepping in another thread; wait for that call to return")
+    BnpError::new_err(
+        "the simulation is stepping in another thread (wait for that call to return), or a step \
+         failed so badly it was lost (make a new one)",
+    )
 }
 
 impl PySimulation {
@@ -227,6 +223,7 @@ impl PySimulation {
     fn new(scene: &PyScene) -> PyResult<PySimulation> {
         Ok(PySimulation {
             sim: Mutex::new(Some(bnp::Simulation::new(&scene.scene).map_err(error)?)),
+            given: scene.scene.clone(),
         })
     }
 
@@ -362,12 +359,14 @@ impl PySimulation {
         self.read(|s| s.species().into_iter().map(String::from).collect())
     }
 
-    /// The scene as it runs.
+    /// The scene the simulation was made of, as given: a copy to change and simulate anew
+    /// (its derived defaults, such as kt and dt, follow what is set; `get` gives the values
+    /// that run).
     #[getter]
-    fn scene(&self) -> PyResult<PyScene> {
-        self.read(|s| PyScene {
-            scene: s.scene().clone(),
-        })
+    fn scene(&self) -> PyScene {
+        PyScene {
+            scene: self.given.clone(),
+        }
     }
 
     /// The last step's contacts as numpy arrays: i, j (ids; the paper's wall -1, base -2, a
@@ -515,7 +514,7 @@ fn run_watched<T: Send>(
 /// continues the run in `resume` from its checkpoint. `show(steps, total, time)` hears the
 /// progress. Returns the run directory.
 #[pyfunction]
-#[pyo3(signature = (scene = None, out = None, cycles = None, duration = None, overwrite = false, resume = None, show = None))]
+#[pyo3(signature = (scene = None, out = None, cycles = None, duration = None, overwrite = false, resume = None, checkpoint_every = None, show = None))]
 #[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
@@ -525,9 +524,13 @@ fn run(
     duration: Option<f64>,
     overwrite: bool,
     resume: Option<PathBuf>,
+    checkpoint_every: Option<f64>,
     show: Option<Bound<'_, PyAny>>,
 ) -> PyResult<String> {
     let mut option_keys = Vec::new();
+    if let Some(every) = checkpoint_every {
+        option_keys.push(format!("run.checkpoint_every={every:e}"));
+    }
     if let Some(c) = cycles {
         option_keys.push(format!("run.cycles={c:e}"));
     }
@@ -653,6 +656,7 @@ fn analyze(
     elongation: f64,
 ) -> PyResult<Py<PyAny>> {
     use bnp::analysis::read::Format;
+    check_passes(passes, elongation)?;
     let format = match format {
         None => None,
         Some("bnp") => Some(Format::Bnp),
@@ -702,6 +706,7 @@ fn analyze_arrays(
     passes: usize,
     elongation: f64,
 ) -> PyResult<Py<PyAny>> {
+    check_passes(passes, elongation)?;
     let (ids, radii) = (ids.as_array(), radii.as_array());
     let x = to_vectors(&positions, "positions")?;
     let p = to_vectors(&points, "points")?;
@@ -760,6 +765,21 @@ fn analyze_arrays(
     };
     let analysis = py.detach(|| bnp::analysis::report::analyze(&snapshot, &params));
     json_to_py(py, &serde_json::to_value(&analysis).map_err(error)?)
+}
+
+/// The checks `bnp analyze` makes of `--passes` and `--elongation`.
+fn check_passes(passes: usize, elongation: f64) -> PyResult<()> {
+    if passes == 0 {
+        return Err(BnpError::new_err(
+            "passes must be at least 1 (Table II has 5)",
+        ));
+    }
+    if !(elongation > 1.0 && elongation.is_finite()) {
+        return Err(BnpError::new_err(format!(
+            "elongation must be a number above 1 (the paper's is 1.2), got {elongation}"
+        )));
+    }
+    Ok(())
 }
 
 /// Frame `frame` (-1: the last) of the run in `dir` as PNG bytes (the run needs

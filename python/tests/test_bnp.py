@@ -92,7 +92,8 @@ def test_every_error_is_the_command_lines_message(tmp_path):
     cases = [("contact.nonsense", 1), ("contact.mu", -0.5), ("run.dt", 0.01),
              ("species.huge.count", 3), ("vibration.frequency", "fast")]
     for key, value in cases:
-        text = value if isinstance(value, str) else repr(value)
+        # A Python str is a TOML string, as --set key="text" writes it.
+        text = f'"{value}"' if isinstance(value, str) else repr(value)
         cli = subprocess.run([bnp_binary(), "run", str(SMALL_BED), "--quiet",
                               "--set", f"{key}={text}", "--out", str(tmp_path / key)],
                              capture_output=True, text=True)
@@ -142,6 +143,17 @@ def test_arrays_are_copies_and_the_state_setter_is_checked():
     assert "base" in contacts["kind"] and "particle" in contacts["kind"]
     assert "Simulation(\"small_bed\": 1501 particles" in repr(sim)
     assert sim.scene.get("species.large.diameter") == 3.16
+    # The scene taken back is as given: a stiffer spring re-derives kt and dt.
+    stiffer = sim.scene
+    stiffer.set("contact.kn", 2e6)
+    assert stiffer.get("contact.kt") == pytest.approx(2e6 * 2 / 7)
+    assert stiffer.get("run.dt") < sim.dt / 3
+    stiffer.set("vibration.gamma", 6)
+    assert stiffer.get("vibration.gamma") == pytest.approx(6.0)
+    stiffer.set("name", "2024")
+    assert stiffer.name == "2024"
+    with pytest.raises(bnp.BnpError, match=r"\(N, 3\)"):
+        bnp.analyze_arrays([1, 2, 3], [0.5] * 3, np.zeros((3, 3)).T.reshape(3, 3)[:, :2], [1], [2], [1.0], [[0, 0, 0]])
 
 
 def test_stepping_releases_the_gil():

@@ -78,8 +78,15 @@ impl<'a> SeriesColumns<'a> {
         if !last.is_finite() {
             return Vec::new();
         }
-        // A row at the end of cycle k (cycle = k + 1 up to rounding) starts cycle k + 1.
-        let cycle_of = |c: f64| (c + 1e-9).floor();
+        // A row at the end of cycle k (cycle = k + 1 up to rounding) starts cycle k + 1. A run
+        // asked for whole cycles ends a fraction of a step off them (its steps are whole), so a
+        // cycle ends within a quarter of the rows' spacing (at most 1e-3 cycle) of its integer.
+        let spacing = (self.cycle.windows(2))
+            .map(|w| w[1] - w[0])
+            .filter(|d| *d > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        let tolerance = (0.25 * spacing).min(1e-3);
+        let cycle_of = |c: f64| (c + tolerance).floor();
         let whole = cycle_of(last) as usize;
         let mut ranges = Vec::with_capacity(whole);
         let mut start = 0;
@@ -324,6 +331,18 @@ mod tests {
             large_z: &c[3],
             small_com_z: &c[4],
             contacts: Some((&c[5], &c[6])),
+        }
+    }
+
+    #[test]
+    fn a_run_ending_a_fraction_of_a_step_off_its_whole_cycles_counts_them_all() {
+        // `bnp run --cycles 4` ends at round(4 T / dt) steps: a little before or after cycle 4.
+        for end in [4.0 - 8.3e-6, 4.0 + 4.7e-6] {
+            let mut data = hand_made();
+            *data[1].last_mut().unwrap() = end;
+            let m = run_metrics(&columns(&data), 0.8);
+            assert_eq!(m.cycles, 4, "the last row at cycle {end}");
+            assert_eq!(m.rise_cycle, Some(3));
         }
     }
 

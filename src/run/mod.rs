@@ -89,6 +89,16 @@ impl RunRequest {
         };
         if self.resume.is_some() {
             check_resume_overrides(&self.overrides)?;
+            // Of the options, a resume takes only the run's length and its checkpoints.
+            let lengths = ["run.cycles", "run.duration", "run.checkpoint_every"];
+            if let Some(other) = (self.option_keys.iter())
+                .map(|o| o.split_once('=').map_or(o.as_str(), |(k, _)| k))
+                .find(|k| !lengths.contains(k))
+            {
+                return Err(RunError::Resume(format!(
+                    "{other} cannot change on --resume: the run continues with the scene it started with"
+                )));
+            }
         }
         let all: Vec<String> = self
             .overrides

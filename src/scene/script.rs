@@ -43,10 +43,9 @@ impl Scene {
         let edited: Scene = toml::Value::Table(table)
             .try_into()
             .map_err(|e: toml::de::Error| override_error(e.to_string().trim_end().to_string()))?;
-        *self = Scene {
-            dir: std::mem::take(&mut self.dir),
-            ..edited
-        };
+        // A mesh file set here is relative to the scene's directory, as in the file.
+        let dir = std::mem::take(&mut self.dir);
+        *self = edited.with_files_from(&dir.join("scene.toml"));
         Ok(())
     }
 
@@ -55,6 +54,12 @@ impl Scene {
     pub fn get(&self, path: &str) -> Result<toml::Value, SceneError> {
         let mut resolved = self.clone();
         resolved.resolve_defaults();
+        if path == "vibration.gamma" {
+            // Resolving states the drive by its amplitude; its Gamma follows from it.
+            if let Some(v) = &resolved.vibration {
+                return Ok(toml::Value::Float(v.gamma_of(resolved.gravity.g)));
+            }
+        }
         let table = toml::Table::try_from(&resolved).map_err(|e| SceneError::Invalid {
             key: path.into(),
             message: e.to_string(),
