@@ -606,9 +606,16 @@ fn sweep(
     jobs: usize,
     show: Option<Bound<'_, PyAny>>,
 ) -> PyResult<Py<PyDict>> {
-    struct Quiet;
-    impl bnp::sweep::SweepObserver for Quiet {
-        fn progress(&self, _: &bnp::sweep::SweepProgress) {}
+    /// The sweep's share done, as thousandths of the whole, for the progress callback.
+    struct Share(Arc<Mutex<Shared>>);
+    impl bnp::sweep::SweepObserver for Share {
+        fn progress(&self, p: &bnp::sweep::SweepProgress) {
+            *self.0.lock().expect("progress lock") = Shared {
+                steps: (1000.0 * p.work_done).round() as u64,
+                total: 1000,
+                scene_time: p.finished as f64,
+            };
+        }
         fn case_ended(&self, _: &bnp::sweep::Case, _: &bnp::sweep::CaseStatus, _: bool) {}
     }
     let plan = bnp::sweep::Sweep::read(&file, false).map_err(error)?;
@@ -617,7 +624,7 @@ fn sweep(
     let show = show.unwrap_or(py.None().into_bound(py));
     let report = run_watched(
         py,
-        |stop, _| bnp::sweep::run_sweep(&plan, &options, stop, &Quiet),
+        |stop, observer| bnp::sweep::run_sweep(&plan, &options, stop, &Share(observer.0.clone())),
         &show,
     )?
     .map_err(error)?;

@@ -234,3 +234,20 @@ def test_a_foreign_codes_dump_is_analysed_as_the_lammps_reader_reads_it():
     result = bnp.analyze(particles, contacts, format="lammps")
     assert result["particles"] == 501 and result["networks"]["count"] >= 1
     assert result["options"]["format"] == "lammps"
+
+
+def test_a_sweep_from_python_runs_each_case_once(tmp_path):
+    sweep_file = tmp_path / "mu.toml"
+    text = SMALL_BED.read_text().replace('file = "packings/small_bed.csv"',
+                                         f'file = "{ROOT / "scenes" / "packings" / "small_bed.csv"}"')
+    sweep_file.write_text(text + '\n[sweep]\n"wall.mu" = [0.1, 0.5]\n"run.cycles" = [0.01]\n')
+    heard = []
+    first = bnp._bnp.sweep(str(sweep_file), str(tmp_path / "out"), 2,
+                           lambda done, total, finished: heard.append(done / total))
+    assert (first["finished"], first["failed"]) == (2, 0)
+    assert heard and heard[-1] == 1.0, heard
+    again = bnp.sweep(sweep_file, out=tmp_path / "out", progress=False)
+    assert (again["finished"], again["skipped"]) == (0, 2)
+    mus = sorted(bnp.Run(d).scene.get("wall.mu") for d in (tmp_path / "out").iterdir()
+                 if (d / "series.csv").exists())
+    assert mus == [0.1, 0.5]
