@@ -138,6 +138,38 @@ fn a_resume_refuses_a_series_whose_columns_differ_and_changes_nothing() {
     );
 }
 
+#[test]
+fn a_resume_that_writes_the_stream_again_keeps_the_earlier_parts_stream() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    let segment = |cycles: &str, contacts_every: &str, resume: bool| {
+        let mut cmd = bnp();
+        cmd.args(["run", "--quiet", "--cycles", cycles]);
+        cmd.args(["--set", &format!("run.contacts_every={contacts_every}")]);
+        if resume {
+            cmd.arg("--resume").arg(&run_dir);
+        } else {
+            cmd.args(["--checkpoint-every", "0.05", "--out"])
+                .arg(&run_dir)
+                .arg(small_bed());
+        }
+        cmd.assert().success();
+    };
+    segment("0.1", "500", false);
+    let stream = read(&run_dir.join("contacts.bin"));
+    assert!(stream.len() > 1000, "the first part wrote its stream");
+    // A part without the stream, then one with it again.
+    segment("0.15", "0", true);
+    segment("0.2", "500", true);
+    let after = read(&run_dir.join("contacts.bin"));
+    assert!(
+        after.len() > stream.len() && after[..stream.len()] == stream[..],
+        "the first part's stream is kept ({} bytes, now {})",
+        stream.len(),
+        after.len()
+    );
+}
+
 fn tiny_scene(dir: &Path) -> PathBuf {
     let scene = dir.join("tiny.toml");
     std::fs::write(

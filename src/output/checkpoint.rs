@@ -44,14 +44,20 @@ pub enum CheckpointError {
 pub(crate) struct Checkpointer {
     path: PathBuf,
     every: u64,
+    /// Where the outputs stood at the checkpoint a resume started from: an output this part of
+    /// the run does not write keeps its length, so a later resume that writes it again appends
+    /// to the earlier part's file instead of starting it anew.
+    base: OutputPosition,
 }
 
 impl Checkpointer {
-    /// A checkpoint every `every` steps (at least one) into `dir`.
-    pub fn new(dir: &RunDirectory, every: u64) -> Checkpointer {
+    /// A checkpoint every `every` steps (at least one) into `dir`, the outputs of a resume
+    /// standing at `base` to start with.
+    pub fn new(dir: &RunDirectory, every: u64, base: OutputPosition) -> Checkpointer {
         Checkpointer {
             path: dir.checkpoint_path(),
             every: every.max(1),
+            base,
         }
     }
 
@@ -81,7 +87,7 @@ impl Checkpointer {
 
     /// Writes the checkpoint of the engine's state now.
     fn write(&self, engine: &dyn Engine, sinks: &[Box<dyn Sink + '_>]) -> Result<(), OutputError> {
-        let mut output = OutputPosition::default();
+        let mut output = self.base;
         for sink in sinks {
             sink.save_position(&mut output)?;
         }

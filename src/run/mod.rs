@@ -217,7 +217,8 @@ pub fn run_scene_with<'a>(
     }
     let checkpointer = scene.run.checkpoint_every.map(|every| {
         let steps = (every * scene.time_unit() / sim.dt()).round() as u64;
-        Checkpointer::new(&dir, steps)
+        let base = resume_from.map_or_else(OutputPosition::default, |(p, _)| *p);
+        Checkpointer::new(&dir, steps, base)
     });
     let total_steps = loaded.total_steps();
     let progress = |sim: &Simulation| Progress {
