@@ -91,6 +91,9 @@ pub enum Command {
     },
     /// Compare runs: series differences against the first, rise times, snapshot analyses, overlay plots.
     Compare(CompareArgs),
+    /// Two states of one bed particle by particle and contact by contact: a bnp run or
+    /// snapshot, a LAMMPS dump pair, or a DEM code's CSV files with named columns.
+    Diff(DiffArgs),
     /// Plot one run, or overlay several: rise (Figs. 3, 7, 8), one cycle (Fig. 9), coordination (Fig. 10).
     Plot(PlotArgs),
     /// Run a sweep file (a scene plus [sweep]: key paths with lists, seeds) as one run per case
@@ -289,6 +292,37 @@ pub struct AnalyzeArgs {
     /// Also write CSV tables and SVG plots into this (new) directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct DiffArgs {
+    /// State A: a run directory or an exported deck's directory (with --at), a particles CSV
+    /// (its contacts_<x>.csv found beside it), or a LAMMPS `dump custom` (contacts_<x>.dump
+    /// beside it).
+    pub a: PathBuf,
+    /// State B: the same kinds.
+    pub b: PathBuf,
+    /// A's contacts file, where it is not the one beside A's particles.
+    #[arg(long)]
+    pub contacts_a: Option<PathBuf>,
+    /// B's contacts file, where it is not the one beside B's particles.
+    #[arg(long)]
+    pub contacts_b: Option<PathBuf>,
+    /// The time of a directory's snapshot or dump (cycles, or t0 without vibration).
+    #[arg(long, allow_negative_numbers = true)]
+    pub at: Option<f64>,
+    /// Names of a LAMMPS local dump's columns (`_` skips one; ftx,fty,ftz the tangential force).
+    #[arg(long, default_value = bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS)]
+    pub lammps_columns: String,
+    /// How many of the worst entries of each quantity to name.
+    #[arg(long, default_value_t = 5)]
+    pub worst: usize,
+    /// Print the result as one JSON object instead of the text.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write histograms of the differences (log10) to this SVG file.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 /// Options shared by commands that load a scene.
@@ -511,9 +545,15 @@ pub struct BenchVsLammpsArgs {
     /// Steps timed.
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
-    /// Lengths (steps) of the identical runs whose contact forces are compared.
-    #[arg(long, value_delimiter = ',', default_values_t = [10u64, 100, 1000])]
+    /// Only the agreement: no timed runs.
+    #[arg(long)]
+    pub agreement_only: bool,
+    /// Lengths (steps) of the identical runs whose states and contact forces are compared.
+    #[arg(long, value_delimiter = ',', default_values_t = [1u64, 10, 100, 1000])]
     pub short_steps: Vec<u64>,
+    /// Override a scene key of both codes' scene, e.g. --set wall.gamma_t=0 (repeatable).
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub overrides: Vec<String>,
     /// Alternating repeats; the best of each is reported.
     #[arg(long, default_value_t = 2)]
     pub repeats: usize,

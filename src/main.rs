@@ -13,7 +13,7 @@ use clap::Parser;
 use cli::{
     AnalyzeArgs, BenchAnalysisArgs, BenchArgs, BenchCommand, BenchInRunArgs, BenchScalingArgs,
     BenchStabilityArgs, BenchTradeoffArgs, BenchViewArgs, BenchVsLammpsArgs, Cli, Command,
-    CompareArgs, ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs,
+    CompareArgs, DiffArgs, ExportArgs, ExportCommand, ExportContactsArgs, FormatArg, ImportArgs,
     ImportCommand, MetricsArgs, PlotArgs, PrepareArgs, RenderArgs, RunArgs, SweepArgs,
     SweepCommand, ViewArgs,
 };
@@ -103,6 +103,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             from: ImportCommand::Lammps(args),
         } => import_lammps(args),
         Command::Compare(args) => compare(args),
+        Command::Diff(args) => diff_states(args),
         Command::Export {
             to: ExportCommand::Lammps(args),
         } => export_lammps(args),
@@ -594,11 +595,42 @@ fn compare(args: CompareArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn diff_states(args: DiffArgs) -> anyhow::Result<ExitCode> {
+    use bnp::post::diff::{read_side, DiffOptions, SideRequest};
+    let options = DiffOptions {
+        at: args.at,
+        lammps_columns: args.lammps_columns.clone(),
+    };
+    let side = |path: &PathBuf, contacts: &Option<PathBuf>| {
+        read_side(
+            &SideRequest {
+                path: path.clone(),
+                contacts: contacts.clone(),
+            },
+            &options,
+        )
+        .map_err(anyhow::Error::msg)
+    };
+    let (a, what_a) = side(&args.a, &args.contacts_a)?;
+    let (b, what_b) = side(&args.b, &args.contacts_b)?;
+    let found = bnp_analysis::diff::diff(&a, &b, args.worst);
+    if let Some(plot) = &args.plot {
+        bnp_analysis::plot::write_diff_histograms(&found, plot)?;
+    }
+    if args.json {
+        let json = serde_json::json!({ "a": what_a, "b": what_b, "diff": found });
+        println!("{}", serde_json::to_string_pretty(&json)?);
+    } else {
+        print!("A: {what_a}\nB: {what_b}\n{}", found.text());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn bench_vs_lammps(args: BenchVsLammpsArgs) -> anyhow::Result<ExitCode> {
-    let loaded = load_scene(&args.scene, &[])?;
+    let loaded = load_scene(&args.scene, &args.overrides)?;
     let report = bnp::lammps::vs_lammps::bench_vs_lammps(
         &loaded,
-        args.steps,
+        (!args.agreement_only).then_some(args.steps),
         &args.short_steps,
         args.repeats.max(1),
     )

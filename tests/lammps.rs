@@ -427,3 +427,213 @@ fn a_still_wall_around_a_shaken_base_throws_the_bed_in_lammps_as_in_bnp() {
         last["kinetic_energy"]
     );
 }
+
+/// bnp and LAMMPS from the small bed's state, `steps` steps each, bnp under LAMMPS' rule for
+/// a contact sliding with no history (`zero_history_rule`) or its own.
+fn agreement(
+    overrides: &[&str],
+    steps: &[u64],
+    zero_history_rule: bool,
+) -> (
+    bnp::scene::LoadedScene,
+    Vec<bnp::lammps::vs_lammps::AgreementRow>,
+) {
+    lmp();
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &overrides).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let rows =
+        bnp::lammps::vs_lammps::agreement(&loaded, steps, zero_history_rule, dir.path()).unwrap();
+    (loaded, rows)
+}
+
+/// Issue 30's target on a still bed: from the same state the two codes agree to round-off,
+/// every particle after 1 and 10 steps and every pair contact's forces after 1 step. (Broken
+/// on purpose, by giving the exported deck's pair style kn * (1 + 1e-9), the 1-step forces
+/// part by 1e-9 and the test fails.)
+#[test]
+fn a_still_bed_agrees_with_lammps_contact_by_contact() {
+    let (_, rows) = agreement(&["vibration.gamma=0"], &[1, 10], true);
+    let (one, ten) = (&rows[0], &rows[1]);
+    assert!(one.position() < 1e-12, "{}", one.diff.text());
+    assert!(ten.position() < 1e-9, "{}", ten.diff.text());
+    assert!(one.force() < 1e-9, "{}", one.diff.text());
+    let d = &one.diff;
+    assert!(d.contacts_matched > 2000, "{}", d.text());
+    assert!(d.contacts_only.iter().all(Vec::is_empty), "{}", d.text());
+    assert_eq!(d.particles_matched, 1501);
+}
+
+/// The one difference a shaken bed keeps, proved by its size: the deck runs in the
+/// container's frame (LAMMPS' wiggle cannot start a sine at bnp's phase), where velocity
+/// Verlet's drift misses the base's own third-order motion, so every particle sits
+/// z(t+dt) - z(t) - V dt - a dt^2 / 2 (about A omega^3 dt^3 / 6) further from the base each
+/// step: the same in every particle and growing linearly, which a free particle integrated both
+/// ways gives exactly.
+#[test]
+fn a_shaken_bed_differs_from_its_deck_by_the_frame_drift_alone() {
+    let steps = [1, 2, 10];
+    let (loaded, rows) = agreement(&[], &steps, true);
+    let dt = loaded.dt();
+    let g = loaded.scene.gravity.g;
+    let frame = |t: f64| loaded.scene.container_frame(t);
+    let base_acceleration = |t: f64| {
+        let v = loaded.scene.vibration.as_ref().unwrap();
+        let omega = 2.0 * std::f64::consts::PI * v.frequency;
+        -v.amplitude * omega * omega * (omega * t).sin()
+    };
+    // A free particle, velocity Verlet in the lab and in the container frame.
+    let (mut lab, mut lab_v) = (10.0, 0.0);
+    let (z0, v0) = frame(0.0);
+    let (mut own, mut own_v) = (10.0 - z0, -v0);
+    let mut expected = Vec::new();
+    for n in 1..=10u64 {
+        let (t0, t1) = ((n - 1) as f64 * dt, n as f64 * dt);
+        let (a0, a1) = (-g, -g);
+        lab += lab_v * dt + 0.5 * a0 * dt * dt;
+        lab_v += 0.5 * (a0 + a1) * dt;
+        let (c0, c1) = (-g - base_acceleration(t0), -g - base_acceleration(t1));
+        own += own_v * dt + 0.5 * c0 * dt * dt;
+        own_v += 0.5 * (c0 + c1) * dt;
+        expected.push((own + frame(t1).0 - lab).abs());
+    }
+    for (row, &n) in rows.iter().zip(&steps) {
+        let drift = expected[n as usize - 1];
+        let median = row.diff.particles[0].spread.median;
+        assert!(drift > 1e-12, "the drift is measurable: {drift}");
+        assert!(
+            (median / drift - 1.0).abs() < 0.01,
+            "{n} steps: median {median:e} against the frame drift {drift:e}"
+        );
+        assert!(
+            (row.position() / drift - 1.0).abs() < 0.05,
+            "{n} steps: {}",
+            row.diff.text()
+        );
+    }
+    assert!(rows[2].position() < 1e-9);
+}
+
+/// The other class, shown by its size: at t = 0 a grain sliding past the wall (the base starts
+/// at A omega) with no history gets mu |F_n| from bnp and nothing from LAMMPS' setup, for the
+/// first half kick: 1e-6 d0 apart after one step under bnp's own rule, round-off under LAMMPS'.
+#[test]
+fn the_t0_rule_for_a_sliding_contact_with_no_history_is_the_setup_difference() {
+    let (_, own) = agreement(&["vibration.gamma=0"], &[1], false);
+    let (_, lammps) = agreement(&["vibration.gamma=0"], &[1], true);
+    assert!(lammps[0].position() < 1e-12);
+    let (_, shaken_own) = agreement(&[], &[1], false);
+    assert!(
+        shaken_own[0].position() > 1e-8,
+        "bnp's rule differs where grains slide at t = 0: {}",
+        shaken_own[0].diff.text()
+    );
+    // In a still bed nothing slides at t = 0: the rules agree.
+    assert!(own[0].position() < 1e-12, "{}", own[0].diff.text());
+}
+
+/// What a user runs on their own code's output after the same deck: `bnp diff` of a bnp
+/// snapshot against the LAMMPS dump pair of the same step (moved to the lab frame) reports
+/// what the benchmark measures: every particle and every pair contact the same to round-off.
+#[test]
+fn bnp_diff_of_a_snapshot_against_the_lammps_dump_of_the_same_step() {
+    lmp();
+    let dir = tempfile::tempdir().unwrap();
+    let still = "vibration.gamma=0".to_string();
+    let loaded =
+        bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[still.clone()]).unwrap();
+    let at = 10.0 * loaded.dt() / loaded.scene.time_unit();
+    let sets = [
+        still,
+        format!("run.cycles={at}"),
+        format!("run.snapshots=[{at}]"),
+        "contact.lammps_zero_history=true".into(),
+        "run.contact_forces=\"end_of_step\"".into(),
+    ];
+    let sets: Vec<String> = sets
+        .iter()
+        .flat_map(|s| ["--set".to_string(), s.clone()])
+        .collect();
+    bnp()
+        .args(["run", "--quiet", "--out"])
+        .arg(dir.path().join("bnp"))
+        .arg("scenes/small_bed.toml")
+        .args(&sets)
+        .assert()
+        .success();
+    bnp()
+        .args(["export", "lammps", "--out"])
+        .arg(dir.path().join("deck"))
+        .arg("scenes/small_bed.toml")
+        .args(&sets)
+        .assert()
+        .success();
+    let status = std::process::Command::new(lmp())
+        .args(["-in", "in.bnp", "-log", "none", "-screen", "none"])
+        .current_dir(dir.path().join("deck"))
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let output = bnp()
+        .args(["diff", "--json", "--at", &at.to_string()])
+        .arg(dir.path().join("bnp"))
+        .arg(dir.path().join("deck"))
+        .arg("--plot")
+        .arg(dir.path().join("diff.svg"))
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let diff = &json["diff"];
+    assert_eq!(diff["particles_matched"], 1501);
+    assert!(diff["contacts_matched"].as_u64().unwrap() > 2000);
+    let largest = |list: &str, quantity: &str| {
+        let entry = (diff[list].as_array().unwrap().iter())
+            .find(|c| c["quantity"].as_str().unwrap().starts_with(quantity))
+            .unwrap_or_else(|| panic!("{quantity} compared: {diff}"));
+        entry["spread"]["max"].as_f64().unwrap()
+    };
+    assert!(largest("particles", "position") < 1e-12, "{diff}");
+    assert!(largest("particles", "velocity") < 1e-9, "{diff}");
+    assert!(largest("particles", "spin") < 1e-9, "{diff}");
+    assert!(largest("contacts", "normal") < 1e-8, "{diff}");
+    assert!(largest("contacts", "tangential") < 1e-8, "{diff}");
+    let svg = std::fs::read_to_string(dir.path().join("diff.svg")).unwrap();
+    assert!(
+        svg.contains("position (d0)") && svg.contains("<rect"),
+        "the histogram"
+    );
+    // The contacts' forces of bnp's own (applied) records are not LAMMPS' definition: their
+    // damping used the half-step velocity, and the diff sees it.
+    let applied: Vec<String> = sets
+        .iter()
+        .map(|s| s.replace("\"end_of_step\"", "\"applied\""))
+        .collect();
+    bnp()
+        .args(["run", "--quiet", "--out"])
+        .arg(dir.path().join("applied"))
+        .arg("scenes/small_bed.toml")
+        .args(&applied)
+        .assert()
+        .success();
+    let output = bnp()
+        .args(["diff", "--json", "--at", &at.to_string()])
+        .arg(dir.path().join("applied"))
+        .arg(dir.path().join("deck"))
+        .output()
+        .unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let normal = (json["diff"]["contacts"].as_array().unwrap().iter())
+        .find(|c| c["quantity"].as_str().unwrap().starts_with("normal"))
+        .unwrap()["spread"]["max"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        normal > 1e-6,
+        "applied forces differ from end-of-step ones: {normal:e}"
+    );
+}

@@ -10,6 +10,7 @@
 
 pub mod cells;
 pub mod correlation;
+pub mod diff;
 pub mod fit;
 pub mod mst;
 pub mod network;

@@ -199,3 +199,58 @@ mod tests {
         assert_eq!(runs, vec![vec![(0.5, 1.0), (1.5, 0.5)], vec![(3.5, 0.2)]]);
     }
 }
+
+/// Histograms of a diff's differences (log10, a bin per quarter decade), one panel per
+/// compared quantity, into the SVG at `path`.
+pub fn write_diff_histograms(diff: &crate::diff::Diff, path: &Path) -> Result<(), AnalysisError> {
+    let panels: Vec<&crate::diff::Compared> = diff.particles.iter().chain(&diff.contacts).collect();
+    if panels.is_empty() {
+        return Err(AnalysisError::Usage(
+            "nothing was compared, so there is nothing to plot".into(),
+        ));
+    }
+    let root = SVGBackend::new(path, (800, 260 * panels.len() as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+    for (area, compared) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
+        const BINS_PER_DECADE: f64 = 4.0;
+        let bin = |x: f64| (x * BINS_PER_DECADE).floor() as i64;
+        let mut counts = std::collections::BTreeMap::new();
+        for &x in &compared.log10 {
+            *counts.entry(bin(x)).or_insert(0usize) += 1;
+        }
+        let (lo, hi) = (
+            *counts
+                .keys()
+                .next()
+                .expect("a compared quantity has entries"),
+            *counts
+                .keys()
+                .last()
+                .expect("a compared quantity has entries"),
+        );
+        let top = counts.values().copied().max().unwrap_or(1);
+        let mut chart = ChartBuilder::on(area)
+            .caption(compared.quantity, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(
+                (lo as f64 / BINS_PER_DECADE - 0.5)..((hi + 1) as f64 / BINS_PER_DECADE + 0.5),
+                0usize..top + top / 10 + 1,
+            )
+            .map_err(|e| plot_error(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("log10 of the difference")
+            .y_desc("entries")
+            .draw()
+            .map_err(|e| plot_error(path, e))?;
+        chart
+            .draw_series(counts.iter().map(|(&k, &n)| {
+                let x0 = k as f64 / BINS_PER_DECADE;
+                Rectangle::new([(x0, 0), (x0 + 1.0 / BINS_PER_DECADE, n)], BLUE.filled())
+            }))
+            .map_err(|e| plot_error(path, e))?;
+    }
+    root.present().map_err(|e| plot_error(path, e))
+}

@@ -17,7 +17,7 @@ const LAMMPS_COLUMN_NAMES: [&str; 10] = [
     "id1", "id2", "dist", "fn", "fx", "fy", "fz", "ftx", "fty", "ftz",
 ];
 
-fn format_error(path: &Path, line: usize, message: impl Into<String>) -> AnalysisError {
+pub(crate) fn format_error(path: &Path, line: usize, message: impl Into<String>) -> AnalysisError {
     AnalysisError::Format {
         path: path.to_owned(),
         line,
@@ -25,7 +25,12 @@ fn format_error(path: &Path, line: usize, message: impl Into<String>) -> Analysi
     }
 }
 
-fn parse_number(path: &Path, line: usize, column: &str, text: &str) -> Result<f64, AnalysisError> {
+pub(crate) fn parse_number(
+    path: &Path,
+    line: usize,
+    column: &str,
+    text: &str,
+) -> Result<f64, AnalysisError> {
     let value: f64 = text.trim().parse().map_err(|_| {
         format_error(
             path,
@@ -43,7 +48,12 @@ fn parse_number(path: &Path, line: usize, column: &str, text: &str) -> Result<f6
     Ok(value)
 }
 
-fn parse_id(path: &Path, line: usize, column: &str, text: &str) -> Result<i64, AnalysisError> {
+pub(crate) fn parse_id(
+    path: &Path,
+    line: usize,
+    column: &str,
+    text: &str,
+) -> Result<i64, AnalysisError> {
     let value = parse_number(path, line, column, text)?;
     if value.fract() != 0.0 {
         return Err(format_error(
@@ -230,7 +240,7 @@ fn is_particle_file(path: &Path) -> Result<bool, AnalysisError> {
 
 /// Reads the named columns of a CSV file, and the `optional` ones (empty where absent);
 /// returns (line number, fields) per row.
-fn read_csv(
+pub(crate) fn read_csv(
     path: &Path,
     columns: &[&str],
     optional: &[&str],
@@ -423,7 +433,7 @@ pub fn parse_column_map(map: &str) -> Result<Vec<String>, AnalysisError> {
 }
 
 /// Picks the frame at `step`, or the last one.
-fn pick_frame<'a>(
+pub(crate) fn pick_frame<'a>(
     frames: &'a [DumpFrame],
     step: Option<i64>,
     path: &Path,

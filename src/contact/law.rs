@@ -29,6 +29,11 @@ pub struct LawParams {
     pub hertz: bool,
     /// Clip the normal force at zero instead of letting the dashpot pull at the end of a contact.
     pub clip_attractive: bool,
+    /// LAMMPS' rule for a contact with no history: one whose tangential history is zero and
+    /// whose trial force exceeds mu |F_n| gets no tangential force (the `shrmag == 0` branch of
+    /// its gran pair styles and `fix wall/gran`) instead of mu |F_n|. Only an evaluation that
+    /// does not advance the histories (t = 0, as LAMMPS' setup) meets such a contact.
+    pub lammps_zero_history: bool,
 }
 
 impl LawParams {
@@ -268,12 +273,21 @@ fn coulomb_tangential<N: LawNumbers>(
     if !N::any(sliding) {
         return tangential;
     }
-    let ratio = limit / magnitude;
+    let mut ratio = limit / magnitude;
+    // Under LAMMPS' rule a sliding contact with no history keeps it at zero and has no force.
+    let kept = if params.lammps_zero_history {
+        let zero = N::splat(0.0);
+        let has_history = N::greater(N::dot(*shear, *shear), zero);
+        ratio = N::select(has_history, ratio, zero);
+        has_history
+    } else {
+        sliding
+    };
     // Only a sliding contact rescales its history.
     if params.kt > 0.0 {
         let per_kt = N::div(damping, N::splat(params.kt));
         let slid = N::scale(*shear + per_kt, ratio) - per_kt;
-        *shear = N::select3(sliding, slid, *shear);
+        *shear = N::select3(sliding, N::select3(kept, slid, *shear), *shear);
     }
     N::select3(sliding, N::scale(tangential, ratio), tangential)
 }
@@ -413,6 +427,7 @@ pub(crate) mod tests {
             mu: 0.5,
             hertz: false,
             clip_attractive: false,
+            lammps_zero_history: false,
         }
     }
 
@@ -443,6 +458,44 @@ pub(crate) mod tests {
         let damping = 20.0 * 0.5 * Vector::new(5.0, 0.0, 0.0);
         let rebuilt = -(params().kt * shear + damping);
         assert!((rebuilt - f.tangential).length() < 1e-9);
+    }
+
+    /// LAMMPS' `shrmag == 0` branch: at an evaluation that does not advance the history (dt 0),
+    /// a contact sliding with no history gets no tangential force and keeps its history at
+    /// zero; bnp's own rule gives it mu |F_n|. With a history the two rules agree bit for bit.
+    #[test]
+    fn lammps_rule_frees_only_a_sliding_contact_with_no_history() {
+        let lammps = LawParams {
+            lammps_zero_history: true,
+            ..params()
+        };
+        let sliding = kinematics(Vector::new(15.0, 0.0, 0.0));
+        let coulomb = 0.5 * 2e5 * 1e-3;
+        let (mut ours, mut theirs) = (Vector::ZERO, Vector::ZERO);
+        let f = contact_force(&params(), &sliding, 0.0, &mut ours);
+        let g = contact_force(&lammps, &sliding, 0.0, &mut theirs);
+        assert!((f.tangential.length() - coulomb).abs() < 1e-12 * coulomb);
+        assert_eq!((g.tangential, theirs), (Vector::ZERO, Vector::ZERO));
+        assert_ne!(ours, Vector::ZERO, "bnp's rule rescales the history");
+        // Sticking with no history: the damping alone, under either rule.
+        let sticking = kinematics(Vector::new(1.0, 0.0, 0.0));
+        let (mut a, mut b) = (Vector::ZERO, Vector::ZERO);
+        let (f, g) = (
+            contact_force(&params(), &sticking, 0.0, &mut a),
+            contact_force(&lammps, &sticking, 0.0, &mut b),
+        );
+        assert_eq!(f.tangential, g.tangential);
+        assert_eq!(f.tangential, Vector::new(-10.0, 0.0, 0.0));
+        // Sliding with a history: the same truncation and rescaled history.
+        for dt in [0.0, 2e-4] {
+            let (mut a, mut b) = (Vector::new(1e-2, 0.0, 0.0), Vector::new(1e-2, 0.0, 0.0));
+            let (f, g) = (
+                contact_force(&params(), &sliding, dt, &mut a),
+                contact_force(&lammps, &sliding, dt, &mut b),
+            );
+            assert_eq!((f.tangential, a), (g.tangential, b));
+            assert!((f.tangential.length() - coulomb).abs() < 1e-12 * coulomb);
+        }
     }
 
     #[test]

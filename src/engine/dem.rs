@@ -27,7 +27,7 @@ use crate::contact::law::{
     contact_force, contact_torque, damping_force, normal_spring_energy, ContactKinematics,
     LawParams,
 };
-use crate::scene::LoadedScene;
+use crate::scene::{ContactForces, LoadedScene};
 use rapier3d_f64::math::Vector;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -111,6 +111,8 @@ pub struct DemEngine {
     /// None with one thread: every pass then runs inline on the stepping thread (handing
     /// each pass to a one-thread pool would cost a thread wake-up each time).
     pool: Option<Arc<rayon::ThreadPool>>,
+    /// Records hold the end-of-step forces (`run.contact_forces`), not the applied ones.
+    records_at_end_of_step: bool,
 }
 
 /// What acts on a particle besides its contacts.
@@ -565,6 +567,7 @@ impl DemEngine {
             outflow: scene.outflow(),
             packing_index: (0..n as u32).collect(),
             pool: (scene.run.threads != 1).then(|| thread_pool(scene.run.threads, "bnp-dem")),
+            records_at_end_of_step: scene.run.contact_forces == ContactForces::EndOfStep,
         }
     }
 
@@ -1240,6 +1243,31 @@ impl BoundariesAt<'_> {
 }
 
 impl DemEngine {
+    /// Replaces the step's records with the forces at the end-of-step state, histories not
+    /// advanced (what LAMMPS' `compute pair/local` reports), and leaves every force, torque
+    /// and history the step computed as it was.
+    fn record_at_end_of_step(&mut self) {
+        let applied = (
+            self.force.clone(),
+            self.torque.clone(),
+            self.pairs.clone(),
+            self.boundary_shear.clone(),
+            self.boundary_live.clone(),
+            self.base_force_z.clone(),
+            self.core.summary,
+        );
+        self.compute_forces(0.0, None);
+        (
+            self.force,
+            self.torque,
+            self.pairs,
+            self.boundary_shear,
+            self.boundary_live,
+            self.base_force_z,
+            self.core.summary,
+        ) = applied;
+    }
+
     /// One velocity-Verlet step, on the engine's pool.
     fn step_on_pool(&mut self) -> Result<(), EngineError> {
         let start = Instant::now();
@@ -1261,6 +1289,9 @@ impl DemEngine {
         self.compute_forces(self.core.dt, Some(0.5 * self.core.dt));
         if !self.held.is_empty() {
             self.apply_holds(self.core.time);
+        }
+        if self.records_at_end_of_step && self.core.recording > Recording::Off {
+            self.record_at_end_of_step();
         }
         self.times.force_law += refreshed.elapsed();
         check_after_step(self)

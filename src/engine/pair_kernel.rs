@@ -505,14 +505,20 @@ mod tests {
                 clip_attractive: true,
                 ..base
             },
+            LawParams {
+                mu: 0.05,
+                lammps_zero_history: true,
+                ..base
+            },
         ];
         let mut compared = [0usize; 2];
         for law in &laws {
-            for rotations in [true, false] {
+            // A step's evaluation, and t = 0's (histories not advanced, some of them zero).
+            for (rotations, history_dt) in [(true, 2e-4), (false, 2e-4), (true, 0.0)] {
                 let how = PairLaw {
                     law,
                     rotations,
-                    history_dt: 2e-4,
+                    history_dt,
                 };
                 // Histories from none to far past the Coulomb limit (sliding).
                 let histories: Vec<Vector> = (0..n)

@@ -110,6 +110,15 @@ fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
         }
         warnings.push("particles past the [sink] leave the box and are lost (thermo_modify lost ignore), at the next reneighbouring rather than the step they cross it; series.csv has no particles column".into());
     }
+    let friction = scene.particle_law().has_friction() || scene.wall_law().has_friction();
+    if friction && !scene.contact.lammps_zero_history {
+        warnings.push("LAMMPS' setup gives a contact that slides at t = 0 with no history no tangential force for the first half step, where bnp gives it mu |F_n|; to compare contact by contact, run bnp with contact.lammps_zero_history = true and run.contact_forces = \"end_of_step\" (docs/comparing.md)".into());
+    }
+    let moving_region = (scene.boundaries().unwrap_or_default().iter())
+        .any(|b| !matches!(b.motion, crate::boundary::Motion::Still));
+    if moving_region {
+        warnings.push("LAMMPS infers a moving region's velocity by a backward difference of its displacement (zero at step 0), where bnp uses the motion's own: contact damping at a moving [[boundary]] differs at step 0 by its whole velocity, then by about half its acceleration times dt (docs/comparing.md)".into());
+    }
     if scene.vibration.is_some() {
         warnings.push("run in the container's frame (gravity g - A omega^2 sin(omega t), walls still); dumps hold container-frame z and vz, series.csv the lab frame".into());
     }
@@ -464,7 +473,7 @@ fn write_snapshot_section(s: &mut String, loaded: &LoadedScene) {
             u64::MAX / 4
         );
         let _ = writeln!(s, "variable next_snapshot equal \"{next}\"");
-        let _ = writeln!(s, "dump particles all custom 1 particles_*.dump id type radius mass x y z vx vy vz\ndump_modify particles every v_next_snapshot first no format float %.17g");
+        let _ = writeln!(s, "dump particles all custom 1 particles_*.dump id type radius mass x y z vx vy vz omegax omegay omegaz fx fy fz tqx tqy tqz\ndump_modify particles every v_next_snapshot first no format float %.17g");
         let _ = writeln!(
             s,
             "dump contacts all local 1 contacts_*.dump c_pl[1] c_pl[2] c_pf[1] c_pf[2] c_pf[3] c_pf[4] c_pf[5] c_pf[6] c_pf[7] c_pf[8]\ndump_modify contacts every v_next_snapshot first no format float %.17g"

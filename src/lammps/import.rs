@@ -65,9 +65,6 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
     })?;
     dir.write_scene(&text)?;
     let dt = scene.run.dt.expect("resolve_defaults sets dt");
-    let (amplitude, omega) = scene.vibration.as_ref().map_or((0.0, 0.0), |v| {
-        (v.amplitude, 2.0 * std::f64::consts::PI * v.frequency)
-    });
     let mut stems = Vec::new();
     let mut dumps: Vec<(u64, PathBuf)> = std::fs::read_dir(lammps_dir)
         .map_err(|source| OutputError::Io {
@@ -88,10 +85,7 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
     dumps.sort();
     for (step, particles) in dumps {
         let t = step as f64 * dt;
-        let (base_z, base_vz) = (
-            amplitude * (omega * t).sin(),
-            amplitude * omega * (omega * t).cos(),
-        );
+        let (base_z, base_vz) = scene.container_frame(t);
         let stem = snapshot_stem(t / scene.time_unit());
         write_lab_particles(
             &particles,
@@ -152,15 +146,23 @@ fn write_lab_particles(
         column("z")?,
     );
     let (vx, vy, vz) = (column("vx")?, column("vy")?, column("vz")?);
+    // Spins where the dump has them (decks of bnp 0.1 before omegax were dumped do not).
+    let spin: Option<Vec<usize>> = ["omegax", "omegay", "omegaz"]
+        .iter()
+        .map(|name| frame.columns.iter().position(|c| c == name))
+        .collect();
     let mut text = String::from("id,species,x,y,z,radius,vx,vy,vz,wx,wy,wz\n");
     for (_, row) in &frame.rows {
         let species = scene
             .species
             .get(row[kind] as usize - 1)
             .map_or("?", |s| s.name.as_str());
+        let w = spin.as_ref().map_or(",,".to_string(), |k| {
+            format!("{:e},{:e},{:e}", row[k[0]], row[k[1]], row[k[2]])
+        });
         let _ = writeln!(
             text,
-            "{},{species},{:e},{:e},{:e},{:e},{:e},{:e},{:e},,,",
+            "{},{species},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{w}",
             row[id] as i64,
             row[x],
             row[y],

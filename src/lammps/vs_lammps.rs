@@ -1,8 +1,10 @@
 //! `bnp bench vs-lammps`: bnp `dem` and LAMMPS on the same bed, same dt and step count, in
 //! one alternating run, and how far their states are apart after a short identical run.
 
-use crate::engine::{DemEngine, Engine};
-use crate::scene::LoadedScene;
+use crate::engine::{DemEngine, Engine, Recording};
+use crate::scene::{ContactForces, LoadedScene};
+use bnp_analysis::diff::{diff, read_lammps_state, Diff, State};
+use std::fmt::Write as _;
 use std::time::Instant;
 
 /// One timing of `bnp bench vs-lammps`.
@@ -77,9 +79,10 @@ pub(crate) fn export_deck_for_steps(
 ) -> Result<(), String> {
     let mut scene = loaded.clone();
     let length = steps as f64 * loaded.dt() / scene.scene.time_unit();
-    match scene.scene.vibration {
-        Some(_) => scene.scene.run.cycles = length,
-        None => scene.scene.run.duration = length,
+    if scene.scene.counts_cycles() {
+        scene.scene.run.cycles = length;
+    } else {
+        scene.scene.run.duration = length;
     }
     scene.scene.run.series_every = length;
     scene.scene.run.snapshots = if snapshot { vec![length] } else { vec![] };
@@ -100,30 +103,53 @@ fn time_bnp(loaded: &LoadedScene, steps: u64, threads: usize) -> Result<(f64, us
     Ok((start.elapsed().as_secs_f64(), engine.threads()))
 }
 
-/// bnp `dem` and LAMMPS on the same bed, same dt and step count, alternating `repeats` times
-/// (LAMMPS with 1 and 2 processes), then the per-contact normal-force difference after a
-/// short identical run of `short_steps`.
+/// bnp `dem` and LAMMPS on the same bed, same dt and `steps` (none: no timing), alternating
+/// `repeats` times (LAMMPS with 1 and 2 processes); then how far apart the two codes are after
+/// identical runs of each of `short_runs` steps.
 pub fn bench_vs_lammps(
     loaded: &LoadedScene,
-    steps: u64,
+    steps: Option<u64>,
     short_runs: &[u64],
     repeats: usize,
 ) -> Result<String, String> {
     let dir = std::env::temp_dir().join(format!("bnp-vs-lammps-{}", std::process::id()));
-    let deck_for = |n: u64, snapshot: bool| -> Result<std::path::PathBuf, String> {
-        let out = dir.join(if snapshot { "short" } else { "timing" });
-        export_deck_for_steps(loaded, n, snapshot, &out)?;
-        Ok(out)
-    };
-    let timing_deck = deck_for(steps, false)?;
+    let mut report = format!(
+        "{} particles, dt = {:e}\n",
+        loaded.particles.len(),
+        loaded.dt()
+    );
+    if let Some(steps) = steps {
+        report.push_str(&timing(loaded, steps, repeats, &dir.join("timing"))?);
+    }
+    let rows = agreement(loaded, short_runs, true, &dir)?;
+    let own = agreement(loaded, &[1], false, &dir)?;
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = write!(
+        report,
+        "agreement after identical runs from the same state (bnp with LAMMPS' rules; differences relative to each contact's |F|; docs/comparing.md):\n{}\n\
+         with bnp's own rule at t = 0 (mu |F_n| for a contact sliding with no history, where LAMMPS' setup gives none):\n{}",
+        agreement_table(&rows, loaded.dt()),
+        agreement_table(&own, loaded.dt()),
+    );
+    Ok(report)
+}
+
+/// The timing part of [`bench_vs_lammps`]: best of `repeats` alternating runs of `steps`.
+fn timing(
+    loaded: &LoadedScene,
+    steps: u64,
+    repeats: usize,
+    deck: &std::path::Path,
+) -> Result<String, String> {
+    export_deck_for_steps(loaded, steps, false, deck)?;
     let mut timings = Vec::new();
     let mut threads = 1;
     for _ in 0..repeats {
         let (bnp_1, _) = time_bnp(loaded, steps, 1)?;
         let (bnp_all, used) = time_bnp(loaded, steps, 0)?;
         threads = used;
-        let lammps_1 = lammps_loop_time(&timing_deck, 1)?;
-        let lammps_2 = lammps_loop_time(&timing_deck, 2)?;
+        let lammps_1 = lammps_loop_time(deck, 1)?;
+        let lammps_2 = lammps_loop_time(deck, 2)?;
         timings.push(VsLammpsTiming {
             bnp_1,
             bnp_all,
@@ -135,26 +161,12 @@ pub fn bench_vs_lammps(
     let (bnp_1, bnp_all) = (best(|t| t.bnp_1), best(|t| t.bnp_all));
     let (l1, l2) = (best(|t| t.lammps_1), best(|t| t.lammps_2));
     let rate = |s: f64| steps as f64 / s;
-
-    let mut agreement = String::new();
-    for &short_steps in short_runs {
-        agreement.push_str(&force_agreement(
-            loaded,
-            &deck_for(short_steps, true)?,
-            short_steps,
-        )?);
-    }
-    let _ = std::fs::remove_dir_all(&dir);
     Ok(format!(
-        "{} particles, dt = {:e}, {steps} steps, best of {repeats} alternating runs\n\
+        "{steps} steps, best of {repeats} alternating runs\n\
          bnp dem, 1 thread    {:.1} steps/s   against LAMMPS 1 process: {:.2}\n\
          bnp dem, {threads} threads   {:.1} steps/s   against LAMMPS 1 process: {:.2}, against 2 processes: {:.2}\n\
          LAMMPS 1 process     {:.1} steps/s\n\
-         LAMMPS 2 processes   {:.1} steps/s\n\
-         per-contact agreement after identical runs from the same state:\n\
-         {agreement}",
-        loaded.particles.len(),
-        loaded.dt(),
+         LAMMPS 2 processes   {:.1} steps/s\n",
         rate(bnp_1),
         rate(bnp_1) / rate(l1),
         rate(bnp_all),
@@ -164,65 +176,150 @@ pub fn bench_vs_lammps(
         rate(l2),
     ))
 }
-/// Runs the exported deck in `deck` (one snapshot after `steps`) and bnp for as many steps;
-/// one line on how far apart their states are: each contact's overlap, and each particle's
-/// position (LAMMPS' dumped positions moved from the container frame to the lab frame).
-/// Overlaps, not dumped forces: LAMMPS' `compute pair/local` re-evaluates a force at dump time
-/// with the end-of-step velocities, while the force applied used the half-step ones, so its
-/// damping term is not the one integrated.
-fn force_agreement(
-    loaded: &LoadedScene,
-    deck: &std::path::Path,
-    steps: u64,
-) -> Result<String, String> {
-    lammps_loop_time(deck, 1)?;
-    let mut engine = DemEngine::new(loaded);
-    for _ in 0..steps {
+
+/// The scene as bnp runs it beside its deck: contact records at the end-of-step state (what
+/// LAMMPS' `compute pair/local` dumps) and, with `zero_history_rule`, LAMMPS' rule for a
+/// contact sliding with no history (what its setup evaluation meets), so that what still
+/// differs is a class of docs/comparing.md, not a definition.
+pub fn as_lammps_reports(loaded: &LoadedScene, zero_history_rule: bool) -> LoadedScene {
+    let mut scene = loaded.clone();
+    scene.scene.contact.lammps_zero_history = zero_history_rule;
+    scene.scene.run.contact_forces = ContactForces::EndOfStep;
+    scene
+}
+
+/// One row of the agreement table: bnp against LAMMPS after `steps` identical steps.
+#[derive(Debug, Clone)]
+pub struct AgreementRow {
+    /// Steps from the common state.
+    pub steps: u64,
+    /// What the diff found.
+    pub diff: Diff,
+}
+
+impl AgreementRow {
+    fn largest(&self, quantity: &str) -> f64 {
+        (self.diff.particles.iter().chain(&self.diff.contacts))
+            .find(|c| c.quantity.starts_with(quantity))
+            .map_or(f64::NAN, |c| c.spread.max)
+    }
+
+    /// The largest position difference, d0.
+    pub fn position(&self) -> f64 {
+        self.largest("position")
+    }
+
+    /// The largest contact force difference (normal or tangential), relative to |F|.
+    pub fn force(&self) -> f64 {
+        self.largest("normal").max(self.largest("tangential"))
+    }
+}
+
+/// bnp's state after `steps` steps of the scene, with its contacts as LAMMPS reports them.
+fn bnp_state(loaded: &LoadedScene, steps: u64, zero_history_rule: bool) -> Result<State, String> {
+    let mut engine = DemEngine::new(&as_lammps_reports(loaded, zero_history_rule));
+    for k in 0..steps {
+        if k + 1 == steps {
+            engine.set_recording(Recording::Full);
+        }
         engine.step().map_err(|e| e.to_string())?;
     }
-    let particles = deck.join(format!("particles_{steps}.dump"));
-    let contacts = deck.join(format!("contacts_{steps}.dump"));
-    let theirs = bnp_analysis::read::read_lammps(
-        &particles,
-        &contacts,
+    Ok(crate::post::diff::state_of(
+        engine.particles(),
+        engine.contact_records().unwrap_or(&[]),
+    ))
+}
+
+/// LAMMPS' state from the exported deck in `deck` run for `steps` steps (its one dump pair),
+/// in the lab frame.
+fn lammps_state(loaded: &LoadedScene, deck: &std::path::Path, steps: u64) -> Result<State, String> {
+    lammps_loop_time(deck, 1)?;
+    let state = read_lammps_state(
+        &deck.join(format!("particles_{steps}.dump")),
+        Some(&deck.join(format!("contacts_{steps}.dump"))),
         bnp_analysis::read::DEFAULT_LAMMPS_COLUMNS,
-        None,
+        Some(steps as i64),
     )
     .map_err(|e| e.to_string())?;
-    let base_z = engine.container().base_z(engine.time());
-    let p = engine.particles();
-    let index: std::collections::HashMap<i64, usize> =
-        p.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
-    let mut position_difference: f64 = 0.0;
-    for q in &theirs.particles {
-        let i = index[&q.id];
-        let lab =
-            rapier3d_f64::math::Vector::new(q.position[0], q.position[1], q.position[2] + base_z);
-        position_difference = position_difference.max((p.position[i] - lab).length());
+    let (z, vz) = loaded.scene.container_frame(steps as f64 * loaded.dt());
+    Ok(state.shift(z, vz))
+}
+
+/// bnp and LAMMPS from the scene's state, each run `steps` steps (for each entry of
+/// `steps`), compared particle by particle and contact by contact, bnp under LAMMPS' rule for
+/// a contact sliding with no history or (`zero_history_rule` false) its own; LAMMPS' decks are
+/// written under `dir`.
+pub fn agreement(
+    loaded: &LoadedScene,
+    steps: &[u64],
+    zero_history_rule: bool,
+    dir: &std::path::Path,
+) -> Result<Vec<AgreementRow>, String> {
+    steps
+        .iter()
+        .map(|&n| {
+            let deck = dir.join(format!("agreement_{n}"));
+            export_deck_for_steps(loaded, n, true, &deck)?;
+            let theirs = lammps_state(loaded, &deck, n)?;
+            let ours = bnp_state(loaded, n, zero_history_rule)?;
+            Ok(AgreementRow {
+                steps: n,
+                diff: diff(&ours, &theirs, 3),
+            })
+        })
+        .collect()
+}
+
+/// The agreement rows as a Markdown table, each with the growth rate of the largest position
+/// difference since the row above, and the worst entries of the first row.
+pub fn agreement_table(rows: &[AgreementRow], dt: f64) -> String {
+    let mut s = String::from(
+        "| steps | t (t0) | position, max (d0) | velocity, max (d0/t0) | spin, max (1/t0) | normal force: median, 99th pct, max | tangential force: median, 99th pct, max | contacts compared (only bnp / only LAMMPS) | growth since the row above, lambda (1/t0) |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut previous: Option<&AgreementRow> = None;
+    for row in rows {
+        let d = &row.diff;
+        // ln(d2 / d1) / (t2 - t1): chaos grows the difference as exp(lambda t) at a constant
+        // lambda, a systematic difference linearly (lambda falling as the rows lengthen).
+        let growth = previous
+            .filter(|p| p.position() > 0.0 && row.position() > 0.0)
+            .map_or("-".to_string(), |p| {
+                let rate =
+                    (row.position() / p.position()).ln() / ((row.steps - p.steps) as f64 * dt);
+                format!("{rate:.1}")
+            });
+        previous = Some(row);
+        let find =
+            |q: &str| (d.particles.iter().chain(&d.contacts)).find(|c| c.quantity.starts_with(q));
+        let max = |q: &str| find(q).map_or("-".to_string(), |c| format!("{:.2e}", c.spread.max));
+        let spread = |q: &str| {
+            find(q).map_or("-".to_string(), |c| {
+                let s = c.spread;
+                format!("{:.1e}, {:.1e}, {:.1e}", s.median, s.p99, s.max)
+            })
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {:.4} | {} | {} | {} | {} | {} | {} ({} / {}) | {growth} |",
+            row.steps,
+            row.steps as f64 * dt,
+            max("position"),
+            max("velocity"),
+            max("spin"),
+            spread("normal"),
+            spread("tangential"),
+            d.contacts_matched,
+            d.contacts_only[0].len(),
+            d.contacts_only[1].len()
+        );
     }
-    let mut differences = Vec::new();
-    for c in &theirs.contacts {
-        let (a, b) = (&theirs.particles[c.i], &theirs.particles[c.j]);
-        let separation = rapier3d_f64::math::Vector::from(a.position)
-            - rapier3d_f64::math::Vector::from(b.position);
-        let lammps_overlap = a.radius + b.radius - separation.length();
-        let (i, j) = (index[&a.id], index[&b.id]);
-        let our_overlap = p.radius[i] + p.radius[j] - (p.position[i] - p.position[j]).length();
-        differences.push((our_overlap - lammps_overlap).abs() / lammps_overlap.abs());
+    if let Some(first) = rows.first() {
+        let _ = write!(
+            s,
+            "\nafter {} steps, the worst entries:\n{}",
+            first.steps,
+            first.diff.text()
+        );
     }
-    differences.sort_by(f64::total_cmp);
-    let quantile = |q: f64| {
-        differences
-            .get(((differences.len() as f64 - 1.0) * q) as usize)
-            .copied()
-            .unwrap_or(f64::NAN)
-    };
-    Ok(format!(
-        "  {steps:>6} steps (t = {:.4} t0): largest position difference {position_difference:.2e} d0; over LAMMPS' {} contacts the relative overlap difference has median {:.2e}, 99th percentile {:.2e}, max {:.2e}\n",
-        steps as f64 * loaded.dt(),
-        theirs.contacts.len(),
-        quantile(0.5),
-        quantile(0.99),
-        differences.last().copied().unwrap_or(f64::NAN),
-    ))
+    s
 }

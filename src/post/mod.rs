@@ -5,6 +5,7 @@
 pub mod analyze;
 #[cfg(feature = "plots")]
 pub mod compare;
+pub mod diff;
 pub mod discharge;
 pub mod free_surface;
 pub mod line_fit;

@@ -247,6 +247,22 @@ pub struct RunParams {
     /// resolved scene records it, so a run with a badly resolved contact says so.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub unsafe_dt: bool,
+    /// Which forces the contact records hold (snapshots, the contact stream, the analysis).
+    pub contact_forces: ContactForces,
+}
+
+/// Which forces a contact record holds: velocity Verlet applies a contact's force with the
+/// half-step velocity, while LAMMPS' `compute pair/local` (and a code that reports the state at
+/// the end of a step) evaluates it afresh with the end-of-step one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactForces {
+    /// The forces the step applied (the default).
+    #[default]
+    Applied,
+    /// The forces at the end-of-step positions and velocities, histories not advanced: one
+    /// more force pass on each step that records (dem mode).
+    EndOfStep,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -474,6 +490,10 @@ pub struct ContactParams {
     /// Clip the normal force at zero (no attraction at the end of a contact). Off by default so
     /// that Eq. 9 holds exactly.
     pub clip_attractive: bool,
+    /// LAMMPS' rule for a contact that slides with no tangential history (no tangential force
+    /// rather than mu |F_n|), for comparisons with LAMMPS: it changes the t = 0 evaluation only
+    /// (docs/comparing.md). Walls follow it too.
+    pub lammps_zero_history: bool,
 }
 
 /// Particle-wall and particle-base parameters: the same law, its own values.
@@ -585,6 +605,7 @@ impl Default for RunParams {
             threads: 0,
             substeps: 1,
             unsafe_dt: false,
+            contact_forces: ContactForces::Applied,
             max_overlap: OVERLAP_LIMIT,
             on_guard: GuardAction::Stop,
             analyze_every: None,
@@ -637,6 +658,7 @@ impl Default for ContactParams {
             gamma_t: 0.0,
             mu: 0.5,
             clip_attractive: false,
+            lammps_zero_history: false,
         }
     }
 }
@@ -805,6 +827,7 @@ impl Scene {
             mu: self.contact.mu,
             hertz: self.contact.model == ForceModel::Hertz,
             clip_attractive: self.contact.clip_attractive,
+            lammps_zero_history: self.contact.lammps_zero_history,
         }
     }
 
@@ -831,6 +854,22 @@ impl Scene {
             gamma_t: b.gamma_t.unwrap_or(wall.gamma_t),
             mu: b.mu.unwrap_or(wall.mu),
             ..wall
+        }
+    }
+
+    /// Where the paper's vibrating container is at time `t` (t0), d0, and how fast it moves,
+    /// d0/t0; (0, 0) in a `[[boundary]]` scene. An exported LAMMPS deck runs in this frame, so
+    /// its dumps' z and vz are these short of the lab's.
+    pub fn container_frame(&self, t: f64) -> (f64, f64) {
+        match &self.vibration {
+            Some(v) if self.boundary.is_empty() => {
+                let omega = 2.0 * std::f64::consts::PI * v.frequency;
+                (
+                    v.amplitude * (omega * t).sin(),
+                    v.amplitude * omega * (omega * t).cos(),
+                )
+            }
+            _ => (0.0, 0.0),
         }
     }
 

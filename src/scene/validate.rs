@@ -502,6 +502,12 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     for (k, t) in run.snapshots.iter().enumerate() {
         non_negative(&format!("run.snapshots[{k}]"), *t)?;
     }
+    if run.mode == super::Mode::Impulse && run.contact_forces == super::ContactForces::EndOfStep {
+        return Err(invalid(
+            "run.contact_forces",
+            "\"end_of_step\" re-evaluates the dem law at the end of a step; impulse mode's contacts are rapier's solver impulses, so it records the applied forces only (use run.mode = \"dem\", or \"applied\")",
+        ));
+    }
     non_negative("gravity.g", scene.gravity.g)?;
     validate_boundaries(scene)?;
     validate_sink(scene)?;
