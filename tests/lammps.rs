@@ -428,19 +428,28 @@ fn a_still_wall_around_a_shaken_base_throws_the_bed_in_lammps_as_in_bnp() {
     );
 }
 
+/// What the two codes' agreement rows are made of.
+type Agreement = (
+    bnp::scene::LoadedScene,
+    Vec<bnp::lammps::vs_lammps::AgreementRow>,
+);
+
 /// bnp and LAMMPS from the small bed's state, `steps` steps each, bnp under LAMMPS' rule for
 /// a contact sliding with no history (`zero_history_rule`) or its own.
-fn agreement(
+fn agreement(overrides: &[&str], steps: &[u64], zero_history_rule: bool) -> Agreement {
+    agreement_of("scenes/small_bed.toml", overrides, steps, zero_history_rule)
+}
+
+/// The same from `scene`'s state.
+fn agreement_of(
+    scene: &str,
     overrides: &[&str],
     steps: &[u64],
     zero_history_rule: bool,
-) -> (
-    bnp::scene::LoadedScene,
-    Vec<bnp::lammps::vs_lammps::AgreementRow>,
-) {
+) -> Agreement {
     lmp();
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &overrides).unwrap();
+    let loaded = bnp::scene::load_scene(Path::new(scene), &overrides).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let rows =
         bnp::lammps::vs_lammps::agreement(&loaded, steps, zero_history_rule, dir.path()).unwrap();
@@ -635,5 +644,30 @@ fn bnp_diff_of_a_snapshot_against_the_lammps_dump_of_the_same_step() {
     assert!(
         normal > 1e-6,
         "applied forces differ from end-of-step ones: {normal:e}"
+    );
+}
+
+/// A class that must remain, shown by its size: `fix wall/gran/region` infers a moving region's
+/// velocity by a backward difference of its displacement, zero at step 0, so at t = 0 the
+/// shaken box's floor pushes its resting grains with no dashpot of its velocity A omega: after
+/// one step they are gamma_n A omega dt / 2 apart in vz. The same box held still agrees to
+/// round-off.
+#[test]
+fn a_moving_region_wall_differs_by_its_inferred_velocity() {
+    let box_scene = "scenes/boundaries/box_shaker_3801.toml";
+    let (_, still) = agreement_of(box_scene, &["boundary.box.motion.gamma=0"], &[1], true);
+    assert!(still[0].position() < 1e-12, "{}", still[0].diff.text());
+    assert!(still[0].force() < 1e-9, "{}", still[0].diff.text());
+    let (loaded, shaken) = agreement_of(box_scene, &[], &[1], true);
+    let law = loaded.scene.boundary_law(&loaded.scene.boundary[0]);
+    let speed = loaded.scene.boundaries().unwrap()[0]
+        .motion
+        .velocity_at(0.0, bnp::Vector::ZERO)
+        .length();
+    let expected = law.gamma_n * speed * 0.5 * loaded.dt();
+    let velocity = shaken[0].diff.particles[1].spread.max;
+    assert!(
+        (velocity / expected - 1.0).abs() < 0.05,
+        "vz apart by {velocity:e}, the floor's missing dashpot gives {expected:e}"
     );
 }
