@@ -284,3 +284,86 @@ fn run_threads_beyond_any_machine_is_refused_naming_the_key() {
         );
     assert!(!out.path().join("run").exists());
 }
+
+/// `bnp diff` reads a LAMMPS dump pair and a code's own CSV files alike: the same pair listed
+/// from either particle meets itself (the tangential forces agree once keyed), a moved particle
+/// and a changed normal force are found and named, and what it cannot read is refused naming
+/// the file and the column.
+#[test]
+fn diff_matches_a_lammps_dump_pair_with_named_csv_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let header = |item: &str, n: usize| {
+        format!("ITEM: TIMESTEP\n5\nITEM: NUMBER OF {item}\n{n}\nITEM: BOX BOUNDS ff ff ff\n-5 5\n-5 5\n-5 5\n")
+    };
+    let atoms = dir.path().join("particles_5.dump");
+    std::fs::write(&atoms, format!("{}ITEM: ATOMS id type radius x y z vx vy vz\n1 1 0.5 0 0 0 0 0 0\n2 1 0.5 0.99 0 0 0 0 0\n3 1 0.5 0 0.99 0 0 0 1\n", header("ATOMS", 3))).unwrap();
+    // Pair 1-2 as LAMMPS lists it (force on 1), pair 3-1 from particle 3 (force on 3).
+    std::fs::write(dir.path().join("contacts_5.dump"), format!("{}ITEM: ENTRIES c_pl[1] c_pl[2] c_pf[1] c_pf[2] c_pf[3] c_pf[4] c_pf[5] c_pf[6] c_pf[7] c_pf[8]\n1 2 0.99 2 -2 0 0 0 0.3 0\n3 1 0.99 1 0 1 0 0.1 0 0\n", header("ENTRIES", 2))).unwrap();
+    let particles = dir.path().join("mine.csv");
+    std::fs::write(
+        &particles,
+        "id,x,y,z,vx,vy,vz\n1,0,0,0,0,0,0\n2,0.991,0,0,0,0,0\n3,0,0.99,0,0,0,1\n",
+    )
+    .unwrap();
+    let contacts = dir.path().join("mine_contacts.csv");
+    std::fs::write(
+        &contacts,
+        "i,j,fn,ftx,fty,ftz\n1,2,2.5,0,0.3,0\n1,3,1,-0.1,0,0\n",
+    )
+    .unwrap();
+    let output = bnp()
+        .args(["diff", "--json"])
+        .arg(&atoms)
+        .arg(&particles)
+        .arg("--contacts-b")
+        .arg(&contacts)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let diff = &json["diff"];
+    assert_eq!(diff["particles_matched"], 3);
+    assert_eq!(diff["contacts_matched"], 2);
+    let quantity = |list: &str, name: &str| {
+        (diff[list].as_array().unwrap().iter())
+            .find(|c| c["quantity"].as_str().unwrap().starts_with(name))
+            .unwrap()
+            .clone()
+    };
+    let position = quantity("particles", "position");
+    assert!((position["spread"]["max"].as_f64().unwrap() - 1e-3).abs() < 1e-12);
+    assert_eq!(position["worst"][0]["entry"], "particle 2");
+    let normal = quantity("contacts", "normal");
+    let scale = 2.5f64.hypot(0.3);
+    assert!((normal["spread"]["max"].as_f64().unwrap() - 0.5 / scale).abs() < 1e-12);
+    assert_eq!(normal["worst"][0]["entry"], "contact 1-2");
+    let tangential = quantity("contacts", "tangential");
+    assert_eq!(tangential["spread"]["max"].as_f64().unwrap(), 0.0);
+
+    // Refusals: a directory that is neither a run nor a deck, and a file short of a column.
+    bnp()
+        .args(["diff"])
+        .arg(dir.path())
+        .arg(&particles)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "neither a bnp run nor an exported deck",
+        ));
+    let broken = dir.path().join("broken.csv");
+    std::fs::write(&broken, "id,x,z\n1,0,0\n").unwrap();
+    bnp()
+        .args(["diff"])
+        .arg(&atoms)
+        .arg(&broken)
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("broken.csv")
+                .and(predicate::str::contains("missing column `y`")),
+        );
+}

@@ -17,6 +17,15 @@ fn bnp() -> Command {
 
 /// Runs `scene` in bnp and, exported, in LAMMPS; returns both series as rows of named columns.
 fn run_both(dir: &Path, scene: &Path, overrides: &[&str]) -> (Vec<Row>, Vec<Row>) {
+    run_in_both(dir, scene, overrides);
+    (
+        read_series(&dir.join("bnp/series.csv")),
+        read_series(&dir.join("lammps/series.csv")),
+    )
+}
+
+/// Runs `scene` in bnp (into `dir/bnp`) and, exported, in LAMMPS (in `dir/lammps`).
+fn run_in_both(dir: &Path, scene: &Path, overrides: &[&str]) {
     let sets: Vec<String> = overrides
         .iter()
         .flat_map(|o| ["--set".to_string(), o.to_string()])
@@ -41,10 +50,6 @@ fn run_both(dir: &Path, scene: &Path, overrides: &[&str]) -> (Vec<Row>, Vec<Row>
         .status()
         .unwrap();
     assert!(status.success(), "lmp failed on the exported deck");
-    (
-        read_series(&dir.join("bnp/series.csv")),
-        read_series(&dir.join("lammps/series.csv")),
-    )
 }
 
 type Row = std::collections::HashMap<String, f64>;
@@ -541,6 +546,33 @@ fn the_t0_rule_for_a_sliding_contact_with_no_history_is_the_setup_difference() {
     assert!(own[0].position() < 1e-12, "{}", own[0].diff.text());
 }
 
+/// `bnp diff --json A B --at T` (and `--plot`), parsed.
+fn diff_json(a: &Path, b: &Path, at: f64, plot: Option<&Path>) -> serde_json::Value {
+    let mut command = bnp();
+    command
+        .args(["diff", "--json", "--at", &at.to_string()])
+        .arg(a)
+        .arg(b);
+    if let Some(plot) = plot {
+        command.arg("--plot").arg(plot);
+    }
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
+/// The largest difference of `quantity` in a `bnp diff --json` list (`particles`, `contacts`).
+fn largest(diff: &serde_json::Value, list: &str, quantity: &str) -> f64 {
+    let entry = (diff[list].as_array().unwrap().iter())
+        .find(|c| c["quantity"].as_str().unwrap().starts_with(quantity))
+        .unwrap_or_else(|| panic!("{quantity} compared: {diff}"));
+    entry["spread"]["max"].as_f64().unwrap()
+}
+
 /// What a user runs on their own code's output after the same deck: `bnp diff` of a bnp
 /// snapshot against the LAMMPS dump pair of the same step (moved to the lab frame) reports
 /// what the benchmark measures: every particle and every pair contact the same to round-off.
@@ -549,98 +581,49 @@ fn bnp_diff_of_a_snapshot_against_the_lammps_dump_of_the_same_step() {
     lmp();
     let dir = tempfile::tempdir().unwrap();
     let still = "vibration.gamma=0".to_string();
-    let loaded =
-        bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[still.clone()]).unwrap();
+    let scene = Path::new("scenes/small_bed.toml");
+    let loaded = bnp::scene::load_scene(scene, &[still.clone()]).unwrap();
     let at = 10.0 * loaded.dt() / loaded.scene.time_unit();
-    let sets = [
-        still,
-        format!("run.cycles={at}"),
-        format!("run.snapshots=[{at}]"),
-        "contact.lammps_zero_history=true".into(),
-        "run.contact_forces=\"end_of_step\"".into(),
-    ];
-    let sets: Vec<String> = sets
-        .iter()
-        .flat_map(|s| ["--set".to_string(), s.clone()])
-        .collect();
-    bnp()
-        .args(["run", "--quiet", "--out"])
-        .arg(dir.path().join("bnp"))
-        .arg("scenes/small_bed.toml")
-        .args(&sets)
-        .assert()
-        .success();
-    bnp()
-        .args(["export", "lammps", "--out"])
-        .arg(dir.path().join("deck"))
-        .arg("scenes/small_bed.toml")
-        .args(&sets)
-        .assert()
-        .success();
-    let status = std::process::Command::new(lmp())
-        .args(["-in", "in.bnp", "-log", "none", "-screen", "none"])
-        .current_dir(dir.path().join("deck"))
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let output = bnp()
-        .args(["diff", "--json", "--at", &at.to_string()])
-        .arg(dir.path().join("bnp"))
-        .arg(dir.path().join("deck"))
-        .arg("--plot")
-        .arg(dir.path().join("diff.svg"))
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
+    let sets = |records: &str| {
+        vec![
+            still.clone(),
+            format!("run.cycles={at}"),
+            format!("run.snapshots=[{at}]"),
+            "contact.lammps_zero_history=true".to_string(),
+            format!("run.contact_forces=\"{records}\""),
+        ]
+    };
+    let end_of_step = sets("end_of_step");
+    let end_of_step: Vec<&str> = end_of_step.iter().map(String::as_str).collect();
+    run_in_both(dir.path(), scene, &end_of_step);
+    let plot = dir.path().join("diff.svg");
+    let json = diff_json(
+        &dir.path().join("bnp"),
+        &dir.path().join("lammps"),
+        at,
+        Some(&plot),
     );
-    let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     let diff = &json["diff"];
     assert_eq!(diff["particles_matched"], 1501);
     assert!(diff["contacts_matched"].as_u64().unwrap() > 2000);
-    let largest = |list: &str, quantity: &str| {
-        let entry = (diff[list].as_array().unwrap().iter())
-            .find(|c| c["quantity"].as_str().unwrap().starts_with(quantity))
-            .unwrap_or_else(|| panic!("{quantity} compared: {diff}"));
-        entry["spread"]["max"].as_f64().unwrap()
-    };
-    assert!(largest("particles", "position") < 1e-12, "{diff}");
-    assert!(largest("particles", "velocity") < 1e-9, "{diff}");
-    assert!(largest("particles", "spin") < 1e-9, "{diff}");
-    assert!(largest("contacts", "normal") < 1e-8, "{diff}");
-    assert!(largest("contacts", "tangential") < 1e-8, "{diff}");
-    let svg = std::fs::read_to_string(dir.path().join("diff.svg")).unwrap();
+    assert!(largest(diff, "particles", "position") < 1e-12, "{diff}");
+    assert!(largest(diff, "particles", "velocity") < 1e-9, "{diff}");
+    assert!(largest(diff, "particles", "spin") < 1e-9, "{diff}");
+    assert!(largest(diff, "contacts", "normal") < 1e-8, "{diff}");
+    assert!(largest(diff, "contacts", "tangential") < 1e-8, "{diff}");
+    let svg = std::fs::read_to_string(&plot).unwrap();
     assert!(
         svg.contains("position (d0)") && svg.contains("<rect"),
         "the histogram"
     );
-    // The contacts' forces of bnp's own (applied) records are not LAMMPS' definition: their
-    // damping used the half-step velocity, and the diff sees it.
-    let applied: Vec<String> = sets
-        .iter()
-        .map(|s| s.replace("\"end_of_step\"", "\"applied\""))
-        .collect();
-    bnp()
-        .args(["run", "--quiet", "--out"])
-        .arg(dir.path().join("applied"))
-        .arg("scenes/small_bed.toml")
-        .args(&applied)
-        .assert()
-        .success();
-    let output = bnp()
-        .args(["diff", "--json", "--at", &at.to_string()])
-        .arg(dir.path().join("applied"))
-        .arg(dir.path().join("deck"))
-        .output()
-        .unwrap();
-    let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
-    let normal = (json["diff"]["contacts"].as_array().unwrap().iter())
-        .find(|c| c["quantity"].as_str().unwrap().starts_with("normal"))
-        .unwrap()["spread"]["max"]
-        .as_f64()
-        .unwrap();
+    // bnp's own (applied) records are not LAMMPS' definition: their dashpots used the
+    // half-step velocity, and the diff sees it.
+    let applied = sets("applied");
+    let applied: Vec<&str> = applied.iter().map(String::as_str).collect();
+    let other = dir.path().join("applied");
+    run_in_both(&other, scene, &applied);
+    let json = diff_json(&other.join("bnp"), &dir.path().join("lammps"), at, None);
+    let normal = largest(&json["diff"], "contacts", "normal");
     assert!(
         normal > 1e-6,
         "applied forces differ from end-of-step ones: {normal:e}"
