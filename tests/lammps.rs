@@ -5,10 +5,14 @@ use assert_cmd::Command;
 use predicates::prelude::*;
 use std::path::{Path, PathBuf};
 
+/// LAMMPS' `lmp`, found on PATH as the benchmarks start it.
 fn lmp() -> PathBuf {
-    let path = PathBuf::from("/usr/bin/lmp");
-    assert!(path.exists(), "LAMMPS is needed: apt-get install -y --no-install-recommends lammps (bash .ci/run does it)");
-    path
+    let found = std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|dir| dir.join("lmp"))
+            .find(|p| p.is_file())
+    });
+    found.expect("LAMMPS is needed on PATH: apt-get install -y --no-install-recommends lammps (bash .ci/run does it)")
 }
 
 fn bnp() -> Command {
@@ -111,9 +115,10 @@ fn large_small_collision_matches_lammps() {
         last["small_com_vz"] - last["large_vz"]
     };
     let (e_ours, e_theirs) = (restitution(&ours), restitution(&theirs));
-    println!("large-small: t_c bnp {tc_ours:.10e} LAMMPS {tc_theirs:.10e}; e_n bnp {e_ours:.10} LAMMPS {e_theirs:.10}");
-    assert!((tc_ours - tc_theirs).abs() < 0.01 * tc_theirs);
-    assert!((e_ours - e_theirs).abs() < 0.01 * e_theirs);
+    println!("large-small: t_c bnp {tc_ours:.10e} LAMMPS {tc_theirs:.10e} ({:.1e} apart); e_n bnp {e_ours:.10} LAMMPS {e_theirs:.10} ({:.1e} apart)", (tc_ours / tc_theirs - 1.0).abs(), (e_ours / e_theirs - 1.0).abs());
+    // The same to 1e-9 relative (README: "the same to 10 digits"; measured 5.5e-13 and 3e-16).
+    assert!((tc_ours - tc_theirs).abs() < 1e-9 * tc_theirs);
+    assert!((e_ours - e_theirs).abs() < 1e-9 * e_theirs);
     assert!((e_ours - 0.8691).abs() < 0.005, "Eq. 9 large-small e_n");
 }
 
@@ -137,9 +142,10 @@ fn sphere_thrown_at_the_base_matches_lammps() {
         ours.last().unwrap()["small_com_vz"],
         theirs.last().unwrap()["small_com_vz"],
     );
-    println!("small-base: t_c bnp {tc_ours:.10e} LAMMPS {tc_theirs:.10e}; e_n bnp {e_ours:.10} LAMMPS {e_theirs:.10}");
-    assert!((tc_ours - tc_theirs).abs() < 0.01 * tc_theirs);
-    assert!((e_ours - e_theirs).abs() < 0.01 * e_theirs);
+    println!("small-base: t_c bnp {tc_ours:.10e} LAMMPS {tc_theirs:.10e} ({:.1e} apart); e_n bnp {e_ours:.10} LAMMPS {e_theirs:.10} ({:.1e} apart)", (tc_ours / tc_theirs - 1.0).abs(), (e_ours / e_theirs - 1.0).abs());
+    // The same to 1e-9 relative (README: "the same to 10 digits").
+    assert!((tc_ours - tc_theirs).abs() < 1e-9 * tc_theirs);
+    assert!((e_ours - e_theirs).abs() < 1e-9 * e_theirs);
 }
 
 #[test]
@@ -256,14 +262,18 @@ fn every_committed_scene_exports_a_deck_lammps_accepts() {
             path.display(),
             String::from_utf8_lossy(&export.stderr)
         );
+        // Accepted and run: its first five steps, to the end of LAMMPS' loop.
         let output = std::process::Command::new(lmp())
-            .args(["-in", "in.bnp", "-var", "dry", "1", "-log", "none"])
+            .args(["-in", "in.bnp", "-var", "steps", "5", "-log", "none"])
             .current_dir(&out)
             .output()
             .unwrap();
         let stdout = String::from_utf8_lossy(&output.stdout);
         assert!(
-            output.status.success() && !stdout.contains("ERROR"),
+            output.status.success()
+                && !stdout.contains("ERROR")
+                && stdout.contains("Loop time of")
+                && stdout.contains("5 steps"),
             "{}: {stdout}",
             path.display()
         );
@@ -472,6 +482,17 @@ fn a_still_bed_agrees_with_lammps_contact_by_contact() {
     assert!(one.position() < 1e-12, "{}", one.diff.text());
     assert!(ten.position() < 1e-9, "{}", ten.diff.text());
     assert!(one.force() < 1e-9, "{}", one.diff.text());
+    // Each particle's applied force and torque (the deck dumps fx..tqz): an ulp of a wall
+    // distance times kn, 2e-10 m0 g, at most.
+    let largest = |q: &str| {
+        (one.diff.particles.iter())
+            .find(|c| c.quantity.starts_with(q))
+            .unwrap()
+            .spread
+            .max
+    };
+    assert!(largest("force") < 1e-9, "{}", one.diff.text());
+    assert!(largest("torque") < 1e-11, "{}", one.diff.text());
     let d = &one.diff;
     assert!(d.contacts_matched > 2000, "{}", d.text());
     assert!(d.contacts_only.iter().all(Vec::is_empty), "{}", d.text());
@@ -490,7 +511,10 @@ fn a_shaken_bed_differs_from_its_deck_by_the_frame_drift_alone() {
     let (loaded, rows) = agreement(&[], &steps, true);
     let dt = loaded.dt();
     let g = loaded.scene.gravity.g;
-    let frame = |t: f64| loaded.scene.container_frame(t);
+    let frame = |t: f64| {
+        let [z, vz, _] = loaded.scene.container_frame(t);
+        (z, vz)
+    };
     let base_acceleration = |t: f64| {
         let v = loaded.scene.vibration.as_ref().unwrap();
         let omega = 2.0 * std::f64::consts::PI * v.frequency;

@@ -25,6 +25,12 @@ pub struct ParticleState {
     pub velocity: Option<[f64; 3]>,
     /// Angular velocity, 1/t0, where the source has it.
     pub spin: Option<[f64; 3]>,
+    /// The force on the particle (contacts, weight, drag), m0 g, where the source has it.
+    pub force: Option<[f64; 3]>,
+    /// The torque on it, m0 g d0, where the source has it.
+    pub torque: Option<[f64; 3]>,
+    /// Its mass, m0, where the source has it (a moving frame's fictitious force needs it).
+    pub mass: Option<f64>,
 }
 
 /// One contact of a state, keyed so that both codes' records of it meet: a pair as (lower
@@ -81,13 +87,17 @@ pub struct State {
 }
 
 impl State {
-    /// The same state seen from a frame moving by `dz` (d0) and `dvz` (d0/t0) along z: a
-    /// deck run in its container's frame back in the lab frame.
-    pub fn shift(mut self, dz: f64, dvz: f64) -> State {
+    /// The same state seen from a frame displaced by `dz` (d0), moving at `dvz` (d0/t0) and
+    /// accelerating at `daz` (d0/t0^2) along z: a deck run in its container's frame back in the
+    /// lab frame (its forces lose the fictitious -m a).
+    pub fn shift(mut self, [dz, dvz, daz]: [f64; 3]) -> State {
         for p in &mut self.particles {
             p.position[2] += dz;
             if let Some(v) = &mut p.velocity {
                 v[2] += dvz;
+            }
+            if let (Some(f), Some(m)) = (&mut p.force, p.mass) {
+                f[2] += m * daz;
             }
         }
         self
@@ -117,11 +127,14 @@ fn vector(
 }
 
 /// Reads a state from CSV files with named columns: particles `id,x,y,z` and, where given,
-/// `vx,vy,vz` and `wx,wy,wz`; contacts `i,j,fn` (j negative for a boundary) and the
+/// `vx,vy,vz`, `wx,wy,wz`, the force `fx,fy,fz`, the torque `tqx,tqy,tqz` and `mass`; contacts `i,j,fn` (j negative for a boundary) and the
 /// tangential force as `ftx,fty,ftz`, or (bnp's contact files) the force on i `fx,fy,fz`
 /// with the unit normal `nx,ny,nz`, ft = f - fn n.
 pub fn read_csv_state(particles: &Path, contacts: Option<&Path>) -> Result<State, AnalysisError> {
-    const P: [&str; 10] = ["id", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz"];
+    const P: [&str; 17] = [
+        "id", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "fx", "fy", "fz", "tqx", "tqy",
+        "tqz", "mass",
+    ];
     let mut state = State::default();
     for (line, cells) in read_csv(particles, &P[..4], &P[4..])? {
         let number = |k: usize| crate::read::parse_number(particles, line, P[k], &cells[k]);
@@ -130,6 +143,18 @@ pub fn read_csv_state(particles: &Path, contacts: Option<&Path>) -> Result<State
             position: [number(1)?, number(2)?, number(3)?],
             velocity: vector(&cells, &[4, 5, 6], particles, line, ["vx", "vy", "vz"])?,
             spin: vector(&cells, &[7, 8, 9], particles, line, ["wx", "wy", "wz"])?,
+            force: vector(&cells, &[10, 11, 12], particles, line, ["fx", "fy", "fz"])?,
+            torque: vector(
+                &cells,
+                &[13, 14, 15],
+                particles,
+                line,
+                ["tqx", "tqy", "tqz"],
+            )?,
+            mass: match cells[16].trim() {
+                "" => None,
+                text => Some(crate::read::parse_number(particles, line, "mass", text)?),
+            },
         });
     }
     let Some(path) = contacts else {
@@ -170,7 +195,7 @@ fn frame_at<'a>(
 }
 
 /// Reads a state from a LAMMPS `dump custom` (columns by name: `id x y z`, and where present
-/// `vx vy vz` and `omegax omegay omegaz`) and optionally a `dump local` of pairs mapped by
+/// `vx vy vz`, `omegax omegay omegaz`, `fx fy fz`, `tqx tqy tqz` and `mass`) and optionally a `dump local` of pairs mapped by
 /// `column_map` (as `bnp analyze --lammps-columns`; `ftx,fty,ftz` give the tangential force),
 /// at timestep `step` (default: the atoms dump's last).
 pub fn read_lammps_state(
@@ -209,6 +234,11 @@ pub fn read_lammps_state(
         triple(["vx", "vy", "vz"]),
         triple(["omegax", "omegay", "omegaz"]),
     );
+    let (f, tq, mass) = (
+        triple(["fx", "fy", "fz"]),
+        triple(["tqx", "tqy", "tqz"]),
+        column("mass"),
+    );
     let mut state = State {
         step: Some(frame.timestep),
         ..State::default()
@@ -219,6 +249,9 @@ pub fn read_lammps_state(
             position: [row[x], row[y], row[z]],
             velocity: v.map(|k| k.map(|k| row[k])),
             spin: w.map(|k| k.map(|k| row[k])),
+            force: f.map(|k| k.map(|k| row[k])),
+            torque: tq.map(|k| k.map(|k| row[k])),
+            mass: mass.map(|k| row[k]),
         });
     }
     let Some(local) = local else {
@@ -396,6 +429,8 @@ pub fn diff(a: &State, b: &State, worst: usize) -> Diff {
         .collect();
     only_a.sort_unstable();
     only_b.sort_unstable();
+    // In the quantity's own unit: a particle's net force can be near zero (a grain at rest),
+    // so no size of its own makes a fair scale.
     let per_particle = |quantity, of: fn(&ParticleState) -> Option<[f64; 3]>| {
         let entries: Vec<(String, f64)> = (pairs.iter())
             .filter_map(|(p, q)| Some((format!("particle {}", p.id), distance(of(p)?, of(q)?))))
@@ -406,6 +441,8 @@ pub fn diff(a: &State, b: &State, worst: usize) -> Diff {
         per_particle("position (d0)", |p| Some(p.position)),
         per_particle("velocity (d0/t0)", |p| p.velocity),
         per_particle("spin (1/t0)", |p| p.spin),
+        per_particle("force (m0 g)", |p| p.force),
+        per_particle("torque (m0 g d0)", |p| p.torque),
     ]
     .into_iter()
     .flatten()
@@ -540,6 +577,9 @@ mod tests {
             position: [x, 0.0, 0.0],
             velocity: Some([0.0, 0.0, x]),
             spin: None,
+            force: None,
+            torque: None,
+            mass: None,
         }
     }
 

@@ -180,8 +180,11 @@ def test_stepping_releases_the_gil():
 
 def test_ctrl_c_in_run_leaves_a_resumable_run(tmp_path):
     out = tmp_path / "run"
+    # A shell's background job starts with SIGINT ignored, and Python then installs no
+    # KeyboardInterrupt handler: the child restores it, as a terminal's Python has it.
     script = textwrap.dedent(f"""
-        import sys, bnp
+        import signal, sys, bnp
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         scene = bnp.Scene.load({str(SMALL_BED)!r})
         scene.set("run.checkpoint_every", 0.01)
         try:

@@ -1243,6 +1243,12 @@ impl BoundariesAt<'_> {
 }
 
 impl DemEngine {
+    /// Each particle's force (weight, drag and contacts, m0 g) and torque (m0 g d0) as the last
+    /// evaluation applied them.
+    pub fn applied_forces(&self) -> (&[Vector], &[Vector]) {
+        (&self.force, &self.torque)
+    }
+
     /// Replaces the step's records with the forces at the end-of-step state, histories not
     /// advanced (what LAMMPS' `compute pair/local` reports), and leaves every force, torque
     /// and history the step computed as it was.

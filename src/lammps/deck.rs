@@ -273,11 +273,11 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> Result<String, Expor
         env!("CARGO_PKG_VERSION"),
         scene.name
     );
-    let _ = writeln!(s, "# Run: lmp -in in.bnp   (or mpirun -np N lmp -in in.bnp); dry run: lmp -in in.bnp -var dry 1");
+    let _ = writeln!(s, "# Run: lmp -in in.bnp   (or mpirun -np N lmp -in in.bnp); dry run: lmp -in in.bnp -var dry 1; the first N steps: -var steps N");
     for warning in warnings {
         let _ = writeln!(s, "# NOTE: {warning}");
     }
-    let _ = writeln!(s, "variable dry index 0\nunits lj\natom_style sphere\ndimension 3\nboundary f f f\nnewton off\ncomm_modify vel yes");
+    let _ = writeln!(s, "variable dry index 0\nvariable steps index {total_steps}\nunits lj\natom_style sphere\ndimension 3\nboundary f f f\nnewton off\ncomm_modify vel yes");
     let _ = writeln!(s, "read_data data.bnp");
     let _ = writeln!(
         s,
@@ -373,7 +373,7 @@ fn input_deck(loaded: &LoadedScene, warnings: &[String]) -> Result<String, Expor
     write_series_section(&mut s, loaded);
     write_snapshot_section(&mut s, loaded);
     let _ = writeln!(s, "if \"${{dry}} == 1\" then \"run 0\" \"quit\"");
-    let _ = writeln!(s, "run {total_steps}");
+    let _ = writeln!(s, "run ${{steps}}");
     Ok(s)
 }
 

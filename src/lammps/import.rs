@@ -85,7 +85,7 @@ pub fn import_lammps(lammps_dir: &Path, out: &Path) -> Result<Vec<String>, Impor
     dumps.sort();
     for (step, particles) in dumps {
         let t = step as f64 * dt;
-        let (base_z, base_vz) = scene.container_frame(t);
+        let [base_z, base_vz, _] = scene.container_frame(t);
         let stem = snapshot_stem(t / scene.time_unit());
         write_lab_particles(
             &particles,

@@ -226,6 +226,7 @@ fn bnp_state(loaded: &LoadedScene, steps: u64, zero_history_rule: bool) -> Resul
     }
     Ok(crate::post::diff::state_of(
         engine.particles(),
+        Some(engine.applied_forces()),
         engine.contact_records().unwrap_or(&[]),
     ))
 }
@@ -241,8 +242,7 @@ fn lammps_state(loaded: &LoadedScene, deck: &std::path::Path, steps: u64) -> Res
         Some(steps as i64),
     )
     .map_err(|e| e.to_string())?;
-    let (z, vz) = loaded.scene.container_frame(steps as f64 * loaded.dt());
-    Ok(state.shift(z, vz))
+    Ok(state.shift(loaded.scene.container_frame(steps as f64 * loaded.dt())))
 }
 
 /// bnp and LAMMPS from the scene's state, each run `steps` steps (for each entry of
@@ -274,7 +274,7 @@ pub fn agreement(
 /// difference since the row above, and the worst entries of the first row.
 pub fn agreement_table(rows: &[AgreementRow], dt: f64) -> String {
     let mut s = String::from(
-        "| steps | t (t0) | position, max (d0) | velocity, max (d0/t0) | spin, max (1/t0) | normal force: median, 99th pct, max | tangential force: median, 99th pct, max | contacts compared (only bnp / only LAMMPS) | growth since the row above, lambda (1/t0) |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| steps | t (t0) | position, max (d0) | velocity, max (d0/t0) | spin, max (1/t0) | particle force, max (m0 g) | normal force: median, 99th pct, max | tangential force: median, 99th pct, max | contacts compared (only bnp / only LAMMPS) | growth since the row above, lambda (1/t0) |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut previous: Option<&AgreementRow> = None;
     for row in rows {
@@ -300,12 +300,13 @@ pub fn agreement_table(rows: &[AgreementRow], dt: f64) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {:.4} | {} | {} | {} | {} | {} | {} ({} / {}) | {growth} |",
+            "| {} | {:.4} | {} | {} | {} | {} | {} | {} | {} ({} / {}) | {growth} |",
             row.steps,
             row.steps as f64 * dt,
             max("position"),
             max("velocity"),
             max("spin"),
+            max("force"),
             spread("normal"),
             spread("tangential"),
             d.contacts_matched,

@@ -6,10 +6,16 @@
 use crate::engine::{ContactRecord, ParticleSet};
 use crate::scene::Scene;
 use bnp_analysis::diff::{read_csv_state, read_lammps_state, ContactState, ParticleState, State};
+use rapier3d_f64::math::Vector;
 use std::path::{Path, PathBuf};
 
-/// A bnp engine's state as the diff reads it: the particles, and the contacts of `records`.
-pub fn state_of(particles: &ParticleSet, records: &[ContactRecord]) -> State {
+/// A bnp engine's state as the diff reads it: the particles (with each one's force and torque
+/// where `forces` gives them), and the contacts of `records`.
+pub fn state_of(
+    particles: &ParticleSet,
+    forces: Option<(&[Vector], &[Vector])>,
+    records: &[ContactRecord],
+) -> State {
     State {
         particles: (0..particles.len())
             .map(|k| ParticleState {
@@ -17,6 +23,9 @@ pub fn state_of(particles: &ParticleSet, records: &[ContactRecord]) -> State {
                 position: particles.position[k].to_array(),
                 velocity: Some(particles.velocity[k].to_array()),
                 spin: Some(particles.spin[k].to_array()),
+                force: forces.map(|f| f.0[k].to_array()),
+                torque: forces.map(|f| f.1[k].to_array()),
+                mass: Some(particles.mass[k]),
             })
             .collect(),
         contacts: records
@@ -100,12 +109,13 @@ fn read_dump(
     if let (true, Some(scene)) = (exported, scene_in(dir)?) {
         let step = state.step.expect("a dump frame has a timestep");
         let t = step as f64 * scene.run.dt.expect("a deck's scene is resolved");
-        let (z, vz) = scene.container_frame(t);
-        if (z, vz) != (0.0, 0.0) {
+        let frame = scene.container_frame(t);
+        if frame != [0.0; 3] {
+            let [z, vz, az] = frame;
             what.push_str(&format!(
-                ", moved from the deck's container frame to the lab's (z + {z:.6e}, vz + {vz:.6e} at t = {t} t0)"
+                ", moved from the deck's container frame to the lab's (z + {z:.6e}, vz + {vz:.6e}, fz + m {az:.6e} at t = {t} t0)"
             ));
-            return Ok((state.shift(z, vz), what));
+            return Ok((state.shift(frame), what));
         }
     }
     Ok((state, what))

@@ -857,19 +857,22 @@ impl Scene {
         }
     }
 
-    /// Where the paper's vibrating container is at time `t` (t0), d0, and how fast it moves,
-    /// d0/t0; (0, 0) in a `[[boundary]]` scene. An exported LAMMPS deck runs in this frame, so
-    /// its dumps' z and vz are these short of the lab's.
-    pub fn container_frame(&self, t: f64) -> (f64, f64) {
+    /// Where the paper's vibrating container is at time `t` (t0), d0, how fast it moves, d0/t0,
+    /// and its acceleration, d0/t0^2; zeros in a `[[boundary]]` scene. An exported LAMMPS deck
+    /// runs in this frame, so its dumps' z and vz are the first two short of the lab's, and
+    /// its forces hold the fictitious -m a.
+    pub fn container_frame(&self, t: f64) -> [f64; 3] {
         match &self.vibration {
             Some(v) if self.boundary.is_empty() => {
                 let omega = 2.0 * std::f64::consts::PI * v.frequency;
-                (
-                    v.amplitude * (omega * t).sin(),
-                    v.amplitude * omega * (omega * t).cos(),
-                )
+                let (a, phase) = (v.amplitude, omega * t);
+                [
+                    a * phase.sin(),
+                    a * omega * phase.cos(),
+                    -a * omega * omega * phase.sin(),
+                ]
             }
-            _ => (0.0, 0.0),
+            _ => [0.0; 3],
         }
     }
 
