@@ -101,8 +101,9 @@ fn a_sphere_rolls_down_a_gentle_incline_at_five_sevenths_g_sin_theta() {
         "rolling: a = {a:.9}, (5/7) g sin(theta) = {expected:.9}, relative error {:.1e}",
         (a - expected) / expected
     );
+    // Measured 7.1e-12.
     assert!(
-        ((a - expected) / expected).abs() < 1e-6,
+        ((a - expected) / expected).abs() < 1e-10,
         "a = {a}, expected {expected}"
     );
     // Rolling: the contact point does not slip (w a = v).
@@ -122,8 +123,9 @@ fn a_sphere_slides_down_a_steep_incline_at_g_sin_minus_mu_cos() {
         "sliding: a = {a:.9}, g (sin - mu cos) = {expected:.9}, relative error {:.1e}",
         (a - expected) / expected
     );
+    // Measured 7.3e-12.
     assert!(
-        ((a - expected) / expected).abs() < 1e-6,
+        ((a - expected) / expected).abs() < 1e-10,
         "a = {a}, expected {expected}"
     );
 }
@@ -182,8 +184,13 @@ fn the_boundary_s_own_friction_overrides_the_wall_law_through_its_key_path() {
         ((a - expected) / expected).abs() < 1e-6,
         "a = {a}, expected {expected}"
     );
-    let err = set_key_path(&mut toml::Table::new(), "boundary", 1.into());
-    assert!(err.is_ok(), "a plain key is set as it is");
+    let mut plain = toml::Table::new();
+    set_key_path(&mut plain, "boundary", 1.into()).unwrap();
+    assert_eq!(
+        plain.get("boundary"),
+        Some(&toml::Value::Integer(1)),
+        "a plain key is set as it is"
+    );
 }
 
 #[test]

@@ -53,9 +53,12 @@ fn resting_column_presses_on_the_base_with_its_weight_and_the_law_s_overlaps() {
         }
     }
     let mean = force / samples as f64;
-    println!("base force {mean:.6} against weight {weight:.6}");
+    println!(
+        "base force {mean:.6} against weight {weight:.6}, relative error {:.1e}",
+        (mean - weight) / weight
+    );
     assert!(
-        ((mean - weight) / weight).abs() < 0.01,
+        ((mean - weight) / weight).abs() < 1e-12, // measured 2.2e-14
         "base force {mean} != weight {weight}"
     );
 
@@ -75,10 +78,11 @@ fn resting_column_presses_on_the_base_with_its_weight_and_the_law_s_overlaps() {
         };
         let expected = (11 - upper) as f64 * m_small / 2e5;
         println!(
-            "{:?} {}-{}: overlap {:.5e}, kn delta = weight above gives {:.5e}",
-            record.kind, record.i, record.j, record.overlap, expected
+            "{:?} {}-{}: overlap {:.5e}, kn delta = weight above gives {:.5e}, relative error {:.1e}",
+            record.kind, record.i, record.j, record.overlap, expected, (record.overlap - expected) / expected
         );
-        assert!(((record.overlap - expected) / expected).abs() < 0.02);
+        // Measured up to 1.8e-10 (the column's top pair, the smallest overlap).
+        assert!(((record.overlap - expected) / expected).abs() < 2e-9);
     }
 }
 
@@ -110,10 +114,14 @@ fn heavy_sphere_settles_to_the_law_s_overlap_on_the_base() {
     }
     let overlap = 1.58 - engine.particles().position[0].z;
     println!(
-        "large on base: overlap {overlap:.5e}, m g / kn = {expected:.5e}, 1/e relaxation time {:.2} t0",
+        "large on base: overlap {overlap:.5e}, m g / kn = {expected:.5e}, relative error {:.1e}, 1/e relaxation time {:.2} t0",
+        (overlap - expected) / expected,
         relaxed_at.unwrap_or(f64::NAN)
     );
-    assert!(((overlap - expected) / expected).abs() < 0.01);
+    assert!(
+        ((overlap - expected) / expected).abs() < 4e-4,
+        "measured 3.4e-5"
+    );
 }
 
 /// Drops one sphere of `species` on the base from 1 d0 up and returns the rebound speed over
@@ -152,8 +160,14 @@ fn dropped_sphere_rebounds_with_the_pair_restitution() {
     let expected = restitution(2e5, 40.0, m);
     for substeps in [1, 4] {
         let e = drop_restitution(1e-3, substeps);
-        println!("substeps {substeps}: e = {e:.5}, Eq. 9 gives {expected:.5}");
-        assert!(((e - expected) / expected).abs() < 0.02);
+        println!(
+            "substeps {substeps}: e = {e:.5}, Eq. 9 gives {expected:.5}, relative error {:.1e}",
+            (e - expected) / expected
+        );
+        assert!(
+            ((e - expected) / expected).abs() < 1e-12,
+            "measured 2.6e-16"
+        );
     }
 }
 
@@ -188,8 +202,14 @@ fn two_spheres_collide_with_the_pair_restitution() {
     let e = (p.velocity[1].x - p.velocity[0].x) / (2.0 * v);
     let m = p.mass[0];
     let expected = restitution(2e5, 40.0, 0.5 * m);
-    println!("small-small e = {e:.5}, Eq. 9 gives {expected:.5}");
-    assert!(((e - expected) / expected).abs() < 0.02);
+    println!(
+        "small-small e = {e:.5}, Eq. 9 gives {expected:.5}, relative error {:.1e}",
+        (e - expected) / expected
+    );
+    assert!(
+        ((e - expected) / expected).abs() < 1e-12,
+        "measured 2.5e-16"
+    );
     let momentum = p.momentum();
     assert!(momentum.length() < 1e-12, "momentum {momentum:?}");
 }

@@ -84,7 +84,8 @@ fn a_sphere_on_a_meshed_incline_moves_as_on_the_analytic_plane() {
             theta.to_degrees()
         );
         assert!(travelled > 2.0, "the sphere crossed many triangles");
-        assert!(worst < 1e-9, "theta {theta}: {worst}");
+        // Measured 9.7e-13 rolling, 7.3e-12 sliding.
+        assert!(worst < 1e-10, "theta {theta}: {worst}");
     }
 }
 

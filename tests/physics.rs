@@ -47,13 +47,16 @@ fn sliding_sphere_ends_rolling_at_five_sevenths_of_its_speed() {
     let v = e.particles().velocity[0].x;
     let w = e.particles().spin[0].y;
     println!(
-        "final v = {v:.6}, 5/7 v0 = {:.6}, w a = {:.6}",
+        "final v = {v:.6}, 5/7 v0 = {:.6}, w a = {:.6}; (v - 5/7 v0) / v0 = {:.1e}, (w a - v) / v0 = {:.1e}",
         5.0 / 7.0 * v0,
-        w * 0.5
+        w * 0.5,
+        (v - 5.0 / 7.0 * v0) / v0,
+        (w * 0.5 - v) / v0
     );
-    assert!((v - 5.0 / 7.0 * v0).abs() < 2e-3 * v0, "final speed {v}");
+    // Measured 2.1e-13 and 1.1e-16 of v0.
+    assert!((v - 5.0 / 7.0 * v0).abs() < 2e-12 * v0, "final speed {v}");
     assert!(
-        (w * 0.5 - v).abs() < 2e-3 * v0,
+        (w * 0.5 - v).abs() < 2e-12 * v0,
         "rolling without slip: w a = {} vs v = {v}",
         w * 0.5
     );
@@ -165,10 +168,13 @@ fn resting_column_puts_its_whole_weight_on_the_base() {
         e.step().unwrap();
     }
     let force = e.summary().base_force_z;
-    println!("base force {force:.6}, weight {weight:.6}");
+    println!(
+        "base force {force:.6}, weight {weight:.6}, relative error {:.1e}",
+        (force - weight) / weight
+    );
     assert_eq!(e.summary().wall_contacts, 0);
     assert!(
-        (force - weight).abs() < 1e-3 * weight,
+        (force - weight).abs() < 5e-12 * weight, // measured 4.3e-13
         "base force {force} vs weight {weight}"
     );
 }

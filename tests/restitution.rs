@@ -16,7 +16,7 @@ fn set_dt(scene: &mut bnp::scene::Scene, tc: f64) {
 fn assert_close(what: &str, measured: f64, expected: f64, relative: f64) {
     let error = (measured - expected).abs() / expected;
     println!(
-        "{what}: measured {measured:.6e}, expected {expected:.6e}, error {:.3}%",
+        "{what}: measured {measured:.6e}, expected {expected:.6e}, error {:.3}% ({error:.1e})",
         error * 100.0
     );
     assert!(
@@ -59,12 +59,13 @@ fn small_pair_head_on_matches_eqs_9_and_10() {
         e.step().unwrap();
     }
     let after = e.particles().velocity[1].x - e.particles().velocity[0].x;
-    assert_close("small-small t_c", measured, tc, 0.02);
+    // Bounds about 10x the measured errors (1.1e-3 and 3.8e-4, dt = t_c/50).
+    assert_close("small-small t_c", measured, tc, 0.011);
     assert_close(
         "small-small e_n",
         after / (2.0 * v),
         restitution(2e5, 40.0, 0.5),
-        0.005,
+        0.004,
     );
     assert!((tc - 4.970e-3).abs() < 1e-6, "Table I small-small t_c");
 }
@@ -100,8 +101,9 @@ fn large_small_pair_matches_eqs_9_and_10() {
     }
     let after = e.particles().velocity[1].x - e.particles().velocity[0].x;
     let expected_e = restitution(2e5, 40.0, m_eff);
-    assert_close("large-small t_c", measured, tc, 0.02);
-    assert_close("large-small e_n", after / 1.0, expected_e, 0.005);
+    // Bounds about 10x the measured errors (1.6e-3 and 6.2e-4).
+    assert_close("large-small t_c", measured, tc, 0.016);
+    assert_close("large-small e_n", after / 1.0, expected_e, 0.006);
     assert!(
         (expected_e - 0.869).abs() < 1e-3,
         "Table I: large-small e_n = 0.869, got {expected_e}"
@@ -140,12 +142,13 @@ fn small_sphere_on_the_base_uses_wall_parameters() {
     for _ in 0..20 {
         e.step().unwrap();
     }
-    assert_close("small-base t_c", measured, tc, 0.02);
+    // Bounds about 10x the measured errors (4.1e-4 and 4.0e-4).
+    assert_close("small-base t_c", measured, tc, 0.004);
     assert_close(
         "small-base e_n",
         e.particles().velocity[0].z,
         restitution(1.2e5, 25.0, m),
-        0.005,
+        0.004,
     );
     // Eqs. 9-10 give Table I's small-wall numbers.
     let table_tc = contact_time(2e5, 40.0, m);
@@ -184,12 +187,13 @@ fn small_sphere_on_the_cylinder_wall_uses_wall_parameters() {
     for _ in 0..20 {
         e.step().unwrap();
     }
-    assert_close("small-wall t_c", measured, tc, 0.02);
+    // Bounds about 10x the measured errors (5.5e-4 and 1.2e-3).
+    assert_close("small-wall t_c", measured, tc, 0.006);
     assert_close(
         "small-wall e_n",
         -e.particles().velocity[0].x,
         restitution(1e5, 30.0, m),
-        0.005,
+        0.012,
     );
 }
 
@@ -356,7 +360,7 @@ fn hertzian_contact_times_match_the_analytic_value_for_every_contact_length() {
         "Hertz small-large t_c",
         measured,
         hertz_contact_time(kn, m_eff, 2.08, v),
-        0.01,
+        1e-6, // measured 9.9e-8
     );
     // small and large spheres against the base (wall law, d = 2a, m_eff = m).
     for (name, radius, mass, species) in [
@@ -375,6 +379,7 @@ fn hertzian_contact_times_match_the_analytic_value_for_every_contact_length() {
         );
         let measured = measure_contact(&mut e, |e| radius - e.particles().position[0].z, 200_000);
         let expected = hertz_contact_time(kn_wall, mass, 2.0 * radius, v);
-        assert_close(&format!("Hertz {name}-base t_c"), measured, expected, 0.01);
+        // Measured 4.4e-8 (small) and 3.6e-10 (large).
+        assert_close(&format!("Hertz {name}-base t_c"), measured, expected, 1e-6);
     }
 }
