@@ -2,6 +2,8 @@
 //! and a clean stop on Ctrl-C.
 
 use assert_cmd::Command;
+
+mod common;
 use predicates::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -311,20 +313,14 @@ fn diff_matches_a_lammps_dump_pair_with_named_csv_files() {
         "i,j,fn,ftx,fty,ftz\n1,2,2.5,0,0.3,0\n1,3,1,-0.1,0,0\n",
     )
     .unwrap();
-    let output = bnp()
-        .args(["diff", "--json"])
-        .arg(&atoms)
-        .arg(&particles)
-        .arg("--contacts-b")
-        .arg(&contacts)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
+    let json = common::json_of(
+        bnp()
+            .args(["diff", "--json"])
+            .arg(&atoms)
+            .arg(&particles)
+            .arg("--contacts-b")
+            .arg(&contacts),
     );
-    let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     let diff = &json["diff"];
     assert_eq!(diff["particles_matched"], 3);
     assert_eq!(diff["contacts_matched"], 2);

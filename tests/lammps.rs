@@ -2,6 +2,8 @@
 //! `.ci/run` installs): exported decks run there and give the same collisions and bed.
 
 use assert_cmd::Command;
+
+mod common;
 use predicates::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -580,13 +582,7 @@ fn diff_json(a: &Path, b: &Path, at: f64, plot: Option<&Path>) -> serde_json::Va
     if let Some(plot) = plot {
         command.arg("--plot").arg(plot);
     }
-    let output = command.output().unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    serde_json::from_slice(&output.stdout).unwrap()
+    common::json_of(&mut command)
 }
 
 /// The largest difference of `quantity` in a `bnp diff --json` list (`particles`, `contacts`).

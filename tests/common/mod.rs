@@ -125,3 +125,15 @@ impl bnp::run::RunObserver for Silent {
     fn progress(&mut self, _progress: &bnp::run::Progress) {}
     fn finish(&mut self, _progress: &bnp::run::Progress) {}
 }
+
+/// Runs a `bnp ... --json` command, asserts it succeeded (showing its stderr if not), and
+/// parses what it printed.
+pub fn json_of(command: &mut assert_cmd::Command) -> serde_json::Value {
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
