@@ -72,7 +72,8 @@ pub enum Command {
     /// Make an initial bed: lattice fill, high-frequency compaction with the large sphere held,
     /// relaxation under gravity.
     Prepare(PrepareArgs),
-    /// Benchmarks that print numbers: `dem` stepping, the snapshot analysis.
+    /// Benchmarks that print numbers: `dem` stepping, the analysis, bnp against LAMMPS (speed and
+    /// agreement), scaling, the speed-accuracy trade-off, the extremes, the mesh wall, the view.
     Bench {
         #[command(subcommand)]
         which: BenchCommand,

@@ -208,26 +208,70 @@ fn analyze_writes_tables_and_plots_of_a_bnp_run_and_never_half_an_output() {
         summary.contains("force networks") && summary.contains("multipass MST"),
         "{summary}"
     );
-    for file in [
-        "pdf.csv",
-        "fits.csv",
-        "correlation.csv",
-        "mst_passes.csv",
-        "networks.csv",
-        "pdf.svg",
-        "correlation.svg",
-    ] {
-        let path = out.join(file);
-        assert!(
-            std::fs::metadata(&path)
-                .map(|m| m.len() > 100)
-                .unwrap_or(false),
-            "{file} written"
+    // The tables hold what `--json` reports of the same snapshot, row for row.
+    let json = common::json_of(bnp().arg("analyze").arg("--json").arg(&particles));
+    let table = |file: &str| -> Vec<std::collections::HashMap<String, String>> {
+        let mut reader = csv::Reader::from_path(out.join(file)).unwrap();
+        let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+        (reader.records())
+            .map(|r| {
+                header
+                    .iter()
+                    .cloned()
+                    .zip(r.unwrap().iter().map(String::from))
+                    .collect()
+            })
+            .collect()
+    };
+    let number = |text: &str| -> f64 { text.parse().unwrap() };
+    let networks = table("networks.csv");
+    let force = networks.iter().find(|r| r["kind"] == "force").unwrap();
+    assert_eq!(
+        number(&force["count"]),
+        json["networks"]["count"].as_f64().unwrap()
+    );
+    assert_eq!(
+        number(&force["largest_edges"]),
+        json["networks"]["largest"]["edges"].as_f64().unwrap()
+    );
+    // A row per pass, then the force network's own (what the passes converge to).
+    let passes = table("mst_passes.csv");
+    let json_passes = json["mst"]["passes"].as_array().unwrap();
+    assert_eq!(passes.len(), json_passes.len() + 1);
+    let last = passes.last().unwrap();
+    assert_eq!(last["pass"], "networks");
+    assert_eq!(
+        number(&last["largest_edges"]),
+        json["networks"]["largest"]["edges"].as_f64().unwrap()
+    );
+    for (row, pass) in passes.iter().zip(json_passes) {
+        assert_eq!(
+            number(&row["recovered"]),
+            pass["recovered"].as_f64().unwrap()
         );
     }
-    assert!(std::fs::read_to_string(out.join("pdf.svg"))
-        .unwrap()
-        .contains("<svg"));
+    let pdf = table("pdf.csv");
+    let density = json["pdf"]["density"].as_array().unwrap();
+    assert_eq!(pdf.len(), density.len());
+    for (row, d) in pdf.iter().zip(density) {
+        assert!((number(&row["density_all"]) - d.as_f64().unwrap()).abs() < 1e-12);
+    }
+    let fit = table("fits.csv")
+        .into_iter()
+        .find(|r| r["sample"] == "all" && r["model"] == "Eq11")
+        .unwrap();
+    assert!((number(&fit["beta"]) - json["pdf"]["fit"]["beta"].as_f64().unwrap()).abs() < 1e-12);
+    assert_eq!(
+        table("correlation.csv").len(),
+        json["correlation"]["r"].as_array().unwrap().len()
+    );
+    for plot in ["pdf.svg", "correlation.svg"] {
+        let svg = std::fs::read_to_string(out.join(plot)).unwrap();
+        assert!(
+            svg.contains("<svg") && (svg.contains("<polyline") || svg.contains("<circle")),
+            "{plot} has curves"
+        );
+    }
     // An existing --out is refused, and a failed read creates nothing.
     bnp()
         .arg("analyze")

@@ -197,18 +197,91 @@ fn an_existing_run_is_never_overwritten_without_asking() {
     assert_eq!(before, std::fs::read(run.join("series.csv")).unwrap());
 }
 
+/// Lines `  NAME  description` of a help text's section `heading` (e.g. "Commands:"), as
+/// (name, description).
+fn help_entries(help: &str, heading: &str) -> Vec<(String, String)> {
+    let section = help.split(heading).nth(1).unwrap_or("");
+    section
+        .lines()
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| {
+            let l = l.trim_start();
+            let name_end = l.find("  ")?;
+            Some((
+                l[..name_end].trim().to_string(),
+                l[name_end..].trim().to_string(),
+            ))
+        })
+        .collect()
+}
+
+/// `bnp --help` lists every command with what it does, and each command's `--help` says what
+/// each of its options does (docs.rs checks the commands page against the same help).
 #[test]
 fn help_documents_every_command() {
-    bnp().arg("--help").assert().success().stdout(
-        predicate::str::contains("run")
-            .and(predicate::str::contains("prepare"))
-            .and(predicate::str::contains("bench")),
-    );
-    bnp()
-        .args(["run", "--help"])
-        .assert()
-        .success()
-        .stdout(predicate::str::contains("--set").and(predicate::str::contains("--unsafe-dt")));
+    let help = String::from_utf8(
+        bnp()
+            .arg("--help")
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone(),
+    )
+    .unwrap();
+    let commands = help_entries(&help, "Commands:");
+    let names: Vec<&str> = commands.iter().map(|(n, _)| n.as_str()).collect();
+    for expected in [
+        "run", "prepare", "bench", "analyze", "export", "import", "compare", "diff", "plot",
+        "sweep", "metrics", "view", "render",
+    ] {
+        assert!(
+            names.contains(&expected),
+            "bnp --help lists {expected}: {names:?}"
+        );
+    }
+    for (name, description) in commands.iter().filter(|(n, _)| n != "help") {
+        assert!(description.len() > 20, "{name}: `{description}`");
+        let help = bnp()
+            .args([name.as_str(), "--help"])
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone();
+        let help = String::from_utf8(help).unwrap();
+        for (option, what) in help_entries(&help, "Options:") {
+            assert!(!what.is_empty(), "bnp {name} {option} has no description");
+        }
+    }
+    let run = String::from_utf8(
+        bnp()
+            .args(["run", "--help"])
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone(),
+    )
+    .unwrap();
+    let options: Vec<String> = help_entries(&run, "Options:")
+        .into_iter()
+        .map(|(o, _)| o)
+        .collect();
+    for expected in [
+        "--set",
+        "--resume",
+        "--cycles",
+        "--unsafe-dt",
+        "--view",
+        "--checkpoint-every",
+    ] {
+        assert!(
+            options.iter().any(|o| o.starts_with(expected)),
+            "run --help: {expected} in {options:?}"
+        );
+    }
 }
 
 #[test]
@@ -217,8 +290,23 @@ fn ctrl_c_stops_cleanly_with_valid_outputs() {
     let run = out.path().join("run");
     let binary = assert_cmd::cargo::cargo_bin("bnp");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml");
+    // Every kind of output: snapshots, the contact stream, checkpoints.
     let child = std::process::Command::new(binary)
-        .args(["run", "--quiet", "--cycles", "100", "--out"])
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            "100",
+            "--checkpoint-every",
+            "0.01",
+        ])
+        .args([
+            "--set",
+            "run.snapshots=[0.0]",
+            "--set",
+            "run.contacts_every=50",
+            "--out",
+        ])
         .arg(&run)
         .arg(&scene)
         .stdout(std::process::Stdio::piped())
@@ -256,6 +344,29 @@ fn ctrl_c_stops_cleanly_with_valid_outputs() {
             "every row complete: {line}"
         );
     }
+    // The other files are whole: the snapshot and the stream's first frame analyse, and the
+    // checkpoint resumes.
+    let snapshot = common::json_of(
+        bnp()
+            .args(["analyze", "--json"])
+            .arg(run.join("snapshots/particles_0.000.csv")),
+    );
+    assert_eq!(snapshot["particles"], 1501);
+    // Every frame of the stream reads (networks of each, into a table).
+    let frames = out.path().join("frames");
+    bnp()
+        .args(["analyze", "--every", "1", "--analyses", "networks", "--out"])
+        .arg(&frames)
+        .arg(&run)
+        .assert()
+        .success();
+    let table = std::fs::read_to_string(frames.join("analysis.csv")).unwrap();
+    assert!(table.lines().count() > 5, "a row per frame: {table}");
+    bnp()
+        .args(["run", "--quiet", "--cycles", "0.5", "--resume"])
+        .arg(&run)
+        .assert()
+        .success();
 }
 
 #[test]

@@ -170,6 +170,77 @@ fn a_resume_that_writes_the_stream_again_keeps_the_earlier_parts_stream() {
     );
 }
 
+/// A resume may add the in-run analysis (`--set run.analyze_every`): its rows start after the
+/// checkpoint, one per interval to the new end, and the series goes on unbroken.
+#[test]
+fn a_resume_may_start_the_in_run_analysis() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    bnp()
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            "0.1",
+            "--checkpoint-every",
+            "0.05",
+            "--out",
+        ])
+        .arg(&run_dir)
+        .arg(small_bed())
+        .assert()
+        .success();
+    assert!(
+        !run_dir.join("analysis.csv").exists(),
+        "no analysis asked for yet"
+    );
+    let rows_before = std::fs::read_to_string(run_dir.join("series.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    bnp()
+        .args([
+            "run",
+            "--quiet",
+            "--cycles",
+            "0.2",
+            "--set",
+            "run.analyze_every=0.02",
+            "--set",
+            "run.analyses=[\"networks\", \"pdf\"]",
+            "--resume",
+        ])
+        .arg(&run_dir)
+        .assert()
+        .success();
+    let mut reader = csv::Reader::from_path(run_dir.join("analysis.csv")).unwrap();
+    let cycle = reader
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == "cycle")
+        .unwrap();
+    let cycles: Vec<f64> = (reader.records())
+        .map(|r| r.unwrap()[cycle].parse().unwrap())
+        .collect();
+    assert!(
+        !cycles.is_empty() && cycles.iter().all(|&c| c > 0.1 - 1e-9 && c < 0.2 + 1e-9),
+        "{cycles:?}"
+    );
+    assert!(
+        cycles.len() >= 4,
+        "a row every 0.02 cycle from 0.1 to 0.2: {cycles:?}"
+    );
+    let rows_after = std::fs::read_to_string(run_dir.join("series.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert!(
+        rows_after > rows_before + 4,
+        "the series went on: {rows_before} -> {rows_after}"
+    );
+}
+
 fn tiny_scene(dir: &Path) -> PathBuf {
     let scene = dir.join("tiny.toml");
     std::fs::write(

@@ -602,7 +602,7 @@ fn bnp_diff_of_a_snapshot_against_the_lammps_dump_of_the_same_step() {
     let dir = tempfile::tempdir().unwrap();
     let still = "vibration.gamma=0".to_string();
     let scene = Path::new("scenes/small_bed.toml");
-    let loaded = bnp::scene::load_scene(scene, &[still.clone()]).unwrap();
+    let loaded = bnp::scene::load_scene(scene, std::slice::from_ref(&still)).unwrap();
     let at = 10.0 * loaded.dt() / loaded.scene.time_unit();
     let sets = |records: &str| {
         vec![

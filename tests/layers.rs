@@ -96,7 +96,7 @@ fn paths_named(module: &str, is_mod_file: bool, code: &str) -> Vec<String> {
             match group {
                 Some(items) => {
                     for item in items.split([',', '{']) {
-                        let item = item.trim().split_whitespace().next().unwrap_or("");
+                        let item = item.split_whitespace().next().unwrap_or("");
                         found.push(join(item));
                     }
                 }

@@ -2,11 +2,61 @@
 //! Hertzian contact-time scaling.
 
 mod common;
-use bnp::contact::law::{contact_time, restitution};
 use bnp::engine::Engine;
 use bnp::scene::ForceModel;
 use common::*;
 use rapier3d_f64::math::Vector;
+
+/// Eq. 10 as the paper writes it, the oracle of these tests (bnp's own `contact::law` is
+/// checked against it, not used by it): t_c = pi (kn / m_eff - gamma_n^2 / 4)^(-1/2).
+fn eq10_contact_time(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
+    std::f64::consts::PI / (kn / m_eff - gamma_n * gamma_n / 4.0).sqrt()
+}
+
+/// Eq. 9 as the paper writes it: e_n = exp(-gamma_n t_c / 2).
+fn eq9_restitution(kn: f64, gamma_n: f64, m_eff: f64) -> f64 {
+    (-gamma_n * eq10_contact_time(kn, gamma_n, m_eff) / 2.0).exp()
+}
+
+/// Table I's values (the paper's and the brief's reference numbers: small-small t_c =
+/// 4.970e-3, e_n = 0.9054; small-wall t_c = 7.032e-3, e_n = 0.8688) to their last digit, and
+/// bnp's Eqs. 9-10 equal to the oracle's on the bounded-damping range the engine uses.
+#[test]
+fn eqs_9_and_10_give_table_i_and_bnp_s_law_gives_them() {
+    let m_small = 1.91 * std::f64::consts::PI / 6.0;
+    let half = |last_digit: f64| 0.5 * last_digit;
+    assert!((eq10_contact_time(2e5, 40.0, 0.5 * m_small) - 4.970e-3).abs() <= half(1e-6));
+    assert!((eq9_restitution(2e5, 40.0, 0.5 * m_small) - 0.9054).abs() <= half(1e-4));
+    assert!((eq10_contact_time(2e5, 40.0, m_small) - 7.032e-3).abs() <= half(1e-6));
+    assert!((eq9_restitution(2e5, 40.0, m_small) - 0.8688).abs() <= half(1e-4));
+    for kn in [1e4, 2e5, 2e6] {
+        for gamma_n in [0.0, 25.0, 40.0, 80.0] {
+            // Underdamped pairs only: Eqs. 9-10 hold there (bnp returns the undamped half
+            // period of an overdamped pair, which the time-step check uses).
+            for m_eff in [0.25, 0.5, 1.0, 223.7]
+                .into_iter()
+                .filter(|m| kn / m > gamma_n * gamma_n / 4.0)
+            {
+                let (tc, e) = (
+                    bnp::contact::law::contact_time(kn, gamma_n, m_eff),
+                    bnp::contact::law::restitution(kn, gamma_n, m_eff),
+                );
+                let (tc_oracle, e_oracle) = (
+                    eq10_contact_time(kn, gamma_n, m_eff),
+                    eq9_restitution(kn, gamma_n, m_eff),
+                );
+                assert!(
+                    (tc / tc_oracle - 1.0).abs() < 1e-14,
+                    "kn {kn} gamma {gamma_n} m {m_eff}"
+                );
+                assert!(
+                    (e / e_oracle - 1.0).abs() < 1e-14,
+                    "kn {kn} gamma {gamma_n} m {m_eff}"
+                );
+            }
+        }
+    }
+}
 
 /// Step that resolves a contact of duration t_c with 50 steps.
 fn set_dt(scene: &mut bnp::scene::Scene, tc: f64) {
@@ -28,7 +78,7 @@ fn assert_close(what: &str, measured: f64, expected: f64, relative: f64) {
 #[test]
 fn small_pair_head_on_matches_eqs_9_and_10() {
     let mut scene = free_scene(vec![small(2)]);
-    let tc = contact_time(2e5, 40.0, 0.5);
+    let tc = eq10_contact_time(2e5, 40.0, 0.5);
     set_dt(&mut scene, tc);
     let v = 0.5;
     let mut e = engine(
@@ -64,7 +114,7 @@ fn small_pair_head_on_matches_eqs_9_and_10() {
     assert_close(
         "small-small e_n",
         after / (2.0 * v),
-        restitution(2e5, 40.0, 0.5),
+        eq9_restitution(2e5, 40.0, 0.5),
         0.004,
     );
     assert!((tc - 4.970e-3).abs() < 1e-6, "Table I small-small t_c");
@@ -76,7 +126,7 @@ fn large_small_pair_matches_eqs_9_and_10() {
     let m_small = 1.91 * std::f64::consts::PI / 6.0;
     let m_large = 13.54 * std::f64::consts::PI * 3.16f64.powi(3) / 6.0;
     let m_eff = m_small * m_large / (m_small + m_large);
-    let tc = contact_time(2e5, 40.0, m_eff);
+    let tc = eq10_contact_time(2e5, 40.0, m_eff);
     set_dt(&mut scene, tc);
     let mut e = engine(
         scene,
@@ -100,7 +150,7 @@ fn large_small_pair_matches_eqs_9_and_10() {
         e.step().unwrap();
     }
     let after = e.particles().velocity[1].x - e.particles().velocity[0].x;
-    let expected_e = restitution(2e5, 40.0, m_eff);
+    let expected_e = eq9_restitution(2e5, 40.0, m_eff);
     // Bounds about 10x the measured errors (1.6e-3 and 6.2e-4).
     assert_close("large-small t_c", measured, tc, 0.016);
     assert_close("large-small e_n", after / 1.0, expected_e, 0.006);
@@ -120,8 +170,8 @@ fn small_sphere_on_the_base_uses_wall_parameters() {
     scene.contact.kn = 5e5;
     scene.contact.gamma_n = 80.0;
     let m = 1.91 * std::f64::consts::PI / 6.0;
-    let tc = contact_time(1.2e5, 25.0, m);
-    let particle_tc = contact_time(5e5, 80.0, m);
+    let tc = eq10_contact_time(1.2e5, 25.0, m);
+    let particle_tc = eq10_contact_time(5e5, 80.0, m);
     assert!(
         (tc - particle_tc).abs() > 0.2 * tc,
         "the two laws are told apart"
@@ -147,13 +197,13 @@ fn small_sphere_on_the_base_uses_wall_parameters() {
     assert_close(
         "small-base e_n",
         e.particles().velocity[0].z,
-        restitution(1.2e5, 25.0, m),
+        eq9_restitution(1.2e5, 25.0, m),
         0.004,
     );
     // Eqs. 9-10 give Table I's small-wall numbers.
-    let table_tc = contact_time(2e5, 40.0, m);
+    let table_tc = eq10_contact_time(2e5, 40.0, m);
     assert!(
-        (table_tc - 7.032e-3).abs() < 1e-5 && (restitution(2e5, 40.0, m) - 0.8688).abs() < 1e-3
+        (table_tc - 7.032e-3).abs() < 1e-5 && (eq9_restitution(2e5, 40.0, m) - 0.8688).abs() < 1e-3
     );
 }
 
@@ -165,7 +215,7 @@ fn small_sphere_on_the_cylinder_wall_uses_wall_parameters() {
     scene.wall.gamma_n = 30.0;
     scene.contact.kn = 4e5;
     let m = 1.91 * std::f64::consts::PI / 6.0;
-    let tc = contact_time(1e5, 30.0, m);
+    let tc = eq10_contact_time(1e5, 30.0, m);
     let tc_min = tc.min(scene.time_step_limits().tc_min);
     set_dt(&mut scene, tc_min);
     let radius = scene.container.diameter / 2.0;
@@ -192,7 +242,7 @@ fn small_sphere_on_the_cylinder_wall_uses_wall_parameters() {
     assert_close(
         "small-wall e_n",
         -e.particles().velocity[0].x,
-        restitution(1e5, 30.0, m),
+        eq9_restitution(1e5, 30.0, m),
         0.012,
     );
 }
@@ -241,7 +291,7 @@ fn hertzian_contact_time_scales_as_speed_to_the_minus_one_fifth() {
         scene.contact.model = ForceModel::Hertz;
         scene.contact.gamma_n = 0.0;
         scene.contact.mu = 0.0;
-        scene.run.dt = Some(contact_time(2e5, 0.0, 0.5) / 200.0);
+        scene.run.dt = Some(eq10_contact_time(2e5, 0.0, 0.5) / 200.0);
         let mut e = engine(
             scene,
             vec![
@@ -338,7 +388,7 @@ fn hertzian_contact_times_match_the_analytic_value_for_every_contact_length() {
         scene.wall.kn = kn_wall;
         scene.wall.gamma_n = 0.0;
         scene.wall.mu = 0.0;
-        scene.run.dt = Some(contact_time(2e5, 0.0, 0.5) / 400.0);
+        scene.run.dt = Some(eq10_contact_time(2e5, 0.0, 0.5) / 400.0);
         scene
     };
     let at = |x: f64, z: f64| Vector::new(x, 0.0, z);

@@ -5,26 +5,36 @@
 use assert_cmd::Command;
 use std::path::{Path, PathBuf};
 
-/// A run of the shaken small bed in `mode` for `cycles` on `threads` threads, a series row
-/// every 0.002 cycle and a snapshot (particles and every contact) at the end.
-fn run_on(mode: &str, cycles: f64, threads: usize, out: &Path) {
-    Command::cargo_bin("bnp")
-        .unwrap()
+/// A run of `scene` (the shaken small bed unless given) in `mode` for `cycles` on `threads`
+/// threads, a series row every 0.002 cycle and a snapshot (particles and every contact) at the
+/// end, with the scene keys `sets` besides.
+fn run_on(scene: &str, mode: &str, cycles: f64, threads: usize, sets: &[&str], out: &Path) {
+    let mut command = Command::cargo_bin("bnp").unwrap();
+    command
         .args(["run", "--quiet", "--cycles", &cycles.to_string()])
         .args(["--set", &format!("run.mode=\"{mode}\"")])
         .args(["--set", &format!("run.threads={threads}")])
         .args(["--set", &format!("run.snapshots=[{cycles}]")])
-        .args(["--set", "run.series_every=0.002"])
+        .args(["--set", "run.series_every=0.002"]);
+    for set in sets {
+        command.args(["--set", set]);
+    }
+    command
         .arg("--out")
         .arg(out)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml"))
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join(scene))
         .assert()
         .success();
 }
 
-/// Every output file of a run, by name, with its bytes.
+/// Every output file of a run, by name, with its bytes (the contact stream where it has one).
 fn outputs(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     let mut files = vec![dir.join("series.csv")];
+    for stream in ["contacts.bin", "contacts.index"] {
+        if dir.join(stream).exists() {
+            files.push(dir.join(stream));
+        }
+    }
     let mut snapshots: Vec<PathBuf> = std::fs::read_dir(dir.join("snapshots"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -42,12 +52,22 @@ fn outputs(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 
 /// Runs of `mode` for `cycles` on 1, 2 and 4 threads write the same bytes in every file.
 fn assert_same_on_any_thread_count(mode: &str, cycles: f64) {
+    assert_scene_same_on_any_thread_count("scenes/small_bed.toml", mode, cycles, &[]);
+}
+
+/// The same for `scene` with the keys `sets`; returns the names of the files compared.
+fn assert_scene_same_on_any_thread_count(
+    scene: &str,
+    mode: &str,
+    cycles: f64,
+    sets: &[&str],
+) -> Vec<PathBuf> {
     let root = tempfile::tempdir().unwrap();
     let runs: Vec<_> = [1, 2, 4]
         .iter()
         .map(|&threads| {
             let out = root.path().join(format!("threads{threads}"));
-            run_on(mode, cycles, threads, &out);
+            run_on(scene, mode, cycles, threads, sets, &out);
             (threads, outputs(&out))
         })
         .collect();
@@ -71,6 +91,7 @@ fn assert_same_on_any_thread_count(mode: &str, cycles: f64) {
             );
         }
     }
+    reference.iter().map(|(name, _)| name.clone()).collect()
 }
 
 /// Through the base's first impact on the bed.
@@ -82,4 +103,31 @@ fn dem_on_one_two_and_four_threads_writes_identical_series_and_snapshots() {
 #[test]
 fn impulse_on_one_two_and_four_threads_writes_identical_series_and_snapshots() {
     assert_same_on_any_thread_count("impulse", 0.3);
+}
+
+/// A `[[boundary]]` scene (the box shaker: the box's six faces, its own sine), through the
+/// base's first impact.
+#[test]
+fn a_boundary_scene_is_the_same_on_any_thread_count() {
+    assert_scene_same_on_any_thread_count(
+        "scenes/boundaries/box_shaker_3801.toml",
+        "dem",
+        0.02,
+        &[],
+    );
+}
+
+/// The contact stream (every contact every 20 steps), byte for byte.
+#[test]
+fn the_contact_stream_is_the_same_on_any_thread_count() {
+    let files = assert_scene_same_on_any_thread_count(
+        "scenes/small_bed.toml",
+        "dem",
+        0.02,
+        &["run.contacts_every=20"],
+    );
+    assert!(
+        files.iter().any(|f| f.ends_with("contacts.bin")),
+        "{files:?}"
+    );
 }

@@ -38,6 +38,24 @@ fn quick_tradeoff_writes_every_column_for_every_setting() {
             assert!(v.is_finite(), "{name} of {row:?}");
         }
     }
+    // The reference row (dem at t_c/50) against the paper: Eq. 9's small-small e_n = 0.9054
+    // and Eq. 10's t_c = 4.970e-3 (Table I), to the 0.4% and 1.1% a t_c/50 collision gives
+    // (tests/restitution.rs measures 0.04% and 0.11%).
+    let value = |row: &csv::StringRecord, name: &str| -> f64 { row[column(name)].parse().unwrap() };
+    let e = value(&rows[0], "restitution");
+    assert!((e / 0.9054 - 1.0).abs() < 4e-3, "reference e_n {e}");
+    let tc = value(&rows[0], "contact_time_t0");
+    assert!((tc / 4.970e-3 - 1.0).abs() < 1.1e-2, "reference t_c {tc}");
+    // Every other row is measured against it: a coarser dem step errs (a signed relative
+    // error), and says by how much.
+    let coarse = (rows.iter().skip(1))
+        .filter(|r| &r[column("mode")] == "dem")
+        .map(|r| value(r, "restitution_rel_error"))
+        .collect::<Vec<f64>>();
+    assert!(
+        !coarse.is_empty() && coarse.iter().all(|&x| x.abs() > 0.0),
+        "{coarse:?}"
+    );
     // The reference row compares with itself.
     for name in [
         "restitution_rel_error",
@@ -50,5 +68,14 @@ fn quick_tradeoff_writes_every_column_for_every_setting() {
     }
     let markdown = std::fs::read_to_string(out.path().join("tradeoff.md")).unwrap();
     assert!(markdown.starts_with(&format!("| {} |", COLUMNS.join(" | "))));
-    assert!(out.path().join("pareto.svg").exists());
+    // The plot has its axes and a labelled point per setting that ran.
+    let svg = std::fs::read_to_string(out.path().join("pareto.svg")).unwrap();
+    assert!(
+        svg.contains("wall seconds per simulated cycle"),
+        "the cost axis"
+    );
+    for row in rows.iter().filter(|r| value(r, "wall_s_per_cycle") > 0.0) {
+        let label = &row[column("setting")];
+        assert!(svg.contains(label), "{label} drawn");
+    }
 }

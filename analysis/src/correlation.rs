@@ -4,9 +4,9 @@
 //!
 //! A cell list of cell size r_max finds the pairs in O(N). Products are summed in 2^-40
 //! fixed point (exact integer sums, so the result does not depend on the order pairs are
-//! visited and equals the double loop's bit for bit). One sweep serves nested subsets: each
-//! point has a level, and the correlation of level k uses the pairs whose points both have
-//! level <= k (the contacts recovered by MST pass k).
+//! visited: any thread count or cell order gives the same bits). One sweep serves nested
+//! subsets: each point has a level, and the correlation of level k uses the pairs whose points
+//! both have level <= k (the contacts recovered by MST pass k).
 
 use crate::cells::CellList;
 use serde::Serialize;
@@ -149,25 +149,6 @@ pub fn force_correlations_by_level(
         }
     });
     acc.finish()
-}
-
-/// Eq. 12 by the O(N^2) double loop: the oracle the cell list is tested against.
-pub fn force_correlation_brute_force(
-    points: &[[f64; 3]],
-    f: &[f64],
-    params: CorrelationParams,
-) -> Correlation {
-    let mut acc = Accumulator::new(params, 1);
-    for i in 0..points.len() {
-        for j in i + 1..points.len() {
-            acc.add(
-                crate::snapshot::distance_sq(points[i], points[j]),
-                f[i] * f[j],
-                0,
-            );
-        }
-    }
-    acc.finish().pop().expect("one level")
 }
 
 #[cfg(test)]

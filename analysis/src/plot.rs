@@ -189,17 +189,6 @@ fn write_correlation_plot(analysis: &Analysis, path: &Path) -> Result<(), Analys
     root.present().map_err(|e| plot_error(path, e))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::non_empty_runs;
-
-    #[test]
-    fn empty_bins_split_the_line() {
-        let runs = non_empty_runs(&[0.5, 1.5, 2.5, 3.5, 4.5], &[1.0, 0.5, 0.0, 0.2, 0.0]);
-        assert_eq!(runs, vec![vec![(0.5, 1.0), (1.5, 0.5)], vec![(3.5, 0.2)]]);
-    }
-}
-
 /// Histograms of a diff's differences (log10, a bin per quarter decade), one panel per
 /// compared quantity, into the SVG at `path`.
 pub fn write_diff_histograms(diff: &crate::diff::Diff, path: &Path) -> Result<(), AnalysisError> {
@@ -253,4 +242,15 @@ pub fn write_diff_histograms(diff: &crate::diff::Diff, path: &Path) -> Result<()
             .map_err(|e| plot_error(path, e))?;
     }
     root.present().map_err(|e| plot_error(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::non_empty_runs;
+
+    #[test]
+    fn empty_bins_split_the_line() {
+        let runs = non_empty_runs(&[0.5, 1.5, 2.5, 3.5, 4.5], &[1.0, 0.5, 0.0, 0.2, 0.0]);
+        assert_eq!(runs, vec![vec![(0.5, 1.0), (1.5, 0.5)], vec![(3.5, 0.2)]]);
+    }
 }

@@ -1,8 +1,6 @@
 //! The analysis against independent brute-force oracles.
 
-use bnp_analysis::correlation::{
-    force_correlation, force_correlation_brute_force, CorrelationParams,
-};
+use bnp_analysis::correlation::{force_correlation, CorrelationParams};
 use bnp_analysis::mst::{minimum_spanning_forest, multipass, neighbour_edges};
 use bnp_analysis::network::{components, strong_subnetwork};
 use rand::{Rng, SeedableRng};
@@ -431,12 +429,34 @@ fn correlation_of_independent_forces_is_flat_and_the_cell_list_matches_the_doubl
         r_max: 6.0,
     };
     let cells = force_correlation(&points, &f, params);
-    let brute = force_correlation_brute_force(&points, &f, params);
-    assert_eq!(cells.pairs, brute.pairs);
-    for (a, b) in cells.value.iter().zip(&brute.value) {
+    // The oracle: Eq. 12 by a plain double loop in f64, nothing of the library's (its cell
+    // list, its fixed-point sums) shared.
+    let bins = (params.r_max / params.bin_width).ceil() as usize;
+    let (mut sums, mut pairs) = (vec![0.0f64; bins], vec![0u64; bins]);
+    for i in 0..points.len() {
+        for j in i + 1..points.len() {
+            let r = (0..3)
+                .map(|k| (points[i][k] - points[j][k]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if r < params.r_max {
+                let k = ((r / params.bin_width) as usize).min(bins - 1);
+                sums[k] += f[i] * f[j];
+                pairs[k] += 1;
+            }
+        }
+    }
+    assert_eq!(cells.pairs, pairs);
+    for (k, (&a, (&s, &n))) in cells.value.iter().zip(sums.iter().zip(&pairs)).enumerate() {
+        if n == 0 {
+            assert!(a.is_nan(), "bin {k}: no pairs, F = {a}");
+            continue;
+        }
+        // Each product is rounded to 2^-40 in the library's exact sums: 1e-12 on a mean.
+        let b = s / n as f64;
         assert!(
-            a == b || (a.is_nan() && b.is_nan()),
-            "cell list {a} vs double loop {b}"
+            (a - b).abs() < 1e-11,
+            "bin {k}: cell list {a} vs double loop {b}"
         );
     }
     for (k, (&v, &n)) in cells.value.iter().zip(&cells.pairs).enumerate().skip(2) {

@@ -239,7 +239,7 @@ impl PairLanes {
             normal_magnitude,
             normal: normal_force,
             tangential,
-        } = spring_dashpot(&how.law, &kinematics, how.history_dt, shear);
+        } = spring_dashpot(how.law, &kinematics, how.history_dt, shear);
         // Eq. 8 per unit radius: -(1.0 n x F_t).
         let torque = if how.rotations {
             normal.cross(tangential).scale(f64x4::splat(-1.0))
