@@ -216,20 +216,23 @@ fn help_entries(help: &str, heading: &str) -> Vec<(String, String)> {
         .collect()
 }
 
+/// What `bnp ARGS` prints to stdout, which must succeed.
+fn stdout_of(args: &[&str]) -> String {
+    let output = bnp()
+        .args(args)
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    String::from_utf8(output).unwrap()
+}
+
 /// `bnp --help` lists every command with what it does, and each command's `--help` says what
 /// each of its options does (docs.rs checks the commands page against the same help).
 #[test]
 fn help_documents_every_command() {
-    let help = String::from_utf8(
-        bnp()
-            .arg("--help")
-            .assert()
-            .success()
-            .get_output()
-            .stdout
-            .clone(),
-    )
-    .unwrap();
+    let help = stdout_of(&["--help"]);
     let commands = help_entries(&help, "Commands:");
     let names: Vec<&str> = commands.iter().map(|(n, _)| n.as_str()).collect();
     for expected in [
@@ -243,28 +246,12 @@ fn help_documents_every_command() {
     }
     for (name, description) in commands.iter().filter(|(n, _)| n != "help") {
         assert!(description.len() > 20, "{name}: `{description}`");
-        let help = bnp()
-            .args([name.as_str(), "--help"])
-            .assert()
-            .success()
-            .get_output()
-            .stdout
-            .clone();
-        let help = String::from_utf8(help).unwrap();
+        let help = stdout_of(&[name.as_str(), "--help"]);
         for (option, what) in help_entries(&help, "Options:") {
             assert!(!what.is_empty(), "bnp {name} {option} has no description");
         }
     }
-    let run = String::from_utf8(
-        bnp()
-            .args(["run", "--help"])
-            .assert()
-            .success()
-            .get_output()
-            .stdout
-            .clone(),
-    )
-    .unwrap();
+    let run = stdout_of(&["run", "--help"]);
     let options: Vec<String> = help_entries(&run, "Options:")
         .into_iter()
         .map(|(o, _)| o)

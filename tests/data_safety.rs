@@ -176,20 +176,7 @@ fn a_resume_that_writes_the_stream_again_keeps_the_earlier_parts_stream() {
 fn a_resume_may_start_the_in_run_analysis() {
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().join("run");
-    bnp()
-        .args([
-            "run",
-            "--quiet",
-            "--cycles",
-            "0.1",
-            "--checkpoint-every",
-            "0.05",
-            "--out",
-        ])
-        .arg(&run_dir)
-        .arg(small_bed())
-        .assert()
-        .success();
+    run(&run_dir, "0.1");
     assert!(
         !run_dir.join("analysis.csv").exists(),
         "no analysis asked for yet"
