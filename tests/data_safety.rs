@@ -361,6 +361,64 @@ fn compare_reports_missing_columns_and_maps_another_codes_names() {
         .stderr(predicate::str::contains("not a bnp series column"));
 }
 
+/// Every file under `dir`, by path, with its bytes.
+fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    let mut files = std::collections::BTreeMap::new();
+    let mut pending = vec![dir.to_path_buf()];
+    while let Some(d) = pending.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                pending.push(path);
+            } else {
+                files.insert(path.strip_prefix(dir).unwrap().to_path_buf(), read(&path));
+            }
+        }
+    }
+    files
+}
+
+/// An `--overwrite` killed mid-run (SIGKILL: no cleanup runs) leaves the old run whole, file
+/// for file, and the next `--overwrite` still replaces it.
+#[test]
+fn a_killed_overwrite_leaves_the_old_run_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    run(&out, "0.3");
+    let before = tree(&out);
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("bnp"))
+        .args(["run", "--quiet", "--cycles", "100", "--overwrite", "--out"])
+        .arg(&out)
+        .arg(small_bed())
+        .spawn()
+        .unwrap();
+    // The new run is under way: its staged series has rows.
+    let staged = dir.path().join("run.overwrite-partial/series.csv");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    while std::fs::read_to_string(&staged).map_or(0, |s| s.lines().count()) < 3 {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the overwrite ended early"
+        );
+        assert!(std::time::Instant::now() < deadline, "no staged rows");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(tree(&out) == before, "the old run is unchanged");
+    bnp()
+        .args(["run", "--quiet", "--cycles", "0.05", "--overwrite", "--out"])
+        .arg(&out)
+        .arg(small_bed())
+        .assert()
+        .success();
+    assert!(tree(&out) != before, "a later --overwrite replaces it");
+    assert!(
+        !dir.path().join("run.overwrite-partial").exists(),
+        "and leaves no staging"
+    );
+}
+
 #[test]
 fn an_overwritten_run_directory_holds_only_the_new_runs_files() {
     let dir = tempfile::tempdir().unwrap();
