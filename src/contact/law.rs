@@ -275,19 +275,20 @@ fn coulomb_tangential<N: LawNumbers>(
     }
     let mut ratio = limit / magnitude;
     // Under LAMMPS' rule a sliding contact with no history keeps it at zero and has no force.
-    let kept = if params.lammps_zero_history {
+    let has_history = params.lammps_zero_history.then(|| {
         let zero = N::splat(0.0);
         let has_history = N::greater(N::dot(*shear, *shear), zero);
         ratio = N::select(has_history, ratio, zero);
         has_history
-    } else {
-        sliding
-    };
+    });
     // Only a sliding contact rescales its history.
     if params.kt > 0.0 {
         let per_kt = N::div(damping, N::splat(params.kt));
-        let slid = N::scale(*shear + per_kt, ratio) - per_kt;
-        *shear = N::select3(sliding, N::select3(kept, slid, *shear), *shear);
+        let mut slid = N::scale(*shear + per_kt, ratio) - per_kt;
+        if let Some(has_history) = has_history {
+            slid = N::select3(has_history, slid, *shear);
+        }
+        *shear = N::select3(sliding, slid, *shear);
     }
     N::select3(sliding, N::scale(tangential, ratio), tangential)
 }

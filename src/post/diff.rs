@@ -58,11 +58,10 @@ pub struct DiffOptions {
     pub lammps_columns: String,
 }
 
-/// The sibling `contacts_<x>` of a `particles_<x>` file, if it exists.
+/// The sibling `contacts_<x>` of a `particles_<x>` file (a bnp snapshot or a deck's dump),
+/// if it exists.
 fn sibling_contacts(particles: &Path) -> Option<PathBuf> {
-    let name = particles.file_name()?.to_str()?;
-    let contacts = particles.with_file_name(name.replacen("particles_", "contacts_", 1));
-    (name.starts_with("particles_") && contacts.is_file()).then_some(contacts)
+    bnp_analysis::read::bnp_contacts_path(particles).filter(|p| p.is_file())
 }
 
 /// The scene of an exported deck or a run beside `dir`, if there is one.
