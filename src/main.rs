@@ -597,6 +597,12 @@ fn compare(args: CompareArgs) -> anyhow::Result<ExitCode> {
 
 fn diff_states(args: DiffArgs) -> anyhow::Result<ExitCode> {
     use bnp::post::diff::{read_side, DiffOptions, SideRequest};
+    if let Some(plot) = args.plot.as_ref().filter(|p| p.exists()) {
+        anyhow::bail!(
+            "--plot {}: the file exists; give a new file name (nothing is written over)",
+            plot.display()
+        );
+    }
     let options = DiffOptions {
         at: args.at,
         lammps_columns: args.lammps_columns.clone(),

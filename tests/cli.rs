@@ -438,7 +438,19 @@ fn diff_matches_a_lammps_dump_pair_with_named_csv_files() {
     let tangential = quantity("contacts", "tangential");
     assert_eq!(tangential["spread"]["max"].as_f64().unwrap(), 0.0);
 
-    // Refusals: a directory that is neither a run nor a deck, and a file short of a column.
+    // Refusals: a plot over an existing file (left as it was), a directory that is neither a
+    // run nor a deck, and a file short of a column.
+    bnp()
+        .args(["diff", "--plot"])
+        .arg(&contacts)
+        .arg(&atoms)
+        .arg(&particles)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("the file exists"));
+    assert!(std::fs::read_to_string(&contacts)
+        .unwrap()
+        .starts_with("i,j,fn"));
     bnp()
         .args(["diff"])
         .arg(dir.path())
