@@ -4,8 +4,8 @@
 mod common;
 
 use bnp::bench::stability::{matrix, run_cell};
-use bnp::engine::{DemEngine, Engine, EngineError};
-use bnp::scene::{Mode, PackedParticle, Scene, VibrationParams};
+use bnp::engine::{DemEngine, Engine, EngineError, EngineState, ImpulseEngine};
+use bnp::scene::{LoadedScene, Mode, PackedParticle, Scene, VibrationParams};
 use common::*;
 use rapier3d_f64::math::Vector;
 
@@ -23,6 +23,14 @@ fn still_scene() -> Scene {
     let mut scene = free_scene(vec![small(0)]);
     scene.gravity.g = 1.0;
     scene
+}
+
+/// The engine of the scene's mode, continuing from `state`.
+fn engine_from_state(loaded: &LoadedScene, state: &EngineState) -> Box<dyn Engine> {
+    match loaded.scene.run.mode {
+        Mode::Dem => Box::new(DemEngine::from_state(loaded, state)),
+        Mode::Impulse => Box::new(ImpulseEngine::from_state(loaded, state)),
+    }
 }
 
 /// Steps until the engine stops (or `steps` pass) and returns the error.
@@ -107,6 +115,51 @@ fn a_non_finite_state_is_reported() {
 }
 
 #[test]
+fn a_non_finite_state_is_reported_in_impulse_mode() {
+    let mut scene = still_scene();
+    scene.run.mode = Mode::Impulse;
+    scene.run.dt = Some(1e-3);
+    let loaded = loaded(scene, one_sphere(2.0, Vector::ZERO));
+    let mut state = ImpulseEngine::new(&loaded).state();
+    // rapier quarantines a body whose velocity is not finite (zeroed, disabled, put back):
+    // the engine must report it, not go on with a frozen particle.
+    state.velocity[0] = Vector::new(f64::NAN, 0.0, 0.0);
+    let e = first_error(&mut *engine_from_state(&loaded, &state), 1);
+    assert!(matches!(e, EngineError::NonFinite { id: 1, .. }), "{e}");
+}
+
+/// The position guard of `mode` on a sphere put below the base or outside the wall (a state
+/// no step could reach from a valid one, so the guard is the only thing under test).
+fn outside_is_reported(mode: Mode) {
+    let mut scene = still_scene();
+    scene.run.mode = mode;
+    scene.run.dt = Some(1e-4);
+    let loaded = loaded(scene, one_sphere(2.0, Vector::ZERO));
+    let state = |x: Vector| {
+        let mut state = DemEngine::new(&loaded).state();
+        state.position[0] = x;
+        state
+    };
+    let engine = |state| engine_from_state(&loaded, &state);
+    let e = first_error(&mut *engine(state(Vector::new(0.0, 0.0, -3.0))), 1);
+    assert!(
+        matches!(e, EngineError::FellThrough { id: 1, z, .. } if z < -2.9),
+        "{mode:?}: {e}"
+    );
+    let e = first_error(&mut *engine(state(Vector::new(9.0, 0.0, 5.0))), 1);
+    assert!(
+        matches!(e, EngineError::Escaped { id: 1, r, .. } if (r - 9.0).abs() < 0.1),
+        "{mode:?}: {e}"
+    );
+}
+
+#[test]
+fn a_particle_outside_the_container_is_reported_in_both_modes() {
+    outside_is_reported(Mode::Dem);
+    outside_is_reported(Mode::Impulse);
+}
+
+#[test]
 fn a_particle_through_the_base_or_the_wall_is_stopped() {
     let mut scene = still_scene();
     // Beyond t_c/5 on purpose: the guards, not the refusal, are under test.
@@ -158,14 +211,62 @@ fn a_particle_through_the_base_or_the_wall_is_stopped() {
 #[test]
 fn a_contact_too_soft_for_its_impact_is_stopped() {
     // kn = 200 cannot stop a small sphere hitting the base at 30 d0/t0: the overlap passes
-    // half the radius long before the sphere could bounce.
+    // half the radius long before the sphere could bounce (it reaches v sqrt(m/kn) = 2.1 d0).
+    // (impulse mode's solver stops the same sphere within 0.1 d0: rapier caps its
+    // penetration, so only a state placed deep, below, trips its guard.)
     let mut scene = still_scene();
     scene.wall.kn = 200.0;
     scene.contact.kn = 200.0;
     let mut engine = engine(scene, one_sphere(0.6, Vector::new(0.0, 0.0, -30.0)));
     let e = first_error(&mut engine, 10_000);
-    assert!(matches!(e, EngineError::DeepOverlap { i: 1, .. }), "{e}");
+    assert!(
+        matches!(e, EngineError::DeepOverlap { i: 1, j: -2, fraction, .. } if fraction > 0.5),
+        "{e}"
+    );
     assert!(e.to_string().contains("too soft"), "{e}");
+}
+
+#[test]
+fn an_overlap_past_the_limit_is_reported_in_both_modes() {
+    // A sphere placed 60% of its radius into the base: after one step it is still past the
+    // 50% limit in either mode (neither pushes it out by 0.05 d0 in a step of 1e-4 t0).
+    for mode in [Mode::Dem, Mode::Impulse] {
+        let mut scene = still_scene();
+        scene.run.mode = mode;
+        scene.run.dt = Some(1e-4);
+        let loaded = loaded(scene, one_sphere(2.0, Vector::ZERO));
+        let mut state = DemEngine::new(&loaded).state();
+        state.position[0].z = 0.2;
+        let e = first_error(&mut *engine_from_state(&loaded, &state), 1);
+        assert!(
+            matches!(e, EngineError::DeepOverlap { i: 1, j: -2, fraction, .. }
+                if fraction > 0.5 && fraction < 0.61),
+            "{mode:?}: {e}"
+        );
+    }
+}
+
+#[test]
+fn an_unstable_step_is_stopped_by_the_energy_guard_in_dem_mode() {
+    // Velocity Verlet on an undamped spring is stable only for omega dt < 2. Just above it
+    // (omega dt = 2.002) a sphere resting on the base oscillates with an amplitude growing
+    // 1.09 times a step: the energy guard (every 50 steps) sees it while the overlap is still
+    // far below the overlap guard's limit.
+    let mut scene = still_scene();
+    scene.wall.gamma_n = 0.0;
+    scene.wall.gamma_t = 0.0;
+    let mass = 1.91 * std::f64::consts::PI / 6.0;
+    let omega = (scene.wall.kn / mass).sqrt();
+    scene.run.dt = Some(2.002 / omega);
+    scene.run.unsafe_dt = true;
+    let rest = 0.5 - mass / scene.wall.kn;
+    let mut engine = engine(scene, one_sphere(rest - 1e-5, Vector::ZERO));
+    let e = first_error(&mut engine, 1000);
+    match e {
+        EngineError::EnergyGrowth { start, now, .. } => assert!(now - start > 1e-4, "{e}"),
+        e => panic!("expected the energy guard, got {e}"),
+    }
+    assert!(engine.steps() <= 150, "caught at step {}", engine.steps());
 }
 
 #[test]

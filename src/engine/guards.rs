@@ -23,7 +23,7 @@ const ENERGY_CHECK_EVERY: u64 = 50;
 /// A run that became unphysical; the message names the cause and a fix.
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
-    #[error("particle {id} has a non-finite position at t = {time:.6}: the integration blew up; lower run.dt or check kn and gamma_n")]
+    #[error("particle {id} has a non-finite position or velocity at t = {time:.6}: the integration blew up; lower run.dt or check kn and gamma_n")]
     /// A position or velocity became NaN or infinite.
     NonFinite {
         /// The particle.

@@ -329,6 +329,16 @@ impl Engine for ImpulseEngine {
         self.pool.install(|| world.step_with_events(hook, &()));
         self.core.time = next;
         self.core.steps += 1;
+        // rapier quarantines a body whose state went non-finite (zeroed, disabled, put back
+        // where it was): a frozen particle the position guard below would never see.
+        if let Some(&body) = self.world.physics_pipeline.quarantine().bodies().first() {
+            if let Some(i) = self.particle_bodies.iter().position(|&h| h == body) {
+                return Err(EngineError::NonFinite {
+                    id: self.core.particles.ids[i],
+                    time: self.core.time,
+                });
+            }
+        }
         self.read_back();
         let bounds = match &self.boundaries {
             Some(set) => Bounds::of_boundaries(set, self.core.time),
