@@ -265,38 +265,86 @@ fn every_scene_beyond_the_paper_loads_and_runs_100_steps() {
     each_runs_100_steps(&scenes);
 }
 
-/// Discards the run's progress.
+/// The `series.csv` of `scene` (under scenes/) run with `overrides`, in process.
+fn series_of(scene: &str, overrides: &[String]) -> Vec<u8> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let loaded = load_scene(&root.join(format!("scenes/{scene}.toml")), overrides).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let options = bnp::run::RunOptions {
+        out: out.path().join("run"),
+        overwrite: false,
+        resume: false,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    bnp::run::run_scene(&loaded, &options, &stop, &mut Silent).unwrap();
+    std::fs::read(options.out.join("series.csv")).unwrap()
+}
+
+fn fixture(path: &str) -> Vec<u8> {
+    std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures")
+            .join(path),
+    )
+    .unwrap()
+}
+
 #[test]
 fn the_paper_s_container_as_boundaries_gives_bitwise_the_series_of_before() {
     // tests/fixtures/before_boundaries/: series.csv of these runs by the container code that
     // preceded the boundary module (commit 484de20), moving wall and still wall.
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (scene, cycles) in [("small_bed", "0.05"), ("bnp_7601_still_wall", "0.01")] {
-        let overrides: Vec<String> = [
-            format!("run.cycles={cycles}"),
-            "run.series_every=0.001".into(),
-            "run.snapshots=[]".into(),
-        ]
-        .into();
-        let loaded = load_scene(&root.join(format!("scenes/{scene}.toml")), &overrides).unwrap();
-        let out = tempfile::tempdir().unwrap();
-        let options = bnp::run::RunOptions {
-            out: out.path().join(scene),
-            overwrite: false,
-            resume: false,
-        };
-        let stop = std::sync::atomic::AtomicBool::new(false);
-        bnp::run::run_scene(&loaded, &options, &stop, &mut Silent).unwrap();
-        let series = std::fs::read(options.out.join("series.csv")).unwrap();
-        let before = std::fs::read(root.join(format!(
-            "tests/fixtures/before_boundaries/{scene}.series.csv"
-        )))
-        .unwrap();
+        let series = series_of(
+            scene,
+            &[
+                format!("run.cycles={cycles}"),
+                "run.series_every=0.001".into(),
+                "run.snapshots=[]".into(),
+            ],
+        );
         assert!(series.len() > 500, "{scene}: a series with rows");
         assert!(
-            series == before,
+            series == fixture(&format!("before_boundaries/{scene}.series.csv")),
             "{scene}: series.csv differs from before the boundary module"
         );
+    }
+}
+
+/// tests/fixtures/bitwise/SCENE.series.csv: 0.01 cycle of each scene (a row every 0.001
+/// cycle) written by commit 6909c62 (`bnp run scenes/SCENE.toml --set run.cycles=0.01 --set
+/// run.series_every=0.001 --set 'run.snapshots=[]'`). A change that alters the order of a sum
+/// fails here: then show the difference is round-off (docs/testing.md) and write the files anew.
+#[test]
+fn six_scenes_give_bitwise_the_series_of_the_fixtures_on_1_2_and_3_threads() {
+    let _one_at_a_time = common::multi_threaded();
+    for scene in [
+        "small_bed",
+        "bnp_7601",
+        "bnp_6001_hertz",
+        "bnp_6001_air",
+        "bnp_7601_poly",
+        "bnp_6001_mu0",
+    ] {
+        let expected = fixture(&format!("bitwise/{scene}.series.csv"));
+        assert!(
+            expected.iter().filter(|&&b| b == b'\n').count() == 12,
+            "{scene}: a header and 11 rows"
+        );
+        for threads in [1, 2, 3] {
+            let series = series_of(
+                scene,
+                &[
+                    "run.cycles=0.01".into(),
+                    "run.series_every=0.001".into(),
+                    "run.snapshots=[]".into(),
+                    format!("run.threads={threads}"),
+                ],
+            );
+            assert!(
+                series == expected,
+                "{scene} on {threads} threads: series.csv differs from the fixture"
+            );
+        }
     }
 }
 

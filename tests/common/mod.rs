@@ -137,3 +137,14 @@ pub fn json_of(command: &mut assert_cmd::Command) -> serde_json::Value {
     );
     serde_json::from_slice(&output.stdout).unwrap()
 }
+
+/// Held by every test of a binary that runs on more than one thread (a multi-threaded run,
+/// or a `bnp` process): on a shared 2-core machine two of them at once would each wait on
+/// the other's cores.
+pub fn multi_threaded() -> std::sync::MutexGuard<'static, ()> {
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    // A test that failed while holding it poisons it; the next one may still run.
+    ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
