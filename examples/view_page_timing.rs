@@ -50,10 +50,7 @@ fn main() -> anyhow::Result<()> {
         })
     };
     let mut page = browser::Browser::open(&server.url);
-    page.wait_for(
-        "window.bnpView !== undefined && window.bnpView.framesReceived > 0",
-        Duration::from_secs(180),
-    );
+    page.wait_for("window.bnpView !== undefined && window.bnpView.framesReceived > 0");
     page.eval("window.bnpView.measure = true");
     let (first, clock) = (page.eval("window.bnpView.framesReceived"), Instant::now());
     let mut most_chains = 0;

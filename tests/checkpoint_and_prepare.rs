@@ -6,7 +6,6 @@ use assert_cmd::Command;
 use bnp::engine::Engine;
 use predicates::prelude::*;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 fn small_bed() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml")
@@ -43,6 +42,7 @@ fn file(path: PathBuf) -> Vec<u8> {
 
 #[test]
 fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
     Command::cargo_bin("bnp")
@@ -59,8 +59,11 @@ fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
         .unwrap();
     let checkpoint = killed.join("checkpoint.bin");
     // Kill after the second checkpoint, so rows past it must be dropped on resume.
-    common::wait_for_second_checkpoint(&checkpoint, Duration::from_secs(60));
-    std::thread::sleep(Duration::from_millis(300));
+    common::wait_for_rows_past_the_second_checkpoint(
+        &mut child,
+        &checkpoint,
+        &killed.join("series.csv"),
+    );
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(
@@ -133,6 +136,7 @@ fn a_killed_run_resumes_to_the_same_bits_as_an_uninterrupted_one() {
 
 #[test]
 fn a_damaged_checkpoint_is_refused_and_never_used() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let mut args = run_args(&run, "0.05");
@@ -184,6 +188,7 @@ fn a_damaged_checkpoint_is_refused_and_never_used() {
 
 #[test]
 fn prepare_gives_a_valid_settled_reproducible_bed() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("tiny.toml");
     std::fs::write(
@@ -252,6 +257,7 @@ fn prepare_gives_a_valid_settled_reproducible_bed() {
 
 #[test]
 fn runs_write_plots_and_vtk_files_that_parse() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     Command::cargo_bin("bnp")
@@ -355,6 +361,7 @@ fn runs_write_plots_and_vtk_files_that_parse() {
 
 #[test]
 fn an_impulse_run_resumes_from_its_checkpoint() {
+    let _one_at_a_time = common::multi_threaded();
     // rapier's warm-start impulses are not checkpointed, so the resumed run only stays close
     // to the uninterrupted one: resumed at cycle 0.02, while the base drives into the bed, the
     // bed's centre of mass is 0.03 d0 off a hundredth of a cycle later.

@@ -39,6 +39,7 @@ fn refused(scene: &str, fragments: &[&str]) {
 
 #[test]
 fn malformed_toml_names_the_line() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "malformed.toml",
         &["malformed.toml", "line 2", "unclosed table"],
@@ -47,6 +48,7 @@ fn malformed_toml_names_the_line() {
 
 #[test]
 fn unknown_key_is_rejected_with_the_allowed_keys() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "unknown_key.toml",
         &["unknown field `colour`", "line 11", "expected one of"],
@@ -55,6 +57,7 @@ fn unknown_key_is_rejected_with_the_allowed_keys() {
 
 #[test]
 fn negative_radius_names_line_and_column() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "negative_radius.toml",
         &[
@@ -68,6 +71,7 @@ fn negative_radius_names_line_and_column() {
 
 #[test]
 fn negative_stiffness_names_the_key() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "negative_stiffness.toml",
         &["contact.kn", "must be a positive number"],
@@ -76,6 +80,7 @@ fn negative_stiffness_names_the_key() {
 
 #[test]
 fn overlapping_particles_are_refused_with_the_tolerance() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "overlapping.toml",
         &[
@@ -87,6 +92,7 @@ fn overlapping_particles_are_refused_with_the_tolerance() {
 
 #[test]
 fn particle_outside_the_wall_is_refused() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "outside_wall.toml",
         &["line 3", "outside the wall", "container.diameter"],
@@ -95,6 +101,7 @@ fn particle_outside_the_wall_is_refused() {
 
 #[test]
 fn too_large_time_step_gives_the_contact_time_and_the_limit() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "dt_too_large.toml",
         &[
@@ -108,6 +115,7 @@ fn too_large_time_step_gives_the_contact_time_and_the_limit() {
 
 #[test]
 fn missing_packing_file_names_the_key() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "missing_packing.toml",
         &["no_such_packing.csv", "packing.file"],
@@ -116,6 +124,7 @@ fn missing_packing_file_names_the_key() {
 
 #[test]
 fn unknown_species_and_bad_numbers_are_refused() {
+    let _one_at_a_time = common::multi_threaded();
     refused(
         "unknown_species.toml",
         &[
@@ -131,6 +140,7 @@ fn unknown_species_and_bad_numbers_are_refused() {
 
 #[test]
 fn unsafe_dt_runs_with_a_warning() {
+    let _one_at_a_time = common::multi_threaded();
     let out = tempfile::tempdir().unwrap();
     bnp()
         .args(["run", "--quiet", "--unsafe-dt", "--out"])
@@ -143,6 +153,7 @@ fn unsafe_dt_runs_with_a_warning() {
 
 #[test]
 fn good_run_writes_resolved_scene_series_and_snapshots() {
+    let _one_at_a_time = common::multi_threaded();
     let out = tempfile::tempdir().unwrap();
     let run = out.path().join("run");
     bnp()
@@ -175,6 +186,7 @@ fn good_run_writes_resolved_scene_series_and_snapshots() {
 
 #[test]
 fn an_existing_run_is_never_overwritten_without_asking() {
+    let _one_at_a_time = common::multi_threaded();
     let out = tempfile::tempdir().unwrap();
     let run = out.path().join("run");
     bnp()
@@ -232,6 +244,7 @@ fn stdout_of(args: &[&str]) -> String {
 /// each of its options does (docs.rs checks the commands page against the same help).
 #[test]
 fn help_documents_every_command() {
+    let _one_at_a_time = common::multi_threaded();
     let help = stdout_of(&["--help"]);
     let commands = help_entries(&help, "Commands:");
     let names: Vec<&str> = commands.iter().map(|(n, _)| n.as_str()).collect();
@@ -273,12 +286,13 @@ fn help_documents_every_command() {
 
 #[test]
 fn ctrl_c_stops_cleanly_with_valid_outputs() {
+    let _one_at_a_time = common::multi_threaded();
     let out = tempfile::tempdir().unwrap();
     let run = out.path().join("run");
     let binary = assert_cmd::cargo::cargo_bin("bnp");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_bed.toml");
     // Every kind of output: snapshots, the contact stream, checkpoints.
-    let child = std::process::Command::new(binary)
+    let mut child = std::process::Command::new(binary)
         .args([
             "run",
             "--quiet",
@@ -301,15 +315,9 @@ fn ctrl_c_stops_cleanly_with_valid_outputs() {
         .unwrap();
     // Wait for some rows, then interrupt.
     let series = run.join("series.csv");
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while std::fs::read_to_string(&series)
-        .map(|s| s.lines().count())
-        .unwrap_or(0)
-        < 5
-    {
-        assert!(std::time::Instant::now() < deadline, "run produced no rows");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    common::wait_while_running(&mut child, "five rows of series.csv", || {
+        std::fs::read_to_string(&series).map_or(0, |s| s.lines().count()) >= 5
+    });
     std::process::Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -358,6 +366,7 @@ fn ctrl_c_stops_cleanly_with_valid_outputs() {
 
 #[test]
 fn bench_scaling_names_a_scenes_folder_without_its_beds() {
+    let _one_at_a_time = common::multi_threaded();
     let empty = tempfile::tempdir().unwrap();
     bnp()
         .args(["bench", "scaling", "--scenes"])
@@ -371,6 +380,7 @@ fn bench_scaling_names_a_scenes_folder_without_its_beds() {
 
 #[test]
 fn run_threads_beyond_any_machine_is_refused_naming_the_key() {
+    let _one_at_a_time = common::multi_threaded();
     let out = tempfile::tempdir().unwrap();
     bnp()
         .args(["run", "--quiet", "--set", "run.threads=100000", "--out"])
@@ -391,6 +401,7 @@ fn run_threads_beyond_any_machine_is_refused_naming_the_key() {
 /// the file and the column.
 #[test]
 fn diff_matches_a_lammps_dump_pair_with_named_csv_files() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let header = |item: &str, n: usize| {
         format!("ITEM: TIMESTEP\n5\nITEM: NUMBER OF {item}\n{n}\nITEM: BOX BOUNDS ff ff ff\n-5 5\n-5 5\n-5 5\n")

@@ -2,6 +2,8 @@
 //! short, overrides on resume, packings written over, unrelaxed beds, comparisons against
 //! missing columns, overwritten run directories, mismatched snapshot pairs.
 
+mod common;
+
 use assert_cmd::Command;
 use predicates::prelude::*;
 use std::path::{Path, PathBuf};
@@ -39,6 +41,7 @@ fn run(out: &Path, cycles: &str) {
 
 #[test]
 fn a_resume_never_cuts_a_run_short_and_an_extension_is_recorded() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let (short, whole) = (dir.path().join("short"), dir.path().join("whole"));
     run(&short, "0.2");
@@ -107,6 +110,7 @@ fn a_resume_never_cuts_a_run_short_and_an_extension_is_recorded() {
 
 #[test]
 fn a_resume_refuses_a_series_whose_columns_differ_and_changes_nothing() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().join("old");
     run(&run_dir, "0.2");
@@ -140,6 +144,7 @@ fn a_resume_refuses_a_series_whose_columns_differ_and_changes_nothing() {
 
 #[test]
 fn a_resume_that_writes_the_stream_again_keeps_the_earlier_parts_stream() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().join("run");
     let segment = |cycles: &str, contacts_every: &str, resume: bool| {
@@ -174,6 +179,7 @@ fn a_resume_that_writes_the_stream_again_keeps_the_earlier_parts_stream() {
 /// checkpoint, one per interval to the new end, and the series goes on unbroken.
 #[test]
 fn a_resume_may_start_the_in_run_analysis() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().join("run");
     run(&run_dir, "0.1");
@@ -251,6 +257,7 @@ fn prepare(scene: &Path, out: &Path, extra: &[&str]) -> assert_cmd::assert::Asse
 
 #[test]
 fn prepare_never_overwrites_a_packing_and_says_when_a_bed_is_not_relaxed() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let scene = tiny_scene(dir.path());
     let out = dir.path().join("tiny.csv");
@@ -296,6 +303,7 @@ fn prepare_never_overwrites_a_packing_and_says_when_a_bed_is_not_relaxed() {
 
 #[test]
 fn compare_reports_missing_columns_and_maps_another_codes_names() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let ours = dir.path().join("ours");
     bnp()
@@ -382,6 +390,7 @@ fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
 /// for file, and the next `--overwrite` still replaces it.
 #[test]
 fn a_killed_overwrite_leaves_the_old_run_whole() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     run(&out, "0.3");
@@ -394,15 +403,9 @@ fn a_killed_overwrite_leaves_the_old_run_whole() {
         .unwrap();
     // The new run is under way: its staged series has rows.
     let staged = dir.path().join("run.overwrite-partial/series.csv");
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
-    while std::fs::read_to_string(&staged).map_or(0, |s| s.lines().count()) < 3 {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the overwrite ended early"
-        );
-        assert!(std::time::Instant::now() < deadline, "no staged rows");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    common::wait_while_running(&mut child, "three staged rows", || {
+        std::fs::read_to_string(&staged).map_or(0, |s| s.lines().count()) >= 3
+    });
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(tree(&out) == before, "the old run is unchanged");
@@ -421,6 +424,7 @@ fn a_killed_overwrite_leaves_the_old_run_whole() {
 
 #[test]
 fn an_overwritten_run_directory_holds_only_the_new_runs_files() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     run(&out, "0.3");
@@ -464,6 +468,7 @@ fn an_overwritten_run_directory_holds_only_the_new_runs_files() {
 
 #[test]
 fn analyze_refuses_a_particles_contacts_pair_of_different_times_or_runs() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     run(&out, "0.3");
@@ -504,6 +509,7 @@ fn analyze_refuses_a_particles_contacts_pair_of_different_times_or_runs() {
 
 #[test]
 fn the_bnp_reader_keeps_only_touching_pushing_contacts_as_the_lammps_reader_does() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let particles = dir.path().join("particles_1.000.csv");
     let contacts = dir.path().join("contacts_1.000.csv");
@@ -532,6 +538,7 @@ fn the_bnp_reader_keeps_only_touching_pushing_contacts_as_the_lammps_reader_does
 
 #[test]
 fn the_series_and_the_analysis_agree_on_the_coordination_of_a_snapshot() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     // At series rows (every 0.02 cycle), in flight and in the first impact, where contacts
@@ -576,6 +583,7 @@ fn the_series_and_the_analysis_agree_on_the_coordination_of_a_snapshot() {
 
 #[test]
 fn numeric_options_are_range_checked_naming_the_option() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     // Each is refused by the option parser, before any file is read.
     let particles = dir.path().join("particles_0.000.csv");
@@ -634,6 +642,7 @@ fn numeric_options_are_range_checked_naming_the_option() {
 
 #[test]
 fn work_that_cannot_fit_in_memory_is_refused_with_its_size() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     bnp()
@@ -683,6 +692,7 @@ fn work_that_cannot_fit_in_memory_is_refused_with_its_size() {
 
 #[test]
 fn a_closed_pipe_ends_output_quietly_and_progress_is_logged_off_a_terminal() {
+    let _one_at_a_time = common::multi_threaded();
     use std::io::Read;
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
@@ -731,6 +741,7 @@ fn a_closed_pipe_ends_output_quietly_and_progress_is_logged_off_a_terminal() {
 
 #[test]
 fn options_that_would_do_nothing_warn_or_refuse() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(
         dir.path().join("one.csv"),
@@ -814,6 +825,7 @@ fn options_that_would_do_nothing_warn_or_refuse() {
 
 #[test]
 fn the_analysis_json_names_its_inputs_and_options_and_flags_what_it_cannot_fit() {
+    let _one_at_a_time = common::multi_threaded();
     let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/lammps-sample");
     let json = |args: &[&std::ffi::OsStr]| -> serde_json::Value {
         let assert = bnp()

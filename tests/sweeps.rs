@@ -8,7 +8,6 @@ mod common;
 use assert_cmd::Command;
 use bnp::sweep::Sweep;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 fn scenes() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
@@ -47,6 +46,7 @@ fn bnp() -> Command {
 
 #[test]
 fn a_sweep_expands_as_a_product_or_a_zip_times_the_seeds_with_named_keys() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let product = sweep_file(
         dir.path(),
@@ -118,6 +118,7 @@ fn a_sweep_expands_as_a_product_or_a_zip_times_the_seeds_with_named_keys() {
 
 #[test]
 fn a_sweep_addresses_a_boundary_by_its_name() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("ramp.toml");
     std::fs::write(
@@ -163,6 +164,7 @@ fn a_sweep_addresses_a_boundary_by_its_name() {
 
 #[test]
 fn bad_sweep_files_are_refused_naming_the_key() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let cases = [
@@ -234,6 +236,7 @@ fn summary_without_wall_time(dir: &Path) -> Vec<Vec<String>> {
 
 #[test]
 fn a_failing_case_is_recorded_while_the_others_finish_and_collect_reports_it() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let packing = scenes().join("packings/small_bed.csv");
     let file = sweep_file(
@@ -285,6 +288,7 @@ fn a_failing_case_is_recorded_while_the_others_finish_and_collect_reports_it() {
 
 #[test]
 fn case_k_runs_that_case_alone_and_the_slurm_script_runs_it_too() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let file = sweep_file(
         dir.path(),
@@ -348,6 +352,7 @@ fn case_k_runs_that_case_alone_and_the_slurm_script_runs_it_too() {
 
 #[test]
 fn a_killed_sweep_resumes_its_interrupted_case_and_skips_the_finished_one() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let body = "\"vibration.gamma\" = [2.0, 3.0]";
     let file = sweep_file(dir.path(), "resumed", "0.08", body);
@@ -385,7 +390,11 @@ fn a_killed_sweep_resumes_its_interrupted_case_and_skips_the_finished_one() {
         .spawn()
         .unwrap();
     let checkpoint = killed.join("0001_gamma=3.0_seed1/checkpoint.bin");
-    common::wait_for_second_checkpoint(&checkpoint, Duration::from_secs(120));
+    common::wait_for_rows_past_the_second_checkpoint(
+        &mut child,
+        &checkpoint,
+        &killed.join("0001_gamma=3.0_seed1/series.csv"),
+    );
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(

@@ -2,6 +2,8 @@
 //! its pairs in pair-list order whatever domain computes them; in `impulse` mode rapier's
 //! parallel solver is deterministic.
 
+mod common;
+
 use assert_cmd::Command;
 use std::path::{Path, PathBuf};
 
@@ -97,11 +99,13 @@ fn assert_scene_same_on_any_thread_count(
 /// Through the base's first impact on the bed.
 #[test]
 fn dem_on_one_two_and_four_threads_writes_identical_series_and_snapshots() {
+    let _one_at_a_time = common::multi_threaded();
     assert_same_on_any_thread_count("dem", 0.08);
 }
 
 #[test]
 fn impulse_on_one_two_and_four_threads_writes_identical_series_and_snapshots() {
+    let _one_at_a_time = common::multi_threaded();
     assert_same_on_any_thread_count("impulse", 0.3);
 }
 
@@ -109,6 +113,7 @@ fn impulse_on_one_two_and_four_threads_writes_identical_series_and_snapshots() {
 /// base's first impact.
 #[test]
 fn a_boundary_scene_is_the_same_on_any_thread_count() {
+    let _one_at_a_time = common::multi_threaded();
     assert_scene_same_on_any_thread_count(
         "scenes/boundaries/box_shaker_3801.toml",
         "dem",
@@ -120,6 +125,7 @@ fn a_boundary_scene_is_the_same_on_any_thread_count() {
 /// The contact stream (every contact every 20 steps), byte for byte.
 #[test]
 fn the_contact_stream_is_the_same_on_any_thread_count() {
+    let _one_at_a_time = common::multi_threaded();
     let files = assert_scene_same_on_any_thread_count(
         "scenes/small_bed.toml",
         "dem",

@@ -1,11 +1,12 @@
 //! The teaching view: the live stream against the run's own state, the drive controls and
 //! their record, the page in a real headless Chromium, replays, `bnp render`, bad input.
 
+mod common;
+
 use bnp::output::{decode_frame, FrameFile, ViewFrame};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
 
 const SMALL_BED: &str = "scenes/small_bed.toml";
 
@@ -49,9 +50,6 @@ impl Served {
     /// One HTTP request: (status, body).
     fn request(&self, method: &str, path: &str, body: &str) -> (u16, Vec<u8>) {
         let mut stream = std::net::TcpStream::connect(self.address()).unwrap();
-        stream
-            .set_read_timeout(Some(Duration::from_secs(30)))
-            .unwrap();
         write!(
             stream,
             "{method} {path} HTTP/1.1\r\nHost: {}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
@@ -81,9 +79,6 @@ impl Served {
     /// The live frame stream.
     fn connect(&self) -> tungstenite::WebSocket<std::net::TcpStream> {
         let stream = std::net::TcpStream::connect(self.address()).unwrap();
-        stream
-            .set_read_timeout(Some(Duration::from_secs(60)))
-            .unwrap();
         let (socket, _) = tungstenite::client(format!("ws://{}/ws", self.address()), stream)
             .expect("the WebSocket handshake");
         socket
@@ -92,7 +87,7 @@ impl Served {
     /// Ctrl-C, then the exit status and what the program wrote to stderr.
     fn interrupt(mut self) -> (std::process::ExitStatus, String) {
         unsafe { libc::kill(self.child.id() as i32, libc::SIGINT) };
-        let status = wait_with_timeout(&mut self.child, Duration::from_secs(60));
+        let status = self.child.wait().unwrap();
         let mut stderr = String::new();
         self.child
             .stderr
@@ -101,6 +96,14 @@ impl Served {
             .read_to_string(&mut stderr)
             .unwrap();
         (status, stderr)
+    }
+
+    /// Waits until the served run in `dir` has finished (its end-of-run plots exist); fails
+    /// if the program exits first.
+    fn wait_for_plots(&mut self, dir: &Path) {
+        common::wait_while_running(&mut self.child, "the run's plots", || {
+            dir.join("plots").join("rise.svg").exists()
+        });
     }
 }
 
@@ -112,20 +115,6 @@ impl Drop for Served {
     }
 }
 
-fn wait_with_timeout(child: &mut Child, within: Duration) -> std::process::ExitStatus {
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status;
-        }
-        if start.elapsed() > within {
-            child.kill().unwrap();
-            panic!("bnp did not exit within {within:?}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
 fn next_frame(socket: &mut tungstenite::WebSocket<std::net::TcpStream>) -> ViewFrame {
     loop {
         match socket.read().expect("a frame") {
@@ -133,19 +122,6 @@ fn next_frame(socket: &mut tungstenite::WebSocket<std::net::TcpStream>) -> ViewF
             tungstenite::Message::Close(_) => panic!("the stream closed"),
             _ => {}
         }
-    }
-}
-
-/// Waits until the run in `dir` has finished (its end-of-run plots exist).
-fn wait_for_plots(dir: &Path, within: Duration) {
-    let start = Instant::now();
-    while !dir.join("plots").join("rise.svg").exists() {
-        assert!(
-            start.elapsed() < within,
-            "the run in {} did not finish",
-            dir.display()
-        );
-        std::thread::sleep(Duration::from_millis(100));
     }
 }
 
@@ -167,6 +143,7 @@ fn snapshot_positions(path: &Path) -> Vec<[f64; 3]> {
 
 #[test]
 fn the_live_stream_shows_the_runs_own_state_and_changes_no_result() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let (live, plain) = (dir.path().join("live"), dir.path().join("plain"));
     let common = [
@@ -178,7 +155,7 @@ fn the_live_stream_shows_the_runs_own_state_and_changes_no_result() {
         "--set",
         "run.snapshots=[0.02, 0.04]",
     ];
-    let served = Served::start(
+    let mut served = Served::start(
         &[
             &common[..],
             &[
@@ -211,7 +188,7 @@ fn the_live_stream_shows_the_runs_own_state_and_changes_no_result() {
             break;
         }
     }
-    wait_for_plots(&live, Duration::from_secs(120));
+    served.wait_for_plots(&live);
     let (status, _) = served.interrupt();
     assert!(status.success(), "{status}");
     assert!(frames.len() >= 2, "frames arrived while the run went on");
@@ -314,9 +291,10 @@ fn assert_gamma_half_from_cycle_1(series: &Path) {
 
 #[test]
 fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replays_it() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let (live, rerun) = (dir.path().join("live"), dir.path().join("rerun"));
-    let served = paused_fast_run(&live);
+    let mut served = paused_fast_run(&live);
     // Malformed and refused controls change nothing; the run goes on.
     let (status, answer) = served.control("{not json");
     assert_eq!(status, 400, "{answer}");
@@ -333,7 +311,7 @@ fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replay
     let message = answer["message"].as_str().unwrap();
     assert!(message.contains("from cycle 1.000"), "{message}");
     served.control(r#"{"action": "resume"}"#);
-    wait_for_plots(&live, Duration::from_secs(300));
+    served.wait_for_plots(&live);
     let (status, stderr) = served.interrupt();
     assert!(status.success(), "{stderr}");
     assert!(stderr.contains("malformed control"), "{stderr}");
@@ -372,45 +350,55 @@ fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replay
 
 #[test]
 fn several_browsers_watch_at_once_and_one_going_away_mid_stream_does_not_stop_the_run() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
+    // A run far longer than the test (100 cycles), paused at the start: no frame read below
+    // can race the run's end. Ctrl-C ends it.
     let served = Served::start(
         &[
-            &["run", SMALL_BED, "--cycles", "0.5", "--quiet"][..],
+            &["run", SMALL_BED, "--cycles", "100", "--quiet"][..],
             &FAST[..],
-            &["--out", path_arg(&out), "--view", "--port", "0"],
+            &["--out", path_arg(&out), "--view", "--paused", "--port", "0"],
         ]
         .concat(),
     );
     // Two browsers at once both get frames; then three go away without a close handshake.
     let (mut one, mut two) = (served.connect(), served.connect());
     let (a, b) = (next_frame(&mut one), next_frame(&mut two));
-    assert!(next_frame(&mut one).step > a.step && next_frame(&mut two).step > b.step);
+    assert_eq!((a.step, b.step), (0, 0), "both see the paused start");
+    let (status, answer) = served.control(r#"{"action": "resume"}"#);
+    assert_eq!(status, 200, "{answer}");
+    // Frames sent before the resume may still be queued: each browser sees the run move on.
+    for socket in [&mut one, &mut two] {
+        while next_frame(socket).step == 0 {}
+    }
     drop((one, two));
     let mut socket = served.connect();
-    next_frame(&mut socket);
+    let before = next_frame(&mut socket).step;
     drop(socket);
-    wait_for_plots(&out, Duration::from_secs(120));
+    // The run went on without them: a new browser sees it further on.
+    let mut socket = served.connect();
+    let after = loop {
+        let step = next_frame(&mut socket).step;
+        if step > before {
+            break step;
+        }
+    };
+    drop(socket);
     let (status, stderr) = served.interrupt();
-    assert!(status.success(), "{stderr}");
+    assert_eq!(status.code(), Some(130), "stopped by Ctrl-C: {stderr}");
     let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
-    let last: f64 = series
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .nth(1)
-        .unwrap()
-        .parse()
-        .unwrap();
+    let columns = series.lines().next().unwrap().split(',').count();
     assert!(
-        (last - 0.5).abs() < 1e-3,
-        "the run reached its end: cycle {last}"
+        series.ends_with('\n') && series.lines().all(|l| l.split(',').count() == columns),
+        "the run, stopped after step {after}, left whole rows:\n{series}"
     );
 }
 
 #[test]
 fn serving_on_a_taken_port_or_a_foreign_address_is_a_clear_error_that_writes_nothing() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap().port().to_string();
@@ -461,6 +449,7 @@ fn finished_run_with_frames(dir: &Path) -> PathBuf {
 
 #[test]
 fn a_replay_serves_every_frame_of_the_file_and_a_run_without_frames_is_named() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = finished_run_with_frames(dir.path());
     let mut file = FrameFile::open(&out).unwrap();
@@ -532,6 +521,7 @@ fn picture_variance(png: &[u8]) -> (f64, (u32, u32)) {
 
 #[test]
 fn render_draws_pictures_of_the_requested_size_that_show_spheres() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = finished_run_with_frames(dir.path());
     let pics = dir.path().join("pics");
@@ -584,14 +574,12 @@ mod browser;
 
 #[test]
 fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_drive() {
+    let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("live");
-    let served = paused_fast_run(&out);
+    let mut served = paused_fast_run(&out);
     let mut page = browser::Browser::open(&served.url);
-    page.wait_for(
-        "window.bnpView !== undefined && window.bnpView.framesReceived > 0",
-        Duration::from_secs(90),
-    );
+    page.wait_for("window.bnpView !== undefined && window.bnpView.framesReceived > 0");
     assert_eq!(
         page.eval("window.bnpView.sphereCount"),
         serde_json::json!(1501)
@@ -602,26 +590,17 @@ fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_
         "(() => { const g = document.getElementById('gamma'); g.value = '0.5'; \
          g.dispatchEvent(new Event('input')); document.getElementById('apply').click(); })()",
     );
-    page.wait_for(
-        "document.getElementById('status').textContent.startsWith('from cycle 1.000')",
-        Duration::from_secs(30),
-    );
+    page.wait_for("document.getElementById('status').textContent.startsWith('from cycle 1.000')");
     page.eval("document.getElementById('pause').click()");
-    page.wait_for(
-        "document.getElementById('status').textContent === 'running'",
-        Duration::from_secs(30),
-    );
-    page.wait_for(
-        "window.bnpView.lastFrame.sceneTime > 0.3",
-        Duration::from_secs(120),
-    );
+    page.wait_for("document.getElementById('status').textContent === 'running'");
+    page.wait_for("window.bnpView.lastFrame.sceneTime > 0.3");
     let png = page.screenshot();
     std::fs::write(dir.path().join("live.png"), &png).unwrap();
     let (variance, _) = picture_variance(&png);
     assert!(variance > 100.0, "the page is nearly blank ({variance})");
     assert!(page.errors.is_empty(), "console errors: {:?}", page.errors);
     drop(page);
-    wait_for_plots(&out, Duration::from_secs(300));
+    served.wait_for_plots(&out);
     served.interrupt();
     // The page's Gamma moved the base from cycle 1.
     assert_gamma_half_from_cycle_1(&out.join("series.csv"));
@@ -630,18 +609,12 @@ fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_
     let replayed = finished_run_with_frames(&dir.path().join("replay"));
     let served = Served::start(&["view", path_arg(&replayed), "--port", "0"]);
     let mut page = browser::Browser::open(&served.url);
-    page.wait_for(
-        "window.bnpView !== undefined && window.bnpView.ready === true",
-        Duration::from_secs(90),
-    );
+    page.wait_for("window.bnpView !== undefined && window.bnpView.ready === true");
     page.eval(
         "(() => { const s = document.getElementById('slider'); s.value = '10'; \
          s.dispatchEvent(new Event('input')); })()",
     );
-    page.wait_for(
-        "window.bnpView.lastFrame.sceneTime > 0.49",
-        Duration::from_secs(60),
-    );
+    page.wait_for("window.bnpView.lastFrame.sceneTime > 0.49");
     let png = page.screenshot();
     std::fs::write(dir.path().join("replay.png"), &png).unwrap();
     assert!(picture_variance(&png).0 > 100.0);

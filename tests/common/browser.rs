@@ -4,7 +4,7 @@
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 pub struct Browser {
     child: Child,
@@ -124,16 +124,19 @@ impl Browser {
         result["result"]["value"].clone()
     }
 
-    /// Waits until `expression` is true in the page.
-    pub fn wait_for(&mut self, expression: &str, within: Duration) {
-        let start = Instant::now();
+    /// Waits until `expression` is true in the page, and fails at once if the page logs an
+    /// error or the browser exits: a wait on events, not on the clock.
+    pub fn wait_for(&mut self, expression: &str) {
         while self.eval(expression) != json!(true) {
             assert!(
-                start.elapsed() < within,
-                "the page never had {expression}; errors: {:?}",
+                self.errors.is_empty(),
+                "the page had errors before {expression}: {:?}",
                 self.errors
             );
-            std::thread::sleep(Duration::from_millis(200));
+            if let Some(status) = self.child.try_wait().unwrap() {
+                panic!("chromium exited ({status}) before {expression}");
+            }
+            std::thread::sleep(Duration::from_millis(100));
         }
     }
 

@@ -96,25 +96,38 @@ pub fn measure_contact(
     panic!("contact did not end within {max_steps} steps");
 }
 
-/// Waits (at most `within`) until the checkpoint at `path` has been written twice: a run
-/// killed then has rows past its checkpoint that a resume must drop.
-pub fn wait_for_second_checkpoint(path: &std::path::Path, within: std::time::Duration) {
-    let deadline = std::time::Instant::now() + within;
-    let mut seen = None;
-    loop {
-        let modified = std::fs::metadata(path).and_then(|m| m.modified()).ok();
-        if let (Some(first), Some(now)) = (seen, modified) {
-            if now != first {
-                return;
-            }
+/// Polls `condition` until it holds, and fails if `child` exits first: a wait on an event,
+/// not on the clock (a shared 2-core machine may be slow, and a dead process is known at once).
+pub fn wait_while_running(
+    child: &mut std::process::Child,
+    what: &str,
+    mut condition: impl FnMut() -> bool,
+) {
+    while !condition() {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the process exited ({status}) before {what}");
         }
-        seen = seen.or(modified);
-        assert!(
-            std::time::Instant::now() < deadline,
-            "no checkpoints written"
-        );
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
+}
+
+/// Waits until the run `child` has written the checkpoint at `path` twice, then until its
+/// `series` has grown past what it held then: a run killed after that has rows past its
+/// checkpoint that a resume must drop.
+pub fn wait_for_rows_past_the_second_checkpoint(
+    child: &mut std::process::Child,
+    path: &std::path::Path,
+    series: &std::path::Path,
+) {
+    let modified = || std::fs::metadata(path).and_then(|m| m.modified()).ok();
+    let length = || std::fs::metadata(series).map_or(0, |m| m.len());
+    wait_while_running(child, "its first checkpoint", || modified().is_some());
+    let first = modified();
+    wait_while_running(child, "its second checkpoint", || modified() != first);
+    let at_checkpoint = length();
+    wait_while_running(child, "rows past its second checkpoint", || {
+        length() > at_checkpoint
+    });
 }
 
 /// A run observer that shows nothing.
