@@ -734,9 +734,17 @@ fn a_closed_pipe_ends_output_quietly_and_progress_is_logged_off_a_terminal() {
         .unwrap();
     drop(child.stdout.take());
     let output = child.wait_with_output().unwrap();
+    // Quietly, as `| head` expects of a Unix tool: nothing on stderr, and either done (the
+    // JSON fitted in the pipe before the reader left) or ended by SIGPIPE, never a panic or
+    // an error exit.
+    use std::os::unix::process::ExitStatusExt;
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert_ne!(output.status.code(), Some(101), "no panic exit");
+    assert!(
+        output.status.success() || output.status.signal() == Some(libc::SIGPIPE),
+        "{:?}: {stderr}",
+        output.status
+    );
+    assert!(stderr.is_empty(), "{stderr}");
 }
 
 #[test]

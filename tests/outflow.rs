@@ -282,6 +282,40 @@ fn a_resumed_discharge_writes_what_an_uninterrupted_one_does() {
     }
 }
 
+/// A sink removes particles mid-run, so the threads' domains are cut anew over a shrinking
+/// set: the discharge is still the same, byte for byte, on any thread count.
+#[test]
+fn a_discharge_is_the_same_on_one_two_and_three_threads() {
+    let _one_at_a_time = common::multi_threaded();
+    let mut scene = silo(4.0, 4.0, 600, 7.0);
+    scene.run.snapshots = vec![7.0];
+    let bed = settled_bed(&scene);
+    let dir = tempfile::tempdir().unwrap();
+    let files = |threads: usize| -> Vec<Vec<u8>> {
+        let mut scene = scene.clone();
+        scene.run.threads = threads;
+        let out = dir.path().join(format!("threads{threads}"));
+        run(
+            &LoadedScene::from_parts(scene, bed.clone()).unwrap(),
+            &out,
+            false,
+        );
+        ["series.csv", "removed.csv", "snapshots/particles_7.000.csv"]
+            .iter()
+            .map(|f| std::fs::read(out.join(f)).unwrap())
+            .collect()
+    };
+    let one = files(1);
+    let removed = one[1].iter().filter(|&&b| b == b'\n').count() - 1;
+    assert!(removed >= 10, "particles left during the run: {removed}");
+    for threads in [2, 3] {
+        assert!(
+            files(threads) == one,
+            "the discharge on {threads} threads differs from one thread's"
+        );
+    }
+}
+
 #[test]
 fn bad_sinks_are_refused_naming_the_key_and_the_fix() {
     let refused = |text: &str| -> String {
