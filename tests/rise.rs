@@ -13,17 +13,12 @@ fn four_cycles(overrides: &[&str]) -> RunMetrics {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick_rise.toml");
     let mut overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     overrides.push("run.snapshots=[]".into());
-    let loaded = load_scene(&scene, &overrides).unwrap();
-    let out = tempfile::tempdir().unwrap();
-    let options = bnp::run::RunOptions {
-        out: out.path().join("run"),
-        overwrite: false,
-        resume: false,
-    };
-    let stop = std::sync::atomic::AtomicBool::new(false);
-    bnp::run::run_scene(&loaded, &options, &stop, &mut common::Silent).unwrap();
-    let dir = bnp::output::RunDirectory::open(&options.out);
-    metrics_of_run(&dir, DEFAULT_RISE_FRACTION).unwrap()
+    let (_dir, run) = common::run_in_tempdir(&load_scene(&scene, &overrides).unwrap());
+    metrics_of_run(
+        &bnp::output::RunDirectory::open(&run),
+        DEFAULT_RISE_FRACTION,
+    )
+    .unwrap()
 }
 
 /// The three packings of the scene (seeds 1, 2, 3; `bnp prepare scenes/quick_rise.toml --seed

@@ -3,7 +3,6 @@
 mod common;
 use bnp::engine::{build_engine, DemEngine, Engine};
 use bnp::scene::load_scene;
-use common::Silent;
 use std::path::Path;
 
 /// The scene files of `scenes/<folder>`, sorted.
@@ -269,15 +268,8 @@ fn every_scene_beyond_the_paper_loads_and_runs_100_steps() {
 fn series_of(scene: &str, overrides: &[String]) -> Vec<u8> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let loaded = load_scene(&root.join(format!("scenes/{scene}.toml")), overrides).unwrap();
-    let out = tempfile::tempdir().unwrap();
-    let options = bnp::run::RunOptions {
-        out: out.path().join("run"),
-        overwrite: false,
-        resume: false,
-    };
-    let stop = std::sync::atomic::AtomicBool::new(false);
-    bnp::run::run_scene(&loaded, &options, &stop, &mut Silent).unwrap();
-    std::fs::read(options.out.join("series.csv")).unwrap()
+    let (_dir, run) = common::run_in_tempdir(&loaded);
+    std::fs::read(run.join("series.csv")).unwrap()
 }
 
 fn fixture(path: &str) -> Vec<u8> {
@@ -373,16 +365,8 @@ fn series_has_each_species_centre_of_mass_with_three_species_and_the_tracked_hei
     let tracked = [particles[0].id, particles[70].id];
     scene.run.track = tracked.to_vec();
     let loaded = LoadedScene::from_parts(scene, particles).unwrap();
-    let out = tempfile::tempdir().unwrap();
-    let options = bnp::run::RunOptions {
-        out: out.path().join("three"),
-        overwrite: false,
-        resume: false,
-    };
-    let stop = std::sync::atomic::AtomicBool::new(false);
-    bnp::run::run_scene(&loaded, &options, &stop, &mut Silent).unwrap();
-    let series =
-        bnp::output::SeriesTable::read(&options.out.join("series.csv"), "three".into()).unwrap();
+    let (_dir, run) = common::run_in_tempdir(&loaded);
+    let series = bnp::output::SeriesTable::read(&run.join("series.csv"), "three".into()).unwrap();
     // The first row is the packing itself: each species' mass-weighted mean height by hand
     // (one density, so mass goes as d^3).
     for s in &loaded.scene.species {

@@ -130,6 +130,20 @@ pub fn wait_for_rows_past_the_second_checkpoint(
     });
 }
 
+/// Runs `loaded` to its end, silently, in a new temporary directory; returns the directory
+/// (the run is gone when it is dropped) and the run's own directory in it.
+pub fn run_in_tempdir(loaded: &LoadedScene) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let options = bnp::run::RunOptions {
+        out: dir.path().join("run"),
+        overwrite: false,
+        resume: false,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    bnp::run::run_scene(loaded, &options, &stop, &mut Silent).unwrap();
+    (dir, options.out)
+}
+
 /// A run observer that shows nothing.
 pub struct Silent;
 
