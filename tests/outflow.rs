@@ -316,6 +316,42 @@ fn a_discharge_is_the_same_on_one_two_and_three_threads() {
     }
 }
 
+/// A silo whose orifice lets every grain out: the run ends when the last one leaves, and no
+/// row of `series.csv` holds NaN (a quantity of no particle is an empty cell).
+#[test]
+fn a_sink_that_empties_the_scene_ends_the_run_without_nan() {
+    let mut scene = silo(4.0, 7.0, 40, 60.0);
+    scene.run.series_every = 0.05;
+    let bed = settled_bed(&scene);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("emptied");
+    let summary = run_scene(
+        &LoadedScene::from_parts(scene, bed.clone()).unwrap(),
+        &RunOptions {
+            out: out.clone(),
+            overwrite: false,
+            resume: false,
+        },
+        &AtomicBool::new(false),
+        &mut Silent,
+    )
+    .unwrap();
+    assert!(
+        summary.time < 59.0 && !summary.stopped_early,
+        "the run ended when the scene emptied, at t = {}",
+        summary.time
+    );
+    assert_eq!(removals(&out).len(), bed.len(), "every particle left once");
+    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    assert!(!series.to_lowercase().contains("nan"), "{series}");
+    let counts = particles_column(&out);
+    assert_eq!(counts[0].1, bed.len() as f64);
+    assert!(
+        counts.last().unwrap().1 < 5.0,
+        "the last rows have (almost) no particle: {counts:?}"
+    );
+}
+
 #[test]
 fn bad_sinks_are_refused_naming_the_key_and_the_fix() {
     let refused = |text: &str| -> String {

@@ -505,6 +505,43 @@ fn a_replay_serves_every_frame_of_the_file_and_a_run_without_frames_is_named() {
     }
 }
 
+/// A frame whose particle count is damaged (2^32 - 1: 120 GB) is refused before anything is
+/// allocated: `bnp render` fails naming it, and a replay's server answers 500 for it and goes
+/// on serving the others.
+#[test]
+fn a_damaged_frame_is_refused_naming_it_and_the_replay_goes_on() {
+    let _one_at_a_time = common::multi_threaded();
+    let dir = tempfile::tempdir().unwrap();
+    let out = finished_run_with_frames(dir.path());
+    let frames_bin = out.join("frames.bin");
+    let mut bytes = std::fs::read(&frames_bin).unwrap();
+    let fifth = FrameFile::open(&out).unwrap().bytes(5).unwrap();
+    let at = bytes
+        .windows(fifth.len())
+        .position(|w| w == &fifth[..])
+        .expect("frame 5 is in the file");
+    bytes[at + 4..at + 8].copy_from_slice(&u32::MAX.to_le_bytes());
+    std::fs::write(&frames_bin, &bytes).unwrap();
+
+    let output = bnp()
+        .args(["render", path_arg(&out), "--out"])
+        .arg(dir.path().join("pics"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("frame 5 is damaged"), "{stderr}");
+
+    let served = Served::start(&["view", path_arg(&out), "--port", "0"]);
+    let (status, body) = served.request("GET", "/frame/5", "");
+    assert_eq!(status, 500);
+    assert!(String::from_utf8_lossy(&body).contains("frame 5 is damaged"));
+    let (status, body) = served.request("GET", "/frame/4", "");
+    assert_eq!(status, 200, "the server goes on");
+    assert_eq!(decode_frame(&body).unwrap().positions.len(), 1501);
+    served.interrupt();
+}
+
 /// Pixel luminance variance of a PNG, and its size.
 fn picture_variance(png: &[u8]) -> (f64, (u32, u32)) {
     let pixmap = tiny_skia::Pixmap::decode_png(png).unwrap();

@@ -215,6 +215,17 @@ fn check_header(
     Ok(())
 }
 
+/// The error of a frame the index names whose counts do not end it where the next one starts.
+fn damaged_frame(path: &Path, entry: &IndexEntry, next: u64) -> AnalysisError {
+    stream_error(
+        path,
+        format!(
+            "the frame at byte {} (step {}) is damaged: its particle and contact counts do not end it at byte {next}, where the index puts the next frame (run the scene again with run.contacts_every to rewrite the stream)",
+            entry.offset, entry.step
+        ),
+    )
+}
+
 impl StreamReader {
     /// Opens `contacts.bin` (its `contacts.index` beside it, when there is one). Frames the
     /// index does not name are found by walking the frame headers after the last one it does.
@@ -237,16 +248,29 @@ impl StreamReader {
         let index_path = path.with_extension("index");
         if let Ok(bytes) = std::fs::read(&index_path) {
             check_header(&index_path, &bytes, INDEX_MAGIC, "contact stream index")?;
-            for chunk in bytes[HEADER_BYTES as usize..].chunks_exact(INDEX_ENTRY_BYTES as usize) {
-                let mut fields = Fields(chunk);
-                let entry = IndexEntry {
-                    step: fields.u64(),
-                    t: fields.f64(),
-                    offset: fields.u64(),
-                };
-                match reader.frame_end(entry.offset, length)? {
-                    Some(_) => reader.entries.push(entry),
-                    None => break,
+            let indexed: Vec<IndexEntry> = bytes[HEADER_BYTES as usize..]
+                .chunks_exact(INDEX_ENTRY_BYTES as usize)
+                .map(|chunk| {
+                    let mut fields = Fields(chunk);
+                    IndexEntry {
+                        step: fields.u64(),
+                        t: fields.f64(),
+                        offset: fields.u64(),
+                    }
+                })
+                .collect();
+            for (k, entry) in indexed.iter().enumerate() {
+                let end = reader.frame_end(entry.offset, length)?;
+                match (end, indexed.get(k + 1)) {
+                    (Some(end), Some(next)) if end != next.offset => {
+                        return Err(damaged_frame(path, entry, next.offset))
+                    }
+                    // The last frame the index names may be cut off (a killed run).
+                    (None, Some(next)) if next.offset < length => {
+                        return Err(damaged_frame(path, entry, next.offset))
+                    }
+                    (Some(_), _) => reader.entries.push(*entry),
+                    (None, _) => break,
                 }
             }
         }
@@ -301,9 +325,14 @@ impl StreamReader {
         }
         let mut fields = Fields(&head[32..]);
         let (particles, contacts) = (fields.u64(), fields.u64());
-        let end =
-            offset + FRAME_HEADER_BYTES + particles * PARTICLE_BYTES + contacts * CONTACT_BYTES;
-        Ok((end <= length).then_some(end))
+        // Counts read from the file are checked against its length before anything is
+        // allocated: a damaged count (2^62) overflows rather than naming a small frame.
+        let end = particles
+            .checked_mul(PARTICLE_BYTES)
+            .zip(contacts.checked_mul(CONTACT_BYTES))
+            .and_then(|(p, c)| p.checked_add(c))
+            .and_then(|body| (offset + FRAME_HEADER_BYTES).checked_add(body));
+        Ok(end.filter(|&end| end <= length))
     }
 
     /// Every complete frame, in the order written.
@@ -501,6 +530,43 @@ mod tests {
         let second = FRAME_HEADER_BYTES + 7 * PARTICLE_BYTES + 7 * CONTACT_BYTES;
         assert_eq!(reader.lost_bytes, second - 100);
         assert_eq!(reader.read(0).unwrap(), frames[0]);
+    }
+
+    /// Writes a contact count of 2^62 into frame `k` of the stream at `path`.
+    fn damage_contact_count(path: &Path, k: usize) {
+        let offset = StreamReader::open(path).unwrap().entries()[k].offset as usize;
+        let mut bytes = std::fs::read(path).unwrap();
+        bytes[offset + 40..offset + 48].copy_from_slice(&(1u64 << 62).to_le_bytes());
+        std::fs::write(path, &bytes).unwrap();
+    }
+
+    #[test]
+    fn a_damaged_count_is_refused_or_dropped_before_anything_is_allocated() {
+        // A frame the index names another after is damaged, not cut off: refused, naming it.
+        let frames = [frame(10, 5), frame(20, 7), frame(30, 3)];
+        let path = write("damaged", &frames);
+        damage_contact_count(&path, 1);
+        let err = StreamReader::open(&path).err().unwrap().to_string();
+        assert!(err.contains("step 20") && err.contains("damaged"), "{err}");
+        // Without the index the walk cannot tell damage from a cut: it stops at the frame and
+        // reports every byte from there as lost (it allocated nothing for its count).
+        std::fs::remove_file(path.with_extension("index")).unwrap();
+        let mut reader = StreamReader::open(&path).unwrap();
+        assert_eq!(reader.entries().len(), 1);
+        let length = std::fs::metadata(&path).unwrap().len();
+        assert_eq!(
+            reader.lost_bytes,
+            length - reader.entries()[0].offset - {
+                FRAME_HEADER_BYTES + 5 * PARTICLE_BYTES + 5 * CONTACT_BYTES
+            }
+        );
+        assert_eq!(reader.read(0).unwrap(), frames[0]);
+        // The last frame damaged: read as cut off, the frames before it whole.
+        let path = write("damaged-last", &frames);
+        damage_contact_count(&path, 2);
+        let reader = StreamReader::open(&path).unwrap();
+        assert_eq!(reader.entries().len(), 2);
+        assert!(reader.lost_bytes > 0);
     }
 
     #[test]

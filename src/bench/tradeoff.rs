@@ -523,8 +523,8 @@ fn shaken(loaded: &LoadedScene, seed: u64, cycles: f64) -> Result<ShakenRun, Eng
     let mut forces = Vec::new();
     let mut sample = |engine: &dyn Engine| {
         let row = series_record(engine, &large, unit);
-        coordination.push(row.coordination);
-        com.push(row.small_com_z);
+        coordination.push(row.coordination.unwrap_or(f64::NAN));
+        com.push(row.small_com_z.unwrap_or(f64::NAN));
         forces.extend(normalised_forces(engine));
         row.large_z.unwrap_or(f64::NAN)
     };

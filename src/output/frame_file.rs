@@ -170,14 +170,27 @@ impl FrameFile {
     }
 
     /// The bytes of frame `k` (as the live stream sends them).
+    /// A frame whose header counts more than the file holds up to the next frame is damaged,
+    /// refused before anything is allocated.
     pub fn bytes(&mut self, k: usize) -> Result<Vec<u8>, String> {
         let offset = self.entries[k].2;
         let err = |e: std::io::Error| format!("{}: frame {k}: {e}", self.path.display());
+        let end = match self.entries.get(k + 1) {
+            Some(next) => next.2,
+            None => self.file.metadata().map_err(err)?.len(),
+        };
         self.file.seek(SeekFrom::Start(offset)).map_err(err)?;
         let mut head = vec![0u8; super::frame::FRAME_HEADER_BYTES];
         self.file.read_exact(&mut head).map_err(err)?;
         let length = frame_length(&head)
             .ok_or_else(|| format!("{}: no frame at byte {offset}", self.path.display()))?;
+        let available = end.saturating_sub(offset);
+        if length as u64 > available {
+            return Err(format!(
+                "{}: frame {k} is damaged: its header asks for {length} bytes (its particle and chain counts) but {available} follow it; the file cannot be read past frame {k} (run the scene again to rewrite it)",
+                self.path.display()
+            ));
+        }
         head.resize(length, 0);
         self.file
             .read_exact(&mut head[super::frame::FRAME_HEADER_BYTES..])

@@ -131,15 +131,17 @@ pub struct SeriesRecord {
     pub large_z: Option<f64>,
     /// Its vertical velocity, d0/t0.
     pub large_vz: Option<f64>,
-    /// Centre-of-mass height of the other (small) particles, d0.
-    pub small_com_z: f64,
+    /// Centre-of-mass height of the other (small) particles, d0; empty when none is left in
+    /// the scene (a `[sink]` took them).
+    pub small_com_z: Option<f64>,
     /// Their centre-of-mass vertical velocity, d0/t0.
-    pub small_com_vz: f64,
-    /// Mean particle-particle contacts per particle (`StepSummary::particle_contacts`).
-    pub coordination: f64,
+    pub small_com_vz: Option<f64>,
+    /// Mean particle-particle contacts per particle (`StepSummary::particle_contacts`); empty
+    /// with no particle left.
+    pub coordination: Option<f64>,
     /// The same over contacts with F_n > 0 and overlap > 0 only: the coordination
     /// `bnp analyze` reports for a snapshot of this state.
-    pub coordination_repulsive: f64,
+    pub coordination_repulsive: Option<f64>,
     /// Particle-particle contacts.
     pub contacts: usize,
     /// Particle-wall contacts.
@@ -163,10 +165,10 @@ impl SeriesRecord {
             Some(self.base_z),
             self.large_z,
             self.large_vz,
-            Some(self.small_com_z),
-            Some(self.small_com_vz),
-            Some(self.coordination),
-            Some(self.coordination_repulsive),
+            self.small_com_z,
+            self.small_com_vz,
+            self.coordination,
+            self.coordination_repulsive,
             Some(self.contacts as f64),
             Some(self.wall_contacts as f64),
             Some(self.base_contacts as f64),
@@ -213,18 +215,11 @@ pub fn series_record(engine: &dyn Engine, large: &[bool], time_unit: f64) -> Ser
         base_z: engine.container().base_z(t),
         large_z: (large_m > 0.0).then(|| large_mz / large_m),
         large_vz: (large_m > 0.0).then(|| large_mvz / large_m),
-        small_com_z: if small_m > 0.0 {
-            small_mz / small_m
-        } else {
-            f64::NAN
-        },
-        small_com_vz: if small_m > 0.0 {
-            small_mvz / small_m
-        } else {
-            f64::NAN
-        },
-        coordination: 2.0 * s.particle_contacts as f64 / p.len() as f64,
-        coordination_repulsive: 2.0 * s.repulsive_contacts as f64 / p.len() as f64,
+        small_com_z: (small_m > 0.0).then(|| small_mz / small_m),
+        small_com_vz: (small_m > 0.0).then(|| small_mvz / small_m),
+        coordination: (!p.is_empty()).then(|| 2.0 * s.particle_contacts as f64 / p.len() as f64),
+        coordination_repulsive: (!p.is_empty())
+            .then(|| 2.0 * s.repulsive_contacts as f64 / p.len() as f64),
         contacts: s.particle_contacts,
         wall_contacts: s.wall_contacts,
         base_contacts: s.base_contacts,
@@ -271,9 +266,9 @@ impl ExtraColumns {
             .collect()
     }
 
-    /// Their values for the particles `p`, d0 (NaN for a species with no mass or a tracked
+    /// Their values for the particles `p`, d0 (empty for a species with no mass or a tracked
     /// particle that left the scene), and the particle count.
-    fn values(&self, p: &ParticleSet, tracked_index: &[Option<usize>]) -> Vec<f64> {
+    fn values(&self, p: &ParticleSet, tracked_index: &[Option<usize>]) -> Vec<Option<f64>> {
         let mut mass = vec![0.0; self.species.len()];
         let mut moment = vec![0.0; self.species.len()];
         if !self.species.is_empty() {
@@ -285,9 +280,9 @@ impl ExtraColumns {
         let com = mass
             .iter()
             .zip(&moment)
-            .map(|(&m, &mz)| if m > 0.0 { mz / m } else { f64::NAN });
-        com.chain((tracked_index.iter()).map(|&i| i.map_or(f64::NAN, |i| p.position[i].z)))
-            .chain(self.counts_particles.then_some(p.len() as f64))
+            .map(|(&m, &mz)| (m > 0.0).then(|| mz / m));
+        com.chain((tracked_index.iter()).map(|&i| i.map(|i| p.position[i].z)))
+            .chain(self.counts_particles.then_some(Some(p.len() as f64)))
             .collect()
     }
 }
@@ -347,7 +342,7 @@ impl SeriesFormat {
     }
 
     /// The row of the engine's state, as the CSV writes it.
-    fn record(&mut self, engine: &dyn Engine) -> (SeriesRecord, Vec<f64>) {
+    fn record(&mut self, engine: &dyn Engine) -> (SeriesRecord, Vec<Option<f64>>) {
         if self.large.len() != engine.particles().len() {
             // Particles left through the sink: the indices moved.
             self.index_particles(engine.particles());
@@ -362,11 +357,7 @@ impl SeriesFormat {
         let (record, extra) = self.record(engine);
         SeriesRow {
             names: self.names(),
-            values: record
-                .values()
-                .into_iter()
-                .chain(extra.into_iter().map(Some))
-                .collect(),
+            values: record.values().into_iter().chain(extra).collect(),
         }
     }
 

@@ -35,7 +35,15 @@ pub fn open_stream(run: &Path) -> Result<StreamReader, StreamError> {
             path.display()
         )));
     }
-    Ok(StreamReader::open(&path)?)
+    let reader = StreamReader::open(&path)?;
+    if reader.entries().is_empty() && reader.lost_bytes > 0 {
+        return Err(StreamError::Usage(format!(
+            "{} holds no complete frame: the {} bytes after its header do not make one (damaged, or cut off before its first frame was written)",
+            path.display(),
+            reader.lost_bytes
+        )));
+    }
+    Ok(reader)
 }
 
 /// A new output directory, refusing one that exists (nothing already written is replaced).

@@ -265,6 +265,14 @@ pub fn run_scene_with<'a>(
         if sim.steps() % PROGRESS_EVERY == 0 {
             observer.progress(&progress(&sim));
         }
+        if sim.engine().particles().is_empty() {
+            // A sink took the last particle: nothing is left to step or to average.
+            observer.warn(&format!(
+                "the sink has removed every particle by t = {:.4} t0: the run ends there (removed.csv lists them all)",
+                sim.time()
+            ));
+            break;
+        }
     }
     for sink in sinks.iter_mut() {
         sink.finish()?;

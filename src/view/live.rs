@@ -94,8 +94,8 @@ impl LiveView {
     fn add_history(&self, engine: &dyn Engine) {
         let r = series_record(engine, &self.large, self.scene.time_unit());
         let large = r.large_z.map_or(f64::NAN, |z| z - r.base_z);
-        self.hub
-            .add_history([r.cycle, large, r.small_com_z - r.base_z]);
+        let small = r.small_com_z.map_or(f64::NAN, |z| z - r.base_z);
+        self.hub.add_history([r.cycle, large, small]);
     }
 
     /// Carries out one control; the answer goes back to the page.
