@@ -373,3 +373,55 @@ fn a_cut_off_stream_is_read_to_its_last_whole_frame_and_bad_settings_are_refused
         "nothing written for a refused scene"
     );
 }
+
+/// A frame of the stream whose contact count is damaged (2^62) is refused before anything is
+/// allocated, by every command that reads the stream: in the middle (the index names a frame
+/// after it) naming its step; as the first and only frame, as a stream with no whole frame.
+#[test]
+fn a_damaged_contact_count_is_refused_by_every_reader_of_the_stream() {
+    let root = tempfile::tempdir().unwrap();
+    let out = root.path().join("run");
+    run(&out, "0.03", &["0.03"], Observed::Everything);
+    let stream = out.join("contacts.bin");
+    let pristine = std::fs::read(&stream).unwrap();
+    let entries = bnp_analysis::stream::StreamReader::open(&stream)
+        .unwrap()
+        .entries()
+        .to_vec();
+    assert!(
+        entries.len() >= 3,
+        "frames at 0, 0.01, 0.02 and 0.03 cycles"
+    );
+    let damage = |k: usize| {
+        let mut bytes = pristine.clone();
+        let at = entries[k].offset as usize + 40;
+        bytes[at..at + 8].copy_from_slice(&(1u64 << 62).to_le_bytes());
+        std::fs::write(&stream, bytes).unwrap();
+    };
+    let readers: [&[&str]; 3] = [
+        &["analyze", "--every", "1", "--analyses", "networks", "--out"],
+        &["analyze", "--at", "0.01", "--out"],
+        &["export", "contacts", "--lammps", "--out"],
+    ];
+    let refused = |expected: &str| {
+        for (n, args) in readers.iter().enumerate() {
+            let (command, options) = args.split_at(if args[0] == "export" { 2 } else { 1 });
+            bnp()
+                .args(command)
+                .arg(&out)
+                .args(options)
+                .arg(root.path().join(format!("out{n}-{}", expected.len())))
+                .assert()
+                .failure()
+                .stderr(predicate::str::contains(expected));
+        }
+    };
+    damage(1);
+    refused(&format!("(step {}) is damaged", entries[1].step));
+    // Only the first frame left, damaged: nothing in the stream is whole.
+    damage(0);
+    let first_frame_only = &std::fs::read(&stream).unwrap()[..entries[1].offset as usize];
+    std::fs::write(&stream, first_frame_only).unwrap();
+    std::fs::remove_file(out.join("contacts.index")).unwrap();
+    refused("holds no complete frame");
+}
