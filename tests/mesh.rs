@@ -298,6 +298,10 @@ fn prepare_fills_a_mesh_tube_on_a_floor_and_leaves_a_mesh_obstacle_out() {
         .unwrap_err()
         .to_string();
     assert!(refused.contains("outside boundary `tube`"), "{refused}");
+    assert!(
+        !refused.contains("wound"),
+        "the tube faces the right way: {refused}"
+    );
 
     // The meshed box faces outwards: an obstacle bounds nothing, so a scene of it alone has
     // no container to fill.
@@ -308,6 +312,16 @@ fn prepare_fills_a_mesh_tube_on_a_floor_and_leaves_a_mesh_obstacle_out() {
     ));
     let refused = bnp::prepare::lattice_bed_with(&scene, 1, bnp::prepare::Layout::Mixed);
     assert!(refused.unwrap_err().to_string().contains("do not enclose"));
+    // A sphere put inside it (as in a container wound the wrong way round) is refused with
+    // the winding named.
+    let inside = common::particle(1, "small", 0.5, Vector::ZERO, Vector::ZERO);
+    let refused = LoadedScene::from_parts(scene.clone(), vec![inside])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        refused.contains("outside boundary `ramp`") && refused.contains("wound as an obstacle"),
+        "{refused}"
+    );
 }
 
 #[test]
@@ -381,6 +395,39 @@ fn bad_meshes_are_refused_naming_the_file_and_the_fix() {
     std::fs::write(&nan, "v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n").unwrap();
     let e = refused(&nan);
     assert!(e.contains("vertex 2") && e.contains("not finite"), "{e}");
+
+    // One face of a closed box wound the wrong way: the two triangles along each of its
+    // edges then run the same way; refused naming a pair (the flipped one is 12).
+    let flipped = |name: &str, text: String, line: usize| {
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        let ids: Vec<&str> = lines[line].trim_start_matches("f ").split(' ').collect();
+        lines[line] = format!(
+            "f {}",
+            ids.iter().rev().cloned().collect::<Vec<_>>().join(" ")
+        );
+        let path = dir.path().join(name);
+        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+        path
+    };
+    let cube = std::fs::read_to_string(box_obj(
+        dir.path(),
+        Vector::new(0.0, 0.0, 5.0),
+        Vector::splat(4.0),
+    ))
+    .unwrap();
+    let last_face = cube.lines().count() - 1;
+    let e = refused(&flipped("one_flipped.obj", cube.clone(), last_face));
+    assert!(
+        e.contains("one_flipped.obj")
+            && e.contains("triangles")
+            && e.contains(" and 12 ")
+            && e.contains("face opposite ways"),
+        "{e}"
+    );
+    // An open mesh too: the two triangles of a square ramp disagreeing.
+    let square = "v 0 0 0\nv 4 0 0\nv 4 4 1\nv 0 4 1\nf 1 2 3\nf 1 3 4\n".to_string();
+    let e = refused(&flipped("open_flipped.obj", square, 5));
+    assert!(e.contains("triangles 1 and 2"), "{e}");
 
     let other = dir.path().join("drum.ply");
     std::fs::write(&other, "ply\n").unwrap();

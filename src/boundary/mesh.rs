@@ -322,6 +322,7 @@ impl TriangleMesh {
             }
         }
         mesh.closed = edge_uses.values().all(|&uses| uses == 2);
+        check_winding(&mesh.file, &mesh.triangles, &edge_uses)?;
         let mut radii = grid_radii.to_vec();
         if radii.is_empty() {
             radii.push(0.5);
@@ -647,6 +648,20 @@ impl TriangleMesh {
         self.winding_side(self.winding_number(x))
     }
 
+    /// A hint for a point `x` refused as outside the particles' space: when the mesh is
+    /// closed, wound as an obstacle (normals out) and `x` is inside it, the user most likely
+    /// meant a container wound the other way.
+    pub fn outward_winding_hint(&self, x: Vector, two_sided: bool) -> Option<String> {
+        (self.closed && !two_sided && !self.faces_inwards && self.winding_number(x) > 0.5).then(
+            || {
+                format!(
+                    "{} is a closed mesh wound as an obstacle (its normals point out), so it keeps particles outside it; to hold them inside, reverse the vertex order of every triangle (or flip the normals when exporting)",
+                    self.file
+                )
+            },
+        )
+    }
+
     /// Whether a point of winding number `w` is on the particles' side.
     fn winding_side(&self, w: f64) -> bool {
         if self.faces_inwards {
@@ -876,6 +891,36 @@ impl CandidateGrid {
 }
 
 /// The smallest box holding `vertices`.
+/// Two triangles that share an edge must run along it in opposite directions (each wound
+/// counter-clockwise about its own normal, both normals on the same side of the surface);
+/// the same direction means one of them faces the other way, and grains behind it would be
+/// pushed through it. Edges of more than two triangles (non-manifold) are not checked.
+fn check_winding(
+    file: &str,
+    triangles: &[[u32; 3]],
+    edge_uses: &std::collections::HashMap<(u32, u32), u32>,
+) -> Result<(), String> {
+    let mut along = std::collections::HashMap::<(u32, u32), usize>::new();
+    for (t, tri) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            if edge_uses[&(a.min(b), a.max(b))] != 2 {
+                continue;
+            }
+            if let Some(other) = along.insert((a, b), t) {
+                return Err(format!(
+                    "{file}: triangles {} and {} both run from vertex {} to vertex {} along the edge they share, so they face opposite ways; reverse the vertex order of the one that faces the wrong way, or export the mesh with consistent normals",
+                    other + 1,
+                    t + 1,
+                    a + 1,
+                    b + 1
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn vertex_box(vertices: &[Vector]) -> (Vector, Vector) {
     vertices.iter().fold(
         (

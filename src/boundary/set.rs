@@ -223,6 +223,11 @@ impl PlacedBoundary {
         self.shape.encloses(self.body_point(x))
     }
 
+    /// See [`Shape::outside_hint`], for the world point `x`.
+    pub fn outside_hint(&self, x: Vector) -> Option<String> {
+        self.shape.outside_hint(self.body_point(x))
+    }
+
     /// Every contact of the spheres of centres `x` and radii `a` (a chunk of the particles)
     /// with this boundary, in sphere and facet order, handed to `emit(k, touch)` with the
     /// sphere's index in the chunk.

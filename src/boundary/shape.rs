@@ -517,6 +517,19 @@ impl Shape {
         }
     }
 
+    /// Why a point [`Self::encloses`] refuses may have been meant to be inside (a mesh wound
+    /// the wrong way round), when the shape can tell.
+    pub fn outside_hint(&self, x: Vector) -> Option<String> {
+        match *self {
+            Shape::Mesh {
+                ref mesh,
+                offset,
+                two_sided,
+            } => mesh.outward_winding_hint(x - offset, two_sided),
+            _ => None,
+        }
+    }
+
     /// Whether the point `x` is on the particles' side of the shape (inside a container,
     /// outside an obstacle, in front of a plane), for packing validation and the guards.
     pub fn holds(&self, x: Vector) -> bool {

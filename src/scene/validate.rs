@@ -277,8 +277,11 @@ fn check_in_boundaries(
     for b in boundaries {
         let name = &scene.boundary[b.index].name;
         if !b.encloses(p.position) {
+            let hint = b
+                .outside_hint(p.position)
+                .map_or(String::new(), |h| format!(" ({h})"));
             return Err(format!(
-                "particle {} at {:.4?} is outside boundary `{name}`; move it inside, or fix boundary.{name}",
+                "particle {} at {:.4?} is outside boundary `{name}`; move it inside, or fix boundary.{name}{hint}",
                 p.id,
                 p.position.to_array(),
             ));
