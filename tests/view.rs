@@ -305,11 +305,34 @@ fn a_drive_change_takes_effect_at_the_next_cycle_start_and_the_runs_scene_replay
         status, 422,
         "a drive too violent for dt is refused: {answer}"
     );
-    // Gamma = 0.5 at f = 0.5: A = 0.5 g / (2 pi 0.5)^2.
+    let (status, answer) = served.control(r#"{"action": "drive"}"#);
+    assert_eq!(status, 422, "a change of nothing: {answer}");
+    assert!(answer["message"].as_str().unwrap().contains("needs gamma"));
+    let (status, answer) = served.control(r#"{"action": "drive", "gamma": -1}"#);
+    assert_eq!(status, 422, "{answer}");
+    assert!(
+        answer["message"]
+            .as_str()
+            .unwrap()
+            .contains("gamma must be"),
+        "the field the user sent: {answer}"
+    );
+    let (status, answer) = served.control(&format!(
+        r#"{{"action": "drive", "gamma": 0.5, "pad": "{}"}}"#,
+        "x".repeat(5000)
+    ));
+    assert_eq!(status, 413, "the body is capped: {answer}");
+    // Two changes asked before the first takes effect: the second replaces it (both from
+    // cycle 1), and only it is recorded. Gamma = 0.5 at f = 0.5: A = 0.5 g / (2 pi 0.5)^2.
+    let (status, answer) = served.control(r#"{"action": "drive", "gamma": 0.8}"#);
+    assert_eq!(status, 200, "{answer}");
     let (status, answer) = served.control(r#"{"action": "drive", "gamma": 0.5}"#);
     assert_eq!(status, 200, "{answer}");
     let message = answer["message"].as_str().unwrap();
-    assert!(message.contains("from cycle 1.000"), "{message}");
+    assert!(
+        message.contains("from cycle 1.000") && message.contains("replaces"),
+        "{message}"
+    );
     served.control(r#"{"action": "resume"}"#);
     served.wait_for_plots(&live);
     let (status, stderr) = served.interrupt();

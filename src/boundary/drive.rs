@@ -152,8 +152,17 @@ impl Drive {
         s.start + ((t - s.start) / period).ceil() * period
     }
 
-    /// Adds a segment from `segment.start` on (which must not lie before the last one's).
+    /// Adds a segment from `segment.start` on; a segment queued to start there or later
+    /// (not yet in effect: a change asked for again before it began) is replaced.
     pub fn push(&mut self, segment: DriveSegment) {
+        while self.segments.len() > 1
+            && self
+                .segments
+                .last()
+                .is_some_and(|s| s.start >= segment.start)
+        {
+            self.segments.pop();
+        }
         debug_assert!(segment.start >= self.segments.last().map_or(0.0, |s| s.start));
         self.segments.push(segment);
     }

@@ -117,8 +117,8 @@ impl LiveView {
         }
     }
 
-    /// Queues a drive change at the next cycle start (after any change already queued),
-    /// checked as a scene with it would be, and records it.
+    /// Queues a drive change at the next cycle start, in place of a change queued there not
+    /// yet in effect, checked as a scene with it would be, and records it.
     fn change_drive(
         &mut self,
         engine: &mut dyn Engine,
@@ -132,27 +132,34 @@ impl LiveView {
         if amplitude.is_some() && gamma.is_some() {
             return Err("give the amplitude or gamma, not both".into());
         }
+        if amplitude.is_none() && gamma.is_none() && frequency.is_none() {
+            return Err("a drive change needs gamma, amplitude or frequency".into());
+        }
+        for (field, value) in [("amplitude", amplitude), ("gamma", gamma)] {
+            if let Some(v) = value.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(format!("{field} must be a number >= 0, got {v}"));
+            }
+        }
+        if let Some(f) = frequency.filter(|f| !(f.is_finite() && *f > 0.0)) {
+            return Err(format!("frequency must be a positive number, got {f}"));
+        }
         let (t, dt, g) = (engine.time(), engine.dt(), self.scene.gravity.g);
         let drive = &engine.container().drive;
-        let last = *drive.segments().last().expect("a drive has a segment");
-        // Strictly after this step, and after the start of a change already queued.
-        let after = (t + 0.5 * dt).max(last.start + 0.5 * dt);
-        let at = drive.next_cycle_start(after);
-        let frequency = frequency.unwrap_or(last.omega / (2.0 * std::f64::consts::PI));
-        if !(frequency.is_finite() && frequency > 0.0) {
-            return Err(format!(
-                "frequency must be a positive number, got {frequency}"
-            ));
-        }
+        // Strictly after this step: the next cycle start of the drive in effect.
+        let at = drive.next_cycle_start(t + 0.5 * dt);
+        let in_effect = *drive.at(t + 0.5 * dt);
+        let replaced = drive.segments().last().is_some_and(|s| s.start >= at);
+        let frequency = frequency.unwrap_or(in_effect.omega / (2.0 * std::f64::consts::PI));
         let amplitude = match (amplitude, gamma) {
             (Some(a), _) => a,
             (None, Some(gamma)) => gamma * g / (2.0 * std::f64::consts::PI * frequency).powi(2),
-            (None, None) => last.amplitude,
+            (None, None) => in_effect.amplitude,
         };
         let unit = self.scene.time_unit();
         let change = DriveChange::new(at / unit, amplitude, frequency);
         let mut candidate = self.scene.clone();
         if let Some(v) = candidate.vibration.as_mut() {
+            v.changes.retain(|c| c.at_cycle * unit < at - 0.5 * dt);
             v.changes.push(change.clone());
         }
         let candidate = candidate.checked().map_err(|e| e.to_string())?;
@@ -168,17 +175,31 @@ impl LiveView {
         self.log_change(engine, &change)
             .map_err(|e| e.to_string())?;
         Ok(format!(
-            "from cycle {:.3}: A = {:.4} d0, f = {:.4} 1/t0, Gamma = {:.3}",
+            "from cycle {:.3}: A = {:.4} d0, f = {:.4} 1/t0, Gamma = {:.3}{}",
             change.at_cycle,
             change.amplitude,
             change.frequency,
-            change.gamma_of(g)
+            change.gamma_of(g),
+            if replaced {
+                " (replaces the change queued there)"
+            } else {
+                ""
+            }
         ))
     }
 
-    /// Appends the change to `drive_changes.csv` (headed on first use).
+    /// Appends the change to `drive_changes.csv` (headed on first use), dropping the rows of
+    /// changes it replaces (queued from its cycle on), so the file lists those that take effect.
     fn log_change(&self, engine: &dyn Engine, change: &DriveChange) -> std::io::Result<()> {
         let path = self.dir.drive_changes_csv();
+        if let Ok(text) = std::fs::read_to_string(&path) {
+            let before = |row: &&str| {
+                let at_cycle = row.split(',').nth(2).and_then(|c| c.parse::<f64>().ok());
+                at_cycle.is_none_or(|c| c < change.at_cycle - 1e-9)
+            };
+            let kept: Vec<&str> = text.lines().filter(before).collect();
+            std::fs::write(&path, kept.join("\n") + "\n")?;
+        }
         let fresh = !path.exists();
         let mut file = std::fs::OpenOptions::new()
             .create(true)

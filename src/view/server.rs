@@ -243,9 +243,21 @@ fn answer(mut request: tiny_http::Request, hub: &Arc<Hub>) {
         }
         (tiny_http::Method::Get, path) if path.starts_with("/frame/") => frame_reply(hub, path),
         (tiny_http::Method::Post, "/control") => {
+            // A control is a few dozen bytes: read one byte past the cap to know it was passed.
             let mut body = String::new();
-            let read = std::io::Read::read_to_string(request.as_reader(), &mut body);
-            control_reply(hub, read.map(|_| body))
+            let read = std::io::Read::read_to_string(
+                &mut std::io::Read::take(request.as_reader(), CONTROL_BODY_LIMIT + 1),
+                &mut body,
+            );
+            if body.len() as u64 > CONTROL_BODY_LIMIT {
+                json_reply(
+                    413,
+                    false,
+                    &format!("a control message is at most {CONTROL_BODY_LIMIT} bytes"),
+                )
+            } else {
+                control_reply(hub, read.map(|_| body))
+            }
         }
         (tiny_http::Method::Get, path) => match ASSETS.iter().find(|(p, _, _)| *p == path) {
             Some((_, kind, bytes)) => reply(200, kind, bytes.to_vec()),
@@ -281,6 +293,9 @@ fn frame_reply(hub: &Hub, path: &str) -> Reply {
 
 /// `POST /control`: hands a well-formed control to the run and returns its answer; a
 /// malformed one is refused with a logged warning, and the run goes on.
+/// The largest control message read, bytes.
+const CONTROL_BODY_LIMIT: u64 = 4096;
+
 fn control_reply(hub: &Hub, body: std::io::Result<String>) -> Reply {
     let Source::Live(sender) = &hub.source else {
         return json_reply(409, false, "a replay has no controls");
