@@ -50,10 +50,13 @@ impl LogLines {
 /// Shows a run's progress with indicatif (or nothing when quiet), and log lines off a terminal.
 pub struct ProgressBarObserver {
     bar: ProgressBar,
-    unit_name: &'static str,
+    /// Whether the scene vibrates (its progress is also shown in cycles).
+    vibrating: bool,
     log: LogLines,
     /// The step of the first report (a resumed run starts past 0): rates count from it.
     first_step: Option<u64>,
+    /// The run's held time at the last report, s.
+    held_seconds: f64,
 }
 
 impl ProgressBarObserver {
@@ -69,9 +72,10 @@ impl ProgressBarObserver {
         );
         ProgressBarObserver {
             bar,
-            unit_name: if vibrating { "cycle" } else { "t0" },
+            vibrating,
             log: LogLines::new(quiet),
             first_step: None,
+            held_seconds: 0.0,
         }
     }
 }
@@ -82,11 +86,20 @@ impl RunObserver for ProgressBarObserver {
     }
 
     fn progress(&mut self, p: &Progress) {
+        if p.held_seconds > self.held_seconds {
+            // The run was held (a paused view): the bar's rate and ETA start afresh.
+            self.held_seconds = p.held_seconds;
+            self.bar.reset_eta();
+        }
         self.bar.set_position(p.steps);
-        let message = format!(
-            "t = {:.3} t0, {} {:.3}, step {}/{}",
-            p.time, self.unit_name, p.scene_time, p.steps, p.total_steps
-        );
+        let message = if self.vibrating {
+            format!(
+                "t = {:.3} t0, cycle {:.3}, step {}/{}",
+                p.time, p.scene_time, p.steps, p.total_steps
+            )
+        } else {
+            format!("t = {:.3} t0, step {}/{}", p.time, p.steps, p.total_steps)
+        };
         let percent = 100 * p.steps / p.total_steps.max(1);
         let Some(first) = self.first_step else {
             // The starting point: nothing run yet, so no rate to log.
@@ -96,10 +109,16 @@ impl RunObserver for ProgressBarObserver {
             return;
         };
         self.log.maybe(Some(percent), |elapsed| {
-            let rate = p.steps.saturating_sub(first) as f64 / elapsed.as_secs_f64().max(1e-9);
+            let running = (elapsed.as_secs_f64() - p.held_seconds).max(1e-9);
+            let rate = p.steps.saturating_sub(first) as f64 / running;
             let eta = p.total_steps.saturating_sub(p.steps) as f64 / rate.max(1e-9);
+            let held = if p.held_seconds > 0.0 {
+                format!(" ({:.0} s of it paused)", p.held_seconds)
+            } else {
+                String::new()
+            };
             format!(
-                "progress {percent:>3}%: {message}, {rate:.0} steps/s, {:.0} s elapsed, ETA {eta:.0} s",
+                "progress {percent:>3}%: {message}, {rate:.0} steps/s, {:.0} s elapsed{held}, ETA {eta:.0} s",
                 elapsed.as_secs_f64()
             )
         });

@@ -242,6 +242,54 @@ fn the_live_stream_shows_the_runs_own_state_and_changes_no_result() {
     assert_eq!(read(&live), read(&plain), "--view changed the series");
 }
 
+/// Time paused in the view is left out of the progress rate and ETA, and said.
+#[test]
+fn progress_leaves_out_the_time_the_run_was_paused() {
+    let _one_at_a_time = common::multi_threaded();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut served = Served::start(&[
+        "run",
+        SMALL_BED,
+        "--cycles",
+        "0.05",
+        "--out",
+        path_arg(&out),
+        "--view",
+        "--paused",
+        "--port",
+        "0",
+    ]);
+    // Held paused for at least 2 s (a lower bound: the test then waits on the run's end).
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    let (status, answer) = served.control(r#"{"action": "resume"}"#);
+    assert_eq!(status, 200, "{answer}");
+    served.wait_for_plots(&out);
+    let (_, stderr) = served.interrupt();
+    let last = stderr
+        .lines()
+        .filter(|l| l.starts_with("progress "))
+        .last()
+        .unwrap_or_else(|| panic!("progress lines off a terminal: {stderr}"));
+    let number_before = |marker: &str| -> f64 {
+        let head = &last[..last
+            .find(marker)
+            .unwrap_or_else(|| panic!("{marker}: {last}"))];
+        head.rsplit(' ')
+            .next()
+            .unwrap()
+            .trim_start_matches('(')
+            .parse()
+            .unwrap()
+    };
+    let (elapsed, paused) = (
+        number_before(" s elapsed"),
+        number_before(" s of it paused"),
+    );
+    assert!(paused >= 2.0 && paused <= elapsed, "{last}");
+    assert!(!last.contains("t0, t0"), "{last}");
+}
+
 /// A small bed shaken fast (2 t0 a cycle), so a drive change shows within seconds.
 const FAST: [&str; 4] = [
     "--set",

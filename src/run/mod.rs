@@ -17,7 +17,7 @@ use crate::output::{
 use crate::scene::{LoadedScene, SceneError};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// How often (in steps) the observer hears about progress.
 const PROGRESS_EVERY: u64 = 500;
@@ -147,6 +147,9 @@ pub struct Progress {
     pub time: f64,
     /// Simulated time in the scene's unit (cycles, or t0 without vibration).
     pub scene_time: f64,
+    /// Wall time the run has been held so far (a live view paused), s: rates and ETAs leave
+    /// it out.
+    pub held_seconds: f64,
 }
 
 /// Receives a run's progress and warnings (the CLI shows a progress bar).
@@ -221,23 +224,28 @@ pub fn run_scene_with<'a>(
         Checkpointer::new(&dir, steps, base)
     });
     let total_steps = loaded.total_steps();
-    let progress = |sim: &Simulation| Progress {
+    let progress = |sim: &Simulation, held: Duration| Progress {
         steps: sim.steps(),
         total_steps,
         time: sim.time(),
         scene_time: sim.cycle(),
+        held_seconds: held.as_secs_f64(),
     };
+    // Time spent in the sinks' steering: a paused view holds the run there.
+    let mut held = Duration::ZERO;
 
-    observer.progress(&progress(&sim));
+    observer.progress(&progress(&sim, held));
     let mut stopped_early = false;
     while sim.steps() < total_steps {
         if stop.load(Ordering::Relaxed) {
             stopped_early = true;
             break;
         }
+        let steering = Instant::now();
         for sink in sinks.iter_mut() {
             sink.steer(sim.engine_mut())?;
         }
+        held += steering.elapsed();
         if stop.load(Ordering::Relaxed) {
             stopped_early = true;
             break;
@@ -263,7 +271,7 @@ pub fn run_scene_with<'a>(
             checkpointer.write_if_due(sim.engine(), &sinks)?;
         }
         if sim.steps() % PROGRESS_EVERY == 0 {
-            observer.progress(&progress(&sim));
+            observer.progress(&progress(&sim, held));
         }
         if sim.engine().particles().is_empty() {
             // A sink took the last particle: nothing is left to step or to average.
@@ -281,7 +289,7 @@ pub fn run_scene_with<'a>(
         // The end (or the stop) too, so the run can be extended or continued from here.
         checkpointer.write_final(sim.engine(), &sinks)?;
     }
-    observer.finish(&progress(&sim));
+    observer.finish(&progress(&sim, held));
     let dir = if dir.root != options.out {
         dir.replace(&options.out)?
     } else {
