@@ -469,11 +469,7 @@ fn sweep(args: SweepArgs) -> anyhow::Result<ExitCode> {
             &mut observer,
             &Default::default(),
         )?;
-        println!(
-            "case {} {}",
-            case.name,
-            if skipped { "was finished before" } else { "" }
-        );
+        println!("case {}: {}", case.name, status.describe(skipped));
         return Ok(match status.state {
             CaseState::Finished => ExitCode::SUCCESS,
             CaseState::Stopped => ExitCode::from(130),

@@ -214,17 +214,7 @@ impl bnp::sweep::SweepObserver for SweepBar {
     }
 
     fn case_ended(&self, case: &bnp::sweep::Case, status: &bnp::sweep::CaseStatus, skipped: bool) {
-        let what = match (status.state, skipped) {
-            (_, true) => "finished before: skipped".to_string(),
-            (bnp::sweep::CaseState::Finished, _) => {
-                format!("finished in {:.0} s", status.wall_seconds)
-            }
-            (bnp::sweep::CaseState::Stopped, _) => "stopped; the next call resumes it".into(),
-            (bnp::sweep::CaseState::Failed, _) => format!(
-                "FAILED: {}",
-                status.error.as_deref().unwrap_or("no message")
-            ),
-        };
+        let what = status.describe(skipped);
         self.bar.suspend(|| eprintln!("case {}: {what}", case.name));
     }
 }

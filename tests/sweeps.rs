@@ -350,6 +350,81 @@ fn case_k_runs_that_case_alone_and_the_slurm_script_runs_it_too() {
     assert_eq!(dirs(&out), ["0001_gamma=3.0_seed1", "0002_gamma=4.0_seed1"]);
 }
 
+/// A case that is started afresh (its directory holds a run without a checkpoint: killed
+/// before its first one) stages the new run beside the old; killed again, the next call
+/// resumes the staged run from its checkpoint instead of starting a third time, and `--case`
+/// says so.
+#[test]
+fn a_case_killed_twice_resumes_from_the_staged_run_s_checkpoint() {
+    let _one_at_a_time = common::multi_threaded();
+    let dir = tempfile::tempdir().unwrap();
+    let file = sweep_file(dir.path(), "twice", "0.08", "\"vibration.gamma\" = [3.0]");
+    std::fs::write(
+        &file,
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("[run]\n", "[run]\ncheckpoint_every = 0.02\n"),
+    )
+    .unwrap();
+    let (whole, out) = (dir.path().join("whole"), dir.path().join("killed"));
+    bnp()
+        .args(["sweep", "--quiet", "--out"])
+        .arg(&whole)
+        .arg(&file)
+        .assert()
+        .success();
+    let case = "0000_gamma=3.0_seed1";
+    let spawn = || {
+        std::process::Command::new(assert_cmd::cargo::cargo_bin("bnp"))
+            .args(["sweep", "--quiet", "--case", "0", "--out"])
+            .arg(&out)
+            .arg(&file)
+            .spawn()
+            .unwrap()
+    };
+    // The first call killed once it has rows; its checkpoint removed, as if it had been
+    // killed before the first one.
+    let mut first = spawn();
+    let series = out.join(case).join("series.csv");
+    common::wait_while_running(&mut first, "rows of the case", || {
+        std::fs::read_to_string(&series).map_or(0, |s| s.lines().count()) >= 3
+    });
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let _ = std::fs::remove_file(out.join(case).join("checkpoint.bin"));
+    // The second call starts the case afresh in CASE.overwrite-partial; killed past its
+    // second checkpoint there.
+    let staged = out.join(format!("{case}.overwrite-partial"));
+    let mut second = spawn();
+    common::wait_for_rows_past_the_second_checkpoint(
+        &mut second,
+        &staged.join("checkpoint.bin"),
+        &staged.join("series.csv"),
+    );
+    second.kill().unwrap();
+    second.wait().unwrap();
+    // The third resumes the staged run and puts it in place.
+    let output = bnp()
+        .args(["sweep", "--case", "0", "--out"])
+        .arg(&out)
+        .arg(&file)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}");
+    assert!(
+        stdout.contains(&format!("case {case}: finished in"))
+            && stdout.contains("resumed from its checkpoint at t = "),
+        "{stdout}"
+    );
+    assert!(!staged.exists(), "the staged run was put in place");
+    assert_eq!(
+        std::fs::read(whole.join(case).join("series.csv")).unwrap(),
+        std::fs::read(&series).unwrap(),
+        "bitwise the uninterrupted case's"
+    );
+}
+
 #[test]
 fn a_killed_sweep_resumes_its_interrupted_case_and_skips_the_finished_one() {
     let _one_at_a_time = common::multi_threaded();

@@ -91,10 +91,7 @@ impl RunDirectory {
     /// Where a run that replaces the one in `root` is written until it ends: beside it, so an
     /// interrupted `--overwrite` leaves the old run whole and never a mix of the two.
     pub fn create_replacement(root: &Path) -> Result<RunDirectory, OutputError> {
-        let name = root
-            .file_name()
-            .map_or_else(|| "run".to_string(), |n| n.to_string_lossy().into_owned());
-        let staging = root.with_file_name(format!("{name}.overwrite-partial"));
+        let staging = RunDirectory::replacement_of(root).root;
         if staging.exists() {
             std::fs::remove_dir_all(&staging).map_err(|source| OutputError::Io {
                 path: staging.clone(),
@@ -102,6 +99,15 @@ impl RunDirectory {
             })?;
         }
         RunDirectory::create(&staging)
+    }
+
+    /// The staged replacement of the run in `root` (`ROOT.overwrite-partial`), which an
+    /// interrupted `--overwrite` leaves with its checkpoint.
+    pub fn replacement_of(root: &Path) -> RunDirectory {
+        let name = root
+            .file_name()
+            .map_or_else(|| "run".to_string(), |n| n.to_string_lossy().into_owned());
+        RunDirectory::open(&root.with_file_name(format!("{name}.overwrite-partial")))
     }
 
     /// Puts this (finished) replacement in place of the run in `root`, removing the old one.

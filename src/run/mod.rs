@@ -118,7 +118,8 @@ impl RunRequest {
         let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&loaded.scene.name));
         let options = RunOptions {
             out,
-            overwrite: self.overwrite,
+            // A resume continues the run named; only a sweep continues a staged overwrite.
+            overwrite: self.overwrite && self.resume.is_none(),
             resume: self.resume.is_some(),
         };
         Ok((loaded, options))
@@ -132,7 +133,9 @@ pub struct RunOptions {
     pub out: PathBuf,
     /// Replace an existing run in `out`.
     pub overwrite: bool,
-    /// Continue the run in `out` from its checkpoint instead of starting one.
+    /// Continue the run in `out` from its checkpoint instead of starting one (with
+    /// `overwrite`: continue the interrupted replacement staged beside `out`, and put it in
+    /// place of the old run at its end).
     pub resume: bool,
 }
 
@@ -175,6 +178,8 @@ pub struct RunSummary {
     pub wall_seconds: f64,
     /// Guards that fired in `run.on_guard = "warn"` mode (each a row of `events.csv`).
     pub guard_events: usize,
+    /// The checkpoint's time a resumed run continued from, t0.
+    pub resumed_from: Option<f64>,
     /// The run directory.
     pub out: PathBuf,
 }
@@ -301,6 +306,7 @@ pub fn run_scene_with<'a>(
         stopped_early,
         wall_seconds: started.elapsed().as_secs_f64(),
         guard_events: sim.engine().guard_events().len(),
+        resumed_from: resume_from.map(|(_, t)| t),
         out: dir.root,
     })
 }
@@ -314,7 +320,11 @@ type OpenedRun = (RunDirectory, Simulation, Option<(OutputPosition, f64)>);
 /// `--overwrite`) with the resolved scene written.
 fn open_run(loaded: &LoadedScene, options: &RunOptions) -> Result<OpenedRun, RunError> {
     Ok(if options.resume {
-        let dir = RunDirectory::open(&options.out);
+        let dir = if options.overwrite {
+            RunDirectory::replacement_of(&options.out)
+        } else {
+            RunDirectory::open(&options.out)
+        };
         let checkpoint = read_checkpoint(&dir.checkpoint_path(), loaded.particles.len())?;
         check_resume_target(loaded, checkpoint.state.time)?;
         let time = checkpoint.state.time;

@@ -38,6 +38,26 @@ pub struct CaseStatus {
     #[serde(skip_serializing_if = "Option::is_none")]
     /// The error, for a failed case.
     pub error: Option<String>,
+    /// The checkpoint time (t0) the call that wrote this status resumed the case from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resumed_from: Option<f64>,
+}
+
+impl CaseStatus {
+    /// What became of the case, in a few words (for the progress lines and `--case`).
+    pub fn describe(&self, skipped: bool) -> String {
+        let resumed = self.resumed_from.map_or(String::new(), |t| {
+            format!(", resumed from its checkpoint at t = {t:.4} t0")
+        });
+        match (self.state, skipped) {
+            (_, true) => "finished before: skipped".to_string(),
+            (CaseState::Finished, _) => format!("finished in {:.0} s{resumed}", self.wall_seconds),
+            (CaseState::Stopped, _) => format!("stopped{resumed}; the next call resumes it"),
+            (CaseState::Failed, _) => {
+                format!("FAILED: {}", self.error.as_deref().unwrap_or("no message"))
+            }
+        }
+    }
 }
 
 fn status_path(out: &Path, case: &Case) -> PathBuf {
@@ -258,14 +278,27 @@ pub fn run_case(
             source,
         })?;
         let dir_path = out.join(&case.name);
-        let dir = RunDirectory::open(&dir_path);
-        let resume = RunDirectory::holds_run(&dir_path) && dir.checkpoint_path().exists();
-        if resume {
+        let resumable = |dir: &RunDirectory| {
+            RunDirectory::holds_run(&dir.root) && dir.checkpoint_path().exists()
+        };
+        // A killed case resumes from its checkpoint: in its directory, or in the replacement
+        // staged beside it when the attempt killed was one that started it afresh.
+        let (dir, staged) = (
+            RunDirectory::open(&dir_path),
+            RunDirectory::replacement_of(&dir_path),
+        );
+        let (resume, overwrite) = if resumable(&staged) {
+            check_same_scene(&staged, &loaded.scene, case)?;
+            (true, true)
+        } else if resumable(&dir) {
             check_same_scene(&dir, &loaded.scene, case)?;
-        }
+            (true, false)
+        } else {
+            (false, true)
+        };
         let options = RunOptions {
             out: dir_path,
-            overwrite: !resume,
+            overwrite,
             resume,
         };
         Ok(run_scene(&loaded, &options, stop, observer)?)
@@ -279,20 +312,21 @@ pub fn run_case(
     });
     let wall_seconds = earlier + started.elapsed().as_secs_f64();
     let status = match outcome {
-        Ok(summary) if summary.stopped_early => CaseStatus {
-            state: CaseState::Stopped,
+        Ok(summary) => CaseStatus {
+            state: if summary.stopped_early {
+                CaseState::Stopped
+            } else {
+                CaseState::Finished
+            },
             wall_seconds,
             error: None,
-        },
-        Ok(_) => CaseStatus {
-            state: CaseState::Finished,
-            wall_seconds,
-            error: None,
+            resumed_from: summary.resumed_from,
         },
         Err(e) => CaseStatus {
             state: CaseState::Failed,
             wall_seconds,
             error: Some(e.to_string()),
+            resumed_from: None,
         },
     };
     write_status(out, case, &status)?;
