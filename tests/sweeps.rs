@@ -296,7 +296,18 @@ fn case_k_runs_that_case_alone_and_the_slurm_script_runs_it_too() {
         "0.01",
         "\"vibration.gamma\" = [2.0, 3.0, 4.0]",
     );
-    let out = dir.path().join("out");
+    // A packing named relative to the sweep file: the copy the tasks read still finds it.
+    let packing = scenes().join("packings/small_bed.csv");
+    std::fs::copy(&packing, dir.path().join("bed.csv")).unwrap();
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(text.contains(&packing.display().to_string()));
+    std::fs::write(
+        &file,
+        text.replace(&packing.display().to_string(), "bed.csv"),
+    )
+    .unwrap();
+    // A directory with a space and a quote in its name: the script quotes every path.
+    let out = dir.path().join("out dir's");
     bnp()
         .args(["sweep", "--quiet", "--case", "1", "--out"])
         .arg(&out)
@@ -330,12 +341,29 @@ fn case_k_runs_that_case_alone_and_the_slurm_script_runs_it_too() {
     let script = std::fs::read_to_string(out.join("sweep.slurm")).unwrap();
     assert!(script.starts_with("#!/bin/bash\n"));
     assert!(script.contains("#SBATCH --array=0-2\n"), "{script}");
+    // --mem from the largest case's estimate: 1501 spheres at 3 kB and the program's 256 MiB.
+    let mem = 256 + (1501.0 * 3e3 / 1048576.0f64).ceil() as u64;
+    assert!(
+        script.contains(&format!("#SBATCH --mem={mem}M\n")),
+        "{script}"
+    );
     let abs_out = std::path::absolute(&out).unwrap();
+    let word = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', "'\\''"));
+    assert!(
+        script.contains(&format!(
+            "{} sweep {} --out {} --case \"$SLURM_ARRAY_TASK_ID\"",
+            word(&abs_out.join("bnp")),
+            word(&abs_out.join("sweep.toml")),
+            word(&abs_out)
+        )),
+        "the sweep's own binary and copy of the file: {script}"
+    );
     assert!(script.contains(&format!(
-        "sweep {} --out {} --case \"$SLURM_ARRAY_TASK_ID\"",
-        std::path::absolute(&file).unwrap().display(),
+        "#SBATCH --output=\"{}/slurm-%A_%a.out\"",
         abs_out.display()
     )));
+    // The sweep file edited after submitting changes no task: they read the copy.
+    std::fs::write(&file, "garbage").unwrap();
     // What a SLURM array task does: the script with its task id runs that case.
     let ran = std::process::Command::new("bash")
         .arg(out.join("sweep.slurm"))

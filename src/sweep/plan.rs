@@ -14,7 +14,7 @@ pub const SWEEP_COPY: &str = "sweep.toml";
 pub const MAX_CASES_WITHOUT_YES: usize = 10_000;
 
 /// Keys of `[sweep]` that are not scene key paths.
-const RESERVED: [&str; 4] = ["mode", "seeds", "packing_per_seed", "prepare"];
+const RESERVED: [&str; 5] = ["mode", "seeds", "packing_per_seed", "prepare", "base_dir"];
 
 /// One case: the swept keys' values (in [`Sweep::keys`] order) and a seed.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +49,9 @@ pub struct Sweep {
     pub prepare: bool,
     /// What the file asks for that would surprise (said before the sweep runs).
     pub warnings: Vec<String>,
+    /// Where the file's relative paths start: its own directory, or `sweep.base_dir` (which
+    /// the copy a sweep keeps in its output directory records).
+    base_dir: PathBuf,
 }
 
 /// The list values of `table` as (key path, values), nested tables flattened into key paths.
@@ -188,6 +191,15 @@ impl Sweep {
             Some(toml::Value::Boolean(b)) => *b,
             Some(_) => return Err(invalid("sweep.prepare must be true or false".into())),
         };
+        let base_dir = match sweep.get("base_dir") {
+            None => path.parent().map(Path::to_path_buf).unwrap_or_default(),
+            Some(toml::Value::String(dir)) => PathBuf::from(dir),
+            Some(_) => {
+                return Err(invalid(
+                    "sweep.base_dir must be a string: the directory the file's relative paths start from".into(),
+                ))
+            }
+        };
         if prepare && packings.is_some() {
             return Err(invalid(
                 "sweep.prepare = true and sweep.packing_per_seed both given: each case either prepares its packing or takes its seed's".into(),
@@ -242,17 +254,15 @@ impl Sweep {
             cases,
             prepare,
             warnings,
+            base_dir,
         };
         sweep.check_cases()?;
         Ok(sweep)
     }
 
-    /// The directory holding the sweep file (packings are relative to it).
+    /// The directory the sweep file's relative paths (packings, meshes) start from.
     pub fn base_dir(&self) -> PathBuf {
-        self.path
-            .parent()
-            .map(Path::to_path_buf)
-            .unwrap_or_default()
+        self.base_dir.clone()
     }
 
     /// Checks every case's scene: each key on its own first (so an error names the key),

@@ -355,11 +355,35 @@ pub fn keep_sweep_file(sweep: &Sweep, out: &Path) -> Result<(), SweepError> {
         let path = path.to_owned();
         move |source| SweepError::Io { path, source }
     };
-    let text = std::fs::read_to_string(&sweep.path).map_err(io(&sweep.path))?;
     std::fs::create_dir_all(out).map_err(io(out))?;
     let copy = out.join(super::plan::SWEEP_COPY);
+    // A sweep read from its own copy (a resubmitted SLURM task) leaves it alone: other tasks
+    // may be reading it.
+    let same = |a: &Path, b: &Path| matches!((a.canonicalize(), b.canonicalize()), (Ok(a), Ok(b)) if a == b);
+    if same(&sweep.path, &copy) {
+        return Ok(());
+    }
+    let text = std::fs::read_to_string(&sweep.path).map_err(io(&sweep.path))?;
+    // The copy's relative paths still start where the original's do: it records the place.
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| SweepError::Invalid {
+        path: sweep.path.clone(),
+        message: e.to_string(),
+    })?;
+    let base = std::path::absolute(sweep.base_dir()).unwrap_or_else(|_| sweep.base_dir());
+    if let Some(toml::Value::Table(t)) = table.get_mut("sweep") {
+        t.entry("base_dir")
+            .or_insert_with(|| toml::Value::String(base.display().to_string()));
+    }
     let source = std::path::absolute(&sweep.path).unwrap_or_else(|_| sweep.path.clone());
-    std::fs::write(&copy, format!("# copy of {}\n{text}", source.display())).map_err(io(&copy))
+    let body = format!(
+        "# copy of {}, kept by the sweep (its relative paths start at sweep.base_dir)\n{}",
+        source.display(),
+        toml::to_string(&table).expect("a TOML table serialises")
+    );
+    // Written whole, then renamed: a task never reads half a file.
+    let partial = copy.with_extension("toml.partial");
+    std::fs::write(&partial, body).map_err(io(&partial))?;
+    std::fs::rename(&partial, &copy).map_err(io(&copy))
 }
 
 /// Runs every case not finished yet, `options.jobs` at a time, until all are done or `stop`
@@ -444,34 +468,71 @@ pub fn run_sweep(
 /// Writes `out/sweep.slurm` (and the copy of the sweep file) and returns its path.
 pub fn write_slurm_script(sweep: &Sweep, out: &Path, bnp: &Path) -> Result<PathBuf, SweepError> {
     keep_sweep_file(sweep, out)?;
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| SweepError::Io { path, source }
+    };
+    // The tasks run this binary, not the build's: a rebuild while they queue replaces the
+    // build's file (a new one), never this link to the old one (or copy, across devices).
+    let binary = out.join("bnp");
+    if binary.exists() {
+        std::fs::remove_file(&binary).map_err(io(&binary))?;
+    }
+    if std::fs::hard_link(bnp, &binary).is_err() {
+        std::fs::copy(bnp, &binary).map_err(io(&binary))?;
+    }
     let path = out.join("sweep.slurm");
-    std::fs::write(&path, slurm_script(sweep, out, bnp)).map_err(|source| SweepError::Io {
-        path: path.clone(),
-        source,
-    })?;
+    let script = slurm_script(sweep, out, &binary, case_memory_bytes(sweep)?);
+    std::fs::write(&path, script).map_err(io(&path))?;
     Ok(path)
 }
 
-/// The SLURM job-array script of the sweep (design §12): task K runs case K.
-pub fn slurm_script(sweep: &Sweep, out: &Path, bnp: &Path) -> String {
+/// Memory one case needs at most (the sweep's largest scene), bytes: the `dem` state per
+/// particle and the program itself.
+fn case_memory_bytes(sweep: &Sweep) -> Result<f64, SweepError> {
+    const PROGRAM_BYTES: f64 = 256.0 * 1024.0 * 1024.0;
+    let mut particles = 0usize;
+    for case in &sweep.cases {
+        let scene = sweep.scene_of(case, None)?;
+        particles = particles.max(scene.species.iter().map(|s| s.count).sum());
+    }
+    Ok(PROGRAM_BYTES + particles as f64 * crate::run::resources::DEM_BYTES_PER_PARTICLE)
+}
+
+/// `path` as one shell word.
+fn shell_word(path: &Path) -> String {
+    format!("'{}'", path.display().to_string().replace('\'', "'\\''"))
+}
+
+/// The SLURM job-array script of the sweep (design §12): task K runs case K of the sweep
+/// file's copy in `out`, with the binary `bnp`, reserving `memory` bytes.
+pub fn slurm_script(sweep: &Sweep, out: &Path, bnp: &Path, memory: f64) -> String {
     let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_owned());
+    let out = abs(out);
     format!(
         "#!/bin/bash\n\
-         # {cases} cases of {file}: submit with `sbatch {script}`.\n\
+         # {cases} cases of {file} (its copy {copy}): submit with `sbatch {script}`.\n\
          # Each task runs one case; a resubmitted task skips a finished case and resumes an\n\
-         # interrupted one from its checkpoint. Add --time, --mem and --partition for your site.\n\
+         # interrupted one from its checkpoint. The tasks run the copy of the sweep file and\n\
+         # the binary kept here, so editing the file or rebuilding bnp changes no queued task.\n\
+         # --mem is the largest case's estimate; add --time and --partition for your site.\n\
          #SBATCH --job-name=bnp-{name}\n\
          #SBATCH --array=0-{last}\n\
          #SBATCH --cpus-per-task=1\n\
-         #SBATCH --output={out}/slurm-%A_%a.out\n\
+         #SBATCH --mem={mem}M\n\
+         #SBATCH --output=\"{out_dir}/slurm-%A_%a.out\"\n\
          \n\
-         {bnp} sweep {file} --out {out} --case \"$SLURM_ARRAY_TASK_ID\" --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
+         {bnp} sweep {copy_word} --out {out_word} --case \"$SLURM_ARRAY_TASK_ID\" --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
         cases = sweep.cases.len(),
         file = abs(&sweep.path).display(),
-        script = abs(&out.join("sweep.slurm")).display(),
+        copy = out.join(super::plan::SWEEP_COPY).display(),
+        script = shell_word(&out.join("sweep.slurm")),
         name = sweep.name,
         last = sweep.cases.len().saturating_sub(1),
-        out = abs(out).display(),
-        bnp = abs(bnp).display(),
+        mem = (memory / (1024.0 * 1024.0)).ceil() as u64,
+        out_dir = out.display(),
+        bnp = shell_word(&abs(bnp)),
+        copy_word = shell_word(&out.join(super::plan::SWEEP_COPY)),
+        out_word = shell_word(&out),
     )
 }
