@@ -265,7 +265,7 @@ fn draw_sphere(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, base: [u8; 3], light
 }
 
 /// The container: base line and wall outline (side views) or the wall's circle (top); a
-/// `[[boundary]]` scene's boundaries as their triangles' edges.
+/// `[[boundary]]` scene's boundaries as their surfaces' feature edges.
 fn draw_container(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, camera: &Camera) {
     if !meta.boundaries.is_empty() {
         return draw_boundaries(pixmap, meta, frame, camera);
@@ -305,7 +305,50 @@ fn draw_container(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, camer
     }
 }
 
-/// Each boundary's triangle edges, thin and light (those moving with the base where it is).
+/// The edges of a triangulated surface worth drawing: its rim (an edge of one triangle) and
+/// its creases (the two triangles' planes differ by more than a degree), not the diagonals
+/// that split a flat face (a box side, a plane) into triangles.
+fn feature_edges(positions: &[f32], triangles: &[u32]) -> Vec<(u32, u32)> {
+    let vertex = |k: u32| {
+        let v = &positions[3 * k as usize..3 * k as usize + 3];
+        [v[0] as f64, v[1] as f64, v[2] as f64]
+    };
+    let normal = |t: &[u32]| {
+        let [a, b, c] = [vertex(t[0]), vertex(t[1]), vertex(t[2])];
+        let (u, v) = (
+            [0, 1, 2].map(|k| b[k] - a[k]),
+            [0, 1, 2].map(|k| c[k] - a[k]),
+        );
+        let n = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let length = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-300);
+        n.map(|x| x / length)
+    };
+    let mut edges = std::collections::BTreeMap::<(u32, u32), Vec<[f64; 3]>>::new();
+    for t in triangles.chunks(3) {
+        let n = normal(t);
+        for k in 0..3 {
+            let (i, j) = (t[k], t[(k + 1) % 3]);
+            edges.entry((i.min(j), i.max(j))).or_default().push(n);
+        }
+    }
+    let cos_one_degree = 1f64.to_radians().cos();
+    edges
+        .into_iter()
+        .filter(|(_, normals)| {
+            normals.len() != 2 || {
+                let (a, b) = (normals[0], normals[1]);
+                (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]).abs() < cos_one_degree
+            }
+        })
+        .map(|(edge, _)| edge)
+        .collect()
+}
+
+/// Each boundary's feature edges, thin and light (those moving with the base where it is).
 fn draw_boundaries(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, camera: &Camera) {
     let mut path = PathBuilder::new();
     for b in &meta.boundaries {
@@ -319,12 +362,10 @@ fn draw_boundaries(pixmap: &mut Pixmap, meta: &ViewMeta, frame: &ViewFrame, came
             let (u, w, _) = camera.project([v[0], v[1], v[2] + lift]);
             (u, w)
         };
-        for t in b.triangles.chunks(3) {
-            let (a, c, d) = (point(t[0]), point(t[1]), point(t[2]));
+        for (i, j) in feature_edges(&b.positions, &b.triangles) {
+            let (a, c) = (point(i), point(j));
             path.move_to(a.0, a.1);
             path.line_to(c.0, c.1);
-            path.line_to(d.0, d.1);
-            path.close();
         }
     }
     if let Some(path) = path.finish() {
@@ -403,5 +444,39 @@ fn draw_text(pixmap: &mut Pixmap, text: &str, x: f32, y: f32, size: f32) {
                 *channel = (*channel as f32 * (1.0 - coverage) + 20.0 * coverage) as u8;
             }
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::feature_edges;
+
+    #[test]
+    fn flat_faces_lose_their_diagonals_and_creases_keep_theirs() {
+        // A square of two triangles: its four sides, not the diagonal 0-2.
+        let square = [0., 0., 0., 1., 0., 0., 1., 1., 0., 0., 1., 0.];
+        let edges = feature_edges(&square, &[0, 1, 2, 0, 2, 3]);
+        assert_eq!(edges, [(0, 1), (0, 3), (1, 2), (2, 3)]);
+        // The same square folded along its diagonal by 10 degrees: the crease is drawn.
+        let mut folded = square;
+        folded[11] = 10f32.to_radians().tan() * std::f32::consts::SQRT_2 / 2.0;
+        assert_eq!(feature_edges(&folded, &[0, 1, 2, 0, 2, 3]).len(), 5);
+        // A cube of 12 triangles: its 12 edges.
+        let corners: Vec<f32> = (0..8)
+            .flat_map(|k| [k & 1, (k >> 1) & 1, (k >> 2) & 1].map(|b| b as f32))
+            .collect();
+        let faces = [
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+        ];
+        let triangles: Vec<u32> = faces
+            .iter()
+            .flat_map(|[a, b, c, d]| [*a, *b, *c, *a, *c, *d])
+            .collect();
+        assert_eq!(feature_edges(&corners, &triangles).len(), 12);
     }
 }
