@@ -533,7 +533,10 @@ fn plot(args: PlotArgs) -> anyhow::Result<ExitCode> {
             .iter()
             .map(|r| bnp::output::RunDirectory::open(r).read_series())
             .collect::<Result<Vec<_>, _>>()?;
-        bnp::post::plot::plot_runs(&runs, &out, args.cycle)?
+        // The first run's scene names the columns (runs plotted together share a scene).
+        let names =
+            bnp::post::plot::SeriesNames::of_run(&bnp::output::RunDirectory::open(&args.runs[0]));
+        bnp::post::plot::plot_runs(&runs, &out, args.cycle, &names)?
     };
     for path in written {
         println!("wrote {}", path.display());

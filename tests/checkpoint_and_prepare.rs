@@ -273,6 +273,40 @@ fn runs_write_plots_and_vtk_files_that_parse() {
             "{plot} has curves"
         );
     }
+    let rise = std::fs::read_to_string(run.join("plots/rise.svg")).unwrap();
+    assert!(rise.contains("large sphere") && rise.contains("cycles"));
+
+    // A still scene of three species: plotted against t0, its curves named by species.
+    std::fs::write(
+        dir.path().join("three.csv"),
+        "id,species,x,y,z,radius\n1,small,0,0,0.5,0.5\n2,medium,2,0,0.75,0.75\n3,big,-3,0,1.5,1.5\n",
+    )
+    .unwrap();
+    let still = dir.path().join("three.toml");
+    std::fs::write(
+        &still,
+        "name = \"three\"\n[run]\nduration = 0.2\nsnapshots = []\n\
+         [[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n\
+         [[species]]\nname = \"medium\"\ndiameter = 1.5\ndensity = 1.91\ncount = 1\n\
+         [[species]]\nname = \"big\"\ndiameter = 3.0\ndensity = 1.91\ncount = 1\n\
+         [packing]\nfile = \"three.csv\"\n",
+    )
+    .unwrap();
+    let still_run = dir.path().join("still");
+    Command::cargo_bin("bnp")
+        .unwrap()
+        .args(["run", "--quiet", "--out"])
+        .arg(&still_run)
+        .arg(&still)
+        .assert()
+        .success();
+    let rise = std::fs::read_to_string(still_run.join("plots/rise.svg")).unwrap();
+    assert!(
+        rise.contains("big (largest species)") && rise.contains("t / t0"),
+        "named by species, against t0"
+    );
+    assert!(!rise.contains("large sphere") && !rise.contains("cycles"));
+
     // Overlaying two runs.
     let out = dir.path().join("compare");
     Command::cargo_bin("bnp")

@@ -692,6 +692,13 @@ fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_
         page.eval("window.bnpView.sphereCount"),
         serde_json::json!(1501)
     );
+    // The paper's mix names its curves as the paper does; the clock counts cycles once.
+    assert_eq!(
+        page.eval("document.getElementById('legend-large').textContent"),
+        serde_json::json!("large sphere above the base")
+    );
+    let clock = page.eval("document.getElementById('clock').textContent");
+    assert!(clock.as_str().unwrap().contains(" t0   cycle "), "{clock}");
     // Set Gamma = 0.5 and resume through the page's own controls, as a teacher would (in
     // that order: a run resumed first may finish its first cycle before the change arrives).
     page.eval(

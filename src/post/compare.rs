@@ -180,7 +180,8 @@ pub fn compare_runs(
     }
     write_snapshot_table(&mut md, &runs, &series);
     if let Some(out) = plots {
-        crate::post::plot::plot_runs(&series, out, None)?;
+        // Another code's runs carry no scene of ours: the paper's names.
+        crate::post::plot::plot_runs(&series, out, None, &crate::post::plot::SeriesNames::paper())?;
         let _ = writeln!(md, "\nOverlay plots: {}", out.display());
     }
     Ok(md)

@@ -269,10 +269,15 @@ impl RunMetrics {
     /// The metrics' names and values as text (empty where None), in the order of the fields:
     /// the columns of `bnp metrics` and of a sweep's `summary.csv`.
     pub fn cells(&self) -> Vec<(&'static str, String)> {
-        let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+        // Empty where the JSON has null: no value, or one that is not a number.
+        let opt = |v: Option<f64>| {
+            v.filter(|x| x.is_finite())
+                .map(|x| format!("{x}"))
+                .unwrap_or_default()
+        };
         vec![
             ("cycles", self.cycles.to_string()),
-            ("bed_height", format!("{}", self.bed_height)),
+            ("bed_height", opt(Some(self.bed_height))),
             ("rise_fraction", format!("{}", self.rise_fraction)),
             (
                 "rise_cycle",
@@ -365,6 +370,25 @@ mod tests {
         assert!((m.coordination_on_base.unwrap() - 3.0).abs() < 1e-12);
         assert!((m.takeoff_phase.unwrap() - 0.2).abs() < 1e-9);
         assert!((m.landing_phase.unwrap() - 0.7).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_metric_that_is_not_a_number_is_an_empty_cell_as_it_is_null_in_json() {
+        let m = RunMetrics {
+            bed_height: f64::NAN,
+            rise_rate: Some(f64::NAN),
+            ..RunMetrics::default()
+        };
+        let json = serde_json::to_value(&m).unwrap();
+        for (name, value) in m.cells() {
+            assert!(!value.contains("NaN"), "{name}: {value}");
+            if json[name].is_null() {
+                assert!(
+                    value.is_empty(),
+                    "{name} is null in JSON but `{value}` in text"
+                );
+            }
+        }
     }
 
     #[test]

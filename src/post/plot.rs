@@ -205,13 +205,58 @@ fn curves(
     curves
 }
 
+/// What the series' `large_z` and `small_com_z` columns are called in the plots: the paper's
+/// large sphere and small spheres, or (another mix of species) the largest species and the
+/// others.
+#[derive(Debug, Clone)]
+pub struct SeriesNames {
+    /// `large_z`'s.
+    pub large: String,
+    /// `small_com_z`'s.
+    pub others: String,
+}
+
+impl SeriesNames {
+    /// The paper's names (also those of runs whose scenes are unknown).
+    pub fn paper() -> SeriesNames {
+        SeriesNames {
+            large: "large sphere".into(),
+            others: "small spheres' COM".into(),
+        }
+    }
+
+    /// The names the scene of the run in `dir` gives (the paper's when it has no readable
+    /// `scene.toml`: another code's imported run).
+    pub fn of_run(dir: &crate::output::RunDirectory) -> SeriesNames {
+        crate::scene::read_scene(&dir.scene_path(), &[])
+            .map_or_else(|_| Self::paper(), |scene| Self::of_scene(&scene))
+    }
+
+    /// The names `scene`'s species give the columns.
+    pub fn of_scene(scene: &crate::scene::Scene) -> SeriesNames {
+        match scene.large_species() {
+            Some(k) if scene.species.len() == 2 && scene.species[k].count == 1 => Self::paper(),
+            Some(k) => SeriesNames {
+                large: format!("{} (largest species)", scene.species[k].name),
+                others: "other species' COM".into(),
+            },
+            None => SeriesNames {
+                large: "largest species".into(),
+                others: "spheres' COM".into(),
+            },
+        }
+    }
+}
+
 /// Writes `rise.svg`, `cycle.svg` and `coordination.svg` for the runs into `out`. `cycle` picks
 /// the one-cycle window of Figs. 9 and 10b (default: cycle 10 when every run reached 11, else
-/// the last whole cycle of the shortest run).
+/// the last whole cycle of the shortest run); a still scene's runs (cycle = t) are plotted
+/// against t0, their window one t0 long.
 pub fn plot_runs(
     runs: &[SeriesTable],
     out: &Path,
     cycle: Option<f64>,
+    names: &SeriesNames,
 ) -> Result<Vec<PathBuf>, PlotError> {
     std::fs::create_dir_all(out).map_err(|e| PlotError::Draw {
         path: out.to_owned(),
@@ -227,40 +272,45 @@ pub fn plot_runs(
         dashed: false,
     };
 
+    let vibrating = runs
+        .iter()
+        .any(|r| r.column(SeriesColumn::T) != r.column(SeriesColumn::Cycle));
+    let (x_label, unit) = if vibrating {
+        ("cycles", "cycle")
+    } else {
+        ("t / t0", "t")
+    };
+    let (large, others) = (&names.large, &names.others);
     let mut rise = curves(
         &[
-            (SeriesColumn::LargeZ, "large sphere z", false),
-            (SeriesColumn::SmallComZ, "small spheres COM z", true),
+            (SeriesColumn::LargeZ, &format!("{large} z"), false),
+            (SeriesColumn::SmallComZ, &format!("{others} z"), true),
         ],
         None,
     );
     rise.push(base(None));
     let mut displacement = curves(
         &[
-            (SeriesColumn::LargeZ, "large z", false),
-            (SeriesColumn::SmallComZ, "small COM z", true),
+            (SeriesColumn::LargeZ, &format!("{large} z"), false),
+            (SeriesColumn::SmallComZ, &format!("{others} z"), true),
         ],
         window,
     );
     displacement.push(base(window));
     let velocity = curves(
         &[
-            (SeriesColumn::LargeVz, "large vz", false),
-            (SeriesColumn::SmallComVz, "small COM vz", true),
+            (SeriesColumn::LargeVz, &format!("{large} vz"), false),
+            (SeriesColumn::SmallComVz, &format!("{others} vz"), true),
         ],
         window,
     );
-    let cycle_title = format!("cycle {from} to {}", from + 1.0);
+    let cycle_title = format!("{unit} {from} to {}", from + 1.0);
+    let rise_title = format!("{large} and {others} (Figs. 3, 7, 8)");
     Ok(vec![
         save(
             &out.join("rise.svg"),
             (900, 560),
-            &[(
-                "large sphere and small-sphere centre of mass (Figs. 3, 7, 8)",
-                "cycles",
-                "z / d0",
-                rise,
-            )],
+            &[(&rise_title, x_label, "z / d0", rise)],
         )?,
         save(
             &out.join("cycle.svg"),
@@ -268,13 +318,13 @@ pub fn plot_runs(
             &[
                 (
                     &format!("displacements, {cycle_title} (Fig. 9a)"),
-                    "cycles",
+                    x_label,
                     "z / d0",
                     displacement,
                 ),
                 (
                     &format!("velocities, {cycle_title} (Fig. 9b)"),
-                    "cycles",
+                    x_label,
                     "vz / (d0/t0)",
                     velocity,
                 ),
@@ -286,13 +336,13 @@ pub fn plot_runs(
             &[
                 (
                     "coordination number (Fig. 10a)",
-                    "cycles",
+                    x_label,
                     "contacts per particle",
                     curves(&[(SeriesColumn::Coordination, "coordination", false)], None),
                 ),
                 (
                     &format!("coordination number, {cycle_title} (Fig. 10b)"),
-                    "cycles",
+                    x_label,
                     "contacts per particle",
                     curves(
                         &[(SeriesColumn::Coordination, "coordination", false)],
@@ -454,7 +504,8 @@ pub fn plot_run_directory(
     cycle: Option<f64>,
 ) -> Result<Vec<PathBuf>, PlotError> {
     let series = dir.read_series()?;
-    let mut written = plot_runs(std::slice::from_ref(&series), out, cycle)?;
+    let names = SeriesNames::of_run(dir);
+    let mut written = plot_runs(std::slice::from_ref(&series), out, cycle, &names)?;
     let analysis_path = dir.analysis_csv();
     if analysis_path.exists() {
         let analysis = SeriesTable::read(&analysis_path, dir.label())?;

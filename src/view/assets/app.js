@@ -209,11 +209,25 @@ function draw(frame) {
   base.position.z = frame.baseZ;
   const gamma = frame.amplitude * (2 * Math.PI * frame.frequency) ** 2 / meta.g;
   $('clock').textContent =
-    `t = ${frame.t.toFixed(3)} t0   ${meta.unit_name} ${frame.sceneTime.toFixed(3)}   step ${frame.step}\n` +
+    `t = ${frame.t.toFixed(3)} t0   ${cycles ? `cycle ${frame.sceneTime.toFixed(3)}   ` : ''}step ${frame.step}\n` +
     (meta.live ? `${frame.stepsPerSecond.toFixed(0)} steps/s   real-time factor ${frame.realTimeFactor.toFixed(3)}${frame.paused ? '   PAUSED' : ''}\n` : '') +
     (frame.amplitude > 0 ? `A = ${frame.amplitude.toFixed(3)} d0   f = ${frame.frequency.toFixed(4)} 1/t0   Γ = ${gamma.toFixed(2)}` : 'no vibration');
   lastFrame = frame;
   state.lastFrame = { t: frame.t, step: frame.step, sceneTime: frame.sceneTime, chains: count };
+}
+
+// Whether the scene counts its time in cycles (it vibrates), else in t0.
+const cycles = meta.unit_name === 'cycle';
+// The curves' names: the paper's large sphere among small ones, or the largest species and
+// the others' centre of mass (any other mix of species).
+{
+  const names = meta.species_names, large = meta.large_species;
+  const counts = names.map((_, s) => meta.species.filter((k) => k === s).length);
+  const brazilNut = names.length === 2 && large !== null && counts[large] === 1;
+  $('legend-large').textContent = large === null ? 'no larger species'
+    : brazilNut ? 'large sphere above the base' : `${names[large]} (largest species) above the base`;
+  $('legend-others').textContent = brazilNut ? "small spheres' centre of mass (d0)"
+    : large === null ? "the spheres' centre of mass (d0)" : "the other species' centre of mass (d0)";
 }
 
 // The rise curve: history from the server, then each live frame's point.
@@ -237,7 +251,7 @@ function plot(marker) {
   const x = (t) => pad + (w - pad - 8) * t / tMax, y = (z) => h - pad - (h - pad - 8) * z / zMax;
   g.beginPath(); g.moveTo(pad, 8); g.lineTo(pad, h - pad); g.lineTo(w - 8, h - pad); g.stroke();
   g.fillText('0', pad - 16, h - pad + 20);
-  g.fillText(`${tMax.toFixed(1)} ${meta.unit_name}s`, w - 150, h - pad + 24);
+  g.fillText(`${tMax.toFixed(1)} ${cycles ? 'cycles' : 't0'}`, w - 150, h - pad + 24);
   g.fillText(`${zMax.toFixed(0)} d0`, 2, 24);
   for (const [column, style] of [[1, '#d04020'], [2, '#3070c0']]) {
     g.beginPath(); g.strokeStyle = style; g.lineWidth = 2;
