@@ -675,6 +675,26 @@ fn render_draws_pictures_of_the_requested_size_that_show_spheres() {
         .unwrap();
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("--size"));
+    // Rendering again into a directory of pictures would mix two renders: refused, and the
+    // earlier pictures are left as they were.
+    let side = pics.join("side");
+    let before = std::fs::read(side.join("frames.gif")).unwrap();
+    let output = bnp()
+        .args([
+            "render",
+            path_arg(&out),
+            "--out",
+            path_arg(&side),
+            "--every",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(stderr.contains("holds an earlier render"), "{stderr}");
+    assert_eq!(std::fs::read(side.join("frames.gif")).unwrap(), before);
+    assert!(!side.join("frame_00002.png").exists());
 }
 
 #[path = "common/browser.rs"]

@@ -67,6 +67,22 @@ pub fn render_run(dir: &Path, out: &Path, options: &RenderOptions) -> Result<Vec
             dir.display()
         ));
     }
+    // Pictures of an earlier render left beside new ones would pass for this run's.
+    if let Some(old) = std::fs::read_dir(out).ok().and_then(|entries| {
+        entries
+            .filter_map(Result::ok)
+            .map(|e| e.file_name())
+            .find(|name| {
+                let name = name.to_string_lossy();
+                name == "frames.gif" || (name.starts_with("frame_") && name.ends_with(".png"))
+            })
+    }) {
+        return Err(format!(
+            "{} holds an earlier render ({}); choose a new --out directory, or remove it first",
+            out.display(),
+            old.to_string_lossy()
+        ));
+    }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let mut written = Vec::new();
     let mut gif_frames = Vec::new();
