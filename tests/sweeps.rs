@@ -186,6 +186,15 @@ fn bad_sweep_files_are_refused_naming_the_key() {
             "both given",
         ),
         ("\"contact.mu\" = [0.1, -0.2]", "contact.mu"),
+        // Misspelt keys of [sweep] itself are named as such, with what was meant.
+        (
+            "mdoe = \"zip\"\n\"contact.mu\" = [0.1]",
+            "did you mean `mode`?",
+        ),
+        (
+            "seed = [1, 2]\n\"contact.mu\" = [0.1]",
+            "did you mean `seeds`? (the values of run.seed",
+        ),
     ];
     for (sweep, expected) in cases {
         let message = refused(d, sweep);

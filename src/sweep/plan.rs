@@ -54,6 +54,32 @@ pub struct Sweep {
     base_dir: PathBuf,
 }
 
+/// Refuses a top-level `[sweep]` key that is a misspelt key of `[sweep]` itself (`mdoe`,
+/// `seed`), which would otherwise be read as a scene key path and refused as one, with a
+/// message that does not say what was meant.
+fn check_sweep_key_spelling(sweep: &toml::Table) -> Result<(), String> {
+    for (key, value) in sweep {
+        if RESERVED.contains(&key.as_str()) || key.contains('.') || value.is_table() {
+            continue;
+        }
+        let Some(meant) = RESERVED
+            .iter()
+            .find(|r| strsim::damerau_levenshtein(key, r) <= 2)
+        else {
+            continue;
+        };
+        let seeds = if *meant == "seeds" {
+            " (the values of run.seed, each run for every combination: seeds = [1, 2, 3]; or sweep the key itself as \"run.seed\" = [1, 2, 3])"
+        } else {
+            ""
+        };
+        return Err(format!(
+            "sweep key `{key}` is neither a key of [sweep] nor a scene key path: did you mean `{meant}`?{seeds}"
+        ));
+    }
+    Ok(())
+}
+
 /// The list values of `table` as (key path, values), nested tables flattened into key paths.
 fn swept_keys(
     table: &toml::Table,
@@ -144,6 +170,7 @@ impl Sweep {
                 ))
             }
         };
+        check_sweep_key_spelling(&sweep).map_err(invalid)?;
         let mut swept = Vec::new();
         swept_keys(&sweep, "", &mut swept).map_err(invalid)?;
         let zip = match sweep.get("mode").map(|m| m.as_str()) {
