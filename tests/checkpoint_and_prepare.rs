@@ -186,6 +186,58 @@ fn a_damaged_checkpoint_is_refused_and_never_used() {
     );
 }
 
+/// `bnp prepare` reports a `[[boundary]]` bed's packing fraction too: the same cylinder as a
+/// `[[boundary]]` (a tube on a floor plane) and as the paper's container, the same bed, give
+/// the same fraction (the boundaries' space counted on a grid, the cylinder's analytic).
+#[test]
+fn prepare_reports_the_packing_fraction_of_a_boundary_bed_as_of_the_cylinder() {
+    let _one_at_a_time = common::multi_threaded();
+    let dir = tempfile::tempdir().unwrap();
+    let species = "[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 150\n";
+    let scenes = [
+        ("paper", "[container]\ndiameter = 5.0\n".to_string()),
+        (
+            "boundary",
+            "[[boundary]]\nname = \"floor\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n\
+             [[boundary]]\nname = \"tube\"\nshape = \"cylinder\"\ncenter = [0, 0, 20]\naxis = [0, 0, 1]\nradius = 2.5\nlength = 40\n"
+                .to_string(),
+        ),
+    ];
+    let fraction = |(name, container): &(&str, String)| -> f64 {
+        let scene = dir.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &scene,
+            format!(
+                "name = \"{name}\"\n[run]\nduration = 1.0\nsnapshots = []\n{container}{species}"
+            ),
+        )
+        .unwrap();
+        Command::cargo_bin("bnp")
+            .unwrap()
+            .arg("prepare")
+            .arg(&scene)
+            .arg("--out")
+            .arg(dir.path().join(format!("{name}.csv")))
+            .args(["--seed", "2", "--compact-amplitude", "0", "--quiet"])
+            .assert()
+            .success();
+        let report =
+            std::fs::read_to_string(dir.path().join(format!("{name}.prepare.toml"))).unwrap();
+        let line = report
+            .lines()
+            .find(|l| l.starts_with("packing_fraction = "))
+            .unwrap_or_else(|| panic!("{name}: no packing fraction in\n{report}"));
+        line["packing_fraction = ".len()..].parse().unwrap()
+    };
+    let (paper, boundary) = (fraction(&scenes[0]), fraction(&scenes[1]));
+    println!("packing fraction: paper's cylinder {paper:.4}, as [[boundary]] {boundary:.4}");
+    assert!(paper > 0.45 && paper < 0.65, "{paper}");
+    assert!(
+        (boundary / paper - 1.0).abs() < 0.02,
+        "[[boundary]] {boundary} against the cylinder's {paper}"
+    );
+}
+
 #[test]
 fn prepare_gives_a_valid_settled_reproducible_bed() {
     let _one_at_a_time = common::multi_threaded();

@@ -196,6 +196,44 @@ pub fn lattice_bed_with(
     Ok(particles)
 }
 
+/// Points per axis of the grid [`boundary_space_volume`] counts.
+const SPACE_SAMPLES: usize = 64;
+
+/// The volume of the space a `[[boundary]]` scene's boundaries (shutters closed, where they
+/// are at `time`) leave to the particles within the bed's bounding box (its spheres' extent,
+/// up to the highest top), d0^3: the share of a regular grid of points in that box the
+/// boundaries enclose. 64^3 points: the share is good to a few 0.1% for a bed of many cells.
+fn boundary_space_volume(loaded: &LoadedScene, p: &crate::engine::ParticleSet, time: f64) -> f64 {
+    let boundaries = loaded
+        .scene
+        .boundary_set(&loaded.scene.container())
+        .with_shutters_closed()
+        .at(time);
+    let (mut lo, mut hi) = (
+        Vector::splat(f64::INFINITY),
+        Vector::splat(f64::NEG_INFINITY),
+    );
+    for i in 0..p.len() {
+        lo = lo.min(p.position[i] - Vector::splat(p.radius[i]));
+        hi = hi.max(p.position[i] + Vector::splat(p.radius[i]));
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        return 0.0;
+    }
+    let n = SPACE_SAMPLES;
+    let step = (hi - lo) / n as f64;
+    let mut inside = 0usize;
+    for k in 0..n * n * n {
+        let (a, b, c) = (k % n, (k / n) % n, k / (n * n));
+        let x = lo + step * Vector::new(a as f64 + 0.5, b as f64 + 0.5, c as f64 + 0.5);
+        if boundaries.iter().all(|boundary| boundary.encloses(x)) {
+            inside += 1;
+        }
+    }
+    let box_volume = step.x * step.y * step.z * (n * n * n) as f64;
+    box_volume * inside as f64 / (n * n * n) as f64
+}
+
 /// Whether a sphere of radius `a` centred at `x` lies in the space every boundary leaves to
 /// the particles (decided for the whole boundary, so a site far from a mesh's surface is
 /// placed by its side, not taken for inside) and touches none of them.
@@ -358,8 +396,9 @@ pub struct SettledBed {
     pub kinetic_energy_per_particle: f64,
     /// Height of the highest particle top, d0.
     pub bed_height: f64,
-    /// Particle volume over the cylinder volume up to the bed height (the paper's container
-    /// only).
+    /// Particle volume over the container's volume up to the bed height: the paper's
+    /// cylinder, or the space a `[[boundary]]` scene's boundaries leave within the bed's
+    /// bounding box (counted on a grid).
     pub packing_fraction: Option<f64>,
     /// Mean particle-particle contacts per particle.
     pub coordination: f64,
@@ -538,18 +577,18 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
         .iter()
         .map(|a| 4.0 / 3.0 * std::f64::consts::PI * a.powi(3))
         .sum();
-    let cylinder = std::f64::consts::PI * engine.container().radius.powi(2) * bed_height;
+    let space = if loaded.scene.boundary.is_empty() {
+        std::f64::consts::PI * engine.container().radius.powi(2) * bed_height
+    } else {
+        boundary_space_volume(loaded, p, engine.time())
+    };
     SettledBed {
         particles,
         vibration_time,
         time: engine.time() - vibration_time,
         kinetic_energy_per_particle: p.kinetic_energy() / p.len() as f64,
         bed_height,
-        packing_fraction: loaded
-            .scene
-            .boundary
-            .is_empty()
-            .then_some(volume / cylinder),
+        packing_fraction: (space > 0.0).then_some(volume / space),
         coordination: 2.0 * engine.summary().particle_contacts as f64 / p.len() as f64,
     }
 }
