@@ -717,6 +717,12 @@ fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_
         page.eval("document.getElementById('legend-large').textContent"),
         serde_json::json!("large sphere above the base")
     );
+    // The Gamma slider holds the clock's two decimals (at a step of 0.05 it showed 3.40 for
+    // 3.39): set to 3.39 it reads back 3.39.
+    assert_eq!(
+        page.eval("(() => { const g = document.getElementById('gamma'); g.value = '3.39'; return g.value; })()"),
+        serde_json::json!("3.39")
+    );
     let clock = page.eval("document.getElementById('clock').textContent");
     assert!(clock.as_str().unwrap().contains(" t0   cycle "), "{clock}");
     // Set Gamma = 0.5 and resume through the page's own controls, as a teacher would (in
