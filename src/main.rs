@@ -134,10 +134,7 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     // The view's server outlives the run: the page shows the end until Ctrl-C.
     let (summary, view_server) = if args.view {
         let serve = (args.serve.bind, args.serve.port);
-        let on_url = |url: &str| {
-            println!("{url}");
-            warn_if_not_loopback(args.serve.bind);
-        };
+        let on_url = |server: &bnp::view::ViewServer| announce(server);
         let (summary, server) = bnp::view::run_with_live_view(
             &loaded,
             &options,
@@ -190,10 +187,11 @@ fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
-/// Says what serving beyond loopback means.
-fn warn_if_not_loopback(bind: std::net::IpAddr) {
-    if !bind.is_loopback() {
-        eprintln!("warning: view served on {bind}: anyone who reaches this address can watch the run and change its drive");
+/// Prints the view's URL first (the one to open), and beyond loopback the one to share.
+fn announce(server: &bnp::view::ViewServer) {
+    println!("{}", server.url);
+    if let Some(watch) = &server.watch_url {
+        eprintln!("view: the URL above, with its token, shows the controls; share {watch} to let others watch without them");
     }
 }
 
@@ -218,8 +216,7 @@ fn view(args: ViewArgs) -> anyhow::Result<ExitCode> {
     let stop = stop_flag()?;
     let server = bnp::view::ViewServer::start(args.serve.bind, args.serve.port, hub)
         .map_err(anyhow::Error::msg)?;
-    println!("{}", server.url);
-    warn_if_not_loopback(args.serve.bind);
+    announce(&server);
     eprintln!("view: replaying {} until Ctrl-C", args.run.display());
     wait_for(&stop);
     Ok(ExitCode::SUCCESS)

@@ -34,17 +34,16 @@ impl Served {
             .unwrap();
         let url = line.trim().to_string();
         assert!(
-            url.starts_with("http://127.0.0.1:") && url.ends_with('/'),
+            url.starts_with("http://") && url.contains(":") && url.contains('/'),
             "the first line is the URL, got {url:?}"
         );
         Served { child, url }
     }
 
+    /// host:port of the URL.
     fn address(&self) -> String {
-        self.url
-            .trim_start_matches("http://")
-            .trim_end_matches('/')
-            .to_string()
+        let rest = self.url.trim_start_matches("http://");
+        rest[..rest.find('/').unwrap()].to_string()
     }
 
     /// One HTTP request: (status, body).
@@ -504,6 +503,75 @@ fn serving_on_a_taken_port_or_a_foreign_address_is_a_clear_error_that_writes_not
     assert!(stderr.contains("--bind"), "{stderr}");
     let output = bnp().args(["run", SMALL_BED, "--paused"]).output().unwrap();
     assert!(!output.status.success(), "--paused needs --view");
+}
+
+/// Served beyond loopback, the view's controls need the random token of the URL bnp printed:
+/// a page without it is told it may not steer (the page then shows no controls), and a control
+/// without it is refused (403) and logged. On loopback no token is asked (the other tests).
+#[test]
+fn beyond_loopback_the_controls_need_the_printed_token() {
+    let _one_at_a_time = common::multi_threaded();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let served = Served::start(&[
+        "run",
+        SMALL_BED,
+        "--cycles",
+        "100",
+        "--quiet",
+        "--out",
+        path_arg(&out),
+        "--view",
+        "--paused",
+        "--bind",
+        "0.0.0.0",
+        "--port",
+        "0",
+    ]);
+    let token = served
+        .url
+        .split_once("?token=")
+        .map(|(_, t)| t.to_string())
+        .unwrap_or_else(|| panic!("the teacher's URL carries the token: {}", served.url));
+    assert_eq!(token.len(), 32, "128 random bits: {token}");
+    let meta = |path: &str| -> serde_json::Value {
+        let (status, body) = served.request("GET", path, "");
+        assert_eq!(status, 200);
+        serde_json::from_slice(&body).unwrap()
+    };
+    assert_eq!(
+        meta("/meta")["controls"],
+        false,
+        "a watcher's page has no controls"
+    );
+    assert_eq!(meta(&format!("/meta?token={token}"))["controls"], true);
+    let resume = r#"{"action": "resume"}"#;
+    for path in ["/control".to_string(), "/control?token=0123".to_string()] {
+        let (status, _) = served.request("POST", &path, resume);
+        assert_eq!(status, 403, "{path}");
+    }
+    // The page a watcher opens shows no controls; the teacher's shows them.
+    let port = served.address().rsplit(':').next().unwrap().to_string();
+    for (query, hidden) in [(String::new(), true), (format!("?token={token}"), false)] {
+        let mut page = browser::Browser::open(&format!("http://127.0.0.1:{port}/{query}"));
+        page.wait_for("window.bnpView !== undefined && window.bnpView.framesReceived > 0");
+        assert_eq!(
+            page.eval("document.getElementById('live-controls').hidden"),
+            serde_json::json!(hidden),
+            "controls hidden: {hidden} at {query:?}"
+        );
+    }
+    let (status, body) = served.request("POST", &format!("/control?token={token}"), resume);
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
+    let (_, stderr) = served.interrupt();
+    assert!(
+        stderr.contains("refused a control from") && stderr.contains("without the control token"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("share http://"),
+        "the watchers' URL is printed: {stderr}"
+    );
 }
 
 fn finished_run_with_frames(dir: &Path) -> PathBuf {

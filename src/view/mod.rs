@@ -48,7 +48,7 @@ pub fn live_sinks<'a>(
 }
 
 /// `bnp run --view`: the run of `loaded` into `options.out` with a live view served on
-/// `bind:port` (`on_url` hears its URL before the first step), waiting for the page's Resume
+/// `bind:port` (`on_url` hears the server, for its URLs, before the first step), waiting for the page's Resume
 /// when `paused`. The server comes back with the run's summary, so the page can go on showing
 /// the end. A scene whose particles leave through a `[sink]` is refused (its frames would
 /// shrink).
@@ -59,7 +59,7 @@ pub fn run_with_live_view(
     paused: bool,
     stop: Arc<std::sync::atomic::AtomicBool>,
     observer: &mut dyn crate::run::RunObserver,
-    on_url: impl FnOnce(&str),
+    on_url: impl FnOnce(&ViewServer),
 ) -> Result<(crate::run::RunSummary, ViewServer), crate::run::RunError> {
     if loaded.scene.sink.is_some() {
         return Err(loaded.scene.refuse_view_of_sink("--view").into());
@@ -68,7 +68,7 @@ pub fn run_with_live_view(
     let (hub, controls) = live_hub(&loaded.scene, &particles);
     let server =
         ViewServer::start(bind, port, hub.clone()).map_err(crate::run::RunError::Request)?;
-    on_url(&server.url);
+    on_url(&server);
     let scene = crate::run::recorded_scene(loaded);
     let live = live_sinks(hub, controls, stop.clone(), scene, paused);
     let summary = crate::run::run_scene_with(loaded, options, live, &stop, observer)?;

@@ -104,6 +104,9 @@ struct MetaReply<'a> {
     /// Replays: the time (t0) of each frame.
     frame_times: Vec<f64>,
     history: Vec<[f64; 3]>,
+    /// Whether this page may steer the run: a live run, asked with the control token when
+    /// the server has one.
+    controls: bool,
 }
 
 impl Hub {
@@ -138,7 +141,7 @@ impl Hub {
         self.clients.load(Ordering::Relaxed)
     }
 
-    fn meta_json(&self) -> String {
+    fn meta_json(&self, may_steer: bool) -> String {
         let frame_times = match &self.source {
             Source::Replay(file) => file.lock().expect("not poisoned").times(),
             Source::Live(_) => Vec::new(),
@@ -148,6 +151,7 @@ impl Hub {
             live: matches!(self.source, Source::Live(_)),
             frame_times,
             history: self.history.lock().expect("not poisoned").clone(),
+            controls: may_steer && matches!(self.source, Source::Live(_)),
         };
         serde_json::to_string(&reply).expect("the meta always serialises")
     }
@@ -155,15 +159,20 @@ impl Hub {
 
 /// A running view server; dropping it stops it.
 pub struct ViewServer {
-    /// The page's address, http://host:port/.
+    /// The page's address, http://host:port/: the controls' too, with `?token=` when the
+    /// server has a control token.
     pub url: String,
+    /// The address of the page without its controls (for a class to watch), when the controls
+    /// need a token.
+    pub watch_url: Option<String>,
     hub: Arc<Hub>,
     server: Arc<tiny_http::Server>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl ViewServer {
-    /// Serves `hub` on `bind`:`port` (`port` 0: a free one).
+    /// Serves `hub` on `bind`:`port` (`port` 0: a free one). Beyond loopback the controls
+    /// need a random token, given in [`Self::url`]: whoever else reaches the address watches.
     pub fn start(bind: IpAddr, port: u16, hub: Arc<Hub>) -> Result<ViewServer, String> {
         let address = SocketAddr::new(bind, port);
         let server = tiny_http::Server::http(address).map_err(|e| {
@@ -179,16 +188,22 @@ impl ViewServer {
             .server_addr()
             .to_ip()
             .ok_or("the view server has no IP address")?;
-        let url = format!("http://{local}/");
+        let token = (!bind.is_loopback()).then(control_token);
+        let watch = format!("http://{local}/");
+        let (url, watch_url) = match &token {
+            Some(token) => (format!("{watch}?token={token}"), Some(watch)),
+            None => (watch, None),
+        };
         let thread = {
             let (server, hub) = (server.clone(), hub.clone());
             std::thread::Builder::new()
                 .name("bnp-view".into())
-                .spawn(move || serve(&server, &hub))
+                .spawn(move || serve(&server, &hub, token.as_deref()))
                 .map_err(|e| format!("cannot start the view thread: {e}"))?
         };
         Ok(ViewServer {
             url,
+            watch_url,
             hub,
             server,
             thread: Some(thread),
@@ -207,11 +222,28 @@ impl Drop for ViewServer {
     }
 }
 
+/// 128 random bits as hex, from the operating system's generator.
+fn control_token() -> String {
+    let bits: u128 = rand::random();
+    format!("{bits:032x}")
+}
+
+/// Whether `request` carries the control `token` (`?token=` of its URL), or none is needed.
+fn may_steer(request: &tiny_http::Request, token: Option<&str>) -> bool {
+    let Some(token) = token else {
+        return true;
+    };
+    let query = request.url().split_once('?').map_or("", |(_, q)| q);
+    query
+        .split('&')
+        .any(|pair| pair == format!("token={token}"))
+}
+
 /// The request loop, until the server is dropped.
-fn serve(server: &tiny_http::Server, hub: &Arc<Hub>) {
+fn serve(server: &tiny_http::Server, hub: &Arc<Hub>, token: Option<&str>) {
     while !hub.closing.load(Ordering::Relaxed) {
         match server.recv_timeout(Duration::from_millis(200)) {
-            Ok(Some(request)) => answer(request, hub),
+            Ok(Some(request)) => answer(request, hub, token),
             Ok(None) => {}
             Err(_) => break,
         }
@@ -233,15 +265,29 @@ fn json_reply(status: u16, ok: bool, message: &str) -> Reply {
     reply(status, "application/json", body.into_bytes())
 }
 
-fn answer(mut request: tiny_http::Request, hub: &Arc<Hub>) {
+fn answer(mut request: tiny_http::Request, hub: &Arc<Hub>, token: Option<&str>) {
     let url = request.url().split('?').next().unwrap_or("/").to_string();
     let method = request.method().clone();
+    let steer = may_steer(&request, token);
     let response = match (method, url.as_str()) {
         (tiny_http::Method::Get, "/ws") => return upgrade(request, hub),
         (tiny_http::Method::Get, "/meta") => {
-            reply(200, "application/json", hub.meta_json().into_bytes())
+            reply(200, "application/json", hub.meta_json(steer).into_bytes())
         }
         (tiny_http::Method::Get, path) if path.starts_with("/frame/") => frame_reply(hub, path),
+        (tiny_http::Method::Post, "/control") if !steer => {
+            eprintln!(
+                "warning: view: refused a control from {} without the control token",
+                request
+                    .remote_addr()
+                    .map_or("an unknown address".to_string(), |a| a.to_string())
+            );
+            json_reply(
+                403,
+                false,
+                "this view is served to watch: its controls need the token of the URL bnp printed",
+            )
+        }
         (tiny_http::Method::Post, "/control") => {
             // A control is a few dozen bytes: read one byte past the cap to know it was passed.
             let mut body = String::new();

@@ -34,7 +34,11 @@ function decodeFrame(buffer) {
   };
 }
 
-const meta = await (await fetch('/meta')).json();
+// The control token of the teacher's URL (a view served beyond loopback), handed back with
+// every control; /meta says whether this page may steer.
+const token = new URLSearchParams(location.search).get('token');
+const withToken = (path) => (token ? `${path}?token=${encodeURIComponent(token)}` : path);
+const meta = await (await fetch(withToken('/meta'))).json();
 let lastFrame = null; // the frame on screen
 $('title').textContent = meta.scene;
 $('mode').textContent = meta.live ? 'live run' : `replay of ${meta.frame_times.length} frames`;
@@ -320,10 +324,11 @@ setInterval(() => { plotDue = true; }, 500);
 const status = (text) => { $('status').textContent = text; };
 
 if (meta.live) {
-  $('live-controls').hidden = false;
+  // A watcher's page (no control token) streams the run without its controls.
+  $('live-controls').hidden = !meta.controls;
   let paused = false;
   const post = async (body) => {
-    const reply = await fetch('/control', { method: 'POST', body: JSON.stringify(body) });
+    const reply = await fetch(withToken('/control'), { method: 'POST', body: JSON.stringify(body) });
     const answer = await reply.json();
     status(answer.message);
     return answer;
