@@ -417,8 +417,12 @@ fn sweep(args: SweepArgs) -> anyhow::Result<ExitCode> {
             summary.rows.len()
         );
         if let (Some(x), Some(y)) = (&c.x, &c.y) {
-            let path = bnp::sweep::plot_sweep(&c.dir, &summary, x, y)?;
-            println!("wrote {}", path.display());
+            match bnp::sweep::plot_sweep(&c.dir, &summary, x, y)? {
+                Some(path) => println!("wrote {}", path.display()),
+                None => eprintln!(
+                    "warning: no case has a value of {y} (`bnp metrics CASE` says why): no plot written"
+                ),
+            }
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -505,6 +509,9 @@ fn metrics(args: MetricsArgs) -> anyhow::Result<ExitCode> {
     } else {
         for (name, value) in metrics.cells() {
             println!("{name:24} {}", if value.is_empty() { "-" } else { &value });
+        }
+        for note in &metrics.notes {
+            println!("note: {note}");
         }
     }
     Ok(ExitCode::SUCCESS)

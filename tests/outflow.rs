@@ -233,6 +233,18 @@ fn discharges_steadily(mut scene: Scene, duration: f64, min_removed: usize) {
         (first - second).abs() < 0.1 * 0.5 * (first + second),
         "steady discharge: {first} against {second}"
     );
+    // `bnp metrics` gives that flow (its own window: 10% to 90% of the discharge, or half
+    // the bed), and no time to empty: grains are left.
+    let metrics = bnp::post::metrics::metrics_of_run(
+        &bnp::output::RunDirectory::open(&out),
+        bnp::post::metrics::DEFAULT_RISE_FRACTION,
+    )
+    .unwrap();
+    let rate = metrics.discharge_rate.expect("a steady discharge");
+    let thirds = 0.5 * (first + second);
+    println!("discharge_rate {rate:.3} m0/t0 against {thirds:.3} over the last two thirds");
+    assert!((rate / thirds - 1.0).abs() < 0.1, "{rate} against {thirds}");
+    assert_eq!(metrics.time_to_empty, None);
 }
 
 #[test]
@@ -349,6 +361,24 @@ fn a_sink_that_empties_the_scene_ends_the_run_without_nan() {
     assert!(
         counts.last().unwrap().1 < 5.0,
         "the last rows have (almost) no particle: {counts:?}"
+    );
+    // Its metrics are the discharge's: emptied when the last grain left; no rise (one
+    // species), each absence with its reason.
+    let metrics = bnp::post::metrics::metrics_of_run(
+        &bnp::output::RunDirectory::open(&out),
+        bnp::post::metrics::DEFAULT_RISE_FRACTION,
+    )
+    .unwrap();
+    assert_eq!(
+        metrics.time_to_empty,
+        removals(&out).last().map(|r| r.0),
+        "{metrics:?}"
+    );
+    assert_eq!(metrics.rise_rate, None);
+    assert!(
+        metrics.notes.iter().any(|n| n.contains("one species")),
+        "{:?}",
+        metrics.notes
     );
 }
 

@@ -162,6 +162,49 @@ fn a_sweep_addresses_a_boundary_by_its_name() {
     );
 }
 
+/// A sweep of a one-species scene collects (the rise metrics are empty, not an error), and a
+/// plot of a metric no case has is not written, with a warning.
+#[test]
+fn a_one_species_sweep_collects_and_a_metric_it_lacks_is_not_plotted() {
+    let _one_at_a_time = common::multi_threaded();
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("mono.toml");
+    std::fs::write(
+        &file,
+        "name = \"mono\"\n[run]\ncycles = 0.05\nsnapshots = []\n[container]\ndiameter = 6.0\n\
+         [vibration]\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 80\n\
+         [sweep]\nprepare = true\n\"vibration.gamma\" = [2.0, 3.0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    bnp()
+        .args(["sweep", "--quiet", "--out"])
+        .arg(&out)
+        .arg(&file)
+        .assert()
+        .success();
+    let collect = bnp()
+        .args(["sweep", "collect"])
+        .arg(&out)
+        .args(["--x", "vibration.gamma", "--y", "rise_rate"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&collect.stderr);
+    assert!(collect.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("no case has a value of rise_rate"),
+        "{stderr}"
+    );
+    assert!(!out.join("rise_rate_vs_vibration.gamma.svg").exists());
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let rows: Vec<&str> = summary.lines().collect();
+    assert_eq!(rows.len(), 3, "{summary}");
+    assert!(
+        rows[1..].iter().all(|r| r.contains(",finished,")),
+        "{summary}"
+    );
+}
+
 #[test]
 fn bad_sweep_files_are_refused_naming_the_key() {
     let _one_at_a_time = common::multi_threaded();

@@ -19,8 +19,8 @@ pub struct SeriesColumns<'a> {
     pub cycle: &'a [f64],
     /// d0.
     pub base_z: &'a [f64],
-    /// d0.
-    pub large_z: &'a [f64],
+    /// d0; None with one species (every metric of the large sphere is then None).
+    pub large_z: Option<&'a [f64]>,
     /// d0.
     pub small_com_z: &'a [f64],
     /// Contacts per particle and particle-base contacts (another code's series may lack
@@ -47,7 +47,7 @@ impl<'a> SeriesColumns<'a> {
             t: column(SeriesColumn::T)?,
             cycle: column(SeriesColumn::Cycle)?,
             base_z: column(SeriesColumn::BaseZ)?,
-            large_z: column(SeriesColumn::LargeZ)?,
+            large_z: column(SeriesColumn::LargeZ).ok(),
             small_com_z: column(SeriesColumn::SmallComZ)?,
             contacts: column(SeriesColumn::Coordination)
                 .ok()
@@ -59,9 +59,10 @@ impl<'a> SeriesColumns<'a> {
         self.t.len()
     }
 
-    /// The large sphere's height above the base at row `k`, d0.
+    /// The large sphere's height above the base at row `k`, d0 (NaN with one species).
     fn large_height(&self, k: usize) -> f64 {
-        self.large_z[k] - self.base_z[k]
+        self.large_z
+            .map_or(f64::NAN, |large| large[k] - self.base_z[k])
     }
 
     /// Whether the bed is on the base at row `k` (it has base contacts; every row when the
@@ -136,6 +137,15 @@ pub struct RunMetrics {
     pub takeoff_phase: Option<f64>,
     /// See `takeoff_phase`: the landing.
     pub landing_phase: Option<f64>,
+    /// With a `[sink]`: the steady mass flow out, m0/t0 (the least-squares slope of the
+    /// discharged mass over the window from 10% to 90% of it, or half the bed:
+    /// [`crate::post::discharge::steady_discharge`]).
+    pub discharge_rate: Option<f64>,
+    /// With a `[sink]` that took every particle: when the last one left, t0.
+    pub time_to_empty: Option<f64>,
+    /// Why the metrics that are None are (one species, no vibration, no sink...).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
@@ -173,7 +183,7 @@ fn takeoff_and_landing(
 /// let large_z: Vec<f64> = cycle.iter().map(|c| 1.0 + 2.0 * c.floor()).collect();
 /// let (base_z, com) = (vec![0.0; 13], vec![4.0; 13]);
 /// let columns = SeriesColumns {
-///     t: &t, cycle: &cycle, base_z: &base_z, large_z: &large_z, small_com_z: &com,
+///     t: &t, cycle: &cycle, base_z: &base_z, large_z: Some(&large_z), small_com_z: &com,
 ///     contacts: None,
 /// };
 /// let m = run_metrics(&columns, 0.6); // 0.6 H = 4.8: reached in cycle 2 (height 5)
@@ -193,7 +203,12 @@ pub fn run_metrics(s: &SeriesColumns, fraction: f64) -> RunMetrics {
         })
         .collect();
     let rise_cycle = cycle_means.iter().position(|&h| h >= target);
-    let fitted = rise_cycle.map_or(cycle_means.len(), |k| k + 1);
+    // One species: no large sphere to rise, so no rise and no rate (not a rate of NaNs).
+    let fitted = match (rise_cycle, s.large_z) {
+        (_, None) => 0,
+        (Some(k), _) => k + 1,
+        (None, _) => cycle_means.len(),
+    };
     let points: Vec<(f64, f64)> = cycle_means[..fitted]
         .iter()
         .enumerate()
@@ -205,7 +220,11 @@ pub fn run_metrics(s: &SeriesColumns, fraction: f64) -> RunMetrics {
         .enumerate()
         .filter_map(|(k, rows)| takeoff_and_landing(s, rows.clone(), k))
         .collect();
+    // On the base and in flight are phases of a shaken bed: none without whole cycles.
     let mean_coordination = |flying: bool| {
+        if cycles.is_empty() {
+            return None;
+        }
         let (coordination, base_contacts) = s.contacts?;
         mean(
             (0..s.rows())
@@ -221,27 +240,109 @@ pub fn run_metrics(s: &SeriesColumns, fraction: f64) -> RunMetrics {
         rise_rate: slope(&points),
         final_height_above_com: cycles
             .last()
-            .and_then(|rows| mean(rows.clone().map(|r| s.large_z[r] - s.small_com_z[r]))),
+            .zip(s.large_z)
+            .and_then(|(rows, large)| mean(rows.clone().map(|r| large[r] - s.small_com_z[r]))),
         first_arrival_t: arrival.map(|r| s.t[r]),
         first_arrival_cycle: arrival.map(|r| s.cycle[r]).filter(|c| c.is_finite()),
         coordination_on_base: mean_coordination(false),
         coordination_in_flight: mean_coordination(true),
         takeoff_phase: mean(phases.iter().map(|p| p.0)),
         landing_phase: mean(phases.iter().map(|p| p.1)),
+        ..RunMetrics::default()
     }
+}
+
+/// The discharge metrics of the run in `dir`, from its `removed.csv` (None without one) and
+/// its scene's packing (the bed's initial mass); notes say why one is missing.
+fn discharge_metrics(dir: &RunDirectory, metrics: &mut RunMetrics) -> Result<(), OutputError> {
+    let path = dir.removed_csv();
+    if !path.exists() {
+        metrics
+            .notes
+            .push("discharge_rate, time_to_empty: the scene has no [sink]".into());
+        return Ok(());
+    }
+    let read_error = |message: String| OutputError::Read {
+        path: path.clone(),
+        message,
+    };
+    let mut reader = csv::Reader::from_path(&path).map_err(|e| read_error(e.to_string()))?;
+    let mut removed = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| read_error(e.to_string()))?;
+        let number = |k: usize| record.get(k).and_then(|v| v.parse::<f64>().ok());
+        let (Some(t), Some(mass)) = (number(0), number(2)) else {
+            return Err(read_error(format!(
+                "a row that is not t,id,mass: {record:?}"
+            )));
+        };
+        removed.push((t, mass));
+    }
+    let series = dir.read_series()?;
+    let left = series.named("particles");
+    // The bed's mass at the start: the run's own scene and packing, or (a run of a scene made
+    // in code, whose packing is in no file) the first row's count at the removed grains' mean.
+    let initial_mass = crate::scene::load_scene(&dir.scene_path(), &[])
+        .ok()
+        .map(|loaded| {
+            crate::engine::ParticleSet::from_scene(&loaded)
+                .mass
+                .iter()
+                .sum::<f64>()
+        })
+        .or_else(|| {
+            let mean_mass = mean(removed.iter().map(|r| r.1))?;
+            left.first().map(|&n| n * mean_mass)
+        });
+    match initial_mass.and_then(|m| crate::post::discharge::steady_discharge(&removed, m)) {
+        Some(discharge) => metrics.discharge_rate = Some(discharge.rate),
+        None => metrics.notes.push(
+            "discharge_rate: fewer than 20 removals in the steady window (a clogged orifice?), or no readable packing".into(),
+        ),
+    }
+    // Emptied: every particle of the first row left (the last row may precede the last one).
+    if left
+        .first()
+        .is_some_and(|&n| n > 0.0 && removed.len() as f64 >= n)
+    {
+        metrics.time_to_empty = removed.last().map(|r| r.0);
+    } else {
+        metrics
+            .notes
+            .push("time_to_empty: the scene still held particles at the run's end".into());
+    }
+    Ok(())
 }
 
 /// The metrics of the run in `dir`.
 pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, OutputError> {
     let series = dir.read_series()?;
-    let columns = SeriesColumns::of(&series).map_err(|missing| OutputError::Read {
+    let mut columns = SeriesColumns::of(&series).map_err(|missing| OutputError::Read {
         path: dir.series_path(),
         message: format!(
             "column `{}` is missing or incomplete (or the run has no row yet)",
             missing.name()
         ),
     })?;
-    Ok(run_metrics(&columns, fraction))
+    // A still scene's series counts its time in t0 in the cycle column: it has no cycles.
+    let still = crate::scene::read_scene(&dir.scene_path(), &[]).is_ok_and(|s| !s.counts_cycles());
+    let no_cycles = vec![f64::NAN; columns.t.len()];
+    if still {
+        columns.cycle = &no_cycles;
+    }
+    let mut metrics = run_metrics(&columns, fraction);
+    if columns.large_z.is_none() {
+        metrics.notes.push(
+            "rise_cycle, rise_rate, final_height_above_com, first_arrival: the scene has one species (no large sphere to rise)".into(),
+        );
+    }
+    if metrics.cycles == 0 {
+        metrics
+            .notes
+            .push("the per-cycle metrics (rise, phases, coordination on the base and in flight): the run has no whole vibration cycle".into());
+    }
+    discharge_metrics(dir, &mut metrics)?;
+    Ok(metrics)
 }
 
 impl RunMetrics {
@@ -250,7 +351,8 @@ impl RunMetrics {
         match name {
             "bed_height" | "final_height_above_com" => "d0",
             "rise_rate" => "d0 per cycle",
-            "first_arrival_t" => "t0",
+            "first_arrival_t" | "time_to_empty" => "t0",
+            "discharge_rate" => "m0 per t0",
             "rise_cycle" | "first_arrival_cycle" | "takeoff_phase" | "landing_phase" => "cycles",
             "coordination_on_base" | "coordination_in_flight" => "contacts per particle",
             _ => "",
@@ -291,6 +393,8 @@ impl RunMetrics {
             ("coordination_in_flight", opt(self.coordination_in_flight)),
             ("takeoff_phase", opt(self.takeoff_phase)),
             ("landing_phase", opt(self.landing_phase)),
+            ("discharge_rate", opt(self.discharge_rate)),
+            ("time_to_empty", opt(self.time_to_empty)),
         ]
     }
 }
@@ -333,7 +437,7 @@ mod tests {
             t: &c[0],
             cycle: &c[1],
             base_z: &c[2],
-            large_z: &c[3],
+            large_z: Some(&c[3]),
             small_com_z: &c[4],
             contacts: Some((&c[5], &c[6])),
         }

@@ -195,19 +195,23 @@ pub fn pooled(
         .collect())
 }
 
-/// Plots `y` against `x` of the sweep in `dir` (its `summary`) as `dir/<y>_vs_<x>.svg`.
+/// Plots `y` against `x` of the sweep in `dir` (its `summary`) as `dir/<y>_vs_<x>.svg`; None
+/// (and no file) when no case has a value of `y` (a metric the scene does not define).
 #[cfg(feature = "plots")]
 pub fn plot_sweep(
     dir: &Path,
     summary: &Summary,
     x: &str,
     y: &str,
-) -> Result<std::path::PathBuf, SweepError> {
+) -> Result<Option<std::path::PathBuf>, SweepError> {
     let invalid = |message: String| SweepError::Invalid {
         path: dir.join(SWEEP_COPY),
         message,
     };
     let groups = pooled(summary, x, y).map_err(invalid)?;
+    if groups.is_empty() {
+        return Ok(None);
+    }
     let groups: Vec<crate::post::plot::SpreadGroup> = groups
         .into_iter()
         .map(|(label, p)| (label, p.into_iter().map(|(a, b, c, _)| (a, b, c)).collect()))
@@ -220,12 +224,12 @@ pub fn plot_sweep(
     } else {
         format!("{y} ({unit})")
     };
-    Ok(crate::post::plot::plot_spread(
+    Ok(Some(crate::post::plot::plot_spread(
         &path,
         &title,
         (x, &y_label),
         &groups,
-    )?)
+    )?))
 }
 
 #[cfg(test)]
