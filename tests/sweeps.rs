@@ -35,6 +35,18 @@ fn sweep_file(dir: &Path, name: &str, cycles: &str, sweep: &str) -> PathBuf {
     path
 }
 
+/// A sweep file of 0.08 cycle whose cases checkpoint every 0.02 cycle (for the killed-case tests).
+fn checkpointed_sweep_file(dir: &Path, name: &str, sweep: &str) -> PathBuf {
+    let file = sweep_file(dir, name, "0.08", sweep);
+    let text = std::fs::read_to_string(&file).unwrap();
+    std::fs::write(
+        &file,
+        text.replace("[run]\n", "[run]\ncheckpoint_every = 0.02\n"),
+    )
+    .unwrap();
+    file
+}
+
 fn refused(dir: &Path, sweep: &str) -> String {
     let path = sweep_file(dir, "bad", "0.01", sweep);
     Sweep::read(&path, false).unwrap_err().to_string()
@@ -438,14 +450,7 @@ fn case_k_runs_that_case_alone_and_the_slurm_script_runs_it_too() {
 fn a_case_killed_twice_resumes_from_the_staged_run_s_checkpoint() {
     let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
-    let file = sweep_file(dir.path(), "twice", "0.08", "\"vibration.gamma\" = [3.0]");
-    std::fs::write(
-        &file,
-        std::fs::read_to_string(&file)
-            .unwrap()
-            .replace("[run]\n", "[run]\ncheckpoint_every = 0.02\n"),
-    )
-    .unwrap();
+    let file = checkpointed_sweep_file(dir.path(), "twice", "\"vibration.gamma\" = [3.0]");
     let (whole, out) = (dir.path().join("whole"), dir.path().join("killed"));
     bnp()
         .args(["sweep", "--quiet", "--out"])
@@ -509,15 +514,7 @@ fn a_case_killed_twice_resumes_from_the_staged_run_s_checkpoint() {
 fn a_killed_sweep_resumes_its_interrupted_case_and_skips_the_finished_one() {
     let _one_at_a_time = common::multi_threaded();
     let dir = tempfile::tempdir().unwrap();
-    let body = "\"vibration.gamma\" = [2.0, 3.0]";
-    let file = sweep_file(dir.path(), "resumed", "0.08", body);
-    std::fs::write(
-        &file,
-        std::fs::read_to_string(&file)
-            .unwrap()
-            .replace("[run]\n", "[run]\ncheckpoint_every = 0.02\n"),
-    )
-    .unwrap();
+    let file = checkpointed_sweep_file(dir.path(), "resumed", "\"vibration.gamma\" = [2.0, 3.0]");
     let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
     bnp()
         .args(["sweep", "--quiet", "--jobs", "1", "--out"])

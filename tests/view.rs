@@ -267,8 +267,7 @@ fn progress_leaves_out_the_time_the_run_was_paused() {
     let (_, stderr) = served.interrupt();
     let last = stderr
         .lines()
-        .filter(|l| l.starts_with("progress "))
-        .last()
+        .rfind(|l| l.starts_with("progress "))
         .unwrap_or_else(|| panic!("progress lines off a terminal: {stderr}"));
     let number_before = |marker: &str| -> f64 {
         let head = &last[..last
