@@ -47,6 +47,9 @@ impl LogLines {
     }
 }
 
+/// Held time below this (s) is the sinks' own steering, not a pause: not reported.
+const HELD_NOTICED: f64 = 0.5;
+
 /// Shows a run's progress with indicatif (or nothing when quiet), and log lines off a terminal.
 pub struct ProgressBarObserver {
     bar: ProgressBar,
@@ -86,7 +89,7 @@ impl RunObserver for ProgressBarObserver {
     }
 
     fn progress(&mut self, p: &Progress) {
-        if p.held_seconds > self.held_seconds {
+        if p.held_seconds > self.held_seconds + HELD_NOTICED {
             // The run was held (a paused view): the bar's rate and ETA start afresh.
             self.held_seconds = p.held_seconds;
             self.bar.reset_eta();
@@ -112,7 +115,7 @@ impl RunObserver for ProgressBarObserver {
             let running = (elapsed.as_secs_f64() - p.held_seconds).max(1e-9);
             let rate = p.steps.saturating_sub(first) as f64 / running;
             let eta = p.total_steps.saturating_sub(p.steps) as f64 / rate.max(1e-9);
-            let held = if p.held_seconds > 0.0 {
+            let held = if p.held_seconds >= HELD_NOTICED {
                 format!(" ({:.0} s of it paused)", p.held_seconds)
             } else {
                 String::new()
