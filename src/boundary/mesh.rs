@@ -890,7 +890,6 @@ impl CandidateGrid {
     }
 }
 
-/// The smallest box holding `vertices`.
 /// Two triangles that share an edge must run along it in opposite directions (each wound
 /// counter-clockwise about its own normal, both normals on the same side of the surface);
 /// the same direction means one of them faces the other way, and grains behind it would be
@@ -921,6 +920,7 @@ fn check_winding(
     Ok(())
 }
 
+/// The smallest box holding `vertices`.
 fn vertex_box(vertices: &[Vector]) -> (Vector, Vector) {
     vertices.iter().fold(
         (

@@ -49,6 +49,12 @@ pub trait Sink {
         Ok(())
     }
 
+    /// Wall time this sink has held the run in [`Self::steer`] so far (a paused live view):
+    /// progress rates and ETAs leave it out.
+    fn held(&self) -> std::time::Duration {
+        std::time::Duration::ZERO
+    }
+
     /// After every step: writes if the sink is due at the engine's time.
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError>;
 

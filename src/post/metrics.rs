@@ -252,9 +252,14 @@ pub fn run_metrics(s: &SeriesColumns, fraction: f64) -> RunMetrics {
     }
 }
 
-/// The discharge metrics of the run in `dir`, from its `removed.csv` (None without one) and
-/// its scene's packing (the bed's initial mass); notes say why one is missing.
-fn discharge_metrics(dir: &RunDirectory, metrics: &mut RunMetrics) -> Result<(), OutputError> {
+/// The discharge metrics of the run in `dir` (whose `series` is given), from its
+/// `removed.csv` (None without one) and its scene's packing (the bed's initial mass); notes
+/// say why one is missing.
+fn discharge_metrics(
+    dir: &RunDirectory,
+    series: &SeriesTable,
+    metrics: &mut RunMetrics,
+) -> Result<(), OutputError> {
     let path = dir.removed_csv();
     if !path.exists() {
         metrics
@@ -278,7 +283,6 @@ fn discharge_metrics(dir: &RunDirectory, metrics: &mut RunMetrics) -> Result<(),
         };
         removed.push((t, mass));
     }
-    let series = dir.read_series()?;
     let left = series.named("particles");
     // The bed's mass at the start: the run's own scene and packing, or (a run of a scene made
     // in code, whose packing is in no file) the first row's count at the removed grains' mean.
@@ -341,7 +345,7 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
             .notes
             .push("the per-cycle metrics (rise, phases, coordination on the base and in flight): the run has no whole vibration cycle".into());
     }
-    discharge_metrics(dir, &mut metrics)?;
+    discharge_metrics(dir, &series, &mut metrics)?;
     Ok(metrics)
 }
 

@@ -229,28 +229,28 @@ pub fn run_scene_with<'a>(
         Checkpointer::new(&dir, steps, base)
     });
     let total_steps = loaded.total_steps();
-    let progress = |sim: &Simulation, held: Duration| Progress {
+    let progress = |sim: &Simulation, sinks: &[Box<dyn Sink + 'a>]| Progress {
         steps: sim.steps(),
         total_steps,
         time: sim.time(),
         scene_time: sim.cycle(),
-        held_seconds: held.as_secs_f64(),
+        held_seconds: sinks
+            .iter()
+            .map(|s| s.held())
+            .sum::<Duration>()
+            .as_secs_f64(),
     };
-    // Time spent in the sinks' steering: a paused view holds the run there.
-    let mut held = Duration::ZERO;
 
-    observer.progress(&progress(&sim, held));
+    observer.progress(&progress(&sim, &sinks));
     let mut stopped_early = false;
     while sim.steps() < total_steps {
         if stop.load(Ordering::Relaxed) {
             stopped_early = true;
             break;
         }
-        let steering = Instant::now();
         for sink in sinks.iter_mut() {
             sink.steer(sim.engine_mut())?;
         }
-        held += steering.elapsed();
         if stop.load(Ordering::Relaxed) {
             stopped_early = true;
             break;
@@ -276,7 +276,7 @@ pub fn run_scene_with<'a>(
             checkpointer.write_if_due(sim.engine(), &sinks)?;
         }
         if sim.steps() % PROGRESS_EVERY == 0 {
-            observer.progress(&progress(&sim, held));
+            observer.progress(&progress(&sim, &sinks));
         }
         if sim.engine().particles().is_empty() {
             // A sink took the last particle: nothing is left to step or to average.
@@ -294,7 +294,7 @@ pub fn run_scene_with<'a>(
         // The end (or the stop) too, so the run can be extended or continued from here.
         checkpointer.write_final(sim.engine(), &sinks)?;
     }
-    observer.finish(&progress(&sim, held));
+    observer.finish(&progress(&sim, &sinks));
     let dir = if dir.root != options.out {
         dir.replace(&options.out)?
     } else {

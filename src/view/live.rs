@@ -31,6 +31,8 @@ pub struct LiveView {
     large: Vec<bool>,
     history_every: u64,
     paused: bool,
+    /// Wall time spent paused so far.
+    held: Duration,
     last_frame: Option<Instant>,
     /// (wall time, steps, t) at the last frame, for the clock.
     last_clock: Option<(Instant, u64, f64)>,
@@ -61,6 +63,7 @@ impl LiveView {
             history_every: (steps_per_unit / HISTORY_PER_UNIT).round().max(1.0) as u64,
             scene,
             paused,
+            held: Duration::ZERO,
             last_frame: None,
             last_clock: None,
             clock: FrameClock::default(),
@@ -246,6 +249,7 @@ impl Sink for LiveView {
             return Ok(());
         }
         // Held: the page still gets the (paused) state, and controls and Ctrl-C still act.
+        let paused_at = Instant::now();
         self.publish(engine);
         while self.paused && !self.stop.load(Ordering::Relaxed) {
             if let Ok(request) = self.controls.recv_timeout(Duration::from_millis(50)) {
@@ -253,7 +257,12 @@ impl Sink for LiveView {
                 self.publish(engine);
             }
         }
+        self.held += paused_at.elapsed();
         Ok(())
+    }
+
+    fn held(&self) -> Duration {
+        self.held
     }
 
     fn write(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
