@@ -501,3 +501,78 @@ fn an_impulse_run_resumes_from_its_checkpoint() {
     assert!((a[5] - b[5]).abs() < 0.1, "small COM {} vs {}", a[5], b[5]);
     assert!((a[3] - b[3]).abs() < 0.1, "large z {} vs {}", a[3], b[3]);
 }
+
+/// A scene of `species` (TOML tables) inside `boundaries`, for the lattice tests.
+fn lattice_scene(species: &str, boundaries: &str) -> bnp::scene::Scene {
+    bnp::scene::Scene::from_toml(&format!(
+        "name = \"lattice\"\n[run]\nduration = 1.0\nsnapshots = []\n{species}{boundaries}"
+    ))
+    .unwrap()
+}
+
+/// Issue 29 item 3: every site was spaced by the largest diameter, so this half-full bidisperse
+/// drum (11% of its volume) was refused ("the boundaries hold 268 of the 330 particles").
+#[test]
+fn the_lattice_fills_a_bidisperse_drum_by_each_species_size_in_every_layout() {
+    let drum = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/boundaries/drum.toml"),
+    )
+    .unwrap();
+    let boundaries = &drum[drum.find("[[boundary]]").unwrap()..drum.find("[packing]").unwrap()];
+    let scene = lattice_scene(
+        "[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 300\n\
+         [[species]]\nname = \"big\"\ndiameter = 1.5\ndensity = 1.91\ncount = 30\n",
+        boundaries,
+    );
+    for layout in ["large-bottom", "layered", "mixed"] {
+        let bed = bnp::prepare::lattice_bed_with(&scene, 1, layout.parse().unwrap())
+            .unwrap_or_else(|e| panic!("{layout}: {e}"));
+        let count = |name: &str| bed.iter().filter(|p| p.species == name).count();
+        assert_eq!((count("small"), count("big")), (300, 30), "{layout}");
+        // Inside the drum and no two overlapping: the scene's own validation.
+        bnp::scene::LoadedScene::from_parts(scene.clone(), bed)
+            .unwrap_or_else(|e| panic!("{layout}: the lattice does not validate: {e}"));
+    }
+}
+
+/// A closed 10 d0 cube: the paper's loose lattice holds about 650 unit spheres, so 800 need
+/// the compact one; 900 are more than even that holds and are refused with the count.
+#[test]
+fn a_bed_beyond_the_loose_lattice_takes_the_compact_one_and_beyond_that_is_refused() {
+    let cube =
+        "[[boundary]]\nname = \"box\"\nshape = \"box\"\ncenter = [0, 0, 5]\nsize = [10, 10, 10]\n";
+    let species = |n: usize| {
+        format!("[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = {n}\n")
+    };
+    let height = |n: usize| {
+        let scene = lattice_scene(&species(n), cube);
+        let bed = bnp::prepare::lattice_bed(&scene, 1).map(|bed| {
+            let top = bed.iter().map(|p| p.position.z).fold(0.0, f64::max);
+            bnp::scene::LoadedScene::from_parts(scene, bed).expect("the lattice validates");
+            top
+        });
+        bed
+    };
+    // The loose lattice's layers are 1.05 d0 apart, the compact one's 1.05 / sqrt 2, the
+    // first 0.52 d0 (a radius and the gap) above the floor.
+    let on_layers = |top: f64, pitch: f64| {
+        let layers = (top - 0.52) / pitch;
+        (layers - layers.round()).abs() < 1e-9
+    };
+    let compact_pitch = 1.05 / std::f64::consts::SQRT_2;
+    let loose = height(300).unwrap();
+    assert!(
+        on_layers(loose, 1.05) && !on_layers(loose, compact_pitch),
+        "{loose}"
+    );
+    let compact = height(800).unwrap();
+    assert!(
+        on_layers(compact, compact_pitch) && !on_layers(compact, 1.05),
+        "{compact}"
+    );
+    let refused = height(900).unwrap_err().to_string();
+    assert!(
+        refused.contains("hold 870 of the 900") && refused.contains("compact lattice"),
+        "{refused}"
+    );
+}

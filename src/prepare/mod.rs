@@ -49,10 +49,10 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
 
 /// Places `scene.species` counts inside the scene's boundaries (the paper's container, or its
 /// `[[boundary]]` list, at t = 0): first the `[[place]]` bodies where the scene puts them,
-/// then (large-bottom) the lone large sphere on the axis at the bottom, then the rest on a
-/// staggered square lattice of spacing 1.05 d_max filled layer by layer from the bottom,
-/// each site clear of every boundary and placed body, with small random velocities
-/// (|v| < 0.1) to break symmetry.
+/// then (large-bottom) the lone large sphere on the axis at the bottom, then the rest on the
+/// lattice of [`Sites`] (the paper's loose one, or the compact one when the loose one cannot
+/// hold them), filled from the bottom, with small random velocities (|v| < 0.1) to break
+/// symmetry.
 pub fn lattice_bed_with(
     scene: &Scene,
     seed: u64,
@@ -137,63 +137,206 @@ pub fn lattice_bed_with(
         rest.shuffle(&mut rng);
     }
     let bodies: Vec<(Vector, f64)> = particles.iter().map(|p| (p.position, p.radius)).collect();
-    let d_max = rest.iter().map(|(_, a)| 2.0 * a).fold(0.0, f64::max);
-    let spacing = 1.05 * d_max;
-    let clearance = d_max / 2.0 + GAP;
-    let clear = |site: Vector| {
-        region.holds_across(site, clearance)
-            && clear_of_boundaries(&boundaries, site, clearance)
-            && bodies
-                .iter()
-                .all(|&(c, r)| (site - c).length() >= r + clearance)
+    let sites = Sites {
+        region: &region,
+        boundaries: &boundaries,
+        bodies: &bodies,
     };
-    let n = (region.half_width / spacing).ceil() as i64 + 1;
-    let mut layer = 0usize;
-    let mut next = rest.into_iter();
-    let mut pending = next.next();
-    while pending.is_some() {
-        let z = region.bottom + clearance + layer as f64 * spacing;
-        if z > region.top {
-            return Err(region.full_error(particles.len(), scene));
-        }
-        let offset = if layer.is_multiple_of(2) {
-            0.0
-        } else {
-            spacing / 2.0
-        };
-        for ix in -n..=n {
-            for iy in -n..=n {
-                let Some((species, a)) = pending.clone() else {
-                    break;
-                };
-                let site = Vector::new(
-                    region.centre.x + ix as f64 * spacing + offset,
-                    region.centre.y + iy as f64 * spacing + offset,
-                    z,
-                );
-                if !clear(site) {
-                    continue;
-                }
-                let velocity = Vector::new(
-                    rng.random_range(-0.05..0.05),
-                    rng.random_range(-0.05..0.05),
-                    rng.random_range(-0.05..0.05),
-                );
-                particles.push(PackedParticle {
-                    id,
-                    species,
-                    position: site,
-                    radius: a,
-                    velocity,
-                    spin: Vector::ZERO,
-                });
-                id += 1;
-                pending = next.next();
-            }
-        }
-        layer += 1;
+    // The paper's loose lattice first; the compact one only when the loose one cannot hold
+    // the counts (the same jitter, so a bed that fits loose is as it always was).
+    let placed = sites
+        .fill(&rest, Stacking::Loose, rng.clone())
+        .or_else(|_| sites.fill(&rest, Stacking::Compact, rng))
+        .map_err(|placed| region.full_error(particles.len() + placed, scene))?;
+    for (species, position, radius, velocity) in placed {
+        particles.push(PackedParticle {
+            id,
+            species,
+            position,
+            radius,
+            velocity,
+            spin: Vector::ZERO,
+        });
+        id += 1;
     }
     Ok(particles)
+}
+
+/// How far apart [`Sites`] stacks its square layers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stacking {
+    /// One spacing apart: the paper's loose staggered lattice (about 0.45 of the free volume).
+    Loose,
+    /// Spacing / sqrt 2 apart: the half-spacing offset then makes a face-centred cubic
+    /// lattice whose nearest sites are one spacing apart (about 0.64 of the free volume at
+    /// 1.05 d, a random close packing's worth).
+    Compact,
+}
+
+/// The sites the particles not placed by the scene take, bottom up: staggered square layers
+/// (each offset by half a spacing both ways) of spacing 1.05 times the smallest species'
+/// largest diameter. Each particle, in the layout's order, takes the first site where it
+/// fits: clear of every boundary and placed body by its species' largest radius plus
+/// [`GAP`], and of the particles already placed. So the small spheres fill a lattice of their
+/// own size and a larger sphere takes a site with room around it, whatever the mixture.
+struct Sites<'a> {
+    region: &'a Region,
+    boundaries: &'a [PlacedBoundary],
+    /// The `[[place]]` bodies and the lone large sphere: centre and radius, d0.
+    bodies: &'a [(Vector, f64)],
+}
+
+/// A particle placed on a site: species, centre, radius, velocity.
+type SitePlacement = (String, Vector, f64, Vector);
+
+impl Sites<'_> {
+    /// Places `rest` (species and radius, in order) with the jitter of `rng`; Err with the
+    /// number placed when the region is full.
+    fn fill(
+        &self,
+        rest: &[(String, f64)],
+        stacking: Stacking,
+        mut rng: ChaCha8Rng,
+    ) -> Result<Vec<SitePlacement>, usize> {
+        // Per species, its largest realised diameter: its clearance from walls and bodies.
+        let mut species_diameter: std::collections::HashMap<&str, f64> = Default::default();
+        for (name, a) in rest {
+            let d = species_diameter.entry(name.as_str()).or_insert(0.0);
+            *d = d.max(2.0 * a);
+        }
+        let lattice_diameter = species_diameter
+            .values()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let spacing = 1.05 * lattice_diameter;
+        let pitch = match stacking {
+            Stacking::Loose => spacing,
+            Stacking::Compact => spacing / std::f64::consts::SQRT_2,
+        };
+        let lattice_clearance = lattice_diameter / 2.0 + GAP;
+        let smallest_radius = rest.iter().map(|(_, a)| *a).fold(f64::INFINITY, f64::min);
+        let largest_radius = rest.iter().map(|(_, a)| *a).fold(0.0, f64::max);
+        let clear = |site: Vector, clearance: f64| {
+            self.region.holds_across(site, clearance)
+                && clear_of_boundaries(self.boundaries, site, clearance)
+                && self
+                    .bodies
+                    .iter()
+                    .all(|&(c, r)| (site - c).length() >= r + clearance)
+        };
+        let n = (self.region.half_width / spacing).ceil() as i64 + 1;
+        // Sites clear for the lattice species, with whether one is taken (or blocked for good
+        // by a placed neighbour), in the order they are filled.
+        let mut open: Vec<(Vector, bool)> = Vec::new();
+        let mut layers = 0usize;
+        let mut first_open = 0usize;
+        let mut placed: Vec<SitePlacement> = Vec::with_capacity(rest.len());
+        let mut grid = NeighbourGrid::new(2.0 * largest_radius.max(f64::MIN_POSITIVE));
+        for (species, a) in rest {
+            let clearance = species_diameter[species.as_str()] / 2.0 + GAP;
+            let mut k = first_open;
+            let site = loop {
+                if k == open.len() {
+                    let z = self.region.bottom + lattice_clearance + layers as f64 * pitch;
+                    if z > self.region.top {
+                        return Err(placed.len());
+                    }
+                    let offset = if layers.is_multiple_of(2) {
+                        0.0
+                    } else {
+                        spacing / 2.0
+                    };
+                    for ix in -n..=n {
+                        for iy in -n..=n {
+                            let site = Vector::new(
+                                self.region.centre.x + ix as f64 * spacing + offset,
+                                self.region.centre.y + iy as f64 * spacing + offset,
+                                z,
+                            );
+                            if clear(site, lattice_clearance) {
+                                open.push((site, false));
+                            }
+                        }
+                    }
+                    layers += 1;
+                    continue;
+                }
+                let (site, taken) = open[k];
+                if !taken {
+                    let nearest = grid.nearest_gap(site, *a, &placed);
+                    if nearest < -1e-12 * a {
+                        // Too close to a placed particle even for the smallest one: no one
+                        // will take it.
+                        if nearest + (a - smallest_radius) < 0.0 {
+                            open[k].1 = true;
+                        }
+                    } else if clearance == lattice_clearance || clear(site, clearance) {
+                        open[k].1 = true;
+                        break site;
+                    }
+                }
+                k += 1;
+            };
+            while first_open < open.len() && open[first_open].1 {
+                first_open += 1;
+            }
+            let velocity = Vector::new(
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+            );
+            grid.insert(site, placed.len());
+            placed.push((species.clone(), site, *a, velocity));
+        }
+        Ok(placed)
+    }
+}
+
+/// The particles placed so far, binned in cubes of a side no smaller than any two radii, so a
+/// site's neighbours are in the 27 cubes around it.
+struct NeighbourGrid {
+    cell: f64,
+    cells: std::collections::HashMap<[i64; 3], Vec<usize>>,
+}
+
+impl NeighbourGrid {
+    fn new(cell: f64) -> Self {
+        NeighbourGrid {
+            cell,
+            cells: Default::default(),
+        }
+    }
+
+    fn key(&self, x: Vector) -> [i64; 3] {
+        [x.x, x.y, x.z].map(|c| (c / self.cell).floor() as i64)
+    }
+
+    fn insert(&mut self, x: Vector, index: usize) {
+        self.cells.entry(self.key(x)).or_default().push(index);
+    }
+
+    /// The smallest surface gap (negative: overlap) between a sphere of radius `a` at `x` and
+    /// the placed particles, d0 (infinite with none near).
+    fn nearest_gap(&self, x: Vector, a: f64, placed: &[SitePlacement]) -> f64 {
+        let [i, j, k] = self.key(x);
+        let mut gap = f64::INFINITY;
+        for di in -1..=1 {
+            for dj in -1..=1 {
+                for dk in -1..=1 {
+                    for &p in self
+                        .cells
+                        .get(&[i + di, j + dj, k + dk])
+                        .into_iter()
+                        .flatten()
+                    {
+                        let (_, c, r, _) = &placed[p];
+                        gap = gap.min((x - *c).length() - r - a);
+                    }
+                }
+            }
+        }
+        gap
+    }
 }
 
 /// Points per axis of the grid [`boundary_space_volume`] counts.
@@ -327,7 +470,7 @@ impl Region {
             SceneError::Invalid {
                 key: "boundary".into(),
                 message: format!(
-                    "the boundaries hold {placed} of the {total} particles on a lattice of spacing 1.05 d_max; make the container larger or lower the counts"
+                    "the boundaries hold {placed} of the {total} particles even on the compact lattice (face-centred cubic, nearest sites 1.05 times the smallest species' diameter apart: 0.64 of the volume away from walls, 0.46 in a closed 10 d0 cube; a mixture's larger spheres take sites with room around them); make the container larger or lower the counts"
                 ),
             }
         }
