@@ -265,6 +265,7 @@ fn a_conical_hopper_discharges_steadily_and_accounts_for_every_particle() {
 fn a_resumed_discharge_writes_what_an_uninterrupted_one_does() {
     let mut scene = silo(4.0, 4.0, 300, 12.0);
     scene.run.checkpoint_every = Some(2.0);
+    scene.run.frames_every = Some(bnp::scene::Interval::Time(0.5));
     let bed = settled_bed(&scene);
     let whole = LoadedScene::from_parts(scene.clone(), bed.clone()).unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -285,7 +286,9 @@ fn a_resumed_discharge_writes_what_an_uninterrupted_one_does() {
     );
     run(&LoadedScene::from_parts(scene, bed).unwrap(), &parts, true);
 
-    for file in ["series.csv", "removed.csv"] {
+    // The frame file too: its meta is the run's particles at t = 0, not the resumed state's.
+    let frame_files = ["frames.bin", "frames.index", "frames.json"];
+    for file in ["series.csv", "removed.csv"].into_iter().chain(frame_files) {
         let (a, b) = (
             std::fs::read(dir.path().join("whole").join(file)).unwrap(),
             std::fs::read(parts.join(file)).unwrap(),
@@ -407,14 +410,6 @@ fn bad_sinks_are_refused_naming_the_key_and_the_fix() {
     let e = impulse.validate().unwrap_err().to_string();
     assert!(e.contains("sink") && e.contains("dem"), "{e}");
 
-    let mut framed = silo(4.0, 4.0, 10, 1.0);
-    framed.run.frames_every = Some(bnp::scene::Interval::Time(0.5));
-    let e = framed.validate().unwrap_err().to_string();
-    assert!(
-        e.contains("run.frames_every") && e.contains("[sink]"),
-        "{e}"
-    );
-
     // A packed particle already below the sink would leave at once.
     let scene = silo(4.0, 4.0, 1, 1.0);
     let below = common::particle(
@@ -437,4 +432,87 @@ fn bad_sinks_are_refused_naming_the_key_and_the_fix() {
     wide.boundary[1].hole_radius = Some(4.0);
     let e = wide.validate().unwrap_err().to_string();
     assert!(e.contains("boundary.floor.hole_radius"), "{e}");
+}
+
+/// Issue 29 item 10: a discharge was refused `run.frames_every` (and the live view). Each frame
+/// now holds the particles still in the scene: every one of the run's but those `removed.csv`
+/// lists by the frame's time, each found by its index into the meta; the last frame is the
+/// last snapshot, and `bnp render` draws the frames.
+#[test]
+fn a_discharge_is_framed_with_the_particles_still_in_the_scene() {
+    let mut scene = silo(4.0, 4.0, 300, 8.0);
+    scene.run.frames_every = Some(bnp::scene::Interval::Time(0.5));
+    scene.run.snapshots = vec![8.0];
+    let loaded = LoadedScene::from_parts(scene.clone(), settled_bed(&scene)).unwrap();
+    let (_dir, out) = common::run_in_tempdir(&loaded);
+    let removed = removals(&out);
+    assert!(removed.len() >= 20, "{} left", removed.len());
+
+    let mut frames = bnp::output::FrameFile::open(&out).unwrap();
+    let meta_ids = frames.meta.ids.clone();
+    let run_ids: Vec<i64> = loaded.particles.iter().map(|p| p.id).collect();
+    assert_eq!(
+        meta_ids, run_ids,
+        "the meta names the run's particles at t = 0"
+    );
+    assert_eq!(frames.len(), 17, "t = 0 and every 0.5 t0 to 8");
+    let mut shrank = false;
+    for k in 0..frames.len() {
+        let frame = frames.frame(k).unwrap();
+        let gone: BTreeSet<i64> = (removed.iter())
+            .filter(|r| r.0 <= frame.t)
+            .map(|r| r.1)
+            .collect();
+        let expected: Vec<i64> = (run_ids.iter())
+            .filter(|id| !gone.contains(id))
+            .copied()
+            .collect();
+        let shown: Vec<i64> = (0..frame.positions.len())
+            .map(|l| meta_ids[frame.meta_index(l)])
+            .collect();
+        assert_eq!(shown, expected, "frame {k} at t = {}", frame.t);
+        assert_eq!(frame.indices.is_some(), !gone.is_empty(), "frame {k}");
+        shrank |= !gone.is_empty();
+    }
+    assert!(shrank, "the frames follow the discharge");
+
+    // The last frame is the end's snapshot, particle for particle (f32 positions).
+    let last = frames.frame(frames.len() - 1).unwrap();
+    let snapshot = out.join("snapshots/particles_8.000.csv");
+    let mut reader = csv::Reader::from_path(&snapshot).unwrap();
+    let headers = reader.headers().unwrap().clone();
+    let column = |name: &str| headers.iter().position(|h| h == name).unwrap();
+    let (id, x, z) = (column("id"), column("x"), column("z"));
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.unwrap()).collect();
+    assert_eq!(rows.len(), last.positions.len());
+    for (l, row) in rows.iter().enumerate() {
+        assert_eq!(
+            row[id].parse::<i64>().unwrap(),
+            meta_ids[last.meta_index(l)]
+        );
+        for (axis, c) in [(0, x), (2, z)] {
+            let value: f64 = row[c].parse().unwrap();
+            assert!((value - last.positions[l][axis] as f64).abs() < 1e-5 * value.abs().max(1.0));
+        }
+    }
+
+    // The views frame the fall to the sink.
+    assert!(
+        frames.meta.view_bottom <= -3.0,
+        "{}",
+        frames.meta.view_bottom
+    );
+    let pictures = out.join("pictures");
+    let rendered = std::process::Command::new(env!("CARGO_BIN_EXE_bnp"))
+        .args(["render", "--every", "16", "--view", "side", "--out"])
+        .arg(&pictures)
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        rendered.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rendered.stderr)
+    );
+    assert!(pictures.join("frame_00016.png").exists());
 }

@@ -833,3 +833,74 @@ fn the_page_in_a_real_browser_draws_the_bed_and_its_controls_change_the_running_
         }
     }
 }
+
+/// Issue 29 item 10: a discharge (a `[sink]`) was refused the live view and the frame file. A
+/// teacher's hopper demo: live, the frames hold the grains still in the silo, named by their
+/// indices; the replay in a real browser draws the last frame's grains and no others.
+#[test]
+fn a_discharge_is_watched_live_and_replayed_in_a_real_browser() {
+    let _one_at_a_time = common::multi_threaded();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("silo");
+    let mut served = Served::start(&[
+        "run",
+        "scenes/boundaries/silo.toml",
+        "--set",
+        "run.duration=5",
+        "--set",
+        "run.frames_every=0.5",
+        "--set",
+        "run.snapshots=[]",
+        "--quiet",
+        "--out",
+        path_arg(&out),
+        "--view",
+        "--port",
+        "0",
+    ]);
+    let mut socket = served.connect();
+    let frame = loop {
+        let frame = next_frame(&mut socket);
+        if frame.indices.is_some() {
+            break frame;
+        }
+    };
+    let indices = frame.indices.unwrap();
+    assert!(
+        indices.len() < 6000
+            && indices.windows(2).all(|w| w[0] < w[1])
+            && indices[indices.len() - 1] < 6000,
+        "the grains still in the silo, in the run's order: {} of 6000",
+        indices.len()
+    );
+    drop(socket);
+    served.wait_for_plots(&out);
+    served.interrupt();
+
+    let mut file = FrameFile::open(&out).unwrap();
+    let last = file.len() - 1;
+    let remaining = file.frame(last).unwrap().positions.len();
+    assert!(remaining < 6000, "{remaining}");
+    let served = Served::start(&["view", path_arg(&out), "--port", "0"]);
+    let mut page = browser::Browser::open(&served.url);
+    page.wait_for("window.bnpView !== undefined && window.bnpView.ready === true");
+    page.eval(&format!(
+        "(() => {{ const c = document.getElementById('cutaway'); c.checked = false; \
+         c.dispatchEvent(new Event('change')); \
+         const s = document.getElementById('slider'); s.value = '{last}'; \
+         s.dispatchEvent(new Event('input')); }})()"
+    ));
+    page.wait_for(&format!(
+        "window.bnpView.lastFrame.step === {}",
+        file.frame(last).unwrap().step
+    ));
+    // Nothing cut away: the page draws every grain the frame holds, none the sink took.
+    for count in ["particles", "shown"] {
+        assert_eq!(
+            page.eval(&format!("window.bnpView.lastFrame.{count}")),
+            serde_json::json!(remaining),
+            "{count}"
+        );
+    }
+    assert!(page.errors.is_empty(), "console errors: {:?}", page.errors);
+}

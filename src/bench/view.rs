@@ -206,11 +206,12 @@ fn frame_cost(loaded: &LoadedScene) -> (usize, f64, usize) {
         return (0, 0.0, 0);
     }
     let mut bytes = Vec::new();
+    let run_ids = engine.particles().ids.clone();
     let repeats = 50;
     let clock = Instant::now();
     for _ in 0..repeats {
         bytes.clear();
-        encode_frame(engine.as_ref(), FrameClock::default(), &mut bytes);
+        encode_frame(engine.as_ref(), FrameClock::default(), &run_ids, &mut bytes);
     }
     let ms = 1e3 * clock.elapsed().as_secs_f64() / repeats as f64;
     let chains = crate::output::decode_frame(&bytes).map_or(0, |f| f.chains.len());

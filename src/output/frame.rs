@@ -7,8 +7,11 @@
 //! base height f64 (d0), amplitude f32 (d0) and frequency f32 (1/t0) of the drive in force,
 //! steps per wall second f32, real-time factor f32 (simulated t0 per wall second; both 0 in
 //! the frame file), then n positions (x, y, z f32, d0), n speeds (f32, d0/t0), and m force
-//! chains (i u32, j u32, F_n f32 in m0 g): the particle pairs pushing with more than the
-//! mean F_n of the step. 64 bytes of header, so the arrays start 4-byte aligned.
+//! chains (i u32, j u32, F_n f32 in m0 g, i and j indices into this frame's arrays): the
+//! particle pairs pushing with more than the mean F_n of the step; then, when flag bit 1 is
+//! set (a `[sink]` took some of the run's particles), n particle indices u32 into the
+//! meta's arrays (the run's particles at t = 0), in the frame's order. 64 bytes of header, so
+//! the arrays start 4-byte aligned.
 
 use crate::engine::Engine;
 use crate::engine::ParticleSet;
@@ -21,6 +24,8 @@ pub const FRAME_MAGIC: [u8; 4] = *b"BNPV";
 pub const FRAME_HEADER_BYTES: usize = 64;
 /// Flag bit: the run was paused when the frame was sent.
 pub const FLAG_PAUSED: u32 = 1;
+/// Flag bit: the frame holds some of the run's particles, their meta indices at its end.
+pub const FLAG_SUBSET: u32 = 2;
 
 /// What a view needs of a run besides its frames, sent once (the live stream's first message,
 /// `frames.json` of the frame file).
@@ -28,6 +33,10 @@ pub const FLAG_PAUSED: u32 = 1;
 pub struct ViewMeta {
     /// The scene's name.
     pub scene: String,
+    /// Each particle's id (the packing's), at t = 0: the frames' particles are these, or,
+    /// once a `[sink]` has taken some, those their indices name.
+    #[serde(default)]
+    pub ids: Vec<i64>,
     /// Each particle's radius, d0.
     pub radius: Vec<f32>,
     /// Each particle's species, an index into `species_names`.
@@ -124,8 +133,16 @@ impl ViewMeta {
                 },
             )
         };
+        // A discharge falls to its sink: the views frame it too (a box sink's floor, at most a
+        // few diameters of fall below the boundaries).
+        let sink_floor = scene
+            .sink
+            .as_ref()
+            .and_then(|sink| sink.z.or(sink.min.map(|m| m[2])))
+            .map_or(bottom, |z| z.max(bottom - 10.0));
         ViewMeta {
             scene: scene.name.clone(),
+            ids: particles.ids.clone(),
             radius: particles.radius.iter().map(|&r| r as f32).collect(),
             species: particles.species.iter().map(|&s| s as u16).collect(),
             species_names: scene.species.iter().map(|s| s.name.clone()).collect(),
@@ -133,7 +150,7 @@ impl ViewMeta {
             container_radius: across,
             container_height: scene.container.height,
             view_height: top.min(bed_top + 4.0 * amplitude + 5.0).max(bed_top + 1.0),
-            view_bottom: bottom - amplitude,
+            view_bottom: bottom.min(sink_floor) - amplitude,
             wall_moves: scene.container.wall_moves,
             time_unit: scene.time_unit(),
             unit_name: if scene.counts_cycles() { "cycle" } else { "t0" }.into(),
@@ -175,26 +192,60 @@ pub struct ViewFrame {
     pub positions: Vec<[f32; 3]>,
     /// Particle speeds, d0/t0.
     pub speeds: Vec<f32>,
-    /// Force chains: (i, j, F_n in m0 g), particle indices.
+    /// Force chains: (i, j, F_n in m0 g), indices into this frame's particles.
     pub chains: Vec<(u32, u32, f32)>,
+    /// Each particle's index into the meta's arrays, when a sink has taken some (None: the
+    /// frame holds every particle of the run, in the meta's order).
+    pub indices: Option<Vec<u32>>,
+}
+
+impl ViewFrame {
+    /// The meta index (radius, species) of the frame's particle `k`.
+    pub fn meta_index(&self, k: usize) -> usize {
+        self.indices.as_ref().map_or(k, |ix| ix[k] as usize)
+    }
+}
+
+/// The meta indices of the engine's particles among `run_ids` (the run's at t = 0), or None
+/// when it still has them all. The engine keeps a sink's survivors in their order, so one walk
+/// along the run's ids finds each.
+fn subset_indices(current: &[i64], run_ids: &[i64]) -> Option<Vec<u32>> {
+    if current.len() == run_ids.len() {
+        return None;
+    }
+    let mut at = 0;
+    let indices = current
+        .iter()
+        .map(|id| {
+            while run_ids.get(at).expect("a sink only takes particles away") != id {
+                at += 1;
+            }
+            at as u32
+        })
+        .collect();
+    Some(indices)
 }
 
 /// Appends the frame of the engine's state to `out`: its pushing pairs above the mean force
-/// become the chains (none when the step recorded none).
-pub fn encode_frame(engine: &dyn Engine, clock: FrameClock, out: &mut Vec<u8>) {
+/// become the chains (none when the step recorded none); `run_ids` are the run's particle ids
+/// at t = 0 ([`ViewMeta::ids`]), which the frame's particles are indexed into once a sink has
+/// taken some.
+pub fn encode_frame(engine: &dyn Engine, clock: FrameClock, run_ids: &[i64], out: &mut Vec<u8>) {
     let particles = engine.particles();
     let n = particles.len();
+    let subset = subset_indices(&particles.ids, run_ids);
     let pairs = engine.pushing_pairs().unwrap_or(&[]);
     let mean = pairs.iter().map(|p| p.normal_force).sum::<f64>() / pairs.len().max(1) as f64;
     let strong = || pairs.iter().filter(move |p| p.normal_force > mean);
     let t = engine.time();
     let drive = engine.container().drive.at(t);
     let scene_time = t * drive_unit(engine);
-    out.reserve(FRAME_HEADER_BYTES + n * 16 + pairs.len() * 12);
+    out.reserve(FRAME_HEADER_BYTES + n * 20 + pairs.len() * 12);
     out.extend_from_slice(&FRAME_MAGIC);
     out.extend_from_slice(&(n as u32).to_le_bytes());
     out.extend_from_slice(&(strong().count() as u32).to_le_bytes());
-    let flags = if clock.paused { FLAG_PAUSED } else { 0 };
+    let flags =
+        if clock.paused { FLAG_PAUSED } else { 0 } | if subset.is_some() { FLAG_SUBSET } else { 0 };
     out.extend_from_slice(&flags.to_le_bytes());
     out.extend_from_slice(&engine.steps().to_le_bytes());
     for v in [t, scene_time, engine.container().base_z(t)] {
@@ -222,6 +273,9 @@ pub fn encode_frame(engine: &dyn Engine, clock: FrameClock, out: &mut Vec<u8>) {
         out.extend_from_slice(&p.j.to_le_bytes());
         out.extend_from_slice(&(p.normal_force as f32).to_le_bytes());
     }
+    for k in subset.iter().flatten() {
+        out.extend_from_slice(&k.to_le_bytes());
+    }
 }
 
 /// 1 / the scene's time unit, from the first drive's frequency (1 without vibration).
@@ -241,7 +295,12 @@ pub fn frame_length(bytes: &[u8]) -> Option<usize> {
     }
     let u32_at = |k: usize| u32::from_le_bytes(bytes[k..k + 4].try_into().expect("4 bytes"));
     let (n, m) = (u32_at(4) as usize, u32_at(8) as usize);
-    Some(FRAME_HEADER_BYTES + n * 16 + m * 12)
+    let indices = if u32_at(12) & FLAG_SUBSET != 0 {
+        4 * n
+    } else {
+        0
+    };
+    Some(FRAME_HEADER_BYTES + n * 16 + m * 12 + indices)
 }
 
 /// Decodes one frame, refusing a wrong magic or a short buffer.
@@ -260,6 +319,7 @@ pub fn decode_frame(bytes: &[u8]) -> Result<ViewFrame, String> {
     let positions_at = FRAME_HEADER_BYTES;
     let speeds_at = positions_at + 12 * n;
     let chains_at = speeds_at + 4 * n;
+    let indices_at = chains_at + 12 * m;
     Ok(ViewFrame {
         step: u64::from_le_bytes(bytes[16..24].try_into().expect("8 bytes")),
         t: f64_at(24),
@@ -284,5 +344,7 @@ pub fn decode_frame(bytes: &[u8]) -> Result<ViewFrame, String> {
                 (u32_at(at), u32_at(at + 4), f32_at(at + 8))
             })
             .collect(),
+        indices: (u32_at(12) & FLAG_SUBSET != 0)
+            .then(|| (0..n).map(|k| u32_at(indices_at + 4 * k)).collect()),
     })
 }

@@ -21,7 +21,9 @@ pub struct FrameFileSink {
     every: Every,
     files: AppendedFrames,
     meta_path: PathBuf,
-    scene: crate::scene::Scene,
+    /// The run's view facts, of its particles at t = 0 (a resume's too, whatever a sink has
+    /// taken since).
+    meta: ViewMeta,
     buffer: Vec<u8>,
 }
 
@@ -51,7 +53,7 @@ impl FrameFileSink {
             every,
             files,
             meta_path: dir.frames_meta(),
-            scene: scene.clone(),
+            meta: ViewMeta::of_run(scene, &crate::engine::ParticleSet::from_scene(loaded)),
             buffer: Vec::new(),
         }))
     }
@@ -59,8 +61,7 @@ impl FrameFileSink {
 
 impl Sink for FrameFileSink {
     fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
-        let meta = ViewMeta::of_run(&self.scene, engine.particles());
-        let text = serde_json::to_string(&meta).expect("the meta always serialises");
+        let text = serde_json::to_string(&self.meta).expect("the meta always serialises");
         super::write_atomically(&self.meta_path, text.as_bytes())?;
         if engine.steps() == 0 {
             // The start too (with no force chains: no step has recorded contacts yet).
@@ -90,7 +91,12 @@ impl Sink for FrameFileSink {
 impl FrameFileSink {
     fn append(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
         self.buffer.clear();
-        encode_frame(engine, FrameClock::default(), &mut self.buffer);
+        encode_frame(
+            engine,
+            FrameClock::default(),
+            &self.meta.ids,
+            &mut self.buffer,
+        );
         self.files
             .append(engine.steps(), engine.time(), &self.buffer)
     }

@@ -396,21 +396,7 @@ fn validate_sink(scene: &Scene) -> Result<(), SceneError> {
         (Some(_), None) => return Err(invalid("sink.max", "a sink box needs max as well as min")),
         (None, Some(_)) => return Err(invalid("sink.min", "a sink box needs min as well as max")),
     }
-    if scene.run.frames_every.is_some() {
-        return Err(scene.refuse_view_of_sink("run.frames_every"));
-    }
     Ok(())
-}
-
-impl Scene {
-    /// The view (its frames give every particle of the packing a fixed slot) does not yet
-    /// follow particles that leave through a sink.
-    pub fn refuse_view_of_sink(&self, key: &str) -> SceneError {
-        invalid(
-            key,
-            "the view does not yet show a scene whose particles leave through a [sink]; remove it (or [sink]), and watch the run with its snapshots (run.snapshots) or `bnp render`",
-        )
-    }
 }
 
 /// A frame file larger than this over a run is worth a warning, bytes.

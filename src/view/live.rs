@@ -90,11 +90,15 @@ impl LiveView {
         self.last_frame = Some(now);
         self.clock.paused = self.paused;
         let mut bytes = Vec::new();
-        encode_frame(engine, self.clock, &mut bytes);
+        encode_frame(engine, self.clock, &self.hub.meta().ids, &mut bytes);
         self.hub.publish(bytes);
     }
 
-    fn add_history(&self, engine: &dyn Engine) {
+    fn add_history(&mut self, engine: &dyn Engine) {
+        if self.large.len() != engine.particles().len() {
+            // Particles left through the sink: the indices moved.
+            self.large = large_mask(self.scene.large_species(), engine.particles());
+        }
         let r = series_record(engine, &self.large, self.scene.time_unit());
         let large = r.large_z.map_or(f64::NAN, |z| z - r.base_z);
         let small = r.small_com_z.map_or(f64::NAN, |z| z - r.base_z);
@@ -231,7 +235,6 @@ impl LiveView {
 
 impl Sink for LiveView {
     fn start(&mut self, engine: &dyn Engine) -> Result<(), OutputError> {
-        self.large = large_mask(self.scene.large_species(), engine.particles());
         self.add_history(engine);
         self.publish(engine);
         Ok(())

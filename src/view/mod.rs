@@ -50,8 +50,8 @@ pub fn live_sinks<'a>(
 /// `bnp run --view`: the run of `loaded` into `options.out` with a live view served on
 /// `bind:port` (`on_url` hears the server, for its URLs, before the first step), waiting for the page's Resume
 /// when `paused`. The server comes back with the run's summary, so the page can go on showing
-/// the end. A scene whose particles leave through a `[sink]` is refused (its frames would
-/// shrink).
+/// the end. A scene whose particles leave through a `[sink]` sends frames of the particles
+/// still there (their indices in the meta's, see [`crate::output::frame`]).
 pub fn run_with_live_view(
     loaded: &crate::scene::LoadedScene,
     options: &crate::run::RunOptions,
@@ -61,9 +61,6 @@ pub fn run_with_live_view(
     observer: &mut dyn crate::run::RunObserver,
     on_url: impl FnOnce(&ViewServer),
 ) -> Result<(crate::run::RunSummary, ViewServer), crate::run::RunError> {
-    if loaded.scene.sink.is_some() {
-        return Err(loaded.scene.refuse_view_of_sink("--view").into());
-    }
     let particles = crate::engine::ParticleSet::from_scene(loaded);
     let (hub, controls) = live_hub(&loaded.scene, &particles);
     let server =

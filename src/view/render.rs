@@ -195,10 +195,14 @@ pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions)
     let mut pixmap = Pixmap::new(width, height).expect("a checked size");
     pixmap.fill(Color::from_rgba8(250, 250, 248, 255));
     let camera = Camera::new(meta, options);
+    // The frame's particle k is the meta's particle frame.meta_index(k) (a sink may have
+    // taken some); one the meta does not hold (a damaged file) is not drawn.
+    let species = |k: usize| meta.species.get(frame.meta_index(k)).copied();
     let visible = |k: usize| {
-        options.projection != Projection::Cutaway
-            || frame.positions[k][1] >= 0.0
-            || Some(meta.species[k]) == meta.large_species
+        species(k).is_some()
+            && (options.projection != Projection::Cutaway
+                || frame.positions[k][1] >= 0.0
+                || species(k) == meta.large_species)
     };
     let mut order: Vec<(usize, f32)> = (0..frame.positions.len())
         .filter(|&k| visible(k))
@@ -213,18 +217,22 @@ pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions)
     draw_container(&mut pixmap, meta, frame, &camera);
     for &(k, depth) in &order {
         let (x, y, _) = camera.project(frame.positions[k]);
-        let r = meta.radius[k] * camera.scale;
+        let r = meta.radius[frame.meta_index(k)] * camera.scale;
         let light = 1.0 - 0.55 * (depth - near) / (far - near).max(1e-6);
-        let base = PALETTE[meta.species[k] as usize % PALETTE.len()];
+        let base = PALETTE[meta.species[frame.meta_index(k)] as usize % PALETTE.len()];
         draw_sphere(&mut pixmap, x, y, r, base, light);
     }
     if options.chains {
         draw_chains(&mut pixmap, frame, &camera, &visible);
     }
-    let caption = format!(
-        "{}   t = {:.2} t0   {} {:.3}",
-        meta.scene, frame.t, meta.unit_name, frame.scene_time
-    );
+    // A still scene's unit is t0 itself: its time once.
+    let caption = match meta.unit_name.as_str() {
+        "t0" => format!("{}   t = {:.2} t0", meta.scene, frame.t),
+        unit => format!(
+            "{}   t = {:.2} t0   {unit} {:.3}",
+            meta.scene, frame.t, frame.scene_time
+        ),
+    };
     if let Some(band) = tiny_skia::Rect::from_xywh(0.0, 0.0, width as f32, CAPTION) {
         let paint = solid(250, 250, 248, 235);
         pixmap.fill_rect(band, &paint, Transform::identity(), None);

@@ -123,6 +123,11 @@ impl Hub {
         })
     }
 
+    /// The run's view facts.
+    pub fn meta(&self) -> &ViewMeta {
+        &self.meta
+    }
+
     /// Makes `frame` the newest; every watching browser is woken to send it.
     pub fn publish(&self, frame: Vec<u8>) {
         let mut latest = self.latest.lock().expect("no thread panics holding it");

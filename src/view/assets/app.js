@@ -14,10 +14,10 @@ function decodeFrame(buffer) {
   const view = new DataView(buffer);
   const magic = String.fromCharCode(...new Uint8Array(buffer, 0, 4));
   if (magic !== 'BNPV') throw new Error('not a view frame');
-  const n = view.getUint32(4, true), m = view.getUint32(8, true);
+  const n = view.getUint32(4, true), m = view.getUint32(8, true), flags = view.getUint32(12, true);
   const at = 64 + 16 * n;
   return {
-    paused: (view.getUint32(12, true) & 1) !== 0,
+    paused: (flags & 1) !== 0,
     step: Number(view.getBigUint64(16, true)),
     t: view.getFloat64(24, true),
     sceneTime: view.getFloat64(32, true),
@@ -31,6 +31,9 @@ function decodeFrame(buffer) {
     chainIds: new Uint32Array(buffer, at, 3 * m),
     chainForces: new Float32Array(buffer, at, 3 * m),
     chainCount: m,
+    count: n,
+    // A sink took some of the run's particles: each one's index into the meta's arrays.
+    indices: (flags & 2) !== 0 ? new Uint32Array(buffer, at + 12 * m, n) : null,
   };
 }
 
@@ -166,18 +169,30 @@ $('colour-by').addEventListener('change', () => { legend(); if (lastFrame) draw(
 // One frame onto the scene.
 const matrix = new THREE.Matrix4(), position = new THREE.Vector3(), scale = new THREE.Vector3();
 const quaternion = new THREE.Quaternion(), up = new THREE.Vector3(0, 1, 0), direction = new THREE.Vector3();
+// Where each of the run's particles is in a frame that holds only some (-1: taken by the sink).
+const frameSlot = new Int32Array(n);
 function draw(frame) {
   const by = $('colour-by').value;
   const vmax = speedScale();
+  if (frame.indices) {
+    frameSlot.fill(-1);
+    frame.indices.forEach((k, l) => { if (k < n) frameSlot[k] = l; });
+  }
+  let shown = 0;
   for (const m of meshes) {
     m.members.forEach((k, slot) => {
-      const p = frame.positions;
-      const r = m.large || !hidden(p[3 * k], p[3 * k + 1]) ? meta.radius[k] : 0;
-      matrix.makeScale(r, r, r).setPosition(p[3 * k], p[3 * k + 1], p[3 * k + 2]);
+      const p = frame.positions, l = frame.indices ? frameSlot[k] : k;
+      if (l < 0) {
+        m.mesh.setMatrixAt(slot, matrix.makeScale(0, 0, 0));
+        return;
+      }
+      const r = m.large || !hidden(p[3 * l], p[3 * l + 1]) ? meta.radius[k] : 0;
+      shown += r > 0 ? 1 : 0;
+      matrix.makeScale(r, r, r).setPosition(p[3 * l], p[3 * l + 1], p[3 * l + 2]);
       m.mesh.setMatrixAt(slot, matrix);
       if (by === 'species') colour.set(PALETTE[m.s % PALETTE.length]);
-      else if (by === 'speed') ramp(frame.speeds[k] / vmax, colour);
-      else ramp((p[3 * k + 2] - frame.baseZ) / Z, colour);
+      else if (by === 'speed') ramp(frame.speeds[l] / vmax, colour);
+      else ramp((p[3 * l + 2] - frame.baseZ) / Z, colour);
       m.mesh.setColorAt(slot, colour);
     });
     m.mesh.instanceMatrix.needsUpdate = true;
@@ -217,7 +232,7 @@ function draw(frame) {
     (meta.live ? `${frame.stepsPerSecond.toFixed(0)} steps/s   real-time factor ${frame.realTimeFactor.toFixed(3)}${frame.paused ? '   PAUSED' : ''}\n` : '') +
     (frame.amplitude > 0 ? `A = ${frame.amplitude.toFixed(3)} d0   f = ${frame.frequency.toFixed(4)} 1/t0   Γ = ${gamma.toFixed(2)}` : 'no vibration');
   lastFrame = frame;
-  state.lastFrame = { t: frame.t, step: frame.step, sceneTime: frame.sceneTime, chains: count };
+  state.lastFrame = { t: frame.t, step: frame.step, sceneTime: frame.sceneTime, chains: count, particles: frame.count, shown };
 }
 
 // Whether the scene counts its time in cycles (it vibrates), else in t0.
@@ -239,8 +254,9 @@ const history = meta.history.slice();
 function risePoint(frame) {
   let large = 0, largeMass = 0, com = 0, mass = 0;
   const p = frame.positions;
-  for (let k = 0; k < n; k++) {
-    const m = meta.radius[k] ** 3, z = p[3 * k + 2] - frame.baseZ;
+  for (let l = 0; l < frame.count; l++) {
+    const k = frame.indices ? frame.indices[l] : l;
+    const m = meta.radius[k] ** 3, z = p[3 * l + 2] - frame.baseZ;
     if (meta.species[k] === meta.large_species) { large += m * z; largeMass += m; } else { com += m * z; mass += m; }
   }
   return [frame.sceneTime, largeMass > 0 ? large / largeMass : NaN, mass > 0 ? com / mass : NaN];
