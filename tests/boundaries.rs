@@ -546,3 +546,103 @@ fn the_floor_of_a_gently_shaken_box_carries_the_bed_s_weight_as_base_contacts() 
         s.base_force_z
     );
 }
+
+/// Issue 29 item 2: `bnp metrics` gives what a scene's contents define. A bidisperse drum
+/// (150 d = 1, 15 d = 1.5) turning at 0.4 rad/t0: its surface angle is the mean of the
+/// snapshots' angles once up to speed, and tilted; its mixing index is in every snapshot, and
+/// a freshly mixed bed is mixed. The same bed settled in a still box is at rest at the end:
+/// its packing fraction is what `bnp prepare` computes of it, its coordination the series'.
+#[test]
+fn metrics_give_a_drum_its_surface_angle_a_mixture_its_mixing_and_a_bed_at_rest_its_packing() {
+    let motion = "group = \"drum\"\n[boundary.motion]\nkind = \"rotate\"\naxis = [1, 0, 0]\nomega = 0.4\nramp = 2\n";
+    let mut drum = box_scene([1.0, 1.0, 1.0], [150, 15], "");
+    drum.boundary.clear();
+    let walls = Scene::from_toml_str(
+        &format!(
+            "[[species]]\nname = \"a\"\ndiameter = 1.0\ndensity = 1.91\ncount = 1\n\
+             [[boundary]]\nname = \"drum\"\nshape = \"cylinder\"\ncenter = [0, 0, 0]\naxis = [1, 0, 0]\nradius = 6\nlength = 4\n{motion}\
+             [[boundary]]\nname = \"front\"\nshape = \"disk\"\ncenter = [-2, 0, 0]\nnormal = [1, 0, 0]\nradius = 6\n{motion}\
+             [[boundary]]\nname = \"back\"\nshape = \"disk\"\ncenter = [2, 0, 0]\nnormal = [-1, 0, 0]\nradius = 6\n{motion}"
+        ),
+        Path::new("drum.toml"),
+    )
+    .unwrap();
+    drum.boundary = walls.boundary;
+    drum.run.duration = 12.0;
+    drum.run.snapshots = vec![0.0, 4.0, 8.0, 12.0];
+    let bed = bnp::prepare::lattice_bed_with(&drum, 1, bnp::prepare::Layout::Mixed).unwrap();
+    let loaded = LoadedScene::from_parts(drum.clone(), bed).unwrap();
+    let (_dir, out) = run_in_tempdir(&loaded);
+    let metrics = bnp::post::metrics::metrics_of_run(
+        &bnp::output::RunDirectory::open(&out),
+        bnp::post::metrics::DEFAULT_RISE_FRACTION,
+    )
+    .unwrap();
+    let run = bnp::output::RunDirectory::open(&out);
+    let snapshot_angle = |stem: &str| {
+        let p = bnp::scene::read_packing(&run.particles_csv(stem)).unwrap();
+        let (x, a): (Vec<_>, Vec<_>) = p.iter().map(|p| (p.position, p.radius)).unzip();
+        bnp::post::free_surface::free_surface_angle(&x, &a, Vector::X, 1.0)
+            .unwrap()
+            .degrees
+            .abs()
+    };
+    // The snapshots at 4, 8 and 12 t0 (the ramp ends at 2).
+    let expected = ["4.000", "8.000", "12.000"]
+        .map(snapshot_angle)
+        .iter()
+        .sum::<f64>()
+        / 3.0;
+    let angle = metrics.surface_angle.expect("a drum's surface angle");
+    println!(
+        "drum: surface angle {angle:.1} deg, mixing {:?}",
+        metrics.mixing_through_time
+    );
+    assert!(
+        (angle - expected).abs() < 1e-9 && angle > 10.0,
+        "{angle} against {expected}"
+    );
+    assert_eq!(metrics.mixing_through_time.len(), 4);
+    let start = metrics.mixing_index_start.unwrap();
+    assert!(
+        start > 0.6 && start < 1.3,
+        "a shuffled lattice is mixed: {start}"
+    );
+    assert_eq!(
+        metrics.mixing_index_end,
+        Some(metrics.mixing_through_time[3][1])
+    );
+    assert_eq!(
+        metrics.packing_fraction_at_rest, None,
+        "a turning bed is not at rest"
+    );
+
+    // The mixture settled in a still box, run for 1 t0 with a snapshot at its end.
+    let mut still = box_scene([8.0, 8.0, 20.0], [200, 20], "");
+    still.run.snapshots = vec![1.0];
+    let lattice = bnp::prepare::lattice_bed_with(&still, 1, bnp::prepare::Layout::Mixed).unwrap();
+    let params = bnp::prepare::SettleParams {
+        kinetic_energy_per_particle: 1e-6,
+        max_time: 60.0,
+    };
+    let settled = bnp::prepare::settle(&still, lattice, params).unwrap();
+    let (_dir, out) = run_in_tempdir(&LoadedScene::from_parts(still, settled.particles).unwrap());
+    let run = bnp::output::RunDirectory::open(&out);
+    let metrics =
+        bnp::post::metrics::metrics_of_run(&run, bnp::post::metrics::DEFAULT_RISE_FRACTION)
+            .unwrap();
+    let fraction = metrics.packing_fraction_at_rest.expect("at rest");
+    let prepared = settled.packing_fraction.unwrap();
+    println!("box at rest: packing fraction {fraction:.4} (prepare {prepared:.4})");
+    assert!(
+        (fraction / prepared - 1.0).abs() < 2e-3,
+        "{fraction} against {prepared}"
+    );
+    let series = run.read_series().unwrap();
+    let coordination = series.column(bnp::output::SeriesColumn::Coordination);
+    assert_eq!(metrics.coordination_at_rest, coordination.last().copied());
+    assert!(
+        metrics.surface_angle.is_none()
+            && metrics.notes.iter().any(|n| n.contains("horizontal axis"))
+    );
+}

@@ -143,6 +143,24 @@ pub struct RunMetrics {
     pub discharge_rate: Option<f64>,
     /// With a `[sink]` that took every particle: when the last one left, t0.
     pub time_to_empty: Option<f64>,
+    /// With a boundary rotating about a horizontal axis (a drum): the free surface's angle
+    /// from horizontal, degrees, the mean of its magnitude over the snapshots taken once the
+    /// rotation is up to speed ([`crate::post::free_surface`]).
+    pub surface_angle: Option<f64>,
+    /// With two species or more (the largest of ten particles or more): Lacey's mixing index
+    /// of the largest species in the first snapshot (0 segregated, about 1 randomly mixed;
+    /// [`crate::post::mixing`], cells three of its diameters wide).
+    pub mixing_index_start: Option<f64>,
+    /// See `mixing_index_start`: in the last snapshot.
+    pub mixing_index_end: Option<f64>,
+    /// See `mixing_index_start`: (t in t0, index) of every snapshot (JSON only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mixing_through_time: Vec<[f64; 2]>,
+    /// With the bed at rest at the run's end (kinetic energy under [`AT_REST`] a particle)
+    /// and a snapshot there: its packing fraction ([`crate::post::packing`]).
+    pub packing_fraction_at_rest: Option<f64>,
+    /// See `packing_fraction_at_rest`: the last row's coordination, contacts per particle.
+    pub coordination_at_rest: Option<f64>,
     /// Why the metrics that are None are (one species, no vibration, no sink...).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
@@ -346,7 +364,130 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
             .push("the per-cycle metrics (rise, phases, coordination on the base and in flight): the run has no whole vibration cycle".into());
     }
     discharge_metrics(dir, &series, &mut metrics)?;
+    match crate::scene::read_scene(&dir.scene_path(), &[]) {
+        Ok(scene) => snapshot_metrics(dir, &scene, &series, &mut metrics)?,
+        Err(e) => metrics.notes.push(format!(
+            "surface_angle, mixing_index, packing_fraction_at_rest, coordination_at_rest: the run's scene.toml does not read ({e})"
+        )),
+    }
     Ok(metrics)
+}
+
+/// Kinetic energy per particle under which a bed is at rest, m0 g d0 (a hundred times
+/// `bnp prepare`'s relaxation target: a bed settled, not one still flowing).
+pub const AT_REST: f64 = 1e-4;
+
+/// The run's snapshots, with their times in t0.
+fn snapshots(
+    dir: &RunDirectory,
+    scene: &crate::scene::Scene,
+) -> Result<Vec<(f64, Vec<crate::scene::PackedParticle>)>, OutputError> {
+    dir.stems()
+        .into_iter()
+        .map(|stem| {
+            let path = dir.particles_csv(&stem);
+            let particles = crate::scene::read_packing(&path).map_err(|e| OutputError::Read {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            let time = stem.parse::<f64>().expect("stems parse") * scene.time_unit();
+            Ok((time, particles))
+        })
+        .collect()
+}
+
+/// The metrics the scene's contents define from its snapshots: the drum's surface angle, the
+/// mixture's mixing index, the packing fraction and coordination at rest; notes say why one
+/// is missing.
+fn snapshot_metrics(
+    dir: &RunDirectory,
+    scene: &crate::scene::Scene,
+    series: &SeriesTable,
+    metrics: &mut RunMetrics,
+) -> Result<(), OutputError> {
+    use crate::boundary::params::MotionKind;
+    let snapshots = snapshots(dir, scene)?;
+    let geometry = |particles: &[crate::scene::PackedParticle]| -> (Vec<_>, Vec<f64>) {
+        particles.iter().map(|p| (p.position, p.radius)).unzip()
+    };
+    let drum = scene.boundary.iter().find_map(|b| {
+        let m = &b.motion;
+        let axis = rapier3d_f64::math::Vector::from(m.axis?).normalize();
+        (m.kind == MotionKind::Rotate && axis.z.abs() < 1e-9).then(|| (axis, m.ramp.unwrap_or(0.0)))
+    });
+    match drum {
+        None => metrics
+            .notes
+            .push("surface_angle: no boundary rotates about a horizontal axis".into()),
+        Some((axis, ramp)) => {
+            let angles = snapshots
+                .iter()
+                .filter(|s| s.0 >= ramp)
+                .filter_map(|(_, particles)| {
+                    let (positions, radii) = geometry(particles);
+                    let angle = crate::post::free_surface::free_surface_angle(
+                        &positions, &radii, axis, 1.0,
+                    )?;
+                    Some(angle.degrees.abs())
+                });
+            metrics.surface_angle = mean(angles);
+            if metrics.surface_angle.is_none() {
+                metrics.notes.push(format!("surface_angle: no snapshot with a surface to fit once the rotation is up to speed (t >= {ramp} t0)"));
+            }
+        }
+    }
+    let tracked = scene.large_species().map(|k| &scene.species[k]);
+    match tracked {
+        None => metrics.notes.push("mixing_index: the scene has one species".into()),
+        Some(s) if s.count < 10 => metrics.notes.push(format!(
+            "mixing_index: the largest species ({}) has {} particles, too few for a concentration (its rise metrics say where it is)",
+            s.name, s.count
+        )),
+        Some(s) => {
+            metrics.mixing_through_time = snapshots
+                .iter()
+                .filter_map(|(t, particles)| {
+                    let (positions, radii) = geometry(particles);
+                    let is_tracked: Vec<bool> =
+                        particles.iter().map(|p| p.species == s.name).collect();
+                    let cell = 3.0 * s.diameter;
+                    let m = crate::post::mixing::lacey_index(&positions, &radii, &is_tracked, cell)?;
+                    Some([*t, m])
+                })
+                .collect();
+            metrics.mixing_index_start = metrics.mixing_through_time.first().map(|m| m[1]);
+            metrics.mixing_index_end = metrics.mixing_through_time.last().map(|m| m[1]);
+            if metrics.mixing_through_time.is_empty() {
+                metrics.notes.push("mixing_index: no snapshot (run.snapshots) with cells of both species".into());
+            }
+        }
+    }
+    let t = series.column(SeriesColumn::T);
+    let energy = series.column(SeriesColumn::KineticEnergy);
+    let end = snapshots.last().filter(|(time, _)| {
+        t.last()
+            .is_some_and(|&e| (e - time).abs() < 1e-3 * scene.time_unit())
+    });
+    let at_rest = end.and_then(|(time, particles)| {
+        let per_particle = energy.last()? / particles.len().max(1) as f64;
+        if per_particle >= AT_REST {
+            metrics.notes.push(format!("packing_fraction_at_rest, coordination_at_rest: the bed is not at rest at the end ({per_particle:.2e} m0 g d0 a particle, at rest under {AT_REST:e})"));
+            return None;
+        }
+        let (positions, radii) = geometry(particles);
+        Some((crate::post::packing::packing_fraction(scene, &positions, &radii, *time), series.column(SeriesColumn::Coordination).last().copied()))
+    });
+    match at_rest {
+        Some((fraction, coordination)) => {
+            metrics.packing_fraction_at_rest = fraction;
+            metrics.coordination_at_rest = coordination;
+        }
+        None if end.is_none() => metrics.notes.push(
+            "packing_fraction_at_rest, coordination_at_rest: no snapshot at the run's end (add its time to run.snapshots)".into(),
+        ),
+        None => {}
+    }
+    Ok(())
 }
 
 impl RunMetrics {
@@ -356,9 +497,12 @@ impl RunMetrics {
             "bed_height" | "final_height_above_com" => "d0",
             "rise_rate" => "d0 per cycle",
             "first_arrival_t" | "time_to_empty" => "t0",
+            "surface_angle" => "degrees",
             "discharge_rate" => "m0 per t0",
             "rise_cycle" | "first_arrival_cycle" | "takeoff_phase" | "landing_phase" => "cycles",
-            "coordination_on_base" | "coordination_in_flight" => "contacts per particle",
+            "coordination_on_base" | "coordination_in_flight" | "coordination_at_rest" => {
+                "contacts per particle"
+            }
             _ => "",
         }
     }
@@ -399,6 +543,14 @@ impl RunMetrics {
             ("landing_phase", opt(self.landing_phase)),
             ("discharge_rate", opt(self.discharge_rate)),
             ("time_to_empty", opt(self.time_to_empty)),
+            ("surface_angle", opt(self.surface_angle)),
+            ("mixing_index_start", opt(self.mixing_index_start)),
+            ("mixing_index_end", opt(self.mixing_index_end)),
+            (
+                "packing_fraction_at_rest",
+                opt(self.packing_fraction_at_rest),
+            ),
+            ("coordination_at_rest", opt(self.coordination_at_rest)),
         ]
     }
 }
@@ -500,9 +652,16 @@ mod tests {
     }
 
     #[test]
-    fn every_metric_but_the_count_and_the_fraction_has_a_unit() {
+    fn every_metric_but_the_counts_and_fractions_has_a_unit() {
         for name in RunMetrics::names() {
-            let dimensionless = name == "cycles" || name == "rise_fraction";
+            let dimensionless = [
+                "cycles",
+                "rise_fraction",
+                "mixing_index_start",
+                "mixing_index_end",
+                "packing_fraction_at_rest",
+            ]
+            .contains(&name);
             assert_eq!(RunMetrics::unit(name).is_empty(), dimensionless, "{name}");
         }
     }

@@ -1,6 +1,7 @@
 //! Post-processing of finished runs, from their directories: the metrics of a series, runs
-//! compared, plots, the contact stream's uses, a silo's discharge, a drum's free surface, and
-//! the least-squares line several of them fit.
+//! compared, plots, the contact stream's uses, a silo's discharge, a drum's free surface, a
+//! mixture's mixing index, a bed's packing fraction, and the least-squares line several of
+//! them fit.
 
 pub mod analyze;
 #[cfg(feature = "plots")]
@@ -10,6 +11,8 @@ pub mod discharge;
 pub mod free_surface;
 pub mod line_fit;
 pub mod metrics;
+pub mod mixing;
+pub mod packing;
 #[cfg(feature = "plots")]
 pub mod plot;
 pub mod stream;

@@ -339,44 +339,6 @@ impl NeighbourGrid {
     }
 }
 
-/// Points per axis of the grid [`boundary_space_volume`] counts.
-const SPACE_SAMPLES: usize = 64;
-
-/// The volume of the space a `[[boundary]]` scene's boundaries (shutters closed, where they
-/// are at `time`) leave to the particles within the bed's bounding box (its spheres' extent,
-/// up to the highest top), d0^3: the share of a regular grid of points in that box the
-/// boundaries enclose. 64^3 points: the share is good to a few 0.1% for a bed of many cells.
-fn boundary_space_volume(loaded: &LoadedScene, p: &crate::engine::ParticleSet, time: f64) -> f64 {
-    let boundaries = loaded
-        .scene
-        .boundary_set(&loaded.scene.container())
-        .with_shutters_closed()
-        .at(time);
-    let (mut lo, mut hi) = (
-        Vector::splat(f64::INFINITY),
-        Vector::splat(f64::NEG_INFINITY),
-    );
-    for i in 0..p.len() {
-        lo = lo.min(p.position[i] - Vector::splat(p.radius[i]));
-        hi = hi.max(p.position[i] + Vector::splat(p.radius[i]));
-    }
-    if !(lo.is_finite() && hi.is_finite()) {
-        return 0.0;
-    }
-    let n = SPACE_SAMPLES;
-    let step = (hi - lo) / n as f64;
-    let mut inside = 0usize;
-    for k in 0..n * n * n {
-        let (a, b, c) = (k % n, (k / n) % n, k / (n * n));
-        let x = lo + step * Vector::new(a as f64 + 0.5, b as f64 + 0.5, c as f64 + 0.5);
-        if boundaries.iter().all(|boundary| boundary.encloses(x)) {
-            inside += 1;
-        }
-    }
-    let box_volume = step.x * step.y * step.z * (n * n * n) as f64;
-    box_volume * inside as f64 / (n * n * n) as f64
-}
-
 /// Whether a sphere of radius `a` centred at `x` lies in the space every boundary leaves to
 /// the particles (decided for the whole boundary, so a site far from a mesh's surface is
 /// placed by its side, not taken for inside) and touches none of them.
@@ -715,23 +677,19 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
     let bed_height = (0..p.len())
         .map(|i| p.position[i].z + p.radius[i])
         .fold(0.0, f64::max);
-    let volume: f64 = p
-        .radius
-        .iter()
-        .map(|a| 4.0 / 3.0 * std::f64::consts::PI * a.powi(3))
-        .sum();
-    let space = if loaded.scene.boundary.is_empty() {
-        std::f64::consts::PI * engine.container().radius.powi(2) * bed_height
-    } else {
-        boundary_space_volume(loaded, p, engine.time())
-    };
+    let packing_fraction = crate::post::packing::packing_fraction(
+        &loaded.scene,
+        &p.position,
+        &p.radius,
+        engine.time(),
+    );
     SettledBed {
         particles,
         vibration_time,
         time: engine.time() - vibration_time,
         kinetic_energy_per_particle: p.kinetic_energy() / p.len() as f64,
         bed_height,
-        packing_fraction: (space > 0.0).then_some(volume / space),
+        packing_fraction,
         coordination: 2.0 * engine.summary().particle_contacts as f64 / p.len() as f64,
     }
 }
