@@ -8,6 +8,10 @@ const SUBDIVISION: i64 = 2;
 /// Points tested for reach before the ones in reach are visited.
 const BATCH: usize = 64;
 
+/// Runs of slots [`CellList::fold_pairs`] cuts the points into: enough for two to eight
+/// threads to share the work evenly.
+pub const CHUNKS: usize = 64;
+
 /// Points binned into cubic cells; every pair closer than `radius` is found.
 pub struct CellList {
     cell: f64,
@@ -100,6 +104,33 @@ impl CellList {
         for a in 0..self.members.len() {
             self.for_each_slot_near(a, radius, a + 1, &mut |b, r2| visit(a, b, r2));
         }
+    }
+
+    /// [`Self::for_each_pair`] on the thread pool: the slots are cut into [`CHUNKS`] runs (a
+    /// fixed cut, whatever the thread count), each folded into its own state from `init` by
+    /// `visit(state, a, b, r^2)` in slot order; the states come back in run order, so merging
+    /// them in order gives the same result on any number of threads.
+    pub fn fold_pairs<S: Send>(
+        &self,
+        radius: f64,
+        init: impl Fn() -> S + Sync,
+        visit: impl Fn(&mut S, usize, usize, f64) + Sync,
+    ) -> Vec<S> {
+        use rayon::prelude::*;
+        let n = self.members.len();
+        let runs = CHUNKS.min(n.max(1));
+        (0..runs)
+            .into_par_iter()
+            .map(|k| {
+                let mut state = init();
+                for a in k * n / runs..(k + 1) * n / runs {
+                    self.for_each_slot_near(a, radius, a + 1, &mut |b, r2| {
+                        visit(&mut state, a, b, r2)
+                    });
+                }
+                state
+            })
+            .collect()
     }
 
     /// Calls `visit(j, r^2)` for every other point j closer to point i than `radius`.

@@ -37,12 +37,12 @@ pub struct Edge {
     pub weight: f64,
 }
 
-/// All pairs closer than `cutoff`, by cell list, sorted by (i, j).
+/// All pairs closer than `cutoff`, by cell list on the thread pool, sorted by (i, j).
 pub fn neighbour_edges(points: &[[f64; 3]], cutoff: f64) -> Vec<Edge> {
+    use rayon::prelude::*;
     let cells = CellList::new(points, cutoff);
     let members = cells.members();
-    let mut edges = Vec::new();
-    cells.for_each_pair(cutoff, |a, b, r2| {
+    let parts = cells.fold_pairs(cutoff, Vec::new, |edges: &mut Vec<Edge>, a, b, r2| {
         let (i, j) = (members[a], members[b]);
         edges.push(Edge {
             i: i.min(j),
@@ -50,7 +50,9 @@ pub fn neighbour_edges(points: &[[f64; 3]], cutoff: f64) -> Vec<Edge> {
             weight: r2.sqrt(),
         })
     });
-    edges.sort_unstable_by_key(|e| (e.i, e.j));
+    let mut edges = parts.concat();
+    // Each (i, j) once: the order is the same whatever the thread count.
+    edges.par_sort_unstable_by_key(|e| (e.i, e.j));
     edges
 }
 

@@ -447,6 +447,27 @@ fn correlation_of_independent_forces_is_flat_and_the_cell_list_matches_the_doubl
         }
     }
     assert_eq!(cells.pairs, pairs);
+    // The sweep runs on the thread pool: one thread and three give the same bits (and so
+    // do the MST's neighbour edges).
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let c = force_correlation(&points, &f, params);
+            let edges = bnp_analysis::mst::neighbour_edges(&points, 1.5);
+            (
+                c.value.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                c.pairs,
+                edges
+                    .iter()
+                    .map(|e| (e.i, e.j, e.weight.to_bits()))
+                    .collect::<Vec<_>>(),
+            )
+        })
+    };
+    assert!(on(1) == on(3), "one thread and three differ");
     for (k, (&a, (&s, &n))) in cells.value.iter().zip(sums.iter().zip(&pairs)).enumerate() {
         if n == 0 {
             assert!(a.is_nan(), "bin {k}: no pairs, F = {a}");
