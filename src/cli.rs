@@ -439,7 +439,7 @@ pub enum BenchCommand {
     View(BenchViewArgs),
     /// bnp `dem` against LAMMPS (1 and 2 processes) on the same bed, and their force difference.
     VsLammps(BenchVsLammpsArgs),
-    /// Cost per particle-step and peak memory against the bed's size (1.5k to 120k spheres),
+    /// Cost per particle-step and peak memory against the bed's size (1.5k to 1M spheres),
     /// bnp (1 thread, every core) beside LAMMPS (1, 2 processes): a Markdown table and a log-log plot
     Scaling(BenchScalingArgs),
     /// Cost per cycle and error against dem at t_c/50 of every mode and time step (CSV,

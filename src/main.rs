@@ -653,10 +653,12 @@ fn bench_scaling(args: BenchScalingArgs) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let work = args.out.join("beds");
-    let scenes = beds(&args.scenes, &work).map_err(anyhow::Error::msg)?;
-    let rows = bench_scaling(&scenes, &work, args.repeats as usize, &mut |line| {
-        eprintln!("{line}")
-    })
+    let rows = bench_scaling(
+        &beds(&args.scenes),
+        &work,
+        args.repeats as usize,
+        &mut |line| eprintln!("{line}"),
+    )
     .map_err(anyhow::Error::msg)?;
     let table = to_markdown(&rows);
     std::fs::write(args.out.join("scaling.md"), &table)?;

@@ -4,8 +4,9 @@
 //!
 //! The beds keep the paper's packing and depth and widen the container: the 1501-sphere small
 //! bed (the paper's cylinder, a shallower bed), the 7601 reference bed, the 30401 bed in a
-//! cylinder twice as wide (`scenes/scaling/bed_30k.toml`), and that bed stacked four high
-//! (121604 spheres, 4 large ones) for the deepest.
+//! cylinder twice as wide (`scenes/scaling/bed_30k.toml`), that bed stacked four high
+//! (121604 spheres, 4 large ones), and stacked 33 high for a million (1003233 spheres, 33
+//! large ones: a column 1800 d0 tall whose copies settle onto each other as it is timed).
 
 use crate::lammps::vs_lammps::{export_deck_for_steps, lammps_command, loop_time};
 use crate::scene::write_packing;
@@ -18,8 +19,10 @@ use std::process::Command;
 /// so every run costs about the same wall time.
 pub const PARTICLE_STEPS: f64 = 1.2e7;
 
-/// Copies of the 30k bed stacked for the largest bed, and the clearance between copies, d0.
+/// Copies of the 30k bed stacked for the two largest beds, and the clearance between copies,
+/// d0.
 const STACK: usize = 4;
+const MILLION_STACK: usize = 33;
 const STACK_GAP: f64 = 0.05;
 
 /// What one configuration measured on one bed.
@@ -54,20 +57,53 @@ pub const CONFIGURATIONS: [&str; 4] = [
     "LAMMPS 2 processes",
 ];
 
-/// The scaling beds: their scenes, in size order (the largest written into `work`).
-pub fn beds(scenes: &Path, work: &Path) -> Result<Vec<PathBuf>, String> {
-    let wide = scenes.join("scaling/bed_30k.toml");
-    Ok(vec![
-        scenes.join("small_bed.toml"),
-        scenes.join("bnp_7601.toml"),
-        wide.clone(),
-        stacked_bed(&wide, work)?,
-    ])
+/// One bed of the scaling bench: a scene file, or a scene's bed stacked `copies` high
+/// (written into the work folder just before it is timed: a child inherits its parent's
+/// peak resident memory, so the parent holds no larger bed than the one being timed).
+#[derive(Debug, Clone)]
+pub enum ScalingBed {
+    /// A scene as it is.
+    Scene(PathBuf),
+    /// The scene's packing stacked `copies` high.
+    Stacked {
+        /// The scene stacked.
+        scene: PathBuf,
+        /// Copies, one above the other.
+        copies: usize,
+    },
 }
 
-/// The bed of `scene` stacked [`STACK`] high: each copy above the highest particle top of
+impl ScalingBed {
+    /// The bed's scene file, writing it first if it is a stacked one.
+    fn scene(&self, work: &Path) -> Result<PathBuf, String> {
+        match self {
+            ScalingBed::Scene(path) => Ok(path.clone()),
+            ScalingBed::Stacked { scene, copies } => stacked_bed(scene, *copies, work),
+        }
+    }
+}
+
+/// The scaling beds, in size order.
+pub fn beds(scenes: &Path) -> Vec<ScalingBed> {
+    let wide = scenes.join("scaling/bed_30k.toml");
+    vec![
+        ScalingBed::Scene(scenes.join("small_bed.toml")),
+        ScalingBed::Scene(scenes.join("bnp_7601.toml")),
+        ScalingBed::Scene(wide.clone()),
+        ScalingBed::Stacked {
+            scene: wide.clone(),
+            copies: STACK,
+        },
+        ScalingBed::Stacked {
+            scene: wide,
+            copies: MILLION_STACK,
+        },
+    ]
+}
+
+/// The bed of `scene` stacked `copies` high: each copy above the highest particle top of
 /// the one below, with fresh ids; written as a scene and packing into `work`.
-fn stacked_bed(scene: &Path, work: &Path) -> Result<PathBuf, String> {
+fn stacked_bed(scene: &Path, copies: usize, work: &Path) -> Result<PathBuf, String> {
     let loaded = load_scene(scene, &[]).map_err(|e| e.to_string())?;
     let top = loaded
         .particles
@@ -75,7 +111,7 @@ fn stacked_bed(scene: &Path, work: &Path) -> Result<PathBuf, String> {
         .map(|p| p.position.z + p.radius)
         .fold(0.0, f64::max);
     let mut particles: Vec<PackedParticle> = Vec::new();
-    for copy in 0..STACK {
+    for copy in 0..copies {
         let lift = Vector::new(0.0, 0.0, copy as f64 * (top + STACK_GAP));
         for p in &loaded.particles {
             particles.push(PackedParticle {
@@ -86,19 +122,19 @@ fn stacked_bed(scene: &Path, work: &Path) -> Result<PathBuf, String> {
         }
     }
     std::fs::create_dir_all(work).map_err(|e| format!("{}: {e}", work.display()))?;
-    let packing = work.join("stacked.csv");
+    let packing = work.join(format!("stacked_{copies}.csv"));
     write_packing(&packing, &particles).map_err(|e| format!("{}: {e}", packing.display()))?;
     let mut stacked = loaded.scene.clone();
-    stacked.name = format!("{}_x{STACK}", loaded.scene.name);
+    stacked.name = format!("{}_x{copies}", loaded.scene.name);
     stacked.container.height = stacked
         .container
         .height
-        .max(STACK as f64 * (top + STACK_GAP) + 50.0);
+        .max(copies as f64 * (top + STACK_GAP) + 50.0);
     for s in stacked.species.iter_mut() {
-        s.count *= STACK;
+        s.count *= copies;
     }
-    stacked.packing.file = Some(PathBuf::from("stacked.csv"));
-    let path = work.join("stacked.toml");
+    stacked.packing.file = Some(PathBuf::from(format!("stacked_{copies}.csv")));
+    let path = work.join(format!("stacked_{copies}.toml"));
     std::fs::write(&path, toml::to_string(&stacked).map_err(|e| e.to_string())?)
         .map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(path)
@@ -192,13 +228,14 @@ fn time_lammps(deck: &Path, steps: u64, ranks: usize) -> Result<Timing, String> 
 /// Every bed in every configuration, `repeats` times in turn (each configuration's fastest
 /// run and its largest peak are kept: the machine is shared); `progress` hears of each run.
 pub fn bench_scaling(
-    scenes: &[PathBuf],
+    beds: &[ScalingBed],
     work: &Path,
     repeats: usize,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<ScalingRow>, String> {
     let mut rows = Vec::new();
-    for scene in scenes {
+    for bed in beds {
+        let scene = &bed.scene(work)?;
         let loaded = load_scene(scene, &[]).map_err(|e| format!("{}: {e}", scene.display()))?;
         let particles = loaded.particles.len();
         let steps = ((PARTICLE_STEPS / particles as f64).round() as u64).max(50);
@@ -380,7 +417,7 @@ mod tests {
         let wide = load_scene(&scenes.join("scaling/bed_30k.toml"), &[]).unwrap();
         // Loading validates the packing: inside the container, no overlaps beyond tolerance.
         let stacked = load_scene(
-            &stacked_bed(&scenes.join("scaling/bed_30k.toml"), work.path()).unwrap(),
+            &stacked_bed(&scenes.join("scaling/bed_30k.toml"), STACK, work.path()).unwrap(),
             &[],
         )
         .unwrap();

@@ -468,6 +468,16 @@ fn pair_chunk(
     (sums.output, sums.domain.wall_outputs)
 }
 
+/// Appends `part` to `whole`, or, `whole` being empty, swaps the two (`part` is left empty
+/// either way, with the capacity of one of them).
+fn take_or_append<T>(whole: &mut Vec<T>, part: &mut Vec<T>) {
+    if whole.is_empty() {
+        std::mem::swap(whole, part);
+    } else {
+        whole.append(part);
+    }
+}
+
 /// Merges the counts and extremes of a later chunk into `total` (its base force is summed
 /// apart, in particle order).
 fn absorb(total: &mut StepSummary, part: &StepSummary) {
@@ -822,9 +832,12 @@ impl DemEngine {
     /// candidates.
     fn refresh_pairs(&mut self) {
         let p = &self.core.particles;
-        let found = self
-            .pair_finder
-            .find(&p.position, &p.radius, self.skin.max(MIN_PREDICTION));
+        let found = self.pair_finder.find(
+            &p.position,
+            &p.radius,
+            self.skin.max(MIN_PREDICTION),
+            self.pairs.i.len(),
+        );
         self.pairs.replace(&found, p.len());
         self.reference_positions.clone_from(&p.position);
         self.common_displacement = Vector::ZERO;
@@ -848,8 +861,11 @@ impl DemEngine {
         let pair_chunks = pairs.len();
         for (k, mut part) in pairs.into_iter().chain(walls).enumerate() {
             absorb(&mut summary, &part.summary);
-            core.records.append(&mut part.records);
-            core.pushing_pairs.append(&mut part.pushing_pairs);
+            // The first chunk's buffers are taken whole (the emptied ones go back in their
+            // place), not copied: a recorded step of a million-sphere bed then holds its
+            // records once.
+            take_or_append(&mut core.records, &mut part.records);
+            take_or_append(&mut core.pushing_pairs, &mut part.pushing_pairs);
             if k < pair_chunks && core.recording > Recording::Off {
                 self.spare_outputs.push(part);
             }

@@ -176,8 +176,15 @@ impl PairFinder {
     /// move less than the skin between refreshes), and built afresh every
     /// [`REFITS_PER_BUILD`] refreshes. Any tree gives the same sorted list. (parry's parallel
     /// traversal saved 20-25 ms of a 120k refresh on two threads, and held its 1.2 million
-    /// box pairs at once; not kept.)
-    pub fn find(&mut self, position: &[Vector], radius: &[f64], skin: f64) -> Vec<(u32, u32)> {
+    /// box pairs at once; not kept.) `expected` is about how many there will be (the last
+    /// refresh's count), so the list is allocated once, not grown by doubling and copying.
+    pub fn find(
+        &mut self,
+        position: &[Vector],
+        radius: &[f64],
+        skin: f64,
+        expected: usize,
+    ) -> Vec<(u32, u32)> {
         let loosen = Vector::splat(skin / 2.0);
         let boxes = position.iter().zip(radius).map(|(&x, &a)| {
             let half = Vector::splat(a) + loosen;
@@ -200,7 +207,8 @@ impl PairFinder {
                 kept.insert(Bvh::from_iter(BvhBuildStrategy::Binned, boxes.enumerate()))
             }
         };
-        close_pairs(tree, position, radius, skin, &mut self.workspace)
+        let keys = Vec::with_capacity(expected + expected / 16);
+        close_pairs(tree, position, radius, skin, &mut self.workspace, keys)
     }
 }
 
@@ -211,9 +219,10 @@ fn close_pairs(
     radius: &[f64],
     skin: f64,
     workspace: &mut BvhWorkspace,
+    mut keys: Vec<u64>,
 ) -> Vec<(u32, u32)> {
-    // Each pair as one key, i above j: a u64 sorts faster than a tuple.
-    let mut keys: Vec<u64> = Vec::new();
+    // Each pair as one key, i above j: a u64 sorts faster than a tuple (and the list of
+    // pairs reuses its allocation).
     tree.traverse_bvtt_single_tree::<false>(workspace, &mut |a, b| {
         let (i, j) = (a.min(b), a.max(b));
         let reach = radius[i as usize] + radius[j as usize] + skin;
