@@ -17,7 +17,7 @@ const MIN_PER_CELL: usize = 4;
 
 /// Lacey's mixing index of spheres at `positions` with `radii`, `tracked` the ones whose
 /// share is measured, on cubic cells of side `cell` d0 (the grid anchored at the origin).
-/// None with no cell of [`MIN_PER_CELL`] spheres, or a bed of one kind.
+/// None with no cell of four spheres or more, or a bed of one kind.
 pub fn lacey_index(
     positions: &[Vector],
     radii: &[f64],

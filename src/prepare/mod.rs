@@ -49,10 +49,10 @@ pub fn lattice_bed(scene: &Scene, seed: u64) -> Result<Vec<PackedParticle>, Scen
 
 /// Places `scene.species` counts inside the scene's boundaries (the paper's container, or its
 /// `[[boundary]]` list, at t = 0): first the `[[place]]` bodies where the scene puts them,
-/// then (large-bottom) the lone large sphere on the axis at the bottom, then the rest on the
-/// lattice of [`Sites`] (the paper's loose one, or the compact one when the loose one cannot
-/// hold them), filled from the bottom, with small random velocities (|v| < 0.1) to break
-/// symmetry.
+/// then (large-bottom) the lone large sphere on the axis at the bottom, then the rest on a
+/// lattice of the smallest species' size (the paper's loose one, or a compact one when the
+/// loose one cannot hold them), each taking the first site from the bottom where it fits,
+/// with small random velocities (|v| < 0.1) to break symmetry.
 pub fn lattice_bed_with(
     scene: &Scene,
     seed: u64,
