@@ -398,8 +398,9 @@ pub struct PrepareArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// How the species are arranged: large-bottom (the lone large sphere at the bottom on the
-    /// axis, the others stacked by species), layered (every species stacked in the scene's
-    /// order) or mixed (shuffled).
+    /// axis, the others stacked by species; without a lone large sphere, the species stacked
+    /// from the largest up), layered (every species stacked in the scene's order) or mixed
+    /// (shuffled).
     #[arg(long, default_value = "large-bottom")]
     pub layout: bnp::prepare::Layout,
     /// Stop relaxing once the kinetic energy per particle is below this (m0 g d0).

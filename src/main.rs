@@ -246,7 +246,9 @@ fn prepare(args: PrepareArgs) -> anyhow::Result<ExitCode> {
         kinetic_energy_per_particle: args.kinetic_energy,
         max_time: args.max_time,
     };
-    if !args.quiet {
+    // No estimate before a refusal to replace the packing (prepare_file makes it).
+    let refused = args.out.exists() && !args.overwrite;
+    if !args.quiet && !refused {
         let scene = bnp::scene::read_scene(&args.scene.scene, &args.scene.overrides)?;
         let estimate = bnp::prepare::PrepareEstimate::of(&scene, compact.as_ref(), &settle);
         if !scene.boundary.is_empty() && compact.is_some() {

@@ -549,7 +549,7 @@ fn the_floor_of_a_gently_shaken_box_carries_the_bed_s_weight_as_base_contacts() 
 
 /// Issue 29 item 2: `bnp metrics` gives what a scene's contents define. A bidisperse drum
 /// (150 d = 1, 15 d = 1.5) turning at 0.4 rad/t0: its surface angle is the mean of the
-/// snapshots' angles once up to speed, and tilted; its mixing index is in every snapshot, and
+/// snapshots' angles half a turn after it is up to speed, and tilted; its mixing index is in every snapshot, and
 /// a freshly mixed bed is mixed. The same bed settled in a still box is at rest at the end:
 /// its packing fraction is what `bnp prepare` computes of it, its coordination the series'.
 #[test]
@@ -568,8 +568,8 @@ fn metrics_give_a_drum_its_surface_angle_a_mixture_its_mixing_and_a_bed_at_rest_
     )
     .unwrap();
     drum.boundary = walls.boundary;
-    drum.run.duration = 12.0;
-    drum.run.snapshots = vec![0.0, 4.0, 8.0, 12.0];
+    drum.run.duration = 16.0;
+    drum.run.snapshots = vec![0.0, 4.0, 8.0, 12.0, 16.0];
     let bed = bnp::prepare::lattice_bed_with(&drum, 1, bnp::prepare::Layout::Mixed).unwrap();
     let loaded = LoadedScene::from_parts(drum.clone(), bed).unwrap();
     let (_dir, out) = run_in_tempdir(&loaded);
@@ -587,12 +587,8 @@ fn metrics_give_a_drum_its_surface_angle_a_mixture_its_mixing_and_a_bed_at_rest_
             .degrees
             .abs()
     };
-    // The snapshots at 4, 8 and 12 t0 (the ramp ends at 2).
-    let expected = ["4.000", "8.000", "12.000"]
-        .map(snapshot_angle)
-        .iter()
-        .sum::<f64>()
-        / 3.0;
+    // The snapshots half a turn or more after the ramp (2 + pi / 0.4 = 9.85 t0): 12 and 16.
+    let expected = ["12.000", "16.000"].map(snapshot_angle).iter().sum::<f64>() / 2.0;
     let angle = metrics.surface_angle.expect("a drum's surface angle");
     println!(
         "drum: surface angle {angle:.1} deg, mixing {:?}",
@@ -602,7 +598,7 @@ fn metrics_give_a_drum_its_surface_angle_a_mixture_its_mixing_and_a_bed_at_rest_
         (angle - expected).abs() < 1e-9 && angle > 10.0,
         "{angle} against {expected}"
     );
-    assert_eq!(metrics.mixing_through_time.len(), 4);
+    assert_eq!(metrics.mixing_through_time.len(), 5);
     let start = metrics.mixing_index_start.unwrap();
     assert!(
         start > 0.6 && start < 1.3,
@@ -610,7 +606,25 @@ fn metrics_give_a_drum_its_surface_angle_a_mixture_its_mixing_and_a_bed_at_rest_
     );
     assert_eq!(
         metrics.mixing_index_end,
-        Some(metrics.mixing_through_time[3][1])
+        Some(metrics.mixing_through_time[4][1])
+    );
+    // The same drum's layered bed (the large spheres above the small) reads as segregated,
+    // its cells two large diameters wide as the metric's (a single grid of three read 0.98
+    // for a layered drum bed: its cells straddled the layers).
+    let index_of = |layout| {
+        let bed = bnp::prepare::lattice_bed_with(&drum, 1, layout).unwrap();
+        let (x, a): (Vec<_>, Vec<_>) = bed.iter().map(|p| (p.position, p.radius)).unzip();
+        let big: Vec<bool> = bed.iter().map(|p| p.species == "b").collect();
+        bnp::post::mixing::lacey_index(&x, &a, &big, 3.0).unwrap()
+    };
+    let (layered, mixed) = (
+        index_of(bnp::prepare::Layout::Layered),
+        index_of(bnp::prepare::Layout::Mixed),
+    );
+    println!("lattice beds' mixing index: layered {layered:.2}, mixed {mixed:.2}");
+    assert!(
+        layered < 0.5 && mixed > 0.6 && mixed - layered > 0.25,
+        "layered {layered}, mixed {mixed}"
     );
     assert_eq!(
         metrics.packing_fraction_at_rest, None,

@@ -510,8 +510,8 @@ fn lattice_scene(species: &str, boundaries: &str) -> bnp::scene::Scene {
     .unwrap()
 }
 
-/// Issue 29 item 3: every site was spaced by the largest diameter, so this half-full bidisperse
-/// drum (11% of its volume) was refused ("the boundaries hold 268 of the 330 particles").
+/// Issue 29 item 3: every site was spaced by the largest diameter, so this bidisperse drum
+/// (11% of its volume) was refused ("the boundaries hold 268 of the 330 particles").
 #[test]
 fn the_lattice_fills_a_bidisperse_drum_by_each_species_size_in_every_layout() {
     let drum = std::fs::read_to_string(
@@ -529,6 +529,20 @@ fn the_lattice_fills_a_bidisperse_drum_by_each_species_size_in_every_layout() {
             .unwrap_or_else(|e| panic!("{layout}: {e}"));
         let count = |name: &str| bed.iter().filter(|p| p.species == name).count();
         assert_eq!((count("small"), count("big")), (300, 30), "{layout}");
+        // With no lone large sphere, large-bottom stacks the species from the largest up;
+        // layered keeps the scene's order (small first, so at the bottom).
+        let mean_z = |name: &str| {
+            bed.iter()
+                .filter(|p| p.species == name)
+                .map(|p| p.position.z)
+                .sum::<f64>()
+                / count(name) as f64
+        };
+        match layout {
+            "large-bottom" => assert!(mean_z("big") < mean_z("small"), "{layout}"),
+            "layered" => assert!(mean_z("big") > mean_z("small"), "{layout}"),
+            _ => {}
+        }
         // Inside the drum and no two overlapping: the scene's own validation.
         bnp::scene::LoadedScene::from_parts(scene.clone(), bed)
             .unwrap_or_else(|e| panic!("{layout}: the lattice does not validate: {e}"));

@@ -144,12 +144,12 @@ pub struct RunMetrics {
     /// With a `[sink]` that took every particle: when the last one left, t0.
     pub time_to_empty: Option<f64>,
     /// With a boundary rotating about a horizontal axis (a drum): the free surface's angle
-    /// from horizontal, degrees, the mean of its magnitude over the snapshots taken once the
-    /// rotation is up to speed ([`crate::post::free_surface`]).
+    /// from horizontal, degrees, the mean of its magnitude over the snapshots taken half a
+    /// turn or more after the rotation is up to speed ([`crate::post::free_surface`]).
     pub surface_angle: Option<f64>,
     /// With two species or more (the largest of ten particles or more): Lacey's mixing index
     /// of the largest species in the first snapshot (0 segregated, about 1 randomly mixed;
-    /// [`crate::post::mixing`], cells three of its diameters wide).
+    /// [`crate::post::mixing`], cells two of its diameters wide).
     pub mixing_index_start: Option<f64>,
     /// See `mixing_index_start`: in the last snapshot.
     pub mixing_index_end: Option<f64>,
@@ -317,7 +317,15 @@ fn discharge_metrics(
             left.first().map(|&n| n * mean_mass)
         });
     match initial_mass.and_then(|m| crate::post::discharge::steady_discharge(&removed, m)) {
-        Some(discharge) => metrics.discharge_rate = Some(discharge.rate),
+        Some(discharge) => {
+            metrics.discharge_rate = Some(discharge.rate);
+            if removed.len() < SHORT_DISCHARGE {
+                metrics.notes.push(format!(
+                    "discharge_rate: from {} removals only; a discharge this short includes the start's plug falling through the orifice (run longer for the steady flow)",
+                    removed.len()
+                ));
+            }
+        }
         None => metrics.notes.push(
             "discharge_rate: fewer than 20 removals in the steady window (a clogged orifice?), or no readable packing".into(),
         ),
@@ -353,6 +361,13 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
         columns.cycle = &no_cycles;
     }
     let mut metrics = run_metrics(&columns, fraction);
+    if metrics.bed_height <= 0.0 {
+        // The bed is not on a base (a drum turns about its axis through the bed).
+        metrics.bed_height = f64::NAN;
+        metrics.notes.push(
+            "bed_height: the small spheres' centre of mass starts below the base (base_z): the bed does not rest on it".into(),
+        );
+    }
     if columns.large_z.is_none() {
         metrics.notes.push(
             "rise_cycle, rise_rate, final_height_above_com, first_arrival: the scene has one species (no large sphere to rise)".into(),
@@ -372,6 +387,9 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
     }
     Ok(metrics)
 }
+
+/// Removals below which a discharge's rate is flagged as a transient's.
+const SHORT_DISCHARGE: usize = 100;
 
 /// Kinetic energy per particle under which a bed is at rest, m0 g d0 (a hundred times
 /// `bnp prepare`'s relaxation target: a bed settled, not one still flowing).
@@ -410,29 +428,32 @@ fn snapshot_metrics(
     let geometry = |particles: &[crate::scene::PackedParticle]| -> (Vec<_>, Vec<f64>) {
         particles.iter().map(|p| (p.position, p.radius)).unzip()
     };
+    // From half a turn at full speed after the ramp: the flow set up, not the start's slump.
     let drum = scene.boundary.iter().find_map(|b| {
         let m = &b.motion;
         let axis = rapier3d_f64::math::Vector::from(m.axis?).normalize();
-        (m.kind == MotionKind::Rotate && axis.z.abs() < 1e-9).then(|| (axis, m.ramp.unwrap_or(0.0)))
+        let settled = m.ramp.unwrap_or(0.0) + std::f64::consts::PI / m.omega?.abs();
+        (m.kind == MotionKind::Rotate && axis.z.abs() < 1e-9).then_some((axis, settled))
     });
     match drum {
         None => metrics
             .notes
             .push("surface_angle: no boundary rotates about a horizontal axis".into()),
-        Some((axis, ramp)) => {
-            let angles = snapshots
-                .iter()
-                .filter(|s| s.0 >= ramp)
-                .filter_map(|(_, particles)| {
-                    let (positions, radii) = geometry(particles);
-                    let angle = crate::post::free_surface::free_surface_angle(
-                        &positions, &radii, axis, 1.0,
-                    )?;
-                    Some(angle.degrees.abs())
-                });
+        Some((axis, settled)) => {
+            let angles =
+                snapshots
+                    .iter()
+                    .filter(|s| s.0 >= settled)
+                    .filter_map(|(_, particles)| {
+                        let (positions, radii) = geometry(particles);
+                        let angle = crate::post::free_surface::free_surface_angle(
+                            &positions, &radii, axis, 1.0,
+                        )?;
+                        Some(angle.degrees.abs())
+                    });
             metrics.surface_angle = mean(angles);
             if metrics.surface_angle.is_none() {
-                metrics.notes.push(format!("surface_angle: no snapshot with a surface to fit once the rotation is up to speed (t >= {ramp} t0)"));
+                metrics.notes.push(format!("surface_angle: no snapshot with a surface to fit half a turn after the rotation is up to speed (t >= {settled:.2} t0)"));
             }
         }
     }
@@ -450,7 +471,7 @@ fn snapshot_metrics(
                     let (positions, radii) = geometry(particles);
                     let is_tracked: Vec<bool> =
                         particles.iter().map(|p| p.species == s.name).collect();
-                    let cell = 3.0 * s.diameter;
+                    let cell = 2.0 * s.diameter;
                     let m = crate::post::mixing::lacey_index(&positions, &radii, &is_tracked, cell)?;
                     Some([*t, m])
                 })

@@ -7,7 +7,10 @@
 //!
 //! s^2 the cells' variance of c about p (weighted by their volume), s0^2 = p (1 - p) that of a
 //! bed fully segregated, sr^2 = p (1 - p) / n that of a random mixture of n spheres a cell. So
-//! M is 0 when segregated, about 1 when randomly mixed.
+//! M is 0 when segregated, about 1 when randomly mixed. Where the grid falls matters when the
+//! cells are not much smaller than the bed's layers (a cell across the boundary of two layers
+//! sees them mixed), so the index is the mean over the eight grids shifted by half a cell
+//! along each axis.
 
 use rapier3d_f64::math::Vector;
 
@@ -16,16 +19,36 @@ use rapier3d_f64::math::Vector;
 const MIN_PER_CELL: usize = 4;
 
 /// Lacey's mixing index of spheres at `positions` with `radii`, `tracked` the ones whose
-/// share is measured, on cubic cells of side `cell` d0 (the grid anchored at the origin).
-/// None with no cell of four spheres or more, or a bed of one kind.
+/// share is measured, on cubic cells of side `cell` d0: the mean over the eight grids, anchored
+/// at the origin and shifted by half a cell along each axis. None when no grid has a cell of
+/// four spheres or more, or for a bed of one kind.
 pub fn lacey_index(
     positions: &[Vector],
     radii: &[f64],
     tracked: &[bool],
     cell: f64,
 ) -> Option<f64> {
+    let shifts = (0..8).map(|k| {
+        Vector::new((k & 1) as f64, ((k >> 1) & 1) as f64, ((k >> 2) & 1) as f64) * (0.5 * cell)
+    });
+    let indices: Vec<f64> = shifts
+        .filter_map(|shift| lacey_on_grid(positions, radii, tracked, cell, shift))
+        .collect();
+    (!indices.is_empty()).then(|| indices.iter().sum::<f64>() / indices.len() as f64)
+}
+
+/// Lacey's index on the grid of cells of side `cell` whose corners are at `shift` plus whole
+/// cells.
+fn lacey_on_grid(
+    positions: &[Vector],
+    radii: &[f64],
+    tracked: &[bool],
+    cell: f64,
+    shift: Vector,
+) -> Option<f64> {
     let mut cells: std::collections::BTreeMap<[i64; 3], (f64, f64, usize)> = Default::default();
     for ((x, a), &is_tracked) in positions.iter().zip(radii).zip(tracked) {
+        let x = *x - shift;
         let key = [x.x, x.y, x.z].map(|c| (c / cell).floor() as i64);
         let volume = a.powi(3);
         let entry = cells.entry(key).or_default();
@@ -69,12 +92,17 @@ mod tests {
     }
 
     #[test]
-    fn a_bed_segregated_along_the_cells_is_zero_and_a_random_one_is_one() {
+    fn a_segregated_bed_is_near_zero_wherever_its_layers_fall_and_a_random_one_is_one() {
         let (positions, radii) = lattice(16);
-        // The lower half tracked: every cell is all of one kind.
-        let layered: Vec<bool> = positions.iter().map(|x| x.z < 8.0).collect();
-        let m = lacey_index(&positions, &radii, &layered, 4.0).unwrap();
-        assert!(m.abs() < 1e-12, "segregated: {m}");
+        // The lower half tracked. On the grids whose cells do not straddle z = 8 every cell is
+        // all of one kind (M = 0); on the four shifted up by half a cell, one layer of cells
+        // in four straddles it: M = 0.2 or so, the mean near 0.1. Moving the layers' boundary
+        // half a cell moves the mean by little (a single grid gave 0 and 0.2).
+        for boundary in [8.0, 10.0] {
+            let layered: Vec<bool> = positions.iter().map(|x| x.z < boundary).collect();
+            let m = lacey_index(&positions, &radii, &layered, 4.0).unwrap();
+            assert!(m > -0.05 && m < 0.2, "segregated at z = {boundary}: {m}");
+        }
         // Each sphere tracked at random with p = 0.3: M = 1 within its sampling noise (64
         // cells of 64 spheres: the variance's relative error is about sqrt(2 / 64)).
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);

@@ -19,7 +19,8 @@ const GAP: f64 = 0.02;
 pub enum Layout {
     /// The lone large sphere (the largest species, when it has one particle) at the bottom on
     /// the container's axis, the other species stacked above in the scene's order (the
-    /// paper's start).
+    /// paper's start); without a lone large sphere, every species stacked from the largest
+    /// up.
     #[default]
     LargeBottom,
     /// Every species stacked in the scene's order, the first at the bottom.
@@ -121,11 +122,17 @@ pub fn lattice_bed_with(
         id += 1;
     }
     let mut rest: Vec<(String, f64)> = Vec::new();
-    for s in scene
+    let mut stacked: Vec<&crate::scene::SpeciesParams> = scene
         .species
         .iter()
         .filter(|s| Some(s.name.as_str()) != big.map(|b| b.name.as_str()))
-    {
+        .collect();
+    if layout == Layout::LargeBottom && big.is_none() {
+        // No lone large sphere: the large ones at the bottom all the same, the species
+        // stacked from the largest up.
+        stacked.sort_by(|a, b| b.diameter.total_cmp(&a.diameter));
+    }
+    for s in stacked {
         let placed = placed_count.get(s.name.as_str()).copied().unwrap_or(0);
         for _ in 0..s.count.saturating_sub(placed) {
             let d = s.diameter * (1.0 + s.polydispersity * rng.random_range(-1.0..=1.0));
@@ -674,9 +681,10 @@ fn settled(loaded: &LoadedScene, engine: &DemEngine, vibration_time: f64) -> Set
             ..original.clone()
         })
         .collect();
+    // The highest sphere top (below z = 0 in a drum centred on its axis).
     let bed_height = (0..p.len())
         .map(|i| p.position[i].z + p.radius[i])
-        .fold(0.0, f64::max);
+        .fold(f64::NEG_INFINITY, f64::max);
     let packing_fraction = crate::post::packing::packing_fraction(
         &loaded.scene,
         &p.position,
