@@ -654,13 +654,11 @@ fn bench_scaling(args: BenchScalingArgs) -> anyhow::Result<ExitCode> {
     use bnp::bench::scaling::{beds, bench_scaling, plot, to_markdown};
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let beds = beds(&args.scenes).map_err(anyhow::Error::msg)?;
     let work = args.out.join("beds");
-    let rows = bench_scaling(
-        &beds(&args.scenes),
-        &work,
-        args.repeats as usize,
-        &mut |line| eprintln!("{line}"),
-    )
+    let rows = bench_scaling(&beds, &work, args.repeats as usize, &mut |line| {
+        eprintln!("{line}")
+    })
     .map_err(anyhow::Error::msg)?;
     let table = to_markdown(&rows);
     std::fs::write(args.out.join("scaling.md"), &table)?;

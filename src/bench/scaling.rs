@@ -83,10 +83,22 @@ impl ScalingBed {
     }
 }
 
-/// The scaling beds, in size order.
-pub fn beds(scenes: &Path) -> Vec<ScalingBed> {
+/// The scaling beds, in size order; an error naming every scene the folder `scenes` lacks
+/// (before anything is timed).
+pub fn beds(scenes: &Path) -> Result<Vec<ScalingBed>, String> {
+    let needed = ["small_bed.toml", "bnp_7601.toml", "scaling/bed_30k.toml"];
+    let missing: Vec<&str> = (needed.iter().copied())
+        .filter(|name| !scenes.join(name).is_file())
+        .collect();
+    if !missing.is_empty() {
+        return Err(format!(
+            "{} lacks {}: give --scenes the repository's scenes folder",
+            scenes.display(),
+            missing.join(", ")
+        ));
+    }
     let wide = scenes.join("scaling/bed_30k.toml");
-    vec![
+    Ok(vec![
         ScalingBed::Scene(scenes.join("small_bed.toml")),
         ScalingBed::Scene(scenes.join("bnp_7601.toml")),
         ScalingBed::Scene(wide.clone()),
@@ -98,7 +110,7 @@ pub fn beds(scenes: &Path) -> Vec<ScalingBed> {
             scene: wide,
             copies: MILLION_STACK,
         },
-    ]
+    ])
 }
 
 /// The bed of `scene` stacked `copies` high: each copy above the highest particle top of
