@@ -53,7 +53,7 @@ pub fn free_surface_angle(
     if points.len() < 3 {
         return None;
     }
-    let slope = crate::post::metrics::slope(&points)?;
+    let slope = crate::post::line_fit::fit_line(&points)?.slope;
     Some(SurfaceAngle {
         degrees: slope.atan().to_degrees(),
         up_direction: across,
