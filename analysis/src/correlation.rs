@@ -62,10 +62,10 @@ impl Default for CorrelationParams {
 }
 
 /// Fixed-point sums and pair counts per (level, bin), level-major in one array each.
-struct Accumulator {
+struct Accumulator<'a> {
     sums: Vec<i128>,
     pairs: Vec<u64>,
-    bins: Bins,
+    bins: &'a Bins,
 }
 
 /// The bin of a pair from its squared distance without a square root or a division per pair
@@ -75,7 +75,6 @@ struct Accumulator {
 /// r2). A table keyed by r2's exponent and the top bits of its mantissa (enough of them that
 /// no key spans two bin edges) holds the bin of each key's least r2; one comparison without a
 /// branch (a coin toss the predictor would lose) steps on to the pair's.
-#[derive(Clone)]
 struct Bins {
     count: usize,
     /// Bin width, d0.
@@ -169,8 +168,8 @@ impl Bins {
     }
 }
 
-impl Accumulator {
-    fn new(bins: Bins, levels: usize) -> Self {
+impl<'a> Accumulator<'a> {
+    fn new(bins: &'a Bins, levels: usize) -> Self {
         Accumulator {
             sums: vec![0; bins.count * levels],
             pairs: vec![0; bins.count * levels],
@@ -190,7 +189,7 @@ impl Accumulator {
     }
 
     /// Adds `other`'s sums and counts (exact: integers, in any order).
-    fn merge(mut self, other: &Accumulator) -> Self {
+    fn merge(mut self, other: &Accumulator<'a>) -> Self {
         for (a, b) in self.sums.iter_mut().zip(&other.sums) {
             *a += b;
         }
@@ -256,7 +255,7 @@ pub fn force_correlations_by_level(
     let bins = Bins::new(params);
     let parts = cells.fold_pairs(
         params.r_max,
-        || Accumulator::new(bins.clone(), levels),
+        || Accumulator::new(&bins, levels),
         |acc, a, b, r2| {
             let pair_level = level[a].max(level[b]);
             if pair_level < levels {
@@ -266,7 +265,7 @@ pub fn force_correlations_by_level(
     );
     parts
         .iter()
-        .fold(Accumulator::new(bins, levels), Accumulator::merge)
+        .fold(Accumulator::new(&bins, levels), Accumulator::merge)
         .finish()
 }
 

@@ -5,6 +5,7 @@
 //! cycles count.
 
 use crate::output::{OutputError, RunDirectory, SeriesColumn, SeriesTable};
+use rapier3d_f64::math::Vector;
 use serde::Serialize;
 
 /// The fraction of the bed height the large sphere must reach (docs/sweeps.md).
@@ -395,23 +396,50 @@ const SHORT_DISCHARGE: usize = 100;
 /// `bnp prepare`'s relaxation target: a bed settled, not one still flowing).
 pub const AT_REST: f64 = 1e-4;
 
-/// The run's snapshots, with their times in t0.
-fn snapshots(
-    dir: &RunDirectory,
-    scene: &crate::scene::Scene,
-) -> Result<Vec<(f64, Vec<crate::scene::PackedParticle>)>, OutputError> {
-    dir.stems()
-        .into_iter()
-        .map(|stem| {
-            let path = dir.particles_csv(&stem);
+/// The run's particle snapshots by time (t0), each read the first time a metric asks for it:
+/// most scenes need the last one only, and a long run holds many.
+struct Snapshots<'a> {
+    dir: &'a RunDirectory,
+    /// (time in t0, stem) in time order.
+    times: Vec<(f64, String)>,
+    read: Vec<Option<Vec<crate::scene::PackedParticle>>>,
+}
+
+impl<'a> Snapshots<'a> {
+    fn of(dir: &'a RunDirectory, scene: &crate::scene::Scene) -> Self {
+        let times: Vec<(f64, String)> = (dir.stems().into_iter())
+            .map(|stem| {
+                (
+                    stem.parse::<f64>().expect("stems parse") * scene.time_unit(),
+                    stem,
+                )
+            })
+            .collect();
+        let read = vec![None; times.len()];
+        Snapshots { dir, times, read }
+    }
+
+    /// Snapshot `k`'s particles.
+    fn particles(&mut self, k: usize) -> Result<&[crate::scene::PackedParticle], OutputError> {
+        if self.read[k].is_none() {
+            let path = self.dir.particles_csv(&self.times[k].1);
             let particles = crate::scene::read_packing(&path).map_err(|e| OutputError::Read {
                 path: path.clone(),
                 message: e.to_string(),
             })?;
-            let time = stem.parse::<f64>().expect("stems parse") * scene.time_unit();
-            Ok((time, particles))
-        })
-        .collect()
+            self.read[k] = Some(particles);
+        }
+        Ok(self.read[k].as_deref().expect("read above"))
+    }
+
+    /// Snapshot `k`'s centres and radii.
+    fn geometry(&mut self, k: usize) -> Result<(Vec<Vector>, Vec<f64>), OutputError> {
+        Ok(self
+            .particles(k)?
+            .iter()
+            .map(|p| (p.position, p.radius))
+            .unzip())
+    }
 }
 
 /// The metrics the scene's contents define from its snapshots: the drum's surface angle, the
@@ -424,14 +452,12 @@ fn snapshot_metrics(
     metrics: &mut RunMetrics,
 ) -> Result<(), OutputError> {
     use crate::boundary::params::MotionKind;
-    let snapshots = snapshots(dir, scene)?;
-    let geometry = |particles: &[crate::scene::PackedParticle]| -> (Vec<_>, Vec<f64>) {
-        particles.iter().map(|p| (p.position, p.radius)).unzip()
-    };
+    let mut snapshots = Snapshots::of(dir, scene);
+    let count = snapshots.times.len();
     // From half a turn at full speed after the ramp: the flow set up, not the start's slump.
     let drum = scene.boundary.iter().find_map(|b| {
         let m = &b.motion;
-        let axis = rapier3d_f64::math::Vector::from(m.axis?).normalize();
+        let axis = Vector::from(m.axis?).normalize();
         let settled = m.ramp.unwrap_or(0.0) + std::f64::consts::PI / m.omega?.abs();
         (m.kind == MotionKind::Rotate && axis.z.abs() < 1e-9).then_some((axis, settled))
     });
@@ -440,18 +466,15 @@ fn snapshot_metrics(
             .notes
             .push("surface_angle: no boundary rotates about a horizontal axis".into()),
         Some((axis, settled)) => {
-            let angles =
-                snapshots
-                    .iter()
-                    .filter(|s| s.0 >= settled)
-                    .filter_map(|(_, particles)| {
-                        let (positions, radii) = geometry(particles);
-                        let angle = crate::post::free_surface::free_surface_angle(
-                            &positions, &radii, axis, 1.0,
-                        )?;
-                        Some(angle.degrees.abs())
-                    });
-            metrics.surface_angle = mean(angles);
+            let mut angles = Vec::new();
+            let first = snapshots.times.partition_point(|s| s.0 < settled);
+            for k in first..count {
+                let (positions, radii) = snapshots.geometry(k)?;
+                let angle =
+                    crate::post::free_surface::free_surface_angle(&positions, &radii, axis, 1.0);
+                angles.extend(angle.map(|a| a.degrees.abs()));
+            }
+            metrics.surface_angle = mean(angles.into_iter());
             if metrics.surface_angle.is_none() {
                 metrics.notes.push(format!("surface_angle: no snapshot with a surface to fit half a turn after the rotation is up to speed (t >= {settled:.2} t0)"));
             }
@@ -465,17 +488,16 @@ fn snapshot_metrics(
             s.name, s.count
         )),
         Some(s) => {
-            metrics.mixing_through_time = snapshots
-                .iter()
-                .filter_map(|(t, particles)| {
-                    let (positions, radii) = geometry(particles);
-                    let is_tracked: Vec<bool> =
-                        particles.iter().map(|p| p.species == s.name).collect();
-                    let cell = 2.0 * s.diameter;
-                    let m = crate::post::mixing::lacey_index(&positions, &radii, &is_tracked, cell)?;
-                    Some([*t, m])
-                })
-                .collect();
+            for k in 0..count {
+                let is_tracked: Vec<bool> =
+                    (snapshots.particles(k)?.iter()).map(|p| p.species == s.name).collect();
+                let (positions, radii) = snapshots.geometry(k)?;
+                let cell = 2.0 * s.diameter;
+                let index = crate::post::mixing::lacey_index(&positions, &radii, &is_tracked, cell);
+                metrics
+                    .mixing_through_time
+                    .extend(index.map(|m| [snapshots.times[k].0, m]));
+            }
             metrics.mixing_index_start = metrics.mixing_through_time.first().map(|m| m[1]);
             metrics.mixing_index_end = metrics.mixing_through_time.last().map(|m| m[1]);
             if metrics.mixing_through_time.is_empty() {
@@ -485,27 +507,25 @@ fn snapshot_metrics(
     }
     let t = series.column(SeriesColumn::T);
     let energy = series.column(SeriesColumn::KineticEnergy);
-    let end = snapshots.last().filter(|(time, _)| {
+    let end = count.checked_sub(1).filter(|&k| {
         t.last()
-            .is_some_and(|&e| (e - time).abs() < 1e-3 * scene.time_unit())
+            .is_some_and(|&e| (e - snapshots.times[k].0).abs() < 1e-3 * scene.time_unit())
     });
-    let at_rest = end.and_then(|(time, particles)| {
-        let per_particle = energy.last()? / particles.len().max(1) as f64;
-        if per_particle >= AT_REST {
-            metrics.notes.push(format!("packing_fraction_at_rest, coordination_at_rest: the bed is not at rest at the end ({per_particle:.2e} m0 g d0 a particle, at rest under {AT_REST:e})"));
-            return None;
-        }
-        let (positions, radii) = geometry(particles);
-        Some((crate::post::packing::packing_fraction(scene, &positions, &radii, *time), series.column(SeriesColumn::Coordination).last().copied()))
-    });
-    match at_rest {
-        Some((fraction, coordination)) => {
-            metrics.packing_fraction_at_rest = fraction;
-            metrics.coordination_at_rest = coordination;
-        }
-        None if end.is_none() => metrics.notes.push(
+    let Some(last) = end else {
+        metrics.notes.push(
             "packing_fraction_at_rest, coordination_at_rest: no snapshot at the run's end (add its time to run.snapshots)".into(),
-        ),
+        );
+        return Ok(());
+    };
+    let (positions, radii) = snapshots.geometry(last)?;
+    match energy.last().map(|e| e / positions.len().max(1) as f64) {
+        Some(per_particle) if per_particle < AT_REST => {
+            let time = snapshots.times[last].0;
+            metrics.packing_fraction_at_rest =
+                crate::post::packing::packing_fraction(scene, &positions, &radii, time);
+            metrics.coordination_at_rest = series.column(SeriesColumn::Coordination).last().copied();
+        }
+        Some(per_particle) => metrics.notes.push(format!("packing_fraction_at_rest, coordination_at_rest: the bed is not at rest at the end ({per_particle:.2e} m0 g d0 a particle, at rest under {AT_REST:e})")),
         None => {}
     }
     Ok(())
