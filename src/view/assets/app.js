@@ -60,9 +60,12 @@ const R = meta.container_radius, H = meta.container_height;
 // What the camera, the height colours and the plot span: the bed with room to fly, not a
 // container that may be far taller.
 const Z = meta.view_height;
-camera.position.set(0, -Math.max(3 * R, 1.5 * Z), 0.55 * Z);
+// The camera frames from the views' bottom (below the base's lowest point, or a discharge's
+// fall to its sink) to that height.
+const bottom = Math.min(0, meta.view_bottom ?? 0), span = Z - bottom;
+camera.position.set(0, -Math.max(3 * R, 1.5 * span), bottom + 0.55 * span);
 const controls = new OrbitControls(camera, renderer.domElement);
-controls.target.set(0, 0, 0.45 * Z);
+controls.target.set(0, 0, bottom + 0.45 * span);
 controls.update();
 scene.add(new THREE.HemisphereLight(0xffffff, 0x667788, 1.6));
 const sun = new THREE.DirectionalLight(0xffffff, 1.6);
