@@ -13,6 +13,7 @@
 
 #[cfg(feature = "bench")]
 pub mod bench;
+pub mod body;
 pub mod boundary;
 pub mod contact;
 pub mod engine;

@@ -7,7 +7,7 @@ use std::path::Path;
 
 /// The library's modules, bottom to top.
 const LAYERS: &[&str] = &[
-    "contact", "boundary", "scene", "engine", "output", "run", "post", "prepare", "lammps",
+    "contact", "boundary", "body", "scene", "engine", "output", "run", "post", "prepare", "lammps",
     "sweep", "view", "bench",
 ];
 

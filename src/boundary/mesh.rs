@@ -210,23 +210,9 @@ impl TriangleMesh {
         offset: Vector,
         grid_radii: &[f64],
     ) -> Result<TriangleMesh, String> {
-        let file = path.display().to_string();
-        if !path.is_file() {
-            return Err(format!(
-                "{file}: no such file; `file` is relative to the scene file's directory"
-            ));
-        }
-        let extension = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
-        let (vertices, triangles) = match extension.as_deref() {
-            Some("obj") => read_obj(path)?,
-            Some("stl") => read_stl(path)?,
-            _ => return Err(format!("{file}: a mesh file must end in .obj or .stl")),
-        };
+        let (vertices, triangles) = read_triangles(path)?;
         let vertices: Vec<Vector> = vertices.into_iter().map(|v| scale * v + offset).collect();
-        TriangleMesh::new(file, vertices, triangles, grid_radii)
+        TriangleMesh::new(path.display().to_string(), vertices, triangles, grid_radii)
     }
 
     /// The mesh of `vertices` and `triangles`, checked (finite vertices, triangles of three
@@ -929,6 +915,26 @@ fn vertex_box(vertices: &[Vector]) -> (Vector, Vector) {
         ),
         |(lo, hi), &v| (lo.min(v), hi.max(v)),
     )
+}
+
+/// The vertices and triangles of an OBJ or STL file (by its extension), as written in it;
+/// errors name the file and what is wrong.
+pub fn read_triangles(path: &Path) -> Result<(Vec<Vector>, Vec<[u32; 3]>), String> {
+    let file = path.display().to_string();
+    if !path.is_file() {
+        return Err(format!(
+            "{file}: no such file; `file` is relative to the scene file's directory"
+        ));
+    }
+    let extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match extension.as_deref() {
+        Some("obj") => read_obj(path),
+        Some("stl") => read_stl(path),
+        _ => Err(format!("{file}: a mesh file must end in .obj or .stl")),
+    }
 }
 
 fn read_obj(path: &Path) -> Result<(Vec<Vector>, Vec<[u32; 3]>), String> {

@@ -12,6 +12,7 @@
 //! half kick; the first kick and drift run over chunks of a fixed size. One thread is the
 //! serial loop itself. A run is therefore bitwise the same on any number of threads.
 
+use super::bodies::{BodySystem, SphereShare};
 use super::guards::{check_after_step, Bounds, EngineError};
 use super::pair_kernel::{
     candidate, Batch, Bodies, Candidate, Motion, PairLaw, PairOutcome, LANES, SCAN,
@@ -113,6 +114,8 @@ pub struct DemEngine {
     pool: Option<Arc<rayon::ThreadPool>>,
     /// Records hold the end-of-step forces (`run.contact_forces`), not the applied ones.
     records_at_end_of_step: bool,
+    /// The scene's `[[body]]`s (None without any: nothing of them is computed).
+    bodies: Option<Box<BodySystem>>,
 }
 
 /// What acts on a particle besides its contacts.
@@ -189,7 +192,12 @@ impl Domain<'_> {
     /// Each particle's weight and drag, then the j side of the pairs into it from earlier
     /// domains (`earlier`, in list order): what a serial loop has added before its first pair
     /// in this domain.
-    fn start<'c>(&mut self, p: &Bodies, drag: &Drag, earlier: impl Iterator<Item = &'c CrossPair>) {
+    fn start<'c>(
+        &mut self,
+        (p, drag): (&Bodies, &Drag),
+        shares: &[SphereShare],
+        earlier: impl Iterator<Item = &'c CrossPair>,
+    ) {
         let own = self
             .force
             .iter_mut()
@@ -198,6 +206,15 @@ impl Domain<'_> {
         for (k, ((f, tau), &velocity)) in own.enumerate() {
             *f = drag.own_force(p.mass[self.first + k], velocity);
             *tau = Vector::ZERO;
+        }
+        let from = shares.partition_point(|s| (s.sphere as usize) < self.first);
+        for share in shares[from..]
+            .iter()
+            .take_while(|s| (s.sphere as usize) < self.end)
+        {
+            let k = share.sphere as usize - self.first;
+            self.force[k] += share.force;
+            self.torque[k] += share.torque;
         }
         for pair in earlier {
             let j = pair.j as usize;
@@ -544,12 +561,18 @@ impl DemEngine {
             "a particle's touched facets are a 64-bit mask"
         );
         let particle_law = scene.particle_law();
+        let (bodies, _) = scene
+            .bodies()
+            .expect("the bodies were checked when the scene was loaded");
+        let bodies = BodySystem::new(bodies, &particle_law, &boundary_laws, &boundaries);
         let n = particles.len();
         DemEngine {
             reference_positions: particles.position.clone(),
             common_displacement: Vector::ZERO,
             rotations: particle_law.has_friction()
-                || boundary_laws.iter().any(LawParams::has_friction),
+                || boundary_laws.iter().any(LawParams::has_friction)
+                || bodies.as_ref().is_some_and(|b| b.spheres_have_friction()),
+            bodies: bodies.map(Box::new),
             particle_law,
             boundary_laws,
             floors: (boundaries.boundaries.iter())
@@ -618,6 +641,10 @@ impl DemEngine {
         engine.pairs = PairList::from_histories(&state.pairs, p.len());
         engine.core.time = state.time;
         engine.core.steps = state.steps;
+        // Before the refresh, which finds each body's spheres anew and keeps their histories.
+        if let Some(bodies) = engine.bodies.as_mut() {
+            bodies.restore(&state.bodies, &state.body_pairs);
+        }
         engine.on_pool(DemEngine::refresh_pairs);
         engine
     }
@@ -763,6 +790,13 @@ impl DemEngine {
         for e in errors {
             self.core.guards.handle(e)?;
         }
+        if let Some(bodies) = self.bodies.as_mut() {
+            let bounds = Bounds::of_boundaries(&self.boundaries, self.core.time);
+            if let Err(e) = bodies.kick_and_drift(dt, &bounds) {
+                self.core.guards.handle(e)?;
+            }
+            max_sq = max_sq.max(bodies.max_shift(common).powi(2));
+        }
         Ok(max_sq)
     }
 
@@ -815,6 +849,9 @@ impl DemEngine {
                 .collect();
         }
         keep_where(&mut self.boundary_live, keep);
+        if let Some(bodies) = self.bodies.as_mut() {
+            bodies.renumber(&new_index);
+        }
         self.mesh_near = MeshNearLists::new(&self.boundaries, next as usize);
         self.pair_finder.forget();
         keep_where(&mut self.base_force_z, keep);
@@ -839,6 +876,9 @@ impl DemEngine {
             self.pairs.i.len(),
         );
         self.pairs.replace(&found, p.len());
+        if let Some(bodies) = self.bodies.as_mut() {
+            bodies.refresh(p, self.skin.max(MIN_PREDICTION));
+        }
         self.reference_positions.clone_from(&p.position);
         self.common_displacement = Vector::ZERO;
         self.refreshes += 1;
@@ -851,8 +891,16 @@ impl DemEngine {
         // The boundaries where they are now: their drag and their contacts.
         let placed = self.boundaries.at(self.core.time);
         let drag = self.drag(&placed);
-        let (pairs, walls) = self.force_pass(history_dt, kick, &drag, placed);
         let mut summary = StepSummary::default();
+        if let Some(bodies) = self.bodies.as_mut() {
+            let own_force = |mass, velocity| drag.own_force(mass, velocity);
+            let p = &self.core.particles;
+            bodies.evaluate(p, &placed, own_force, history_dt, &mut summary);
+        }
+        let (pairs, walls) = self.force_pass(history_dt, kick, &drag, placed);
+        if let (Some(bodies), Some(half)) = (self.bodies.as_mut(), kick) {
+            bodies.kick(half);
+        }
         let core = &mut self.core;
         core.records.clear();
         core.pushing_pairs.clear();
@@ -963,6 +1011,7 @@ impl DemEngine {
             .map(|d| d.start * slots..d.end * slots)
             .collect();
         let crossing = &self.crossing;
+        let shares = self.bodies.as_ref().map_or(&[][..], |b| &b.shares[..]);
         // The velocities and spins are the domains' to update: out of the particle set
         // while the pass reads the rest of it.
         let mut velocity = std::mem::take(&mut self.core.particles.velocity);
@@ -1007,7 +1056,7 @@ impl DemEngine {
             inline,
             tasks,
             |(d, pairs_start, mut domain, histories, output)| {
-                domain.start(&bodies, drag, crossing[..d].iter().flatten());
+                domain.start((&bodies, drag), shares, crossing[..d].iter().flatten());
                 pair_chunk(
                     bodies,
                     (pair_i, pair_j, pairs_start),
@@ -1341,6 +1390,7 @@ impl Engine for DemEngine {
 
     /// The state to checkpoint.
     fn state(&self) -> EngineState {
+        let (bodies, body_pairs) = self.bodies.as_ref().map(|b| b.saved()).unwrap_or_default();
         EngineState {
             force: self.force.clone(),
             torque: self.torque.clone(),
@@ -1348,8 +1398,14 @@ impl Engine for DemEngine {
             boundary_shear: self.boundary_shear.clone(),
             boundary_slots: self.boundaries.slots,
             present: self.outflow.map(|_| self.packing_index.clone()),
+            bodies,
+            body_pairs,
             ..EngineState::of_core(&self.core)
         }
+    }
+
+    fn bodies(&self) -> Option<super::BodiesView<'_>> {
+        self.bodies.as_ref().map(|b| b.view())
     }
 
     /// Kinetic + gravitational + normal-spring energy (conserved with no damping, no
@@ -1382,6 +1438,9 @@ impl Engine for DemEngine {
                     energy += normal_spring_energy(law, touch.overlap, 2.0 * a);
                 }),
             );
+        }
+        if let Some(bodies) = &self.bodies {
+            energy += bodies.energy(g);
         }
         energy
     }

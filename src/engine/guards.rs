@@ -81,6 +81,24 @@ pub enum EngineError {
         /// When, t0.
         time: f64,
     },
+    #[error("body `{name}` has a non-finite position or velocity at t = {time:.6}: the integration blew up; lower run.dt or check the law's kn and gamma_n (body.{name}.kn)")]
+    /// A body's state became NaN or infinite.
+    BodyBlewUp {
+        /// The body's name.
+        name: String,
+        /// When, t0.
+        time: f64,
+    },
+    #[error("body `{name}` left the scene: its centre of mass {cause}")]
+    /// A body's centre of mass crossed a boundary (the cause says which, as for a particle).
+    BodyLeft {
+        /// The body's name.
+        name: String,
+        /// The particle guard's message for its centre.
+        cause: String,
+        /// When, t0.
+        time: f64,
+    },
     #[error("mechanical energy grew from {start:.6e} to {now:.6e} m0 g d0 by t = {time:.6} with nothing driving the bed: the integration is unstable; lower run.dt")]
     /// The energy of an undriven bed grew.
     EnergyGrowth {
@@ -103,6 +121,13 @@ pub(super) struct Bounds<'a> {
     placed: Vec<PlacedBoundary>,
     /// Their names, in the same order.
     boundaries: &'a [Boundary],
+}
+
+impl Bounds<'_> {
+    /// The time the bounds are at, t0.
+    pub(super) fn time(&self) -> f64 {
+        self.time
+    }
 }
 
 impl Bounds<'static> {
@@ -281,7 +306,10 @@ impl GuardPolicy {
     /// state always stops: there is nothing physical to go on from.
     pub(super) fn handle(&mut self, error: EngineError) -> Result<(), EngineError> {
         let (kind, i, j, value, fraction) = match &error {
-            EngineError::NonFinite { .. } => return Err(error),
+            // Nothing physical to go on from; a body's escape is no contact to warn of.
+            EngineError::NonFinite { .. }
+            | EngineError::BodyBlewUp { .. }
+            | EngineError::BodyLeft { .. } => return Err(error),
             _ if self.action == GuardAction::Stop => return Err(error),
             EngineError::Escaped { id, r, .. } => ("escaped", *id, 0, *r, f64::NAN),
             EngineError::FellThrough { id, z, .. } => ("fell_through", *id, 0, *z, f64::NAN),
@@ -304,7 +332,9 @@ impl GuardPolicy {
             | EngineError::WentThrough { time, .. }
             | EngineError::DeepOverlap { time, .. }
             | EngineError::EnergyGrowth { time, .. }
-            | EngineError::NonFinite { time, .. } => *time,
+            | EngineError::NonFinite { time, .. }
+            | EngineError::BodyBlewUp { time, .. }
+            | EngineError::BodyLeft { time, .. } => *time,
         };
         let key = (kind, i, j);
         if self.current.insert(key) && !self.previous.contains(&key) {

@@ -2,6 +2,7 @@
 //! rapier as pair finder; `impulse` lets rapier's soft-constraint solver resolve contacts.
 //! Both report the same summaries and contact records, and stop on the same guards.
 
+mod bodies;
 mod dem;
 mod guards;
 mod hook;
@@ -11,6 +12,7 @@ mod pairs;
 mod records;
 mod world;
 
+pub use bodies::body_id;
 pub use dem::{DemEngine, PhaseTimes};
 pub use guards::{DeepestContact, EngineError, GuardEvent};
 
@@ -53,6 +55,40 @@ pub struct EngineState {
     /// With a `[sink]`: the packing index of each particle still in the scene, increasing
     /// (None: every particle of the packing, in order).
     pub present: Option<Vec<u32>>,
+    /// Each `[[body]]`'s state and histories, in the scene's order (empty: none).
+    pub bodies: Vec<BodyState>,
+    /// The contact-point histories of each pair of bodies in contact (lower index first).
+    pub body_pairs: Vec<(u32, u32, Vec<(Vector, Vector)>)>,
+}
+
+/// A body's part of a checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyState {
+    /// Where it is and how it moves.
+    pub rigid: crate::body::RigidState,
+    /// Force (m0 g) and torque (m0 g d0) of the last evaluation.
+    pub force: Vector,
+    /// m0 g d0.
+    pub torque: Vector,
+    /// The spheres near it (indices) and their histories, d0.
+    pub near: Vec<(u32, Vector)>,
+    /// Per boundary: its contact points (in the body's shape frame) and their histories.
+    pub boundary_points: Vec<Vec<(Vector, Vector)>>,
+}
+
+/// The bodies of a `dem` run as a script or an output reads them.
+#[derive(Debug, Clone, Copy)]
+pub struct BodiesView<'a> {
+    /// The bodies, in the scene's order.
+    pub bodies: &'a [crate::body::Body],
+    /// Their states.
+    pub states: &'a [crate::body::RigidState],
+    /// The force on each at the last evaluation (weight and contacts), m0 g.
+    pub force: &'a [Vector],
+    /// The torque on each about its centre of mass, m0 g d0.
+    pub torque: &'a [Vector],
+    /// The force of the boundaries' contacts on each, m0 g.
+    pub boundary_force: &'a [Vector],
 }
 
 impl EngineState {
@@ -73,6 +109,8 @@ impl EngineState {
             boundary_shear: Vec::new(),
             boundary_slots: 0,
             present: None,
+            bodies: Vec::new(),
+            body_pairs: Vec::new(),
         }
     }
 }
@@ -201,6 +239,10 @@ pub trait Engine: Send {
     /// script moved or kicked particles: the next half kick must use the new state's forces).
     /// An engine whose step computes its forces from the state alone needs nothing.
     fn reevaluate(&mut self) {}
+    /// The scene's bodies (None: it has none).
+    fn bodies(&self) -> Option<BodiesView<'_>> {
+        None
+    }
     /// Guard events (`run.on_guard = "warn"`) since the engine started, in order.
     fn guard_events(&self) -> &[GuardEvent] {
         self.core().guards.events()

@@ -4,11 +4,15 @@
 
 use super::sink::{OutputPosition, Sink};
 use super::{write_atomically, OutputError, RunDirectory};
-use crate::engine::{Engine, EngineState};
+use crate::engine::{BodyState, Engine, EngineState};
 use rapier3d_f64::math::Vector;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"BNPCKPT1";
+
+/// The tag that opens the bodies' section (a scene with `[[body]]`s), told apart from the
+/// sink's list, which opens with a particle count.
+const BODIES_TAG: u64 = u64::from_le_bytes(*b"BNPBODY1");
 
 /// A checkpoint's content.
 #[derive(Debug, Clone, PartialEq)]
@@ -124,6 +128,37 @@ impl Encoder {
     fn vectors(&mut self, vs: &[Vector]) {
         vs.iter().for_each(|&v| self.vector(v));
     }
+    /// A list of (point, history) pairs, its length first.
+    fn points(&mut self, points: &[(Vector, Vector)]) {
+        self.u64(points.len() as u64);
+        for &(x, u) in points {
+            self.vector(x);
+            self.vector(u);
+        }
+    }
+    fn bodies(&mut self, bodies: &[BodyState], pairs: &[(u32, u32, Vec<(Vector, Vector)>)]) {
+        self.u64(BODIES_TAG);
+        self.u64(bodies.len() as u64);
+        for b in bodies {
+            let r = &b.rigid;
+            self.vectors(&[r.position, r.velocity]);
+            r.orientation.iter().for_each(|&q| self.f64(q));
+            self.vectors(&[r.angular_momentum, b.force, b.torque]);
+            self.u64(b.near.len() as u64);
+            for &(i, u) in &b.near {
+                self.u64(i as u64);
+                self.vector(u);
+            }
+            self.u64(b.boundary_points.len() as u64);
+            b.boundary_points.iter().for_each(|p| self.points(p));
+        }
+        self.u64(pairs.len() as u64);
+        for (a, b, points) in pairs {
+            self.u64(*a as u64);
+            self.u64(*b as u64);
+            self.points(points);
+        }
+    }
 }
 
 struct Decoder<'a> {
@@ -157,6 +192,54 @@ impl Decoder<'_> {
     }
     fn vectors(&mut self, n: usize) -> Result<Vec<Vector>, String> {
         (0..n).map(|_| self.vector()).collect()
+    }
+    /// A count that must fit in what is left of the file (each item at least `item` bytes).
+    fn count(&mut self, item: usize) -> Result<usize, String> {
+        let n = self.u64()? as usize;
+        if n.saturating_mul(item) > self.bytes.len() - self.at {
+            return Err("a count runs past the end of the file".into());
+        }
+        Ok(n)
+    }
+    fn points(&mut self) -> Result<Vec<(Vector, Vector)>, String> {
+        let n = self.count(48)?;
+        (0..n).map(|_| Ok((self.vector()?, self.vector()?))).collect()
+    }
+    /// The bodies' section, after its tag.
+    #[allow(clippy::type_complexity)]
+    fn bodies(&mut self) -> Result<(Vec<BodyState>, Vec<(u32, u32, Vec<(Vector, Vector)>)>), String> {
+        let n = self.count(8)?;
+        let mut bodies = Vec::with_capacity(n);
+        for _ in 0..n {
+            let (position, velocity) = (self.vector()?, self.vector()?);
+            let orientation = [self.f64()?, self.f64()?, self.f64()?, self.f64()?];
+            let (angular_momentum, force, torque) = (self.vector()?, self.vector()?, self.vector()?);
+            let near_count = self.count(32)?;
+            let near = (0..near_count)
+                .map(|_| Ok((self.u64()? as u32, self.vector()?)))
+                .collect::<Result<_, String>>()?;
+            let boundaries = self.count(8)?;
+            let boundary_points = (0..boundaries)
+                .map(|_| self.points())
+                .collect::<Result<_, String>>()?;
+            bodies.push(BodyState {
+                rigid: crate::body::RigidState {
+                    position,
+                    velocity,
+                    orientation,
+                    angular_momentum,
+                },
+                force,
+                torque,
+                near,
+                boundary_points,
+            });
+        }
+        let pair_count = self.count(24)?;
+        let pairs = (0..pair_count)
+            .map(|_| Ok((self.u64()? as u32, self.u64()? as u32, self.points()?)))
+            .collect::<Result<_, String>>()?;
+        Ok((bodies, pairs))
     }
 }
 
@@ -217,6 +300,9 @@ pub fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), Outp
     if let Some(present) = &s.present {
         e.u64(present.len() as u64);
         present.iter().for_each(|&k| e.u64(k as u64));
+    }
+    if !s.bodies.is_empty() {
+        e.bodies(&s.bodies, &s.body_pairs);
     }
     let sum = fnv1a(&e.0);
     e.u64(sum);
@@ -292,7 +378,10 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
         }
         // A scene with a sink: which of the packing's particles are still in it.
         let mut present = None;
-        if d.at < body.len() {
+        let opens_bodies = |d: &Decoder| {
+            d.bytes.get(d.at..d.at + 8) == Some(&BODIES_TAG.to_le_bytes()[..])
+        };
+        if d.at < body.len() && !opens_bodies(d) {
             let count = d.u64()? as usize;
             if count != n {
                 return Err(format!("it lists {count} particles left of its {n}"));
@@ -308,6 +397,11 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
                 ));
             }
             present = Some(list);
+        }
+        let (mut bodies, mut body_pairs) = (Vec::new(), Vec::new());
+        if opens_bodies(d) {
+            d.u64()?;
+            (bodies, body_pairs) = d.bodies()?;
         }
         if present.is_none() && n != particles {
             return Err(format!("it holds {n} particles, the scene {particles}"));
@@ -336,6 +430,8 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
                 boundary_shear,
                 boundary_slots,
                 present,
+                bodies,
+                body_pairs,
             },
             output,
         })

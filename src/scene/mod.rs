@@ -1,6 +1,7 @@
 //! Scenes: the TOML format of docs/scene-format.md with Table I defaults, `--set` overrides,
 //! resolution of derived defaults (kt, dt) and validation that names the key path.
 
+mod body_checks;
 mod intervals;
 mod packing;
 mod parts;
@@ -148,6 +149,9 @@ pub struct Scene {
     /// depth, an impactor above the bed), held there while the bed settles.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub place: Vec<PlaceParams>,
+    /// `[[body]]` (design §15): rigid bodies of any shape among the spheres.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub body: Vec<crate::body::BodyParams>,
     /// `[sink]` (design §10, outflow): where particles leave the scene (a silo's discharge).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sink: Option<SinkParams>,
@@ -584,6 +588,7 @@ impl Default for Scene {
             packing: PackingParams::default(),
             boundary: Vec::new(),
             place: Vec::new(),
+            body: Vec::new(),
             sink: None,
             dir: PathBuf::new(),
         }
@@ -738,8 +743,10 @@ impl Scene {
     fn with_files_from(mut self, path: &Path) -> Scene {
         let dir = path.parent().unwrap_or(Path::new(""));
         self.dir = dir.to_path_buf();
-        for b in &mut self.boundary {
-            if let Some(file) = b.file.as_mut() {
+        let files = (self.boundary.iter_mut().map(|b| &mut b.file))
+            .chain(self.body.iter_mut().map(|b| &mut b.file));
+        for file in files {
+            if let Some(file) = file.as_mut() {
                 let resolved = dir.join(&*file);
                 *file = std::path::absolute(&resolved)
                     .unwrap_or(resolved)
@@ -895,6 +902,19 @@ impl Scene {
             .iter()
             .map(|b| Ok(b.checked(self.gravity.g, &self.mesh_grid_radii())?))
             .collect()
+    }
+
+    /// The scene's `[[body]]` list, checked (errors name `body.<name>.<key>`), with the
+    /// warnings of orientations normalised.
+    pub fn bodies(&self) -> Result<(Vec<crate::body::Body>, Vec<String>), SceneError> {
+        let mut bodies = Vec::with_capacity(self.body.len());
+        let mut warnings = Vec::new();
+        for b in &self.body {
+            let (body, warning) = b.checked(&self.dir)?;
+            bodies.push(body);
+            warnings.extend(warning);
+        }
+        Ok((bodies, warnings))
     }
 
     /// Fills every derived default (kt, dt) so the written scene is the one that ran.
@@ -1081,6 +1101,10 @@ impl Scene {
 /// Validates a scene built in code and loads its packing from `base_dir`.
 pub fn prepare_scene(scene: Scene, base_dir: PathBuf) -> Result<LoadedScene, SceneError> {
     let scene = scene.checked()?;
+    // A scene of bodies alone (every species' count 0) needs no packing.
+    if scene.packing.file.is_none() && scene.species.iter().all(|s| s.count == 0) {
+        return LoadedScene::from_parts(scene, Vec::new());
+    }
     let file = scene.packing.file.clone().ok_or_else(|| SceneError::Invalid {
         key: "packing.file".into(),
         message: "no packing given; set it to a CSV of id,species,x,y,z,radius (relative to the scene file)".into(),
@@ -1093,6 +1117,7 @@ pub fn prepare_scene(scene: Scene, base_dir: PathBuf) -> Result<LoadedScene, Sce
         particles,
     };
     validate::validate_packing(&loaded, &packing_path)?;
+    body_checks::validate_bodies(&loaded)?;
     Ok(loaded)
 }
 
@@ -1109,6 +1134,7 @@ impl LoadedScene {
             particles,
         };
         validate::validate_packing(&loaded, Path::new("<in memory>"))?;
+        body_checks::validate_bodies(&loaded)?;
         Ok(loaded)
     }
 

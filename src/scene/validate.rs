@@ -3,7 +3,7 @@
 
 use super::{LoadedScene, Mode, PackedParticle, Scene, SceneError};
 use crate::contact::law::contact_time;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 /// More threads than this is a typo, not a machine.
@@ -464,6 +464,14 @@ fn non_negative(key: &str, value: f64) -> Result<(), SceneError> {
 
 /// Checks every parameter range; the packing is checked separately.
 pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
+    scene.bodies()?;
+    let mut names = HashSet::new();
+    if let Some(b) = scene.body.iter().find(|b| !names.insert(b.name.as_str())) {
+        return Err(invalid(
+            format!("body.{}.name", b.name),
+            "two bodies have this name; each needs its own (it names series columns)".into(),
+        ));
+    }
     let run = &scene.run;
     if let Some(dt) = run.dt {
         positive("run.dt", dt)?;

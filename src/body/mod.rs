@@ -1,0 +1,317 @@
+//! Rigid bodies of any parry shape among the spheres (design §15): [`params`] is the
+//! `[[body]]` table and its checks, [`rigid`] the motion (velocity Verlet and NO_SQUISH),
+//! this file a checked body's geometry: where its shape is, and its contacts with a sphere,
+//! another body or a boundary's shape, with the tangential history of each contact point.
+
+pub mod params;
+pub mod rigid;
+
+pub use params::{BodyParams, BodyShapeKind};
+pub use rigid::{Inertia, Quaternion, RigidState};
+
+use crate::boundary::{PlacedBoundary, Shape as BoundaryShape};
+use crate::contact::law::LawParams;
+use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::math::Pose;
+use parry3d_f64::query::{ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher};
+use parry3d_f64::shape::{Shape, SharedShape};
+use rapier3d_f64::math::Vector;
+use rigid::{conjugate, multiply, rotate};
+
+/// A body's overrides of the law its contacts would have.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LawOverrides {
+    /// m0 g / d0.
+    pub kn: Option<f64>,
+    /// m0 g / d0.
+    pub kt: Option<f64>,
+    /// 1/t0.
+    pub gamma_n: Option<f64>,
+    /// 1/t0.
+    pub gamma_t: Option<f64>,
+    /// Coulomb coefficient.
+    pub mu: Option<f64>,
+}
+
+impl LawOverrides {
+    /// `law` with these keys replaced.
+    pub fn applied_to(&self, law: &LawParams) -> LawParams {
+        LawParams {
+            kn: self.kn.unwrap_or(law.kn),
+            kt: self.kt.unwrap_or(law.kt),
+            gamma_n: self.gamma_n.unwrap_or(law.gamma_n),
+            gamma_t: self.gamma_t.unwrap_or(law.gamma_t),
+            mu: self.mu.unwrap_or(law.mu),
+            ..*law
+        }
+    }
+
+    /// Each key this body sets, else `other`'s (the law of a contact of two bodies).
+    pub fn or(&self, other: &LawOverrides) -> LawOverrides {
+        LawOverrides {
+            kn: self.kn.or(other.kn),
+            kt: self.kt.or(other.kt),
+            gamma_n: self.gamma_n.or(other.gamma_n),
+            gamma_t: self.gamma_t.or(other.gamma_t),
+            mu: self.mu.or(other.mu),
+        }
+    }
+}
+
+/// A checked body: its shape, mass, inertia and state at t = 0.
+#[derive(Clone)]
+pub struct Body {
+    /// Its name (`body.<name>.*`).
+    pub name: String,
+    /// The shape in its own frame (parry's: a cylinder or cone along y).
+    pub shape: SharedShape,
+    /// Mass and principal moments.
+    pub inertia: Inertia,
+    /// The principal frame's rotation into the shape's frame.
+    principal_in_shape: Quaternion,
+    /// The principal frame's rotation into the body frame the scene writes.
+    principal_in_user: Quaternion,
+    /// The centre of mass in the shape's frame, d0.
+    com_in_shape: Vector,
+    /// The diameter of the sphere of its volume, d0: its contacts' Hertzian length with
+    /// boundaries and bodies, and the scale its contact points are matched on.
+    pub diameter: f64,
+    /// The farthest any point of it is from its centre of mass, d0.
+    pub reach: f64,
+    /// Its law overrides.
+    pub law: LawOverrides,
+    /// Held where it starts.
+    pub fixed: bool,
+    /// Its state at t = 0.
+    pub initial: RigidState,
+}
+
+impl std::fmt::Debug for Body {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Body")
+            .field("name", &self.name)
+            .field("inertia", &self.inertia)
+            .field("initial", &self.initial)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A sphere touching a body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SphereTouch {
+    /// d0, > 0.
+    pub overlap: f64,
+    /// Unit normal from the body towards the sphere's centre.
+    pub normal: Vector,
+    /// The point of the body's surface nearest the sphere's centre, lab frame, d0.
+    pub surface: Vector,
+}
+
+/// One point of a contact between a body and another shape, lab frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointTouch {
+    /// d0, > 0.
+    pub overlap: f64,
+    /// Unit normal from the other shape towards the body.
+    pub normal: Vector,
+    /// The contact point (between the two surfaces), d0.
+    pub point: Vector,
+    /// The point on the body, in the body's shape frame: what its history is matched by.
+    pub local: Vector,
+}
+
+impl Body {
+    /// Where the body's shape is at state `s`.
+    pub fn shape_pose(&self, s: &RigidState) -> Pose {
+        let q = multiply(&s.orientation, &conjugate(&self.principal_in_shape));
+        params::pose(&q, s.position - rotate(&q, self.com_in_shape))
+    }
+
+    /// The scene's body frame to lab at state `s` (what the outputs give).
+    pub fn orientation(&self, s: &RigidState) -> Quaternion {
+        let q = multiply(&s.orientation, &conjugate(&self.principal_in_user));
+        // One sign of the double cover: w >= 0.
+        if q[0] < 0.0 {
+            q.map(|x| -x)
+        } else {
+            q
+        }
+    }
+
+    /// The angle between the body's z axis and the lab's z, degrees.
+    pub fn tilt(&self, s: &RigidState) -> f64 {
+        let z = rotate(&self.orientation(s), Vector::Z);
+        z.z.clamp(-1.0, 1.0).acos().to_degrees()
+    }
+
+    /// Its bounding box at state `s`.
+    pub fn aabb(&self, s: &RigidState) -> Aabb {
+        self.shape.compute_aabb(&self.shape_pose(s))
+    }
+
+    /// The sphere of centre `x` and radius `a` against the body at `pose`: overlap, normal
+    /// and the surface point nearest the centre (None: apart). Exact for every shape: the
+    /// centre projected on the surface, inside or out.
+    pub fn touch_sphere(&self, pose: &Pose, x: Vector, a: f64) -> Option<SphereTouch> {
+        let local = pose.inverse_transform_point(x);
+        let projection = self.shape.project_local_point(local, false);
+        let offset = local - projection.point;
+        let distance = offset.length();
+        let (overlap, normal_local) = if projection.is_inside {
+            (a + distance, -offset / distance)
+        } else {
+            (a - distance, offset / distance)
+        };
+        (overlap > 0.0 && distance > 0.0).then(|| SphereTouch {
+            overlap,
+            normal: pose.transform_vector(normal_local),
+            surface: pose.transform_point(projection.point),
+        })
+    }
+
+    /// The contact points of the body at `pose` with `other` at `other_pose` (parry's contact
+    /// manifolds: a face on a face gives several points), into `out`, cleared first.
+    pub fn touch_shape(
+        &self,
+        pose: &Pose,
+        other: &dyn Shape,
+        other_pose: &Pose,
+        out: &mut Vec<PointTouch>,
+    ) {
+        out.clear();
+        let pos12 = pose.inv_mul(other_pose);
+        let mut manifolds: Vec<ContactManifold<(), ()>> = Vec::new();
+        // A fresh workspace and manifolds each time: the result is then the state's alone,
+        // so a resumed run computes what the uninterrupted one did.
+        let mut workspace = None;
+        if DefaultQueryDispatcher
+            .contact_manifolds(
+                &pos12,
+                &*self.shape,
+                other,
+                0.0,
+                &mut manifolds,
+                &mut workspace,
+            )
+            .is_err()
+        {
+            return;
+        }
+        for m in &manifolds {
+            let (sub1, sub2) = m.subshape_poses.as_ref().map_or((None, None), |p| (p.pos1, p.pos2));
+            let normal_local = sub1.map_or(m.local_n1, |p| p.transform_vector(m.local_n1));
+            let normal = -pose.transform_vector(normal_local);
+            for c in &m.points {
+                if c.dist >= 0.0 {
+                    continue;
+                }
+                let p1 = sub1.map_or(c.local_p1, |p| p.transform_point(c.local_p1));
+                let p2 = sub2.map_or(c.local_p2, |p| p.transform_point(c.local_p2));
+                let world1 = pose.transform_point(p1);
+                let world2 = other_pose.transform_point(p2);
+                out.push(PointTouch {
+                    overlap: -c.dist,
+                    normal,
+                    point: 0.5 * (world1 + world2),
+                    local: p1,
+                });
+            }
+        }
+    }
+}
+
+/// A boundary's shape for the bodies' contacts: parry's, in the boundary's own frame.
+#[derive(Clone)]
+pub struct BoundaryCollider {
+    /// The shape.
+    pub shape: SharedShape,
+    /// Its pose in the boundary's own frame.
+    local: Pose,
+}
+
+impl BoundaryCollider {
+    /// parry's shape of a boundary: a half-space, a ball or a cuboid where the shape is one,
+    /// else its surface as a triangle mesh (1000 d0 across where it is unbounded; the paper's
+    /// wall is then a 48-sided tube). None: a surface parry refuses.
+    pub fn of(shape: &BoundaryShape) -> Option<BoundaryCollider> {
+        let at = Pose::from_translation;
+        Some(match *shape {
+            BoundaryShape::Plane { point, normal } => BoundaryCollider {
+                shape: SharedShape::halfspace(normal),
+                local: at(point),
+            },
+            BoundaryShape::Sphere {
+                center,
+                radius,
+                inside: false,
+            } => BoundaryCollider {
+                shape: SharedShape::ball(radius),
+                local: at(center),
+            },
+            BoundaryShape::Box {
+                center,
+                size,
+                inside: false,
+            } => BoundaryCollider {
+                shape: SharedShape::cuboid(0.5 * size.x, 0.5 * size.y, 0.5 * size.z),
+                local: at(center),
+            },
+            _ => {
+                let surface = shape.surface(1e3);
+                BoundaryCollider {
+                    shape: SharedShape::trimesh(surface.vertices, surface.triangles).ok()?,
+                    local: Pose::identity(),
+                }
+            }
+        })
+    }
+
+    /// Its pose in the lab with the boundary placed as `b` (x = R (x0 - c) + c + d).
+    pub fn placed(&self, b: &PlacedBoundary) -> Pose {
+        let pose = &b.motion.pose;
+        let rotation = parry3d_f64::math::Rotation::from_mat3(&pose.rotation);
+        let frame = Pose::from_parts(
+            pose.point + pose.translation - pose.rotation * pose.point,
+            rotation,
+        );
+        frame * self.local
+    }
+}
+
+/// The tangential histories of one contact of a body with another shape, one per contact
+/// point, matched from step to step by where the point is on the body: a point takes the
+/// history of the nearest point of the last step within [`MATCH_FRACTION`] of the body's
+/// diameter, each at most once. A point sliding over a face or an edge keeps its history
+/// however parry numbers its features.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointHistories {
+    /// (the point in the body's shape frame, its history u_t in d0).
+    pub points: Vec<(Vector, Vector)>,
+}
+
+/// How far a contact point may move on the body between steps and keep its history, in body
+/// diameters.
+pub const MATCH_FRACTION: f64 = 0.1;
+
+impl PointHistories {
+    /// The histories for this step's points `touches` (in order): each the last step's
+    /// nearest match, or zero.
+    pub fn matched(&self, touches: &[PointTouch], diameter: f64) -> Vec<Vector> {
+        let reach_sq = (MATCH_FRACTION * diameter).powi(2);
+        let mut used = vec![false; self.points.len()];
+        touches
+            .iter()
+            .map(|t| {
+                let best = (self.points.iter().enumerate())
+                    .filter(|(k, _)| !used[*k])
+                    .map(|(k, (p, _))| (k, (*p - t.local).length_squared()))
+                    .filter(|&(_, d)| d < reach_sq)
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                best.map_or(Vector::ZERO, |(k, _)| {
+                    used[k] = true;
+                    self.points[k].1
+                })
+            })
+            .collect()
+    }
+}
