@@ -48,40 +48,7 @@ fn slope_acceleration(engine: &mut dyn Engine, theta: f64) -> f64 {
             samples.push((engine.time(), engine.particles().position[0].dot(down)));
         }
     }
-    // Normal equations of the quadratic fit, in time from the window's middle (conditioning).
-    let t_mid = 11.0;
-    let mut m = [[0.0f64; 3]; 3];
-    let mut rhs = [0.0f64; 3];
-    for &(t, s) in &samples {
-        let basis = [1.0, t - t_mid, 0.5 * (t - t_mid) * (t - t_mid)];
-        for r in 0..3 {
-            rhs[r] += basis[r] * s;
-            for c in 0..3 {
-                m[r][c] += basis[r] * basis[c];
-            }
-        }
-    }
-    solve3(m, rhs)[2]
-}
-
-/// Gaussian elimination of a 3x3 system.
-#[allow(clippy::needless_range_loop)]
-fn solve3(mut m: [[f64; 3]; 3], mut b: [f64; 3]) -> [f64; 3] {
-    for k in 0..3 {
-        for r in k + 1..3 {
-            let f = m[r][k] / m[k][k];
-            for c in k..3 {
-                m[r][c] -= f * m[k][c];
-            }
-            b[r] -= f * b[k];
-        }
-    }
-    let mut x = [0.0; 3];
-    for k in (0..3).rev() {
-        let tail: f64 = (k + 1..3).map(|c| m[k][c] * x[c]).sum();
-        x[k] = (b[k] - tail) / m[k][k];
-    }
-    x
+    quadratic_acceleration(&samples)
 }
 
 fn incline_engine(theta: f64, extra: &str) -> DemEngine {

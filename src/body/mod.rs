@@ -116,6 +116,11 @@ pub struct PointTouch {
     pub normal: Vector,
     /// The contact point (between the two surfaces), d0.
     pub point: Vector,
+    /// The point of the body's surface in contact, lab frame, d0: a contact's lever arm and
+    /// velocity are the undeformed surface's, as a sphere's are its radius's.
+    pub on_body: Vector,
+    /// The other shape's, d0.
+    pub on_other: Vector,
     /// The point on the body, in the body's shape frame: what its history is matched by.
     pub local: Vector,
 }
@@ -213,6 +218,8 @@ impl Body {
                     overlap: -c.dist,
                     normal,
                     point: 0.5 * (world1 + world2),
+                    on_body: world1,
+                    on_other: world2,
                     local: p1,
                 });
             }

@@ -284,7 +284,7 @@ impl BodySystem {
                         overlap: t.overlap,
                         hertz_length: body.diameter,
                         effective_mass: body.inertia.mass,
-                        relative_velocity: at(t.point) - b.motion.velocity_at(t.point),
+                        relative_velocity: at(t.on_body) - b.motion.velocity_at(t.on_other),
                         rolling: Vector::ZERO,
                     };
                     let law = &self.boundary_law[k][b.index];
@@ -293,7 +293,7 @@ impl BodySystem {
                         normal_spring_energy(law, t.overlap, kinematics.hertz_length);
                     boundary_force += total;
                     force += total;
-                    torque += (t.point - s.position).cross(total);
+                    torque += (t.on_body - s.position).cross(total);
                     summary.max_overlap = summary.max_overlap.max(t.overlap);
                 }
                 self.contacts[1] += touches.len();
@@ -345,7 +345,7 @@ impl BodySystem {
                 };
                 let velocity = |b: &Body, s: &RigidState| if b.fixed { Vector::ZERO } else { s.velocity };
                 for (t, shear) in touches.iter().zip(&mut shears) {
-                    let (r1, r2) = (t.point - s1.position, t.point - s2.position);
+                    let (r1, r2) = (t.on_body - s1.position, t.on_other - s2.position);
                     let kinematics = ContactKinematics {
                         normal: t.normal,
                         overlap: t.overlap,

@@ -469,7 +469,7 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     if let Some(b) = scene.body.iter().find(|b| !names.insert(b.name.as_str())) {
         return Err(invalid(
             format!("body.{}.name", b.name),
-            "two bodies have this name; each needs its own (it names series columns)".into(),
+            "two bodies have this name; each needs its own (it names series columns)",
         ));
     }
     let run = &scene.run;

@@ -175,3 +175,41 @@ pub fn multi_threaded() -> std::sync::MutexGuard<'static, ()> {
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
+
+/// The acceleration a of a least-squares fit of s = c0 + c1 t + a t^2 / 2 to `samples` (t, s).
+pub fn quadratic_acceleration(samples: &[(f64, f64)]) -> f64 {
+    // Normal equations of the quadratic fit, in time from the window's middle (conditioning).
+    let t_mid = 0.5 * (samples[0].0 + samples[samples.len() - 1].0);
+    let mut m = [[0.0f64; 3]; 3];
+    let mut rhs = [0.0f64; 3];
+    for &(t, s) in samples {
+        let basis = [1.0, t - t_mid, 0.5 * (t - t_mid) * (t - t_mid)];
+        for r in 0..3 {
+            rhs[r] += basis[r] * s;
+            for c in 0..3 {
+                m[r][c] += basis[r] * basis[c];
+            }
+        }
+    }
+    solve3(m, rhs)[2]
+}
+
+/// Gaussian elimination of a 3x3 system.
+#[allow(clippy::needless_range_loop)]
+fn solve3(mut m: [[f64; 3]; 3], mut b: [f64; 3]) -> [f64; 3] {
+    for k in 0..3 {
+        for r in k + 1..3 {
+            let f = m[r][k] / m[k][k];
+            for c in k..3 {
+                m[r][c] -= f * m[k][c];
+            }
+            b[r] -= f * b[k];
+        }
+    }
+    let mut x = [0.0; 3];
+    for k in (0..3).rev() {
+        let tail: f64 = (k + 1..3).map(|c| m[k][c] * x[c]).sum();
+        x[k] = (b[k] - tail) / m[k][k];
+    }
+    x
+}

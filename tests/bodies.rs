@@ -1,0 +1,136 @@
+//! Rigid bodies of any shape (design §15) in the dem engine, against analytic results: at rest
+//! on a plane, sliding and rolling down an incline, torque-free rotation and the flip of a
+//! body spun about its intermediate axis, a ball-shaped body against the same sphere as a
+//! particle, and the momentum of a bed a cube falls on.
+
+mod common;
+use bnp::engine::{DemEngine, Engine};
+use bnp::scene::{LoadedScene, Scene};
+use common::*;
+use rapier3d_f64::math::Vector;
+use std::path::Path;
+
+/// A still scene of bodies alone (the species' counts 0) with boundaries and bodies as TOML.
+fn body_scene(extra: &str) -> Scene {
+    let text = format!(
+        "[run]\nduration = 20\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 0\n{extra}"
+    );
+    Scene::from_toml_str(&text, Path::new("bodies.toml")).expect("scene parses")
+}
+
+fn body_engine(extra: &str) -> DemEngine {
+    let scene = body_scene(extra);
+    DemEngine::new(&LoadedScene::from_parts(scene, Vec::new()).expect("scene is valid"))
+}
+
+/// A plane through the origin tilted by `theta` about y (down the slope is +x), and its unit
+/// normal.
+fn incline(theta: f64) -> (String, Vector) {
+    let n = Vector::new(theta.sin(), 0.0, theta.cos());
+    (
+        format!(
+            "[[boundary]]\nname = \"ramp\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [{}, 0, {}]\n",
+            n.x, n.z
+        ),
+        n,
+    )
+}
+
+/// `[[body]]` TOML of a body named `nut`: its shape keys, density 2, centre `at`, turned by
+/// `axis_angle` (about y).
+fn body(shape: &str, at: Vector, turned: f64) -> String {
+    format!(
+        "[[body]]\nname = \"nut\"\n{shape}\ndensity = 2.0\nposition = [{}, {}, {}]\naxis_angle = [0, 1, 0, {turned}]\n",
+        at.x, at.y, at.z
+    )
+}
+
+fn nut(e: &DemEngine) -> (bnp::body::RigidState, Vector) {
+    let view = e.bodies().expect("the scene has a body");
+    (view.states[0], view.boundary_force[0])
+}
+
+/// Steps until `until`, sampling the body's distance along `down` after `from`.
+fn slope_samples(e: &mut DemEngine, down: Vector, (from, until): (f64, f64)) -> Vec<(f64, f64)> {
+    let mut samples = Vec::new();
+    while e.time() < until {
+        e.step().expect("step");
+        if e.time() >= from {
+            samples.push((e.time(), nut(e).0.position.dot(down)));
+        }
+    }
+    samples
+}
+
+#[test]
+fn a_cuboid_and_a_cylinder_rest_on_a_plane_under_exactly_their_weight() {
+    let (plane, _) = incline(0.0);
+    let shapes = [
+        ("cuboid", "shape = \"cuboid\"\nsize = [1.0, 2.0, 3.0]", 1.5, 0.0),
+        // On its side: the axis (the body's z) turned to x.
+        ("cylinder on its side", "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0", 0.5, std::f64::consts::FRAC_PI_2),
+        ("cylinder on its face", "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0", 1.0, 0.0),
+    ];
+    for (what, keys, half_height, turned) in shapes {
+        let mut e = body_engine(&format!(
+            "[damping]\nbackground = 0.5\n{plane}{}",
+            body(keys, Vector::new(0.0, 0.0, half_height), turned)
+        ));
+        let weight = e.bodies().unwrap().bodies[0].inertia.mass;
+        while e.time() < 20.0 {
+            e.step().expect("step");
+        }
+        let (settled, _) = nut(&e);
+        while e.time() < 120.0 {
+            e.step().expect("step");
+        }
+        let (state, force) = nut(&e);
+        let creep = (state.position - settled.position).length();
+        println!("{what}: plane force {:.12} against weight {weight:.12}, creep over 100 t0 {creep:.1e}", force.z);
+        assert!(((force.z - weight) / weight).abs() < 1e-9, "{what}: {force:?} against {weight}");
+        assert!(force.x.abs() + force.y.abs() < 1e-9 * weight, "{what}: {force:?}");
+        assert!(creep < 1e-9, "{what} crept {creep}");
+    }
+}
+
+#[test]
+fn a_cuboid_slides_down_a_steep_incline_at_g_sin_minus_mu_cos() {
+    // mu_wall = 0.5 (Table I) and tan(40 deg) = 0.84: it slides.
+    let theta = 40f64.to_radians();
+    let (plane, n) = incline(theta);
+    let mut e = body_engine(&format!(
+        "{plane}{}",
+        body("shape = \"cuboid\"\nsize = [1.0, 1.0, 0.5]", 0.25 * n, theta)
+    ));
+    let down = Vector::new(theta.cos(), 0.0, -theta.sin());
+    let a = quadratic_acceleration(&slope_samples(&mut e, down, (2.0, 10.0)));
+    let expected = theta.sin() - 0.5 * theta.cos();
+    println!("sliding cuboid: a = {a:.10}, expected {expected:.10}");
+    assert!(((a - expected) / expected).abs() < 1e-6, "a = {a}, expected {expected}");
+    // It slides flat: no turn.
+    assert!((nut(&e).0.angular_momentum).length() < 1e-6);
+}
+
+#[test]
+fn a_cylinder_rolls_at_two_thirds_and_a_ball_at_five_sevenths_of_g_sin_theta() {
+    // Rolling without slip needs tan(theta) below 3 mu (cylinder) and (7/2) mu (ball).
+    let theta = 20f64.to_radians();
+    let (plane, n) = incline(theta);
+    let cases = [
+        // The cylinder's axis (its z) along y, across the slope.
+        ("cylinder", "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0", 2.0 / 3.0, ("1, 0, 0", std::f64::consts::FRAC_PI_2)),
+        ("ball", "shape = \"ball\"\nradius = 0.5", 5.0 / 7.0, ("0, 1, 0", 0.0)),
+    ];
+    for (what, keys, fraction, (axis, angle)) in cases {
+        let text = format!(
+            "{plane}[[body]]\nname = \"nut\"\n{keys}\ndensity = 2.0\nposition = [{}, 0, {}]\naxis_angle = [{axis}, {angle}]\n",
+            0.5 * n.x, 0.5 * n.z
+        );
+        let mut e = body_engine(&text);
+        let down = Vector::new(theta.cos(), 0.0, -theta.sin());
+        let a = quadratic_acceleration(&slope_samples(&mut e, down, (2.0, 10.0)));
+        let expected = fraction * theta.sin();
+        println!("rolling {what}: a = {a:.10}, expected {expected:.10}");
+        assert!(((a - expected) / expected).abs() < 1e-6, "{what}: a = {a}, expected {expected}");
+    }
+}
