@@ -134,3 +134,84 @@ fn a_cylinder_rolls_at_two_thirds_and_a_ball_at_five_sevenths_of_g_sin_theta() {
         assert!(((a - expected) / expected).abs() < 1e-6, "{what}: a = {a}, expected {expected}");
     }
 }
+
+/// A cuboid of edges 1, 2, 3 spinning freely (no gravity, nothing to touch), about its
+/// intermediate axis with a small tilt.
+fn free_top() -> DemEngine {
+    body_engine(
+        "[gravity]\ng = 0.0\n[[boundary]]\nname = \"far\"\nshape = \"plane\"\npoint = [0, 0, -100]\nnormal = [0, 0, 1]\n[[body]]\nname = \"nut\"\nshape = \"cuboid\"\nsize = [1.0, 2.0, 3.0]\ndensity = 1.0\nposition = [0, 0, 0]\nomega = [0.01, 2.0, 0.01]\n",
+    )
+}
+
+/// The body-frame angular momentum (principal axes) of the engine's only body.
+fn body_frame_l(e: &DemEngine) -> Vector {
+    let s = e.bodies().unwrap().states[0];
+    bnp::body::rigid::rotate_inverse(&s.orientation, s.angular_momentum)
+}
+
+#[test]
+fn a_torque_free_body_keeps_its_energy_and_angular_momentum_over_a_hundred_turns() {
+    let mut e = free_top();
+    let view = e.bodies().unwrap();
+    let inertia = view.bodies[0].inertia;
+    let (l0, e0) = (view.states[0].angular_momentum, inertia.kinetic_energy(&view.states[0]));
+    // A turn is 2 pi / 2 t0.
+    let end = 100.0 * std::f64::consts::PI;
+    let (mut worst_energy, mut worst_l): (f64, f64) = (0.0, 0.0);
+    while e.time() < end {
+        e.step().expect("step");
+        let s = e.bodies().unwrap().states[0];
+        worst_energy = worst_energy.max((inertia.kinetic_energy(&s) / e0 - 1.0).abs());
+        worst_l = worst_l.max((s.angular_momentum.length() / l0.length() - 1.0).abs());
+    }
+    println!("over 100 turns: energy within {worst_energy:.1e}, |L| within {worst_l:.1e}");
+    assert!(worst_energy < 1e-6, "energy {worst_energy}");
+    assert!(worst_l < 1e-6, "|L| {worst_l}");
+}
+
+/// Euler's equations for the body-frame angular momentum, dL/dt = L x (L / I), by RK4.
+fn euler_rk4(l: Vector, principal: Vector, dt: f64) -> Vector {
+    let f = |l: Vector| l.cross(l / principal);
+    let k1 = f(l);
+    let k2 = f(l + 0.5 * dt * k1);
+    let k3 = f(l + 0.5 * dt * k2);
+    let k4 = f(l + dt * k3);
+    l + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+}
+
+/// The times the component `axis` of `l` changes sign, linearly interpolated.
+fn sign_changes(samples: &[(f64, Vector)], axis: usize) -> Vec<f64> {
+    samples
+        .windows(2)
+        .filter_map(|w| {
+            let (a, b) = (w[0].1[axis], w[1].1[axis]);
+            (a.signum() != b.signum()).then(|| w[0].0 + (w[1].0 - w[0].0) * a / (a - b))
+        })
+        .collect()
+}
+
+#[test]
+fn a_cuboid_spun_about_its_intermediate_axis_flips_with_euler_s_period() {
+    let mut e = free_top();
+    let principal = e.bodies().unwrap().bodies[0].inertia.principal;
+    // The intermediate moment's axis.
+    let mut order = [0, 1, 2];
+    order.sort_by(|&a, &b| principal[a].total_cmp(&principal[b]));
+    let middle = order[1];
+    let (mut engine_l, mut reference_l) = (Vec::new(), Vec::new());
+    let mut l = body_frame_l(&e);
+    let dt = e.dt();
+    while e.time() < 60.0 {
+        e.step().expect("step");
+        engine_l.push((e.time(), body_frame_l(&e)));
+        l = euler_rk4(l, principal, dt);
+        reference_l.push((e.time(), l));
+    }
+    let (flips, reference) = (sign_changes(&engine_l, middle), sign_changes(&reference_l, middle));
+    assert!(flips.len() >= 3, "the body flips: {flips:?}");
+    let period = |t: &[f64]| (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    let (measured, expected) = (period(&flips), period(&reference));
+    println!("flip half-period {measured:.6} t0, Euler's equations {expected:.6} t0 ({} flips)", flips.len());
+    assert_eq!(flips.len(), reference.len());
+    assert!(((measured - expected) / expected).abs() < 0.01, "{measured} against {expected}");
+}

@@ -74,8 +74,12 @@ impl RigidState {
         for (axis, step) in [(3, half), (2, half), (1, dt), (2, half), (3, half)] {
             no_squish_rotate(axis, &mut p, &mut q, moments[axis - 1], step);
         }
+        // The rotations keep |q| = 1 but for round-off; left alone, the round-off in |q|^2
+        // would scale the angular momentum read back from p a little every step.
+        let norm_sq: f64 = q.iter().map(|x| x * x).sum();
+        let body = 0.5 / norm_sq * inverse_quat_vec(&q, &p);
+        let q = q.map(|x| x / norm_sq.sqrt());
         self.orientation = q;
-        let body = 0.5 * inverse_quat_vec(&q, &p);
         self.angular_momentum = rotate(&q, body);
     }
 }
@@ -184,7 +188,9 @@ mod tests {
             s.drift(&inertia, 1e-3);
             worst_e = worst_e.max((inertia.kinetic_energy(&s) / e0 - 1.0).abs());
         }
-        assert!((s.angular_momentum - l0).length() < 1e-12 * l0.length() * 1e3);
+        let drift = (s.angular_momentum - l0).length() / l0.length();
+        println!("L drift {drift:.1e}, energy within {worst_e:.1e}");
+        assert!(drift < 1e-9, "L drift {drift}");
         assert!(worst_e < 1e-6, "energy {worst_e}");
         let norm: f64 = s.orientation.iter().map(|x| x * x).sum();
         assert!((norm - 1.0).abs() < 1e-12);
