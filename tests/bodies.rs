@@ -215,3 +215,96 @@ fn a_cuboid_spun_about_its_intermediate_axis_flips_with_euler_s_period() {
     assert_eq!(flips.len(), reference.len());
     assert!(((measured - expected) / expected).abs() < 0.01, "{measured} against {expected}");
 }
+
+/// The small bed (1500 small spheres and the large one, shaken) with the large sphere as it
+/// is, and with it replaced by a ball-shaped body of the same size and density.
+fn small_bed_with_the_large_sphere_as(body: bool) -> DemEngine {
+    let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
+    if body {
+        let large = loaded.particles.iter().position(|p| p.species == "large").unwrap();
+        let p = loaded.particles.remove(large);
+        let mut scene = loaded.scene.clone();
+        scene.species[1].count = 0;
+        scene.body.push(bnp::body::BodyParams {
+            name: "large".into(),
+            shape: bnp::body::BodyShapeKind::Ball,
+            radius: Some(p.radius),
+            density: Some(scene.species[1].density),
+            position: p.position.to_array(),
+            ..Default::default()
+        });
+        loaded = LoadedScene::from_parts(scene, loaded.particles).unwrap();
+    }
+    DemEngine::new(&loaded)
+}
+
+#[test]
+fn a_ball_shaped_body_moves_as_the_same_sphere_does_as_a_particle() {
+    let mut as_particle = small_bed_with_the_large_sphere_as(false);
+    let mut as_body = small_bed_with_the_large_sphere_as(true);
+    for _ in 0..1000 {
+        as_particle.step().unwrap();
+        as_body.step().unwrap();
+    }
+    let p = as_particle.particles();
+    let large = p.ids.iter().position(|&id| id == 1).unwrap();
+    let body = as_body.bodies().unwrap().states[0];
+    let (dx, dv) = (
+        (body.position - p.position[large]).length(),
+        (body.velocity - p.velocity[large]).length(),
+    );
+    let q = as_body.particles();
+    let worst = (0..q.len())
+        .map(|k| {
+            let i = p.ids.iter().position(|&id| id == q.ids[k]).unwrap();
+            (q.position[k] - p.position[i]).length()
+        })
+        .fold(0.0, f64::max);
+    println!("after 1000 steps: the large sphere {dx:.1e} d0 and {dv:.1e} d0/t0 apart, the small ones at most {worst:.1e} d0");
+    assert!(dx < 1e-9 && dv < 1e-9 && worst < 1e-9, "{dx} {dv} {worst}");
+    // It did touch: the bed presses on it.
+    assert!(as_body.bodies().unwrap().force[0].length() > 0.0);
+}
+
+#[test]
+fn a_cube_dropped_on_the_bed_changes_the_momentum_only_by_the_base_s_and_gravity_s_impulse() {
+    let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
+    let mut scene = loaded.scene.clone();
+    // A still container with a frictionless wall: the only vertical forces from outside the
+    // bed and the cube are the base's and gravity.
+    scene.vibration = None;
+    scene.run.duration = 1.0;
+    scene.wall.mu = 0.0;
+    let top = loaded.particles.iter().map(|p| p.position.z + p.radius).fold(0.0, f64::max);
+    scene.body.push(bnp::body::BodyParams {
+        velocity: [0.0, 0.0, -20.0],
+        ..bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [1.0, 0.5, top + 1.2])
+    });
+    loaded = LoadedScene::from_parts(scene, std::mem::take(&mut loaded.particles)).unwrap();
+    let mut e = DemEngine::new(&loaded);
+    let momentum_z = |e: &DemEngine| {
+        let p = e.particles();
+        let b = e.bodies().unwrap();
+        (0..p.len()).map(|i| p.mass[i] * p.velocity[i].z).sum::<f64>()
+            + b.bodies[0].inertia.mass * b.states[0].velocity.z
+    };
+    let external_z = |e: &DemEngine| {
+        let p = e.particles();
+        let b = e.bodies().unwrap();
+        let weight: f64 = p.mass.iter().sum::<f64>() + b.bodies[0].inertia.mass;
+        e.summary().base_force_z + b.boundary_force[0].z - weight
+    };
+    let dt = e.dt();
+    let scale = e.particles().mass.iter().sum::<f64>() * dt;
+    let (mut worst, mut hit): (f64, f64) = (0.0, 0.0);
+    for _ in 0..4000 {
+        let (before, force_before) = (momentum_z(&e), external_z(&e));
+        e.step().unwrap();
+        let impulse = 0.5 * dt * (force_before + external_z(&e));
+        worst = worst.max((momentum_z(&e) - before - impulse).abs() / scale);
+        hit = hit.max(e.bodies().unwrap().force[0].z);
+    }
+    println!("momentum balance within {worst:.1e} of the weight's impulse per step; the bed pushed the cube with up to {hit:.1} m0 g");
+    assert!(hit > 10.0, "the cube hit the bed: {hit}");
+    assert!(worst < 1e-9, "{worst}");
+}
