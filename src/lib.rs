@@ -3,8 +3,8 @@
 //!
 //! The modules are layers, each using only those above it in this list (`tests/layers.rs`
 //! fails on an upward import): [`contact`] (the law) → [`boundary`] (shapes, motions, the
-//! paper's container, sinks) → [`scene`] (parse, defaults, validate, and hand each part its
-//! params) → [`engine`] (particles, pairs, `dem` and `impulse` steps, guards, records) →
+//! paper's container, sinks) → [`body`] (rigid bodies of any shape) → [`scene`] (parse,
+//! defaults, validate, and hand each part its params) → [`engine`] (particles, pairs, `dem` and `impulse` steps, guards, records) →
 //! [`output`] (sinks and files) → [`run`] (the [`Simulation`] and `bnp run`) → [`post`]
 //! (metrics, comparisons, plots, the contact stream) → the tools ([`prepare`], [`lammps`],
 //! [`sweep`], [`view`], [`mod@bench`]) → the binary.

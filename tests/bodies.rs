@@ -66,10 +66,25 @@ fn slope_samples(e: &mut DemEngine, down: Vector, (from, until): (f64, f64)) -> 
 fn a_cuboid_and_a_cylinder_rest_on_a_plane_under_exactly_their_weight() {
     let (plane, _) = incline(0.0);
     let shapes = [
-        ("cuboid", "shape = \"cuboid\"\nsize = [1.0, 2.0, 3.0]", 1.5, 0.0),
+        (
+            "cuboid",
+            "shape = \"cuboid\"\nsize = [1.0, 2.0, 3.0]",
+            1.5,
+            0.0,
+        ),
         // On its side: the axis (the body's z) turned to x.
-        ("cylinder on its side", "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0", 0.5, std::f64::consts::FRAC_PI_2),
-        ("cylinder on its face", "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0", 1.0, 0.0),
+        (
+            "cylinder on its side",
+            "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0",
+            0.5,
+            std::f64::consts::FRAC_PI_2,
+        ),
+        (
+            "cylinder on its face",
+            "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0",
+            1.0,
+            0.0,
+        ),
     ];
     for (what, keys, half_height, turned) in shapes {
         let mut e = body_engine(&format!(
@@ -86,9 +101,18 @@ fn a_cuboid_and_a_cylinder_rest_on_a_plane_under_exactly_their_weight() {
         }
         let (state, force) = nut(&e);
         let creep = (state.position - settled.position).length();
-        println!("{what}: plane force {:.12} against weight {weight:.12}, creep over 100 t0 {creep:.1e}", force.z);
-        assert!(((force.z - weight) / weight).abs() < 1e-9, "{what}: {force:?} against {weight}");
-        assert!(force.x.abs() + force.y.abs() < 1e-9 * weight, "{what}: {force:?}");
+        println!(
+            "{what}: plane force {:.12} against weight {weight:.12}, creep over 100 t0 {creep:.1e}",
+            force.z
+        );
+        assert!(
+            ((force.z - weight) / weight).abs() < 1e-9,
+            "{what}: {force:?} against {weight}"
+        );
+        assert!(
+            force.x.abs() + force.y.abs() < 1e-9 * weight,
+            "{what}: {force:?}"
+        );
         assert!(creep < 1e-9, "{what} crept {creep}");
     }
 }
@@ -100,13 +124,20 @@ fn a_cuboid_slides_down_a_steep_incline_at_g_sin_minus_mu_cos() {
     let (plane, n) = incline(theta);
     let mut e = body_engine(&format!(
         "{plane}{}",
-        body("shape = \"cuboid\"\nsize = [1.0, 1.0, 0.5]", 0.25 * n, theta)
+        body(
+            "shape = \"cuboid\"\nsize = [1.0, 1.0, 0.5]",
+            0.25 * n,
+            theta
+        )
     ));
     let down = Vector::new(theta.cos(), 0.0, -theta.sin());
     let a = quadratic_acceleration(&slope_samples(&mut e, down, (2.0, 10.0)));
     let expected = theta.sin() - 0.5 * theta.cos();
     println!("sliding cuboid: a = {a:.10}, expected {expected:.10}");
-    assert!(((a - expected) / expected).abs() < 1e-6, "a = {a}, expected {expected}");
+    assert!(
+        ((a - expected) / expected).abs() < 1e-6,
+        "a = {a}, expected {expected}"
+    );
     // It slides flat: no turn.
     assert!((nut(&e).0.angular_momentum).length() < 1e-6);
 }
@@ -118,8 +149,18 @@ fn a_cylinder_rolls_at_two_thirds_and_a_ball_at_five_sevenths_of_g_sin_theta() {
     let (plane, n) = incline(theta);
     let cases = [
         // The cylinder's axis (its z) along y, across the slope.
-        ("cylinder", "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0", 2.0 / 3.0, ("1, 0, 0", std::f64::consts::FRAC_PI_2)),
-        ("ball", "shape = \"ball\"\nradius = 0.5", 5.0 / 7.0, ("0, 1, 0", 0.0)),
+        (
+            "cylinder",
+            "shape = \"cylinder\"\nradius = 0.5\nlength = 2.0",
+            2.0 / 3.0,
+            ("1, 0, 0", std::f64::consts::FRAC_PI_2),
+        ),
+        (
+            "ball",
+            "shape = \"ball\"\nradius = 0.5",
+            5.0 / 7.0,
+            ("0, 1, 0", 0.0),
+        ),
     ];
     for (what, keys, fraction, (axis, angle)) in cases {
         let text = format!(
@@ -131,7 +172,10 @@ fn a_cylinder_rolls_at_two_thirds_and_a_ball_at_five_sevenths_of_g_sin_theta() {
         let a = quadratic_acceleration(&slope_samples(&mut e, down, (2.0, 10.0)));
         let expected = fraction * theta.sin();
         println!("rolling {what}: a = {a:.10}, expected {expected:.10}");
-        assert!(((a - expected) / expected).abs() < 1e-6, "{what}: a = {a}, expected {expected}");
+        assert!(
+            ((a - expected) / expected).abs() < 1e-6,
+            "{what}: a = {a}, expected {expected}"
+        );
     }
 }
 
@@ -154,7 +198,10 @@ fn a_torque_free_body_keeps_its_energy_and_angular_momentum_over_a_hundred_turns
     let mut e = free_top();
     let view = e.bodies().unwrap();
     let inertia = view.bodies[0].inertia;
-    let (l0, e0) = (view.states[0].angular_momentum, inertia.kinetic_energy(&view.states[0]));
+    let (l0, e0) = (
+        view.states[0].angular_momentum,
+        inertia.kinetic_energy(&view.states[0]),
+    );
     // A turn is 2 pi / 2 t0.
     let end = 100.0 * std::f64::consts::PI;
     let (mut worst_energy, mut worst_l): (f64, f64) = (0.0, 0.0);
@@ -207,13 +254,22 @@ fn a_cuboid_spun_about_its_intermediate_axis_flips_with_euler_s_period() {
         l = euler_rk4(l, principal, dt);
         reference_l.push((e.time(), l));
     }
-    let (flips, reference) = (sign_changes(&engine_l, middle), sign_changes(&reference_l, middle));
+    let (flips, reference) = (
+        sign_changes(&engine_l, middle),
+        sign_changes(&reference_l, middle),
+    );
     assert!(flips.len() >= 3, "the body flips: {flips:?}");
     let period = |t: &[f64]| (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
     let (measured, expected) = (period(&flips), period(&reference));
-    println!("flip half-period {measured:.6} t0, Euler's equations {expected:.6} t0 ({} flips)", flips.len());
+    println!(
+        "flip half-period {measured:.6} t0, Euler's equations {expected:.6} t0 ({} flips)",
+        flips.len()
+    );
     assert_eq!(flips.len(), reference.len());
-    assert!(((measured - expected) / expected).abs() < 0.01, "{measured} against {expected}");
+    assert!(
+        ((measured - expected) / expected).abs() < 0.01,
+        "{measured} against {expected}"
+    );
 }
 
 /// The small bed (1500 small spheres and the large one, shaken) with the large sphere as it
@@ -221,7 +277,11 @@ fn a_cuboid_spun_about_its_intermediate_axis_flips_with_euler_s_period() {
 fn small_bed_with_the_large_sphere_as(body: bool) -> DemEngine {
     let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
     if body {
-        let large = loaded.particles.iter().position(|p| p.species == "large").unwrap();
+        let large = loaded
+            .particles
+            .iter()
+            .position(|p| p.species == "large")
+            .unwrap();
         let p = loaded.particles.remove(large);
         let mut scene = loaded.scene.clone();
         scene.species[1].count = 0;
@@ -275,7 +335,11 @@ fn a_cube_dropped_on_the_bed_changes_the_momentum_only_by_the_base_s_and_gravity
     scene.vibration = None;
     scene.run.duration = 1.0;
     scene.wall.mu = 0.0;
-    let top = loaded.particles.iter().map(|p| p.position.z + p.radius).fold(0.0, f64::max);
+    let top = loaded
+        .particles
+        .iter()
+        .map(|p| p.position.z + p.radius)
+        .fold(0.0, f64::max);
     scene.body.push(bnp::body::BodyParams {
         velocity: [0.0, 0.0, -20.0],
         ..bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [1.0, 0.5, top + 1.2])
@@ -285,7 +349,9 @@ fn a_cube_dropped_on_the_bed_changes_the_momentum_only_by_the_base_s_and_gravity
     let momentum_z = |e: &DemEngine| {
         let p = e.particles();
         let b = e.bodies().unwrap();
-        (0..p.len()).map(|i| p.mass[i] * p.velocity[i].z).sum::<f64>()
+        (0..p.len())
+            .map(|i| p.mass[i] * p.velocity[i].z)
+            .sum::<f64>()
             + b.bodies[0].inertia.mass * b.states[0].velocity.z
     };
     let external_z = |e: &DemEngine| {
@@ -307,4 +373,117 @@ fn a_cube_dropped_on_the_bed_changes_the_momentum_only_by_the_base_s_and_gravity
     println!("momentum balance within {worst:.1e} of the weight's impulse per step; the bed pushed the cube with up to {hit:.1} m0 g");
     assert!(hit > 10.0, "the cube hit the bed: {hit}");
     assert!(worst < 1e-9, "{worst}");
+}
+
+/// Two bodies on a vibrating floor: a cube and a capsule that collide and tumble.
+fn tumbling() -> String {
+    "[damping]\nbackground = 0.1\n[[boundary]]\nname = \"floor\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n[boundary.motion]\nkind = \"sine\"\nfrequency = 0.5\namplitude = 0.5\n[[body]]\nname = \"cube\"\nshape = \"cuboid\"\nsize = [1.0, 1.0, 1.0]\ndensity = 2.0\nposition = [0, 0, 0.6]\nvelocity = [1.0, 0, 0]\nomega = [0, 0, 3.0]\n[[body]]\nname = \"rod\"\nshape = \"capsule\"\nradius = 0.3\nlength = 2.0\ndensity = 2.0\nposition = [2.5, 0, 0.9]\naxis_angle = [1, 1, 0, 1.2]\nvelocity = [-1.0, 0, 0]\n".into()
+}
+
+#[test]
+fn a_run_of_bodies_resumed_from_its_checkpoint_is_bitwise_the_uninterrupted_one() {
+    let scene = body_scene(&tumbling());
+    let loaded = LoadedScene::from_parts(scene, Vec::new()).unwrap();
+    let mut whole = DemEngine::new(&loaded);
+    for _ in 0..20_000 {
+        whole.step().unwrap();
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("checkpoint.bin");
+    let saved = bnp::output::checkpoint::Checkpoint {
+        state: whole.state(),
+        output: Default::default(),
+    };
+    bnp::output::checkpoint::write_checkpoint(&path, &saved).unwrap();
+    let read = bnp::output::checkpoint::read_checkpoint(&path, 0).unwrap();
+    assert_eq!(
+        read.state, saved.state,
+        "the checkpoint reads back as written"
+    );
+    let mut resumed = DemEngine::from_state(&loaded, &read.state);
+    let touched = whole.bodies().unwrap().force[0];
+    for _ in 0..20_000 {
+        whole.step().unwrap();
+        resumed.step().unwrap();
+    }
+    let (a, b) = (whole.bodies().unwrap(), resumed.bodies().unwrap());
+    assert_eq!(a.states, b.states, "bitwise the same states");
+    assert!(touched.length() > 0.0);
+    // The two met: the pair's contact histories went through the checkpoint too.
+    println!(
+        "cube at {:?}, rod at {:?}",
+        a.states[0].position, a.states[1].position
+    );
+}
+
+#[test]
+fn the_series_gives_each_body_s_pose_velocities_and_tilt() {
+    let scene = body_scene(&tumbling());
+    let loaded = LoadedScene::from_parts(scene, Vec::new()).unwrap();
+    let mut sim = bnp::Simulation::of_loaded(loaded);
+    sim.run_duration(1.0).unwrap();
+    let row = sim.series_row();
+    let e = sim.engine();
+    let view = e.bodies().unwrap();
+    let s = view.states[1];
+    assert_eq!(row.get("body_rod_z"), Some(s.position.z));
+    assert_eq!(row.get("body_cube_vx"), Some(view.states[0].velocity.x));
+    let q = view.bodies[1].orientation(&s);
+    assert_eq!(row.get("body_rod_qw"), Some(q[0]));
+    let z = bnp::body::rigid::rotate(&q, Vector::Z);
+    let tilt = row.get("body_rod_tilt").unwrap();
+    assert!((tilt - z.z.acos().to_degrees()).abs() < 1e-12);
+    // The rod started turned by 1.2 rad about (1, 1, 0): its z axis 1.2 rad from the lab's.
+    assert!(tilt > 0.0 && tilt < 180.0);
+}
+
+#[test]
+fn a_bad_body_is_refused_naming_its_key() {
+    let floor = "[[boundary]]\nname = \"floor\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n";
+    let cases = [
+        ("shape = \"cuboid\"\nsize = [1, -1, 1]\ndensity = 1.0\nposition = [0, 0, 2]", "body.nut.size"),
+        ("shape = \"ball\"\nradius = 0.5\ndensity = 1.0\nmass = 2.0\nposition = [0, 0, 2]", "body.nut.mass"),
+        ("shape = \"ball\"\nradius = 0.5\nposition = [0, 0, 2]", "body.nut.density"),
+        ("shape = \"convex\"\npoints = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]\ndensity = 1.0\nposition = [0, 0, 2]", "body.nut.points"),
+        ("shape = \"mesh\"\nfile = \"no_such.obj\"\ndensity = 1.0\nposition = [0, 0, 2]", "body.nut.file"),
+        // Its lower half is under the floor.
+        ("shape = \"cuboid\"\nsize = [1, 1, 1]\ndensity = 1.0\nposition = [0, 0, 0.2]", "body.nut.position"),
+        ("shape = \"ball\"\nradius = 0.5\ndensity = 1.0\nposition = [0, 0, 2]\ncolour = \"red\"", "colour"),
+    ];
+    for (keys, named) in cases {
+        let text = format!("[run]\nduration = 1\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 0\n{floor}[[body]]\nname = \"nut\"\n{keys}\n");
+        let error = Scene::from_toml_str(&text, Path::new("bad.toml"))
+            .and_then(|s| LoadedScene::from_parts(s, Vec::new()))
+            .expect_err(keys)
+            .to_string();
+        assert!(error.contains(named), "{keys}: {error}");
+    }
+    // A body in impulse mode, or handed to the LAMMPS export, is refused rather than dropped.
+    let mut scene = body_scene(&format!(
+        "{floor}{}",
+        body(
+            "shape = \"ball\"\nradius = 0.5",
+            Vector::new(0.0, 0.0, 2.0),
+            0.0
+        )
+    ));
+    scene.run.mode = bnp::Mode::Impulse;
+    let error = LoadedScene::from_parts(scene.clone(), Vec::new())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("body.nut") && error.contains("impulse"),
+        "{error}"
+    );
+    scene.run.mode = bnp::Mode::Dem;
+    let loaded = LoadedScene::from_parts(scene, Vec::new()).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let error = bnp::lammps::deck::export_lammps(&loaded, out.path())
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("body.nut"), "{error}");
+    // A quaternion that is not a unit one is normalised, with a warning.
+    let text = format!("{floor}[[body]]\nname = \"nut\"\nshape = \"ball\"\nradius = 0.5\ndensity = 1.0\nposition = [0, 0, 2]\norientation = [2, 0, 0, 0]\n");
+    let (_, warnings) = body_scene(&text).bodies().unwrap();
+    assert!(warnings[0].contains("body.nut.orientation"), "{warnings:?}");
 }

@@ -203,7 +203,10 @@ impl Body {
             return;
         }
         for m in &manifolds {
-            let (sub1, sub2) = m.subshape_poses.as_ref().map_or((None, None), |p| (p.pos1, p.pos2));
+            let (sub1, sub2) = m
+                .subshape_poses
+                .as_ref()
+                .map_or((None, None), |p| (p.pos1, p.pos2));
             let normal_local = sub1.map_or(m.local_n1, |p| p.transform_vector(m.local_n1));
             let normal = -pose.transform_vector(normal_local);
             for c in &m.points {

@@ -152,7 +152,10 @@ impl BodyParams {
         };
         let identity: Quaternion = [1.0, 0.0, 0.0, 0.0];
         let (shape, shape_in_user) = match self.shape {
-            BodyShapeKind::Ball => (SharedShape::ball(positive("radius", self.radius)?), identity),
+            BodyShapeKind::Ball => (
+                SharedShape::ball(positive("radius", self.radius)?),
+                identity,
+            ),
             BodyShapeKind::Cuboid => {
                 let size = self
                     .size
@@ -169,15 +172,24 @@ impl BodyParams {
                 (SharedShape::cuboid(half.x, half.y, half.z), identity)
             }
             BodyShapeKind::Cylinder => {
-                let (r, l) = (positive("radius", self.radius)?, positive("length", self.length)?);
+                let (r, l) = (
+                    positive("radius", self.radius)?,
+                    positive("length", self.length)?,
+                );
                 (SharedShape::cylinder(0.5 * l, r), y_to_z)
             }
             BodyShapeKind::Cone => {
-                let (r, l) = (positive("radius", self.radius)?, positive("length", self.length)?);
+                let (r, l) = (
+                    positive("radius", self.radius)?,
+                    positive("length", self.length)?,
+                );
                 (SharedShape::cone(0.5 * l, r), y_to_z)
             }
             BodyShapeKind::Capsule => {
-                let (r, l) = (positive("radius", self.radius)?, positive("length", self.length)?);
+                let (r, l) = (
+                    positive("radius", self.radius)?,
+                    positive("length", self.length)?,
+                );
                 (SharedShape::capsule_z(0.5 * l, r), identity)
             }
             BodyShapeKind::Convex => {
@@ -200,7 +212,11 @@ impl BodyParams {
                 };
                 let hull = SharedShape::convex_hull(&points).ok_or_else(|| {
                     invalid(
-                        if self.file.is_some() { "file" } else { "points" },
+                        if self.file.is_some() {
+                            "file"
+                        } else {
+                            "points"
+                        },
                         format!(
                             "the {} points span no volume (at least 4 not in a plane are needed)",
                             points.len()
@@ -219,18 +235,25 @@ impl BodyParams {
         };
         let properties = shape.mass_properties(1.0);
         let volume = properties.mass();
-        if !(volume > 0.0 && volume.is_finite()) {
+        if !(volume > 1e-12 && volume.is_finite()) {
+            let (k, fix) = match self.shape {
+                BodyShapeKind::Convex if self.points.is_some() => {
+                    ("points", "at least 4 points not in one plane are needed")
+                }
+                BodyShapeKind::Convex => ("file", "its vertices must not lie in one plane"),
+                _ => (
+                    "file",
+                    "a mesh body must be a closed surface wound outwards",
+                ),
+            };
             return Err(invalid(
-                "file",
-                format!("the surface encloses no volume ({volume}); a mesh body must be a closed surface wound outwards"),
+                k,
+                format!("the shape encloses no volume ({volume}); {fix}"),
             ));
         }
         let mass = match (self.density, self.mass) {
             (Some(_), Some(_)) => {
-                return Err(invalid(
-                    "mass",
-                    "give `density` or `mass`, not both".into(),
-                ))
+                return Err(invalid("mass", "give `density` or `mass`, not both".into()))
             }
             (Some(rho), None) => positive("density", Some(rho))? * volume,
             (None, Some(m)) => positive("mass", Some(m))?,
@@ -270,14 +293,14 @@ impl BodyParams {
             ("mu", self.mu),
         ] {
             if v.is_some_and(|v| !(v >= 0.0 && v.is_finite())) {
-                return Err(invalid(k, format!("must be non-negative and finite, got {v:?}")));
+                return Err(invalid(
+                    k,
+                    format!("must be non-negative and finite, got {v:?}"),
+                ));
             }
         }
         let com = properties.local_com;
-        let reach = shape
-            .compute_local_bounding_sphere()
-            .center
-            .distance(com)
+        let reach = shape.compute_local_bounding_sphere().center.distance(com)
             + shape.compute_local_bounding_sphere().radius;
         let body = Body {
             name: self.name.clone(),

@@ -266,7 +266,9 @@ impl BodySystem {
                     kinematics.hertz_length,
                 );
                 summary.max_overlap = summary.max_overlap.max(touch.overlap);
-                summary.deepest.consider(p.ids[i], body_id(k), touch.overlap, a);
+                summary
+                    .deepest
+                    .consider(p.ids[i], body_id(k), touch.overlap, a);
             }
             // Boundaries.
             let mut boundary_force = Vector::ZERO;
@@ -343,7 +345,8 @@ impl BodySystem {
                     (_, true) => m1,
                     _ => m1 * m2 / (m1 + m2),
                 };
-                let velocity = |b: &Body, s: &RigidState| if b.fixed { Vector::ZERO } else { s.velocity };
+                let velocity =
+                    |b: &Body, s: &RigidState| if b.fixed { Vector::ZERO } else { s.velocity };
                 for (t, shear) in touches.iter().zip(&mut shears) {
                     let (r1, r2) = (t.on_body - s1.position, t.on_other - s2.position);
                     let kinematics = ContactKinematics {
@@ -366,7 +369,12 @@ impl BodySystem {
                     summary.max_overlap = summary.max_overlap.max(t.overlap);
                 }
                 self.contacts[2] += touches.len();
-                kept.insert(key, PointHistories { points: remember(touches, &shears) });
+                kept.insert(
+                    key,
+                    PointHistories {
+                        points: remember(touches, &shears),
+                    },
+                );
             }
         }
         self.pair_points = kept;
@@ -384,7 +392,7 @@ impl BodySystem {
     }
 
     /// The checkpoint's part of the bodies.
-    pub fn saved(&self) -> (Vec<super::BodyState>, Vec<(u32, u32, Vec<(Vector, Vector)>)>) {
+    pub fn saved(&self) -> (Vec<super::BodyState>, Vec<super::BodyPairState>) {
         let bodies = (0..self.bodies.len())
             .map(|k| super::BodyState {
                 rigid: self.states[k],
@@ -403,23 +411,33 @@ impl BodySystem {
     }
 
     /// Continues from a checkpoint's bodies (the same scene's).
-    pub fn restore(
-        &mut self,
-        bodies: &[super::BodyState],
-        pairs: &[(u32, u32, Vec<(Vector, Vector)>)],
-    ) {
-        assert_eq!(bodies.len(), self.bodies.len(), "the checkpoint's bodies are the scene's");
+    pub fn restore(&mut self, bodies: &[super::BodyState], pairs: &[super::BodyPairState]) {
+        assert_eq!(
+            bodies.len(),
+            self.bodies.len(),
+            "the checkpoint's bodies are the scene's"
+        );
         for (k, saved) in bodies.iter().enumerate() {
             self.states[k] = saved.rigid;
             self.force[k] = saved.force;
             self.torque[k] = saved.torque;
             self.near[k].clone_from(&saved.near);
-            for (h, points) in self.boundary_points[k].iter_mut().zip(&saved.boundary_points) {
+            for (h, points) in self.boundary_points[k]
+                .iter_mut()
+                .zip(&saved.boundary_points)
+            {
                 h.points.clone_from(points);
             }
         }
         self.pair_points = (pairs.iter())
-            .map(|(a, b, points)| ((*a, *b), PointHistories { points: points.clone() }))
+            .map(|(a, b, points)| {
+                (
+                    (*a, *b),
+                    PointHistories {
+                        points: points.clone(),
+                    },
+                )
+            })
             .collect();
     }
 
@@ -437,5 +455,9 @@ impl BodySystem {
 
 /// The points of this step with their histories, for the next step's match.
 fn remember(touches: &[PointTouch], shears: &[Vector]) -> Vec<(Vector, Vector)> {
-    touches.iter().zip(shears).map(|(t, &u)| (t.local, u)).collect()
+    touches
+        .iter()
+        .zip(shears)
+        .map(|(t, &u)| (t.local, u))
+        .collect()
 }

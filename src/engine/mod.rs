@@ -58,8 +58,12 @@ pub struct EngineState {
     /// Each `[[body]]`'s state and histories, in the scene's order (empty: none).
     pub bodies: Vec<BodyState>,
     /// The contact-point histories of each pair of bodies in contact (lower index first).
-    pub body_pairs: Vec<(u32, u32, Vec<(Vector, Vector)>)>,
+    pub body_pairs: Vec<BodyPairState>,
 }
+
+/// A pair of bodies in contact (their indices, lower first) and its contact points (in the
+/// first body's shape frame) with their tangential histories, d0.
+pub type BodyPairState = (u32, u32, Vec<(Vector, Vector)>);
 
 /// A body's part of a checkpoint.
 #[derive(Debug, Clone, PartialEq)]

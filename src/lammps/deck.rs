@@ -67,6 +67,13 @@ fn lammps_computes(column: SeriesColumn) -> bool {
 /// Checks what LAMMPS can express and returns the warnings for what it approximates.
 fn check(scene: &Scene) -> Result<Vec<String>, ExportError> {
     let mut warnings = Vec::new();
+    if let Some(b) = scene.body.first() {
+        return Err(ExportError::Unsupported {
+            feature: format!("rigid body `{}`", b.name),
+            why: "the export does not yet write a body as a fix rigid/small clump".into(),
+            key: format!("body.{}", b.name),
+        });
+    }
     if scene.damping.air > 0.0 {
         return Err(ExportError::Unsupported {
             feature: "air (slip-velocity) damping".into(),

@@ -4,7 +4,7 @@
 
 use super::sink::{OutputPosition, Sink};
 use super::{write_atomically, OutputError, RunDirectory};
-use crate::engine::{BodyState, Engine, EngineState};
+use crate::engine::{BodyPairState, BodyState, Engine, EngineState};
 use rapier3d_f64::math::Vector;
 use std::path::{Path, PathBuf};
 
@@ -136,7 +136,7 @@ impl Encoder {
             self.vector(u);
         }
     }
-    fn bodies(&mut self, bodies: &[BodyState], pairs: &[(u32, u32, Vec<(Vector, Vector)>)]) {
+    fn bodies(&mut self, bodies: &[BodyState], pairs: &[BodyPairState]) {
         self.u64(BODIES_TAG);
         self.u64(bodies.len() as u64);
         for b in bodies {
@@ -203,17 +203,19 @@ impl Decoder<'_> {
     }
     fn points(&mut self) -> Result<Vec<(Vector, Vector)>, String> {
         let n = self.count(48)?;
-        (0..n).map(|_| Ok((self.vector()?, self.vector()?))).collect()
+        (0..n)
+            .map(|_| Ok((self.vector()?, self.vector()?)))
+            .collect()
     }
     /// The bodies' section, after its tag.
-    #[allow(clippy::type_complexity)]
-    fn bodies(&mut self) -> Result<(Vec<BodyState>, Vec<(u32, u32, Vec<(Vector, Vector)>)>), String> {
+    fn bodies(&mut self) -> Result<(Vec<BodyState>, Vec<BodyPairState>), String> {
         let n = self.count(8)?;
         let mut bodies = Vec::with_capacity(n);
         for _ in 0..n {
             let (position, velocity) = (self.vector()?, self.vector()?);
             let orientation = [self.f64()?, self.f64()?, self.f64()?, self.f64()?];
-            let (angular_momentum, force, torque) = (self.vector()?, self.vector()?, self.vector()?);
+            let (angular_momentum, force, torque) =
+                (self.vector()?, self.vector()?, self.vector()?);
             let near_count = self.count(32)?;
             let near = (0..near_count)
                 .map(|_| Ok((self.u64()? as u32, self.vector()?)))
@@ -378,9 +380,8 @@ pub fn read_checkpoint(path: &Path, particles: usize) -> Result<Checkpoint, Chec
         }
         // A scene with a sink: which of the packing's particles are still in it.
         let mut present = None;
-        let opens_bodies = |d: &Decoder| {
-            d.bytes.get(d.at..d.at + 8) == Some(&BODIES_TAG.to_le_bytes()[..])
-        };
+        let opens_bodies =
+            |d: &Decoder| d.bytes.get(d.at..d.at + 8) == Some(&BODIES_TAG.to_le_bytes()[..]);
         if d.at < body.len() && !opens_bodies(d) {
             let count = d.u64()? as usize;
             if count != n {

@@ -241,6 +241,42 @@ pub struct ExtraColumns {
     tracked: Vec<i64>,
     /// Whether particles leave (a `[sink]`): the count still in the scene gets a column.
     counts_particles: bool,
+    /// The `[[body]]` names, each with its [`BODY_QUANTITIES`].
+    bodies: Vec<String>,
+}
+
+/// What the series and `bodies_<time>.csv` give of each body, in order (lab frame: d0, d0/t0,
+/// the body-to-lab quaternion, 1/t0, and the degrees between its z axis and the lab's).
+pub const BODY_QUANTITIES: [&str; 14] = [
+    "x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "tilt",
+];
+
+/// Body `k`'s [`BODY_QUANTITIES`] in the engine's state.
+pub fn body_values(view: &crate::engine::BodiesView, k: usize) -> [f64; 14] {
+    let (body, s) = (&view.bodies[k], &view.states[k]);
+    let q = body.orientation(s);
+    let w = if body.fixed {
+        rapier3d_f64::math::Vector::ZERO
+    } else {
+        body.inertia.omega(&s.orientation, s.angular_momentum)
+    };
+    let (x, v) = (s.position, s.velocity);
+    [
+        x.x,
+        x.y,
+        x.z,
+        v.x,
+        v.y,
+        v.z,
+        q[0],
+        q[1],
+        q[2],
+        q[3],
+        w.x,
+        w.y,
+        w.z,
+        body.tilt(s),
+    ]
 }
 
 impl ExtraColumns {
@@ -254,6 +290,7 @@ impl ExtraColumns {
             },
             tracked: scene.run.track.clone(),
             counts_particles: scene.sink.is_some(),
+            bodies: scene.body.iter().map(|b| b.name.clone()).collect(),
         }
     }
 
@@ -263,12 +300,18 @@ impl ExtraColumns {
         species
             .chain(self.tracked.iter().map(|id| format!("z_{id}")))
             .chain(self.counts_particles.then(|| "particles".to_string()))
+            .chain(
+                self.bodies
+                    .iter()
+                    .flat_map(|name| BODY_QUANTITIES.map(|q| format!("body_{name}_{q}"))),
+            )
             .collect()
     }
 
     /// Their values for the particles `p`, d0 (empty for a species with no mass or a tracked
     /// particle that left the scene), and the particle count.
-    fn values(&self, p: &ParticleSet, tracked_index: &[Option<usize>]) -> Vec<Option<f64>> {
+    fn values(&self, engine: &dyn Engine, tracked_index: &[Option<usize>]) -> Vec<Option<f64>> {
+        let p = engine.particles();
         let mut mass = vec![0.0; self.species.len()];
         let mut moment = vec![0.0; self.species.len()];
         if !self.species.is_empty() {
@@ -283,6 +326,9 @@ impl ExtraColumns {
             .map(|(&m, &mz)| (m > 0.0).then(|| mz / m));
         com.chain((tracked_index.iter()).map(|&i| i.map(|i| p.position[i].z)))
             .chain(self.counts_particles.then_some(Some(p.len() as f64)))
+            .chain(engine.bodies().into_iter().flat_map(|view| {
+                (0..view.bodies.len()).flat_map(move |k| body_values(&view, k).map(Some))
+            }))
             .collect()
     }
 }
@@ -348,7 +394,7 @@ impl SeriesFormat {
             self.index_particles(engine.particles());
         }
         let record = series_record(engine, &self.large, self.unit);
-        let extra = self.extra.values(engine.particles(), &self.tracked_index);
+        let extra = self.extra.values(engine, &self.tracked_index);
         (record, extra)
     }
 

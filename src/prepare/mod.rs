@@ -742,6 +742,7 @@ pub fn prepare_packing(
 ) -> Result<SettledBed, PrepareError> {
     let (compact, params) = (how.compact, how.settle);
     scene.validate()?;
+    scene.refuse_bodies("bnp prepare")?;
     let estimate = PrepareEstimate::of(scene, compact.as_ref(), &params);
     crate::run::resources::check_memory(
         &format!("preparing {} particles", estimate.particles),

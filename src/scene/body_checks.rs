@@ -25,7 +25,14 @@ pub(super) fn validate_bodies(loaded: &LoadedScene) -> Result<(), SceneError> {
         let state = &body.initial;
         let pose = body.shape_pose(state);
         if let Some(problem) = outside(&set, &placed, state.position) {
-            return Err(invalid(k, "position", format!("its centre of mass {:.4?} is {problem}; move the body inside", state.position.to_array())));
+            return Err(invalid(
+                k,
+                "position",
+                format!(
+                    "its centre of mass {:.4?} is {problem}; move the body inside",
+                    state.position.to_array()
+                ),
+            ));
         }
         for b in &placed {
             let Some(collider) = BoundaryCollider::of(&set.boundaries[b.index].shape) else {
@@ -71,14 +78,25 @@ fn overlap_of_bodies(a: &Body, b: &Body, touches: &mut Vec<PointTouch>) {
 }
 
 /// Why `x` is outside the scene's boundaries (None: inside).
-fn outside(set: &BoundarySet, placed: &[PlacedBoundary], x: rapier3d_f64::math::Vector) -> Option<String> {
+fn outside(
+    set: &BoundarySet,
+    placed: &[PlacedBoundary],
+    x: rapier3d_f64::math::Vector,
+) -> Option<String> {
     if let Some(c) = set.container() {
         let base = c.base_z(0.0);
         if x.x.hypot(x.y) >= c.radius {
-            return Some(format!("outside the wall (r = {:.4}, container.diameter = {})", x.x.hypot(x.y), 2.0 * c.radius));
+            return Some(format!(
+                "outside the wall (r = {:.4}, container.diameter = {})",
+                x.x.hypot(x.y),
+                2.0 * c.radius
+            ));
         }
         if x.z <= base || x.z >= base + c.height {
-            return Some(format!("outside the container in z (base at {base}, container.height = {})", c.height));
+            return Some(format!(
+                "outside the container in z (base at {base}, container.height = {})",
+                c.height
+            ));
         }
         return None;
     }
