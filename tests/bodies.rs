@@ -487,3 +487,99 @@ fn a_bad_body_is_refused_naming_its_key() {
     let (_, warnings) = body_scene(&text).bodies().unwrap();
     assert!(warnings[0].contains("body.nut.orientation"), "{warnings:?}");
 }
+
+#[test]
+fn the_contact_records_of_a_body_add_up_to_the_force_on_it() {
+    let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
+    let mut scene = loaded.scene.clone();
+    scene.vibration = None;
+    scene.run.duration = 1.0;
+    let top = loaded
+        .particles
+        .iter()
+        .map(|p| p.position.z + p.radius)
+        .fold(0.0, f64::max);
+    // Sunk a little into the bed's top and pressed against the wall: sphere and boundary
+    // contacts at once.
+    // Its corner 0.01 d0 from the wall, moving into it.
+    scene.body.push(bnp::body::BodyParams {
+        velocity: [0.5, 0.0, -2.0],
+        axis_angle: Some([0.0, 0.0, 1.0, std::f64::consts::FRAC_PI_4]),
+        ..bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [4.7, 0.0, top + 1.05])
+    });
+    loaded = LoadedScene::from_parts(scene, std::mem::take(&mut loaded.particles)).unwrap();
+    let mut e = DemEngine::new(&loaded);
+    e.set_recording(bnp::engine::Recording::Full);
+    let id = bnp::engine::body_id(0);
+    // Steps with sphere contacts, and with boundary contacts.
+    let mut checked = (0, 0);
+    for _ in 0..3000 {
+        e.step().unwrap();
+        let records = e.contact_records().unwrap();
+        let on_body: Vector = (records.iter())
+            .map(|r| {
+                if r.i == id {
+                    r.force
+                } else if r.j == id {
+                    -r.force
+                } else {
+                    Vector::ZERO
+                }
+            })
+            .sum();
+        let view = e.bodies().unwrap();
+        let weight = Vector::new(0.0, 0.0, -view.bodies[0].inertia.mass);
+        let expected = view.force[0];
+        assert!((on_body + weight - expected).length() < 1e-9 * (1.0 + expected.length()));
+        let spheres = records
+            .iter()
+            .filter(|r| r.j == id && r.kind == bnp::ContactKind::Body)
+            .count();
+        let walls = records.iter().filter(|r| r.i == id).count();
+        checked.0 += usize::from(spheres > 0);
+        checked.1 += usize::from(walls > 0);
+    }
+    assert!(
+        checked.0 > 100 && checked.1 > 10,
+        "steps with sphere and with wall contacts: {checked:?}"
+    );
+}
+
+#[test]
+fn bnp_run_writes_each_body_s_snapshot_beside_the_particles() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("tumbling.toml");
+    std::fs::write(
+        &scene,
+        format!("name = \"tumbling\"\n[run]\ncycles = 1.0\nsnapshots = [0.5, 1.0]\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 0\n{}", tumbling()),
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    assert_cmd::Command::cargo_bin("bnp")
+        .unwrap()
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
+        .assert()
+        .success();
+    let text = std::fs::read_to_string(out.join("snapshots/bodies_1.000.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        lines[0],
+        "name,x,y,z,vx,vy,vz,qw,qx,qy,qz,wx,wy,wz,tilt,fx,fy,fz,tx,ty,tz"
+    );
+    assert_eq!(lines.len(), 3, "{text}");
+    // The last series row (cycle 1, the floor's sine being the scene's drive) is the same state.
+    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    let header: Vec<&str> = series.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = series.lines().last().unwrap().split(',').collect();
+    let rod_z = header.iter().position(|&h| h == "body_rod_z").unwrap();
+    let rod: Vec<&str> = lines[2].split(',').collect();
+    assert_eq!(rod[0], "rod");
+    let (a, b): (f64, f64) = (rod[3].parse().unwrap(), last[rod_z].parse().unwrap());
+    assert!((a - b).abs() < 1e-12, "{a} against {b}");
+}

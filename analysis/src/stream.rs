@@ -50,6 +50,10 @@ pub enum StreamKind {
     Wall = 2,
     /// A particle and a boundary of the scene's `[[boundary]]` list (j = -(index + 1)).
     Boundary = 3,
+    /// A rigid body (`[[body]]`, id -1,000,000 - its index) and a particle (i) or another
+    /// body (both ids a body's); a body's boundary contacts have its id as i and their
+    /// boundary's kind.
+    Body = 4,
 }
 
 /// One contact of a frame.
@@ -367,10 +371,11 @@ impl StreamReader {
                 1 => StreamKind::Base,
                 2 => StreamKind::Wall,
                 3 => StreamKind::Boundary,
+                4 => StreamKind::Body,
                 other => {
                     return Err(stream_error(
                         &self.path,
-                        format!("frame at byte {offset}: contact kind {other} (0 to 3 expected)"),
+                        format!("frame at byte {offset}: contact kind {other} (0 to 4 expected)"),
                     ))
                 }
             };

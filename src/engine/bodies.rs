@@ -9,10 +9,10 @@
 //! boundary and point order, then its body contacts in pair order.
 
 use super::guards::{Bounds, EngineError};
-use super::records::StepSummary;
-use super::world::ParticleSet;
+use super::records::{ContactKind, ContactRecord, StepSummary};
+use super::world::{ParticleSet, BASE_ID, WALL_ID};
 use crate::body::{Body, BoundaryCollider, PointHistories, PointTouch, RigidState};
-use crate::boundary::{BoundarySet, PlacedBoundary};
+use crate::boundary::{BoundaryRole, BoundarySet, PlacedBoundary};
 use crate::contact::law::{
     contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams,
 };
@@ -64,6 +64,9 @@ pub(super) struct BodySystem {
     pub shares: Vec<SphereShare>,
     /// Contacts of the last evaluation: sphere-body, body-boundary, body-body points.
     pub contacts: [usize; 3],
+    /// The last evaluation's contact records, when recording (sphere-body in body and
+    /// sphere order, then each body's boundary points, then the body pairs').
+    pub records: Vec<ContactRecord>,
 }
 
 impl BodySystem {
@@ -101,6 +104,7 @@ impl BodySystem {
             pair_points: BTreeMap::new(),
             shares: Vec::new(),
             contacts: [0; 3],
+            records: Vec::new(),
             bodies,
         })
     }
@@ -204,8 +208,9 @@ impl BodySystem {
         placed: &[PlacedBoundary],
         own_force: impl Fn(f64, Vector) -> Vector,
         history_dt: f64,
-        summary: &mut StepSummary,
+        (summary, recording): (&mut StepSummary, bool),
     ) {
+        self.records.clear();
         self.shares.clear();
         self.contacts = [0; 3];
         self.spring_energy = 0.0;
@@ -252,6 +257,19 @@ impl BodySystem {
                 };
                 let f = contact_force(&self.sphere_law[k], &kinematics, history_dt, shear);
                 let total = f.total();
+                if recording {
+                    self.records.push(ContactRecord {
+                        i: p.ids[i],
+                        j: body_id(k),
+                        kind: ContactKind::Body,
+                        point: x - (a - 0.5 * touch.overlap) * n,
+                        normal: n,
+                        overlap: touch.overlap,
+                        normal_force: f.normal_magnitude,
+                        tangential_force: f.tangential.length(),
+                        force: total,
+                    });
+                }
                 self.shares.push(SphereShare {
                     sphere: i as u32,
                     force: total,
@@ -290,7 +308,17 @@ impl BodySystem {
                         rolling: Vector::ZERO,
                     };
                     let law = &self.boundary_law[k][b.index];
-                    let total = contact_force(law, &kinematics, history_dt, shear).total();
+                    let f = contact_force(law, &kinematics, history_dt, shear);
+                    let total = f.total();
+                    if recording {
+                        let (kind, j) = match b.role {
+                            BoundaryRole::Base => (ContactKind::Base, BASE_ID),
+                            BoundaryRole::Wall => (ContactKind::Wall, WALL_ID),
+                            BoundaryRole::Listed => (ContactKind::Boundary, -(b.index as i64 + 1)),
+                        };
+                        self.records
+                            .push(point_record((body_id(k), j), kind, t, &f));
+                    }
                     self.spring_energy +=
                         normal_spring_energy(law, t.overlap, kinematics.hertz_length);
                     boundary_force += total;
@@ -305,7 +333,13 @@ impl BodySystem {
             self.torque[k] = torque;
             self.boundary_force[k] = boundary_force;
         }
-        self.body_pairs(&poses, &omegas, history_dt, summary, &mut touches);
+        self.body_pairs(
+            &poses,
+            &omegas,
+            history_dt,
+            (summary, recording),
+            &mut touches,
+        );
         // By sphere, then (stable) in body order.
         self.shares.sort_by_key(|s| s.sphere);
     }
@@ -316,7 +350,7 @@ impl BodySystem {
         poses: &[Pose],
         omegas: &[Vector],
         history_dt: f64,
-        summary: &mut StepSummary,
+        (summary, recording): (&mut StepSummary, bool),
         touches: &mut Vec<PointTouch>,
     ) {
         let n = self.bodies.len();
@@ -359,7 +393,13 @@ impl BodySystem {
                             - omegas[k2].cross(r2),
                         rolling: Vector::ZERO,
                     };
-                    let total = contact_force(&law, &kinematics, history_dt, shear).total();
+                    let f = contact_force(&law, &kinematics, history_dt, shear);
+                    let total = f.total();
+                    if recording {
+                        let ids = (body_id(k1), body_id(k2));
+                        self.records
+                            .push(point_record(ids, ContactKind::Body, t, &f));
+                    }
                     self.spring_energy +=
                         normal_spring_energy(&law, t.overlap, kinematics.hertz_length);
                     self.force[k1] += total;
@@ -450,6 +490,26 @@ impl BodySystem {
             torque: &self.torque,
             boundary_force: &self.boundary_force,
         }
+    }
+}
+
+/// The record of one contact point of body `i` with `j` (the force on the body).
+fn point_record(
+    (i, j): (i64, i64),
+    kind: ContactKind,
+    t: &PointTouch,
+    f: &crate::contact::law::ContactForce,
+) -> ContactRecord {
+    ContactRecord {
+        i,
+        j,
+        kind,
+        point: t.point,
+        normal: t.normal,
+        overlap: t.overlap,
+        normal_force: f.normal_magnitude,
+        tangential_force: f.tangential.length(),
+        force: f.total(),
     }
 }
 

@@ -895,7 +895,8 @@ impl DemEngine {
         if let Some(bodies) = self.bodies.as_mut() {
             let own_force = |mass, velocity| drag.own_force(mass, velocity);
             let p = &self.core.particles;
-            bodies.evaluate(p, &placed, own_force, history_dt, &mut summary);
+            let recording = self.core.recording == Recording::Full;
+            bodies.evaluate(p, &placed, own_force, history_dt, (&mut summary, recording));
         }
         let (pairs, walls) = self.force_pass(history_dt, kick, &drag, placed);
         if let (Some(bodies), Some(half)) = (self.bodies.as_mut(), kick) {
@@ -917,6 +918,10 @@ impl DemEngine {
             if k < pair_chunks && core.recording > Recording::Off {
                 self.spare_outputs.push(part);
             }
+        }
+        if let Some(bodies) = self.bodies.as_mut() {
+            // After the spheres' (pairs', then boundaries').
+            core.records.append(&mut bodies.records);
         }
         if core.recording == Recording::Off && !self.spare_outputs.is_empty() {
             self.spare_outputs = Vec::new();

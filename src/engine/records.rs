@@ -14,6 +14,10 @@ pub enum ContactKind {
     Base,
     /// A boundary of the scene's `[[boundary]]` list: the record's `j` is -(index + 1).
     Boundary,
+    /// A `[[body]]`: the record's `j` is the body's id, -1,000,000 - its index
+    /// ([`crate::engine::body_id`]); a body's own contacts have its id as `i` (with the kind
+    /// of what it touches: a boundary's, or `Body` for another body).
+    Body,
 }
 
 impl ContactKind {
@@ -25,6 +29,7 @@ impl ContactKind {
             ContactKind::Particle => "particle",
             ContactKind::Wall => "wall",
             ContactKind::Base => "base",
+            ContactKind::Body => "body",
             ContactKind::Boundary => usize::try_from(-j - 1)
                 .ok()
                 .and_then(|k| boundary_names.get(k))

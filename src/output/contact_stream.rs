@@ -51,6 +51,7 @@ pub fn frame_of(
                     ContactKind::Base => StreamKind::Base,
                     ContactKind::Wall => StreamKind::Wall,
                     ContactKind::Boundary => StreamKind::Boundary,
+                    ContactKind::Body => StreamKind::Body,
                 },
                 normal: v(r.normal),
                 overlap: r.overlap,

@@ -185,6 +185,11 @@ impl RunDirectory {
         self.snapshot_dir().join(format!("particles_{stem}.csv"))
     }
 
+    /// The `[[body]]`s' snapshot at `stem`.
+    pub fn bodies_csv(&self, stem: &str) -> PathBuf {
+        self.snapshot_dir().join(format!("bodies_{stem}.csv"))
+    }
+
     /// Contact snapshot at `stem`.
     pub fn contacts_csv(&self, stem: &str) -> PathBuf {
         self.snapshot_dir().join(format!("contacts_{stem}.csv"))

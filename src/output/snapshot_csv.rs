@@ -1,10 +1,10 @@
-//! Snapshots: `particles_<time>.csv` and `contacts_<time>.csv`, written atomically at the
-//! scene's snapshot times by [`SnapshotSink`].
+//! Snapshots: `particles_<time>.csv`, `contacts_<time>.csv` and, with `[[body]]`s,
+//! `bodies_<time>.csv`, written atomically at the scene's snapshot times by [`SnapshotSink`].
 
 use super::sink::OutputPosition;
 use super::sink::{Sink, SnapshotSchedule};
 use super::{write_atomically_with, OutputError, RunDirectory};
-use crate::engine::ParticleSet;
+use crate::engine::{BodiesView, ParticleSet};
 use crate::engine::{ContactRecord, Engine, Recording};
 use crate::scene::{LoadedScene, Scene};
 use std::path::Path;
@@ -85,6 +85,27 @@ pub fn write_contacts(
     })
 }
 
+/// Bodies' snapshot: name, then each body's [`super::series::BODY_QUANTITIES`] (x, y, z in
+/// d0, vx, vy, vz in d0/t0, the body-to-lab quaternion qw, qx, qy, qz, wx, wy, wz in 1/t0,
+/// tilt in degrees), then its force fx, fy, fz (m0 g) and torque tx, ty, tz (m0 g d0, about
+/// its centre of mass) at the last evaluation.
+pub fn write_bodies(path: &Path, bodies: &BodiesView) -> Result<(), OutputError> {
+    write_atomically_with(path, |text| {
+        let quantities = super::series::BODY_QUANTITIES.join(",");
+        writeln!(text, "name,{quantities},fx,fy,fz,tx,ty,tz")?;
+        for k in 0..bodies.bodies.len() {
+            write!(text, "{}", bodies.bodies[k].name)?;
+            let (f, t) = (bodies.force[k], bodies.torque[k]);
+            let values = super::series::body_values(bodies, k);
+            for v in values.iter().chain(&[f.x, f.y, f.z, t.x, t.y, t.z]) {
+                write!(text, ",{v:e}")?;
+            }
+            writeln!(text)?;
+        }
+        Ok(())
+    })
+}
+
 /// Writes the particle and contact CSV snapshots at the scene's snapshot times.
 pub struct SnapshotSink {
     dir: RunDirectory,
@@ -134,6 +155,9 @@ impl Sink for SnapshotSink {
             engine.contact_records().unwrap_or(&[]),
             &self.scene.boundary_names(),
         )?;
+        if let Some(bodies) = engine.bodies() {
+            write_bodies(&self.dir.bodies_csv(&stem), &bodies)?;
+        }
         self.schedule.advance();
         Ok(())
     }

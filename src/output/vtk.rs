@@ -94,11 +94,15 @@ pub fn write_contacts_vtp(
         .collect();
     let mut connectivity = Vec::with_capacity(2 * records.len());
     let (mut fn_values, mut ft_values, mut kinds) = (Vec::new(), Vec::new(), Vec::new());
-    for r in records {
+    // A body's own contacts (its id as i) are not drawn: the body is no point of the file.
+    let records: Vec<&ContactRecord> = (records.iter())
+        .filter(|r| r.i > crate::engine::body_id(0))
+        .collect();
+    for r in &records {
         let i = index.of(r.i) as u64;
         let j = match r.kind {
             ContactKind::Particle => index.of(r.j) as u64,
-            ContactKind::Wall | ContactKind::Base | ContactKind::Boundary => {
+            ContactKind::Wall | ContactKind::Base | ContactKind::Boundary | ContactKind::Body => {
                 points.extend([r.point.x, r.point.y, r.point.z]);
                 (points.len() / 3 - 1) as u64
             }
@@ -111,6 +115,7 @@ pub fn write_contacts_vtp(
             ContactKind::Wall => 1.0,
             ContactKind::Base => 2.0,
             ContactKind::Boundary => 3.0,
+            ContactKind::Body => 4.0,
         });
     }
     let piece = PolyDataPiece {

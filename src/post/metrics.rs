@@ -356,7 +356,23 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
         ),
     })?;
     // A still scene's series counts its time in t0 in the cycle column: it has no cycles.
-    let still = crate::scene::read_scene(&dir.scene_path(), &[]).is_ok_and(|s| !s.counts_cycles());
+    let scene = crate::scene::read_scene(&dir.scene_path(), &[]).ok();
+    let still = scene.as_ref().is_some_and(|s| !s.counts_cycles());
+    // With one species, the intruder whose rise is measured is the first `[[body]]`.
+    let intruder = scene
+        .as_ref()
+        .and_then(|s| s.body.first())
+        .map(|b| b.name.clone());
+    let mut intruder_note = None;
+    if let (None, Some(name)) = (columns.large_z, &intruder) {
+        let z = series.named(&format!("body_{name}_z"));
+        if z.len() == columns.t.len() && z.iter().all(|v| v.is_finite()) {
+            columns.large_z = Some(z);
+            intruder_note = Some(format!(
+                "rise_cycle, rise_rate, final_height_above_com, first_arrival: of body `{name}` (the scene's first [[body]], column body_{name}_z)"
+            ));
+        }
+    }
     let no_cycles = vec![f64::NAN; columns.t.len()];
     if still {
         columns.cycle = &no_cycles;
@@ -369,6 +385,7 @@ pub fn metrics_of_run(dir: &RunDirectory, fraction: f64) -> Result<RunMetrics, O
             "bed_height: the small spheres' centre of mass starts below the base (base_z): the bed does not rest on it".into(),
         );
     }
+    metrics.notes.extend(intruder_note);
     if columns.large_z.is_none() {
         metrics.notes.push(
             "rise_cycle, rise_rate, final_height_above_com, first_arrival: the scene has one species (no large sphere to rise)".into(),

@@ -144,10 +144,19 @@ pub fn lattice_bed_with(
         rest.shuffle(&mut rng);
     }
     let bodies: Vec<(Vector, f64)> = particles.iter().map(|p| (p.position, p.radius)).collect();
+    // The scene's `[[body]]`s where they start (held there while the bed settles).
+    let (rigid, _) = scene.bodies()?;
+    let rigid: Vec<_> = (rigid.into_iter())
+        .map(|b| {
+            let pose = b.shape_pose(&b.initial);
+            (b, pose)
+        })
+        .collect();
     let sites = Sites {
         region: &region,
         boundaries: &boundaries,
         bodies: &bodies,
+        rigid: &rigid,
     };
     // The paper's loose lattice first; the compact one only when the loose one cannot hold
     // the counts (the same jitter, so a bed that fits loose is as it always was).
@@ -191,6 +200,8 @@ struct Sites<'a> {
     boundaries: &'a [PlacedBoundary],
     /// The `[[place]]` bodies and the lone large sphere: centre and radius, d0.
     bodies: &'a [(Vector, f64)],
+    /// The scene's `[[body]]`s and their shapes' poses.
+    rigid: &'a [(crate::body::Body, parry3d_f64::math::Pose)],
 }
 
 /// A particle placed on a site: species, centre, radius, velocity.
@@ -230,6 +241,8 @@ impl Sites<'_> {
                     .bodies
                     .iter()
                     .all(|&(c, r)| (site - c).length() >= r + clearance)
+                && (self.rigid.iter())
+                    .all(|(body, pose)| body.touch_sphere(pose, site, clearance).is_none())
         };
         let n = (self.region.half_width / spacing).ceil() as i64 + 1;
         // Sites clear for the lattice species, with whether one is taken (or blocked for good
@@ -530,7 +543,7 @@ pub fn settle(
     particles: Vec<PackedParticle>,
     params: SettleParams,
 ) -> Result<SettledBed, SettleError> {
-    let mut still = scene.clone();
+    let mut still = held_bodies(scene);
     still.vibration = None;
     // Nothing leaves while the bed settles (its orifice is shut).
     still.sink = None;
@@ -548,6 +561,16 @@ pub fn settle(
     Ok(settled(&loaded, &engine, 0.0))
 }
 
+/// The scene with its `[[body]]`s fixed where they start: the bed settles around them, as
+/// around the `[[place]]` bodies.
+fn held_bodies(scene: &Scene) -> Scene {
+    let mut held = scene.clone();
+    for b in &mut held.body {
+        b.fixed = true;
+    }
+    held
+}
+
 /// The paper's preparation: the large sphere (a species of count 1, on the axis) held to the
 /// base, high-frequency vibration until the bed height is steady, then the vibration off and
 /// the large sphere released while the bed relaxes.
@@ -558,7 +581,7 @@ pub fn compact_and_settle(
     params: SettleParams,
     progress: &mut dyn FnMut(&PrepareProgress),
 ) -> Result<SettledBed, SettleError> {
-    let mut shaken = scene.clone();
+    let mut shaken = held_bodies(scene);
     shaken.sink = None;
     shaken.vibration = Some(crate::scene::VibrationParams {
         amplitude: compact.amplitude,
@@ -742,7 +765,6 @@ pub fn prepare_packing(
 ) -> Result<SettledBed, PrepareError> {
     let (compact, params) = (how.compact, how.settle);
     scene.validate()?;
-    scene.refuse_bodies("bnp prepare")?;
     let estimate = PrepareEstimate::of(scene, compact.as_ref(), &params);
     crate::run::resources::check_memory(
         &format!("preparing {} particles", estimate.particles),

@@ -278,8 +278,9 @@ pub fn run_scene_with<'a>(
         if sim.steps() % PROGRESS_EVERY == 0 {
             observer.progress(&progress(&sim, &sinks));
         }
-        if sim.engine().particles().is_empty() {
-            // A sink took the last particle: nothing is left to step or to average.
+        if sim.engine().particles().is_empty() && !sim.engine().removed().is_empty() {
+            // A sink took the last particle: nothing is left to step or to average (a scene
+            // of bodies alone has no particle to begin with).
             observer.warn(&format!(
                 "the sink has removed every particle by t = {:.4} t0: the run ends there (removed.csv lists them all)",
                 sim.time()
