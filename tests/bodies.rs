@@ -583,3 +583,48 @@ fn bnp_run_writes_each_body_s_snapshot_beside_the_particles() {
     let (a, b): (f64, f64) = (rod[3].parse().unwrap(), last[rod_z].parse().unwrap());
     assert!((a - b).abs() < 1e-12, "{a} against {b}");
 }
+
+#[test]
+fn prepare_settles_a_bed_around_a_held_body_that_then_validates() {
+    // 300 small spheres in an 8 d0 box, a rod lying across its floor's middle.
+    let text = "[run]\nduration = 1\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 300\n[[boundary]]\nname = \"bin\"\nshape = \"box\"\ncenter = [0, 0, 20]\nsize = [8, 8, 40]\n[[body]]\nname = \"rod\"\nshape = \"cylinder\"\nradius = 0.6\nlength = 6.0\ndensity = 13.54\nposition = [0, 0, 0.601]\naxis_angle = [0, 1, 0, 1.5707963267948966]\n";
+    let scene = Scene::from_toml_str(text, Path::new("rod_bed.toml")).unwrap();
+    let lattice = bnp::prepare::lattice_bed(&scene, 1).unwrap();
+    let (bodies, _) = scene.bodies().unwrap();
+    let rod = &bodies[0];
+    let pose = rod.shape_pose(&rod.initial);
+    assert!(
+        lattice
+            .iter()
+            .all(|p| rod.touch_sphere(&pose, p.position, p.radius).is_none()),
+        "no lattice site overlaps the body"
+    );
+    let bed = bnp::prepare::settle(
+        &scene,
+        lattice,
+        bnp::prepare::SettleParams {
+            kinetic_energy_per_particle: 1e-4,
+            max_time: 10.0,
+        },
+    )
+    .unwrap();
+    // The spheres settled around the held rod, some resting on it.
+    let resting = bed
+        .particles
+        .iter()
+        .filter(|p| {
+            rod.touch_sphere(&pose, p.position, p.radius * 1.01)
+                .is_some()
+        })
+        .count();
+    assert!(resting > 10, "{resting} spheres touch the rod");
+    let loaded = LoadedScene::from_parts(scene, bed.particles)
+        .expect("the prepared bed validates with its body");
+    let mut e = DemEngine::new(&loaded);
+    for _ in 0..200 {
+        e.step().unwrap();
+    }
+    // Released, it stays where it was held: the bed was settled on it.
+    let moved = (e.bodies().unwrap().states[0].position - rod.initial.position).length();
+    assert!(moved < 1e-2, "moved {moved}");
+}
