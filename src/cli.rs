@@ -451,6 +451,22 @@ pub enum BenchCommand {
     /// A triangle-mesh tube against the analytic cylinder on the half-depth bed: alternating
     /// timed pairs and their median ratio.
     Mesh(BenchMeshArgs),
+    /// What rigid bodies cost among the paper's 7601 spheres: one cube for the large sphere,
+    /// and 100 more hulls of 100 triangles, against the plain bed (one thread).
+    Bodies(BenchBodiesArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchBodiesArgs {
+    /// The bed (its large sphere becomes the cube).
+    #[arg(default_value = "scenes/bnp_7601.toml")]
+    pub scene: PathBuf,
+    /// Steps per timed run.
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub steps: u64,
+    /// Rounds of the three runs.
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
 }
 
 #[derive(Debug, Args)]

@@ -79,6 +79,15 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             which: BenchCommand::InRun(args),
         } => bench_in_run(args),
         Command::Bench {
+            which: BenchCommand::Bodies(args),
+        } => {
+            let report =
+                bnp::bench::bodies::bench_bodies(&args.scene, args.steps, args.rounds.max(1))
+                    .map_err(anyhow::Error::msg)?;
+            println!("{report}");
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench {
             which: BenchCommand::View(args),
         } => bench_view(args),
         Command::Bench {

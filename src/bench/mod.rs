@@ -4,6 +4,7 @@
 //! LAMMPS lives with the rest of the LAMMPS bridge, in [`crate::lammps`].
 
 pub mod analysis;
+pub mod bodies;
 pub mod dem;
 pub mod in_run;
 pub mod mesh;

@@ -237,7 +237,15 @@ impl BodySystem {
             for (i, shear) in &mut self.near[k] {
                 let i = *i as usize;
                 let (x, a) = (p.position[i], p.radius[i]);
-                let Some(touch) = body.touch_sphere(&poses[k], x, a) else {
+                // Beyond the body's bounding sphere: apart, with no projection to compute.
+                let reach = body.reach + a;
+                let far = (x - s.position).length_squared() > reach * reach;
+                let touch = if far {
+                    None
+                } else {
+                    body.touch_sphere(&poses[k], x, a)
+                };
+                let Some(touch) = touch else {
                     *shear = Vector::ZERO;
                     continue;
                 };
@@ -294,6 +302,14 @@ impl BodySystem {
                 let Some(collider) = &self.colliders[b.index] else {
                     continue;
                 };
+                // A boundary the body's bounding sphere does not reach has no contact with
+                // it (a centre past it stops the run first).
+                let mut within_reach = false;
+                b.touches_of_chunk(&[s.position], &[body.reach], |_, _| within_reach = true);
+                if !within_reach {
+                    self.boundary_points[k][b.index].points.clear();
+                    continue;
+                }
                 let pose = collider.placed(b);
                 body.touch_shape(&poses[k], &*collider.shape, &pose, &mut touches);
                 let histories = &mut self.boundary_points[k][b.index];
