@@ -566,6 +566,10 @@ fn bnp_run_writes_each_body_s_snapshot_beside_the_particles() {
         ])
         .assert()
         .success();
+    // ParaView's files of the bodies' surfaces, listed in their collection.
+    let pvd = std::fs::read_to_string(out.join("snapshots/bodies.pvd")).unwrap();
+    assert!(pvd.contains("bodies_1.000.vtp"), "{pvd}");
+    assert!(out.join("snapshots/bodies_1.000.vtp").is_file());
     let text = std::fs::read_to_string(out.join("snapshots/bodies_1.000.csv")).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
@@ -627,4 +631,43 @@ fn prepare_settles_a_bed_around_a_held_body_that_then_validates() {
     // Released, it stays where it was held: the bed was settled on it.
     let moved = (e.bodies().unwrap().states[0].position - rod.initial.position).length();
     assert!(moved < 1e-2, "moved {moved}");
+}
+
+#[test]
+fn each_shape_s_drawn_surface_lies_on_the_body_at_its_pose() {
+    use bnp::body::{BodyParams, BodyShapeKind as S};
+    let shapes = [
+        (S::Ball, Some(0.7), None, None),
+        (S::Cuboid, None, None, Some([1.0, 2.0, 0.5])),
+        (S::Cylinder, Some(0.5), Some(2.0), None),
+        (S::Cone, Some(0.5), Some(2.0), None),
+        (S::Capsule, Some(0.3), Some(1.5), None),
+    ];
+    for (shape, radius, length, size) in shapes {
+        let params = BodyParams {
+            name: "b".into(),
+            shape,
+            radius,
+            length,
+            size,
+            density: Some(1.0),
+            position: [1.0, -2.0, 3.0],
+            axis_angle: Some([1.0, 2.0, 0.5, 0.7]),
+            ..Default::default()
+        };
+        let (body, _) = params.checked(Path::new(".")).unwrap();
+        let surface = body.surface(&body.initial);
+        assert!(surface.triangles.len() >= 12, "{shape:?}");
+        let pose = body.shape_pose(&body.initial);
+        for &v in &surface.vertices {
+            let local = pose.inverse_transform_point(v);
+            let on = body.shape.project_local_point(local, false).point;
+            assert!(
+                (on - local).length() < 1e-9,
+                "{shape:?}: {v:?} is off the surface"
+            );
+        }
+        // The centre of mass is where the scene put it.
+        assert!((body.initial.position - Vector::new(1.0, -2.0, 3.0)).length() < 1e-12);
+    }
 }

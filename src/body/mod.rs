@@ -149,6 +149,37 @@ impl Body {
         z.z.clamp(-1.0, 1.0).acos().to_degrees()
     }
 
+    /// Its surface as triangles in the lab at state `s` (curved shapes 32 segments around):
+    /// what VTK files and the view draw.
+    pub fn surface(&self, s: &RigidState) -> crate::boundary::Surface {
+        let shape = &*self.shape;
+        let (vertices, triangles) = if let Some(b) = shape.as_ball() {
+            b.to_trimesh(16, 32)
+        } else if let Some(c) = shape.as_cuboid() {
+            c.to_trimesh()
+        } else if let Some(c) = shape.as_cylinder() {
+            c.to_trimesh(32)
+        } else if let Some(c) = shape.as_cone() {
+            c.to_trimesh(32)
+        } else if let Some(c) = shape.as_capsule() {
+            c.to_trimesh(16, 16)
+        } else if let Some(c) = shape.as_convex_polyhedron() {
+            c.to_trimesh()
+        } else if let Some(m) = shape.as_trimesh() {
+            (m.vertices().to_vec(), m.indices().to_vec())
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        let pose = self.shape_pose(s);
+        crate::boundary::Surface {
+            vertices: vertices
+                .into_iter()
+                .map(|v| pose.transform_point(v))
+                .collect(),
+            triangles,
+        }
+    }
+
     /// Its bounding box at state `s`.
     pub fn aabb(&self, s: &RigidState) -> Aabb {
         self.shape.compute_aabb(&self.shape_pose(s))

@@ -142,6 +142,11 @@ pub fn write_contacts_vtp(
 /// The boundaries' `surfaces` (in the scene's order) as triangles, each with its boundary's
 /// index as cell data (`boundary`).
 pub fn write_boundaries_vtp(path: &Path, surfaces: &[Surface]) -> Result<(), OutputError> {
+    write_surfaces_vtp(path, surfaces, "boundary")
+}
+
+/// `surfaces` as triangles, each with its surface's index as the cell data `label`.
+fn write_surfaces_vtp(path: &Path, surfaces: &[Surface], label: &str) -> Result<(), OutputError> {
     let (mut points, mut connectivity, mut index) = (Vec::new(), Vec::new(), Vec::new());
     for (k, surface) in surfaces.iter().enumerate() {
         let first = (points.len() / 3) as u64;
@@ -163,10 +168,10 @@ pub fn write_boundaries_vtp(path: &Path, surfaces: &[Surface]) -> Result<(), Out
         strips: None,
         data: Attributes {
             point: vec![],
-            cell: vec![scalars("boundary", index)],
+            cell: vec![scalars(label, index)],
         },
     };
-    export(path, "bnp boundaries", piece)
+    export(path, &format!("bnp {label} surfaces"), piece)
 }
 
 /// A ParaView collection listing `(time, file name)` entries, rewritten atomically.
@@ -231,9 +236,21 @@ impl Sink for VtkSink {
             &self.dir.vtp("boundaries", &stem),
             &set.surfaces_at(engine.time(), &self.extents),
         )?;
+        // Each body's surface at its pose, the body's index as cell data (`body`).
+        if let Some(view) = engine.bodies() {
+            let surfaces: Vec<Surface> = (0..view.bodies.len())
+                .map(|k| view.bodies[k].surface(&view.states[k]))
+                .collect();
+            write_surfaces_vtp(&self.dir.vtp("bodies", &stem), &surfaces, "body")?;
+        }
         self.schedule.advance();
         let written = self.schedule.written();
-        for kind in ["particles", "contacts", "boundaries"] {
+        let kinds: &[&str] = if engine.bodies().is_some() {
+            &["particles", "contacts", "boundaries", "bodies"]
+        } else {
+            &["particles", "contacts", "boundaries"]
+        };
+        for &kind in kinds {
             let entries: Vec<(f64, String)> = written
                 .iter()
                 .map(|(t, s)| (*t, format!("{kind}_{s}.vtp")))
