@@ -671,3 +671,62 @@ fn each_shape_s_drawn_surface_lies_on_the_body_at_its_pose() {
         assert!((body.initial.position - Vector::new(1.0, -2.0, 3.0)).length() < 1e-12);
     }
 }
+
+#[test]
+fn the_analysis_counts_a_body_as_a_node_of_the_force_networks_from_memory_and_from_files() {
+    let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
+    let mut scene = loaded.scene.clone();
+    scene.vibration = None;
+    let top = loaded
+        .particles
+        .iter()
+        .map(|p| p.position.z + p.radius)
+        .fold(0.0, f64::max);
+    scene.body.push(bnp::body::BodyParams::cuboid(
+        "cube",
+        [2.0, 2.0, 2.0],
+        2.0,
+        [0.0, 0.0, top + 1.01],
+    ));
+    loaded = LoadedScene::from_parts(scene, std::mem::take(&mut loaded.particles)).unwrap();
+    let mut e = DemEngine::new(&loaded);
+    // It falls onto the bed and comes to rest there.
+    while e.time() < 5.0 {
+        e.step().unwrap();
+    }
+    e.set_recording(bnp::engine::Recording::Full);
+    e.step().unwrap();
+    let records = e.contact_records().unwrap();
+    let pushing = records
+        .iter()
+        .filter(|r| r.kind == bnp::ContactKind::Body && r.normal_force > 0.0)
+        .count();
+    assert!(
+        pushing >= 1,
+        "the cube rests on the bed: {pushing} contacts"
+    );
+    let memory = bnp::output::analysis_snapshot(e.particles(), records);
+    let analysis = bnp::analysis::report::analyze(&memory, &Default::default());
+    let bodies = analysis.bodies.expect("the body is a node");
+    assert_eq!(bodies.coordination, vec![pushing]);
+    assert_eq!(
+        bodies.largest_bodies, 1,
+        "the cube rests on the bed's largest network"
+    );
+    // The snapshot files read back to the same networks.
+    let dir = tempfile::tempdir().unwrap();
+    let (pp, cp) = (
+        dir.path().join("particles_1.csv"),
+        dir.path().join("contacts_1.csv"),
+    );
+    bnp::output::write_particles(&pp, &loaded.scene, e.particles()).unwrap();
+    bnp::output::write_contacts(&cp, records, &[]).unwrap();
+    let read = bnp::analysis::read::read_bnp(&pp, &cp).unwrap();
+    let again = bnp::analysis::report::analyze(&read, &Default::default())
+        .bodies
+        .unwrap();
+    assert_eq!(
+        (again.coordination, again.count, again.largest_particles),
+        (bodies.coordination, bodies.count, bodies.largest_particles)
+    );
+}

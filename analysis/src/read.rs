@@ -111,6 +111,18 @@ pub fn read_bnp(particles_path: &Path, contacts_path: &Path) -> Result<Snapshot,
         &["overlap"],
     )?;
     for (line, row) in rows {
+        if row[2] == "body" {
+            // j is a rigid body's id; i a particle's, or another body's.
+            let (i, j) = (
+                parse_id(contacts_path, line, "i", &row[0])?,
+                parse_id(contacts_path, line, "j", &row[1])?,
+            );
+            let normal_force = parse_number(contacts_path, line, "fn", &row[6])?;
+            if normal_force > 0.0 {
+                snapshot.add_body_contact(j, (index.get(&i).copied(), i), normal_force);
+            }
+            continue;
+        }
         if row[2] != "particle" {
             continue;
         }

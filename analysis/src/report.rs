@@ -62,6 +62,60 @@ pub struct NetworkSummary {
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// The force networks with the rigid bodies as nodes too, counted apart from the particles.
+pub struct BodyNetworks {
+    /// Bodies in the snapshot.
+    pub bodies: usize,
+    /// Pushing contacts of each body (with particles and other bodies), in order.
+    pub coordination: Vec<usize>,
+    /// Each body's share of the force its contacts carry: their summed F_n, m0 g.
+    pub normal_force: Vec<f64>,
+    /// Number of networks of the graph of particles and bodies.
+    pub count: usize,
+    /// Particles in the largest of them.
+    pub largest_particles: usize,
+    /// Bodies in the largest of them.
+    pub largest_bodies: usize,
+}
+
+/// The networks of the particles and the bodies together (bodies numbered after the
+/// particles).
+fn body_networks(snapshot: &Snapshot, particle_edges: &[(usize, usize)]) -> Option<BodyNetworks> {
+    if snapshot.bodies.is_empty() {
+        return None;
+    }
+    let n = snapshot.particles.len();
+    let b = snapshot.bodies.len();
+    let mut edges = particle_edges.to_vec();
+    let mut coordination = vec![0; b];
+    let mut normal_force = vec![0.0; b];
+    for c in &snapshot.body_contacts {
+        let other = match (c.particle, c.other_body) {
+            (Some(p), _) => p,
+            (None, Some(o)) => {
+                coordination[o] += 1;
+                normal_force[o] += c.normal_force;
+                n + o
+            }
+            (None, None) => continue,
+        };
+        coordination[c.body] += 1;
+        normal_force[c.body] += c.normal_force;
+        edges.push((n + c.body, other));
+    }
+    let networks = components(n + b, &edges);
+    let in_largest = |k: usize| networks.labels[k] == 0;
+    Some(BodyNetworks {
+        bodies: b,
+        coordination,
+        normal_force,
+        count: networks.count,
+        largest_particles: (0..n).filter(|&k| in_largest(k)).count(),
+        largest_bodies: (n..n + b).filter(|&k| in_largest(k)).count(),
+    })
+}
+
+#[derive(Debug, Clone, Serialize)]
 /// A force PDF and its fits (Section III C).
 pub struct PdfSummary {
     /// Bin centres, F_n over its mean.
@@ -145,6 +199,9 @@ pub struct Analysis {
     pub mst: MstSummary,
     /// Largest distance between two particles of the largest network, d0.
     pub length_scale: f64,
+    /// The rigid bodies as nodes of the force networks (None: the snapshot has none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bodies: Option<BodyNetworks>,
     /// Wall time of each part.
     pub timings: Timings,
 }
@@ -232,7 +289,9 @@ pub fn analyze(snapshot: &Snapshot, params: &AnalysisParams) -> Analysis {
     let length_scale = largest_extent(&centres, &largest_members);
     timings.length_scale = clock.elapsed().as_secs_f64();
 
+    let bodies = body_networks(snapshot, &edges);
     Analysis {
+        bodies,
         particles: n,
         contacts: edges.len(),
         coordination: snapshot.coordination(),
@@ -329,5 +388,49 @@ impl Analysis {
             t.networks, t.pdf, t.correlation, t.mst, t.length_scale
         );
         s
+    }
+}
+
+#[cfg(test)]
+mod body_tests {
+    use super::*;
+    use crate::snapshot::{Contact, Particle};
+
+    /// Two pairs of particles, apart, joined only through a body: with the body as a node
+    /// they are one network of 4 particles and the body.
+    #[test]
+    fn a_body_joins_the_networks_it_touches_and_is_counted_apart() {
+        let particle = |id, x| Particle {
+            id,
+            radius: 0.5,
+            position: [x, 0.0, 0.0],
+        };
+        let contact = |i, j| Contact {
+            i,
+            j,
+            normal_force: 1.0,
+            point: [0.0; 3],
+        };
+        let mut snapshot = Snapshot {
+            particles: vec![
+                particle(1, 0.0),
+                particle(2, 1.0),
+                particle(3, 5.0),
+                particle(4, 6.0),
+            ],
+            contacts: vec![contact(0, 1), contact(2, 3)],
+            ..Snapshot::default()
+        };
+        let plain = body_networks(&snapshot, &[(0, 1), (2, 3)]);
+        assert!(plain.is_none());
+        snapshot.add_body_contact(-1_000_000, (Some(1), 2), 2.0);
+        snapshot.add_body_contact(-1_000_000, (Some(2), 3), 3.0);
+        let with = body_networks(&snapshot, &[(0, 1), (2, 3)]).unwrap();
+        assert_eq!((with.bodies, with.count), (1, 1));
+        assert_eq!((with.largest_particles, with.largest_bodies), (4, 1));
+        assert_eq!((with.coordination[0], with.normal_force[0]), (2, 5.0));
+        // The particles' own statistics do not see the body.
+        let analysis = analyze(&snapshot, &AnalysisParams::default());
+        assert_eq!((analysis.networks.count, analysis.contacts), (2, 2));
     }
 }

@@ -26,6 +26,21 @@ pub struct Contact {
     pub point: [f64; 3],
 }
 
+/// A pushing contact of a rigid body (a DEM code's clump or shaped grain) with a particle
+/// or another body: the body is a node of the force networks, counted apart from the
+/// particles (it is in none of the particle-based statistics: PDF, correlation, MST).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyContact {
+    /// Index of the body in [`Snapshot::bodies`].
+    pub body: usize,
+    /// The particle it touches (index in [`Snapshot::particles`]), or None for another body.
+    pub particle: Option<usize>,
+    /// The other body, for a body-body contact.
+    pub other_body: Option<usize>,
+    /// Normal force, m0 g (positive = compressive).
+    pub normal_force: f64,
+}
+
 /// Particles and their contacts at one instant.
 #[derive(Debug, Clone, Default)]
 pub struct Snapshot {
@@ -33,6 +48,10 @@ pub struct Snapshot {
     pub particles: Vec<Particle>,
     /// Particle-particle contacts with overlap > 0 and normal force > 0.
     pub contacts: Vec<Contact>,
+    /// The ids of the rigid bodies among the particles (empty: none).
+    pub bodies: Vec<i64>,
+    /// Their pushing contacts.
+    pub body_contacts: Vec<BodyContact>,
 }
 
 /// Errors reading or analysing a snapshot; each names the file, line and column.
@@ -78,6 +97,31 @@ pub(crate) fn distance_sq(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 impl Snapshot {
+    /// Adds a pushing contact of body `body_id` with `other`: a particle's index, or (None)
+    /// the body `other_id`. A body is numbered the first time a contact names it.
+    pub fn add_body_contact(
+        &mut self,
+        body_id: i64,
+        (other, other_id): (Option<usize>, i64),
+        normal_force: f64,
+    ) {
+        let mut index_of = |id: i64| match self.bodies.iter().position(|&b| b == id) {
+            Some(k) => k,
+            None => {
+                self.bodies.push(id);
+                self.bodies.len() - 1
+            }
+        };
+        let body = index_of(body_id);
+        let other_body = other.is_none().then(|| index_of(other_id));
+        self.body_contacts.push(BodyContact {
+            body,
+            particle: other,
+            other_body,
+            normal_force,
+        });
+    }
+
     /// Builds the contact list from candidate pairs with a force: keeps pairs whose spheres
     /// overlap (recovered from geometry) and whose normal force is positive. The contact point
     /// is the middle of the overlap on the line of centres.

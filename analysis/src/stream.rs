@@ -419,21 +419,30 @@ impl Frame {
                 ))
             })
         };
-        let mut contacts = Vec::new();
+        let mut snapshot = Snapshot {
+            particles: self.particles.clone(),
+            ..Snapshot::default()
+        };
         for c in &self.contacts {
-            if c.kind == StreamKind::Particle && c.normal_force > 0.0 && c.overlap > 0.0 {
-                contacts.push(Contact {
+            if c.normal_force <= 0.0 || c.overlap <= 0.0 {
+                continue;
+            }
+            match c.kind {
+                StreamKind::Particle => snapshot.contacts.push(Contact {
                     i: lookup(c.i)?,
                     j: lookup(c.j)?,
                     normal_force: c.normal_force,
                     point: c.point,
-                });
+                }),
+                // j is the body; i a particle or another body.
+                StreamKind::Body => {
+                    let other = index.get(&c.i).copied();
+                    snapshot.add_body_contact(c.j, (other, c.i), c.normal_force);
+                }
+                _ => {}
             }
         }
-        Ok(Snapshot {
-            particles: self.particles.clone(),
-            contacts,
-        })
+        Ok(snapshot)
     }
 }
 

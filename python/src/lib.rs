@@ -764,6 +764,7 @@ fn analyze_arrays(
             })
             .collect(),
         contacts,
+        ..Default::default()
     };
     let params = bnp::analysis::report::AnalysisParams {
         passes,

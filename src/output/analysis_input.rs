@@ -21,7 +21,7 @@ pub fn analysis_snapshot(particles: &ParticleSet, records: &[ContactRecord]) -> 
                 point: [r.point.x, r.point.y, r.point.z],
             }),
     );
-    Snapshot {
+    let mut snapshot = Snapshot {
         particles: (0..particles.len())
             .map(|i| {
                 let x = particles.position[i];
@@ -33,5 +33,15 @@ pub fn analysis_snapshot(particles: &ParticleSet, records: &[ContactRecord]) -> 
             })
             .collect(),
         contacts,
+        ..Snapshot::default()
+    };
+    // A body's pushing contacts (j the body; i a particle, or another body): the body is a
+    // node of the networks.
+    for r in records {
+        if r.kind == ContactKind::Body && r.normal_force > 0.0 {
+            let other = index.get(r.i);
+            snapshot.add_body_contact(r.j, (other, r.i), r.normal_force);
+        }
     }
+    snapshot
 }
