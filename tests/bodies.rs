@@ -730,3 +730,43 @@ fn the_analysis_counts_a_body_as_a_node_of_the_force_networks_from_memory_and_fr
         (bodies.coordination, bodies.count, bodies.largest_particles)
     );
 }
+
+#[test]
+fn a_body_too_stiff_for_the_step_or_pierced_by_a_sphere_is_caught_naming_it() {
+    let floor = "[[boundary]]\nname = \"floor\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n";
+    // A stiff body's contacts last less than the default step can resolve.
+    let stiff = body_scene(&format!("{floor}[[body]]\nname = \"nut\"\nshape = \"ball\"\nradius = 0.5\ndensity = 1.0\nposition = [0, 0, 2]\nkn = 1e9\n"));
+    let mut fixed_dt = stiff.clone();
+    fixed_dt.run.dt = Some(1e-4);
+    let error = LoadedScene::from_parts(fixed_dt, Vec::new())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("run.dt") && error.contains("body.nut"),
+        "{error}"
+    );
+    // Without a dt the default follows the stiffest contact.
+    let loaded = LoadedScene::from_parts(stiff, Vec::new()).unwrap();
+    assert!(loaded.dt() < 1e-5, "{}", loaded.dt());
+    // A sphere shot into a fixed body goes past the overlap guard: the run stops naming the
+    // body's id.
+    let mut scene = body_scene(&format!("{floor}[[body]]\nname = \"wall\"\nshape = \"cuboid\"\nsize = [1, 4, 4]\ndensity = 1.0\nposition = [0, 0, 3]\nfixed = true\n"));
+    scene.species[0].count = 1;
+    scene.gravity.g = 0.0;
+    let sphere = particle(
+        7,
+        "small",
+        0.5,
+        Vector::new(-2.0, 0.0, 3.0),
+        Vector::new(400.0, 0.0, 0.0),
+    );
+    let mut e = DemEngine::new(&LoadedScene::from_parts(scene, vec![sphere]).unwrap());
+    let error = (0..20_000)
+        .find_map(|_| e.step().err())
+        .expect("the guard stops the run");
+    let text = error.to_string();
+    assert!(
+        text.contains("7-") && text.contains(&bnp::engine::body_id(0).to_string()),
+        "{text}"
+    );
+}

@@ -51,6 +51,28 @@ impl Scene {
                 }
             }
         }
+        // A body's contacts with its own law: with each species (their reduced mass), and
+        // with each boundary (its mass).
+        let (bodies, _) = self.bodies().unwrap_or_default();
+        let particle_law = self.particle_law();
+        for b in &bodies {
+            let mb = b.inertia.mass;
+            let law = b.law.applied_to(&particle_law);
+            for s in &self.species {
+                let ms = lightest(s);
+                let tc = contact_time(law.kn, law.gamma_n, ms * mb / (ms + mb));
+                if tc < best.0 {
+                    best = (tc, format!("{}-body.{}", s.name, b.name));
+                }
+            }
+            for (name, wall) in self.wall_laws() {
+                let law = b.law.applied_to(&wall);
+                let tc = contact_time(law.kn, law.gamma_n, mb);
+                if tc < best.0 {
+                    best = (tc, format!("body.{}-{name}", b.name));
+                }
+            }
+        }
         let (tc_min, pair) = best;
         match self.run.mode {
             Mode::Dem => self.dem_limits(tc_min, pair),
@@ -68,6 +90,12 @@ impl Scene {
             .iter()
             .flat_map(|(_, w)| [w.gamma_n, w.gamma_t])
             .chain([c.gamma_n, c.gamma_t])
+            .chain(
+                self.body
+                    .iter()
+                    .flat_map(|b| [b.gamma_n, b.gamma_t])
+                    .flatten(),
+            )
             .fold(0.0, f64::max);
         let contact_limit = tc_min / 5.0;
         let damping_limit = 1.0 / gamma_max;
