@@ -904,3 +904,100 @@ fn a_discharge_is_watched_live_and_replayed_in_a_real_browser() {
     }
     assert!(page.errors.is_empty(), "console errors: {:?}", page.errors);
 }
+
+/// Issue 32: rigid bodies in the view. Two bodies tumbling on a shaken floor: every frame holds
+/// each body's pose, `bnp render` draws them, and the replay in a real browser places each
+/// body's mesh where the frame puts it.
+#[test]
+fn bodies_are_in_the_frames_the_pictures_and_the_page() {
+    let _one_at_a_time = common::multi_threaded();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("tumbling.toml");
+    std::fs::write(
+        &scene,
+        "name = \"tumbling\"\n[run]\ncycles = 1.0\nsnapshots = []\nframes_every = 0.1\n[damping]\nbackground = 0.1\n\
+         [[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 0\n\
+         [[boundary]]\nname = \"floor\"\nshape = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n\
+         [boundary.motion]\nkind = \"sine\"\nfrequency = 0.5\namplitude = 0.5\n\
+         [[boundary]]\nname = \"bin\"\nshape = \"box\"\ncenter = [0, 0, 5]\nsize = [8, 8, 12]\n\
+         [[body]]\nname = \"cube\"\nshape = \"cuboid\"\nsize = [1.0, 1.0, 1.0]\ndensity = 2.0\nposition = [0, 0, 0.6]\nomega = [0, 0, 3.0]\n\
+         [[body]]\nname = \"rod\"\nshape = \"capsule\"\nradius = 0.3\nlength = 2.0\ndensity = 2.0\nposition = [2.0, 0, 0.9]\naxis_angle = [1, 1, 0, 1.2]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    let ran = Command::new(env!("CARGO_BIN_EXE_bnp"))
+        .args(["run", path_arg(&scene), "--out", path_arg(&out), "--quiet"])
+        .status()
+        .unwrap();
+    assert!(ran.success());
+    let mut file = FrameFile::open(&out).unwrap();
+    let last = file.len() - 1;
+    let frame = file.frame(last).unwrap();
+    assert_eq!(frame.bodies.len(), 2);
+    // The last frame is the run's end: the series' last row places the bodies the same.
+    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    let header: Vec<&str> = series.lines().next().unwrap().split(',').collect();
+    let row: Vec<f64> = (series.lines().last().unwrap().split(','))
+        .map(|v| v.parse().unwrap_or(f64::NAN))
+        .collect();
+    for (k, name) in ["cube", "rod"].iter().enumerate() {
+        for (c, axis) in ["x", "y", "z"].iter().enumerate() {
+            let column = header
+                .iter()
+                .position(|h| *h == format!("body_{name}_{axis}"))
+                .unwrap();
+            assert!(
+                (frame.bodies[k][c] as f64 - row[column]).abs() < 1e-4,
+                "{name} {axis}"
+            );
+        }
+    }
+    // The picture shows the bodies' colour.
+    let picture = dir.path().join("pictures");
+    let rendered = Command::new(env!("CARGO_BIN_EXE_bnp"))
+        .args([
+            "render",
+            path_arg(&out),
+            "--out",
+            path_arg(&picture),
+            "--view",
+            "side",
+        ])
+        .status()
+        .unwrap();
+    assert!(rendered.success());
+    let png = std::fs::read_dir(&picture)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let image = tiny_skia::Pixmap::load_png(&png).unwrap();
+    let orange = image
+        .pixels()
+        .iter()
+        .filter(|p| p.red() > p.green() + 40 && p.green() > p.blue() + 20)
+        .count();
+    assert!(orange > 200, "{orange} pixels of the bodies' colour");
+    // The page places each body's mesh at its pose.
+    let served = Served::start(&["view", path_arg(&out), "--port", "0"]);
+    let mut page = browser::Browser::open(&served.url);
+    page.wait_for("window.bnpView !== undefined && window.bnpView.ready === true");
+    assert_eq!(page.eval("window.bnpView.bodyCount"), serde_json::json!(2));
+    page.eval(&format!(
+        "(() => {{ const s = document.getElementById('slider'); s.value = '{last}'; \
+         s.dispatchEvent(new Event('input')); }})()"
+    ));
+    page.wait_for(&format!("window.bnpView.lastFrame.step === {}", frame.step));
+    let placed = page.eval("window.bnpView.bodyPositions");
+    for k in 0..2 {
+        for c in 0..3 {
+            let shown = placed[k][c].as_f64().unwrap();
+            assert!(
+                (shown - frame.bodies[k][c] as f64).abs() < 1e-5,
+                "body {k}: {placed}"
+            );
+        }
+    }
+    assert!(page.errors.is_empty(), "console errors: {:?}", page.errors);
+}

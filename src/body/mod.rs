@@ -150,8 +150,21 @@ impl Body {
     }
 
     /// Its surface as triangles in the lab at state `s` (curved shapes 32 segments around):
-    /// what VTK files and the view draw.
+    /// what VTK files draw.
     pub fn surface(&self, s: &RigidState) -> crate::boundary::Surface {
+        let local = self.local_surface();
+        let pose = self.shape_pose(s);
+        crate::boundary::Surface {
+            vertices: (local.vertices.into_iter())
+                .map(|v| pose.transform_point(v))
+                .collect(),
+            triangles: local.triangles,
+        }
+    }
+
+    /// Its surface in its shape's own frame (placed by [`Body::shape_pose`]): what the view
+    /// draws once and moves every frame.
+    pub fn local_surface(&self) -> crate::boundary::Surface {
         let shape = &*self.shape;
         let (vertices, triangles) = if let Some(b) = shape.as_ball() {
             b.to_trimesh(16, 32)
@@ -170,12 +183,8 @@ impl Body {
         } else {
             (Vec::new(), Vec::new())
         };
-        let pose = self.shape_pose(s);
         crate::boundary::Surface {
-            vertices: vertices
-                .into_iter()
-                .map(|v| pose.transform_point(v))
-                .collect(),
+            vertices,
             triangles,
         }
     }

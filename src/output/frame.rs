@@ -10,8 +10,10 @@
 //! chains (i u32, j u32, F_n f32 in m0 g, i and j indices into this frame's arrays): the
 //! particle pairs pushing with more than the mean F_n of the step; then, when flag bit 1 is
 //! set (a `[sink]` took some of the run's particles), n particle indices u32 into the
-//! meta's arrays (the run's particles at t = 0), in the frame's order. 64 bytes of header, so
-//! the arrays start 4-byte aligned.
+//! meta's arrays (the run's particles at t = 0), in the frame's order; then, with
+//! `[[body]]`s (their count in the flags' upper 16 bits), each body's shape pose: x, y, z (d0)
+//! and the unit quaternion w, x, y, z, f32, placing the meta's body mesh. 64 bytes of header,
+//! so the arrays start 4-byte aligned.
 
 use crate::engine::Engine;
 use crate::engine::ParticleSet;
@@ -26,6 +28,8 @@ pub const FRAME_HEADER_BYTES: usize = 64;
 pub const FLAG_PAUSED: u32 = 1;
 /// Flag bit: the frame holds some of the run's particles, their meta indices at its end.
 pub const FLAG_SUBSET: u32 = 2;
+/// The flags' bits that hold the bodies' count.
+const BODY_COUNT_SHIFT: u32 = 16;
 
 /// What a view needs of a run besides its frames, sent once (the live stream's first message,
 /// `frames.json` of the frame file).
@@ -73,6 +77,9 @@ pub struct ViewMeta {
     /// boundaries' bottom).
     #[serde(default)]
     pub view_bottom: f64,
+    /// Each `[[body]]`'s surface in its shape's frame (the frames give its pose).
+    #[serde(default)]
+    pub bodies: Vec<BoundaryMesh>,
 }
 
 /// One boundary's surface for the views.
@@ -158,8 +165,27 @@ impl ViewMeta {
             g: scene.gravity.g,
             vibrating: scene.vibration.is_some(),
             boundaries,
+            bodies: body_meshes(scene),
         }
     }
+}
+
+/// The scene's bodies' surfaces in their shapes' frames.
+fn body_meshes(scene: &Scene) -> Vec<BoundaryMesh> {
+    let (bodies, _) = scene.bodies().unwrap_or_default();
+    (bodies.iter())
+        .map(|b| {
+            let surface = b.local_surface();
+            BoundaryMesh {
+                name: b.name.clone(),
+                positions: (surface.vertices.iter())
+                    .flat_map(|v| [v.x as f32, v.y as f32, v.z as f32])
+                    .collect(),
+                triangles: surface.triangles.iter().flatten().copied().collect(),
+                moves_with_base: false,
+            }
+        })
+        .collect()
 }
 
 /// Live figures a frame carries besides the state (zero in the frame file).
@@ -197,6 +223,8 @@ pub struct ViewFrame {
     /// Each particle's index into the meta's arrays, when a sink has taken some (None: the
     /// frame holds every particle of the run, in the meta's order).
     pub indices: Option<Vec<u32>>,
+    /// Each body's shape pose: x, y, z (d0), then the quaternion w, x, y, z.
+    pub bodies: Vec<[f32; 7]>,
 }
 
 impl ViewFrame {
@@ -244,8 +272,18 @@ pub fn encode_frame(engine: &dyn Engine, clock: FrameClock, run_ids: &[i64], out
     out.extend_from_slice(&FRAME_MAGIC);
     out.extend_from_slice(&(n as u32).to_le_bytes());
     out.extend_from_slice(&(strong().count() as u32).to_le_bytes());
-    let flags =
-        if clock.paused { FLAG_PAUSED } else { 0 } | if subset.is_some() { FLAG_SUBSET } else { 0 };
+    let poses: Vec<[f32; 7]> = engine.bodies().map_or_else(Vec::new, |view| {
+        (0..view.bodies.len())
+            .map(|k| {
+                let pose = view.bodies[k].shape_pose(&view.states[k]);
+                let (x, q) = (pose.translation, pose.rotation);
+                [x.x, x.y, x.z, q.w, q.x, q.y, q.z].map(|v| v as f32)
+            })
+            .collect()
+    });
+    let flags = if clock.paused { FLAG_PAUSED } else { 0 }
+        | if subset.is_some() { FLAG_SUBSET } else { 0 }
+        | (poses.len() as u32) << BODY_COUNT_SHIFT;
     out.extend_from_slice(&flags.to_le_bytes());
     out.extend_from_slice(&engine.steps().to_le_bytes());
     for v in [t, scene_time, engine.container().base_z(t)] {
@@ -276,6 +314,9 @@ pub fn encode_frame(engine: &dyn Engine, clock: FrameClock, run_ids: &[i64], out
     for k in subset.iter().flatten() {
         out.extend_from_slice(&k.to_le_bytes());
     }
+    for v in poses.iter().flatten() {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
 }
 
 /// 1 / the scene's time unit, from the first drive's frequency (1 without vibration).
@@ -300,7 +341,8 @@ pub fn frame_length(bytes: &[u8]) -> Option<usize> {
     } else {
         0
     };
-    Some(FRAME_HEADER_BYTES + n * 16 + m * 12 + indices)
+    let bodies = (u32_at(12) >> BODY_COUNT_SHIFT) as usize;
+    Some(FRAME_HEADER_BYTES + n * 16 + m * 12 + indices + 28 * bodies)
 }
 
 /// Decodes one frame, refusing a wrong magic or a short buffer.
@@ -320,6 +362,9 @@ pub fn decode_frame(bytes: &[u8]) -> Result<ViewFrame, String> {
     let speeds_at = positions_at + 12 * n;
     let chains_at = speeds_at + 4 * n;
     let indices_at = chains_at + 12 * m;
+    let subset = u32_at(12) & FLAG_SUBSET != 0;
+    let bodies_at = indices_at + if subset { 4 * n } else { 0 };
+    let bodies = (u32_at(12) >> BODY_COUNT_SHIFT) as usize;
     Ok(ViewFrame {
         step: u64::from_le_bytes(bytes[16..24].try_into().expect("8 bytes")),
         t: f64_at(24),
@@ -344,7 +389,9 @@ pub fn decode_frame(bytes: &[u8]) -> Result<ViewFrame, String> {
                 (u32_at(at), u32_at(at + 4), f32_at(at + 8))
             })
             .collect(),
-        indices: (u32_at(12) & FLAG_SUBSET != 0)
-            .then(|| (0..n).map(|k| u32_at(indices_at + 4 * k)).collect()),
+        indices: subset.then(|| (0..n).map(|k| u32_at(indices_at + 4 * k)).collect()),
+        bodies: (0..bodies)
+            .map(|k| std::array::from_fn(|c| f32_at(bodies_at + 28 * k + 4 * c)))
+            .collect(),
     })
 }

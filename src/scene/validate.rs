@@ -504,9 +504,6 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
     if run.mode == Mode::Impulse {
         scene.refuse_bodies("run.mode = \"impulse\" (rapier's solver)")?;
     }
-    if run.frames_every.is_some() {
-        scene.refuse_bodies("the view's frame file (run.frames_every)")?;
-    }
     if let Some(dt) = run.dt {
         positive("run.dt", dt)?;
     }

@@ -61,9 +61,6 @@ pub fn run_with_live_view(
     observer: &mut dyn crate::run::RunObserver,
     on_url: impl FnOnce(&ViewServer),
 ) -> Result<(crate::run::RunSummary, ViewServer), crate::run::RunError> {
-    (loaded.scene)
-        .refuse_bodies("the live view")
-        .map_err(|e| crate::run::RunError::Request(e.to_string()))?;
     let particles = crate::engine::ParticleSet::from_scene(loaded);
     let (hub, controls) = live_hub(&loaded.scene, &particles);
     let server =

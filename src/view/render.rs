@@ -215,12 +215,21 @@ pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions)
             (a.min(d), b.max(d))
         });
     draw_container(&mut pixmap, meta, frame, &camera);
+    // The bodies' triangles go in among the spheres, far to near.
+    let triangles = body_triangles(meta, frame, &camera);
+    let mut next_triangle = triangles.iter().peekable();
     for &(k, depth) in &order {
+        while let Some(t) = next_triangle.next_if(|t| t.depth >= depth) {
+            draw_triangle(&mut pixmap, t);
+        }
         let (x, y, _) = camera.project(frame.positions[k]);
         let r = meta.radius[frame.meta_index(k)] * camera.scale;
         let light = 1.0 - 0.55 * (depth - near) / (far - near).max(1e-6);
         let base = PALETTE[meta.species[frame.meta_index(k)] as usize % PALETTE.len()];
         draw_sphere(&mut pixmap, x, y, r, base, light);
+    }
+    for t in next_triangle {
+        draw_triangle(&mut pixmap, t);
     }
     if options.chains {
         draw_chains(&mut pixmap, frame, &camera, &visible);
@@ -240,6 +249,77 @@ pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions)
     draw_text(&mut pixmap, &caption, 8.0, CAPTION - 8.0, 18.0);
     pixmap
 }
+
+/// One triangle of a body's surface on the picture.
+struct Triangle {
+    corners: [(f32, f32); 3],
+    depth: f32,
+    /// Lambert shading, 0-1.
+    light: f32,
+}
+
+/// The bodies' surfaces at the frame's poses as projected triangles, far to near.
+fn body_triangles(meta: &ViewMeta, frame: &ViewFrame, camera: &Camera) -> Vec<Triangle> {
+    let sun = {
+        let s = [-1.0f32, -2.0, 3.0];
+        let l = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+        s.map(|c| c / l)
+    };
+    let mut triangles = Vec::new();
+    for (mesh, pose) in meta.bodies.iter().zip(&frame.bodies) {
+        let q = rapier3d_f64::math::Rotation::from_xyzw(
+            pose[4] as f64,
+            pose[5] as f64,
+            pose[6] as f64,
+            pose[3] as f64,
+        );
+        let shift = rapier3d_f64::math::Vector::new(pose[0] as f64, pose[1] as f64, pose[2] as f64);
+        let world: Vec<rapier3d_f64::math::Vector> = (mesh.positions.chunks(3))
+            .map(|v| {
+                q * rapier3d_f64::math::Vector::new(v[0] as f64, v[1] as f64, v[2] as f64) + shift
+            })
+            .collect();
+        for t in mesh.triangles.chunks(3) {
+            let [a, b, c] = [0, 1, 2].map(|k| world[t[k] as usize]);
+            let normal = (b - a).cross(c - a).normalize_or_zero();
+            let lit =
+                (normal.x as f32 * sun[0] + normal.y as f32 * sun[1] + normal.z as f32 * sun[2])
+                    .abs();
+            let projected = [a, b, c].map(|v| camera.project([v.x as f32, v.y as f32, v.z as f32]));
+            triangles.push(Triangle {
+                corners: projected.map(|(x, y, _)| (x, y)),
+                depth: projected.iter().map(|p| p.2).sum::<f32>() / 3.0,
+                light: 0.45 + 0.55 * lit,
+            });
+        }
+    }
+    triangles.sort_by(|a, b| b.depth.total_cmp(&a.depth));
+    triangles
+}
+
+/// A body's triangle, flat shaded.
+fn draw_triangle(pixmap: &mut Pixmap, t: &Triangle) {
+    let mut path = PathBuilder::new();
+    path.move_to(t.corners[0].0, t.corners[0].1);
+    path.line_to(t.corners[1].0, t.corners[1].1);
+    path.line_to(t.corners[2].0, t.corners[2].1);
+    path.close();
+    let Some(path) = path.finish() else {
+        return;
+    };
+    let mut paint = solid(0, 0, 0, 255);
+    paint.set_color(shade(BODY_COLOUR, t.light));
+    pixmap.fill_path(
+        &path,
+        &paint,
+        FillRule::Winding,
+        Transform::identity(),
+        None,
+    );
+}
+
+/// The bodies' colour (the page's).
+const BODY_COLOUR: [u8; 3] = [200, 120, 60];
 
 /// An anti-aliased paint of one colour.
 fn solid(r: u8, g: u8, b: u8, a: u8) -> Paint<'static> {

@@ -34,6 +34,8 @@ function decodeFrame(buffer) {
     count: n,
     // A sink took some of the run's particles: each one's index into the meta's arrays.
     indices: (flags & 2) !== 0 ? new Uint32Array(buffer, at + 12 * m, n) : null,
+    // Each rigid body's shape pose: x, y, z, then the quaternion w, x, y, z.
+    bodies: new Float32Array(buffer, at + 12 * m + ((flags & 2) !== 0 ? 4 * n : 0), 7 * (flags >>> 16)),
   };
 }
 
@@ -106,6 +108,20 @@ if (meta.boundaries.length > 0) {
   scene.add(moving);
 }
 
+// Rigid bodies (`[[body]]`): each a mesh of its surface in its own frame, placed by its pose
+// every frame; never cut away.
+const bodyMaterial = new THREE.MeshLambertMaterial({ color: 0xc8783c, side: THREE.DoubleSide });
+const bodyMeshes = (meta.bodies ?? []).map((b) => {
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(b.positions), 3));
+  geometry.setIndex(b.triangles);
+  geometry.computeVertexNormals();
+  const mesh = new THREE.Mesh(geometry, bodyMaterial);
+  scene.add(mesh);
+  return mesh;
+});
+state.bodyCount = bodyMeshes.length;
+
 // Spheres: one instanced mesh per species; the large species is never cut away.
 const n = meta.radius.length;
 const sphereGeometry = new THREE.SphereGeometry(1, n > 3000 ? 10 : 16, n > 3000 ? 7 : 12);
@@ -176,6 +192,13 @@ const quaternion = new THREE.Quaternion(), up = new THREE.Vector3(0, 1, 0), dire
 const frameSlot = new Int32Array(n);
 function draw(frame) {
   const by = $('colour-by').value;
+  bodyMeshes.forEach((mesh, k) => {
+    const b = frame.bodies.subarray(7 * k, 7 * k + 7);
+    if (b.length < 7) return;
+    mesh.position.set(b[0], b[1], b[2]);
+    mesh.quaternion.set(b[4], b[5], b[6], b[3]);
+  });
+  if (bodyMeshes.length > 0) state.bodyPositions = bodyMeshes.map((mesh) => mesh.position.toArray());
   const vmax = speedScale();
   if (frame.indices) {
     frameSlot.fill(-1);
