@@ -770,3 +770,24 @@ fn a_body_too_stiff_for_the_step_or_pierced_by_a_sphere_is_caught_naming_it() {
         "{text}"
     );
 }
+
+#[test]
+fn recording_end_of_step_forces_leaves_the_bodies_motion_bitwise_alone() {
+    let mut plain =
+        DemEngine::new(&LoadedScene::from_parts(body_scene(&tumbling()), Vec::new()).unwrap());
+    let mut scene = body_scene(&tumbling());
+    scene.run.contact_forces = bnp::scene::ContactForces::EndOfStep;
+    let mut recorded = DemEngine::new(&LoadedScene::from_parts(scene, Vec::new()).unwrap());
+    recorded.set_recording(bnp::engine::Recording::Full);
+    let mut contacts = 0;
+    for _ in 0..20_000 {
+        plain.step().unwrap();
+        recorded.step().unwrap();
+        contacts += recorded.contact_records().unwrap().len();
+    }
+    assert!(contacts > 100, "{contacts} records");
+    assert_eq!(
+        plain.bodies().unwrap().states,
+        recorded.bodies().unwrap().states
+    );
+}

@@ -36,6 +36,7 @@ pub(super) struct SphereShare {
 }
 
 /// The bodies, their state, the last forces on them and every contact history.
+#[derive(Clone)]
 pub(super) struct BodySystem {
     pub bodies: Vec<Body>,
     pub states: Vec<RigidState>,

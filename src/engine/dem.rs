@@ -1332,7 +1332,10 @@ impl DemEngine {
             self.base_force_z.clone(),
             self.core.summary,
         );
+        // The bodies' histories too: the end-of-step evaluation re-projects them.
+        let bodies = self.bodies.clone();
         self.compute_forces(0.0, None);
+        self.bodies = bodies;
         (
             self.force,
             self.torque,
