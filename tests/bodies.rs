@@ -566,6 +566,9 @@ fn bnp_run_writes_each_body_s_snapshot_beside_the_particles() {
         ])
         .assert()
         .success();
+    // The run's plots show each body's height and tilt.
+    let svg = std::fs::read_to_string(out.join("plots/bodies.svg")).unwrap();
+    assert!(svg.contains("tilt") && svg.contains("rod") && svg.contains("cube"));
     // ParaView's files of the bodies' surfaces, listed in their collection.
     let pvd = std::fs::read_to_string(out.join("snapshots/bodies.pvd")).unwrap();
     assert!(pvd.contains("bodies_1.000.vtp"), "{pvd}");

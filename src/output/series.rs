@@ -572,6 +572,16 @@ impl SeriesTable {
         self.named(column.name())
     }
 
+    /// The `[[body]]` names of the table's `body_<name>_tilt` columns, sorted.
+    pub fn body_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = (self.columns.keys())
+            .filter_map(|c| c.strip_prefix("body_")?.strip_suffix("_tilt"))
+            .map(str::to_string)
+            .collect();
+        names.sort();
+        names
+    }
+
     /// The values of the column called `name` (any table read this way, e.g. `analysis.csv`);
     /// empty when there is none.
     pub fn named(&self, name: &str) -> &[f64] {

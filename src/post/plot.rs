@@ -305,8 +305,29 @@ pub fn plot_runs(
         window,
     );
     let cycle_title = format!("{unit} {from} to {}", from + 1.0);
+    let mut written = Vec::new();
+    if runs.iter().any(|r| !r.body_names().is_empty()) {
+        written.push(save(
+            &out.join("bodies.svg"),
+            (900, 900),
+            &[
+                (
+                    "rigid bodies: height of the centre of mass above the base",
+                    x_label,
+                    "z - base_z / d0",
+                    body_curves(runs, "z"),
+                ),
+                (
+                    "rigid bodies: tilt (their z axis from the vertical)",
+                    x_label,
+                    "tilt / degrees",
+                    body_curves(runs, "tilt"),
+                ),
+            ],
+        )?);
+    }
     let rise_title = format!("{large} and {others} (Figs. 3, 7, 8)");
-    Ok(vec![
+    let mut figures = vec![
         save(
             &out.join("rise.svg"),
             (900, 560),
@@ -351,7 +372,47 @@ pub fn plot_runs(
                 ),
             ],
         )?,
-    ])
+    ];
+    figures.append(&mut written);
+    Ok(figures)
+}
+
+/// Each run's bodies' `quantity` (`z`: above the base; `tilt`) against the cycle column, a
+/// colour per run and body.
+fn body_curves(runs: &[SeriesTable], quantity: &str) -> Vec<Curve> {
+    let mut curves = Vec::new();
+    for run in runs {
+        for name in run.body_names() {
+            let x = run.column(SeriesColumn::Cycle);
+            let y = run.named(&format!("body_{name}_{quantity}"));
+            let base = run.column(SeriesColumn::BaseZ);
+            let points = (0..x.len().min(y.len()))
+                .map(|k| {
+                    (
+                        x[k],
+                        if quantity == "z" {
+                            y[k] - base[k]
+                        } else {
+                            y[k]
+                        },
+                    )
+                })
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+                .collect();
+            let k = curves.len();
+            curves.push(Curve {
+                points,
+                label: if runs.len() == 1 {
+                    name
+                } else {
+                    format!("{} {name}", run.label)
+                },
+                colour: COLOURS[k % COLOURS.len()],
+                dashed: false,
+            });
+        }
+    }
+    curves
 }
 
 /// Contacts a PDF fit must have been made of to be drawn in `networks.svg`.
