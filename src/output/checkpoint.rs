@@ -105,7 +105,8 @@ impl Checkpointer {
     }
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
+/// The FNV-1a hash of `bytes`: the checkpoint's checksum, and a short name of a long one.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| {
         (h ^ b as u64).wrapping_mul(0x100000001b3)
     })

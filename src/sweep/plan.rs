@@ -266,7 +266,7 @@ impl Sweep {
                 name.push_str(&format!("_seed{seed}"));
                 cases.push(Case {
                     index,
-                    name,
+                    name: bounded(name),
                     values: values.clone(),
                     seed,
                     packing: packings.as_ref().map(|p| p[s].clone()),
@@ -370,8 +370,22 @@ impl Sweep {
                 name.push_str(&name_part(short, value));
             }
         }
-        name
+        bounded(name)
     }
+}
+
+/// Longest case or packing name kept whole: the name is a directory and a file name (with
+/// `.toml` or `.csv` after it) of at most 255 bytes.
+const NAME_LIMIT: usize = 200;
+
+/// `name`, or past [`NAME_LIMIT`] (a sweep over a list of points) its first 180 characters
+/// and a hash of the whole (FNV-1a), so it stays one per case and fits a file name.
+fn bounded(name: String) -> String {
+    if name.len() <= NAME_LIMIT {
+        return name;
+    }
+    let hash = crate::output::checkpoint::fnv1a(name.as_bytes());
+    format!("{}~{hash:016x}", &name[..180])
 }
 
 /// The combinations of the swept values: every one with every other (`zip` false), or the
@@ -411,4 +425,22 @@ fn combine(
             .collect();
     }
     Ok(combinations)
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::bounded;
+
+    /// A case named by a list of points would pass the 255 bytes of a file name: it is cut
+    /// with a hash of the whole, one per case; a short name is kept as it is.
+    #[test]
+    fn a_long_case_name_is_cut_with_its_hash_and_a_short_one_kept() {
+        let short = "0004_shape=cuboid_seed2".to_string();
+        assert_eq!(bounded(short.clone()), short);
+        let long = |k: usize| format!("0012_points={}_seed{k}", "-0.5774".repeat(60));
+        let (a, b) = (bounded(long(1)), bounded(long(2)));
+        assert!(a.len() <= 200 && b.len() <= 200 && a != b, "{a}\n{b}");
+        assert_eq!(a, bounded(long(1)), "the same case, the same name");
+        assert!(a.starts_with("0012_points="));
+    }
 }
