@@ -254,6 +254,7 @@ pub fn render_frame(meta: &ViewMeta, frame: &ViewFrame, options: &RenderOptions)
 struct Triangle {
     corners: [(f32, f32); 3],
     depth: f32,
+    colour: [u8; 3],
     /// Lambert shading, 0-1.
     light: f32,
 }
@@ -266,7 +267,7 @@ fn body_triangles(meta: &ViewMeta, frame: &ViewFrame, camera: &Camera) -> Vec<Tr
         s.map(|c| c / l)
     };
     let mut triangles = Vec::new();
-    for (mesh, pose) in meta.bodies.iter().zip(&frame.bodies) {
+    for (k, (mesh, pose)) in meta.bodies.iter().zip(&frame.bodies).enumerate() {
         let q = rapier3d_f64::math::Rotation::from_xyzw(
             pose[4] as f64,
             pose[5] as f64,
@@ -289,6 +290,7 @@ fn body_triangles(meta: &ViewMeta, frame: &ViewFrame, camera: &Camera) -> Vec<Tr
             triangles.push(Triangle {
                 corners: projected.map(|(x, y, _)| (x, y)),
                 depth: projected.iter().map(|p| p.2).sum::<f32>() / 3.0,
+                colour: BODY_COLOURS[k % BODY_COLOURS.len()],
                 light: 0.45 + 0.55 * lit,
             });
         }
@@ -308,7 +310,7 @@ fn draw_triangle(pixmap: &mut Pixmap, t: &Triangle) {
         return;
     };
     let mut paint = solid(0, 0, 0, 255);
-    paint.set_color(shade(BODY_COLOUR, t.light));
+    paint.set_color(shade(t.colour, t.light));
     pixmap.fill_path(
         &path,
         &paint,
@@ -318,8 +320,14 @@ fn draw_triangle(pixmap: &mut Pixmap, t: &Triangle) {
     );
 }
 
-/// The bodies' colour (the page's).
-const BODY_COLOUR: [u8; 3] = [200, 120, 60];
+/// The bodies' colours, one per body in the scene's order (the page's).
+const BODY_COLOURS: [[u8; 3]; 5] = [
+    [200, 120, 60],
+    [190, 70, 90],
+    [150, 110, 200],
+    [90, 160, 90],
+    [210, 170, 60],
+];
 
 /// An anti-aliased paint of one colour.
 fn solid(r: u8, g: u8, b: u8, a: u8) -> Paint<'static> {

@@ -110,13 +110,15 @@ if (meta.boundaries.length > 0) {
 
 // Rigid bodies (`[[body]]`): each a mesh of its surface in its own frame, placed by its pose
 // every frame; never cut away.
-const bodyMaterial = new THREE.MeshLambertMaterial({ color: 0xc8783c, side: THREE.DoubleSide });
-const bodyMeshes = (meta.bodies ?? []).map((b) => {
+// One colour per body, in the scene's order (those of `bnp render`).
+const BODY_COLOURS = [0xc8783c, 0xbe465a, 0x966ec8, 0x5aa05a, 0xd2aa3c];
+const bodyMeshes = (meta.bodies ?? []).map((b, k) => {
   const geometry = new THREE.BufferGeometry();
   geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(b.positions), 3));
   geometry.setIndex(b.triangles);
   geometry.computeVertexNormals();
-  const mesh = new THREE.Mesh(geometry, bodyMaterial);
+  const material = new THREE.MeshLambertMaterial({ color: BODY_COLOURS[k % BODY_COLOURS.length], side: THREE.DoubleSide });
+  const mesh = new THREE.Mesh(geometry, material);
   scene.add(mesh);
   return mesh;
 });
