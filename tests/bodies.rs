@@ -326,25 +326,35 @@ fn a_ball_shaped_body_moves_as_the_same_sphere_does_as_a_particle() {
     assert!(as_body.bodies().unwrap().force[0].length() > 0.0);
 }
 
-#[test]
-fn a_cube_dropped_on_the_bed_changes_the_momentum_only_by_the_base_s_and_gravity_s_impulse() {
+/// The small bed in a still container, `adjust`ed, with the body `body` places given the bed's
+/// top (its highest sphere's top), d0.
+fn still_small_bed_with(
+    adjust: impl FnOnce(&mut Scene),
+    body: impl FnOnce(f64) -> bnp::body::BodyParams,
+) -> LoadedScene {
     let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
     let mut scene = loaded.scene.clone();
-    // A still container with a frictionless wall: the only vertical forces from outside the
-    // bed and the cube are the base's and gravity.
     scene.vibration = None;
     scene.run.duration = 1.0;
-    scene.wall.mu = 0.0;
-    let top = loaded
-        .particles
-        .iter()
+    adjust(&mut scene);
+    let top = (loaded.particles.iter())
         .map(|p| p.position.z + p.radius)
         .fold(0.0, f64::max);
-    scene.body.push(bnp::body::BodyParams {
-        velocity: [0.0, 0.0, -20.0],
-        ..bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [1.0, 0.5, top + 1.2])
-    });
-    loaded = LoadedScene::from_parts(scene, std::mem::take(&mut loaded.particles)).unwrap();
+    scene.body.push(body(top));
+    LoadedScene::from_parts(scene, std::mem::take(&mut loaded.particles)).unwrap()
+}
+
+#[test]
+fn a_cube_dropped_on_the_bed_changes_the_momentum_only_by_the_base_s_and_gravity_s_impulse() {
+    // A still container with a frictionless wall: the only vertical forces from outside the
+    // bed and the cube are the base's and gravity.
+    let loaded = still_small_bed_with(
+        |scene| scene.wall.mu = 0.0,
+        |top| bnp::body::BodyParams {
+            velocity: [0.0, 0.0, -20.0],
+            ..bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [1.0, 0.5, top + 1.2])
+        },
+    );
     let mut e = DemEngine::new(&loaded);
     let momentum_z = |e: &DemEngine| {
         let p = e.particles();
@@ -490,24 +500,15 @@ fn a_bad_body_is_refused_naming_its_key() {
 
 #[test]
 fn the_contact_records_of_a_body_add_up_to_the_force_on_it() {
-    let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
-    let mut scene = loaded.scene.clone();
-    scene.vibration = None;
-    scene.run.duration = 1.0;
-    let top = loaded
-        .particles
-        .iter()
-        .map(|p| p.position.z + p.radius)
-        .fold(0.0, f64::max);
-    // Sunk a little into the bed's top and pressed against the wall: sphere and boundary
-    // contacts at once.
-    // Its corner 0.01 d0 from the wall, moving into it.
-    scene.body.push(bnp::body::BodyParams {
-        velocity: [0.5, 0.0, -2.0],
-        axis_angle: Some([0.0, 0.0, 1.0, std::f64::consts::FRAC_PI_4]),
-        ..bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [4.7, 0.0, top + 1.05])
-    });
-    loaded = LoadedScene::from_parts(scene, std::mem::take(&mut loaded.particles)).unwrap();
+    // Its corner 0.01 d0 from the wall, moving into it, and falling onto the bed.
+    let loaded = still_small_bed_with(
+        |_| {},
+        |top| bnp::body::BodyParams {
+            velocity: [0.5, 0.0, -2.0],
+            axis_angle: Some([0.0, 0.0, 1.0, std::f64::consts::FRAC_PI_4]),
+            ..bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [4.7, 0.0, top + 1.05])
+        },
+    );
     let mut e = DemEngine::new(&loaded);
     e.set_recording(bnp::engine::Recording::Full);
     let id = bnp::engine::body_id(0);
@@ -677,21 +678,10 @@ fn each_shape_s_drawn_surface_lies_on_the_body_at_its_pose() {
 
 #[test]
 fn the_analysis_counts_a_body_as_a_node_of_the_force_networks_from_memory_and_from_files() {
-    let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
-    let mut scene = loaded.scene.clone();
-    scene.vibration = None;
-    let top = loaded
-        .particles
-        .iter()
-        .map(|p| p.position.z + p.radius)
-        .fold(0.0, f64::max);
-    scene.body.push(bnp::body::BodyParams::cuboid(
-        "cube",
-        [2.0, 2.0, 2.0],
-        2.0,
-        [0.0, 0.0, top + 1.01],
-    ));
-    loaded = LoadedScene::from_parts(scene, std::mem::take(&mut loaded.particles)).unwrap();
+    let loaded = still_small_bed_with(
+        |_| {},
+        |top| bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [0.0, 0.0, top + 1.01]),
+    );
     let mut e = DemEngine::new(&loaded);
     // It falls onto the bed and comes to rest there.
     while e.time() < 5.0 {
