@@ -784,3 +784,52 @@ fn recording_end_of_step_forces_leaves_the_bodies_motion_bitwise_alone() {
         recorded.bodies().unwrap().states
     );
 }
+
+#[test]
+fn two_bodies_colliding_in_free_space_keep_their_momentum_and_angular_momentum() {
+    // No gravity, nothing else to touch: a spinning cube meets a capsule off-centre.
+    let text = "[gravity]\ng = 0.0\n[[boundary]]\nname = \"far\"\nshape = \"plane\"\npoint = [0, 0, -100]\nnormal = [0, 0, 1]\n\
+        [[body]]\nname = \"cube\"\nshape = \"cuboid\"\nsize = [1.0, 1.0, 1.0]\ndensity = 2.0\nposition = [0, 0, 0]\nvelocity = [1.0, 0, 0]\nomega = [0, 0.5, 2.0]\n\
+        [[body]]\nname = \"rod\"\nshape = \"capsule\"\nradius = 0.3\nlength = 2.0\ndensity = 3.0\nposition = [2.0, 0.3, 0.2]\naxis_angle = [1, 1, 0, 1.2]\nvelocity = [-1.0, 0, 0]\n";
+    let mut e = body_engine(text);
+    let totals = |e: &DemEngine| {
+        let v = e.bodies().unwrap();
+        let (mut p, mut l) = (Vector::ZERO, Vector::ZERO);
+        for k in 0..2 {
+            let (m, s) = (v.bodies[k].inertia.mass, v.states[k]);
+            p += m * s.velocity;
+            l += s.angular_momentum + s.position.cross(m * s.velocity);
+        }
+        (p, l)
+    };
+    let (p0, l0) = totals(&e);
+    let cube_p0 =
+        e.bodies().unwrap().states[0].velocity * e.bodies().unwrap().bodies[0].inertia.mass;
+    let (mut touched, mut deepest): (usize, f64) = (0, 0.0);
+    while e.time() < 3.0 {
+        e.step().unwrap();
+        touched += usize::from(e.bodies().unwrap().force[0].length() > 0.0);
+        deepest = deepest.max(e.summary().max_overlap);
+    }
+    let (p, l) = totals(&e);
+    let view = e.bodies().unwrap();
+    let impulse = (view.states[0].velocity * view.bodies[0].inertia.mass - cube_p0).length();
+    println!(
+        "{touched} steps in contact, deepest {deepest:.1e} d0; momentum off by {:.1e}, angular momentum by {:.1e} (bound {:.1e})",
+        (p - p0).length(),
+        (l - l0).length(),
+        deepest * impulse
+    );
+    assert!(
+        touched > 5 && impulse > 0.1,
+        "they met: {touched} steps, impulse {impulse}"
+    );
+    assert!((p - p0).length() < 1e-12 * p0.length().max(1.0));
+    // Each body's torque is r x F about its centre, r to its own undeformed surface (as a
+    // sphere's radius in LAMMPS' pair styles): the two lever arms end the overlap apart, so
+    // the pair's moment about any point is off by at most overlap x tangential impulse.
+    assert!(
+        (l - l0).length() <= deepest * impulse,
+        "{l:?} against {l0:?}"
+    );
+}
