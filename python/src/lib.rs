@@ -376,6 +376,36 @@ impl PySimulation {
         self.read(|sim| contacts_dict(py, sim))?
     }
 
+    /// The scene's rigid bodies (`[[body]]`), by name: each a dict of its series quantities
+    /// (`x`, `y`, `z`, `vx`, ..., `qw`, ..., `wz`, `tilt`: d0, d0/t0, the body-to-lab
+    /// quaternion, 1/t0, degrees) and its `force` and `torque` (numpy (3,), m0 g and m0 g d0)
+    /// at the last step. Empty without bodies.
+    #[getter]
+    fn bodies(&self, py: Python<'_>) -> PyResult<Py<PyDict>> {
+        self.read(|sim| {
+            let dict = PyDict::new(py);
+            if let Some(view) = sim.engine().bodies() {
+                for k in 0..view.bodies.len() {
+                    let body = PyDict::new(py);
+                    let values = bnp::output::body_values(&view, k);
+                    for (name, value) in bnp::output::BODY_QUANTITIES.iter().zip(values) {
+                        body.set_item(*name, value)?;
+                    }
+                    body.set_item(
+                        "force",
+                        PyArray1::from_vec(py, view.force[k].to_array().to_vec()),
+                    )?;
+                    body.set_item(
+                        "torque",
+                        PyArray1::from_vec(py, view.torque[k].to_array().to_vec()),
+                    )?;
+                    dict.set_item(&view.bodies[k].name, body)?;
+                }
+            }
+            Ok(dict.unbind())
+        })?
+    }
+
     fn __repr__(&self) -> PyResult<String> {
         self.read(|sim| {
             format!(

@@ -254,3 +254,37 @@ def test_a_sweep_from_python_runs_each_case_once(tmp_path):
     mus = sorted(bnp.Run(d).scene.get("wall.mu") for d in (tmp_path / "out").iterdir()
                  if (d / "series.csv").exists())
     assert mus == [0.1, 0.5]
+
+
+def test_a_scripts_bodies_are_the_series_own_values():
+    scene = bnp.Scene.from_toml(textwrap.dedent("""
+        [run]
+        duration = 1.0
+        snapshots = []
+        [[species]]
+        name = "small"
+        diameter = 1.0
+        density = 1.91
+        count = 0
+        [[boundary]]
+        name = "floor"
+        shape = "plane"
+        point = [0, 0, 0]
+        normal = [0, 0, 1]
+        [[body]]
+        name = "nut"
+        shape = "cuboid"
+        size = [1.0, 2.0, 3.0]
+        density = 2.0
+        position = [0, 0, 3]
+        omega = [0, 0, 1.0]
+    """))
+    sim = bnp.Simulation(scene)
+    sim.step(2000)
+    nut = sim.bodies["nut"]
+    row = sim.series_row()
+    for q in ["x", "z", "vz", "qw", "wz", "tilt"]:
+        assert nut[q] == row[f"body_nut_{q}"]
+    # Falling freely: its weight is the only force (12 m0 g), no torque.
+    assert np.allclose(nut["force"], [0, 0, -12.0]) and np.allclose(nut["torque"], 0)
+    assert nut["z"] < 3.0 and abs(nut["wz"] - 1.0) < 1e-12

@@ -24,8 +24,8 @@ pub use frame::{decode_frame, encode_frame, FrameClock, ViewFrame, ViewMeta};
 pub use frame_file::{FrameFile, FrameFileSink};
 pub use removed::RemovedSink;
 pub use series::{
-    large_mask, series_record, SeriesColumn, SeriesFormat, SeriesRecord, SeriesRow, SeriesSink,
-    SeriesTable,
+    body_values, large_mask, series_record, SeriesColumn, SeriesFormat, SeriesRecord, SeriesRow,
+    SeriesSink, SeriesTable, BODY_QUANTITIES,
 };
 pub use sink::{OutputPosition, Sink};
 pub use snapshot_csv::{snapshot_stem, write_contacts, write_particles, SnapshotSink};
