@@ -270,20 +270,25 @@ impl Body {
     }
 }
 
+/// How far an unbounded boundary (a plane's surface, an endless tube) reaches for the bodies'
+/// contacts, d0.
+pub const BOUNDARY_EXTENT: f64 = 1e3;
+
 /// A boundary's shape for the bodies' contacts: parry's, in the boundary's own frame.
 #[derive(Clone)]
 pub struct BoundaryCollider {
     /// The shape.
     pub shape: SharedShape,
     /// Its pose in the boundary's own frame.
-    local: Pose,
+    pub local: Pose,
 }
 
 impl BoundaryCollider {
     /// parry's shape of a boundary: a half-space, a ball or a cuboid where the shape is one,
-    /// else its surface as a triangle mesh (1000 d0 across where it is unbounded; the paper's
-    /// wall is then a 48-sided tube). None: a surface parry refuses.
-    pub fn of(shape: &BoundaryShape) -> Option<BoundaryCollider> {
+    /// else its surface as a triangle mesh (`extent` d0 across where it is unbounded; the
+    /// paper's wall is then a 48-sided tube). None: a surface parry refuses. The bodies' contacts
+    /// and `impulse` mode's colliders both take it.
+    pub fn of(shape: &BoundaryShape, extent: f64) -> Option<BoundaryCollider> {
         let at = Pose::from_translation;
         Some(match *shape {
             BoundaryShape::Plane { point, normal } => BoundaryCollider {
@@ -307,7 +312,7 @@ impl BoundaryCollider {
                 local: at(center),
             },
             _ => {
-                let surface = shape.surface(1e3);
+                let surface = shape.surface(extent);
                 BoundaryCollider {
                     shape: SharedShape::trimesh(surface.vertices, surface.triangles).ok()?,
                     local: Pose::identity(),

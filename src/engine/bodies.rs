@@ -98,7 +98,7 @@ impl BodySystem {
                 .map(|b| boundary_laws.iter().map(|l| b.law.applied_to(l)).collect())
                 .collect(),
             colliders: (boundaries.boundaries.iter())
-                .map(|b| BoundaryCollider::of(&b.shape))
+                .map(|b| BoundaryCollider::of(&b.shape, crate::body::BOUNDARY_EXTENT))
                 .collect(),
             near: vec![Vec::new(); n],
             boundary_points: vec![vec![PointHistories::default(); boundaries.boundaries.len()]; n],

@@ -311,27 +311,9 @@ pub(crate) fn rapier_pose(pose: &crate::boundary::Pose) -> Pose {
 /// sphere or box obstacle, and its tessellated surface (`extent` d0 wide where infinite) as a
 /// triangle mesh for the others (containers, tubes, cones, disks, meshes).
 fn boundary_collider(shape: &crate::boundary::Shape, extent: f64) -> ColliderBuilder {
-    use crate::boundary::Shape;
-    match *shape {
-        Shape::Plane { point, normal } => {
-            ColliderBuilder::new(SharedShape::halfspace(normal)).translation(point)
-        }
-        Shape::Sphere {
-            center,
-            radius,
-            inside: false,
-        } => ColliderBuilder::ball(radius).translation(center),
-        Shape::Box {
-            center,
-            size,
-            inside: false,
-        } => ColliderBuilder::cuboid(0.5 * size.x, 0.5 * size.y, 0.5 * size.z).translation(center),
-        _ => {
-            let surface = shape.surface(extent);
-            ColliderBuilder::trimesh(surface.vertices, surface.triangles)
-                .expect("a boundary's surface is a valid triangle mesh")
-        }
-    }
+    let collider = crate::body::BoundaryCollider::of(shape, extent)
+        .expect("a boundary's surface is a valid triangle mesh");
+    ColliderBuilder::new(collider.shape).position(collider.local)
 }
 
 /// Base slab and a ring of thin cuboids for the wall, in their bodies' frames. The cuboids'

@@ -35,7 +35,8 @@ pub(super) fn validate_bodies(loaded: &LoadedScene) -> Result<(), SceneError> {
             ));
         }
         for b in &placed {
-            let Some(collider) = BoundaryCollider::of(&set.boundaries[b.index].shape) else {
+            let shape = &set.boundaries[b.index].shape;
+            let Some(collider) = BoundaryCollider::of(shape, crate::body::BOUNDARY_EXTENT) else {
                 continue;
             };
             body.touch_shape(&pose, &*collider.shape, &collider.placed(b), &mut touches);

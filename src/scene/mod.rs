@@ -853,15 +853,14 @@ impl Scene {
 
     /// The law of contacts with boundary `b`: `[wall]` with the boundary's own overrides.
     pub fn boundary_law(&self, b: &crate::boundary::BoundaryParams) -> LawParams {
-        let wall = self.wall_law();
-        LawParams {
-            kn: b.kn.unwrap_or(wall.kn),
-            kt: b.kt.unwrap_or(wall.kt),
-            gamma_n: b.gamma_n.unwrap_or(wall.gamma_n),
-            gamma_t: b.gamma_t.unwrap_or(wall.gamma_t),
-            mu: b.mu.unwrap_or(wall.mu),
-            ..wall
-        }
+        let overrides = crate::body::LawOverrides {
+            kn: b.kn,
+            kt: b.kt,
+            gamma_n: b.gamma_n,
+            gamma_t: b.gamma_t,
+            mu: b.mu,
+        };
+        overrides.applied_to(&self.wall_law())
     }
 
     /// Where the paper's vibrating container is at time `t` (t0), d0, how fast it moves, d0/t0,
