@@ -459,6 +459,8 @@ fn a_bad_body_is_refused_naming_its_key() {
         // Its lower half is under the floor.
         ("shape = \"cuboid\"\nsize = [1, 1, 1]\ndensity = 1.0\nposition = [0, 0, 0.2]", "body.nut.position"),
         ("shape = \"ball\"\nradius = 0.5\ndensity = 1.0\nposition = [0, 0, 2]\ncolour = \"red\"", "colour"),
+        ("shape = \"ball\"\nradius = 0.5\ndensity = 1.0\nposition = [0, 0, 2]\nfixed = true\n[body.motion]\nkind = \"rotate\"\nomega = 1.0", "body.nut.motion"),
+        ("shape = \"ball\"\nradius = 0.5\ndensity = 1.0\nposition = [0, 0, 2]\n[body.motion]\nkind = \"sine\"\namplitude = 0.1", "body.nut.motion.frequency"),
     ];
     for (keys, named) in cases {
         let text = format!("[run]\nduration = 1\nsnapshots = []\n[[species]]\nname = \"small\"\ndiameter = 1.0\ndensity = 1.91\ncount = 0\n{floor}[[body]]\nname = \"nut\"\n{keys}\n");
@@ -659,7 +661,7 @@ fn each_shape_s_drawn_surface_lies_on_the_body_at_its_pose() {
             axis_angle: Some([1.0, 2.0, 0.5, 0.7]),
             ..Default::default()
         };
-        let (body, _) = params.checked(Path::new(".")).unwrap();
+        let (body, _) = params.checked(Path::new("."), 1.0).unwrap();
         let surface = body.surface(&body.initial);
         assert!(surface.triangles.len() >= 12, "{shape:?}");
         let pose = body.shape_pose(&body.initial);
@@ -831,5 +833,72 @@ fn two_bodies_colliding_in_free_space_keep_their_momentum_and_angular_momentum()
     assert!(
         (l - l0).length() <= deepest * impulse,
         "{l:?} against {l0:?}"
+    );
+}
+
+/// A driven turntable (a cylinder body spun about z at `spin` rad/t0 from rest over 0.5 t0,
+/// in the paper's container, clear of its base) and a free ball body resting on it `r` d0
+/// from the axis.
+fn turntable(spin: f64, r: f64) -> DemEngine {
+    body_engine(&format!(
+        "[[body]]\nname = \"table\"\nshape = \"cylinder\"\nradius = 5.0\nlength = 1.0\ndensity = 1.0\nposition = [0, 0, 0.6]\n[body.motion]\nkind = \"rotate\"\naxis = [0, 0, 1]\npoint = [0, 0, 0]\nomega = {spin}\nramp = 0.5\n\
+         [[body]]\nname = \"ball\"\nshape = \"ball\"\nradius = 0.5\ndensity = 1.0\nmu = 0.8\nposition = [{r}, 0, 1.5999]\n"
+    ))
+}
+
+#[test]
+fn a_driven_body_follows_its_motion_exactly() {
+    let mut e = turntable(1.0, 2.5);
+    while e.time() < 2.0 {
+        e.step().unwrap();
+    }
+    let t = e.time();
+    let view = e.bodies().unwrap();
+    let (table, s) = (&view.bodies[0], view.states[0]);
+    // The ramp's angle: 0.5 omega ramp, then omega (t - ramp / 2).
+    let angle = t - 0.25;
+    let q = table.orientation(&s);
+    assert!((q[0] - (0.5 * angle).cos()).abs() < 1e-12, "{q:?} at {t}");
+    assert!((q[3] - (0.5 * angle).sin()).abs() < 1e-12, "{q:?} at {t}");
+    assert_eq!(s.position, Vector::new(0.0, 0.0, 0.6));
+    let w = table.inertia.omega(&s.orientation, s.angular_momentum);
+    assert!((w - Vector::Z).length() < 1e-12, "{w:?}");
+    // It feels the ball's weight without answering it.
+    assert!((view.force[0].z + table.inertia.mass + view.bodies[1].inertia.mass).abs() < 1e-3);
+}
+
+#[test]
+fn a_ball_rolling_on_a_driven_turntable_circles_at_two_sevenths_of_its_spin() {
+    // Rolling without slipping on a table turning at Omega, a uniform ball's centre moves on a
+    // circle at 2 Omega / 7 (its velocity turns at that rate), whatever it started with.
+    let spin = 1.0;
+    let mut e = turntable(spin, 2.5);
+    let mut samples = Vec::new();
+    while e.time() < 12.0 {
+        e.step().unwrap();
+        if e.time() > 4.0 {
+            let v = e.bodies().unwrap().states[1].velocity;
+            samples.push((e.time(), v.y.atan2(v.x)));
+        }
+    }
+    // The velocity's direction, unwrapped, against time.
+    let mut unwrapped = vec![samples[0]];
+    for w in samples.windows(2) {
+        let mut d = w[1].1 - w[0].1;
+        d -= (d / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+        let last = unwrapped.last().unwrap().1;
+        unwrapped.push((w[1].0, last + d));
+    }
+    let (t0, a0) = unwrapped[0];
+    let (t1, a1) = *unwrapped.last().unwrap();
+    let rate = (a1 - a0) / (t1 - t0);
+    let expected = 2.0 / 7.0 * spin;
+    println!("velocity turns at {rate} rad/t0 against 2/7 Omega = {expected}");
+    assert!((rate - expected).abs() < 1e-3 * expected, "{rate}");
+    // It stays on the table, on its circle's scale.
+    let x = e.bodies().unwrap().states[1].position;
+    assert!(
+        (x.z - 1.6).abs() < 1e-3 && x.truncate().length() < 5.0,
+        "{x:?}"
     );
 }

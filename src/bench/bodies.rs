@@ -92,7 +92,8 @@ fn variants(loaded: &LoadedScene) -> Result<[LoadedScene; 3], String> {
         density: Some(scene.species[large].density),
         ..BodyParams::cuboid("cube", [edge; 3], 1.0, sphere.position.to_array())
     };
-    let (checked, _) = BodyParams::checked(&cube, &scene.dir).map_err(|e| e.to_string())?;
+    let (checked, _) =
+        BodyParams::checked(&cube, &scene.dir, scene.gravity.g).map_err(|e| e.to_string())?;
     let pose = checked.shape_pose(&checked.initial);
     let rest: Vec<PackedParticle> = (loaded.particles.iter())
         .filter(|p| p.species != large_name)

@@ -9,7 +9,7 @@ pub mod rigid;
 pub use params::{BodyParams, BodyShapeKind};
 pub use rigid::{Inertia, Quaternion, RigidState};
 
-use crate::boundary::{PlacedBoundary, Shape as BoundaryShape};
+use crate::boundary::{Motion, PlacedBoundary, Shape as BoundaryShape};
 use crate::contact::law::LawParams;
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Pose;
@@ -80,8 +80,9 @@ pub struct Body {
     pub reach: f64,
     /// Its law overrides.
     pub law: LawOverrides,
-    /// Held where it starts.
-    pub fixed: bool,
+    /// None: the contacts move it. Some: it moves as this motion carries the pose the scene
+    /// gives (`fixed` is `Still`), feeling forces it does not answer, as a boundary does.
+    pub drive: Option<Motion>,
     /// Its state at t = 0.
     pub initial: RigidState,
 }
@@ -126,6 +127,27 @@ pub struct PointTouch {
 }
 
 impl Body {
+    /// Whether its contacts move it (it is neither fixed nor driven).
+    pub fn is_free(&self) -> bool {
+        self.drive.is_none()
+    }
+
+    /// A fixed or driven body's state at time `t` (None for a free one): its drive's pose
+    /// applied to where the scene puts it, with the drive's velocity and spin there.
+    pub fn driven_state(&self, t: f64) -> Option<RigidState> {
+        let at = self.drive.as_ref()?.at(t);
+        let position = at.pose.to_world(self.initial.position);
+        let (sin, cos) = (0.5 * at.pose.angle).sin_cos();
+        let axis = sin * at.pose.axis;
+        let orientation = multiply(&[cos, axis.x, axis.y, axis.z], &self.initial.orientation);
+        Some(RigidState {
+            position,
+            velocity: at.velocity_at(position),
+            orientation,
+            angular_momentum: self.inertia.angular_momentum(&orientation, at.spin()),
+        })
+    }
+
     /// Where the body's shape is at state `s`.
     pub fn shape_pose(&self, s: &RigidState) -> Pose {
         let q = multiply(&s.orientation, &conjugate(&self.principal_in_shape));

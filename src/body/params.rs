@@ -3,7 +3,7 @@
 
 use super::rigid::{multiply, Inertia, Quaternion, RigidState};
 use super::{Body, LawOverrides};
-use crate::boundary::ParamError;
+use crate::boundary::{Motion, ParamError};
 use parry3d_f64::math::Pose;
 use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 use rapier3d_f64::math::Vector;
@@ -70,6 +70,9 @@ pub struct BodyParams {
     /// Held where it is: it feels forces but does not move.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub fixed: bool,
+    /// Driven instead: moved as a boundary's `[boundary.motion]` moves it (still, sine,
+    /// rotate, taps), the pose above being the motion's frame at rest.
+    pub motion: Option<crate::boundary::MotionParams>,
     /// Law overrides for its contacts (default: `[contact]` with spheres and bodies, the
     /// boundary's law with boundaries): m0 g / d0.
     pub kn: Option<f64>,
@@ -97,8 +100,8 @@ impl BodyParams {
     }
 
     /// The checked body, and a warning when its orientation had to be normalised. Relative
-    /// files are read from `dir`.
-    pub fn checked(&self, dir: &Path) -> Result<(Body, Option<String>), ParamError> {
+    /// files are read from `dir`; a motion's `gamma` is in units of gravity `g`.
+    pub fn checked(&self, dir: &Path, g: f64) -> Result<(Body, Option<String>), ParamError> {
         let key = |k: &str| format!("body.{}.{k}", self.name);
         let invalid = |k: &str, message: String| ParamError {
             key: key(k),
@@ -299,6 +302,17 @@ impl BodyParams {
                 ));
             }
         }
+        let drive = match (&self.motion, self.fixed) {
+            (Some(_), true) => {
+                return Err(invalid(
+                    "motion",
+                    "a body is `fixed` or has a `motion`, not both (remove `fixed`)".into(),
+                ))
+            }
+            (Some(motion), false) => Some(motion.checked(&format!("body.{}", self.name), g)?),
+            (None, true) => Some(Motion::Still),
+            (None, false) => None,
+        };
         let com = properties.local_com;
         let reach = shape.compute_local_bounding_sphere().center.distance(com)
             + shape.compute_local_bounding_sphere().radius;
@@ -312,7 +326,7 @@ impl BodyParams {
             diameter: (6.0 * volume / std::f64::consts::PI).cbrt(),
             reach,
             law,
-            fixed: self.fixed,
+            drive,
             initial,
         };
         Ok((body, warning))

@@ -231,6 +231,11 @@ impl MotionAt {
             self.translation_velocity + self.spin.cross(x - self.pose.point)
         }
     }
+
+    /// The angular velocity of the frame, rad/t0 (zero without rotation).
+    pub fn spin(&self) -> Vector {
+        self.spin
+    }
 }
 
 impl Motion {

@@ -359,7 +359,7 @@ impl BoundaryParams {
         Ok(Boundary {
             name: self.name.clone(),
             shape,
-            motion: self.motion.checked(&self.name, g)?,
+            motion: (self.motion).checked(&format!("boundary.{}", self.name), g)?,
             shutter: self.shutter,
             role: BoundaryRole::Listed,
         })
@@ -367,9 +367,10 @@ impl BoundaryParams {
 }
 
 impl MotionParams {
-    /// The checked motion of boundary `name`, with gravity `g`.
-    pub fn checked(&self, name: &str, g: f64) -> Result<Motion, ParamError> {
-        let key = |k: &str| format!("boundary.{name}.motion.{k}");
+    /// The checked motion of the table at key path `owner` (`boundary.NAME`, `body.NAME`),
+    /// with gravity `g`.
+    pub fn checked(&self, owner: &str, g: f64) -> Result<Motion, ParamError> {
+        let key = |k: &str| format!("{owner}.motion.{k}");
         let invalid = |k: &str, message: String| ParamError {
             key: key(k),
             message,

@@ -84,8 +84,12 @@ impl BodySystem {
         }
         let n = bodies.len();
         Some(BodySystem {
-            states: bodies.iter().map(|b| b.initial).collect(),
-            reference: bodies.iter().map(|b| b.initial).collect(),
+            states: (bodies.iter())
+                .map(|b| b.driven_state(0.0).unwrap_or(b.initial))
+                .collect(),
+            reference: (bodies.iter())
+                .map(|b| b.driven_state(0.0).unwrap_or(b.initial))
+                .collect(),
             force: vec![Vector::ZERO; n],
             torque: vec![Vector::ZERO; n],
             boundary_force: vec![Vector::ZERO; n],
@@ -116,11 +120,18 @@ impl BodySystem {
         self.sphere_law.iter().any(LawParams::has_friction)
     }
 
-    /// First half kick and drift of every free body; a body whose centre left the
-    /// boundaries, or whose state is no longer finite, stops the run.
-    pub fn kick_and_drift(&mut self, dt: f64, bounds: &Bounds) -> Result<(), EngineError> {
+    /// First half kick and drift of every free body, each driven one put where its drive has
+    /// it at the step's end `time`; a free body whose centre left the boundaries, or whose
+    /// state is no longer finite, stops the run.
+    pub fn kick_and_drift(
+        &mut self,
+        dt: f64,
+        time: f64,
+        bounds: &Bounds,
+    ) -> Result<(), EngineError> {
         for (k, body) in self.bodies.iter().enumerate() {
-            if body.fixed {
+            if let Some(driven) = body.driven_state(time) {
+                self.states[k] = driven;
                 continue;
             }
             let s = &mut self.states[k];
@@ -146,7 +157,7 @@ impl BodySystem {
     /// The second half kick of every free body, with this evaluation's forces.
     pub fn kick(&mut self, half: f64) {
         for (k, body) in self.bodies.iter().enumerate() {
-            if !body.fixed {
+            if body.is_free() {
                 self.states[k].kick(&body.inertia, half, self.force[k], self.torque[k]);
             }
         }
@@ -219,18 +230,12 @@ impl BodySystem {
             .map(|(b, s)| b.shape_pose(s))
             .collect();
         let omegas: Vec<Vector> = (self.bodies.iter().zip(&self.states))
-            .map(|(b, s)| {
-                if b.fixed {
-                    Vector::ZERO
-                } else {
-                    b.inertia.omega(&s.orientation, s.angular_momentum)
-                }
-            })
+            .map(|(b, s)| b.inertia.omega(&s.orientation, s.angular_momentum))
             .collect();
         let mut touches = Vec::new();
         for (k, body) in self.bodies.iter().enumerate() {
             let s = self.states[k];
-            let velocity = if body.fixed { Vector::ZERO } else { s.velocity };
+            let velocity = s.velocity;
             let mut force = own_force(body.inertia.mass, velocity);
             let mut torque = Vector::ZERO;
             let at = |point: Vector| velocity + omegas[k].cross(point - s.position);
@@ -256,10 +261,10 @@ impl BodySystem {
                     normal: n,
                     overlap: touch.overlap,
                     hertz_length: a + 0.5 * body.diameter,
-                    effective_mass: if body.fixed {
-                        m
-                    } else {
+                    effective_mass: if body.is_free() {
                         m * body.inertia.mass / (m + body.inertia.mass)
+                    } else {
+                        m
                     },
                     relative_velocity: p.velocity[i] + p.spin[i].cross(-a * n) - at(touch.surface),
                     rolling: Vector::ZERO,
@@ -297,9 +302,9 @@ impl BodySystem {
                     .deepest
                     .consider(p.ids[i], body_id(k), touch.overlap, a);
             }
-            // Boundaries.
+            // Boundaries (none push a fixed or driven body: neither would answer).
             let mut boundary_force = Vector::ZERO;
-            for b in placed {
+            for b in placed.iter().filter(|_| body.is_free()) {
                 let Some(collider) = &self.colliders[b.index] else {
                     continue;
                 };
@@ -378,7 +383,7 @@ impl BodySystem {
         for k1 in 0..n {
             for k2 in k1 + 1..n {
                 let (b1, b2) = (&self.bodies[k1], &self.bodies[k2]);
-                if (b1.fixed && b2.fixed) || !boxes[k1].intersects(&boxes[k2]) {
+                if !(b1.is_free() || b2.is_free()) || !boxes[k1].intersects(&boxes[k2]) {
                     continue;
                 }
                 b1.touch_shape(&poses[k1], &*b2.shape, &poses[k2], touches);
@@ -391,13 +396,11 @@ impl BodySystem {
                 let law = b1.law.or(&b2.law).applied_to(&self.particle_law);
                 let (s1, s2) = (self.states[k1], self.states[k2]);
                 let (m1, m2) = (b1.inertia.mass, b2.inertia.mass);
-                let effective_mass = match (b1.fixed, b2.fixed) {
-                    (true, _) => m2,
-                    (_, true) => m1,
+                let effective_mass = match (b1.is_free(), b2.is_free()) {
+                    (false, _) => m2,
+                    (_, false) => m1,
                     _ => m1 * m2 / (m1 + m2),
                 };
-                let velocity =
-                    |b: &Body, s: &RigidState| if b.fixed { Vector::ZERO } else { s.velocity };
                 for (t, shear) in touches.iter().zip(&mut shears) {
                     let (r1, r2) = (t.on_body - s1.position, t.on_other - s2.position);
                     let kinematics = ContactKinematics {
@@ -405,8 +408,8 @@ impl BodySystem {
                         overlap: t.overlap,
                         hertz_length: 0.5 * (b1.diameter + b2.diameter),
                         effective_mass,
-                        relative_velocity: velocity(b1, &s1) + omegas[k1].cross(r1)
-                            - velocity(b2, &s2)
+                        relative_velocity: s1.velocity + omegas[k1].cross(r1)
+                            - s2.velocity
                             - omegas[k2].cross(r2),
                         rolling: Vector::ZERO,
                     };
@@ -442,7 +445,7 @@ impl BodySystem {
     /// Kinetic, gravitational (`g` along -z) and contact-spring energy, m0 g d0.
     pub fn energy(&self, g: f64) -> f64 {
         (self.bodies.iter().zip(&self.states))
-            .filter(|(b, _)| !b.fixed)
+            .filter(|(b, _)| b.is_free())
             .map(|(b, s)| b.inertia.kinetic_energy(s) + b.inertia.mass * g * s.position.z)
             .sum::<f64>()
             + self.spring_energy

@@ -792,7 +792,7 @@ impl DemEngine {
         }
         if let Some(bodies) = self.bodies.as_mut() {
             let bounds = Bounds::of_boundaries(&self.boundaries, self.core.time);
-            if let Err(e) = bodies.kick_and_drift(dt, &bounds) {
+            if let Err(e) = bodies.kick_and_drift(dt, self.core.time, &bounds) {
                 self.core.guards.handle(e)?;
             }
             max_sq = max_sq.max(bodies.max_shift(common).powi(2));

@@ -424,6 +424,8 @@ impl EnergyWatch {
                 .boundary
                 .iter()
                 .any(|b| b.motion.kind != crate::boundary::params::MotionKind::Still)
+            || (scene.body.iter())
+                .any(|b| b.motion.as_ref().is_some_and(|m| m.kind != crate::boundary::params::MotionKind::Still))
             // Energy leaves with the particles a sink removes.
             || scene.sink.is_some();
         (!driven).then(|| EnergyWatch {

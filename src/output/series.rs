@@ -255,11 +255,7 @@ pub const BODY_QUANTITIES: [&str; 14] = [
 pub fn body_values(view: &crate::engine::BodiesView, k: usize) -> [f64; 14] {
     let (body, s) = (&view.bodies[k], &view.states[k]);
     let q = body.orientation(s);
-    let w = if body.fixed {
-        rapier3d_f64::math::Vector::ZERO
-    } else {
-        body.inertia.omega(&s.orientation, s.angular_momentum)
-    };
+    let w = body.inertia.omega(&s.orientation, s.angular_momentum);
     let (x, v) = (s.position, s.velocity);
     [
         x.x,

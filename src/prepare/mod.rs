@@ -561,12 +561,13 @@ pub fn settle(
     Ok(settled(&loaded, &engine, 0.0))
 }
 
-/// The scene with its `[[body]]`s fixed where they start: the bed settles around them, as
-/// around the `[[place]]` bodies.
+/// The scene with its `[[body]]`s fixed where they start (a driven one at its motion's rest
+/// pose): the bed settles around them, as around the `[[place]]` bodies.
 fn held_bodies(scene: &Scene) -> Scene {
     let mut held = scene.clone();
     for b in &mut held.body {
         b.fixed = true;
+        b.motion = None;
     }
     held
 }

@@ -909,7 +909,7 @@ impl Scene {
         let mut bodies = Vec::with_capacity(self.body.len());
         let mut warnings = Vec::new();
         for b in &self.body {
-            let (body, warning) = b.checked(&self.dir)?;
+            let (body, warning) = b.checked(&self.dir, self.gravity.g)?;
             bodies.push(body);
             warnings.extend(warning);
         }
