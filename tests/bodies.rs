@@ -23,6 +23,14 @@ fn body_engine(extra: &str) -> DemEngine {
     DemEngine::new(&LoadedScene::from_parts(scene, Vec::new()).expect("scene is valid"))
 }
 
+/// The same scene in `impulse` mode (rapier's solver).
+fn impulse_body_engine(extra: &str) -> bnp::engine::ImpulseEngine {
+    let mut scene = body_scene(extra);
+    scene.run.mode = bnp::Mode::Impulse;
+    let loaded = LoadedScene::from_parts(scene, Vec::new()).expect("scene is valid");
+    bnp::engine::ImpulseEngine::new(&loaded)
+}
+
 /// A plane through the origin tilted by `theta` about y (down the slope is +x), and its unit
 /// normal.
 fn incline(theta: f64) -> (String, Vector) {
@@ -45,13 +53,13 @@ fn body(shape: &str, at: Vector, turned: f64) -> String {
     )
 }
 
-fn nut(e: &DemEngine) -> (bnp::body::RigidState, Vector) {
+fn nut(e: &dyn Engine) -> (bnp::body::RigidState, Vector) {
     let view = e.bodies().expect("the scene has a body");
     (view.states[0], view.boundary_force[0])
 }
 
 /// Steps until `until`, sampling the body's distance along `down` after `from`.
-fn slope_samples(e: &mut DemEngine, down: Vector, (from, until): (f64, f64)) -> Vec<(f64, f64)> {
+fn slope_samples(e: &mut dyn Engine, down: Vector, (from, until): (f64, f64)) -> Vec<(f64, f64)> {
     let mut samples = Vec::new();
     while e.time() < until {
         e.step().expect("step");
@@ -275,6 +283,11 @@ fn a_cuboid_spun_about_its_intermediate_axis_flips_with_euler_s_period() {
 /// The small bed (1500 small spheres and the large one, shaken) with the large sphere as it
 /// is, and with it replaced by a ball-shaped body of the same size and density.
 fn small_bed_with_the_large_sphere_as(body: bool) -> DemEngine {
+    DemEngine::new(&small_bed_with_the_large_sphere_as_in(body, bnp::Mode::Dem))
+}
+
+/// The small bed in `mode`, its large sphere a ball-shaped body when `body`.
+fn small_bed_with_the_large_sphere_as_in(body: bool, mode: bnp::Mode) -> LoadedScene {
     let mut loaded = bnp::scene::load_scene(Path::new("scenes/small_bed.toml"), &[]).unwrap();
     if body {
         let large = loaded
@@ -295,7 +308,8 @@ fn small_bed_with_the_large_sphere_as(body: bool) -> DemEngine {
         });
         loaded = LoadedScene::from_parts(scene, loaded.particles).unwrap();
     }
-    DemEngine::new(&loaded)
+    loaded.scene.run.mode = mode;
+    loaded
 }
 
 #[test]
@@ -470,8 +484,8 @@ fn a_bad_body_is_refused_naming_its_key() {
             .to_string();
         assert!(error.contains(named), "{keys}: {error}");
     }
-    // A body in impulse mode, or handed to the LAMMPS export, is refused rather than dropped.
-    let mut scene = body_scene(&format!(
+    // A body handed to the LAMMPS export is refused rather than dropped.
+    let scene = body_scene(&format!(
         "{floor}{}",
         body(
             "shape = \"ball\"\nradius = 0.5",
@@ -479,15 +493,6 @@ fn a_bad_body_is_refused_naming_its_key() {
             0.0
         )
     ));
-    scene.run.mode = bnp::Mode::Impulse;
-    let error = LoadedScene::from_parts(scene.clone(), Vec::new())
-        .unwrap_err()
-        .to_string();
-    assert!(
-        error.contains("body.nut") && error.contains("impulse"),
-        "{error}"
-    );
-    scene.run.mode = bnp::Mode::Dem;
     let loaded = LoadedScene::from_parts(scene, Vec::new()).unwrap();
     let out = tempfile::tempdir().unwrap();
     let error = bnp::lammps::deck::export_lammps(&loaded, out.path())
@@ -901,4 +906,178 @@ fn a_ball_rolling_on_a_driven_turntable_circles_at_two_sevenths_of_its_spin() {
         (x.z - 1.6).abs() < 1e-3 && x.truncate().length() < 5.0,
         "{x:?}"
     );
+}
+
+#[test]
+fn in_impulse_mode_a_body_rests_under_its_weight_and_a_ball_rolls_at_five_sevenths() {
+    let (plane, _) = incline(0.0);
+    let mut e = impulse_body_engine(&format!(
+        "[damping]\nbackground = 0.5\n{plane}{}",
+        body(
+            "shape = \"cuboid\"\nsize = [1.0, 2.0, 3.0]",
+            Vector::new(0.0, 0.0, 1.5),
+            0.0
+        )
+    ));
+    let weight = e.bodies().unwrap().bodies[0].inertia.mass;
+    while e.time() < 20.0 {
+        e.step().expect("step");
+    }
+    let (settled, _) = nut(&e);
+    while e.time() < 40.0 {
+        e.step().expect("step");
+    }
+    let (state, force) = nut(&e);
+    let creep = (state.position - settled.position).length();
+    println!("impulse cuboid at rest: plane force {:.12} against weight {weight:.12}, creep over 20 t0 {creep:.1e}", force.z);
+    assert!(((force.z - weight) / weight).abs() < 1e-9, "{force:?}");
+    assert!(creep < 1e-9, "crept {creep}");
+    let theta = 20f64.to_radians();
+    let (plane, n) = incline(theta);
+    let mut e = impulse_body_engine(&format!(
+        "{plane}[[body]]\nname = \"nut\"\nshape = \"ball\"\nradius = 0.5\ndensity = 2.0\nposition = [{}, 0, {}]\n",
+        0.5 * n.x,
+        0.5 * n.z
+    ));
+    let down = Vector::new(theta.cos(), 0.0, -theta.sin());
+    let a = quadratic_acceleration(&slope_samples(&mut e, down, (2.0, 10.0)));
+    let expected = 5.0 / 7.0 * theta.sin();
+    println!("impulse rolling ball: a = {a:.10}, expected {expected:.10}");
+    assert!(((a - expected) / expected).abs() < 1e-4, "a = {a}");
+}
+
+#[test]
+fn in_impulse_mode_a_sliding_cuboid_s_friction_is_mu_n_at_each_point_but_splayed() {
+    // rapier's solver caps each point's friction at mu times its normal impulse, but its
+    // coupled 2x2 solve lets the points' friction splay about the slip: a flat cuboid sliding
+    // on four corners is held back by less than mu N (docs/modes.md). `dem` is exact.
+    let theta = 40f64.to_radians();
+    let (plane, n) = incline(theta);
+    let mut e = impulse_body_engine(&format!(
+        "{plane}{}",
+        body(
+            "shape = \"cuboid\"\nsize = [1.0, 1.0, 0.5]",
+            0.25 * n,
+            theta
+        )
+    ));
+    e.set_recording(bnp::engine::Recording::Full);
+    let down = Vector::new(theta.cos(), 0.0, -theta.sin());
+    let a = quadratic_acceleration(&slope_samples(&mut e, down, (2.0, 10.0)));
+    let records = e.contact_records().unwrap();
+    assert_eq!(records.len(), 4, "a face on a plane: four points");
+    let normal: f64 = records.iter().map(|r| r.normal_force).sum();
+    let friction: f64 = records.iter().map(|r| r.tangential_force).sum();
+    let along: f64 = records.iter().map(|r| -r.force.dot(down)).sum();
+    let mass = e.bodies().unwrap().bodies[0].inertia.mass;
+    let exact = theta.sin() - 0.5 * theta.cos();
+    println!(
+        "impulse sliding cuboid: a = {a:.6} against g (sin - mu cos) = {exact:.6}; friction {friction:.6} = {:.6} N, of it {:.6} N against the slip",
+        friction / normal,
+        along / normal
+    );
+    assert!((normal - mass * theta.cos()).abs() < 1e-9 * mass);
+    assert!((friction - 0.5 * normal).abs() < 1e-9 * normal);
+    // The records are the motion's: a = g sin - (friction against the slip) / m.
+    assert!((a - (theta.sin() - along / mass)).abs() < 1e-6, "{a}");
+    assert!(a > exact && a < theta.sin(), "{a}");
+}
+
+#[test]
+fn in_impulse_mode_bodies_bounce_with_the_restitution_of_their_own_mass() {
+    use bnp::contact::law::restitution;
+    // A ball body dropped on the base: the wall law's e_n for m_eff = its mass.
+    let mut e = impulse_body_engine(
+        "[[body]]\nname = \"nut\"\nshape = \"ball\"\nradius = 0.5\ndensity = 2.0\nposition = [0, 0, 1.5]\n",
+    );
+    let (mut impact, mut rebound) = (0.0f64, 0.0f64);
+    while e.time() < 3.0 {
+        e.step().unwrap();
+        let vz = nut(&e).0.velocity.z;
+        if rebound == 0.0 {
+            impact = impact.min(vz);
+        }
+        if vz > 0.0 {
+            rebound = rebound.max(vz);
+        }
+    }
+    let mass = e.bodies().unwrap().bodies[0].inertia.mass;
+    let wall = body_scene("").wall_law();
+    let expected = restitution(wall.kn, wall.gamma_n, mass);
+    let measured = rebound / -impact;
+    println!("ball body on the base: e = {measured:.12}, Eq. 9 gives {expected:.12}");
+    assert!(((measured - expected) / expected).abs() < 1e-9);
+    // Two ball bodies of unequal mass head on, in free space: the particle law's e_n of
+    // their reduced mass, and momentum kept.
+    let mut e = impulse_body_engine(
+        "[gravity]\ng = 0.0\n[[body]]\nname = \"light\"\nshape = \"ball\"\nradius = 0.5\ndensity = 1.0\nposition = [-0.6, 0, 5]\nvelocity = [1, 0, 0]\n\
+         [[body]]\nname = \"heavy\"\nshape = \"ball\"\nradius = 0.5\ndensity = 3.0\nposition = [0.6, 0, 5]\nvelocity = [-1, 0, 0]\n",
+    );
+    // Apart again before the light one reaches the container's wall.
+    while e.time() < 1.0 {
+        e.step().unwrap();
+    }
+    let view = e.bodies().unwrap();
+    let (m1, m2) = (view.bodies[0].inertia.mass, view.bodies[1].inertia.mass);
+    let (v1, v2) = (view.states[0].velocity, view.states[1].velocity);
+    let measured = (v2.x - v1.x) / 2.0;
+    let law = body_scene("").particle_law();
+    let expected = restitution(law.kn, law.gamma_n, m1 * m2 / (m1 + m2));
+    println!("two ball bodies: e = {measured:.12}, Eq. 9 gives {expected:.12}");
+    assert!(((measured - expected) / expected).abs() < 1e-9);
+    let momentum = m1 * v1 + m2 * v2 - (m2 - m1) * Vector::new(-1.0, 0.0, 0.0);
+    assert!(momentum.length() < 1e-12 * m2, "{momentum:?}");
+}
+
+#[test]
+fn in_impulse_mode_a_cube_falls_on_the_bed_and_its_records_add_up_to_the_force_on_it() {
+    let mut loaded = still_small_bed_with(
+        |_| {},
+        |top| bnp::body::BodyParams {
+            velocity: [0.0, 0.0, -3.0],
+            ..bnp::body::BodyParams::cuboid("cube", [2.0, 2.0, 2.0], 2.0, [0.0, 0.0, top + 1.01])
+        },
+    );
+    loaded.scene.run.mode = bnp::Mode::Impulse;
+    let mut e = bnp::engine::ImpulseEngine::new(&loaded);
+    e.set_recording(bnp::engine::Recording::Full);
+    let id = bnp::engine::body_id(0);
+    let mut touched = 0;
+    for _ in 0..3000 {
+        e.step().unwrap();
+        let records = e.contact_records().unwrap();
+        let on_body: Vector = (records.iter())
+            .map(|r| {
+                if r.i == id {
+                    r.force
+                } else if r.j == id {
+                    -r.force
+                } else {
+                    Vector::ZERO
+                }
+            })
+            .sum();
+        let view = e.bodies().unwrap();
+        let weight = Vector::new(0.0, 0.0, -view.bodies[0].inertia.mass);
+        assert!(
+            (on_body + weight - view.force[0]).length() < 1e-9 * (1.0 + view.force[0].length())
+        );
+        touched += usize::from(
+            records
+                .iter()
+                .any(|r| r.j == id && r.kind == bnp::ContactKind::Body),
+        );
+    }
+    let view = e.bodies().unwrap();
+    let s = view.states[0];
+    println!(
+        "cube after 3000 steps at {:?}, {touched} steps touching the bed",
+        s.position
+    );
+    assert!(touched > 1000, "{touched}");
+    // The bed stopped it.
+    assert!(s.velocity.length() < 0.5, "{:?}", s.velocity);
+    // A checkpoint's state puts it back where it was.
+    let resumed = bnp::engine::ImpulseEngine::from_state(&loaded, &e.state());
+    assert_eq!(resumed.bodies().unwrap().states[0].position, s.position);
 }

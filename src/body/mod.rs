@@ -154,6 +154,19 @@ impl Body {
         params::pose(&q, s.position - rotate(&q, self.com_in_shape))
     }
 
+    /// The state of the body whose shape is at `pose`, its centre moving at `velocity` and
+    /// turning at `omega` (lab): what a rapier body of its shape reads back as.
+    pub fn state_at(&self, pose: &Pose, velocity: Vector, omega: Vector) -> RigidState {
+        let r = pose.rotation;
+        let orientation = multiply(&[r.w, r.x, r.y, r.z], &self.principal_in_shape);
+        RigidState {
+            position: pose.transform_point(self.com_in_shape),
+            velocity,
+            orientation,
+            angular_momentum: self.inertia.angular_momentum(&orientation, omega),
+        }
+    }
+
     /// The scene's body frame to lab at state `s` (what the outputs give).
     pub fn orientation(&self, s: &RigidState) -> Quaternion {
         let q = multiply(&s.orientation, &conjugate(&self.principal_in_user));

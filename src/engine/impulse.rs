@@ -9,11 +9,10 @@
 //! penetration rescaling. Forces reported are the step's impulses divided by dt.
 
 use super::guards::{check_after_step, Bounds, EngineError};
-use super::hook::{ContactLawHook, SolverMaterial};
+use super::hook::{BodyMaterial, ContactLawHook};
+use super::impulse_bodies::{BodyDamping, ImpulseBodies};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
-use super::world::{
-    rapier_pose, ParticleSet, RapierBodies, BASE_ID, BASE_TAG, BOUNDARY_TAG, WALL_ID,
-};
+use super::world::{rapier_pose, ParticleSet, RapierBodies, Tagged, BASE_ID, WALL_ID};
 use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::BoundarySet;
 use crate::contact::law::{damping_force, LawParams};
@@ -35,6 +34,8 @@ pub struct ImpulseEngine {
     /// body of each, moved along its motion.
     boundaries: Option<BoundarySet>,
     boundary_bodies: Vec<RigidBodyHandle>,
+    /// The scene's `[[body]]`s (None without any).
+    bodies: Option<ImpulseBodies>,
     hook: ContactLawHook,
     background_damping: f64,
     air_damping: f64,
@@ -78,7 +79,10 @@ impl ImpulseEngine {
         };
         let (particle_softness, particle_omega_sq) = softness(&particle_law, 0.5 * m_common);
         let boundaries = (!scene.boundary.is_empty()).then(|| scene.boundary_set(&container));
-        let sets = RapierBodies::build(&particles, &container, boundaries.as_ref());
+        let (bodies, _) = scene
+            .bodies()
+            .expect("the bodies were checked when the scene was loaded");
+        let sets = RapierBodies::build(&particles, &container, boundaries.as_ref(), &bodies);
 
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -scene.gravity.g);
@@ -99,18 +103,20 @@ impl ImpulseEngine {
         let hook = ContactLawHook {
             mass: particles.mass.clone(),
             radius: particles.radius.clone(),
-            particle: SolverMaterial {
-                law: particle_law,
-                omega_sq: particle_omega_sq,
-            },
-            wall: SolverMaterial {
-                law: wall_law,
-                omega_sq: particle_omega_sq,
-            },
-            boundaries: (scene.boundary.iter())
-                .map(|b| SolverMaterial {
-                    law: scene.boundary_law(b),
-                    omega_sq: particle_omega_sq,
+            omega_sq: particle_omega_sq,
+            particle: particle_law,
+            wall: wall_law,
+            boundaries: scene
+                .boundary
+                .iter()
+                .map(|b| scene.boundary_law(b))
+                .collect(),
+            bodies: (bodies.iter())
+                .map(|b| BodyMaterial {
+                    mass: b.inertia.mass,
+                    free: b.is_free(),
+                    diameter: b.diameter,
+                    overrides: b.law,
                 })
                 .collect(),
         };
@@ -121,6 +127,7 @@ impl ImpulseEngine {
             container_body: sets.container_body,
             boundaries,
             boundary_bodies: sets.boundary_bodies,
+            bodies: ImpulseBodies::new(bodies, sets.body_handles),
             hook,
             background_damping: scene.damping.background,
             air_damping: scene.damping.air,
@@ -146,6 +153,9 @@ impl ImpulseEngine {
                 engine.world.bodies[handle]
                     .set_position(rapier_pose(&b.motion.pose(state.time)), false);
             }
+        }
+        if let Some(bodies) = engine.bodies.as_mut() {
+            bodies.restore(&mut engine.world.bodies, &state.bodies);
         }
         engine.core.time = state.time;
         engine.core.steps = state.steps;
@@ -195,6 +205,20 @@ impl ImpulseEngine {
         for pair in self.world.narrow_phase.contact_pairs() {
             let tag1 = colliders[pair.collider1].user_data;
             let tag2 = colliders[pair.collider2].user_data;
+            let tags = (Tagged::of(tag1), Tagged::of(tag2));
+            if let (Some(bodies), (Tagged::Body(_), _) | (_, Tagged::Body(_))) =
+                (self.bodies.as_mut(), tags)
+            {
+                let poses = (
+                    colliders[pair.collider1].position(),
+                    colliders[pair.collider2].position(),
+                );
+                for manifold in pair.manifolds() {
+                    let recorded = (&mut summary, recording == Recording::Full);
+                    bodies.take((tags, poses), manifold, (p, inv_dt), recorded);
+                }
+                continue;
+            }
             for manifold in pair.manifolds() {
                 let normal_impulse: f64 = manifold.points.iter().map(|pt| pt.data.impulse).sum();
                 if normal_impulse <= 0.0 {
@@ -212,71 +236,78 @@ impl ImpulseEngine {
                 let (normal_force, tangent_force) = (normal_impulse * inv_dt, tangent * inv_dt);
                 // Orient everything as the force on particle i (the lower tag, a particle).
                 let (i, other, sign) = if tag1 < tag2 {
-                    (tag1 as usize, tag2, 1.0)
+                    (tag1 as usize, tags.1, 1.0)
                 } else {
-                    (tag2 as usize, tag1, -1.0)
+                    (tag2 as usize, tags.0, -1.0)
                 };
                 let normal = sign * force_dir;
                 let force = normal_force * normal + sign * tangent_force;
                 let (x, a) = (p.position[i], p.radius[i]);
-                let (kind, j_id, overlap, point, smaller_radius) = if other < BOUNDARY_TAG {
-                    let j = other as usize;
-                    let distance = (x - p.position[j]).length();
-                    let overlap = p.radius[i] + p.radius[j] - distance;
-                    summary.particle_contacts += 1;
-                    summary.repulsive_contacts += usize::from(overlap > 0.0 && normal_force > 0.0);
-                    if recording > Recording::Off {
-                        // The analysis's contacts: every particle pair that pushes.
-                        self.core.pushing_pairs.push(PushingPair {
-                            i: i as u32,
-                            j: j as u32,
-                            normal_force,
-                        });
+                let (kind, j_id, overlap, point, smaller_radius) = match other {
+                    Tagged::Particle(j) => {
+                        let distance = (x - p.position[j]).length();
+                        let overlap = p.radius[i] + p.radius[j] - distance;
+                        summary.particle_contacts += 1;
+                        summary.repulsive_contacts +=
+                            usize::from(overlap > 0.0 && normal_force > 0.0);
+                        if recording > Recording::Off {
+                            // The analysis's contacts: every particle pair that pushes.
+                            self.core.pushing_pairs.push(PushingPair {
+                                i: i as u32,
+                                j: j as u32,
+                                normal_force,
+                            });
+                        }
+                        let point = p.position[j] + (p.radius[j] - 0.5 * overlap) * normal;
+                        (
+                            ContactKind::Particle,
+                            p.ids[j],
+                            overlap,
+                            point,
+                            a.min(p.radius[j]),
+                        )
                     }
-                    let point = p.position[j] + (p.radius[j] - 0.5 * overlap) * normal;
-                    (
-                        ContactKind::Particle,
-                        p.ids[j],
-                        overlap,
-                        point,
-                        a.min(p.radius[j]),
-                    )
-                } else if let (Some(placed), true) = (&placed, other < BASE_TAG) {
-                    // A boundary: the overlap of its exact shape, the deepest of its facets.
-                    let k = (other - BOUNDARY_TAG) as usize;
-                    let mut overlap: f64 = 0.0;
-                    if let Some(b) = placed.iter().find(|b| b.index == k) {
-                        b.touches_of_chunk(&[x], &[a], |_, t| overlap = overlap.max(t.overlap));
+                    Tagged::Boundary(k) => {
+                        // A boundary: the overlap of its exact shape, the deepest of its facets.
+                        let mut overlap: f64 = 0.0;
+                        let placed = placed
+                            .as_ref()
+                            .expect("a boundary scene's boundaries are placed");
+                        if let Some(b) = placed.iter().find(|b| b.index == k) {
+                            b.touches_of_chunk(&[x], &[a], |_, t| overlap = overlap.max(t.overlap));
+                        }
+                        summary.wall_contacts += 1;
+                        (
+                            ContactKind::Boundary,
+                            -(k as i64 + 1),
+                            overlap,
+                            x - (a - 0.5 * overlap) * normal,
+                            a,
+                        )
                     }
-                    summary.wall_contacts += 1;
-                    (
-                        ContactKind::Boundary,
-                        -(k as i64 + 1),
-                        overlap,
-                        x - (a - 0.5 * overlap) * normal,
-                        a,
-                    )
-                } else if other == BASE_TAG {
-                    let overlap = a - (x.z - base_z);
-                    summary.base_contacts += 1;
-                    summary.base_force_z += force.z;
-                    (
-                        ContactKind::Base,
-                        BASE_ID,
-                        overlap,
-                        x - (a - 0.5 * overlap) * normal,
-                        a,
-                    )
-                } else {
-                    let overlap = x.x.hypot(x.y) + a - c.radius;
-                    summary.wall_contacts += 1;
-                    (
-                        ContactKind::Wall,
-                        WALL_ID,
-                        overlap,
-                        x - (a - 0.5 * overlap) * normal,
-                        a,
-                    )
+                    Tagged::Base => {
+                        let overlap = a - (x.z - base_z);
+                        summary.base_contacts += 1;
+                        summary.base_force_z += force.z;
+                        (
+                            ContactKind::Base,
+                            BASE_ID,
+                            overlap,
+                            x - (a - 0.5 * overlap) * normal,
+                            a,
+                        )
+                    }
+                    Tagged::Wall | Tagged::Body(_) => {
+                        let overlap = x.x.hypot(x.y) + a - c.radius;
+                        summary.wall_contacts += 1;
+                        (
+                            ContactKind::Wall,
+                            WALL_ID,
+                            overlap,
+                            x - (a - 0.5 * overlap) * normal,
+                            a,
+                        )
+                    }
                 };
                 summary.max_overlap = summary.max_overlap.max(overlap);
                 summary
@@ -297,7 +328,20 @@ impl ImpulseEngine {
                 }
             }
         }
+        if let Some(bodies) = self.bodies.as_mut() {
+            // After the spheres', as in `dem`.
+            self.core.records.append(&mut bodies.records);
+        }
         self.core.summary = summary;
+    }
+
+    /// Eq. 7's damping as the bodies feel it over the step from the current time.
+    fn body_damping(&self) -> BodyDamping {
+        BodyDamping {
+            background: self.background_damping,
+            air: self.air_damping,
+            air_velocity: Vector::new(0.0, 0.0, self.core.container.base_vz(self.core.time)),
+        }
     }
 }
 
@@ -325,6 +369,10 @@ impl Engine for ImpulseEngine {
                     .set_next_kinematic_position(rapier_pose(&b.motion.pose(next)));
             }
         }
+        let damping = self.body_damping();
+        if let Some(bodies) = &self.bodies {
+            bodies.before_step(&mut self.world.bodies, next, &damping);
+        }
         let (world, hook) = (&mut self.world, &self.hook);
         self.pool.install(|| world.step_with_events(hook, &()));
         self.core.time = next;
@@ -335,6 +383,12 @@ impl Engine for ImpulseEngine {
             if let Some(i) = self.particle_bodies.iter().position(|&h| h == body) {
                 return Err(EngineError::NonFinite {
                     id: self.core.particles.ids[i],
+                    time: self.core.time,
+                });
+            }
+            if let Some(name) = self.bodies.as_ref().and_then(|b| b.of_handle(body)) {
+                return Err(EngineError::BodyBlewUp {
+                    name: name.to_owned(),
                     time: self.core.time,
                 });
             }
@@ -351,12 +405,25 @@ impl Engine for ImpulseEngine {
                 self.core.guards.handle(e)?;
             }
         }
+        if let Some(bodies) = self.bodies.as_mut() {
+            let g = -self.world.gravity.z;
+            if let Err(e) = bodies.read_back(&self.world.bodies, (g, &damping), &bounds) {
+                self.core.guards.handle(e)?;
+            }
+        }
         self.collect_contacts();
         check_after_step(self)
     }
 
     fn state(&self) -> EngineState {
-        EngineState::of_core(&self.core)
+        EngineState {
+            bodies: self.bodies.as_ref().map(|b| b.saved()).unwrap_or_default(),
+            ..EngineState::of_core(&self.core)
+        }
+    }
+
+    fn bodies(&self) -> Option<super::BodiesView<'_>> {
+        self.bodies.as_ref().map(|b| b.view())
     }
 
     /// Kinetic + gravitational: rapier's contacts store no elastic energy one can sum.
@@ -366,6 +433,7 @@ impl Engine for ImpulseEngine {
             + (0..p.len())
                 .map(|i| p.mass[i] * g * p.position[i].z)
                 .sum::<f64>()
+            + self.bodies.as_ref().map_or(0.0, |b| b.energy(g))
     }
 
     fn core(&self) -> &EngineCore {

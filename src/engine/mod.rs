@@ -7,6 +7,7 @@ mod dem;
 mod guards;
 mod hook;
 mod impulse;
+mod impulse_bodies;
 mod pair_kernel;
 mod pairs;
 mod records;

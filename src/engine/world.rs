@@ -10,6 +10,8 @@ use rapier3d_f64::prelude::*;
 const PARTICLE_GROUP: Group = Group::GROUP_1;
 /// Collision group of the container's colliders.
 const CONTAINER_GROUP: Group = Group::GROUP_2;
+/// Collision group of the `[[body]]`s (they see the spheres, the container and each other).
+const BODY_GROUP: Group = Group::GROUP_3;
 /// Number of thin cuboids approximating the cylinder wall in rapier (the DEM wall is exact).
 const WALL_SEGMENTS: usize = 48;
 
@@ -24,6 +26,36 @@ pub(crate) const WALL_TAG: u128 = u128::MAX;
 pub(crate) const BOUNDARY_TAG: u128 = 1 << 64;
 /// Collider user data of the base slab.
 pub(crate) const BASE_TAG: u128 = u128::MAX - 1;
+/// Collider user data of `[[body]]` k: this plus k (the boundaries' are below it).
+pub(crate) const BODY_TAG: u128 = 1 << 96;
+
+/// What a collider is, from its user data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Tagged {
+    /// The particle of this index.
+    Particle(usize),
+    /// `[[boundary]]` k.
+    Boundary(usize),
+    /// `[[body]]` k.
+    Body(usize),
+    /// The paper container's base.
+    Base,
+    /// The paper container's wall.
+    Wall,
+}
+
+impl Tagged {
+    /// The collider of user data `tag`.
+    pub(crate) fn of(tag: u128) -> Tagged {
+        match tag {
+            WALL_TAG => Tagged::Wall,
+            BASE_TAG => Tagged::Base,
+            t if t >= BODY_TAG => Tagged::Body((t - BODY_TAG) as usize),
+            t if t >= BOUNDARY_TAG => Tagged::Boundary((t - BOUNDARY_TAG) as usize),
+            t => Tagged::Particle(t as usize),
+        }
+    }
+}
 
 /// Particle ids to indices. The ids of a packing are nearly always 1..=n, so a table
 /// indexed by id is the common case (built and read in a few µs for a 7601 bed, where hashing
@@ -206,6 +238,8 @@ pub(crate) struct RapierBodies {
     /// A `[[boundary]]` scene's kinematic body of each boundary, in the scene's order (then
     /// the container's bodies hold no collider).
     pub boundary_bodies: Vec<RigidBodyHandle>,
+    /// The `[[body]]`s', in the scene's order.
+    pub body_handles: Vec<RigidBodyHandle>,
 }
 
 impl RapierBodies {
@@ -217,11 +251,12 @@ impl RapierBodies {
         particles: &ParticleSet,
         container: &Container,
         boundaries: Option<&crate::boundary::BoundarySet>,
+        rigid_bodies: &[crate::body::Body],
     ) -> Self {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut particle_bodies = Vec::with_capacity(particles.len());
-        let filter = PARTICLE_GROUP | CONTAINER_GROUP;
+        let filter = PARTICLE_GROUP | CONTAINER_GROUP | BODY_GROUP;
         for i in 0..particles.len() {
             let body = RigidBodyBuilder::dynamic()
                 .translation(particles.position[i])
@@ -275,7 +310,7 @@ impl RapierBodies {
                             .user_data(BOUNDARY_TAG + k as u128)
                             .collision_groups(InteractionGroups::new(
                                 CONTAINER_GROUP,
-                                PARTICLE_GROUP,
+                                PARTICLE_GROUP | BODY_GROUP,
                                 InteractionTestMode::And,
                             ))
                             .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
@@ -286,12 +321,16 @@ impl RapierBodies {
                 }
             }
         }
+        let body_handles = (rigid_bodies.iter().enumerate())
+            .map(|(k, b)| insert_body(k, b, &mut bodies, &mut colliders))
+            .collect();
         RapierBodies {
             bodies,
             colliders,
             particle_bodies,
             container_body,
             boundary_bodies,
+            body_handles,
         }
     }
 }
@@ -310,6 +349,45 @@ pub(crate) fn rapier_pose(pose: &crate::boundary::Pose) -> Pose {
 /// A boundary's collider in its own frame: a half-space for a plane, a ball or a cuboid for a
 /// sphere or box obstacle, and its tessellated surface (`extent` d0 wide where infinite) as a
 /// triangle mesh for the others (containers, tubes, cones, disks, meshes).
+/// `[[body]]` k as a rapier body whose frame is its shape's: dynamic when free (its mass
+/// spread evenly, so rapier's inertia is the body's), kinematic when fixed or driven.
+fn insert_body(
+    k: usize,
+    body: &crate::body::Body,
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+) -> RigidBodyHandle {
+    let state = body.driven_state(0.0).unwrap_or(body.initial);
+    let builder = if body.is_free() {
+        RigidBodyBuilder::dynamic()
+    } else {
+        RigidBodyBuilder::kinematic_position_based()
+    };
+    let handle = bodies.insert(
+        builder
+            .pose(body.shape_pose(&state))
+            .linvel(state.velocity)
+            .angvel(
+                body.inertia
+                    .omega(&state.orientation, state.angular_momentum),
+            )
+            .can_sleep(false)
+            .build(),
+    );
+    let collider = ColliderBuilder::new(body.shape.clone())
+        .mass(body.inertia.mass)
+        .user_data(BODY_TAG + k as u128)
+        .collision_groups(InteractionGroups::new(
+            BODY_GROUP,
+            PARTICLE_GROUP | CONTAINER_GROUP | BODY_GROUP,
+            InteractionTestMode::And,
+        ))
+        .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+        .build();
+    colliders.insert_with_parent(collider, handle, bodies);
+    handle
+}
+
 fn boundary_collider(shape: &crate::boundary::Shape, extent: f64) -> ColliderBuilder {
     let collider = crate::body::BoundaryCollider::of(shape, extent)
         .expect("a boundary's surface is a valid triangle mesh");
@@ -320,7 +398,11 @@ fn boundary_collider(shape: &crate::boundary::Shape, extent: f64) -> ColliderBui
 /// inner faces touch the cylinder at their centres; their corners stand 0.2% of the radius
 /// outside it (48 segments).
 fn container_colliders(container: &Container) -> (Collider, Vec<Collider>) {
-    let groups = InteractionGroups::new(CONTAINER_GROUP, PARTICLE_GROUP, InteractionTestMode::And);
+    let groups = InteractionGroups::new(
+        CONTAINER_GROUP,
+        PARTICLE_GROUP | BODY_GROUP,
+        InteractionTestMode::And,
+    );
     let thickness = 0.5;
     // In the wall body's frame: the base's at rest when the wall moves with it, the world's
     // (the span is fixed) when it is still.

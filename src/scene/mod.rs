@@ -916,18 +916,6 @@ impl Scene {
         Ok((bodies, warnings))
     }
 
-    /// Refuses a scene with `[[body]]`s in a tool that does not model them yet (`what` it
-    /// would do), naming the first body, rather than leave them out silently.
-    pub fn refuse_bodies(&self, what: &str) -> Result<(), SceneError> {
-        match self.body.first() {
-            None => Ok(()),
-            Some(b) => Err(SceneError::Invalid {
-                key: format!("body.{}", b.name),
-                message: format!("{what} does not model rigid bodies yet; remove the [[body]] tables for it (bnp run in dem mode, series.csv and scripts have them)"),
-            }),
-        }
-    }
-
     /// Fills every derived default (kt, dt) so the written scene is the one that ran.
     pub fn resolve_defaults(&mut self) {
         let g = self.gravity.g;

@@ -501,9 +501,6 @@ pub(super) fn validate_parameters(scene: &Scene) -> Result<(), SceneError> {
         ));
     }
     let run = &scene.run;
-    if run.mode == Mode::Impulse {
-        scene.refuse_bodies("run.mode = \"impulse\" (rapier's solver)")?;
-    }
     if let Some(dt) = run.dt {
         positive("run.dt", dt)?;
     }
