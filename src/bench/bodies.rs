@@ -2,7 +2,7 @@
 //! stepped as it is (the large sphere a particle), with the large sphere replaced by a cube of
 //! its volume and density (the small spheres it would overlap removed), and with 100 small
 //! spheres replaced as well by convex hulls of 52 points on their sphere (100 triangles
-//! each, inscribed, so nothing overlaps more than before), in alternating timed runs on one
+//! each, inscribed, so nothing overlaps more than before), in turns of 50 timed steps on one
 //! thread from the same packing.
 
 use crate::body::{BodyParams, BodyShapeKind};
@@ -13,6 +13,9 @@ use std::time::Instant;
 
 /// Hull bodies in the third variant.
 const HULLS: usize = 100;
+
+/// Steps each bed advances in one timed turn.
+const SLICE: u64 = 50;
 
 /// The timings of one benchmark.
 #[derive(Debug, Clone)]
@@ -150,23 +153,29 @@ pub fn bench_bodies(
 ) -> Result<BodiesBenchReport, String> {
     let loaded = crate::scene::load_scene(scene_path, &[]).map_err(|e| e.to_string())?;
     let beds = variants(&loaded)?;
-    let time = |bed: &LoadedScene| -> Result<f64, String> {
-        let mut engine = DemEngine::new(bed);
-        let start = Instant::now();
-        for _ in 0..steps {
-            engine.step().map_err(|e| e.to_string())?;
-        }
-        Ok(start.elapsed().as_secs_f64())
-    };
     let mut report = BodiesBenchReport {
         particles: loaded.particles.len(),
         steps,
         rounds: Vec::new(),
     };
     for _ in 0..rounds {
-        report
-            .rounds
-            .push([time(&beds[0])?, time(&beds[1])?, time(&beds[2])?]);
+        // The three advance in turns of SLICE steps, each turn timed: the machine's speed
+        // drifts on a shared host, and turns this short see the same drift.
+        let mut engines: Vec<DemEngine> = beds.iter().map(DemEngine::new).collect();
+        let mut seconds = [0.0; 3];
+        let mut done = 0;
+        while done < steps {
+            let slice = SLICE.min(steps - done);
+            for (engine, total) in engines.iter_mut().zip(&mut seconds) {
+                let start = Instant::now();
+                for _ in 0..slice {
+                    engine.step().map_err(|e| e.to_string())?;
+                }
+                *total += start.elapsed().as_secs_f64();
+            }
+            done += slice;
+        }
+        report.rounds.push(seconds);
     }
     Ok(report)
 }
