@@ -505,6 +505,25 @@ fn a_bad_body_is_refused_naming_its_key() {
     assert!(warnings[0].contains("body.nut.orientation"), "{warnings:?}");
 }
 
+/// The last step's contact records, asserting that body 0's (the force on it: i = body,
+/// and minus the force on j = body) add up, with its weight, to the force on it.
+fn records_adding_up_to_the_force_on_body_0(e: &dyn Engine) -> Vec<bnp::ContactRecord> {
+    let id = bnp::engine::body_id(0);
+    let records = e.contact_records().unwrap();
+    let on_body: Vector = (records.iter())
+        .map(|r| match (r.i == id, r.j == id) {
+            (true, _) => r.force,
+            (_, true) => -r.force,
+            _ => Vector::ZERO,
+        })
+        .sum();
+    let view = e.bodies().unwrap();
+    let weight = Vector::new(0.0, 0.0, -view.bodies[0].inertia.mass);
+    let expected = view.force[0];
+    assert!((on_body + weight - expected).length() < 1e-9 * (1.0 + expected.length()));
+    records.to_vec()
+}
+
 #[test]
 fn the_contact_records_of_a_body_add_up_to_the_force_on_it() {
     // Its corner 0.01 d0 from the wall, moving into it, and falling onto the bed.
@@ -523,22 +542,7 @@ fn the_contact_records_of_a_body_add_up_to_the_force_on_it() {
     let mut checked = (0, 0);
     for _ in 0..3000 {
         e.step().unwrap();
-        let records = e.contact_records().unwrap();
-        let on_body: Vector = (records.iter())
-            .map(|r| {
-                if r.i == id {
-                    r.force
-                } else if r.j == id {
-                    -r.force
-                } else {
-                    Vector::ZERO
-                }
-            })
-            .sum();
-        let view = e.bodies().unwrap();
-        let weight = Vector::new(0.0, 0.0, -view.bodies[0].inertia.mass);
-        let expected = view.force[0];
-        assert!((on_body + weight - expected).length() < 1e-9 * (1.0 + expected.length()));
+        let records = records_adding_up_to_the_force_on_body_0(&e);
         let spheres = records
             .iter()
             .filter(|r| r.j == id && r.kind == bnp::ContactKind::Body)
@@ -1045,23 +1049,7 @@ fn in_impulse_mode_a_cube_falls_on_the_bed_and_its_records_add_up_to_the_force_o
     let mut touched = 0;
     for _ in 0..3000 {
         e.step().unwrap();
-        let records = e.contact_records().unwrap();
-        let on_body: Vector = (records.iter())
-            .map(|r| {
-                if r.i == id {
-                    r.force
-                } else if r.j == id {
-                    -r.force
-                } else {
-                    Vector::ZERO
-                }
-            })
-            .sum();
-        let view = e.bodies().unwrap();
-        let weight = Vector::new(0.0, 0.0, -view.bodies[0].inertia.mass);
-        assert!(
-            (on_body + weight - view.force[0]).length() < 1e-9 * (1.0 + view.force[0].length())
-        );
+        let records = records_adding_up_to_the_force_on_body_0(&e);
         touched += usize::from(
             records
                 .iter()

@@ -132,6 +132,11 @@ impl Body {
         self.drive.is_none()
     }
 
+    /// Its state at t = 0: where the scene puts it, as its drive (if any) has it then.
+    pub fn start(&self) -> RigidState {
+        self.driven_state(0.0).unwrap_or(self.initial)
+    }
+
     /// A fixed or driven body's state at time `t` (None for a free one): its drive's pose
     /// applied to where the scene puts it, with the drive's velocity and spin there.
     pub fn driven_state(&self, t: f64) -> Option<RigidState> {

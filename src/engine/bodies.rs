@@ -27,6 +27,29 @@ pub fn body_id(k: usize) -> i64 {
     -1_000_000 - k as i64
 }
 
+/// Stops the run when free body `k` at state `s` is no longer finite, or its centre left
+/// through a boundary.
+pub(super) fn guard_body(
+    k: usize,
+    body: &Body,
+    s: &RigidState,
+    bounds: &Bounds,
+) -> Result<(), EngineError> {
+    if !(s.position.is_finite() && s.velocity.is_finite()) {
+        return Err(EngineError::BodyBlewUp {
+            name: body.name.clone(),
+            time: bounds.time(),
+        });
+    }
+    bounds
+        .check(body_id(k), s.position)
+        .map_err(|e| EngineError::BodyLeft {
+            name: body.name.clone(),
+            cause: e.to_string(),
+            time: bounds.time(),
+        })
+}
+
 /// A sphere's share of one body contact: what it adds to its force and torque.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct SphereShare {
@@ -84,12 +107,8 @@ impl BodySystem {
         }
         let n = bodies.len();
         Some(BodySystem {
-            states: (bodies.iter())
-                .map(|b| b.driven_state(0.0).unwrap_or(b.initial))
-                .collect(),
-            reference: (bodies.iter())
-                .map(|b| b.driven_state(0.0).unwrap_or(b.initial))
-                .collect(),
+            states: bodies.iter().map(Body::start).collect(),
+            reference: bodies.iter().map(Body::start).collect(),
             force: vec![Vector::ZERO; n],
             torque: vec![Vector::ZERO; n],
             boundary_force: vec![Vector::ZERO; n],
@@ -137,19 +156,7 @@ impl BodySystem {
             let s = &mut self.states[k];
             s.kick(&body.inertia, 0.5 * dt, self.force[k], self.torque[k]);
             s.drift(&body.inertia, dt);
-            if !(s.position.is_finite() && s.velocity.is_finite()) {
-                return Err(EngineError::BodyBlewUp {
-                    name: body.name.clone(),
-                    time: bounds.time(),
-                });
-            }
-            if let Err(e) = bounds.check(body_id(k), s.position) {
-                return Err(EngineError::BodyLeft {
-                    name: body.name.clone(),
-                    cause: e.to_string(),
-                    time: bounds.time(),
-                });
-            }
+            guard_body(k, body, s, bounds)?;
         }
         Ok(())
     }
@@ -444,11 +451,7 @@ impl BodySystem {
 impl BodySystem {
     /// Kinetic, gravitational (`g` along -z) and contact-spring energy, m0 g d0.
     pub fn energy(&self, g: f64) -> f64 {
-        (self.bodies.iter().zip(&self.states))
-            .filter(|(b, _)| b.is_free())
-            .map(|(b, s)| b.inertia.kinetic_energy(s) + b.inertia.mass * g * s.position.z)
-            .sum::<f64>()
-            + self.spring_energy
+        self.view().energy(g) + self.spring_energy
     }
 
     /// The checkpoint's part of the bodies.

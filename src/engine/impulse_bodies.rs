@@ -4,7 +4,7 @@
 //! too (no kt spring, the dashpot as restitution). Their states, the forces on them and their
 //! contact records are read back from rapier after each step.
 
-use super::bodies::body_id;
+use super::bodies::{body_id, guard_body};
 use super::guards::{Bounds, EngineError};
 use super::records::{ContactKind, ContactRecord, StepSummary};
 use super::world::{ParticleSet, Tagged, BASE_ID, WALL_ID};
@@ -46,9 +46,7 @@ impl ImpulseBodies {
         }
         let n = bodies.len();
         Some(ImpulseBodies {
-            states: (bodies.iter())
-                .map(|b| b.driven_state(0.0).unwrap_or(b.initial))
-                .collect(),
+            states: bodies.iter().map(Body::start).collect(),
             force: vec![Vector::ZERO; n],
             torque: vec![Vector::ZERO; n],
             boundary_force: vec![Vector::ZERO; n],
@@ -104,19 +102,7 @@ impl ImpulseBodies {
                 s.velocity,
                 damping.air_velocity,
             );
-            if !(s.position.is_finite() && s.velocity.is_finite()) {
-                return Err(EngineError::BodyBlewUp {
-                    name: body.name.clone(),
-                    time: bounds.time(),
-                });
-            }
-            if let Err(e) = bounds.check(body_id(k), s.position) {
-                return Err(EngineError::BodyLeft {
-                    name: body.name.clone(),
-                    cause: e.to_string(),
-                    time: bounds.time(),
-                });
-            }
+            guard_body(k, body, &s, bounds)?;
         }
         self.records.clear();
         Ok(())
@@ -249,10 +235,7 @@ impl ImpulseBodies {
 
     /// Kinetic and gravitational (`g` along -z) energy of the free bodies, m0 g d0.
     pub fn energy(&self, g: f64) -> f64 {
-        (self.bodies.iter().zip(&self.states))
-            .filter(|(b, _)| b.is_free())
-            .map(|(b, s)| b.inertia.kinetic_energy(s) + b.inertia.mass * g * s.position.z)
-            .sum()
+        self.view().energy(g)
     }
 
     /// What a script or an output reads of the bodies.

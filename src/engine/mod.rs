@@ -96,6 +96,17 @@ pub struct BodiesView<'a> {
     pub boundary_force: &'a [Vector],
 }
 
+impl BodiesView<'_> {
+    /// Kinetic and gravitational (`g` along -z) energy of the free bodies, m0 g d0 (a fixed
+    /// or driven one's is the drive's).
+    pub fn energy(&self, g: f64) -> f64 {
+        (self.bodies.iter().zip(self.states))
+            .filter(|(b, _)| b.is_free())
+            .map(|(b, s)| b.inertia.kinetic_energy(s) + b.inertia.mass * g * s.position.z)
+            .sum()
+    }
+}
+
 impl EngineState {
     /// The particles' state at the core's time, with no forces or contact histories (what
     /// `impulse` mode saves; `dem` adds its own).

@@ -357,7 +357,7 @@ fn insert_body(
     bodies: &mut RigidBodySet,
     colliders: &mut ColliderSet,
 ) -> RigidBodyHandle {
-    let state = body.driven_state(0.0).unwrap_or(body.initial);
+    let state = body.start();
     let builder = if body.is_free() {
         RigidBodyBuilder::dynamic()
     } else {
