@@ -14,7 +14,7 @@ use crate::contact::law::LawParams;
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Pose;
 use parry3d_f64::query::{ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher};
-use parry3d_f64::shape::{Shape, SharedShape};
+use parry3d_f64::shape::{Shape, SharedShape, SupportMap};
 use rapier3d_f64::math::Vector;
 use rigid::{conjugate, multiply, rotate};
 
@@ -239,6 +239,16 @@ impl Body {
     /// centre projected on the surface, inside or out.
     pub fn touch_sphere(&self, pose: &Pose, x: Vector, a: f64) -> Option<SphereTouch> {
         let local = pose.inverse_transform_point(x);
+        // A hull's projection is GJK, several support points; one support point along the
+        // line from its centre of mass often proves the sphere apart first (the plane there
+        // separates them), exactly.
+        if let Some(hull) = self.shape.as_convex_polyhedron() {
+            let along = local - self.com_in_shape;
+            let reach = (hull.local_support_point(along) - self.com_in_shape).dot(along);
+            if along.length_squared() - reach > a * along.length() {
+                return None;
+            }
+        }
         let projection = self.shape.project_local_point(local, false);
         let offset = local - projection.point;
         let distance = offset.length();
@@ -408,5 +418,67 @@ impl PointHistories {
                 })
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d_f64::query::PointQuery;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn a_hull_s_separating_plane_shortcut_leaves_every_sphere_contact_as_the_projection_gives_it() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let points: Vec<[f64; 3]> = (0..40)
+            .map(|_| {
+                [
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-0.6..0.6),
+                    rng.random_range(-0.4..0.4),
+                ]
+            })
+            .collect();
+        let params = params::BodyParams {
+            name: "nut".into(),
+            shape: params::BodyShapeKind::Convex,
+            points: Some(points),
+            density: Some(1.0),
+            position: [0.3, -0.2, 2.0],
+            axis_angle: Some([1.0, 2.0, 0.5, 0.7]),
+            ..Default::default()
+        };
+        let (body, _) = params.checked(std::path::Path::new("."), 1.0).unwrap();
+        let pose = body.shape_pose(&body.initial);
+        let (mut touching, mut apart) = (0, 0);
+        for _ in 0..20_000 {
+            let x = body.initial.position
+                + Vector::new(
+                    rng.random_range(-1.8..1.8),
+                    rng.random_range(-1.8..1.8),
+                    rng.random_range(-1.8..1.8),
+                );
+            let a = rng.random_range(0.05..0.6);
+            // The projection alone, as before the shortcut.
+            let local = pose.inverse_transform_point(x);
+            let projection = body.shape.project_local_point(local, false);
+            let distance = (local - projection.point).length();
+            let overlap = if projection.is_inside {
+                a + distance
+            } else {
+                a - distance
+            };
+            match body.touch_sphere(&pose, x, a) {
+                Some(t) => {
+                    assert_eq!(t.overlap, overlap, "{x:?}");
+                    touching += 1;
+                }
+                None => {
+                    assert!(overlap <= 0.0, "{x:?}: overlap {overlap} missed");
+                    apart += 1;
+                }
+            }
+        }
+        assert!(touching > 1000 && apart > 1000, "{touching} {apart}");
     }
 }
