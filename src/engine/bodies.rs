@@ -16,7 +16,7 @@ use crate::boundary::{BoundaryRole, BoundarySet, PlacedBoundary};
 use crate::contact::law::{
     contact_force, contact_torque, normal_spring_energy, ContactKinematics, LawParams,
 };
-use parry3d_f64::bounding_volume::BoundingVolume;
+use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::math::Pose;
 use rapier3d_f64::math::Vector;
 use std::collections::BTreeMap;
@@ -183,27 +183,25 @@ impl BodySystem {
     }
 
     /// The spheres that may touch each body before the next refresh: those whose box,
-    /// loosened by half the skin, meets the body's loosened by as much. Histories of spheres
-    /// that stay near are kept.
-    pub fn refresh(&mut self, p: &ParticleSet, skin: f64) {
+    /// loosened by half the skin, meets the body's loosened by as much (`meeting` finds them
+    /// in the pairs' tree, sorted). Histories of spheres that stay near are kept.
+    pub fn refresh(&mut self, skin: f64, meeting: impl Fn(&Aabb) -> Vec<u32>) {
         for (k, body) in self.bodies.iter().enumerate() {
             let aabb = body.aabb(&self.states[k]).loosened(0.5 * skin);
             let old = std::mem::take(&mut self.near[k]);
             let mut old = old.into_iter().peekable();
-            let mut near = Vec::new();
-            for (i, (&x, &a)) in p.position.iter().zip(&p.radius).enumerate() {
-                let reach = Vector::splat(a + 0.5 * skin);
-                if (x - reach).cmple(aabb.maxs).all() && (x + reach).cmpge(aabb.mins).all() {
-                    while old.peek().is_some_and(|&(j, _)| (j as usize) < i) {
+            let near = (meeting(&aabb).into_iter())
+                .map(|i| {
+                    while old.peek().is_some_and(|&(j, _)| j < i) {
                         old.next();
                     }
                     let shear = match old.peek() {
-                        Some(&(j, u)) if j as usize == i => u,
+                        Some(&(j, u)) if j == i => u,
                         _ => Vector::ZERO,
                     };
-                    near.push((i as u32, shear));
-                }
-            }
+                    (i, shear)
+                })
+                .collect();
             self.near[k] = near;
         }
         self.reference.clone_from(&self.states);
@@ -383,14 +381,17 @@ impl BodySystem {
         touches: &mut Vec<PointTouch>,
     ) {
         let n = self.bodies.len();
-        let boxes: Vec<_> = (self.bodies.iter().zip(&self.states))
-            .map(|(b, s)| b.aabb(s))
-            .collect();
         let mut kept = BTreeMap::new();
         for k1 in 0..n {
             for k2 in k1 + 1..n {
                 let (b1, b2) = (&self.bodies[k1], &self.bodies[k2]);
-                if !(b1.is_free() || b2.is_free()) || !boxes[k1].intersects(&boxes[k2]) {
+                // Bodies whose bounding spheres are apart have no contact: no box to compute.
+                let reach = b1.reach + b2.reach;
+                let (s1, s2) = (&self.states[k1], &self.states[k2]);
+                if !(b1.is_free() || b2.is_free())
+                    || (s1.position - s2.position).length_squared() > reach * reach
+                    || !b1.aabb(s1).intersects(&b2.aabb(s2))
+                {
                     continue;
                 }
                 b1.touch_shape(&poses[k1], &*b2.shape, &poses[k2], touches);

@@ -877,7 +877,10 @@ impl DemEngine {
         );
         self.pairs.replace(&found, p.len());
         if let Some(bodies) = self.bodies.as_mut() {
-            bodies.refresh(p, self.skin.max(MIN_PREDICTION));
+            let finder = &self.pair_finder;
+            bodies.refresh(self.skin.max(MIN_PREDICTION), |aabb| {
+                finder.spheres_meeting(aabb)
+            });
         }
         self.reference_positions.clone_from(&p.position);
         self.common_displacement = Vector::ZERO;

@@ -169,6 +169,16 @@ impl PairFinder {
         self.tree = None;
     }
 
+    /// The spheres whose boxes of the last [`PairFinder::find`] (each loosened by half its
+    /// skin) meet `aabb`, sorted: a body's candidates, from the pairs' own tree.
+    pub fn spheres_meeting(&self, aabb: &Aabb) -> Vec<u32> {
+        let mut found: Vec<u32> = (self.tree.iter())
+            .flat_map(|tree| tree.intersect_aabb(aabb))
+            .collect();
+        found.sort_unstable();
+        found
+    }
+
     /// Every pair (i < j) whose gap a_i + a_j - |x_i - x_j| is above -`skin`, sorted.
     ///
     /// The tree of the last refresh is refitted in place to the new boxes, as rapier's
