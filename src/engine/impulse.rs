@@ -12,13 +12,14 @@ use super::guards::{check_after_step, Bounds, EngineError};
 use super::hook::{BodyMaterial, ContactLawHook};
 use super::impulse_bodies::{BodyDamping, ImpulseBodies};
 use super::records::{ContactKind, ContactRecord, PushingPair, Recording, StepSummary};
-use super::world::{rapier_pose, ParticleSet, RapierBodies, Tagged, BASE_ID, WALL_ID};
+use super::world::{
+    rapier_pose, ImpulseFrame, ParticleSet, RapierBodies, Tagged, BASE_ID, WALL_ID,
+};
 use super::{thread_pool, Engine, EngineCore, EngineState};
 use crate::boundary::BoundarySet;
 use crate::contact::law::{damping_force, LawParams};
 use crate::scene::LoadedScene;
 use rapier3d_f64::prelude::*;
-use rapier3d_f64::utils::OrthonormalBasis;
 use std::sync::Arc;
 
 /// rapier's default speculative-contact distance, d0; the prediction distance never goes below it.
@@ -224,14 +225,12 @@ impl ImpulseEngine {
                 if normal_impulse <= 0.0 {
                     continue;
                 }
-                // rapier's impulse on body 1 acts along -normal; its tangent basis is that of -normal.
-                let force_dir = -manifold.data.normal;
-                let t1 = force_dir.orthonormal_vector();
-                let t2 = force_dir.cross(t1);
+                let frame = ImpulseFrame::of(manifold);
+                let force_dir = frame.force_dir;
                 let tangent: Vector = manifold
                     .points
                     .iter()
-                    .map(|pt| pt.data.tangent_impulse.x * t1 + pt.data.tangent_impulse.y * t2)
+                    .map(|pt| frame.tangent(&pt.data))
                     .sum();
                 let (normal_force, tangent_force) = (normal_impulse * inv_dt, tangent * inv_dt);
                 // Orient everything as the force on particle i (the lower tag, a particle).
@@ -297,7 +296,8 @@ impl ImpulseEngine {
                             a,
                         )
                     }
-                    Tagged::Wall | Tagged::Body(_) => {
+                    Tagged::Body(_) => unreachable!("the bodies take their own manifolds"),
+                    Tagged::Wall => {
                         let overlap = x.x.hypot(x.y) + a - c.radius;
                         summary.wall_contacts += 1;
                         (

@@ -7,12 +7,11 @@
 use super::bodies::{body_id, guard_body};
 use super::guards::{Bounds, EngineError};
 use super::records::{ContactKind, ContactRecord, StepSummary};
-use super::world::{ParticleSet, Tagged, BASE_ID, WALL_ID};
+use super::world::{ImpulseFrame, ParticleSet, Tagged, BASE_ID, WALL_ID};
 use super::{BodiesView, BodyState};
 use crate::body::{Body, RigidState};
 use crate::contact::law::damping_force;
 use rapier3d_f64::prelude::*;
-use rapier3d_f64::utils::OrthonormalBasis;
 
 /// The damping of Eq. 7 as the bodies feel it: background and air coefficients (m0
 /// sqrt(g/d0)) and the air's velocity, d0/t0.
@@ -151,14 +150,10 @@ impl ImpulseBodies {
             Tagged::Wall => ContactKind::Wall,
             Tagged::Particle(_) => unreachable!("a particle comes first"),
         };
-        // rapier's impulse on collider 1 acts along -normal; its tangent basis is -normal's.
-        let force_dir = -manifold.data.normal;
-        let t1 = force_dir.orthonormal_vector();
-        let t2 = force_dir.cross(t1);
-        let normal = sign * force_dir;
+        let frame = ImpulseFrame::of(manifold);
+        let normal = sign * frame.force_dir;
         for pt in manifold.points.iter().filter(|pt| pt.data.impulse > 0.0) {
-            let tangent =
-                (pt.data.tangent_impulse.x * t1 + pt.data.tangent_impulse.y * t2) * inv_dt;
+            let tangent = frame.tangent(&pt.data) * inv_dt;
             let normal_force = pt.data.impulse * inv_dt;
             let force = normal_force * normal + sign * tangent;
             let (local_first, local_second) = if flipped {

@@ -29,6 +29,32 @@ pub(crate) const BASE_TAG: u128 = u128::MAX - 1;
 /// Collider user data of `[[body]]` k: this plus k (the boundaries' are below it).
 pub(crate) const BODY_TAG: u128 = 1 << 96;
 
+/// How a contact manifold's impulses read in the world: rapier's impulse on collider 1 acts
+/// along -normal, and its tangent impulses are in the orthonormal basis of -normal.
+pub(crate) struct ImpulseFrame {
+    /// The direction of the normal impulse on collider 1.
+    pub force_dir: Vector,
+    tangents: [Vector; 2],
+}
+
+impl ImpulseFrame {
+    /// The frame of `manifold`.
+    pub(crate) fn of(manifold: &ContactManifold) -> ImpulseFrame {
+        use rapier3d_f64::utils::OrthonormalBasis;
+        let force_dir = -manifold.data.normal;
+        let t1 = force_dir.orthonormal_vector();
+        ImpulseFrame {
+            force_dir,
+            tangents: [t1, force_dir.cross(t1)],
+        }
+    }
+
+    /// A contact point's tangent impulse on collider 1, world frame.
+    pub(crate) fn tangent(&self, data: &ContactData) -> Vector {
+        data.tangent_impulse.x * self.tangents[0] + data.tangent_impulse.y * self.tangents[1]
+    }
+}
+
 /// What a collider is, from its user data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Tagged {
