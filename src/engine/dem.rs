@@ -448,9 +448,12 @@ fn pair_chunk(
     let mut waiting: Vec<(usize, usize)> = Vec::with_capacity(2 * LANES);
     // The distance test runs over a stretch of candidates without a branch on its outcome
     // (a third touch, in no pattern a predictor could learn), collecting the touching ones.
+    // The pairs that stopped touching (their histories are forgotten) are collected the same
+    // way: a branch on "stopped" would be a branch on the test's outcome.
     let mut found = [Candidate::default(); SCAN];
+    let mut stopped = [0u32; SCAN];
     for stretch in (0..shear.len()).step_by(SCAN) {
-        let mut touching = 0;
+        let (mut touching, mut stopping) = (0, 0);
         let stretch_end = (stretch + SCAN).min(shear.len());
         for k in stretch..stretch_end {
             let (i, j) = (pair_i[first + k] as usize, pair_j[first + k] as usize);
@@ -458,13 +461,14 @@ fn pair_chunk(
             let touches = pair.touches;
             found[touching] = pair;
             touching += usize::from(touches);
-            if !touches && live[k] {
-                shear[k] = Vector::ZERO;
-                live[k] = false;
-            }
+            let was_live = std::mem::replace(&mut live[k], touches);
+            stopped[stopping] = k as u32;
+            stopping += usize::from(was_live & !touches);
+        }
+        for &k in &stopped[..stopping] {
+            shear[k as usize] = Vector::ZERO;
         }
         for pair in &found[..touching] {
-            live[pair.k as usize] = true;
             let (i, j) = (pair.i as usize, pair.j as usize);
             waiting.push((i, j));
             if j < end && batch.push(*pair) {

@@ -4,6 +4,7 @@
 
 mod bodies;
 mod dem;
+mod four;
 mod guards;
 mod hook;
 mod impulse;

@@ -8,12 +8,12 @@
 //! fused or reassociated, so every force, torque and history is bitwise the scalar law's (the
 //! tests below compare them on random pairs, both laws and every switch).
 
+use super::four::{F64x4 as f64x4, Mask4};
 use crate::contact::law::{
     spring_dashpot, ContactForce, ForceOf, Kinematics, LawNumbers, LawParams,
 };
 use crate::engine::ParticleSet;
 use rapier3d_f64::math::Vector;
-use wide::{f64x4, CmpGt};
 
 /// Pairs evaluated together.
 pub(super) const LANES: usize = 4;
@@ -137,7 +137,39 @@ impl Batch {
 
     /// Eqs. 5-8 for the batch's pairs, advancing their histories in `shear` (indexed by each
     /// pair's `k`); empties the batch. Both particles of every pair are in `motion`.
+    ///
+    /// Compiled twice: for any x86-64 (SSE2, two instructions per four-lane operation) and
+    /// for a processor with AVX2 (one, with three-operand forms that spare the copies), chosen
+    /// at run time. Both are the same IEEE operations in the same order (nothing is fused:
+    /// Rust never contracts a product and a sum), so the results are bitwise the same.
+    #[inline]
     pub fn evaluate(
+        &mut self,
+        bodies: (&Bodies, Motion),
+        law: PairLaw,
+        shear: &mut [Vector],
+    ) -> Evaluated {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, just checked.
+            return unsafe { self.evaluate_avx2(bodies, law, shear) };
+        }
+        self.evaluate_here(bodies, law, shear)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn evaluate_avx2(
+        &mut self,
+        bodies: (&Bodies, Motion),
+        law: PairLaw,
+        shear: &mut [Vector],
+    ) -> Evaluated {
+        self.evaluate_here(bodies, law, shear)
+    }
+
+    #[inline(always)]
+    fn evaluate_here(
         &mut self,
         (p, motion): (&Bodies, Motion),
         law: PairLaw,
@@ -269,7 +301,7 @@ struct FourPairs;
 impl LawNumbers for FourPairs {
     type Real = f64x4;
     type Vec3 = Lanes3;
-    type Mask = f64x4;
+    type Mask = Mask4;
     #[inline(always)]
     fn splat(x: f64) -> f64x4 {
         f64x4::splat(x)
@@ -303,19 +335,19 @@ impl LawNumbers for FourPairs {
         x.abs()
     }
     #[inline(always)]
-    fn greater(a: f64x4, b: f64x4) -> f64x4 {
+    fn greater(a: f64x4, b: f64x4) -> Mask4 {
         a.cmp_gt(b)
     }
     #[inline(always)]
-    fn any(mask: f64x4) -> bool {
+    fn any(mask: Mask4) -> bool {
         mask.any()
     }
     #[inline(always)]
-    fn select(mask: f64x4, t: f64x4, f: f64x4) -> f64x4 {
+    fn select(mask: Mask4, t: f64x4, f: f64x4) -> f64x4 {
         mask.blend(t, f)
     }
     #[inline(always)]
-    fn select3(mask: f64x4, t: Lanes3, f: Lanes3) -> Lanes3 {
+    fn select3(mask: Mask4, t: Lanes3, f: Lanes3) -> Lanes3 {
         Lanes3::blend(mask, t, f)
     }
 }
@@ -381,7 +413,7 @@ impl Lanes3 {
 
     /// `t` in the lanes where `mask` is set, `f` elsewhere.
     #[inline(always)]
-    fn blend(mask: f64x4, t: Lanes3, f: Lanes3) -> Lanes3 {
+    fn blend(mask: Mask4, t: Lanes3, f: Lanes3) -> Lanes3 {
         Lanes3 {
             x: mask.blend(t.x, f.x),
             y: mask.blend(t.y, f.y),
