@@ -4,11 +4,11 @@
 
 mod bodies;
 mod dem;
-mod four;
 mod guards;
 mod hook;
 mod impulse;
 mod impulse_bodies;
+mod lanes;
 mod pair_kernel;
 mod pairs;
 mod records;

@@ -8,7 +8,11 @@
 //! fused or reassociated, so every force, torque and history is bitwise the scalar law's (the
 //! tests below compare them on random pairs, both laws and every switch).
 
-use super::four::{F64x4 as f64x4, Mask4};
+use super::lanes::{Lanes, Mask};
+
+/// The law's numbers, one per pair.
+type Real = Lanes<LANES>;
+type RealMask = Mask<LANES>;
 use crate::contact::law::{
     spring_dashpot, ContactForce, ForceOf, Kinematics, LawNumbers, LawParams,
 };
@@ -194,20 +198,17 @@ impl Batch {
             pairs.map(|pair| pair.i as usize),
             pairs.map(|pair| pair.j as usize),
         );
-        let of =
-            |v: &[f64], at: [usize; LANES]| f64x4::new([v[at[0]], v[at[1]], v[at[2]], v[at[3]]]);
+        let of = |v: &[f64], at: [usize; LANES]| Real::new(std::array::from_fn(|l| v[at[l]]));
         let of_i = |v: &[f64]| of(v, i);
         let of_j = |v: &[f64]| of(v, j);
         let moving = |at: [usize; LANES]| at.map(|k| k - motion.first);
         let (i_moving, j_moving) = (moving(i), moving(j));
-        let of3 = |v: &[Vector], at: [usize; LANES]| {
-            Lanes3::new([v[at[0]], v[at[1]], v[at[2]], v[at[3]]])
-        };
+        let of3 = |v: &[Vector], at: [usize; LANES]| Lanes3::new(std::array::from_fn(|l| v[at[l]]));
         let of_i3 = |v: &[Vector]| of3(v, i_moving);
         let of_j3 = |v: &[Vector]| of3(v, j_moving);
         let lanes = PairLanes {
             r: Lanes3::new(pairs.map(|pair| pair.r)),
-            distance_sq: f64x4::new(pairs.map(|pair| pair.distance_sq)),
+            distance_sq: Real::new(pairs.map(|pair| pair.distance_sq)),
             radius: (of_i(p.radius), of_j(p.radius)),
             mass: (of_i(p.mass), of_j(p.mass)),
             velocity: (of_i3(motion.velocity), of_j3(motion.velocity)),
@@ -242,10 +243,10 @@ impl Evaluated {
 /// The inputs of four pairs' law, lane l being pair l.
 struct PairLanes {
     r: Lanes3,
-    distance_sq: f64x4,
+    distance_sq: Real,
     /// (a_i, a_j), and so for the others.
-    radius: (f64x4, f64x4),
-    mass: (f64x4, f64x4),
+    radius: (Real, Real),
+    mass: (Real, Real),
     velocity: (Lanes3, Lanes3),
     spin: (Lanes3, Lanes3),
 }
@@ -274,7 +275,7 @@ impl PairLanes {
         } = spring_dashpot(how.law, &kinematics, how.history_dt, shear);
         // Eq. 8 per unit radius: -(1.0 n x F_t).
         let torque = if how.rotations {
-            normal.cross(tangential).scale(f64x4::splat(-1.0))
+            normal.cross(tangential).scale(Real::splat(-1.0))
         } else {
             Lanes3::splat(0.0)
         };
@@ -299,19 +300,19 @@ impl PairLanes {
 struct FourPairs;
 
 impl LawNumbers for FourPairs {
-    type Real = f64x4;
+    type Real = Real;
     type Vec3 = Lanes3;
-    type Mask = Mask4;
+    type Mask = RealMask;
     #[inline(always)]
-    fn splat(x: f64) -> f64x4 {
-        f64x4::splat(x)
+    fn splat(x: f64) -> Real {
+        Real::splat(x)
     }
     #[inline(always)]
     fn zero() -> Lanes3 {
         Lanes3::splat(0.0)
     }
     #[inline(always)]
-    fn dot(a: Lanes3, b: Lanes3) -> f64x4 {
+    fn dot(a: Lanes3, b: Lanes3) -> Real {
         a.dot(b)
     }
     #[inline(always)]
@@ -319,35 +320,35 @@ impl LawNumbers for FourPairs {
         a.cross(b)
     }
     #[inline(always)]
-    fn scale(v: Lanes3, s: f64x4) -> Lanes3 {
+    fn scale(v: Lanes3, s: Real) -> Lanes3 {
         v.scale(s)
     }
     #[inline(always)]
-    fn div(v: Lanes3, s: f64x4) -> Lanes3 {
+    fn div(v: Lanes3, s: Real) -> Lanes3 {
         v.div(s)
     }
     #[inline(always)]
-    fn sqrt(x: f64x4) -> f64x4 {
+    fn sqrt(x: Real) -> Real {
         x.sqrt()
     }
     #[inline(always)]
-    fn abs(x: f64x4) -> f64x4 {
+    fn abs(x: Real) -> Real {
         x.abs()
     }
     #[inline(always)]
-    fn greater(a: f64x4, b: f64x4) -> Mask4 {
+    fn greater(a: Real, b: Real) -> RealMask {
         a.cmp_gt(b)
     }
     #[inline(always)]
-    fn any(mask: Mask4) -> bool {
+    fn any(mask: RealMask) -> bool {
         mask.any()
     }
     #[inline(always)]
-    fn select(mask: Mask4, t: f64x4, f: f64x4) -> f64x4 {
+    fn select(mask: RealMask, t: Real, f: Real) -> Real {
         mask.blend(t, f)
     }
     #[inline(always)]
-    fn select3(mask: Mask4, t: Lanes3, f: Lanes3) -> Lanes3 {
+    fn select3(mask: RealMask, t: Lanes3, f: Lanes3) -> Lanes3 {
         Lanes3::blend(mask, t, f)
     }
 }
@@ -355,22 +356,22 @@ impl LawNumbers for FourPairs {
 /// Four vectors, component by component; the operations are glam's, in its order.
 #[derive(Debug, Clone, Copy)]
 struct Lanes3 {
-    x: f64x4,
-    y: f64x4,
-    z: f64x4,
+    x: Real,
+    y: Real,
+    z: Real,
 }
 
 impl Lanes3 {
     fn new(v: [Vector; LANES]) -> Lanes3 {
         Lanes3 {
-            x: f64x4::new(v.map(|v| v.x)),
-            y: f64x4::new(v.map(|v| v.y)),
-            z: f64x4::new(v.map(|v| v.z)),
+            x: Real::new(v.map(|v| v.x)),
+            y: Real::new(v.map(|v| v.y)),
+            z: Real::new(v.map(|v| v.z)),
         }
     }
 
     fn splat(value: f64) -> Lanes3 {
-        let v = f64x4::splat(value);
+        let v = Real::splat(value);
         Lanes3 { x: v, y: v, z: v }
     }
 
@@ -380,7 +381,7 @@ impl Lanes3 {
     }
 
     #[inline(always)]
-    fn dot(self, o: Lanes3) -> f64x4 {
+    fn dot(self, o: Lanes3) -> Real {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
 
@@ -394,7 +395,7 @@ impl Lanes3 {
     }
 
     #[inline(always)]
-    fn scale(self, s: f64x4) -> Lanes3 {
+    fn scale(self, s: Real) -> Lanes3 {
         Lanes3 {
             x: self.x * s,
             y: self.y * s,
@@ -403,7 +404,7 @@ impl Lanes3 {
     }
 
     #[inline(always)]
-    fn div(self, s: f64x4) -> Lanes3 {
+    fn div(self, s: Real) -> Lanes3 {
         Lanes3 {
             x: self.x / s,
             y: self.y / s,
@@ -413,7 +414,7 @@ impl Lanes3 {
 
     /// `t` in the lanes where `mask` is set, `f` elsewhere.
     #[inline(always)]
-    fn blend(mask: Mask4, t: Lanes3, f: Lanes3) -> Lanes3 {
+    fn blend(mask: RealMask, t: Lanes3, f: Lanes3) -> Lanes3 {
         Lanes3 {
             x: mask.blend(t.x, f.x),
             y: mask.blend(t.y, f.y),
