@@ -29,7 +29,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .map(|v| *v + bnp::Vector::Z)
         .collect();
-    sim.set_state(&sim.positions().to_vec(), &kicked)?;
+    // A copy: set_state changes the simulation the positions are borrowed from.
+    let positions = sim.positions().to_vec();
+    sim.set_state(&positions, &kicked)?;
     sim.step(100)?;
     let top = sim.positions().iter().map(|x| x.z).fold(f64::MIN, f64::max);
     println!("kicked: highest centre {top:.3} d0 after 100 more steps");

@@ -23,6 +23,20 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+/// Has glibc's allocator give every buffer above 128 kB back to the system when it is freed.
+///
+/// By default glibc raises that threshold to the largest buffer freed so far, so after the
+/// first pair refresh the next lists come from the heap and the old ones' pages stay resident:
+/// at 120k spheres the stepping then held 15% more than it uses. Buffers this large are the
+/// per-particle and per-pair arrays, made at a refresh or a recorded step, never every step.
+fn return_large_buffers_on_free() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets an allocator parameter; called before any thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024);
+    }
+}
+
 fn main() -> ExitCode {
     // Die quietly on a closed pipe (`bnp analyze ... | head`), as other Unix tools do, instead
     // of panicking in println!.
@@ -30,6 +44,7 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    return_large_buffers_on_free();
     match dispatch(Cli::parse()) {
         Ok(code) => code,
         Err(error) => {

@@ -293,7 +293,7 @@ fn small_bed_with_the_large_sphere_as_in(body: bool, mode: bnp::Mode) -> LoadedS
         let large = loaded
             .particles
             .iter()
-            .position(|p| p.species == "large")
+            .position(|p| &*p.species == "large")
             .unwrap();
         let p = loaded.particles.remove(large);
         let mut scene = loaded.scene.clone();

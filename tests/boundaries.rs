@@ -339,7 +339,7 @@ fn prepare_fills_any_container_in_each_layout_with_the_placed_bodies() {
     let mean_z = |bed: &[PackedParticle], species: &str| {
         let z: Vec<f64> = bed
             .iter()
-            .filter(|p| p.species == species)
+            .filter(|p| *p.species == *species)
             .map(|p| p.position.z)
             .collect();
         z.iter().sum::<f64>() / z.len() as f64
@@ -352,12 +352,12 @@ fn prepare_fills_any_container_in_each_layout_with_the_placed_bodies() {
     let (a_top, b_bottom) = (
         layered
             .iter()
-            .filter(|p| p.species == "a")
+            .filter(|p| &*p.species == "a")
             .map(|p| p.position.z)
             .fold(0.0, f64::max),
         layered
             .iter()
-            .filter(|p| p.species == "b")
+            .filter(|p| &*p.species == "b")
             .map(|p| p.position.z)
             .fold(f64::INFINITY, f64::min),
     );
@@ -581,7 +581,7 @@ fn metrics_give_a_drum_its_surface_angle_a_mixture_its_mixing_and_a_bed_at_rest_
     let index_of = |layout| {
         let bed = bnp::prepare::lattice_bed_with(&drum, 1, layout).unwrap();
         let (x, a): (Vec<_>, Vec<_>) = bed.iter().map(|p| (p.position, p.radius)).unzip();
-        let big: Vec<bool> = bed.iter().map(|p| p.species == "b").collect();
+        let big: Vec<bool> = bed.iter().map(|p| &*p.species == "b").collect();
         bnp::post::mixing::lacey_index(&x, &a, &big, 3.0).unwrap()
     };
     let (layered, mixed) = (

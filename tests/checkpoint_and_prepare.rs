@@ -280,7 +280,7 @@ fn prepare_gives_a_valid_settled_reproducible_bed() {
     let large = loaded
         .particles
         .iter()
-        .find(|p| p.species == "large")
+        .find(|p| &*p.species == "large")
         .unwrap();
     let off_axis = large.position.x.hypot(large.position.y);
     assert!(
@@ -527,13 +527,13 @@ fn the_lattice_fills_a_bidisperse_drum_by_each_species_size_in_every_layout() {
     for layout in ["large-bottom", "layered", "mixed"] {
         let bed = bnp::prepare::lattice_bed_with(&scene, 1, layout.parse().unwrap())
             .unwrap_or_else(|e| panic!("{layout}: {e}"));
-        let count = |name: &str| bed.iter().filter(|p| p.species == name).count();
+        let count = |name: &str| bed.iter().filter(|p| *p.species == *name).count();
         assert_eq!((count("small"), count("big")), (300, 30), "{layout}");
         // With no lone large sphere, large-bottom stacks the species from the largest up;
         // layered keeps the scene's order (small first, so at the bottom).
         let mean_z = |name: &str| {
             bed.iter()
-                .filter(|p| p.species == name)
+                .filter(|p| *p.species == *name)
                 .map(|p| p.position.z)
                 .sum::<f64>()
                 / count(name) as f64

@@ -371,7 +371,7 @@ fn series_has_each_species_centre_of_mass_with_three_species_and_the_tracked_hei
     // (one density, so mass goes as d^3).
     for s in &loaded.scene.species {
         let (mut m, mut mz) = (0.0, 0.0);
-        for p in loaded.particles.iter().filter(|p| p.species == s.name) {
+        for p in loaded.particles.iter().filter(|p| *p.species == *s.name) {
             let mass = p.radius.powi(3);
             m += mass;
             mz += mass * p.position.z;

@@ -86,7 +86,7 @@ fn variants(loaded: &LoadedScene) -> Result<[LoadedScene; 3], String> {
         .ok_or("the scene has one species: no large sphere to make a cube of")?;
     let large_name = scene.species[large].name.clone();
     let at = (loaded.particles.iter())
-        .position(|p| p.species == large_name)
+        .position(|p| *p.species == *large_name)
         .ok_or("the packing has no large sphere")?;
     let sphere = &loaded.particles[at];
     let edge = (std::f64::consts::PI / 6.0).cbrt() * 2.0 * sphere.radius;
@@ -99,7 +99,7 @@ fn variants(loaded: &LoadedScene) -> Result<[LoadedScene; 3], String> {
         BodyParams::checked(&cube, &scene.dir, scene.gravity.g).map_err(|e| e.to_string())?;
     let pose = checked.shape_pose(&checked.initial);
     let rest: Vec<PackedParticle> = (loaded.particles.iter())
-        .filter(|p| p.species != large_name)
+        .filter(|p| *p.species != *large_name)
         .filter(|p| checked.touch_sphere(&pose, p.position, p.radius).is_none())
         .cloned()
         .collect();
@@ -110,7 +110,7 @@ fn variants(loaded: &LoadedScene) -> Result<[LoadedScene; 3], String> {
         for species in &mut s.species {
             species.count = particles
                 .iter()
-                .filter(|p| p.species == species.name)
+                .filter(|p| *p.species == *species.name)
                 .count();
         }
         LoadedScene::from_parts(s, particles).map_err(|e| e.to_string())
@@ -121,7 +121,7 @@ fn variants(loaded: &LoadedScene) -> Result<[LoadedScene; 3], String> {
     for (k, p) in rest.iter().enumerate() {
         if k % every == every / 2 && hulls.len() <= HULLS {
             let density = (scene.species.iter())
-                .find(|s| s.name == p.species)
+                .find(|s| *s.name == *p.species)
                 .map_or(1.0, |s| s.density);
             hulls.push(BodyParams {
                 name: format!("hull{}", hulls.len()),

@@ -23,7 +23,11 @@ pub struct BenchReport {
     pub particle_steps_per_second: f64,
     /// Threads the engine used.
     pub threads: usize,
-    /// The process's peak resident memory so far, bytes (None where the system does not say).
+    /// The process's peak resident memory before the last step, bytes: the stepping's own,
+    /// as a run without output holds it (None where the system does not say).
+    pub stepping_peak_bytes: Option<f64>,
+    /// The process's peak resident memory at the end, bytes: with the last step's contact
+    /// records held and written as a snapshot, as a run's snapshot step holds them.
     pub peak_bytes: Option<f64>,
     /// Pair-list refreshes during the steps.
     pub pair_refreshes: u64,
@@ -42,9 +46,11 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
     let before = engine.phase_times();
     let refreshes_before = engine.refreshes();
     let (mut pairs, mut contacts) = (0.0, 0.0);
+    let mut stepping_peak_bytes = None;
     let start = Instant::now();
     for k in 0..steps {
         if k + 1 == steps {
+            stepping_peak_bytes = crate::run::resources::peak_resident_bytes();
             engine.set_recording(Recording::Full);
         }
         if let Err(e) = engine.step() {
@@ -85,6 +91,7 @@ pub fn bench_dem(loaded: &LoadedScene, steps: u64) -> BenchReport {
         steps_per_second: done as f64 / stepping,
         particle_steps_per_second: done as f64 * engine.particles().len() as f64 / stepping,
         threads: engine.threads(),
+        stepping_peak_bytes,
         peak_bytes: crate::run::resources::peak_resident_bytes(),
         pair_refreshes: engine.refreshes() - refreshes_before,
         shares: [
@@ -122,12 +129,21 @@ impl std::fmt::Display for BenchReport {
             "candidate pairs    {:.0} (contacts {:.0})",
             self.mean_candidate_pairs, self.mean_contacts
         )?;
+        let per_particle = |bytes: f64| bytes / self.particles as f64 / 1e3;
+        if let Some(bytes) = self.stepping_peak_bytes {
+            writeln!(
+                f,
+                "peak stepping      {:.0} MB ({:.2} kB per particle)",
+                bytes / 1e6,
+                per_particle(bytes)
+            )?;
+        }
         if let Some(bytes) = self.peak_bytes {
             writeln!(
                 f,
-                "peak memory        {:.0} MB ({:.2} kB per particle)",
+                "peak memory        {:.0} MB ({:.2} kB per particle) with the contact snapshot",
                 bytes / 1e6,
-                bytes / self.particles as f64 / 1e3
+                per_particle(bytes)
             )?;
         }
         let [pairs, law, integration, output] = self.shares.map(|s| 100.0 * s);

@@ -30,8 +30,12 @@ const STACK_GAP: f64 = 0.05;
 pub struct Timing {
     /// Steps per wall second.
     pub steps_per_second: f64,
-    /// Peak resident memory of the process, bytes (for LAMMPS on 2 processes: of one).
+    /// Peak resident memory of the stepping, bytes: LAMMPS' process (on 2 processes: one of
+    /// them; its deck writes nothing), bnp's before its recorded last step.
     pub peak_bytes: f64,
+    /// bnp's peak with the last step's contact snapshot held and written, bytes (the kernel's
+    /// record for the process).
+    pub snapshot_peak_bytes: Option<f64>,
 }
 
 /// One bed's row.
@@ -194,7 +198,7 @@ fn run_measured(command: &mut Command) -> Result<(f64, String), String> {
 /// bnp's `bench dem` on the scene in a process of its own, and its mean contacts per step.
 fn time_bnp(scene: &Path, steps: u64, threads: usize) -> Result<(Timing, f64), String> {
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-    let (peak_bytes, out) = run_measured(
+    let (snapshot_peak_bytes, out) = run_measured(
         Command::new(exe)
             .args(["bench", "dem", "--steps", &steps.to_string()])
             .args(["--set", &format!("run.threads={threads}")])
@@ -214,10 +218,18 @@ fn time_bnp(scene: &Path, steps: u64, threads: usize) -> Result<(Timing, f64), S
                 .ok()
         })
         .ok_or_else(|| format!("no contacts in bnp's output: {out}"))?;
+    let peak_bytes = out
+        .lines()
+        .find_map(|l| {
+            let megabytes = l.strip_prefix("peak stepping")?.split_whitespace().next()?;
+            megabytes.parse::<f64>().ok()
+        })
+        .map_or(snapshot_peak_bytes, |megabytes| megabytes * 1e6);
     Ok((
         Timing {
             steps_per_second,
             peak_bytes,
+            snapshot_peak_bytes: Some(snapshot_peak_bytes),
         },
         contacts,
     ))
@@ -234,6 +246,7 @@ fn time_lammps(deck: &Path, steps: u64, ranks: usize) -> Result<Timing, String> 
     Ok(Timing {
         steps_per_second: steps as f64 / seconds,
         peak_bytes,
+        snapshot_peak_bytes: None,
     })
 }
 
@@ -256,6 +269,7 @@ pub fn bench_scaling(
         let mut timings = [Timing {
             steps_per_second: 0.0,
             peak_bytes: 0.0,
+            snapshot_peak_bytes: None,
         }; 4];
         let mut contacts = 0.0;
         for _ in 0..repeats.max(1) {
@@ -275,6 +289,9 @@ pub fn bench_scaling(
                 ));
                 best.steps_per_second = best.steps_per_second.max(run.steps_per_second);
                 best.peak_bytes = best.peak_bytes.max(run.peak_bytes);
+                best.snapshot_peak_bytes = (best.snapshot_peak_bytes.into_iter())
+                    .chain(run.snapshot_peak_bytes)
+                    .reduce(f64::max);
             }
         }
         rows.push(ScalingRow {
@@ -288,17 +305,21 @@ pub fn bench_scaling(
 }
 
 /// The table of `docs/performance.md`: steps/s, particle-steps/s, the cost per particle-step
-/// and per contact-step, and peak memory per particle.
+/// and per contact-step, and peak memory per particle (bnp's also with a contact snapshot).
 pub fn to_markdown(rows: &[ScalingRow]) -> String {
     let mut text = String::from(
-        "| spheres | steps | contacts per sphere | configuration | steps/s | particle-steps/s | µs per particle-step | ns per contact-step | peak memory | per particle |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+        "| spheres | steps | contacts per sphere | configuration | steps/s | particle-steps/s | µs per particle-step | ns per contact-step | peak memory | per particle | with a contact snapshot |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for row in rows {
         for (label, t) in CONFIGURATIONS.iter().zip(&row.timings) {
             let rate = t.steps_per_second * row.particles as f64;
+            let per_particle = |bytes: f64| bytes / row.particles as f64 / 1e3;
+            let with_snapshot = t.snapshot_peak_bytes.map_or("none written".into(), |b| {
+                format!("{:.2} kB", per_particle(b))
+            });
             text.push_str(&format!(
-                "| {} | {} | {:.2} | {label} | {:.1} | {:.3e} | {:.3} | {:.1} | {:.0} MB | {:.2} kB |\n",
+                "| {} | {} | {:.2} | {label} | {:.1} | {:.3e} | {:.3} | {:.1} | {:.0} MB | {:.2} kB | {with_snapshot} |\n",
                 row.particles,
                 row.steps,
                 row.contacts / row.particles as f64,
@@ -307,7 +328,7 @@ pub fn to_markdown(rows: &[ScalingRow]) -> String {
                 1e6 / rate,
                 1e9 / (t.steps_per_second * row.contacts),
                 t.peak_bytes / 1e6,
-                t.peak_bytes / row.particles as f64 / 1e3,
+                per_particle(t.peak_bytes),
             ));
         }
     }
@@ -435,7 +456,10 @@ mod tests {
         .unwrap();
         assert_eq!(stacked.particles.len(), STACK * wide.particles.len());
         let large = |l: &crate::scene::LoadedScene| {
-            l.particles.iter().filter(|p| p.species == "large").count()
+            l.particles
+                .iter()
+                .filter(|p| &*p.species == "large")
+                .count()
         };
         assert_eq!(large(&stacked), STACK * large(&wide));
         let top = |l: &crate::scene::LoadedScene| {

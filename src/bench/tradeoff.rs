@@ -408,7 +408,7 @@ fn one_collision(loaded: &LoadedScene, gap: f64) -> (f64, f64) {
     let a = species.diameter / 2.0;
     let sphere = |id: i64, x: f64, vx: f64| PackedParticle {
         id,
-        species: species.name.clone(),
+        species: species.name.as_str().into(),
         position: Vector::new(x, 0.0, 20.0),
         radius: a,
         velocity: Vector::new(vx, 0.0, 0.0),

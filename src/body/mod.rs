@@ -424,7 +424,6 @@ impl PointHistories {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use parry3d_f64::query::PointQuery;
     use rand::{Rng, SeedableRng};
 
     #[test]

@@ -879,7 +879,7 @@ impl DemEngine {
             self.skin.max(MIN_PREDICTION),
             self.pairs.i.len(),
         );
-        self.pairs.replace(&found, p.len());
+        self.pairs.replace(found, p.len());
         if let Some(bodies) = self.bodies.as_mut() {
             let finder = &self.pair_finder;
             bodies.refresh(self.skin.max(MIN_PREDICTION), |aabb| {

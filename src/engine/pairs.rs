@@ -70,22 +70,31 @@ impl PairList {
         self.i.len()
     }
 
-    /// Replaces the list by `found` (sorted (i, j), each once), keeping the history of every
-    /// pair that stays a candidate.
-    pub fn replace(&mut self, found: &[(u32, u32)], particles: usize) {
+    /// Replaces the list by `found` (sorted pair keys, each once: [`pair_key`]), keeping the
+    /// history of every pair that stays a candidate.
+    ///
+    /// Only the pairs that may hold a history (a third of the list) carry one over: they are
+    /// set aside and the old histories dropped before the new ones are allocated, so the two
+    /// lists' histories never coexist whole (at 120k spheres that was 17 MB of the refresh's
+    /// peak).
+    pub fn replace(&mut self, found: Vec<u64>, particles: usize) {
+        let carried: Vec<(u64, Vector)> = (self.i.iter().zip(&self.j))
+            .zip(self.shear.iter().zip(&self.live))
+            .filter(|(_, (_, &live))| live)
+            .map(|((&i, &j), (&u, _))| (pair_key(i, j), u))
+            .collect();
+        self.shear = Vec::new();
         let mut shear = Vec::with_capacity(found.len());
-        let mut old = 0;
-        for &(i, j) in found {
-            while old < self.len() && (self.i[old], self.j[old]) < (i, j) {
-                old += 1;
-            }
-            let kept = old < self.len() && (self.i[old], self.j[old]) == (i, j);
-            shear.push(if kept { self.shear[old] } else { Vector::ZERO });
+        let mut carried = carried.into_iter().peekable();
+        for &key in &found {
+            while carried.next_if(|&(old, _)| old < key).is_some() {}
+            let kept = carried.next_if(|&(old, _)| old == key);
+            shear.push(kept.map_or(Vector::ZERO, |(_, u)| u));
         }
         self.i.clear();
-        self.i.extend(found.iter().map(|p| p.0));
+        self.i.extend(found.iter().map(|&key| (key >> 32) as u32));
         self.j.clear();
-        self.j.extend(found.iter().map(|p| p.1));
+        self.j.extend(found.iter().map(|&key| key as u32));
         self.shear = shear;
         self.mark_live();
         self.index_particles(particles);
@@ -188,13 +197,14 @@ impl PairFinder {
     /// traversal saved 20-25 ms of a 120k refresh on two threads, and held its 1.2 million
     /// box pairs at once; not kept.) `expected` is about how many there will be (the last
     /// refresh's count), so the list is allocated once, not grown by doubling and copying.
+    /// Each pair comes as its [`pair_key`].
     pub fn find(
         &mut self,
         position: &[Vector],
         radius: &[f64],
         skin: f64,
         expected: usize,
-    ) -> Vec<(u32, u32)> {
+    ) -> Vec<u64> {
         let loosen = Vector::splat(skin / 2.0);
         let boxes = position.iter().zip(radius).map(|(&x, &a)| {
             let half = Vector::splat(a) + loosen;
@@ -222,7 +232,7 @@ impl PairFinder {
     }
 }
 
-/// The pairs of `tree`'s leaves closer than `skin`, sorted.
+/// The pairs of `tree`'s leaves closer than `skin`, as sorted keys.
 fn close_pairs(
     tree: &Bvh,
     position: &[Vector],
@@ -230,20 +240,22 @@ fn close_pairs(
     skin: f64,
     workspace: &mut BvhWorkspace,
     mut keys: Vec<u64>,
-) -> Vec<(u32, u32)> {
-    // Each pair as one key, i above j: a u64 sorts faster than a tuple (and the list of
-    // pairs reuses its allocation).
+) -> Vec<u64> {
     tree.traverse_bvtt_single_tree::<false>(workspace, &mut |a, b| {
         let (i, j) = (a.min(b), a.max(b));
         let reach = radius[i as usize] + radius[j as usize] + skin;
         if (position[i as usize] - position[j as usize]).length_squared() < reach * reach {
-            keys.push(u64::from(i) << 32 | u64::from(j));
+            keys.push(pair_key(i, j));
         }
     });
     keys.sort_unstable();
-    keys.into_iter()
-        .map(|key| ((key >> 32) as u32, key as u32))
-        .collect()
+    keys
+}
+
+/// Pair (i, j), i < j, as one number that sorts as (i, j) does: a u64 sorts faster than a
+/// tuple, and takes the list's 8 bytes a pair once, not again as tuples.
+pub(super) fn pair_key(i: u32, j: u32) -> u64 {
+    u64::from(i) << 32 | u64::from(j)
 }
 
 #[cfg(test)]

@@ -179,7 +179,7 @@ impl ParticleSet {
             let species = scene
                 .species
                 .iter()
-                .position(|s| s.name == p.species)
+                .position(|s| *s.name == *p.species)
                 .expect("species validated on load");
             let mass = scene.species[species].mass_of(2.0 * p.radius);
             set.ids.push(p.id);

@@ -214,7 +214,7 @@ fn data_file(loaded: &LoadedScene) -> String {
         let k = scene
             .species
             .iter()
-            .position(|sp| sp.name == p.species)
+            .position(|sp| *sp.name == *p.species)
             .expect("validated species");
         let x = p.position;
         let _ = writeln!(

@@ -507,7 +507,7 @@ fn snapshot_metrics(
         Some(s) => {
             for k in 0..count {
                 let is_tracked: Vec<bool> =
-                    (snapshots.particles(k)?.iter()).map(|p| p.species == s.name).collect();
+                    (snapshots.particles(k)?.iter()).map(|p| *p.species == *s.name).collect();
                 let (positions, radii) = snapshots.geometry(k)?;
                 let cell = 2.0 * s.diameter;
                 let index = crate::post::mixing::lacey_index(&positions, &radii, &is_tracked, cell);

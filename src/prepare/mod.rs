@@ -82,7 +82,7 @@ pub fn lattice_bed_with(
         *placed_count.entry(species.name.as_str()).or_default() += 1;
         particles.push(PackedParticle {
             id,
-            species: species.name.clone(),
+            species: species.name.as_str().into(),
             position: Vector::from(place.position),
             radius: species.diameter / 2.0,
             velocity: Vector::from(place.velocity),
@@ -113,7 +113,7 @@ pub fn lattice_bed_with(
             .ok_or_else(|| region.full_error(particles.len(), scene))?;
         particles.push(PackedParticle {
             id,
-            species: s.name.clone(),
+            species: s.name.as_str().into(),
             position: Vector::new(region.centre.x, region.centre.y, z),
             radius: a,
             velocity: Vector::ZERO,
@@ -167,7 +167,7 @@ pub fn lattice_bed_with(
     for (species, position, radius, velocity) in placed {
         particles.push(PackedParticle {
             id,
-            species,
+            species: species.into(),
             position,
             radius,
             velocity,
@@ -596,12 +596,16 @@ pub fn compact_and_settle(
     engine.close_shutters();
     // The lone large sphere, and the `[[place]]` bodies (the first particles).
     for (i, p) in loaded.particles.iter().enumerate() {
-        if held_species.contains(&p.species) || i < scene.place.len() {
+        if held_species.iter().any(|s| **s == *p.species) || i < scene.place.len() {
             engine.hold(i);
         }
     }
     let small: Vec<usize> = (0..loaded.particles.len())
-        .filter(|&i| !held_species.contains(&loaded.particles[i].species))
+        .filter(|&i| {
+            !held_species
+                .iter()
+                .any(|s| **s == *loaded.particles[i].species)
+        })
         .collect();
     let window_steps =
         ((compact.window_periods as f64 / compact.frequency) / engine.dt()).round() as u64;

@@ -271,7 +271,7 @@ impl Simulation {
         let particles: Vec<PackedParticle> = (0..n)
             .map(|i| PackedParticle {
                 id: p.ids[i],
-                species: self.loaded.scene.species[p.species[i]].name.clone(),
+                species: self.loaded.scene.species[p.species[i]].name.as_str().into(),
                 position: positions[i],
                 radius: p.radius[i],
                 velocity: velocities[i],

@@ -4,14 +4,16 @@
 use super::SceneError;
 use rapier3d_f64::math::Vector;
 use std::path::Path;
+use std::sync::Arc;
 
 /// One particle of an initial configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackedParticle {
     /// The particle's id (kept in every output).
     pub id: i64,
-    /// Its species' name.
-    pub species: String,
+    /// Its species' name (one allocation per species, shared by its particles: a name per
+    /// particle was a sixth of a loaded million-sphere scene).
+    pub species: Arc<str>,
     /// Centre, d0.
     pub position: Vector,
     /// Radius, d0.
@@ -67,6 +69,7 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackedParticle>, SceneError> {
     let optional: Vec<Option<usize>> = OPTIONAL.iter().map(|name| column(name)).collect();
 
     let mut particles = Vec::new();
+    let mut names: Vec<Arc<str>> = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| err(format!("malformed row: {e}")))?;
         let line = record.position().map(|p| p.line()).unwrap_or(0);
@@ -99,9 +102,17 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackedParticle>, SceneError> {
             }
             Ok(Vector::new(v[0], v[1], v[2]))
         };
+        let name = record.get(required[1]).unwrap_or("");
+        let species = match names.iter().find(|known| &***known == name) {
+            Some(known) => known.clone(),
+            None => {
+                names.push(name.into());
+                names[names.len() - 1].clone()
+            }
+        };
         particles.push(PackedParticle {
             id,
-            species: record.get(required[1]).unwrap_or("").to_string(),
+            species,
             position: Vector::new(
                 number(required[2], "x")?,
                 number(required[3], "y")?,
@@ -124,7 +135,7 @@ pub fn write_packing(path: &Path, particles: &[PackedParticle]) -> std::io::Resu
     writer.write_record(REQUIRED.iter().chain(OPTIONAL.iter()))?;
     for p in particles {
         let v = [p.velocity, p.spin];
-        let mut row = vec![p.id.to_string(), p.species.clone()];
+        let mut row = vec![p.id.to_string(), p.species.to_string()];
         row.extend(
             [p.position.x, p.position.y, p.position.z, p.radius]
                 .iter()

@@ -625,7 +625,7 @@ pub(super) fn validate_particles_at<'a>(
         let species = scene
             .species
             .iter()
-            .find(|s| s.name == p.species)
+            .find(|s| *s.name == *p.species)
             .ok_or_else(|| {
                 let known: Vec<&str> = scene.species.iter().map(|s| s.name.as_str()).collect();
                 err(format!(

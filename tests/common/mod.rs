@@ -55,7 +55,7 @@ pub fn particle(
 /// Sets the counts of `scene`'s species from the particles and validates it.
 pub fn loaded(mut scene: Scene, particles: Vec<PackedParticle>) -> LoadedScene {
     for s in scene.species.iter_mut() {
-        s.count = particles.iter().filter(|p| p.species == s.name).count();
+        s.count = particles.iter().filter(|p| *p.species == *s.name).count();
     }
     LoadedScene::from_parts(scene, particles).expect("test scene is valid")
 }
