@@ -162,14 +162,29 @@ impl<'a> Bounds<'a> {
     }
 
     /// A particle centre must be finite, above the base, and inside the wall below its rim.
-    #[inline]
+    /// Inlined into the drift, which checks every particle each step; building the error is
+    /// apart, since it is rare.
+    #[inline(always)]
     pub(super) fn check(&self, id: i64, x: Vector) -> Result<(), EngineError> {
+        let inside_wall = x.x * x.x + x.y * x.y <= self.radius_sq || x.z >= self.wall_top;
+        let held = self.placed.iter().all(|b| b.holds(x));
+        if x.is_finite() && held && x.z >= self.base && inside_wall {
+            Ok(())
+        } else {
+            Err(self.violation(id, x))
+        }
+    }
+
+    /// What `check` found wrong with centre `x`: the first of its tests in order that fails.
+    #[cold]
+    #[inline(never)]
+    fn violation(&self, id: i64, x: Vector) -> EngineError {
         let time = self.time;
         if !x.is_finite() {
-            return Err(EngineError::NonFinite { id, time });
+            return EngineError::NonFinite { id, time };
         }
         if let Some(b) = self.placed.iter().find(|b| !b.holds(x)) {
-            return Err(match b.role {
+            return match b.role {
                 BoundaryRole::Base => EngineError::FellThrough {
                     id,
                     time,
@@ -187,24 +202,21 @@ impl<'a> Bounds<'a> {
                     boundary: self.boundaries[b.index].name.clone(),
                     x: x.to_array(),
                 },
-            });
+            };
         }
         if x.z < self.base {
-            return Err(EngineError::FellThrough {
+            return EngineError::FellThrough {
                 id,
                 time,
                 z: x.z,
                 base: self.base,
-            });
+            };
         }
-        if x.x * x.x + x.y * x.y > self.radius_sq && x.z < self.wall_top {
-            return Err(EngineError::Escaped {
-                id,
-                time,
-                r: x.x.hypot(x.y),
-            });
+        EngineError::Escaped {
+            id,
+            time,
+            r: x.x.hypot(x.y),
         }
-        Ok(())
     }
 }
 
