@@ -262,6 +262,52 @@ pub(super) fn pair_key(i: u32, j: u32) -> u64 {
 mod tests {
     use super::*;
 
+    /// A refresh keeps the history of every pair that stays a candidate, starts the new ones
+    /// at zero and drops those that left, against a brute-force lookup in the old list: the
+    /// histories carried over are only those of pairs that may hold one, which must be all
+    /// the nonzero ones.
+    #[test]
+    fn a_refresh_keeps_exactly_the_histories_of_the_pairs_that_stay() {
+        let particles = 300;
+        let history = |i: u32, j: u32| Vector::new(f64::from(i), f64::from(j), 0.5);
+        // Every third pair touches (a history); the rest are apart (none).
+        let old: Vec<(u32, u32, Vector)> = (0..particles as u32 - 5)
+            .flat_map(|i| (1..=4).map(move |d| (i, i + d)))
+            .enumerate()
+            .map(|(k, (i, j))| {
+                (
+                    i,
+                    j,
+                    if k % 3 == 0 {
+                        history(i, j)
+                    } else {
+                        Vector::ZERO
+                    },
+                )
+            })
+            .collect();
+        let mut list = PairList::from_histories(&old, particles);
+        // The new list: some old pairs gone (d = 4 at even i), new ones (d = 5), in order.
+        let found: Vec<u64> = (0..particles as u32 - 5)
+            .flat_map(|i| (1..=5).map(move |d| (i, i + d)))
+            .filter(|&(i, j)| !(j - i == 4 && i % 2 == 0))
+            .map(|(i, j)| pair_key(i, j))
+            .collect();
+        list.replace(found.clone(), particles);
+        assert_eq!(list.len(), found.len());
+        for k in 0..list.len() {
+            let (i, j) = (list.i[k], list.j[k]);
+            assert_eq!(pair_key(i, j), found[k]);
+            let before = old
+                .iter()
+                .find(|p| (p.0, p.1) == (i, j))
+                .map_or(Vector::ZERO, |p| p.2);
+            assert_eq!(list.shear[k], before, "pair ({i}, {j})");
+            assert_eq!(list.live[k], before != Vector::ZERO);
+        }
+        assert!(list.live.iter().filter(|&&l| l).count() > list.len() / 5);
+    }
+
     /// The domains tile the particles in order, each cut on a chunk boundary, and hold about
     /// equal shares of the work (within a chunk's work of the share): pairs, touching pairs
     /// (those with a history) and particles.
