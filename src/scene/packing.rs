@@ -69,6 +69,7 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackedParticle>, SceneError> {
     let optional: Vec<Option<usize>> = OPTIONAL.iter().map(|name| column(name)).collect();
 
     let mut particles = Vec::new();
+    // Each species name once: its particles share it.
     let mut names: Vec<Arc<str>> = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| err(format!("malformed row: {e}")))?;
@@ -103,16 +104,14 @@ pub fn read_packing(path: &Path) -> Result<Vec<PackedParticle>, SceneError> {
             Ok(Vector::new(v[0], v[1], v[2]))
         };
         let name = record.get(required[1]).unwrap_or("");
-        let species = match names.iter().find(|known| &***known == name) {
-            Some(known) => known.clone(),
-            None => {
-                names.push(name.into());
-                names[names.len() - 1].clone()
-            }
-        };
+        let known = names.iter().position(|known| &**known == name);
+        let k = known.unwrap_or_else(|| {
+            names.push(name.into());
+            names.len() - 1
+        });
         particles.push(PackedParticle {
             id,
-            species,
+            species: names[k].clone(),
             position: Vector::new(
                 number(required[2], "x")?,
                 number(required[3], "y")?,
