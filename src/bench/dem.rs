@@ -129,11 +129,13 @@ impl std::fmt::Display for BenchReport {
             "candidate pairs    {:.0} (contacts {:.0})",
             self.mean_candidate_pairs, self.mean_contacts
         )?;
+        // To 0.1 MB: `bench scaling` reads the stepping peak from this line, and whole
+        // megabytes would shift a small bed's figure by a third of a kB per particle.
         let per_particle = |bytes: f64| bytes / self.particles as f64 / 1e3;
         if let Some(bytes) = self.stepping_peak_bytes {
             writeln!(
                 f,
-                "peak stepping      {:.0} MB ({:.2} kB per particle)",
+                "peak stepping      {:.1} MB ({:.2} kB per particle)",
                 bytes / 1e6,
                 per_particle(bytes)
             )?;
@@ -141,7 +143,7 @@ impl std::fmt::Display for BenchReport {
         if let Some(bytes) = self.peak_bytes {
             writeln!(
                 f,
-                "peak memory        {:.0} MB ({:.2} kB per particle) with the contact snapshot",
+                "peak memory        {:.1} MB ({:.2} kB per particle) with the contact snapshot",
                 bytes / 1e6,
                 per_particle(bytes)
             )?;
